@@ -1,0 +1,148 @@
+"""The ``suspension`` command line.
+
+Every bad input ends in one line ``suspension: error: ...`` on stderr and exit code 2, with no
+output files written (outputs go through :func:`suspension.outputs.atomic_dir`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from .params import Config, ParameterError, load_config
+
+__all__ = ["main"]
+
+CONTROLLERS = ("passive", "fuzzy-hinf", "hinf", "lqr", "backstepping")
+INNER = ("ideal", "arc", "backstepping")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # argparse's own errors: one line, exit 2
+        self.exit(2, f"suspension: error: {message}\n")
+
+
+def _config(path: str | None) -> Config:
+    return load_config(path) if path else Config()
+
+
+def _progress(label: str):
+    """A one-line progress callback for steps longer than a second (stderr, so --json stays clean)."""
+    start = time.perf_counter()
+
+    def cb(done: int, total: int) -> None:
+        if time.perf_counter() - start > 1.0 or done == total:
+            sys.stderr.write(f"\r{label}: {100 * done / total:5.1f}% ({time.perf_counter() - start:.1f} s)")
+            if done == total:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+    return cb
+
+
+def cmd_modes(args: argparse.Namespace) -> int:
+    from .plant import modes
+
+    rows = modes(_config(args.config).vehicle)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        print(f"{'mode':>4} {'frequency (Hz)':>15} {'damping ratio':>14}")
+        for i, r in enumerate(rows, 1):
+            print(f"{i:>4} {r['frequency_hz']:>15.3f} {r['damping_ratio']:>14.3f}")
+    return 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .controllers import make_controller, make_inner
+    from .engine import simulate
+    from .metrics import metrics
+    from .outputs import atomic_dir, write_json
+    from .plots import plot_panels
+    from .road import parse_road
+
+    cfg = _config(args.config)
+    road = parse_road(args.road, speed_mps=args.speed, seed=args.seed)
+    controller = make_controller(args.controller, cfg, design_path=args.design)
+    inner = make_inner(args.inner, cfg)
+    res = simulate(cfg.vehicle, road, controller, inner, duration_s=args.duration, dt_s=args.dt,
+                   labels=[args.controller], on_block=_progress("simulate"))
+    m = metrics(res)
+    with atomic_dir(args.out) as tmp:
+        res.to_csv(tmp / "timeseries.csv")
+        write_json(tmp / "metrics.json", {"controller": args.controller, "inner": args.inner,
+                                          "road": road.describe(), "metrics": m,
+                                          "units": res.column_units()})
+        plot_panels({args.controller: res}, tmp / "panels.png",
+                    title=f"{args.controller} on {args.road}", rattle_limit_m=cfg.vehicle.rattle_limit_m)
+    print(f"wrote {args.out}/timeseries.csv, metrics.json, panels.png")
+    print(f"peak FR deflection {m['peak_deflection_FR']:.4f} m (limit {m['rattle_limit_m']} m),"
+          f" bump-stop contacts {m['bumpstop_contacts_total']},"
+          f" RMS FR body accel {m['rms_body_accel_FR']:.3f} m/s^2")
+    return 0
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="FILE", help="TOML file with [vehicle], [actuator], [arc]"
+                   " tables overriding the paper's Table 2/3 defaults (SI units)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="suspension", description="Design, simulate and compare active-suspension"
+                     " controllers on a 7-DoF full car. All quantities are SI: m, s, N, kg, rad.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("modes", help="natural frequencies and damping of the passive car",
+                       description="Print the passive car's modes: undamped natural frequency (Hz)"
+                       " and damping ratio, as python-control's damp reports them.")
+    _add_common(p)
+    p.add_argument("--json", action="store_true", help="print a JSON list of {frequency_hz, damping_ratio}")
+    p.set_defaults(func=cmd_modes)
+
+    p = sub.add_parser("simulate", help="simulate one controller on one road",
+                       description="Simulate the full car and write timeseries.csv (SI units),"
+                       " metrics.json and panels.png (the six panels of the paper's Fig. 3) to --out.")
+    _add_common(p)
+    p.add_argument("--controller", choices=CONTROLLERS, default="passive",
+                   help="outer controller (default: passive)")
+    p.add_argument("--inner", choices=INNER, default="ideal",
+                   help="inner loop turning desired into actual force: ideal actuator, hydraulic"
+                   " actuator under ARC (eq. 46) or under backstepping with nominal theta (default: ideal)")
+    p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design' (fuzzy-hinf);"
+                   " without it a design is computed once and cached")
+    p.add_argument("--road", required=True, help="mild | malevolent (1-cos bumps 0.03/0.12 m, 5 m long,"
+                   " 10 m/s) | iso8608:A..H | bump:height_m=..,length_m=.. | sine:amplitude_m=..,"
+                   "wavelength_m=.. | step:height_m=..,length_m=.. | a CSV file x_m,left_m,right_m")
+    p.add_argument("--speed", type=float, default=None, metavar="MPS",
+                   help="vehicle speed in m/s (default: the road's own, 10 m/s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of a random (ISO 8608) road (default 0)")
+    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="simulated time, s (default 3)")
+    p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="RK4 step, s (default 0.001)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    p.set_defaults(func=cmd_simulate)
+
+    for extra in _EXTRA_COMMANDS:
+        extra(sub)
+    return parser
+
+
+_EXTRA_COMMANDS: list = []
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ParameterError as exc:
+        sys.stderr.write(f"suspension: error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("suspension: interrupted; nothing was written\n")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

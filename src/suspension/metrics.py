@@ -1,0 +1,121 @@
+"""Scalar metrics of a simulation: RMS and peak of every signal, ISO 2631-1 comfort, rattle
+space, road holding, actuator effort.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy import signal as sps
+
+from .params import CORNERS
+from .results import Results
+
+__all__ = ["wk_filter", "wk_weighted", "metrics", "rms", "peak", "ride_metrics"]
+
+
+def rms(x: np.ndarray, axis: int = 0) -> np.ndarray:
+    return np.sqrt(np.mean(np.square(x), axis=axis))
+
+
+def peak(x: np.ndarray, axis: int = 0) -> np.ndarray:
+    return np.max(np.abs(x), axis=axis)
+
+
+def wk_filter():
+    """ISO 2631-1 (1997) Annex A frequency weighting Wk (vertical, seated) as ``(num, den)`` in s.
+
+    Product of band limiting (0.4 Hz high-pass, 100 Hz low-pass, Q = 1/sqrt2), the
+    acceleration-velocity transition (f3 = f4 = 12.5 Hz, Q4 = 0.63) and the upward step
+    (f5 = 2.37 Hz, Q5 = 0.91, f6 = 3.35 Hz, Q6 = 0.91).
+    """
+    w = lambda f: 2 * np.pi * f  # noqa: E731
+    q1 = 1 / np.sqrt(2)
+    w1, w2, w3, w4, w5, w6 = w(0.4), w(100.0), w(12.5), w(12.5), w(2.37), w(3.35)
+    q4, q5, q6 = 0.63, 0.91, 0.91
+    hh = ([1, 0, 0], [1, w1 / q1, w1 ** 2])
+    hl = ([w2 ** 2], [1, w2 / q1, w2 ** 2])
+    ht = ([w4 ** 2 / w3, w4 ** 2], [1, w4 / q4, w4 ** 2])
+    hs = ([1, w5 / q5, w5 ** 2], [1, w6 / q6, w6 ** 2])
+    num, den = np.array([1.0]), np.array([1.0])
+    for b, a in (hh, hl, ht, hs):
+        num, den = np.polymul(num, b), np.polymul(den, a)
+    return num, den
+
+
+def wk_weighted(accel: np.ndarray, dt_s: float) -> np.ndarray:
+    """Wk-weighted acceleration along axis 0 (bilinear transform, prewarped at 5 Hz)."""
+    num, den = wk_filter()
+    fs = 1.0 / dt_s
+    if fs < 250.0:
+        raise ValueError(f"dt = {dt_s!r}: ISO 2631 weighting needs a sample rate >= 250 Hz")
+    z, p, k = sps.tf2zpk(num, den)
+    zd, pd, kd = sps.bilinear_zpk(z, p, k, fs)
+    sos = sps.zpk2sos(zd, pd, kd)
+    return sps.sosfilt(sos, accel, axis=0)
+
+
+def ride_metrics(accel: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
+    """ISO 2631-1 weighted RMS (m/s^2) and VDV (m/s^1.75) of accelerations along axis 0."""
+    aw = wk_weighted(accel, dt_s)
+    return {"wk_rms": rms(aw), "vdv": (np.sum(aw ** 4, axis=0) * dt_s) ** 0.25}
+
+
+def _contacts(defl: np.ndarray, limit: float) -> np.ndarray:
+    """Number of separate bump-stop contacts per corner (rising edges of |d| > limit)."""
+    on = np.abs(defl) > limit
+    starts = on[1:] & ~on[:-1]
+    return starts.sum(axis=0) + on[0]
+
+
+def metrics(res: Results, i: int = 0) -> dict[str, Any]:
+    """All metrics of scenario ``i`` as a flat dict of floats (SI units, corner-suffixed names).
+
+    ``rms_<signal>``/``peak_<signal>`` for every signal; ``wk_rms_body_accel_<C>``,
+    ``vdv_body_accel_<C>``, ``wk_rms_heave_accel``; ``peak_deflection_ratio_<C>`` (peak over the
+    rattle limit), ``bumpstop_contacts_<C>``; ``dynamic_tyre_load_ratio_<C>`` (RMS of the dynamic
+    tyre load over the static load), ``time_tyre_off_s_<C>``; ``force_rms_<C>``, ``force_peak_<C>``,
+    ``actuator_energy_j_<C>`` (integral of |F v_rel|, the mechanical work the actuator does or
+    absorbs).
+    """
+    dt = float(res.time_s[1] - res.time_s[0])
+    out: dict[str, Any] = {}
+    for name, v in res.signals.items():
+        x = v[:, i]
+        r, p = rms(x), peak(x)
+        if x.ndim == 2:
+            for c, corner in enumerate(CORNERS):
+                out[f"rms_{name}_{corner}"] = float(r[c])
+                out[f"peak_{name}_{corner}"] = float(p[c])
+        else:
+            out[f"rms_{name}"] = float(r)
+            out[f"peak_{name}"] = float(p)
+    ride = ride_metrics(res["body_accel"][:, i], dt)
+    heave = ride_metrics(res["heave_accel"][:, i], dt)
+    limit = float(res.meta["rattle_limit_m"][i])
+    static = np.asarray(res.meta["static_tyre_load_n"][i])
+    defl = res["deflection"][:, i]
+    load = res["tyre_load"][:, i]
+    contacts = _contacts(defl, limit)
+    off = (load <= 0).sum(axis=0) * dt
+    dyn = rms(load - static) / static
+    force = res["force"][:, i]
+    rel_vel = np.gradient(defl, dt, axis=0)
+    energy = np.sum(np.abs(force * rel_vel), axis=0) * dt
+    for c, corner in enumerate(CORNERS):
+        out[f"wk_rms_body_accel_{corner}"] = float(ride["wk_rms"][c])
+        out[f"vdv_body_accel_{corner}"] = float(ride["vdv"][c])
+        out[f"peak_deflection_ratio_{corner}"] = float(peak(defl[:, c]) / limit)
+        out[f"bumpstop_contacts_{corner}"] = int(contacts[c])
+        out[f"dynamic_tyre_load_ratio_{corner}"] = float(dyn[c])
+        out[f"time_tyre_off_s_{corner}"] = float(off[c])
+        out[f"force_rms_{corner}"] = float(rms(force[:, c]))
+        out[f"force_peak_{corner}"] = float(peak(force[:, c]))
+        out[f"actuator_energy_j_{corner}"] = float(energy[c])
+    out["wk_rms_heave_accel"] = float(heave["wk_rms"])
+    out["vdv_heave_accel"] = float(heave["vdv"])
+    out["rattle_limit_m"] = limit
+    out["bumpstop_contacts_total"] = int(contacts.sum())
+    out["actuator_energy_j_total"] = float(energy.sum())
+    return out

@@ -1,0 +1,267 @@
+"""Validated, frozen parameter sets, loaded from and saved to TOML.
+
+Every number a user can set lives in one of the dataclasses here. Validation happens in one
+place (:func:`_validate`, called from ``__post_init__``) and is driven by the ``spec`` metadata of
+each field, so an out-of-range, non-finite, mistyped or unknown value is refused with one
+:class:`ParameterError` that names the field, the value and what is allowed.
+
+Defaults are the paper's Table 2 (vehicle) and Table 3 / Section 4 (actuator, ARC). Values the
+paper does not give are chosen here and documented in each field's ``doc``:
+rattle limit, bump stops, supply pressure, piston area, spool limit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "ParameterError",
+    "VehicleParams",
+    "ActuatorParams",
+    "ArcParams",
+    "Config",
+    "load_config",
+    "save_config",
+]
+
+CORNERS = ("FR", "FL", "RR", "RL")
+
+
+class ParameterError(ValueError):
+    """A parameter value, key or file was refused; the message names the field."""
+
+
+def _p(default: float, unit: str, doc: str, *, lo: float | None = 0.0, strict: bool = True,
+       hi: float | None = None, kind: type = float) -> Any:
+    """A dataclass field with a validation spec: ``lo < value`` (``<=`` if not strict)."""
+    return field(default=default, metadata={"unit": unit, "doc": doc, "lo": lo, "strict": strict,
+                                            "hi": hi, "kind": kind})
+
+
+def _b(default: bool, doc: str) -> Any:
+    return field(default=default, metadata={"unit": "", "doc": doc, "kind": bool})
+
+
+def _validate(obj: Any, section: str) -> None:
+    for f in dataclasses.fields(obj):
+        spec = f.metadata
+        value = getattr(obj, f.name)
+        name = f"{section}.{f.name}"
+        kind = spec.get("kind", float)
+        if kind is bool:
+            if not isinstance(value, bool):
+                raise ParameterError(f"{name} = {value!r}: must be true or false")
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f"{name} = {value!r}: must be a number ({spec['unit'] or 'unitless'})")
+        if kind is int and not float(value).is_integer():
+            raise ParameterError(f"{name} = {value!r}: must be a whole number")
+        if not math.isfinite(value):
+            raise ParameterError(f"{name} = {value!r}: must be a finite number")
+        lo, hi, strict = spec.get("lo"), spec.get("hi"), spec.get("strict", True)
+        unit = f" {spec['unit']}" if spec["unit"] else ""
+        if lo is not None and (value <= lo if strict else value < lo):
+            rel = ">" if strict else ">="
+            raise ParameterError(f"{name} = {value!r}: must be {rel} {lo:g}{unit}")
+        if hi is not None and value > hi:
+            raise ParameterError(f"{name} = {value!r}: must be <= {hi:g}{unit}")
+        # Store ints given for float fields as floats, so equality and hashing are stable.
+        if kind is float and isinstance(value, int):
+            object.__setattr__(obj, f.name, float(value))
+
+
+class _Params:
+    """Shared behaviour: validation, dict conversion with unknown-key refusal."""
+
+    _section = ""
+
+    def __post_init__(self) -> None:
+        _validate(self, self._section)
+        self._check()
+
+    def _check(self) -> None:  # cross-field rules; overridden where needed
+        return None
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Any:
+        if not isinstance(data, dict):
+            raise ParameterError(f"[{cls._section}] must be a table, got {data!r}")
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ParameterError(
+                f"{cls._section}.{unknown[0]}: unknown key; allowed keys are {', '.join(sorted(names))}")
+        return cls(**data)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)  # type: ignore[call-overload]
+
+    def replace(self, **changes: Any) -> Any:
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+
+    @classmethod
+    def describe(cls) -> list[tuple[str, Any, str, str]]:
+        """(name, default, unit, doc) for every field: used by ``--help`` and the docs."""
+        return [(f.name, f.default, f.metadata["unit"], f.metadata["doc"]) for f in dataclasses.fields(cls)]
+
+
+@dataclass(frozen=True)
+class VehicleParams(_Params):
+    """The 7-DoF full car. Defaults: the paper's Table 2, front and rear settable apart.
+
+    Geometry follows eq. (1): corner FR at (+a, -c), FL at (+a, +d), RR at (-b, -c), RL at (-b, +d),
+    x forward from the centre of gravity, y to the left.
+    """
+
+    _section = "vehicle"
+
+    sprung_mass_kg: float = _p(1300.0, "kg", "sprung (body) mass m")
+    pitch_inertia_kgm2: float = _p(1842.0, "kg*m^2", "pitch moment of inertia Iyy")
+    roll_inertia_kgm2: float = _p(550.0, "kg*m^2", "roll moment of inertia Ixx")
+    a_m: float = _p(1.2, "m", "centre of gravity to front axle")
+    b_m: float = _p(1.4, "m", "centre of gravity to rear axle")
+    c_m: float = _p(0.7, "m", "centre of gravity to right track (FR, RR)")
+    d_m: float = _p(0.8, "m", "centre of gravity to left track (FL, RL)")
+    spring_front_npm: float = _p(16000.0, "N/m", "front suspension stiffness Kf")
+    spring_rear_npm: float = _p(16000.0, "N/m", "rear suspension stiffness Kr")
+    damper_front_nspm: float = _p(1000.0, "N*s/m", "front suspension damping Bf", strict=False)
+    damper_rear_nspm: float = _p(1000.0, "N*s/m", "rear suspension damping Br", strict=False)
+    unsprung_front_kg: float = _p(60.0, "kg", "front unsprung mass, each wheel")
+    unsprung_rear_kg: float = _p(60.0, "kg", "rear unsprung mass, each wheel")
+    tyre_front_npm: float = _p(190000.0, "N/m", "front tyre vertical stiffness kt")
+    tyre_rear_npm: float = _p(190000.0, "N/m", "rear tyre vertical stiffness kt")
+    rattle_limit_m: float = _p(
+        0.08, "m",
+        "rattle space: |suspension deflection| at which the bump stop is touched (paper: not given;"
+        " 80 mm is a common passenger-car stroke each way)")
+    bumpstop_stiffness_npm: float = _p(
+        160000.0, "N/m",
+        "bump-stop contact stiffness beyond the rattle limit (paper: not given; 10x the spring)")
+    bumpstop_damping_nspm: float = _p(
+        1000.0, "N*s/m", "bump-stop contact damping while in contact (paper: not given)", strict=False)
+    gravity_mps2: float = _p(9.81, "m/s^2", "gravitational acceleration (sets the static tyre loads)")
+    bump_stops: bool = _b(True, "model the bump stops; false: the suspension is linear at any stroke")
+    tyre_liftoff: bool = _b(True, "a tyre cannot pull: its load is clipped at zero; false: linear tyre")
+
+    @property
+    def linear(self) -> bool:
+        """True when both nonlinear effects are off: the simulation is then the linear model."""
+        return not (self.bump_stops or self.tyre_liftoff)
+
+
+@dataclass(frozen=True)
+class ActuatorParams(_Params):
+    """Electrohydraulic actuator of eq. (42), one per corner (paper Table 2 where given)."""
+
+    _section = "actuator"
+
+    q1_m4: float = _p(1.70e-6, "m^4", "q1 = A^2 of the Merritt model (Table 2)")
+    q2: float = _p(1.86e-6, "m^5/(s*N^0.5)", "q2, valve flow gain times piston area (Table 2)")
+    theta: float = _p(3.79e11, "N/m^5", "true theta = 4*beta_e/V_t of the plant (Table 2)")
+    theta_nominal: float = _p(3.79e11, "N/m^5", "theta the controllers are designed with")
+    theta_min: float = _p(2.25e11, "N/m^5", "lower bound theta_m of the adaptation (Table 2)")
+    theta_max: float = _p(5.28e11, "N/m^5", "upper bound theta_M of the adaptation (Table 2)")
+    kf: float = _p(0.0, "N*s^2/m", "k_f, acceleration coupling of eq. (42) (Table 2: 0)", lo=None)
+    supply_pressure_pa: float = _p(
+        10.3425e6, "Pa", "supply pressure P_s (paper: not given; 1500 psi, the usual value of this"
+        " literature, caps the force near 13.5 kN)")
+    piston_area_m2: float = _p(
+        1.3038e-3, "m^2", "piston area A (paper: not given; sqrt(q1) so that q1 = A^2)")
+    spool_limit_m: float = _p(1.0e-3, "m", "spool travel limit |x_s| (paper: not given)")
+    valve_time_constant_s: float = _p(
+        0.0, "s", "first-order servo-valve lag; 0 = the spool follows its command at once (paper)",
+        strict=False)
+    command_filter_hz: float = _p(
+        50.0, "Hz", "natural frequency of the 2nd-order filter that smooths the desired force and"
+        " gives its derivative to the inner loop")
+    pressure_margin: float = _p(
+        0.99, "", "largest |F_a|/(P_s*A) the model allows: load pressure stays below supply",
+        hi=1.0)
+
+    def _check(self) -> None:
+        if self.theta_min >= self.theta_max:
+            raise ParameterError(
+                f"actuator.theta_min = {self.theta_min:g}: must be < actuator.theta_max = {self.theta_max:g}")
+        if not self.theta_min <= self.theta_nominal <= self.theta_max:
+            raise ParameterError(
+                f"actuator.theta_nominal = {self.theta_nominal:g}: must lie in"
+                f" [theta_min, theta_max] = [{self.theta_min:g}, {self.theta_max:g}]")
+
+    @property
+    def force_limit_n(self) -> float:
+        """Largest force the cylinder can hold, pressure_margin * P_s * A."""
+        return self.pressure_margin * self.supply_pressure_pa * self.piston_area_m2
+
+
+@dataclass(frozen=True)
+class ArcParams(_Params):
+    """Inner-loop gains of eq. (46) (ARC) and of backstepping force tracking."""
+
+    _section = "arc"
+
+    c1: float = _p(100.0, "1/s", "force-error feedback gain c1 (Table 3)")
+    eta: float = _p(
+        10.0, "1/s", "adaptation rate on the normalized parameter theta/theta_nominal with forces"
+        " normalized by force_ref_n (Table 3's 10; see docs/assumptions.md)", strict=False)
+    epsilon1: float = _p(
+        2.0e5, "N^2/s", "robust-term bound epsilon_1 of Lemma 3: V' <= -c1 Z^2 + epsilon_1"
+        " (paper: not given; chosen so the robust gain stays within the RK4 step's stability)")
+    force_ref_n: float = _p(10000.0, "N", "force scale of the adaptation normalization (sigma)")
+
+
+@dataclass(frozen=True)
+class Config:
+    """All parameter sections of one run."""
+
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    actuator: ActuatorParams = field(default_factory=ActuatorParams)
+    arc: ArcParams = field(default_factory=ArcParams)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Config:
+        sections = {"vehicle": VehicleParams, "actuator": ActuatorParams, "arc": ArcParams}
+        unknown = sorted(set(data) - set(sections))
+        if unknown:
+            raise ParameterError(f"[{unknown[0]}]: unknown section; allowed: {', '.join(sections)}")
+        return cls(**{k: sections[k].from_dict(v) for k, v in data.items()})
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return {"vehicle": self.vehicle.to_dict(), "actuator": self.actuator.to_dict(),
+                "arc": self.arc.to_dict()}
+
+
+def load_config(path: str | Path) -> Config:
+    """Read a TOML file with optional ``[vehicle]``, ``[actuator]`` and ``[arc]`` tables."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ParameterError(f"config file {str(path)!r}: cannot be read ({exc.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"config file {str(path)!r}: not valid TOML ({exc})") from None
+    return Config.from_dict(data)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return repr(value)
+
+
+def save_config(config: Config, path: str | Path) -> None:
+    """Write ``config`` as TOML that :func:`load_config` reads back to an equal Config."""
+    lines: list[str] = []
+    for section, values in config.to_dict().items():
+        lines.append(f"[{section}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
+        lines.append("")
+    Path(path).write_text("\n".join(lines))

@@ -1,0 +1,222 @@
+"""The linear 7-DoF full car of the paper's Section 2, its realizations and its corner maps.
+
+Coordinates are deviations from the static equilibrium (gravity is balanced by the static spring
+and tyre forces, which only matter for tyre lift-off). Generalized coordinates
+``q = [heave z, pitch theta, roll phi, z_u FR, z_u FL, z_u RR, z_u RL]`` (m, rad), up, nose up and
+left side up positive. The sprung corner displacement is ``y_s = T @ [z, theta, phi]`` with rows
+``[1, l_a, l_c]``, ``l_a = [a, a, -b, -b]``, ``l_c = [-c, d, -c, d]`` (eq. 1, small angles).
+
+Realizations
+------------
+``minimal``  14 states ``x = [q, q']``, inputs the four actuator forces ``u`` and the road
+             displacement ``y0``: the realization used for simulation (stabilizable; the passive
+             car is stable).
+``corner``   the paper's eq. (8)-(10): 16 states ``[y_s - y_u, y_s', y_u - y0, y_u']`` driven by the
+             road *velocity*. Kept for reference only: it has a double eigenvalue at 0 that no input
+             moves (see :func:`pbh_uncontrollable_modes`), so the strict LMI (26) cannot hold on it.
+``design``   14 states plus a stable road-shaping filter ``z0' = -alpha z0 + w`` per corner (18
+             states), disturbance ``w``. With ``z0 = y0`` and ``w = y0' + alpha y0`` it is exact for any
+             road, so an H-infinity gain from ``w`` is a gain from (filtered) road velocity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from .params import CORNERS, VehicleParams
+
+__all__ = ["CORNERS", "FullCar", "Realization", "pbh_uncontrollable_modes", "modes"]
+
+BODY_DOF = ("heave", "pitch", "roll")
+
+
+@dataclass(frozen=True)
+class Realization:
+    """A linear state-space model ``x' = A x + B_u u + B_w w`` with named corner maps.
+
+    Every output map is a pair ``(C, D_u)`` (and ``D_w`` where the disturbance feeds through):
+    ``accel`` the sprung corner accelerations, ``deflection`` y_s - y_u, ``tyre_deflection``
+    y_u - y0, each with a last axis of four corners FR, FL, RR, RL.
+    """
+
+    name: str
+    A: np.ndarray
+    B_u: np.ndarray
+    B_w: np.ndarray
+    states: tuple[str, ...]
+    disturbance: tuple[str, ...]
+    C_accel: np.ndarray
+    D_accel: np.ndarray
+    C_deflection: np.ndarray
+    C_tyre: np.ndarray
+    D_tyre_w: np.ndarray
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+
+class FullCar:
+    """Matrices of the linear full car built from :class:`VehicleParams`."""
+
+    def __init__(self, params: VehicleParams | None = None) -> None:
+        self.params = params or VehicleParams()
+        p = self.params
+        self.l_a = np.array([p.a_m, p.a_m, -p.b_m, -p.b_m])
+        self.l_c = np.array([-p.c_m, p.d_m, -p.c_m, p.d_m])
+        self.T = np.column_stack([np.ones(4), self.l_a, self.l_c])  # corner displacement map (4x3)
+        self.body_inertia = np.array([p.sprung_mass_kg, p.pitch_inertia_kgm2, p.roll_inertia_kgm2])
+        self.m_u = np.array([p.unsprung_front_kg] * 2 + [p.unsprung_rear_kg] * 2)
+        self.k_s = np.array([p.spring_front_npm] * 2 + [p.spring_rear_npm] * 2)
+        self.c_s = np.array([p.damper_front_nspm] * 2 + [p.damper_rear_nspm] * 2)
+        self.k_t = np.array([p.tyre_front_npm] * 2 + [p.tyre_rear_npm] * 2)
+        # Corner mobility: sprung corner-i acceleration per unit upward force at corner j.
+        self.mobility = self.T @ np.diag(1.0 / self.body_inertia) @ self.T.T
+        # Deflection d = D q, D = [T, -I]; actuator and suspension forces act as D^T f.
+        self.D = np.hstack([self.T, -np.eye(4)])
+        self.M = np.diag(np.concatenate([self.body_inertia, self.m_u]))
+        self.K = self.D.T @ np.diag(self.k_s) @ self.D + np.diag(np.r_[np.zeros(3), self.k_t])
+        self.C = self.D.T @ np.diag(self.c_s) @ self.D
+        self.E_road = np.vstack([np.zeros((3, 4)), np.diag(self.k_t)])  # tyre force k_t y0
+
+    # ----------------------------------------------------------------- static state
+    @cached_property
+    def static_deflection(self) -> np.ndarray:
+        """Static generalized displacement under gravity (7,), from the unloaded springs."""
+        p = self.params
+        weight = -p.gravity_mps2 * np.r_[p.sprung_mass_kg, 0.0, 0.0, self.m_u]
+        return np.linalg.solve(self.K, weight)
+
+    @cached_property
+    def static_tyre_load_n(self) -> np.ndarray:
+        """Static tyre loads (4,), N, positive in compression; they sum to the total weight."""
+        return -self.k_t * self.static_deflection[3:]
+
+    @cached_property
+    def static_suspension_force_n(self) -> np.ndarray:
+        """Static spring forces carrying the body at each corner (4,), N."""
+        return -self.k_s * (self.D @ self.static_deflection)
+
+    # ----------------------------------------------------------------- realizations
+    @cached_property
+    def minimal(self) -> Realization:
+        """14 states ``[q, q']``, disturbance the road displacement y0 (4)."""
+        Minv = np.diag(1.0 / np.diag(self.M))
+        A = np.block([[np.zeros((7, 7)), np.eye(7)], [-Minv @ self.K, -Minv @ self.C]])
+        B_u = np.vstack([np.zeros((7, 4)), Minv @ self.D.T])
+        B_w = np.vstack([np.zeros((7, 4)), Minv @ self.E_road])
+        # Sprung corner accelerations: T @ (body rows of q'').
+        C_accel = self.T @ A[7:10, :]
+        D_accel = self.T @ B_u[7:10, :]
+        C_defl = np.hstack([self.D, np.zeros((4, 7))])
+        C_tyre = np.hstack([np.zeros((4, 3)), np.eye(4), np.zeros((4, 7))])
+        states = ("heave_m", "pitch_rad", "roll_rad", *(f"wheel_{c}_m" for c in CORNERS),
+                  "heave_rate_mps", "pitch_rate_radps", "roll_rate_radps",
+                  *(f"wheel_rate_{c}_mps" for c in CORNERS))
+        return Realization("minimal", A, B_u, B_w, states, tuple(f"road_{c}_m" for c in CORNERS),
+                           C_accel, D_accel, C_defl, C_tyre, -np.eye(4))
+
+    @cached_property
+    def corner(self) -> Realization:
+        """The paper's 16-state corner form, eq. (8)-(10), disturbance road velocity (physics signs)."""
+        G = self.mobility
+        Ks, Cs, Kt = np.diag(self.k_s), np.diag(self.c_s), np.diag(self.k_t)
+        Mu_inv = np.diag(1.0 / self.m_u)
+        Z, eye = np.zeros((4, 4)), np.eye(4)
+        # X = [d, ys', yt = y_u - y0, yu']; body corner force f = -Ks d - Cs (ys' - yu') + u.
+        A = np.block([
+            [Z, eye, Z, -eye],
+            [-G @ Ks, -G @ Cs, Z, G @ Cs],
+            [Z, Z, Z, eye],
+            [Mu_inv @ Ks, Mu_inv @ Cs, -Mu_inv @ Kt, -Mu_inv @ Cs],
+        ])
+        B_u = np.vstack([Z, G, Z, -Mu_inv])
+        B_w = np.vstack([Z, Z, -eye, Z])
+        C_accel = A[4:8, :]
+        states = tuple(f"deflection_{c}_m" for c in CORNERS) + tuple(
+            f"body_vel_{c}_mps" for c in CORNERS) + tuple(
+            f"tyre_deflection_{c}_m" for c in CORNERS) + tuple(f"wheel_vel_{c}_mps" for c in CORNERS)
+        C_defl = np.hstack([eye, Z, Z, Z])
+        C_tyre = np.hstack([Z, Z, eye, Z])
+        return Realization("corner", A, B_u, B_w, states, tuple(f"road_vel_{c}_mps" for c in CORNERS),
+                           C_accel, G, C_defl, C_tyre, np.zeros((4, 4)))
+
+    def design(self, road_filter_rad_s: float) -> Realization:
+        """18 states: :attr:`minimal` plus road states ``z0' = -alpha z0 + w`` (alpha > 0)."""
+        if not road_filter_rad_s > 0:
+            raise ValueError(f"road_filter_rad_s = {road_filter_rad_s!r}: must be > 0")
+        m = self.minimal
+        alpha = road_filter_rad_s
+        A = np.block([[m.A, m.B_w], [np.zeros((4, 14)), -alpha * np.eye(4)]])
+        B_u = np.vstack([m.B_u, np.zeros((4, 4))])
+        B_w = np.vstack([np.zeros((14, 4)), np.eye(4)])
+        pad = np.zeros((4, 4))
+        return Realization(
+            "design", A, B_u, B_w, m.states + tuple(f"road_{c}_m" for c in CORNERS),
+            tuple(f"w_{c}_mps" for c in CORNERS),
+            np.hstack([m.C_accel, pad]), m.D_accel, np.hstack([m.C_deflection, pad]),
+            np.hstack([m.C_tyre, -np.eye(4)]), pad)
+
+    # ----------------------------------------------------------------- export
+    def to_statespace(self):  # -> control.StateSpace
+        """The minimal realization as a named ``control.StateSpace``.
+
+        Inputs: ``force_<C>`` (N) then ``road_<C>`` (m). Outputs: ``body_accel_<C>`` (m/s^2),
+        ``deflection_<C>`` (m), ``tyre_deflection_<C>`` (m), ``tyre_load_<C>`` (dynamic part, N),
+        ``heave_accel`` (m/s^2), ``pitch_accel``, ``roll_accel`` (rad/s^2).
+        """
+        import control  # optional dependency for interop, imported lazily
+
+        m = self.minimal
+        n = m.n_states
+        C = np.vstack([m.C_accel, m.C_deflection, m.C_tyre, -np.diag(self.k_t) @ m.C_tyre,
+                       m.A[7:10, :]])
+        D = np.vstack([
+            np.hstack([m.D_accel, np.zeros((4, 4))]),
+            np.zeros((4, 8)),
+            np.hstack([np.zeros((4, 4)), m.D_tyre_w]),
+            np.hstack([np.zeros((4, 4)), -np.diag(self.k_t) @ m.D_tyre_w]),
+            np.hstack([m.B_u[7:10, :], np.zeros((3, 4))]),
+        ])
+        outputs = ([f"body_accel_{c}" for c in CORNERS] + [f"deflection_{c}" for c in CORNERS]
+                   + [f"tyre_deflection_{c}" for c in CORNERS] + [f"tyre_load_{c}" for c in CORNERS]
+                   + ["heave_accel", "pitch_accel", "roll_accel"])
+        inputs = [f"force_{c}" for c in CORNERS] + [f"road_{c}" for c in CORNERS]
+        assert C.shape == (len(outputs), n)
+        return control.ss(m.A, np.hstack([m.B_u, m.B_w]), C, D, states=list(m.states),
+                          inputs=inputs, outputs=outputs, name="full_car")
+
+
+def pbh_uncontrollable_modes(A: np.ndarray, B: np.ndarray, tol: float = 1e-9) -> list[complex]:
+    """Eigenvalues of A with Re >= 0 where the PBH rank of ``[A - lambda I, B]`` drops.
+
+    An empty list means the pair is stabilizable.
+    """
+    n = A.shape[0]
+    bad: list[complex] = []
+    scale = max(1.0, float(np.abs(A).max()))
+    for lam in np.linalg.eigvals(A):
+        if lam.real < -1e-8 * scale:  # a numerically split double zero lands at +-1e-7
+            continue
+        M = np.hstack([A - lam * np.eye(n), B])
+        s = np.linalg.svd(M, compute_uv=False)
+        if s[-1] <= tol * max(1.0, s[0]):
+            bad.append(complex(lam))
+    return bad
+
+
+def modes(params: VehicleParams | None = None) -> list[dict[str, float]]:
+    """The passive car's modes as python-control's ``damp`` reports them, one per pair."""
+    import control
+
+    sys = control.ss(FullCar(params).minimal.A, np.zeros((14, 1)), np.zeros((1, 14)), 0)
+    wn, zeta, poles = control.damp(sys, doprint=False)
+    out = []
+    for w, z, p in zip(wn, zeta, poles, strict=True):
+        if p.imag < 0:  # one row per complex pair
+            continue
+        out.append({"frequency_hz": float(w / (2 * np.pi)), "damping_ratio": float(z)})
+    return sorted(out, key=lambda r: r["frequency_hz"])

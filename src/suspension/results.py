@@ -1,0 +1,99 @@
+"""Simulation results: time and named signals with units, for a batch of scenarios.
+
+A corner signal has shape ``(T, N, 4)`` (time, scenario, corner FR FL RR RL); a body signal
+``(T, N)``. In a CSV every corner signal ``name`` becomes four columns ``name_FR`` ... ``name_RL``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .params import CORNERS
+
+__all__ = ["Results", "SIGNAL_UNITS", "load_npz"]
+
+SIGNAL_UNITS: dict[str, str] = {
+    "body_accel": "m/s^2", "deflection": "m", "tyre_deflection": "m", "road": "m", "force": "N",
+    "force_desired": "N", "tyre_load": "N", "bumpstop_force": "N", "wheel_accel": "m/s^2",
+    "heave_accel": "m/s^2", "pitch_accel": "rad/s^2", "roll_accel": "rad/s^2",
+    "heave": "m", "pitch": "rad", "roll": "rad",
+    "spool": "m", "theta_hat": "N/m^5", "force_filtered": "N",
+}
+
+
+@dataclass
+class Results:
+    """Time ``time_s`` (T,) and ``signals`` by name; ``units`` by name; one label per scenario."""
+
+    time_s: np.ndarray
+    signals: dict[str, np.ndarray]
+    units: dict[str, str]
+    labels: list[str]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_scenarios(self) -> int:
+        return len(self.labels)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.signals[name]
+
+    def scenario(self, i: int) -> Results:
+        """The results of scenario ``i`` alone (a batch of one)."""
+        meta = {k: ([v[i]] if isinstance(v, list) and len(v) == self.n_scenarios else v)
+                for k, v in self.meta.items()}
+        return Results(self.time_s, {k: v[:, i:i + 1] for k, v in self.signals.items()},
+                       dict(self.units), [self.labels[i]], meta)
+
+    def columns(self, i: int = 0) -> dict[str, np.ndarray]:
+        """Flat columns of scenario ``i``: ``time_s``, ``name_<C>`` per corner, ``name`` per body."""
+        cols = {"time_s": self.time_s}
+        for name, v in self.signals.items():
+            if v.ndim == 3:
+                for c, corner in enumerate(CORNERS):
+                    cols[f"{name}_{corner}"] = v[:, i, c]
+            else:
+                cols[name] = v[:, i]
+        return cols
+
+    def column_units(self) -> dict[str, str]:
+        units = {"time_s": "s"}
+        for name, v in self.signals.items():
+            if v.ndim == 3:
+                units.update({f"{name}_{c}": self.units[name] for c in CORNERS})
+            else:
+                units[name] = self.units[name]
+        return units
+
+    def csv_text(self, i: int = 0) -> str:
+        cols = self.columns(i)
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(cols.keys())
+        w.writerows(np.column_stack(list(cols.values())).tolist())
+        return buf.getvalue()
+
+    def to_csv(self, path: str | Path, i: int = 0) -> None:
+        """Write scenario ``i`` as CSV (SI units; see :meth:`column_units`)."""
+        Path(path).write_text(self.csv_text(i))
+
+    def to_npz(self, path: str | Path) -> None:
+        """Write the whole batch to a compressed NPZ; :func:`load_npz` reads it back."""
+        header = json.dumps({"units": self.units, "labels": self.labels, "meta": self.meta})
+        with open(path, "wb") as fh:
+            np.savez_compressed(fh, time_s=self.time_s, __header__=np.array(header),
+                                **{f"sig_{k}": v for k, v in self.signals.items()})
+
+
+def load_npz(path: str | Path) -> Results:
+    with np.load(path, allow_pickle=False) as z:
+        header = json.loads(str(z["__header__"]))
+        sig = {k[4:]: z[k] for k in z.files if k.startswith("sig_")}
+        return Results(z["time_s"], sig, header["units"], header["labels"], header["meta"])

@@ -1,0 +1,14 @@
+import numpy as np
+import pytest
+
+from suspension.params import VehicleParams
+
+
+@pytest.fixture
+def linear_vehicle() -> VehicleParams:
+    return VehicleParams(bump_stops=False, tyre_liftoff=False)
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(1234)

@@ -1,0 +1,37 @@
+import numpy as np
+import pytest
+from scipy import signal as sps
+
+from suspension.metrics import metrics, ride_metrics, wk_filter
+from suspension.params import VehicleParams
+from suspension.engine import simulate
+from suspension.road import preset
+
+# ISO 2631-1:1997 Table 3, Wk weighting factors (x1000)
+ISO_WK = {0.5: 418, 1.0: 482, 2.0: 531, 4.0: 967, 5.0: 1039, 6.3: 1054, 8.0: 1036, 10.0: 988,
+          16.0: 768, 31.5: 405}
+
+
+def test_wk_matches_iso_table():
+    num, den = wk_filter()
+    f = np.array(list(ISO_WK))
+    _, h = sps.freqs(num, den, 2 * np.pi * f)
+    np.testing.assert_allclose(np.abs(h) * 1000, list(ISO_WK.values()), rtol=0.01)
+
+
+def test_weighted_rms_of_a_sine():
+    dt = 1e-3
+    t = np.arange(0, 20, dt)
+    a = np.sin(2 * np.pi * 4.0 * t)
+    m = ride_metrics(a[:, None], dt)
+    # steady state: RMS = |Wk(4 Hz)| / sqrt(2), within the start-up transient
+    assert m["wk_rms"][0] == pytest.approx(0.967 / np.sqrt(2), rel=0.02)
+
+
+def test_metric_keys_and_values():
+    m = metrics(simulate(VehicleParams(), preset("malevolent"), duration_s=2.0))
+    assert m["bumpstop_contacts_FR"] >= 1
+    assert m["time_tyre_off_s_FR"] >= 0
+    assert m["force_rms_FR"] == 0 and m["actuator_energy_j_total"] == 0
+    assert m["peak_deflection_FR"] == pytest.approx(m["peak_deflection_ratio_FR"] * 0.08)
+    assert 0 < m["dynamic_tyre_load_ratio_FR"] < 1
