@@ -1,0 +1,92 @@
+"""T-S fuzzy rules of the paper's Table 1, membership functions and the PDC controller.
+
+Each corner's premise is its suspension deflection ``h_i``. ``M1(h)`` is the membership of
+"weight the acceleration" (lambda_i = 1), ``M0 = 1 - M1`` of "weight the deflection" (lambda_i = 0).
+The paper's Fig. 2 (the membership shape) is missing from the text, so the shape and breakpoints
+are parameters: ``M1 = 1`` for ``|h| <= low_m``, ``0`` for ``|h| >= high_m`` and a smooth
+half-cosine (or a straight line) between. A rule's weight is ``h_j = prod_i M_{lambda_i^j}(h_i)``;
+the 16 weights are non-negative and sum to 1 for every state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import ParameterError
+
+__all__ = ["RULES", "Membership", "rule_weights", "PDCController"]
+
+# Table 1, rules 1..16, premise lambda per corner FR FL RR RL.
+RULES = np.array([
+    [1, 1, 1, 1], [1, 1, 1, 0], [1, 1, 0, 1], [1, 1, 0, 0],
+    [1, 0, 0, 0], [1, 0, 0, 1], [1, 0, 1, 0], [1, 0, 1, 1],
+    [0, 1, 1, 1], [0, 1, 1, 0], [0, 1, 0, 1], [0, 1, 0, 0],
+    [0, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0], [0, 0, 1, 1],
+], dtype=float)
+
+
+@dataclass(frozen=True)
+class Membership:
+    """Membership of the acceleration-weighted rule on a corner's deflection (m)."""
+
+    low_m: float = 0.02
+    high_m: float = 0.06
+    shape: str = "cosine"
+
+    def __post_init__(self) -> None:
+        for name in ("low_m", "high_m"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
+                raise ParameterError(f"membership.{name} = {v!r}: must be a finite number >= 0 (m)")
+        if self.high_m <= self.low_m:
+            raise ParameterError(f"membership.high_m = {self.high_m!r}: must be > low_m = {self.low_m!r}")
+        if self.shape not in ("cosine", "linear"):
+            raise ParameterError(f"membership.shape = {self.shape!r}: must be 'cosine' or 'linear'")
+
+    def accel(self, h: np.ndarray) -> np.ndarray:
+        """M1(h): 1 at small |h|, 0 near the rattle limit."""
+        s = np.clip((np.abs(h) - self.low_m) / (self.high_m - self.low_m), 0.0, 1.0)
+        return 1.0 - s if self.shape == "linear" else 0.5 * (1.0 + np.cos(np.pi * s))
+
+
+def rule_weights(deflection: np.ndarray, membership: Membership, rules: np.ndarray = RULES) -> np.ndarray:
+    """Blend weights ``(..., n_rules)`` from corner deflections ``(..., 4)``."""
+    m1 = membership.accel(deflection)[..., None, :]  # (...,1,4)
+    lam = rules  # (R,4)
+    return np.prod(lam * m1 + (1.0 - lam) * (1.0 - m1), axis=-1)
+
+
+class PDCController:
+    """Parallel distributed compensation ``u = sat(sum_j h_j(x) K_j x_d)``.
+
+    ``x_d`` is the design state: the 14 plant states, followed by the road displacement under each
+    corner when the design used the road-shaping filter (18 states). Forces are saturated at
+    ``force_limit_n``.
+    """
+
+    def __init__(self, gains: np.ndarray, membership: Membership | None, force_limit_n: float,
+                 rules: np.ndarray = RULES, name: str = "fuzzy-hinf") -> None:
+        self.gains = np.asarray(gains, dtype=float)  # (R,4,n)
+        self.rules = rules
+        self.membership = membership
+        self.force_limit_n = force_limit_n
+        self.name = name
+        if self.gains.ndim != 3 or self.gains.shape[1] != 4:
+            raise ValueError(f"gains must have shape (rules, 4, n), got {self.gains.shape}")
+
+    def design_state(self, obs) -> np.ndarray:
+        n = self.gains.shape[2]
+        return obs.x if n == 14 else np.concatenate([obs.x, obs.road_m], axis=1)
+
+    def __call__(self, obs, car) -> np.ndarray:
+        xd = self.design_state(obs)
+        per_rule = np.einsum("rkn,bn->brk", self.gains, xd)  # (B,R,4)
+        if self.gains.shape[0] == 1:
+            u = per_rule[:, 0]
+        else:
+            ys = np.einsum("nij,nj->ni", car.T, obs.x[:, 0:3])
+            w = rule_weights(ys - obs.x[:, 3:7], self.membership, self.rules)  # (B,R)
+            u = np.einsum("br,brk->bk", w, per_rule)
+        return np.clip(u, -self.force_limit_n, self.force_limit_n)
