@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
+from suspension.engine import simulate
 from suspension.metrics import metrics, ride_metrics, wk_filter
 from suspension.params import VehicleParams
-from suspension.engine import simulate
 from suspension.road import preset
 
 # ISO 2631-1:1997 Table 3, Wk weighting factors (x1000)

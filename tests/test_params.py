@@ -2,8 +2,7 @@ import math
 
 import pytest
 
-from suspension.params import (ActuatorParams, Config, ParameterError, VehicleParams, load_config,
-                               save_config)
+from suspension.params import ActuatorParams, Config, ParameterError, VehicleParams, load_config, save_config
 
 
 def test_defaults_are_table2():

@@ -2,8 +2,7 @@ import numpy as np
 import pytest
 
 from suspension.params import ParameterError
-from suspension.road import (ISO_CLASSES, BumpRoad, ISO8608Road, ProfileRoad, StepRoad, parse_road,
-                             preset)
+from suspension.road import ISO_CLASSES, BumpRoad, ISO8608Road, ProfileRoad, StepRoad, parse_road, preset
 
 
 def test_bump_shape_and_rear_delay():

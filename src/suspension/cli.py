@@ -10,14 +10,12 @@ import argparse
 import json
 import sys
 import time
-from pathlib import Path
 
 from .params import Config, ParameterError, load_config
 
 __all__ = ["main"]
 
-CONTROLLERS = ("passive", "fuzzy-hinf", "hinf", "lqr", "backstepping")
-INNER = ("ideal", "arc", "backstepping")
+from .controllers import CONTROLLERS, INNER  # noqa: E402  (names only; no heavy imports)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -65,7 +63,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     cfg = _config(args.config)
     road = parse_road(args.road, speed_mps=args.speed, seed=args.seed)
-    controller = make_controller(args.controller, cfg, design_path=args.design)
+    controller = make_controller(args.controller, cfg, design_path=args.design, preset=args.preset)
     inner = make_inner(args.inner, cfg)
     res = simulate(cfg.vehicle, road, controller, inner, duration_s=args.duration, dt_s=args.dt,
                    labels=[args.controller], on_block=_progress("simulate"))
@@ -112,6 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
                    " actuator under ARC (eq. 46) or under backstepping with nominal theta (default: ideal)")
     p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design' (fuzzy-hinf);"
                    " without it a design is computed once and cached")
+    p.add_argument("--preset", choices=("paper", "physical"), default="paper",
+                   help="LMI preset when no --design is given (default: paper, Table 3)")
     p.add_argument("--road", required=True, help="mild | malevolent (1-cos bumps 0.03/0.12 m, 5 m long,"
                    " 10 m/s) | iso8608:A..H | bump:height_m=..,length_m=.. | sine:amplitude_m=..,"
                    "wavelength_m=.. | step:height_m=..,length_m=.. | a CSV file x_m,left_m,right_m")
@@ -128,7 +128,48 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_EXTRA_COMMANDS: list = []
+def cmd_design(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from .synthesis import preset_spec, save_design, synthesize
+
+    cfg = _config(args.config)
+    spec = preset_spec(args.preset, cfg.vehicle, cfg.actuator.force_limit_n)
+    if args.per_rule_lyapunov:
+        spec = replace(spec, common_lyapunov=False)
+    if args.solver:
+        spec = replace(spec, solver=args.solver)
+    sys.stderr.write(f"solving the {args.preset} LMIs ({len(spec.rules)} rules)...\n")
+    design = synthesize(cfg.vehicle, spec)
+    save_design(design, cfg.vehicle, args.out)
+    cert = design.certificate
+    print(f"gamma^2 = {design.gamma ** 2:.6g}  status {design.status}  solve {design.solve_time_s:.2f} s"
+          f"  certified: {'yes' if design.certified else 'NO (' + ', '.join(cert['failed']) + ')'}")
+    for name, chk in cert["checks"].items():
+        fig = chk.get("figure")
+        fig = f"{fig:.4g}" if isinstance(fig, float) else fig
+        print(f"  {'pass' if chk['passed'] else 'FAIL'}  {name}: {fig}  {chk.get('where', '')}")
+    print(f"wrote {args.out}")
+    return 0 if design.certified else 1
+
+
+def _add_design(sub) -> None:
+    p = sub.add_parser("design", help="solve the T-S fuzzy H-infinity LMIs and write design.json",
+                       description="Solve LMIs (26)-(28) for the 16 rules of Table 1, check the result"
+                       " independently (certificate) and write the gains, gamma, Lyapunov matrix,"
+                       " realization and certificate as JSON. Exit 1 if not certified.")
+    _add_common(p)
+    p.add_argument("--preset", choices=("paper", "physical"), default="paper",
+                   help="paper: Table 3 as printed (gamma from filtered road velocity); physical:"
+                   " rattle limit in m, actuator force limit in N, rho from the mild road's energy")
+    p.add_argument("--per-rule-lyapunov", action="store_true",
+                   help="one Q per rule, as the paper writes (PDC blends are then not certified)")
+    p.add_argument("--solver", choices=("CLARABEL", "SCS"), help="SDP solver (default CLARABEL)")
+    p.add_argument("--out", required=True, metavar="FILE", help="design JSON to write")
+    p.set_defaults(func=cmd_design)
+
+
+_EXTRA_COMMANDS: list = [_add_design]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -31,6 +31,7 @@ import hashlib
 import json
 import time
 from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -160,6 +161,15 @@ def _scale(r: Realization) -> _Scaled:
 
 
 # --------------------------------------------------------------------------------- assembly
+class _NumpyBlocks:
+    """``xp`` for numpy assembly: ``bmat`` as ``np.block`` (np.bmat would return np.matrix)."""
+
+    bmat = staticmethod(np.block)
+
+
+_NP = _NumpyBlocks()
+
+
 def _rows(sc: _Scaled, spec: HinfSpec, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Performance rows of one rule: corner acceleration where lambda = 1; where lambda = 0 the
     weighted deflection (per-rule Q) or no row at all (common Q, where the deflection bound is a
@@ -217,14 +227,14 @@ def _lmis_numpy(sc: _Scaled, spec: HinfSpec, rules: np.ndarray, Qs: list[np.ndar
         AQ = sc.A @ Q
         for i in range(4):
             psiQ = rc[i:i + 1] @ Q + rd[i:i + 1] @ Ys[j]
-            out.append((f"(26) rule {j + 1} corner {i + 1}", _hinf_lmi(np, sc, spec, AQ, Q, Ys[j], ts[j], psiQ)))
+            out.append((f"(26) rule {j + 1} corner {i + 1}", _hinf_lmi(_NP, sc, spec, AQ, Q, Ys[j], ts[j], psiQ)))
         for i in range(4):
             if lam[i] == 0 or len(Qs) == 1:  # with a common Q every corner's rattle bound binds
                 out.append((f"(27) rule {j + 1} corner {i + 1}",
-                            _congruence_normalized(_rattle_lmi(np, sc, spec, Q, i, rho), Q)))
+                            _congruence_normalized(_rattle_lmi(_NP, sc, spec, Q, i, rho), Q)))
         for i in range(4):
             out.append((f"(28) rule {j + 1} corner {i + 1}",
-                        _congruence_normalized(_force_lmi(np, sc, spec, Q, Ys[j], i, rho), Q)))
+                        _congruence_normalized(_force_lmi(_NP, sc, spec, Q, Ys[j], i, rho), Q)))
     return out
 
 
@@ -280,18 +290,22 @@ def spec_hash(vehicle: VehicleParams, spec: HinfSpec) -> str:
 
 # --------------------------------------------------------------------------------- solve
 def _cvx_solve(prob, spec: HinfSpec) -> tuple[str, float]:
+    import warnings
+
     import cvxpy as cp
 
     t0 = time.perf_counter()
-    try:
-        if spec.solver == "CLARABEL":
-            prob.solve(solver="CLARABEL", tol_gap_abs=SOLVER_TOL, tol_gap_rel=SOLVER_TOL,
-                       tol_feas=SOLVER_TOL, tol_ktratio=1e-5)
-        else:
-            prob.solve(solver="SCS", eps=SOLVER_TOL, max_iters=100000)
-        status = prob.status
-    except cp.error.SolverError as exc:
-        status = f"solver_error ({str(exc).split('.')[0]})"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": the status says so
+        try:
+            if spec.solver == "CLARABEL":
+                prob.solve(solver="CLARABEL", tol_gap_abs=SOLVER_TOL, tol_gap_rel=SOLVER_TOL,
+                           tol_feas=SOLVER_TOL, tol_ktratio=1e-5)
+            else:
+                prob.solve(solver="SCS", eps=SOLVER_TOL, max_iters=100000)
+            status = prob.status
+        except cp.error.SolverError as exc:
+            status = f"solver_error ({str(exc).split('.')[0]})"
     return status, time.perf_counter() - t0
 
 
@@ -422,7 +436,7 @@ def _per_rule(sc: _Scaled, spec: HinfSpec, rules: np.ndarray, rho: float):
 
 
 def _bisect_rho(sc: _Scaled, spec: HinfSpec, rules: np.ndarray, vehicle: VehicleParams,
-                r: Realization, iterations: list, rel_tol: float = 0.005):
+                r: Realization, iterations: list, rel_tol: float = 0.005, force: bool = True):
     """Smallest gamma^2 (to ``rel_tol``) whose LMIs are feasible with rho = gamma^2/4 * energy.
 
     Then V(x(t)) <= gamma^2/4 * integral |w|^2 <= rho on every road of that energy (eq. 38), so the
@@ -433,7 +447,7 @@ def _bisect_rho(sc: _Scaled, spec: HinfSpec, rules: np.ndarray, vehicle: Vehicle
     def feasible(g2: float):
         nonlocal total
         rho = g2 / 4 * spec.road_energy
-        sol, status, wall = _stage1(sc, spec, rules, rho, fixed_t=g2 / (4 * sc.t0))
+        sol, status, wall = _stage1(sc, spec, rules, rho, fixed_t=g2 / (4 * sc.t0), force=force)
         total += wall
         iterations.append({"gamma_squared": g2, "rho": rho, "feasible": sol is not None, "status": status})
         return sol, rho
@@ -453,9 +467,22 @@ def _bisect_rho(sc: _Scaled, spec: HinfSpec, rules: np.ndarray, vehicle: Vehicle
             break
         lo, hi = hi, hi * 1.5
     if best is None:
-        raise DesignError(f"no gamma^2 up to {hi:.4g} makes the LMIs feasible with rho = gamma^2/4 *"
-                          f" road energy ({spec.road_energy:.4g} m^2/s). "
-                          + diagnose(vehicle, spec, r, hi / 4 * spec.road_energy)["summary"])
+        msg = (f"no gamma^2 up to {hi:.4g} makes the LMIs feasible with rho = gamma^2/4 * road energy"
+               f" ({spec.road_energy:.4g} m^2/s).")
+        if force:  # is the rattle bound alone satisfiable? then the force bound is to blame
+            try:
+                rho_r, _, _ = _bisect_rho(sc, spec, rules, vehicle, r, [], rel_tol=0.05, force=False)
+            except DesignError:
+                raise DesignError(msg + " Diagnosis: the rattle-space bound (27) alone is infeasible"
+                                  " for every gamma; more rattle space (delta) or a road of less"
+                                  " energy is needed.") from None
+            g2 = 4 * rho_r / spec.road_energy
+            d = diagnose(vehicle, spec, r, rho_r, gamma_squared=g2)
+            raise DesignError(msg + f" The rattle bound (27) alone is feasible from gamma^2 ="
+                              f" {g2:.4g}; there " + d["summary"][len("Diagnosis: "):]
+                              .replace("infeasible", "infeasible", 1) + " Diagnosis: the force bound"
+                              " (28) makes them infeasible.")
+        raise DesignError(msg)
     while best[0] - lo > rel_tol * best[0]:
         mid = 0.5 * (lo + best[0])
         sol, rho = feasible(mid)
@@ -631,13 +658,48 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
 
 
 # --------------------------------------------------------------------------------- diagnostics
+def _min_bound(sc: _Scaled, spec: HinfSpec, rules: np.ndarray, rho: float, fixed_t: float | None,
+               field_name: str, rel_tol: float = 0.05) -> float | None:
+    """Smallest ``delta_m`` or ``sigma_n`` that makes the LMIs feasible, by bisection on
+    feasibility problems (minimizing the bound directly is numerically fragile once it binds)."""
+    asked = getattr(spec, field_name)
+
+    def ok(v: float) -> bool:
+        return _stage1(sc, replace(spec, **{field_name: v}), rules, rho, fixed_t=fixed_t)[0] is not None
+
+    if ok(asked):  # feasible as asked: shrink until it is not
+        hi, lo = asked, asked / 4
+        for _ in range(10):
+            if not ok(lo):
+                break
+            hi, lo = lo, lo / 4
+        else:
+            return float(lo)
+    else:  # grow until it is
+        lo, hi = asked, asked * 4
+        for _ in range(10):
+            if ok(hi):
+                break
+            lo, hi = hi, hi * 4
+        else:
+            return None
+    while hi - lo > rel_tol * hi:  # geometric bisection: lo infeasible, hi feasible
+        mid = float(np.sqrt(lo * hi))
+        if ok(mid):
+            hi = mid
+        else:
+            lo = mid
+    return float(hi)
+
+
 def diagnose(vehicle: VehicleParams | None, spec: HinfSpec, realization: Realization | None = None,
-             rho: float | None = None) -> dict[str, Any]:
+             rho: float | None = None, gamma_squared: float | None = None) -> dict[str, Any]:
     """Which family makes the LMIs infeasible, and what bound would restore feasibility.
 
     Drops the rattle (27) and force (28) families in turn (the H-infinity family (26) cannot be
     infeasible through gamma, which is free, only through the saturation sector), and computes the
-    smallest feasible ``delta`` (with (28) kept) and ``sigma`` (with (27) kept).
+    smallest feasible ``delta`` (with (28) kept) and ``sigma`` (with (27) kept). With
+    ``gamma_squared`` given (rho taken from the road), gamma is held there: feasibility problems.
     """
     vehicle = vehicle or VehicleParams()
     r = realization or FullCar(vehicle).design(spec.road_filter_rad_s)
@@ -645,16 +707,18 @@ def diagnose(vehicle: VehicleParams | None, spec: HinfSpec, realization: Realiza
     sc = _scale(r)
     if rho is None:
         rho = spec.rho if spec.rho is not None else spec.road_energy / 4
-    out: dict[str, Any] = {"rho": rho}
-    out["feasible_as_asked"] = _stage1(sc, spec, rules, rho)[0] is not None
-    out["feasible_without_rattle"] = _stage1(sc, spec, rules, rho, rattle=False)[0] is not None
-    out["feasible_without_force"] = _stage1(sc, spec, rules, rho, force=False)[0] is not None
-    out["feasible_stability_only"] = _stage1(sc, spec, rules, rho, hinf=False, rattle=False,
-                                             force=False)[0] is not None
-    sol = _stage1(sc, spec, rules, rho, free="delta")[0]
-    out["min_delta_m"] = float(np.sqrt(sol["bound"])) if sol else None
-    sol = _stage1(sc, spec, rules, rho, free="sigma")[0]
-    out["min_sigma_n"] = float(np.sqrt(sol["bound"]) * sc.su) if sol else None
+    ft = None if gamma_squared is None else gamma_squared / (4 * sc.t0)
+    out: dict[str, Any] = {"rho": rho, "gamma_squared": gamma_squared}
+
+    def ok(**kw) -> bool:
+        return _stage1(sc, spec, rules, rho, fixed_t=ft, **kw)[0] is not None
+
+    out["feasible_as_asked"] = ok()
+    out["feasible_without_rattle"] = ok(rattle=False)
+    out["feasible_without_force"] = ok(force=False)
+    out["feasible_stability_only"] = ok(hinf=False, rattle=False, force=False)
+    out["min_delta_m"] = _min_bound(sc, spec, rules, rho, ft, "delta_m")
+    out["min_sigma_n"] = _min_bound(sc, spec, rules, rho, ft, "sigma_n")
     parts = []
     if out["feasible_as_asked"]:
         parts.append("feasible as asked")
@@ -674,3 +738,72 @@ def diagnose(vehicle: VehicleParams | None, spec: HinfSpec, realization: Realiza
         parts.append(f"smallest feasible sigma = {out['min_sigma_n']:.4g} N (asked {spec.sigma_n:g} N)")
     out["summary"] = "Diagnosis: " + "; ".join(parts) + "."
     return out
+
+
+# --------------------------------------------------------------------------------- files
+_DESIGN_KEYS = ("states", "A", "B_u", "B_w", "C_accel", "D_accel", "rules", "gains", "gamma",
+                "lyapunov", "solver", "status", "solve_time_s", "certificate", "preset")
+
+
+def save_design(design: Design, vehicle: VehicleParams, path: str | Path) -> None:
+    """Write the design JSON atomically."""
+    from .outputs import atomic_write_text
+
+    atomic_write_text(path, json.dumps(design.to_json(vehicle), indent=1) + "\n")
+
+
+def load_design(path: str | Path) -> dict[str, Any]:
+    """Read and check a design file; returns its dict with ``gains`` as an array (R, 4, n)."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except OSError as exc:
+        raise DesignError(f"design file {str(path)!r}: cannot be read ({exc.strerror})") from None
+    except json.JSONDecodeError as exc:
+        raise DesignError(f"design file {str(path)!r}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    if not isinstance(data, dict):
+        raise DesignError(f"design file {str(path)!r}: must hold a JSON object")
+    missing = [k for k in _DESIGN_KEYS if k not in data]
+    if missing:
+        raise DesignError(f"design file {str(path)!r}: missing key {missing[0]!r}")
+    try:
+        gains = np.asarray(data["gains"], dtype=float)
+        rules = np.asarray(data["rules"], dtype=float)
+    except (TypeError, ValueError):
+        raise DesignError(f"design file {str(path)!r}: gains and rules must be numeric arrays") from None
+    n = len(data["states"])
+    if gains.ndim != 3 or gains.shape[1:] != (4, n) or rules.shape != (gains.shape[0], 4):
+        raise DesignError(f"design file {str(path)!r}: gains must have shape (rules, 4, {n}) matching"
+                          f" {len(rules)} rules, got {list(gains.shape)}")
+    if n not in (14, 18):
+        raise DesignError(f"design file {str(path)!r}: {n} states; a controller needs 14 or 18")
+    if not np.all(np.isfinite(gains)):
+        raise DesignError(f"design file {str(path)!r}: gains contain NaN or inf")
+    if not data.get("certificate", {}).get("certified", False):
+        failed = data.get("certificate", {}).get("failed", ["unknown"])
+        raise DesignError(f"design file {str(path)!r}: not certified (failed: {', '.join(failed)});"
+                          " an uncertified design is never used")
+    data["gains"] = gains
+    data["rules"] = rules
+    return data
+
+
+def cache_dir() -> Path:
+    """Where computed designs are cached: ``$SUSPENSION_CACHE`` or ``~/.cache/suspension``."""
+    import os
+
+    return Path(os.environ.get("SUSPENSION_CACHE", Path.home() / ".cache" / "suspension"))
+
+
+def cached_design(vehicle: VehicleParams, spec: HinfSpec, on_solve=None) -> dict[str, Any]:
+    """Load the design for (vehicle, spec) from the cache, computing and storing it once."""
+    path = cache_dir() / f"design-{spec.name}-{spec_hash(vehicle, spec)}.json"
+    if not path.exists():
+        if on_solve is not None:
+            on_solve(spec)
+        design = synthesize(vehicle, spec)
+        if not design.certified:
+            raise DesignError(f"the {spec.name} design is not certified (failed:"
+                              f" {', '.join(design.certificate['failed'])}); it is not used")
+        save_design(design, vehicle, path)
+    return load_design(path)

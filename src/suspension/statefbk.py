@@ -1,0 +1,45 @@
+"""Linear state-feedback baselines on the same machinery: LQR and single-rule constrained H-inf."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from .fuzzy import PDCController
+from .params import VehicleParams
+from .plant import FullCar
+from .synthesis import HinfSpec
+
+__all__ = ["lqr_gain", "LQR_WEIGHTS", "single_rule_spec"]
+
+# Cost: integral of sum_i accel_i^2 + (defl_i / 0.01 m)^2 + (u_i / 1 kN)^2, in (m/s^2)^2 units.
+LQR_WEIGHTS = {"accel": 1.0, "deflection_ref_m": 0.01, "force_ref_n": 1000.0}
+
+
+def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) -> np.ndarray:
+    """LQR gain ``u = K x`` (4 x 14) on the minimal realization, via python-control.
+
+    The cost weights the corner accelerations (``C x + D u``, so with cross terms), the
+    deflections against ``deflection_ref_m`` and the forces against ``force_ref_n``.
+    """
+    import control
+
+    w = {**LQR_WEIGHTS, **(weights or {})}
+    m = FullCar(vehicle).minimal
+    C, D, Cd = m.C_accel, m.D_accel, m.C_deflection
+    Q = w["accel"] * C.T @ C + Cd.T @ Cd / w["deflection_ref_m"] ** 2
+    R = w["accel"] * D.T @ D + np.eye(4) / w["force_ref_n"] ** 2
+    N = w["accel"] * C.T @ D
+    K, _, _ = control.lqr(m.A, m.B_u, Q, R, N)
+    return -np.asarray(K)
+
+
+def single_rule_spec(spec: HinfSpec) -> HinfSpec:
+    """One rule weighting every corner's acceleration, with every rattle and force bound: the
+    constrained H-infinity design in the style of Chen & Guo (2005)."""
+    return replace(spec, name=f"{spec.name}-single", rules=((1, 1, 1, 1),))
+
+
+def lqr_controller(vehicle: VehicleParams, force_limit_n: float) -> PDCController:
+    return PDCController(lqr_gain(vehicle)[None], None, force_limit_n, rules=np.ones((1, 4)), name="lqr")
