@@ -33,7 +33,7 @@ def _progress(label: str):
 
     def cb(done: int, total: int) -> None:
         if time.perf_counter() - start > 1.0 or done == total:
-            sys.stderr.write(f"\r{label}: {100 * done / total:5.1f}% ({time.perf_counter() - start:.1f} s)")
+            sys.stderr.write(f"\r{label}: {100 * done // total:3d}% ({time.perf_counter() - start:.1f} s)")
             if done == total:
                 sys.stderr.write("\n")
             sys.stderr.flush()
@@ -169,7 +169,83 @@ def _add_design(sub) -> None:
     p.set_defaults(func=cmd_design)
 
 
-_EXTRA_COMMANDS: list = [_add_design]
+def cmd_inner_loop(args: argparse.Namespace) -> int:
+    from .controllers import make_controller
+    from .innerloop import frequency_response, tracking_study
+    from .outputs import atomic_dir, write_json
+    from .plots import plot_bode, plot_lines
+
+    cfg = _config(args.config)
+    if args.analysis == "tracking":
+        if not args.theta_factor > 0:
+            raise ParameterError(f"--theta-factor = {args.theta_factor!r}: must be > 0")
+        ctrl = make_controller(args.controller, cfg, preset=args.preset)
+        out = tracking_study(cfg, ctrl, theta_factor=args.theta_factor, road=args.road,
+                             duration_s=args.duration)
+        with atomic_dir(args.out) as tmp:
+            runs = out["runs"]
+            t = runs["arc"].time_s
+            cols = {"time_s": t, "force_desired_FR": runs["arc"]["force_desired"][:, 0, 0]}
+            for law, res in runs.items():
+                cols[f"force_{law}_FR"] = res["force"][:, 0, 0]
+                cols[f"force_filtered_{law}_FR"] = res["force_filtered"][:, 0, 0]
+            _write_columns(tmp / "tracking.csv", cols)
+            write_json(tmp / "tracking.json", {"theta_factor": args.theta_factor, "road": args.road,
+                                               "errors": out["errors"]})
+            plot_lines(t, [{"desired": cols["force_desired_FR"], law: cols[f"force_{law}_FR"]}
+                           for law in runs], [f"{law}, theta = {args.theta_factor:g} x nominal (FR)"
+                                              for law in runs], "N", tmp / "tracking.png")
+        for law, e in out["errors"].items():
+            print(f"{law:>12}: RMS error {e['rms_error_filtered_n']:.2f} N against the filtered command,"
+                  f" {e['rms_error_n']:.2f} N against the desired force")
+    else:
+        masses = [float(m) for m in args.masses.split(",")]
+        if any(not m > 0 for m in masses):
+            raise ParameterError(f"--masses = {args.masses!r}: every mass must be > 0 kg")
+        fr = frequency_response(cfg, masses_kg=masses, law=args.law)
+        with atomic_dir(args.out) as tmp:
+            cols = {"freq_hz": fr["freq_hz"]}
+            for label, (mag, ph) in fr["curves"].items():
+                key = label.replace("m = ", "").replace(" kg", "kg")
+                cols[f"magnitude_db_{key}"] = mag
+                cols[f"phase_deg_{key}"] = ph
+            _write_columns(tmp / "frequency.csv", cols)
+            plot_bode(fr["freq_hz"], fr["curves"], tmp / "bode.png",
+                      title=f"desired -> actual force, {args.law}")
+        for label, (mag, ph) in fr["curves"].items():
+            print(f"{label}: magnitude {mag.min():+.2f} .. {mag.max():+.2f} dB, phase down to {ph.min():.1f} deg")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _write_columns(path, cols) -> None:
+    import numpy as np
+
+    keys = list(cols)
+    rows = np.column_stack([cols[k] for k in keys])
+    path.write_text(",".join(keys) + "\n" + "\n".join(",".join(repr(float(v)) for v in r) for r in rows) + "\n")
+
+
+def _add_inner_loop(sub) -> None:
+    p = sub.add_parser("inner-loop", help="inner-loop analyses: tracking (Fig. 6), frequency (Fig. 7)",
+                       description="tracking: ARC against backstepping when the plant's theta is"
+                       " --theta-factor times nominal, with the T-S fuzzy outer loop on --road; writes"
+                       " tracking.csv/.json/.png. frequency: desired -> actual force by sine sweep"
+                       " 0.1-10 Hz for each sprung mass; writes frequency.csv and bode.png.")
+    p.add_argument("analysis", choices=("tracking", "frequency"))
+    _add_common(p)
+    p.add_argument("--theta-factor", type=float, default=1.4, help="plant theta / nominal (default 1.4)")
+    p.add_argument("--road", default="malevolent", choices=("mild", "malevolent"), help="tracking road")
+    p.add_argument("--controller", default="fuzzy-hinf", choices=CONTROLLERS, help="outer loop for tracking")
+    p.add_argument("--preset", default="paper", choices=("paper", "physical"))
+    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="tracking run, s")
+    p.add_argument("--masses", default="1300,1500", help="sprung masses in kg for frequency (default 1300,1500)")
+    p.add_argument("--law", default="arc", choices=("arc", "backstepping"), help="inner law for frequency")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.set_defaults(func=cmd_inner_loop)
+
+
+_EXTRA_COMMANDS: list = [_add_design, _add_inner_loop]
 
 
 def main(argv: list[str] | None = None) -> int:

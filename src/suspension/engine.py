@@ -101,7 +101,8 @@ class InnerLoop(Protocol):
     def force(self, s: np.ndarray) -> np.ndarray: ...
     def derivative(self, s: np.ndarray, f_desired: np.ndarray, rel_vel: np.ndarray,
                    rel_acc: np.ndarray) -> np.ndarray: ...
-    def signals(self, s: np.ndarray, f_desired: np.ndarray, rel_vel: np.ndarray) -> dict[str, np.ndarray]: ...
+    def signals(self, s: np.ndarray, f_desired: np.ndarray, rel_vel: np.ndarray,
+                rel_acc: np.ndarray) -> dict[str, np.ndarray]: ...
 
 
 class PassiveController:
@@ -131,7 +132,7 @@ class IdealActuator:
     def derivative(self, s, f_desired, rel_vel, rel_acc):
         return np.zeros_like(s)
 
-    def signals(self, s, f_desired, rel_vel):
+    def signals(self, s, f_desired, rel_vel, rel_acc):
         return {}
 
 
@@ -198,6 +199,7 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
 
     x = np.zeros((n, 14))
     s = inner.initial_state(n)
+    project = getattr(inner, "project", None)  # e.g. keep an adapted parameter in its bounds
     rec: dict[str, np.ndarray] = {}
 
     def rhs(x: np.ndarray, s: np.ndarray, u_des: np.ndarray, y0: np.ndarray):
@@ -225,7 +227,8 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
             obs = Observation(float(time[k]), x, y0, vel[j, 0], force_now)
             u_des = np.asarray(controller(obs, car), dtype=float)
             k1x, k1s, f, u = rhs(x, s, u_des, y0)
-            _record(rec, k, n_steps + 1, f, u, u_des, y0, x, inner.signals(s, u_des, f["deflection_rate"]))
+            _record(rec, k, n_steps + 1, f, u, u_des, y0, x,
+                    inner.signals(s, u_des, f["deflection_rate"], f["ysdd"] - f["zudd"]))
             if k == n_steps:
                 break
             h = dt_s
@@ -234,6 +237,8 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
             k4x, k4s, _, _ = rhs(x + h * k3x, s + h * k3s, u_des, y01)
             x = x + (h / 6.0) * (k1x + 2 * k2x + 2 * k3x + k4x)
             s = s + (h / 6.0) * (k1s + 2 * k2s + 2 * k3s + k4s)
+            if project is not None:
+                s = project(s)
             u_prev = u_des
         if on_block is not None:
             on_block(b1, n_steps + 1)

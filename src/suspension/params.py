@@ -209,8 +209,9 @@ class ArcParams(_Params):
         10.0, "1/s", "adaptation rate on the normalized parameter theta/theta_nominal with forces"
         " normalized by force_ref_n (Table 3's 10; see docs/assumptions.md)", strict=False)
     epsilon1: float = _p(
-        2.0e5, "N^2/s", "robust-term bound epsilon_1 of Lemma 3: V' <= -c1 Z^2 + epsilon_1"
-        " (paper: not given; chosen so the robust gain stays within the RK4 step's stability)")
+        2.0e6, "N^2/s", "robust-term bound epsilon_1 of Lemma 3: V' <= -c1 Z^2 + epsilon_1"
+        " (paper: not given; chosen so the robust gain stays inside RK4's stability at 1 kHz and the"
+        " spool does not saturate on the malevolent road: |Z| <= sqrt(eps1/c1) = 141 N)")
     force_ref_n: float = _p(10000.0, "N", "force scale of the adaptation normalization (sigma)")
 
 

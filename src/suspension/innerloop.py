@@ -1,0 +1,93 @@
+"""Inner-loop analyses: force tracking under a wrong theta (the paper's Fig. 6) and the
+desired -> actual force frequency response by sine-sweep simulation (Fig. 7)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from .actuator import HydraulicInnerLoop
+from .engine import CarBatch, Observation, simulate
+from .params import Config
+from .results import Results
+from .road import BumpRoad, preset
+
+__all__ = ["SineForce", "tracking_study", "frequency_response", "fit_sine"]
+
+
+class SineForce:
+    """Outer 'controller' commanding ``amplitude sin(2 pi f t)`` at all four corners, with one
+    frequency per scenario of the batch."""
+
+    name = "sine"
+
+    def __init__(self, freq_hz: np.ndarray, amplitude_n: float) -> None:
+        self.freq_hz = np.asarray(freq_hz, dtype=float)
+        self.amplitude_n = amplitude_n
+
+    def __call__(self, obs: Observation, car: CarBatch) -> np.ndarray:
+        u = self.amplitude_n * np.sin(2 * np.pi * self.freq_hz * obs.t)
+        return np.repeat(u[:, None], 4, axis=1)
+
+
+def _errors(res: Results, i: int = 0) -> dict[str, float]:
+    e = res["force"][:, i] - res["force_desired"][:, i]
+    ef = res["force"][:, i] - res["force_filtered"][:, i]
+    return {"rms_error_n": float(np.sqrt(np.mean(e ** 2))), "peak_error_n": float(np.abs(e).max()),
+            "rms_error_filtered_n": float(np.sqrt(np.mean(ef ** 2))),
+            "peak_error_filtered_n": float(np.abs(ef).max()),
+            "rms_desired_n": float(np.sqrt(np.mean(res["force_desired"][:, i] ** 2)))}
+
+
+def tracking_study(cfg: Config, controller, theta_factor: float = 1.4, road: str = "mild",
+                   duration_s: float = 3.0, dt_s: float = 1e-3) -> dict[str, Any]:
+    """ARC against backstepping force tracking when the plant's theta is ``theta_factor`` times
+    the nominal one both are designed with. Errors over all corners: actual minus desired force,
+    and actual minus the filtered command the inner loop tracks."""
+    act = replace(cfg.actuator, theta=cfg.actuator.theta_nominal * theta_factor)
+    out: dict[str, Any] = {"theta_factor": theta_factor, "road": road, "runs": {}, "errors": {}}
+    for law in ("backstepping", "arc"):
+        res = simulate(cfg.vehicle, preset(road), controller, HydraulicInnerLoop(act, cfg.arc, law),
+                       duration_s=duration_s, dt_s=dt_s, labels=[law])
+        out["runs"][law] = res
+        out["errors"][law] = _errors(res)
+    return out
+
+
+def fit_sine(t: np.ndarray, y: np.ndarray, freq_hz: float) -> complex:
+    """Least-squares phasor of ``y`` at ``freq_hz`` (with an offset): ``y ~ Re(P e^{i w t}) + c``."""
+    w = 2 * np.pi * freq_hz
+    M = np.column_stack([np.cos(w * t), -np.sin(w * t), np.ones_like(t)])
+    a, b, _ = np.linalg.lstsq(M, y, rcond=None)[0]
+    return complex(a, b)
+
+
+def frequency_response(cfg: Config, masses_kg=(1300.0, 1500.0), freqs_hz=None, law: str = "arc",
+                       amplitude_n: float = 1000.0, dt_s: float = 1e-3, settle_s: float = 3.0,
+                       periods: int = 2) -> dict[str, Any]:
+    """Desired -> actual force of the whole nonlinear loop (car on a flat road, hydraulic actuator
+    under ``law``), by simulating one sine per frequency and mass in one batch and fitting the
+    last ``periods`` whole periods. Returns magnitude (dB) and phase (deg) per mass."""
+    freqs = np.logspace(-1, 1, 11) if freqs_hz is None else np.asarray(freqs_hz, dtype=float)
+    vehicles = [replace(cfg.vehicle, sprung_mass_kg=float(m)) for m in masses_kg for _ in freqs]
+    f_all = np.tile(freqs, len(masses_kg))
+    duration = settle_s + periods / freqs.min()
+    flat = BumpRoad(0.0)
+    res = simulate(vehicles, flat, SineForce(f_all, amplitude_n), HydraulicInnerLoop(cfg.actuator, cfg.arc, law),
+                   duration_s=duration, dt_s=dt_s)
+    t = res.time_s
+    mag = np.empty(f_all.size)
+    ph = np.empty(f_all.size)
+    for k, f in enumerate(f_all):
+        sel = t >= t[-1] - periods / f
+        pd = fit_sine(t[sel], res["force_desired"][sel, k, 0], f)
+        pa = fit_sine(t[sel], res["force"][sel, k, 0], f)
+        h = pa / pd
+        mag[k] = 20 * np.log10(abs(h))
+        ph[k] = np.degrees(np.angle(h))
+    n = freqs.size
+    return {"freq_hz": freqs, "law": law, "amplitude_n": amplitude_n,
+            "curves": {f"m = {m:g} kg": (mag[i * n:(i + 1) * n], ph[i * n:(i + 1) * n])
+                       for i, m in enumerate(masses_kg)}}

@@ -1,0 +1,129 @@
+"""Hydraulic actuator and inner loops: tracking, robustness to theta, bounds, refusals."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from suspension import Config, preset
+from suspension.actuator import HydraulicInnerLoop
+from suspension.controllers import make_controller
+from suspension.engine import simulate
+from suspension.innerloop import SineForce, fit_sine, frequency_response, tracking_study
+from suspension.params import ActuatorParams, ArcParams, ParameterError, VehicleParams
+from suspension.road import BumpRoad
+
+
+@pytest.fixture(autouse=True)
+def _cache(tmp_path_factory, monkeypatch):
+    monkeypatch.setenv("SUSPENSION_CACHE", str(tmp_path_factory.getbasetemp() / "design-cache"))
+
+
+def test_open_valve_matches_merritt_closed_form():
+    # Spool fixed open, piston still: F' = theta q2 x sqrt(Ps - F/A)  =>  closed-form F(t).
+    p = ActuatorParams()
+    inner = HydraulicInnerLoop(p, ArcParams(), "backstepping")
+    x, a, ps = 2e-4, p.piston_area_m2, p.supply_pressure_pa
+    k = p.theta * p.q2 * x
+    # sqrt(Ps - F/A) = u: du/dt = -k/(2A) => u = sqrt(Ps) - k t /(2A)
+    t = 0.01
+    expected = a * (ps - (np.sqrt(ps) - k * t / (2 * a)) ** 2)
+    s = inner.initial_state(1)
+    dt = 1e-6
+    for _ in range(int(t / dt)):
+        fa = s[:, 0:4]
+        head = np.maximum(ps - fa / a, 0)
+        s[:, 0:4] = fa + dt * k * np.sqrt(head)  # the same model term the inner loop integrates
+    got = s[0, 0]
+    # the derivative the class computes agrees with the model at that state
+    inner._spool_command = lambda g, fa: np.full_like(fa, x)  # hold the spool at x
+    d = inner.derivative(s, np.zeros((1, 4)), np.zeros((1, 4)), np.zeros((1, 4)))
+    assert d[0, 0] == pytest.approx(k * np.sqrt(ps - got / a), rel=1e-12)
+    assert got == pytest.approx(expected, rel=1e-4)
+
+
+def test_exact_theta_smooth_force_tracks_within_bound():
+    cfg = Config()
+    ctrl = SineForce(np.array([2.0]), 2000.0)
+    res = simulate(cfg.vehicle, BumpRoad(0.0), ctrl, HydraulicInnerLoop(cfg.actuator, cfg.arc, "arc"),
+                   duration_s=3.0)
+    e = res["force"][:, 0] - res["force_filtered"][:, 0]
+    print("ARC, exact theta, 2 kN 2 Hz sine: peak error", np.abs(e).max(), "N")
+    assert np.abs(e).max() < 1.0  # < 0.05 % of the amplitude, and far inside sqrt(eps1/c1)
+    assert np.sqrt(cfg.arc.epsilon1 / cfg.arc.c1) > 100
+
+
+def test_arc_beats_backstepping_under_1p4_theta():
+    cfg = Config()
+    out = tracking_study(cfg, make_controller("fuzzy-hinf", cfg), theta_factor=1.4, road="malevolent")
+    arc, bs = out["errors"]["arc"], out["errors"]["backstepping"]
+    print("RMS error vs filtered command: ARC", arc["rms_error_filtered_n"], "backstepping",
+          bs["rms_error_filtered_n"])
+    print("RMS error vs desired force:    ARC", arc["rms_error_n"], "backstepping", bs["rms_error_n"])
+    assert arc["rms_error_filtered_n"] < 0.5 * bs["rms_error_filtered_n"]
+    # What holds instead against the unfiltered desired force (command-filter lag included):
+    # backstepping's faster-than-modelled actuator partly cancels the filter lag (docs/assumptions.md).
+    assert bs["rms_error_n"] < arc["rms_error_n"]
+
+
+@settings(max_examples=12, deadline=None)
+@given(amp=st.floats(500, 12000), freq=st.floats(0.3, 12.0), theta=st.floats(0.5, 1.6),
+       r0=st.floats(0.6, 1.39), f0=st.floats(-3000, 3000))
+def test_theta_hat_stays_in_bounds(amp, freq, theta, r0, f0):
+    p = ActuatorParams(theta=3.79e11 * theta)
+    inner = HydraulicInnerLoop(p, ArcParams(eta=1e4), "arc")  # fast adaptation: hit the bounds
+    orig = inner.initial_state
+
+    def init(n):
+        s = orig(n)
+        s[:, 12:16] = r0
+        s[:, 0:4] = f0
+        return s
+    inner.initial_state = init
+    res = simulate(VehicleParams(), preset("malevolent"), SineForce(np.array([freq]), amp), inner, duration_s=1.0)
+    th = res["theta_hat"]
+    assert np.all(th >= p.theta_min) and np.all(th <= p.theta_max)
+    assert np.all(np.isfinite(res["force"]))
+
+
+def test_no_pressure_above_supply_or_nan_at_spool_saturation():
+    p = ActuatorParams(spool_limit_m=5e-5)  # a small valve saturates constantly
+    inner = HydraulicInnerLoop(p, ArcParams(), "arc")
+    res = simulate(VehicleParams(), preset("malevolent"), SineForce(np.array([5.0]), 20000.0), inner,
+                   duration_s=2.0)
+    f = res["force"]
+    assert np.all(np.isfinite(f))
+    assert np.abs(f).max() <= p.pressure_margin * p.supply_pressure_pa * p.piston_area_m2 * (1 + 1e-12)
+    assert np.abs(res["spool"]).max() <= p.spool_limit_m
+
+
+def test_frequency_response_flat_over_band():
+    fr = frequency_response(Config(), freqs_hz=[0.1, 1.0, 10.0], periods=1, settle_s=2.0)
+    for label, (mag, ph) in fr["curves"].items():
+        print(label, "magnitude dB", mag, "phase deg", ph)
+        assert np.all(np.abs(mag) < 1.0)
+        assert np.all(ph > -30) and np.all(ph <= 1)
+
+
+def test_fit_sine_recovers_phasor():
+    t = np.linspace(0, 2, 2001)
+    y = 3 * np.cos(2 * np.pi * 1.5 * t + 0.4) + 0.2
+    assert fit_sine(t, y, 1.5) == pytest.approx(3 * np.exp(0.4j), rel=1e-9)
+
+
+@pytest.mark.parametrize("kw,needle", [
+    ({"theta_min": 6e11}, "theta_min"),
+    ({"supply_pressure_pa": -1.0}, "supply_pressure_pa"),
+    ({"piston_area_m2": 0.0}, "piston_area_m2"),
+    ({"spool_limit_m": 0.0}, "spool_limit_m"),
+])
+def test_bad_actuator_parameters(kw, needle):
+    with pytest.raises(ParameterError, match=needle):
+        ActuatorParams(**kw)
+
+
+def test_bad_gains():
+    with pytest.raises(ParameterError, match="arc.c1"):
+        ArcParams(c1=-1.0)
+    with pytest.raises(ParameterError, match="arc.eta"):
+        ArcParams(eta=-1.0)
