@@ -245,7 +245,31 @@ def _add_inner_loop(sub) -> None:
     p.set_defaults(func=cmd_inner_loop)
 
 
-_EXTRA_COMMANDS: list = [_add_design, _add_inner_loop]
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    cfg = _config(args.config)
+    rep = reproduce(cfg, args.out, quick=args.quick, design_path=args.design,
+                    progress=lambda m: print(m, flush=True))
+    held = sum(c["holds"] for c in rep.claims)
+    print(f"{held} of {len(rep.claims)} of the paper's claims hold here; see {args.out}/report.md")
+    return 0
+
+
+def _add_reproduce(sub) -> None:
+    p = sub.add_parser("reproduce", help="the paper's comparison, figures and report in one run",
+                       description="Design the T-S fuzzy H-infinity controller (paper preset, cached),"
+                       " simulate passive, backstepping + ARC and T-S fuzzy + ARC on the mild and"
+                       " malevolent bumps, run the inner-loop studies, and write fig3-fig7.png,"
+                       " metrics.csv/.md, claims.json, report.md and a self-contained report.html.")
+    _add_common(p)
+    p.add_argument("--out", default="results/paper", metavar="DIR", help="output folder (default results/paper)")
+    p.add_argument("--design", metavar="FILE", help="use this design.json instead of the cached design")
+    p.add_argument("--quick", action="store_true", help="3-point frequency response (for tests)")
+    p.set_defaults(func=cmd_reproduce)
+
+
+_EXTRA_COMMANDS: list = [_add_design, _add_inner_loop, _add_reproduce]
 
 
 def main(argv: list[str] | None = None) -> int:

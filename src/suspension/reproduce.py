@@ -1,0 +1,344 @@
+"""``suspension reproduce``: the paper's Section 5 in one run.
+
+Passive, backstepping + ARC and T-S fuzzy H-infinity + ARC on the mild and malevolent bumps;
+inner-loop tracking under 1.4 theta (Fig. 6) and the inner loop's frequency response (Fig. 7);
+metrics, the paper's claims judged by stated criteria, and a report. Every number in the report
+is computed here; nothing is typed in.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import io
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .backstepping import BacksteppingController
+from .controllers import fuzzy_controller, make_inner
+from .engine import PassiveController, simulate
+from .innerloop import frequency_response, tracking_study
+from .metrics import metrics
+from .outputs import atomic_dir
+from .params import CORNERS, Config
+from .plots import PANELS, plot_bode, plot_forces, plot_lines, plot_panels
+from .results import Results
+from .road import preset
+
+__all__ = ["reproduce", "Reproduction", "METRIC_COLUMNS"]
+
+SYSTEMS = ("passive", "backstepping", "T-S fuzzy H∞")
+ROADS = ("mild", "malevolent")
+PAPER_GAMMA2 = 333.0  # Table 3
+SIMILAR = 1.25  # "almost the same" / "as large as": within this factor
+CONSIDERABLY = 0.75  # "considerably smaller": at most this fraction
+
+# (column, metric key, unit)
+METRIC_COLUMNS = (
+    ("rms_accel_FR", "rms_body_accel_FR", "m/s²"), ("peak_accel_FR", "peak_body_accel_FR", "m/s²"),
+    ("wk_rms_accel_FR", "wk_rms_body_accel_FR", "m/s²"),
+    ("rms_deflection_FR", "rms_deflection_FR", "m"), ("peak_deflection_FR", "peak_deflection_FR", "m"),
+    ("rms_tyre_deflection_FR", "rms_tyre_deflection_FR", "m"),
+    ("peak_tyre_deflection_FR", "peak_tyre_deflection_FR", "m"),
+    ("rms_heave_accel", "rms_heave_accel", "m/s²"), ("peak_heave_accel", "peak_heave_accel", "m/s²"),
+    ("rms_pitch_accel", "rms_pitch_accel", "rad/s²"), ("peak_pitch_accel", "peak_pitch_accel", "rad/s²"),
+    ("rms_roll_accel", "rms_roll_accel", "rad/s²"), ("peak_roll_accel", "peak_roll_accel", "rad/s²"),
+    ("peak_deflection_ratio", "peak_deflection_ratio_max", "-"),
+    ("bumpstop_contacts", "bumpstop_contacts_total", "-"),
+    ("dynamic_tyre_load_FR", "dynamic_tyre_load_ratio_FR", "-"),
+    ("force_rms_FR", "force_rms_FR", "N"), ("force_peak_FR", "force_peak_FR", "N"),
+    ("actuator_energy", "actuator_energy_j_total", "J"),
+)
+
+
+@dataclass
+class Reproduction:
+    """Everything the run computed (also returned to the caller and tests)."""
+
+    design: dict[str, Any]
+    runs: dict[str, dict[str, Results]]
+    table: list[dict[str, Any]]
+    claims: list[dict[str, Any]]
+    tracking: dict[str, Any]
+    frequency: dict[str, Any]
+    figures: dict[str, list[str]] = field(default_factory=dict)
+
+
+def _metrics(res: Results) -> dict[str, Any]:
+    m = metrics(res)
+    m["peak_deflection_ratio_max"] = max(m[f"peak_deflection_ratio_{c}"] for c in CORNERS)
+    return m
+
+
+def _table(runs: dict[str, dict[str, Results]]) -> list[dict[str, Any]]:
+    rows = []
+    for road in ROADS:
+        ms = {s: _metrics(runs[road][s]) for s in SYSTEMS}
+        for s in SYSTEMS:
+            row: dict[str, Any] = {"system": s, "road": road}
+            for col, key, _ in METRIC_COLUMNS:
+                v = ms[s][key]
+                row[col] = v
+                base = ms["passive"][key]
+                row[f"{col}_change_pct"] = (100.0 * (v - base) / base) if (s != "passive" and base) else None
+            rows.append(row)
+    return rows
+
+
+def _row(table, system: str, road: str) -> dict[str, Any]:
+    return next(r for r in table if r["system"] == system and r["road"] == road)
+
+
+def _claims(table, tracking, frequency, design) -> list[dict[str, Any]]:
+    ts, bs, ps = SYSTEMS[2], SYSTEMS[1], SYSTEMS[0]
+    g = lambda s, r, k: _row(table, s, r)[k]  # noqa: E731
+    out = []
+
+    def claim(cid, text, criterion, numbers, holds):
+        out.append({"id": cid, "claim": text, "criterion": criterion, "numbers": numbers, "holds": bool(holds)})
+
+    a_ts, a_bs, a_p = (g(s, "mild", "rms_accel_FR") for s in (ts, bs, ps))
+    ratio = max(a_ts, a_bs) / min(a_ts, a_bs)
+    claim("C1", "Mild road: T-S fuzzy performs almost the same as backstepping in acceleration, both"
+          " better than passive (Fig. 3a)",
+          f"RMS FR acceleration of both actives below passive, and within a factor {SIMILAR} of each other",
+          f"RMS FR accel: T-S {a_ts:.3f}, backstepping {a_bs:.3f}, passive {a_p:.3f} m/s² (ratio {ratio:.3f})",
+          a_ts < a_p and a_bs < a_p and ratio <= SIMILAR)
+    claim("C1b", "Mild road: both actives better than passive (the second half of C1 alone)",
+          "RMS FR acceleration of both actives below passive",
+          f"T-S {a_ts:.3f}, backstepping {a_bs:.3f}, passive {a_p:.3f} m/s²", a_ts < a_p and a_bs < a_p)
+    c_ts, c_bs, c_p = (g(s, "malevolent", "bumpstop_contacts") for s in (ts, bs, ps))
+    r_ts, r_bs, r_p = (g(s, "malevolent", "peak_deflection_ratio") for s in (ts, bs, ps))
+    claim("C2", "Malevolent road: both actives keep the suspension off the limit, passive hits it (Fig. 4b)",
+          "no bump-stop contact for either active, at least one for passive",
+          f"contacts: T-S {c_ts}, backstepping {c_bs}, passive {c_p}; peak |deflection|/limit: T-S"
+          f" {r_ts:.2f}, backstepping {r_bs:.2f}, passive {r_p:.2f}",
+          c_ts == 0 and c_bs == 0 and c_p > 0)
+    t_ts = [g(ts, r, "dynamic_tyre_load_FR") for r in ROADS]
+    t_bs = [g(bs, r, "dynamic_tyre_load_FR") for r in ROADS]
+    claim("C3", "Road holding of T-S fuzzy is not as good as backstepping's (Fig. 3c, 4c)",
+          "dynamic tyre load ratio (RMS dynamic load / static load, FR) of T-S above backstepping's on both roads",
+          f"mild: T-S {t_ts[0]:.3f}, backstepping {t_bs[0]:.3f}; malevolent: T-S {t_ts[1]:.3f},"
+          f" backstepping {t_bs[1]:.3f}", all(a > b for a, b in zip(t_ts, t_bs, strict=True)))
+    f_ts, f_bs = g(ts, "mild", "force_rms_FR"), g(bs, "mild", "force_rms_FR")
+    fr = max(f_ts, f_bs) / min(f_ts, f_bs)
+    claim("C4", "Mild road: backstepping's force is as large as T-S fuzzy's (Fig. 5a)",
+          f"RMS FR force within a factor {SIMILAR} of each other",
+          f"RMS FR force: T-S {f_ts:.0f} N, backstepping {f_bs:.0f} N (ratio {fr:.3f})", fr <= SIMILAR)
+    fm_ts, fm_bs = g(ts, "malevolent", "force_rms_FR"), g(bs, "malevolent", "force_rms_FR")
+    pk_ts, pk_bs = g(ts, "malevolent", "force_peak_FR"), g(bs, "malevolent", "force_peak_FR")
+    e_ts, e_bs = g(ts, "malevolent", "actuator_energy"), g(bs, "malevolent", "actuator_energy")
+    claim("C5", "Malevolent road: T-S fuzzy keeps a considerably smaller force than backstepping while"
+          " keeping the suspension off the limit (Fig. 5b)",
+          f"RMS FR force of T-S at most {CONSIDERABLY:.0%} of backstepping's, and no bump-stop contact for T-S",
+          f"RMS FR force: T-S {fm_ts:.0f} N, backstepping {fm_bs:.0f} N ({fm_ts / fm_bs:.0%}); peak: T-S"
+          f" {pk_ts:.0f}, backstepping {pk_bs:.0f} N; actuator energy: T-S {e_ts:.0f} J, backstepping"
+          f" {e_bs:.0f} J ({e_ts / e_bs:.0%}); T-S contacts {c_ts}",
+          fm_ts <= CONSIDERABLY * fm_bs and c_ts == 0)
+    claim("C5b", "Malevolent road: T-S fuzzy uses considerably less actuator energy than backstepping",
+          f"actuator energy (∫|F·v_rel| over all corners) of T-S at most {CONSIDERABLY:.0%} of backstepping's",
+          f"T-S {e_ts:.0f} J, backstepping {e_bs:.0f} J ({e_ts / e_bs:.0%})", e_ts <= CONSIDERABLY * e_bs)
+    ea, eb = tracking["errors"]["arc"], tracking["errors"]["backstepping"]
+    claim("C6", "With θ changed to 1.4θ, ARC tracks the desired force better than backstepping (Fig. 6)",
+          "RMS tracking error of ARC below backstepping's, against the command the inner loop tracks",
+          f"against the filtered command: ARC {ea['rms_error_filtered_n']:.1f} N, backstepping"
+          f" {eb['rms_error_filtered_n']:.1f} N; against the unfiltered desired force: ARC"
+          f" {ea['rms_error_n']:.1f} N, backstepping {eb['rms_error_n']:.1f} N",
+          ea["rms_error_filtered_n"] < eb["rms_error_filtered_n"])
+    claim("C6b", "ARC also tracks the unfiltered desired force better under 1.4θ",
+          "RMS of actual minus desired force (the 50 Hz command filter's lag included) below backstepping's",
+          f"ARC {ea['rms_error_n']:.1f} N, backstepping {eb['rms_error_n']:.1f} N",
+          ea["rms_error_n"] < eb["rms_error_n"])
+    mags = {k: v[0] for k, v in frequency["curves"].items()}
+    phs = {k: v[1] for k, v in frequency["curves"].items()}
+    worst = max(float(np.abs(m).max()) for m in mags.values())
+    lag = min(float(p.min()) for p in phs.values())
+    f = frequency["freq_hz"]
+    claim("C7", "Inner-loop tracking holds from 0.1 to 10 Hz for sprung mass 1300 and 1500 kg (Fig. 7)",
+          "desired → actual force magnitude within ±1 dB over the band, for both masses",
+          f"largest |magnitude| {worst:.3f} dB over {f.min():g}–{f.max():g} Hz; phase lag up to"
+          f" {-lag:.1f}° (at {f[np.argmin(next(iter(phs.values())))]:g} Hz)", worst <= 1.0)
+    g2 = design["gamma"] ** 2
+    claim("T3", "Table 3: γ² = 333 for the 16-rule design",
+          "our certified γ² within a factor 1.25 of 333",
+          f"γ² = {g2:.1f} (status {design['status']}, certified: {design['certificate']['certified']})",
+          abs(np.log(g2 / PAPER_GAMMA2)) <= np.log(SIMILAR))
+    return out
+
+
+def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_path: str | Path | None = None,
+              progress: Callable[[str], None] = print, duration_s: float = 3.0) -> Reproduction:
+    """Run the comparison and write figures, metrics and report to ``out_dir`` atomically."""
+    t_start = time.perf_counter()
+
+    def step(msg: str):
+        progress(f"[{time.perf_counter() - t_start:6.1f} s] {msg}")
+
+    step("T-S fuzzy H-infinity design (paper preset; cached after the first solve)")
+    from .synthesis import cached_design, load_design, preset_spec
+
+    if design_path is not None:
+        design = load_design(design_path)
+    else:
+        design = cached_design(cfg.vehicle, preset_spec("paper", cfg.vehicle, cfg.actuator.force_limit_n))
+    fuzzy = fuzzy_controller(cfg, design_path, "paper") if design_path else fuzzy_controller(cfg, None, "paper")
+    controllers = {
+        SYSTEMS[0]: (PassiveController(), make_inner("ideal", cfg)),
+        SYSTEMS[1]: (BacksteppingController(cfg.vehicle, force_limit_n=cfg.actuator.force_limit_n),
+                     make_inner("arc", cfg)),
+        SYSTEMS[2]: (fuzzy, make_inner("arc", cfg)),
+    }
+    runs: dict[str, dict[str, Results]] = {}
+    for road in ROADS:
+        runs[road] = {}
+        for name, (ctrl, inner) in controllers.items():
+            step(f"simulating {name} on the {road} road")
+            runs[road][name] = simulate(cfg.vehicle, preset(road), ctrl, inner, duration_s=duration_s,
+                                        labels=[name])
+    step("inner-loop tracking with theta = 1.4 theta_nominal (Fig. 6)")
+    tracking = tracking_study(cfg, fuzzy, theta_factor=1.4, road="malevolent", duration_s=duration_s)
+    step("inner-loop frequency response, 0.1-10 Hz, 1300 and 1500 kg (Fig. 7)")
+    if quick:
+        frequency = frequency_response(cfg, freqs_hz=[0.1, 1.0, 10.0], periods=1, settle_s=2.0)
+    else:
+        frequency = frequency_response(cfg)
+    table = _table(runs)
+    claims = _claims(table, tracking, frequency, design)
+    rep = Reproduction(design, runs, table, claims, tracking, frequency)
+    step("writing figures, metrics and report")
+    with atomic_dir(out_dir) as tmp:
+        _write_all(rep, cfg, tmp, quick)
+    step(f"done: {Path(out_dir) / 'report.html'}")
+    progress(f"total time {time.perf_counter() - t_start:.1f} s")
+    return rep
+
+
+# ------------------------------------------------------------------------------------ writing
+def _write_all(rep: Reproduction, cfg: Config, tmp: Path, quick: bool) -> None:
+    lim = cfg.vehicle.rattle_limit_m
+    plot_panels(rep.runs["mild"], tmp / "fig3.png", "Fig. 3: mild road (0.03 m bump)", lim)
+    plot_panels(rep.runs["malevolent"], tmp / "fig4.png", "Fig. 4: malevolent road (0.12 m bump)", lim)
+    plot_forces({r: {s: rep.runs[r][s] for s in SYSTEMS[1:]} for r in ROADS}, tmp / "fig5.png")
+    tr = rep.tracking["runs"]
+    t = tr["arc"].time_s
+    fr = {law: tr[law]["force"][:, 0, 0] for law in ("backstepping", "arc")}
+    plot_lines(t, [
+        {"desired": tr["arc"]["force_desired"][:, 0, 0], "actual, backstepping": fr["backstepping"],
+         "actual, ARC": fr["arc"]},
+        {law: fr[law] - tr[law]["force_filtered"][:, 0, 0] for law in fr},
+        {law: fr[law] - tr[law]["force_desired"][:, 0, 0] for law in fr},
+    ], ["(a) FR force, T-S fuzzy outer loop, malevolent road, θ = 1.4 θ_nominal",
+        "(b) tracking error against the filtered command the inner loop tracks",
+        "(c) tracking error against the unfiltered desired force (includes the command filter's lag)"],
+        "N", tmp / "fig6.png")
+    plot_bode(rep.frequency["freq_hz"], rep.frequency["curves"], tmp / "fig7.png",
+              "Fig. 7: inner loop, desired → actual force (ARC)")
+    rep.figures = {
+        "fig3.png": [p[0] for p in PANELS], "fig4.png": [p[0] for p in PANELS],
+        "fig5.png": [f"{r}: {c} actuator force" for r in ROADS for c in CORNERS],
+        "fig6.png": ["force", "error against the filtered command", "error against the desired force"],
+        "fig7.png": ["magnitude", "phase"],
+    }
+    (tmp / "figures.json").write_text(json.dumps(rep.figures, indent=1) + "\n")
+    _write_metrics_csv(rep.table, tmp / "metrics.csv")
+    md_table = _metrics_markdown(rep.table)
+    (tmp / "metrics.md").write_text(md_table)
+    (tmp / "claims.json").write_text(json.dumps(rep.claims, indent=1, ensure_ascii=False) + "\n")
+    report = _report_markdown(rep, md_table, quick)
+    (tmp / "report.md").write_text(report)
+    (tmp / "report.html").write_text(_report_html(report, tmp))
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def _write_metrics_csv(table, path: Path) -> None:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    keys = list(table[0])
+    w.writerow(keys)
+    for row in table:
+        w.writerow(["" if row[k] is None else (repr(row[k]) if isinstance(row[k], float) else row[k]) for k in keys])
+    path.write_text(buf.getvalue())
+
+
+def _metrics_markdown(table) -> str:
+    lines = ["| metric | unit | " + " | ".join(f"{r['system']} ({r['road']})" for r in table) + " |",
+             "|---|---|" + "---|" * len(table)]
+    for col, _, unit in METRIC_COLUMNS:
+        cells = []
+        for r in table:
+            v, pct = r[col], r[f"{col}_change_pct"]
+            cells.append(_fmt(v) + (f" ({pct:+.0f} %)" if pct is not None else ""))
+        lines.append(f"| {col} | {unit} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n\nIn brackets: change against passive on the same road.\n"
+
+
+def _report_markdown(rep: Reproduction, md_table: str, quick: bool) -> str:
+    d = rep.design
+    cert = d["certificate"]
+    held = sum(c["holds"] for c in rep.claims)
+    lines = [
+        "# Reproduction of Zhou, Yu, Zhao & Zhu: T-S fuzzy H∞ control of a 7-DoF electrohydraulic suspension",
+        "",
+        "Generated by `suspension reproduce`" + (" (quick variant: 3-point frequency response)" if quick else "")
+        + ". Every number and figure below is computed by this run.",
+        "",
+        "## Systems and design",
+        "- **passive**: Table 2's springs and dampers, no actuator force.",
+        "- **backstepping**: full-car backstepping driving heave, pitch and roll to zero (the paper's own"
+        " baseline is not given; see the assumptions), forces tracked by the ARC inner loop.",
+        "- **T-S fuzzy H∞**: 16 rules (Table 1), LMIs (26)–(28) with Table 3's values, one common Lyapunov"
+        " matrix, PDC blending; forces tracked by the ARC inner loop (eq. 46).",
+        "",
+        f"The LMI design: γ² = {d['gamma'] ** 2:.2f} (Table 3: {PAPER_GAMMA2:g}), solver {d['solver']} status"
+        f" `{d['status']}`, {len(d['rules'])} rules, certified: **{'yes' if cert['certified'] else 'no'}**.",
+        "",
+        "| certificate check | figure | passed |", "|---|---|---|",
+    ]
+    for name, chk in cert["checks"].items():
+        lines.append(f"| {name} | {_fmt(chk.get('figure'))} {chk.get('where', '')} | {'yes' if chk['passed'] else 'NO'} |")
+    lines += ["", f"## The paper's claims: {held} of {len(rep.claims)} hold here", "",
+              "| | claim | criterion | numbers | holds |", "|---|---|---|---|---|"]
+    cell = lambda x: x.replace("|", "\\|")  # noqa: E731  (a pipe would end the table cell)
+    for c in rep.claims:
+        lines.append(f"| {c['id']} | {cell(c['claim'])} | {cell(c['criterion'])} | {cell(c['numbers'])} |"
+                     f" {'**yes**' if c['holds'] else '**no**'} |")
+    lines += ["", "Where a claim does not hold, the numbers say by how much; no parameter was tuned to"
+              " make a claim hold. The choices behind every number are listed under *Assumptions* below.", ""]
+    for fig, title in (("fig3.png", "Fig. 3: mild road"), ("fig4.png", "Fig. 4: malevolent road"),
+                       ("fig5.png", "Fig. 5: actuator forces"), ("fig6.png", "Fig. 6: inner-loop tracking, 1.4θ"),
+                       ("fig7.png", "Fig. 7: inner-loop frequency response")):
+        lines += [f"## {title}", "", f"![{title}]({fig})", ""]
+    lines += ["## Metrics", "", md_table, ""]
+    assumptions = resources.files("suspension").joinpath("data/assumptions.md").read_text()
+    lines += [assumptions.replace("# Where the paper", "## Assumptions: where the paper", 1)]
+    return "\n".join(lines) + "\n"
+
+
+def _report_html(md: str, folder: Path) -> str:
+    import markdown
+
+    body = markdown.markdown(md, extensions=["tables"])
+    for name in sorted(p.name for p in folder.glob("fig*.png")):
+        data = base64.b64encode((folder / name).read_bytes()).decode()
+        body = body.replace(f'src="{name}"', f'src="data:image/png;base64,{data}"')
+    style = ("body{font-family:sans-serif;max-width:1150px;margin:2em auto;line-height:1.4}"
+             "table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #bbb;padding:3px 6px}"
+             "img{max-width:100%}")
+    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>suspension reproduction</title>"
+            f"<style>{style}</style></head><body>\n{body}\n</body></html>\n")

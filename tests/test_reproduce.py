@@ -1,0 +1,128 @@
+"""End to end: `suspension reproduce` (quick variant) writes every file, computed by the run."""
+
+import csv
+import json
+import struct
+import subprocess
+import sys
+
+import pytest
+
+from suspension.params import Config, VehicleParams
+from suspension.reproduce import reproduce
+
+FILES = {"fig3.png", "fig4.png", "fig5.png", "fig6.png", "fig7.png", "metrics.csv", "metrics.md",
+         "claims.json", "figures.json", "report.md", "report.html"}
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    import os
+
+    path = tmp_path_factory.mktemp("cache")
+    old = os.environ.get("SUSPENSION_CACHE")
+    os.environ["SUSPENSION_CACHE"] = str(path)
+    yield path
+    if old is None:
+        os.environ.pop("SUSPENSION_CACHE")
+    else:
+        os.environ["SUSPENSION_CACHE"] = old
+
+
+@pytest.fixture(scope="module")
+def run(cache, tmp_path_factory):
+    out = tmp_path_factory.mktemp("rep") / "paper"
+    rep = reproduce(Config(), out, quick=True, progress=lambda m: None)
+    return out, rep
+
+
+def _png_size(path):
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n"
+    return struct.unpack(">II", head[16:24])
+
+
+def test_every_file_written(run):
+    out, _ = run
+    assert {p.name for p in out.iterdir()} == FILES
+    for name in FILES:
+        assert (out / name).stat().st_size > 500, name
+
+
+def test_figures_are_pngs_with_expected_panels(run):
+    out, _ = run
+    panels = json.loads((out / "figures.json").read_text())
+    assert len(panels["fig3.png"]) == 6 and len(panels["fig4.png"]) == 6
+    assert panels["fig3.png"][0].startswith("(a) FR corner acceleration")
+    assert len(panels["fig5.png"]) == 8 and len(panels["fig7.png"]) == 2
+    for fig in panels:
+        w, h = _png_size(out / fig)
+        assert w > 600 and h > 400
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 5  # self-contained
+
+
+def test_claims_are_computed_from_the_simulation(run):
+    out, rep = run
+    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    m = {(r["system"], r["road"]): r for r in rows}
+    c1 = next(c for c in rep.claims if c["id"] == "C1")
+    ts = float(m[("T-S fuzzy H∞", "mild")]["rms_accel_FR"])
+    bs = float(m[("backstepping", "mild")]["rms_accel_FR"])
+    assert f"T-S {ts:.3f}" in c1["numbers"] and f"backstepping {bs:.3f}" in c1["numbers"]
+    contacts = int(m[("passive", "malevolent")]["bumpstop_contacts"])
+    c2 = next(c for c in rep.claims if c["id"] == "C2")
+    assert f"passive {contacts}" in c2["numbers"] and contacts > 0
+    report = (out / "report.md").read_text()
+    for c in rep.claims:
+        assert c["numbers"].replace("|", "\\|") in report
+
+
+def test_holding_claims_asserted(run):
+    """The claims that hold in this reproduction, each asserted (the rest are in report.md)."""
+    _, rep = run
+    holds = {c["id"]: c["holds"] for c in rep.claims}
+    for cid in ("C1b", "C5b", "C6", "C7"):
+        assert holds[cid], cid
+    for cid in ("C1", "C2", "C3", "C5", "C6b", "T3"):  # do not hold here; numbers in the report
+        assert not holds[cid], cid
+
+
+def test_same_inputs_same_metrics_bit_for_bit(run, tmp_path):
+    out, _ = run
+    reproduce(Config(), tmp_path / "again", quick=True, progress=lambda m: None)
+    for name in ("metrics.csv", "claims.json", "metrics.md", "report.md"):
+        assert (tmp_path / "again" / name).read_bytes() == (out / name).read_bytes(), name
+
+
+@pytest.mark.slow
+def test_claims_follow_the_inputs(cache, tmp_path):
+    # With 0.2 m of rattle space nobody touches the stops: C2's passive half must fail, computed.
+    rep = reproduce(Config(vehicle=VehicleParams(rattle_limit_m=0.2)), tmp_path / "r", quick=True,
+                    progress=lambda m: None)
+    c2 = next(c for c in rep.claims if c["id"] == "C2")
+    assert "passive 0" in c2["numbers"] and not c2["holds"]
+
+
+def test_failed_run_leaves_nothing(tmp_path):
+    bad = tmp_path / "design.json"
+    bad.write_text("{}")
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "suspension.cli", "reproduce", "--design", str(bad), "--out",
+                        str(out)], capture_output=True, text=True)
+    assert r.returncode == 2 and "missing key" in r.stderr
+    assert not out.exists() and list(tmp_path.iterdir()) == [bad]
+
+
+def test_claims_follow_the_table(run):
+    from copy import deepcopy
+
+    from suspension.reproduce import _claims
+
+    _, rep = run
+    table = deepcopy(rep.table)
+    for row in table:
+        if row["road"] == "malevolent":
+            row["bumpstop_contacts"] = 0 if row["system"] != "passive" else 3
+    c2 = next(c for c in _claims(table, rep.tracking, rep.frequency, rep.design) if c["id"] == "C2")
+    assert c2["holds"] and "passive 3" in c2["numbers"]
