@@ -311,7 +311,8 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool) -> str:
         "| certificate check | figure | passed |", "|---|---|---|",
     ]
     for name, chk in cert["checks"].items():
-        lines.append(f"| {name} | {_fmt(chk.get('figure'))} {chk.get('where', '')} | {'yes' if chk['passed'] else 'NO'} |")
+        ok = "yes" if chk["passed"] else "NO"
+        lines.append(f"| {name} | {_fmt(chk.get('figure'))} {chk.get('where', '')} | {ok} |")
     lines += ["", f"## The paper's claims: {held} of {len(rep.claims)} hold here", "",
               "| | claim | criterion | numbers | holds |", "|---|---|---|---|---|"]
     cell = lambda x: x.replace("|", "\\|")  # noqa: E731  (a pipe would end the table cell)
