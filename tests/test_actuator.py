@@ -127,3 +127,17 @@ def test_bad_gains():
         ArcParams(c1=-1.0)
     with pytest.raises(ParameterError, match="arc.eta"):
         ArcParams(eta=-1.0)
+
+
+def test_valve_lag_option_slows_tracking_but_stays_bounded():
+    cfg = Config()
+    errs = {}
+    for tau in (0.0, 0.003):
+        act = ActuatorParams(valve_time_constant_s=tau)
+        inner = HydraulicInnerLoop(act, cfg.arc, "arc")
+        assert inner.n_states == (20 if tau else 16)
+        res = simulate(cfg.vehicle, BumpRoad(0.0), SineForce(np.array([3.0]), 2000.0), inner, duration_s=2.0)
+        errs[tau] = np.sqrt(np.mean((res["force"] - res["force_filtered"]) ** 2))
+        assert np.all(np.isfinite(res["force"]))
+    assert errs[0.003] > errs[0.0]  # a lagging valve cannot track as closely
+    assert errs[0.003] < 200.0

@@ -53,3 +53,47 @@ def test_bad_input_one_line_exit2_no_files(tmp_path, setup, args, needle):
     assert "Traceback" not in r.stderr
     assert not out.exists()
     assert not any(p.name.startswith(".out.tmp") for p in tmp_path.iterdir())
+
+
+@pytest.fixture
+def cache_env(tmp_path_factory, monkeypatch):
+    path = tmp_path_factory.getbasetemp() / "design-cache"
+    monkeypatch.setenv("SUSPENSION_CACHE", str(path))
+    return path
+
+
+def test_simulate_hydraulic_columns(tmp_path, cache_env):
+    out = tmp_path / "h"
+    assert main(["simulate", "--controller", "backstepping", "--inner", "arc", "--road", "mild",
+                 "--duration", "0.5", "--out", str(out)]) == 0
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    for c in ("FR", "FL", "RR", "RL"):
+        for name in ("force_desired", "spool", "theta_hat"):
+            assert f"{name}_{c}" in header
+
+
+def test_inner_loop_tracking_cli(tmp_path, cache_env, capsys):
+    out = tmp_path / "tr"
+    assert main(["inner-loop", "tracking", "--controller", "backstepping", "--road", "mild", "--duration", "1",
+                 "--out", str(out)]) == 0
+    assert {p.name for p in out.iterdir()} == {"tracking.csv", "tracking.json", "tracking.png"}
+    data = json.loads((out / "tracking.json").read_text())
+    assert set(data["errors"]) == {"arc", "backstepping"}
+
+
+@pytest.mark.parametrize("content,needle", [
+    ("{}", "missing key 'states'"),
+    ("[1, 2", "not valid JSON"),
+])
+def test_malformed_design_file(tmp_path, content, needle):
+    d = tmp_path / "design.json"
+    d.write_text(content)
+    r = run("simulate", "--controller", "fuzzy-hinf", "--design", str(d), "--road", "mild", "--out",
+            str(tmp_path / "o"))
+    assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_unknown_preset_one_line():
+    r = run("design", "--preset", "nonsense", "--out", "x.json")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "nonsense" in r.stderr

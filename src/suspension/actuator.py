@@ -18,6 +18,7 @@ ARC (eq. 46), with ``Z = F_a - F_c`` and the regressor ``phi = -q1 v + q2 g_a``:
 
     g_a = (q1 v + (F_c' - c1 Z - k_f a) / theta_hat) / q2
     g_s = -Z (theta_M - theta_m)^2 phi^2 / (4 eps1 theta_m q2)           (Lemma 3)
+         (its gain on Z, seen at theta_M, capped at robust_gain_max_per_s for the time step)
     theta_hat' = Proj[eta Z phi]  within [theta_m, theta_M]
 
 The paper's ``eta = 10`` cannot move ``theta ~ 4e11`` (``Z phi ~ 1e-6``), so the adaptation runs
@@ -88,7 +89,9 @@ class HydraulicInnerLoop:
         phi = (fcd - g.c1 * z - p.kf * rel_acc) / theta_hat  # desired -q1 v + q2 g
         g_a = (phi + p.q1_m4 * rel_vel) / p.q2
         if self.law == "arc":
-            g_s = -z * (p.theta_max - p.theta_min) ** 2 * phi ** 2 / (4 * g.epsilon1 * p.theta_min * p.q2)
+            # Lemma 3's gain on Z, as the force loop sees it at theta_M, capped for the time step
+            k_s = p.theta_max * (p.theta_max - p.theta_min) ** 2 * phi ** 2 / (4 * g.epsilon1 * p.theta_min)
+            g_s = -z * np.minimum(k_s, g.robust_gain_max_per_s) / (p.theta_max * p.q2)
         else:
             g_s = 0.0
         return z, r, phi, g_a + g_s

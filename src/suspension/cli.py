@@ -139,6 +139,8 @@ def cmd_design(args: argparse.Namespace) -> int:
         spec = replace(spec, common_lyapunov=False)
     if args.solver:
         spec = replace(spec, solver=args.solver)
+    if args.fallback:
+        spec = replace(spec, fallback=True)
     sys.stderr.write(f"solving the {args.preset} LMIs ({len(spec.rules)} rules)...\n")
     design = synthesize(cfg.vehicle, spec)
     save_design(design, cfg.vehicle, args.out)
@@ -165,6 +167,8 @@ def _add_design(sub) -> None:
     p.add_argument("--per-rule-lyapunov", action="store_true",
                    help="one Q per rule, as the paper writes (PDC blends are then not certified)")
     p.add_argument("--solver", choices=("CLARABEL", "SCS"), help="SDP solver (default CLARABEL)")
+    p.add_argument("--fallback", action="store_true", help="retry with SCS when Clarabel fails"
+                   " (SCS is used anyway when Clarabel is not installed); the result is certified either way")
     p.add_argument("--out", required=True, metavar="FILE", help="design JSON to write")
     p.set_defaults(func=cmd_design)
 

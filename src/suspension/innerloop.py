@@ -66,7 +66,7 @@ def fit_sine(t: np.ndarray, y: np.ndarray, freq_hz: float) -> complex:
 
 def frequency_response(cfg: Config, masses_kg=(1300.0, 1500.0), freqs_hz=None, law: str = "arc",
                        amplitude_n: float = 1000.0, dt_s: float = 1e-3, settle_s: float = 3.0,
-                       periods: int = 2) -> dict[str, Any]:
+                       periods: int = 2, on_block=None) -> dict[str, Any]:
     """Desired -> actual force of the whole nonlinear loop (car on a flat road, hydraulic actuator
     under ``law``), by simulating one sine per frequency and mass in one batch and fitting the
     last ``periods`` whole periods. Returns magnitude (dB) and phase (deg) per mass."""
@@ -76,7 +76,7 @@ def frequency_response(cfg: Config, masses_kg=(1300.0, 1500.0), freqs_hz=None, l
     duration = settle_s + periods / freqs.min()
     flat = BumpRoad(0.0)
     res = simulate(vehicles, flat, SineForce(f_all, amplitude_n), HydraulicInnerLoop(cfg.actuator, cfg.arc, law),
-                   duration_s=duration, dt_s=dt_s)
+                   duration_s=duration, dt_s=dt_s, on_block=on_block)
     t = res.time_s
     mag = np.empty(f_all.size)
     ph = np.empty(f_all.size)

@@ -213,6 +213,10 @@ class ArcParams(_Params):
         " (paper: not given; chosen so the robust gain stays inside RK4's stability at 1 kHz and the"
         " spool does not saturate on the malevolent road: |Z| <= sqrt(eps1/c1) = 141 N)")
     force_ref_n: float = _p(10000.0, "N", "force scale of the adaptation normalization (sigma)")
+    robust_gain_max_per_s: float = _p(
+        1000.0, "1/s", "cap on the robust term's gain on the force error (its worst case, with theta_M):"
+        " Lemma 3's gain grows with the square of F_d' and would exceed RK4's stability at 1 kHz"
+        " (2.8/dt) in hard bump-stop contact; Lemma 3's bound holds while the cap is not active")
 
 
 @dataclass(frozen=True)

@@ -205,10 +205,16 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
     step("inner-loop tracking with theta = 1.4 theta_nominal (Fig. 6)")
     tracking = tracking_study(cfg, fuzzy, theta_factor=1.4, road="malevolent", duration_s=duration_s)
     step("inner-loop frequency response, 0.1-10 Hz, 1300 and 1500 kg (Fig. 7)")
+    last = [time.perf_counter()]
+
+    def blocks(done: int, total: int) -> None:  # progress inside the one long step
+        if time.perf_counter() - last[0] > 2.0:
+            last[0] = time.perf_counter()
+            step(f"  frequency response: {100 * done // total}% of the sine sweep")
     if quick:
-        frequency = frequency_response(cfg, freqs_hz=[0.1, 1.0, 10.0], periods=1, settle_s=2.0)
+        frequency = frequency_response(cfg, freqs_hz=[0.1, 1.0, 10.0], periods=1, settle_s=2.0, on_block=blocks)
     else:
-        frequency = frequency_response(cfg)
+        frequency = frequency_response(cfg, on_block=blocks)
     table = _table(runs)
     claims = _claims(table, tracking, frequency, design)
     rep = Reproduction(design, runs, table, claims, tracking, frequency)

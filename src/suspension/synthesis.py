@@ -78,6 +78,7 @@ class HinfSpec:
     membership: Membership = field(default_factory=Membership)
     rules: tuple[tuple[int, ...], ...] = tuple(tuple(int(v) for v in r) for r in RULES)
     solver: str = "CLARABEL"
+    fallback: bool = False  # retry with SCS when Clarabel fails (off by default: slow, rarely accurate)
 
     def __post_init__(self) -> None:
         for k in ("epsilon", "kappa", "delta_m", "sigma_n", "road_filter_rad_s", "margin",
@@ -297,19 +298,27 @@ def _cvx_solve(prob, spec: HinfSpec) -> tuple[str, float]:
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": the status says so
-        try:
-            if spec.solver == "CLARABEL":
-                prob.solve(solver="CLARABEL", tol_gap_abs=SOLVER_TOL, tol_gap_rel=SOLVER_TOL,
-                           tol_feas=SOLVER_TOL, tol_ktratio=1e-5)
-            else:
-                prob.solve(solver="SCS", eps=SOLVER_TOL, max_iters=100000)
-            status = prob.status
-        except cp.error.SolverError as exc:
-            status = f"solver_error ({str(exc).split('.')[0]})"
+        solvers = ["CLARABEL", "SCS"] if spec.solver == "CLARABEL" else ["SCS"]
+        if "CLARABEL" not in cp.installed_solvers():
+            solvers = ["SCS"]  # the fallback; its answer is certified like any other
+        status = "not solved"
+        for name in solvers:
+            try:
+                if name == "CLARABEL":
+                    prob.solve(solver="CLARABEL", tol_gap_abs=SOLVER_TOL, tol_gap_rel=SOLVER_TOL,
+                               tol_feas=SOLVER_TOL, tol_ktratio=1e-5)
+                else:
+                    prob.solve(solver="SCS", eps=SOLVER_TOL, max_iters=100000)
+                status = prob.status if name == "CLARABEL" else f"{prob.status} (SCS)"
+                break
+            except cp.error.SolverError as exc:
+                status = f"solver_error ({str(exc).split('.')[0]})"
+                if name == "CLARABEL" and not spec.fallback:
+                    break
     return status, time.perf_counter() - t0
 
 
-_OK = ("optimal",)
+_OK = ("optimal", "optimal (SCS)")
 
 
 def _stage1(sc: _Scaled, spec: HinfSpec, rules: np.ndarray, rho: float, *, hinf: bool = True,

@@ -1,0 +1,42 @@
+"""The compiled closed loop agrees with the numpy engine."""
+
+import numpy as np
+import pytest
+
+from suspension import Config, VehicleParams, preset
+from suspension.controllers import make_controller, make_inner
+from suspension.engine import simulate
+from suspension.fastpath import RECORDED, available, simulate_fast
+from suspension.road import ISO8608Road
+
+pytestmark = pytest.mark.skipif(not available(), reason="numba is an optional dependency (pip install numba)")
+
+
+@pytest.fixture(autouse=True)
+def _cache(tmp_path_factory, monkeypatch):
+    monkeypatch.setenv("SUSPENSION_CACHE", str(tmp_path_factory.getbasetemp() / "design-cache"))
+
+
+@pytest.mark.parametrize("law", ["arc", "backstepping"])
+def test_fast_path_matches_numpy_engine(law):
+    cfg = Config()
+    ctrl = make_controller("fuzzy-hinf", cfg)
+    inner = make_inner(law, cfg)
+    roads = [preset("mild"), preset("malevolent"), ISO8608Road("D", seed=2, length_m=100)]
+    vehicles = [VehicleParams(), VehicleParams(sprung_mass_kg=1500.0), VehicleParams(rattle_limit_m=0.05)]
+    ref = simulate(vehicles, roads, ctrl, inner, duration_s=2.0)
+    fast = simulate_fast(vehicles, roads, ctrl, inner, duration_s=2.0)
+    assert (np.abs(ref["deflection"]) > 0.05).any()  # bump stops in play
+    for name in RECORDED:
+        err = np.abs(fast[name] - ref[name]).max() / np.abs(ref[name]).max()
+        assert err < 1e-9, (name, err)
+
+
+def test_fast_path_without_recording_keeps_only_states():
+    cfg = Config()
+    out = simulate_fast(VehicleParams(), preset("mild"), make_controller("lqr", cfg), make_inner("arc", cfg),
+                        duration_s=1.0, record=False)
+    assert set(out) == {"x", "s"} and out["x"].shape == (1, 14)
+    ref = simulate(VehicleParams(), preset("mild"), make_controller("lqr", cfg), make_inner("arc", cfg),
+                   duration_s=1.0)
+    assert np.isfinite(out["x"]).all() and np.abs(ref["heave"]).max() > 0
