@@ -273,7 +273,39 @@ def _add_reproduce(sub) -> None:
     p.set_defaults(func=cmd_reproduce)
 
 
-_EXTRA_COMMANDS: list = [_add_design, _add_inner_loop, _add_reproduce]
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .study import load_study
+    from .sweep import ChunkFailed, run_study
+
+    study = load_study(args.study)  # every scenario validated before anything is written
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError(f"--workers = {args.workers}: must be >= 1")
+    print(f"{study.name}: {len(study.scenarios)} scenarios in {study.n_chunks} chunks", flush=True)
+    try:
+        path = run_study(study, args.out, executor="serial" if args.workers == 1 else "process",
+                         workers=args.workers, dask=args.dask, progress=not args.no_progress)
+    except ChunkFailed as exc:
+        sys.stderr.write(f"suspension: error: {exc}\n")
+        return 1
+    print(f"wrote {path}, {path.with_suffix('.parquet')}, {path.parent / 'summary.png'}")
+    return 0
+
+
+def _add_sweep(sub) -> None:
+    p = sub.add_parser("sweep", help="a grid or Monte Carlo study: one row a scenario, inputs and metrics",
+                       description="Run STUDY.toml (see examples/ and suspension.study) in chunks on a local"
+                       " process pool (default), serially (--workers 1) or on Dask; write results.csv,"
+                       " results.parquet and summary.png to --out. An interrupted run keeps its finished"
+                       " chunks: run the same command again to complete it.")
+    p.add_argument("study", help="study TOML file")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: one per core; 1: serial)")
+    p.add_argument("--dask", metavar="ADDRESS", help="a Dask scheduler address, or 'local' for a LocalCluster")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
+
+
+_EXTRA_COMMANDS: list = [_add_design, _add_inner_loop, _add_reproduce, _add_sweep]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -253,7 +253,7 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
 def _record(rec: dict[str, np.ndarray], k: int, total: int, f: dict, u: np.ndarray, u_des: np.ndarray,
             y0: np.ndarray, x: np.ndarray, extra: dict[str, np.ndarray]) -> None:
     values = {
-        "body_accel": f["ysdd"], "deflection": f["deflection"],
+        "body_accel": f["ysdd"], "deflection": f["deflection"], "deflection_rate": f["deflection_rate"],
         "tyre_deflection": x[:, 3:7] - y0, "road": y0, "force": u, "force_desired": u_des,
         "tyre_load": f["tyre_load"], "bumpstop_force": f["bumpstop_force"],
         "wheel_accel": f["zudd"],

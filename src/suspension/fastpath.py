@@ -16,11 +16,12 @@ import numpy as np
 from .actuator import HydraulicInnerLoop
 from .engine import CarBatch, _check_time, _RoadSampler
 from .fuzzy import PDCController
+from .metrics import wk_sos
 from .params import CORNERS, ParameterError, VehicleParams
 from .results import SIGNAL_UNITS, Results
 from .road import Road
 
-__all__ = ["available", "simulate_fast", "RECORDED"]
+__all__ = ["available", "simulate_fast", "RECORDED", "METRIC_KEYS"]
 
 RECORDED = ("body_accel", "deflection", "tyre_deflection", "road", "force", "force_desired", "tyre_load",
             "heave_accel", "pitch_accel", "roll_accel")
@@ -36,174 +37,10 @@ def available() -> bool:
 
 
 def _kernels():
-    if _KERNELS:
-        return _KERNELS
-    import numba as nb
+    if not _KERNELS:
+        from . import _fastkernels
 
-    @nb.njit(cache=True, fastmath=False, inline="always")
-    def rhs(x, s, u_des, y0, T, ib, imu, ks, cs, kt, lim, kbs, cbs, floor, act, law, dx, ds, out):
-        # act: q1, q2, theta, theta_nom, theta_min, theta_max, kf, Ps, A, xmax, fcap, wc, c1, eta, eps1, fref,
-        #      rmin, rmax, robust gain cap
-        q1, q2, th, thn, thm, thM, kf, ps, area, xmax, fcap, wc, c1, eta, eps1, fref, rmin, rmax, kmax = act
-        ysd = np.empty(4)
-        fb = np.zeros(3)
-        for i in range(4):
-            ys = T[i, 0] * x[0] + T[i, 1] * x[1] + T[i, 2] * x[2]
-            ysd[i] = T[i, 0] * x[7] + T[i, 1] * x[8] + T[i, 2] * x[9]
-            d = ys - x[3 + i]
-            dd = ysd[i] - x[10 + i]
-            over = abs(d) - lim
-            fbs = 0.0
-            if over > 0:
-                fbs = -kbs * np.sign(d) * over - cbs * dd
-            u = min(max(s[i], -fcap), fcap)
-            fc = -ks[i] * d - cs[i] * dd + u + fbs
-            ft = max(kt[i] * (y0[i] - x[3 + i]), floor[i])
-            out[0, i] = d
-            out[1, i] = dd
-            out[2, i] = ft
-            out[3, i] = u
-            out[4, i] = fc
-            fb[0] += T[i, 0] * fc
-            fb[1] += T[i, 1] * fc
-            fb[2] += T[i, 2] * fc
-        for k in range(3):
-            dx[7 + k] = fb[k] * ib[k]
-        for k in range(7):
-            dx[k] = x[7 + k]
-        for i in range(4):
-            zudd = (out[2, i] - out[4, i]) * imu[i]
-            dx[10 + i] = zudd
-            ysdd = T[i, 0] * dx[7] + T[i, 1] * dx[8] + T[i, 2] * dx[9]
-            out[5, i] = ysdd
-            rel_acc = ysdd - zudd
-            v = out[1, i]
-            fa, fcmd, fcd = s[i], s[4 + i], s[8 + i]
-            z = fa - fcmd
-            r = min(max(s[12 + i], rmin), rmax) if law == 0 else 1.0
-            thh = r * thn
-            phi = (fcd - c1 * z - kf * rel_acc) / thh
-            g = (phi + q1 * v) / q2
-            if law == 0:
-                k_s = thM * (thM - thm) ** 2 * phi ** 2 / (4 * eps1 * thm)
-                g += -z * min(k_s, kmax) / (thM * q2)
-            head = ps - np.sign(g) * fa / area
-            xs = g / np.sqrt(max(head, 1e-3 * ps))
-            xs = min(max(xs, -xmax), xmax)
-            head2 = max(ps - np.sign(xs) * fa / area, 0.0)
-            fad = th * (-q1 * v + q2 * xs * np.sqrt(head2)) + kf * rel_acc
-            if (fa >= fcap and fad > 0) or (fa <= -fcap and fad < 0):
-                fad = 0.0
-            ds[i] = fad
-            ds[4 + i] = fcd
-            ds[8 + i] = wc * wc * (u_des[i] - fcmd) - np.sqrt(2.0) * wc * fcd
-            if law == 0:
-                rate = eta * (z / fref) * (thn * phi / fref)
-                if (r >= rmax and rate > 0) or (r <= rmin and rate < 0):
-                    rate = 0.0
-                ds[12 + i] = rate
-            else:
-                ds[12 + i] = 0.0
-
-    @nb.njit(parallel=True, cache=True)
-    def run_block(x, s, k0, nsteps, total, dt, disp, T, ib, imu, ks, cs, kt, lim, kbs, cbs, floor, act, law,
-                  gains, rules, mlow, mhigh, mcos, road_in_state, fmax, static, rec, record):
-        n = x.shape[0]
-        nr = gains.shape[0]
-        nd = gains.shape[2]
-        for b in nb.prange(n):
-            xb = x[b].copy()
-            sb = s[b].copy()
-            xd = np.empty(nd)
-            u = np.empty(4)
-            k1x = np.empty(14)
-            k2x = np.empty(14)
-            k3x = np.empty(14)
-            k4x = np.empty(14)
-            k1s = np.empty(16)
-            k2s = np.empty(16)
-            k3s = np.empty(16)
-            k4s = np.empty(16)
-            xt = np.empty(14)
-            st = np.empty(16)
-            out = np.empty((6, 4))
-            m1 = np.empty(4)
-            for j in range(nsteps):
-                y0 = disp[j, 0, b]
-                # ---- outer controller (zero-order hold): PDC over the design state
-                for k in range(14):
-                    xd[k] = xb[k]
-                if road_in_state:
-                    for k in range(4):
-                        xd[14 + k] = y0[k]
-                for i in range(4):
-                    ys = T[b, i, 0] * xb[0] + T[b, i, 1] * xb[1] + T[b, i, 2] * xb[2]
-                    h = abs(ys - xb[3 + i])
-                    sc = min(max((h - mlow) / (mhigh - mlow), 0.0), 1.0)
-                    m1[i] = 0.5 * (1.0 + np.cos(np.pi * sc)) if mcos else 1.0 - sc
-                for c in range(4):
-                    u[c] = 0.0
-                for rr in range(nr):
-                    w = 1.0
-                    if nr > 1:
-                        for i in range(4):
-                            w *= rules[rr, i] * m1[i] + (1.0 - rules[rr, i]) * (1.0 - m1[i])
-                    for c in range(4):
-                        acc = 0.0
-                        for k in range(nd):
-                            acc += gains[rr, c, k] * xd[k]
-                        u[c] += w * acc
-                for c in range(4):
-                    u[c] = min(max(u[c], -fmax), fmax)
-                # ---- RK4
-                rhs(xb, sb, u, y0, T[b], ib[b], imu[b], ks[b], cs[b], kt[b], lim[b], kbs[b], cbs[b], floor[b],
-                    act, law, k1x, k1s, out)
-                if record:
-                    kk = k0 + j
-                    for i in range(4):
-                        rec[kk, b, 0, i] = out[5, i]
-                        rec[kk, b, 1, i] = out[0, i]
-                        rec[kk, b, 2, i] = xb[3 + i] - y0[i]
-                        rec[kk, b, 3, i] = y0[i]
-                        rec[kk, b, 4, i] = out[3, i]
-                        rec[kk, b, 5, i] = u[i]
-                        rec[kk, b, 6, i] = out[2, i] + static[b, i]
-                    rec[kk, b, 7, 0] = k1x[7]
-                    rec[kk, b, 7, 1] = k1x[8]
-                    rec[kk, b, 7, 2] = k1x[9]
-                if k0 + j == total - 1:  # the last sample is recorded, not integrated past
-                    break
-                h2 = 0.5 * dt
-                for k in range(14):
-                    xt[k] = xb[k] + h2 * k1x[k]
-                for k in range(16):
-                    st[k] = sb[k] + h2 * k1s[k]
-                rhs(xt, st, u, disp[j, 1, b], T[b], ib[b], imu[b], ks[b], cs[b], kt[b], lim[b], kbs[b], cbs[b],
-                    floor[b], act, law, k2x, k2s, out)
-                for k in range(14):
-                    xt[k] = xb[k] + h2 * k2x[k]
-                for k in range(16):
-                    st[k] = sb[k] + h2 * k2s[k]
-                rhs(xt, st, u, disp[j, 1, b], T[b], ib[b], imu[b], ks[b], cs[b], kt[b], lim[b], kbs[b], cbs[b],
-                    floor[b], act, law, k3x, k3s, out)
-                for k in range(14):
-                    xt[k] = xb[k] + dt * k3x[k]
-                for k in range(16):
-                    st[k] = sb[k] + dt * k3s[k]
-                rhs(xt, st, u, disp[j, 2, b], T[b], ib[b], imu[b], ks[b], cs[b], kt[b], lim[b], kbs[b], cbs[b],
-                    floor[b], act, law, k4x, k4s, out)
-                for k in range(14):
-                    xb[k] = xb[k] + (dt / 6.0) * (k1x[k] + 2 * k2x[k] + 2 * k3x[k] + k4x[k])
-                for k in range(16):
-                    sb[k] = sb[k] + (dt / 6.0) * (k1s[k] + 2 * k2s[k] + 2 * k3s[k] + k4s[k])
-                act_rmin, act_rmax = act[16], act[17]
-                for i in range(4):
-                    sb[12 + i] = min(max(sb[12 + i], act_rmin), act_rmax)
-                    sb[i] = min(max(sb[i], -act[10]), act[10])
-            x[b] = xb
-            s[b] = sb
-
-    _KERNELS.update(run_block=run_block)
+        _KERNELS.update(run_block=_fastkernels.run_block)
     return _KERNELS
 
 
@@ -214,7 +51,8 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
     """The closed loop of ``controller`` and ``inner`` on a batch, compiled.
 
     Returns :class:`Results` with the signals in :data:`RECORDED` when ``record``; otherwise the
-    final plant and actuator states only (memory independent of the number of steps).
+    final plant and actuator states and the metrics of every scenario, computed on the fly (memory
+    independent of the number of steps).
     """
     if not available():
         raise ParameterError("the compiled path needs numba (pip install numba); use engine.simulate")
@@ -248,6 +86,11 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
     kbs = np.ascontiguousarray(car.k_bs[:, 0])
     cbs = np.ascontiguousarray(car.c_bs[:, 0])
     floor = np.ascontiguousarray(np.maximum(car.tyre_floor, -1e300))
+    sos = wk_sos(dt_s)
+    cm = np.zeros((n, 4, 14))
+    bm = np.zeros((n, 8))
+    wkz = np.zeros((n, 5, sos.shape[0], 2))
+    prev_on = np.zeros((n, 4), dtype=np.bool_)
     for b0 in range(0, total, block_steps):
         b1 = min(b0 + block_steps, total)
         tk = time[b0:b1]
@@ -256,9 +99,10 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
         disp = np.array(disp.reshape(b1 - b0, 3, n, 4), order="C")  # writable: one compiled signature
         kern(x, s, b0, b1 - b0, total, dt_s, disp, car.T, car.inv_body, car.inv_mu,
              car.k_s, car.c_s, car.k_t, lim, kbs, cbs, floor, act, law, gains, rules, mlow, mhigh, mcos,
-             gains.shape[2] == 18, controller.force_limit_n, car.static_tyre, rec, record)
+             gains.shape[2] == 18, controller.force_limit_n, car.static_tyre, rec, record,
+             sos, cm, bm, wkz, prev_on, not record)
     if not record:
-        return {"x": x, "s": s}
+        return {"x": x, "s": s, "metrics": _metric_dicts(cm, bm, total, dt_s, car)}
     names = RECORDED
     sig = {names[k]: rec[:, :, k, :].copy() for k in range(7)}
     sig["heave_accel"] = rec[:, :, 7, 0].copy()
@@ -269,3 +113,43 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
                    meta={"controller": controller.name, "inner": inner.name, "dt_s": dt_s, "duration_s": duration_s,
                          "rattle_limit_m": car.limit[:, 0].tolist(), "static_tyre_load_n": car.static_tyre.tolist(),
                          "engine": "numba", "corners": list(CORNERS)})
+
+
+def _metric_dicts(cm: np.ndarray, bm: np.ndarray, total: int, dt: float, car: CarBatch) -> list[dict[str, float]]:
+    """The streaming accumulators as :func:`suspension.metrics.metrics` names them."""
+    out = []
+    for b in range(cm.shape[0]):
+        m: dict[str, float] = {}
+        for i, c in enumerate(CORNERS):
+            for q, name in enumerate(("body_accel", "deflection", "tyre_deflection", "force")):
+                m[f"rms_{name}_{c}"] = float(np.sqrt(cm[b, i, 2 * q] / total))
+                m[f"peak_{name}_{c}"] = float(cm[b, i, 2 * q + 1])
+            m[f"wk_rms_body_accel_{c}"] = float(np.sqrt(cm[b, i, 12] / total))
+            m[f"vdv_body_accel_{c}"] = float((cm[b, i, 13] * dt) ** 0.25)
+            m[f"peak_deflection_ratio_{c}"] = float(cm[b, i, 3] / car.limit[b, 0])
+            m[f"bumpstop_contacts_{c}"] = int(cm[b, i, 10])
+            m[f"dynamic_tyre_load_ratio_{c}"] = float(np.sqrt(cm[b, i, 8] / total) / car.static_tyre[b, i])
+            m[f"time_tyre_off_s_{c}"] = float(cm[b, i, 9] * dt)
+            m[f"force_rms_{c}"] = m[f"rms_force_{c}"]
+            m[f"force_peak_{c}"] = m[f"peak_force_{c}"]
+            m[f"actuator_energy_j_{c}"] = float(cm[b, i, 11])
+        for k, name in enumerate(("heave_accel", "pitch_accel", "roll_accel")):
+            m[f"rms_{name}"] = float(np.sqrt(bm[b, 2 * k] / total))
+            m[f"peak_{name}"] = float(bm[b, 2 * k + 1])
+        m["wk_rms_heave_accel"] = float(np.sqrt(bm[b, 6] / total))
+        m["vdv_heave_accel"] = float((bm[b, 7] * dt) ** 0.25)
+        m["rattle_limit_m"] = float(car.limit[b, 0])
+        m["bumpstop_contacts_total"] = int(sum(m[f"bumpstop_contacts_{c}"] for c in CORNERS))
+        m["actuator_energy_j_total"] = float(sum(m[f"actuator_energy_j_{c}"] for c in CORNERS))
+        out.append(m)
+    return out
+
+
+def _metric_keys() -> tuple[str, ...]:
+    class _Car:  # the names do not depend on the values
+        limit = np.ones((1, 1))
+        static_tyre = np.ones((1, 4))
+    return tuple(_metric_dicts(np.zeros((1, 4, 14)), np.zeros((1, 8)), 1, 1e-3, _Car())[0])  # type: ignore[arg-type]
+
+
+METRIC_KEYS = _metric_keys()  # the metrics a study table holds, in this order

@@ -12,7 +12,7 @@ from scipy import signal as sps
 from .params import CORNERS
 from .results import Results
 
-__all__ = ["wk_filter", "wk_weighted", "metrics", "rms", "peak", "ride_metrics"]
+__all__ = ["wk_filter", "wk_sos", "wk_weighted", "metrics", "rms", "peak", "ride_metrics"]
 
 
 def rms(x: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -44,16 +44,18 @@ def wk_filter():
     return num, den
 
 
-def wk_weighted(accel: np.ndarray, dt_s: float) -> np.ndarray:
-    """Wk-weighted acceleration along axis 0 (bilinear transform, prewarped at 5 Hz)."""
-    num, den = wk_filter()
+def wk_sos(dt_s: float) -> np.ndarray:
+    """Second-order sections of Wk at sample time ``dt_s`` (bilinear transform)."""
     fs = 1.0 / dt_s
     if fs < 250.0:
         raise ValueError(f"dt = {dt_s!r}: ISO 2631 weighting needs a sample rate >= 250 Hz")
-    z, p, k = sps.tf2zpk(num, den)
-    zd, pd, kd = sps.bilinear_zpk(z, p, k, fs)
-    sos = sps.zpk2sos(zd, pd, kd)
-    return sps.sosfilt(sos, accel, axis=0)
+    z, p, k = sps.tf2zpk(*wk_filter())
+    return sps.zpk2sos(*sps.bilinear_zpk(z, p, k, fs))
+
+
+def wk_weighted(accel: np.ndarray, dt_s: float) -> np.ndarray:
+    """Wk-weighted acceleration along axis 0."""
+    return sps.sosfilt(wk_sos(dt_s), accel, axis=0)
 
 
 def ride_metrics(accel: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
@@ -76,8 +78,8 @@ def metrics(res: Results, i: int = 0) -> dict[str, Any]:
     ``vdv_body_accel_<C>``, ``wk_rms_heave_accel``; ``peak_deflection_ratio_<C>`` (peak over the
     rattle limit), ``bumpstop_contacts_<C>``; ``dynamic_tyre_load_ratio_<C>`` (RMS of the dynamic
     tyre load over the static load), ``time_tyre_off_s_<C>``; ``force_rms_<C>``, ``force_peak_<C>``,
-    ``actuator_energy_j_<C>`` (integral of |F v_rel|, the mechanical work the actuator does or
-    absorbs).
+    ``actuator_energy_j_<C>`` (sum of |F v_rel| dt, the mechanical work the actuator does or
+    absorbs). RMS is over every sample, the first (t = 0) included.
     """
     dt = float(res.time_s[1] - res.time_s[0])
     out: dict[str, Any] = {}
@@ -101,7 +103,7 @@ def metrics(res: Results, i: int = 0) -> dict[str, Any]:
     off = (load <= 0).sum(axis=0) * dt
     dyn = rms(load - static) / static
     force = res["force"][:, i]
-    rel_vel = np.gradient(defl, dt, axis=0)
+    rel_vel = res["deflection_rate"][:, i] if "deflection_rate" in res.signals else np.gradient(defl, dt, axis=0)
     energy = np.sum(np.abs(force * rel_vel), axis=0) * dt
     for c, corner in enumerate(CORNERS):
         out[f"wk_rms_body_accel_{corner}"] = float(ride["wk_rms"][c])

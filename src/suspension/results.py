@@ -20,7 +20,8 @@ from .params import CORNERS
 __all__ = ["Results", "SIGNAL_UNITS", "load_npz"]
 
 SIGNAL_UNITS: dict[str, str] = {
-    "body_accel": "m/s^2", "deflection": "m", "tyre_deflection": "m", "road": "m", "force": "N",
+    "body_accel": "m/s^2", "deflection": "m", "deflection_rate": "m/s", "tyre_deflection": "m", "road": "m",
+    "force": "N",
     "force_desired": "N", "tyre_load": "N", "bumpstop_force": "N", "wheel_accel": "m/s^2",
     "heave_accel": "m/s^2", "pitch_accel": "rad/s^2", "roll_accel": "rad/s^2",
     "heave": "m", "pitch": "rad", "roll": "rad",

@@ -1,0 +1,264 @@
+"""Study files: a grid or a seeded Monte Carlo over vehicle, actuator and road parameters and the
+controller / inner loop, expanded into validated scenarios.
+
+A study is TOML::
+
+    [study]
+    name = "bump-height"
+    kind = "grid"            # or "montecarlo"
+    samples = 200            # montecarlo only
+    seed = 1                 # montecarlo only: the draws are reproducible
+    duration_s = 3.0
+    dt_s = 0.001
+    chunk_size = 64          # scenarios per chunk (a chunk is the unit of work, resume and retry)
+
+    [parameters]
+    # a scalar is fixed; a list is a grid axis (montecarlo: a uniform choice);
+    # a table {uniform = [lo, hi]}, {normal = [mean, sd]} or {choice = [...]} is a Monte Carlo draw
+    controller = ["passive", "fuzzy-hinf"]
+    inner = "arc"
+    "road.kind" = "bump"              # bump | sine | step | iso8608 | mild | malevolent
+    "road.height_m" = [0.02, 0.05, 0.08, 0.12]
+    "road.speed_mps" = 10.0
+    "vehicle.sprung_mass_kg" = {uniform = [1200, 1500]}
+    "actuator.theta" = 3.79e11
+
+Names are ``controller``, ``inner``, ``road.<field>`` (``kind`` and the fields of that road kind,
+``seed`` for ISO 8608) and ``vehicle.``/``actuator.``/``arc.<field>`` of :mod:`suspension.params`.
+Controllers are designed once for the base vehicle (the study's fixed vehicle values): a swept
+vehicle parameter changes the plant, not the controller, as a real car's would.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .params import ActuatorParams, ArcParams, Config, ParameterError, VehicleParams
+
+__all__ = ["Study", "load_study", "parse_study", "make_road", "split_config", "scenario_config"]
+
+CONTROLLERS = ("passive", "fuzzy-hinf", "hinf", "lqr", "backstepping")
+INNERS = ("ideal", "arc", "backstepping")
+ROAD_KINDS = {"bump": ("height_m", "length_m", "speed_mps", "start_m", "side"),
+              "sine": ("amplitude_m", "wavelength_m", "speed_mps", "side"),
+              "step": ("height_m", "start_m", "length_m", "ramp_m", "speed_mps", "side"),
+              "iso8608": ("road_class", "speed_mps", "seed", "length_m"),
+              "mild": ("speed_mps",), "malevolent": ("speed_mps",)}
+_SECTIONS = {"vehicle": VehicleParams, "actuator": ActuatorParams, "arc": ArcParams}
+_STUDY_KEYS = {"name": str, "kind": str, "samples": int, "seed": int, "duration_s": float, "dt_s": float,
+               "chunk_size": int}
+
+
+@dataclass(frozen=True)
+class Study:
+    name: str
+    kind: str
+    duration_s: float
+    dt_s: float
+    chunk_size: int
+    scenarios: tuple[dict[str, Any], ...]  # one flat dict of every parameter per scenario
+    swept: tuple[str, ...]  # names that vary
+    source: dict[str, Any]
+
+    @property
+    def n_chunks(self) -> int:
+        return math.ceil(len(self.scenarios) / self.chunk_size)
+
+    def chunk(self, k: int) -> list[tuple[int, dict[str, Any]]]:
+        lo = k * self.chunk_size
+        return list(enumerate(self.scenarios[lo:lo + self.chunk_size], start=lo))
+
+
+def load_study(path: str | Path) -> Study:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ParameterError(f"study file {str(path)!r}: cannot be read ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"study file {str(path)!r}: not valid TOML ({exc})") from None
+    return parse_study(data)
+
+
+def _num(entry: str, v: Any, kind: type = float) -> Any:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ParameterError(f"study: {entry} = {v!r}: must be a finite number")
+    if kind is int and not float(v).is_integer():
+        raise ParameterError(f"study: {entry} = {v!r}: must be a whole number")
+    return kind(v)
+
+
+def parse_study(data: dict[str, Any]) -> Study:
+    unknown = sorted(set(data) - {"study", "parameters"})
+    if unknown:
+        raise ParameterError(f"study: [{unknown[0]}]: unknown table; allowed: [study], [parameters]")
+    head = data.get("study", {})
+    for k in head:
+        if k not in _STUDY_KEYS:
+            raise ParameterError(f"study: study.{k}: unknown key; allowed: {', '.join(_STUDY_KEYS)}")
+    kind = head.get("kind", "grid")
+    if kind not in ("grid", "montecarlo"):
+        raise ParameterError(f"study: study.kind = {kind!r}: must be 'grid' or 'montecarlo'")
+    duration = _num("study.duration_s", head.get("duration_s", 3.0))
+    dt = _num("study.dt_s", head.get("dt_s", 1e-3))
+    chunk = _num("study.chunk_size", head.get("chunk_size", 64), int)
+    for name, v in (("study.duration_s", duration), ("study.dt_s", dt), ("study.chunk_size", chunk)):
+        if v <= 0:
+            raise ParameterError(f"study: {name} = {v!r}: must be > 0")
+    params = data.get("parameters", {})
+    if not isinstance(params, dict) or not params:
+        raise ParameterError("study: [parameters] is missing or empty")
+    axes: dict[str, list] = {}
+    draws: dict[str, tuple[str, list]] = {}
+    fixed: dict[str, Any] = {}
+    for name, v in params.items():
+        _check_name(name, params)
+        if isinstance(v, list):
+            if not v:
+                raise ParameterError(f"study: {name} = []: an empty range; give at least one value")
+            axes[name] = v
+        elif isinstance(v, dict):
+            if len(v) != 1 or next(iter(v)) not in ("uniform", "normal", "choice"):
+                raise ParameterError(f"study: {name} = {v!r}: a draw is {{uniform = [lo, hi]}},"
+                                     " {normal = [mean, sd]} or {choice = [...]}")
+            dist, args = next(iter(v.items()))
+            if kind != "montecarlo":
+                raise ParameterError(f"study: {name}: a {dist} draw needs study.kind = 'montecarlo'")
+            if not isinstance(args, list) or not args:
+                raise ParameterError(f"study: {name}.{dist} = {args!r}: an empty range")
+            if dist in ("uniform", "normal"):
+                if len(args) != 2:
+                    raise ParameterError(f"study: {name}.{dist} = {args!r}: needs two numbers")
+                a, b = (_num(f"{name}.{dist}", x) for x in args)
+                if dist == "uniform" and not a < b:
+                    raise ParameterError(f"study: {name}.uniform = {args!r}: an empty range (needs lo < hi)")
+                if dist == "normal" and not b > 0:
+                    raise ParameterError(f"study: {name}.normal = {args!r}: the sd must be > 0")
+            draws[name] = (dist, args)
+        else:
+            fixed[name] = v
+    scenarios: list[dict[str, Any]] = []
+    if kind == "grid":
+        if "samples" in head or "seed" in head:
+            raise ParameterError("study: study.samples and study.seed are for kind = 'montecarlo'")
+        names = list(axes)
+        for combo in itertools.product(*(axes[n] for n in names)):
+            scenarios.append({**fixed, **dict(zip(names, combo, strict=True))})
+        swept = tuple(names)
+    else:
+        samples = _num("study.samples", head.get("samples", 0), int)
+        if samples <= 0:
+            raise ParameterError(f"study: study.samples = {head.get('samples')!r}: must be a whole number > 0")
+        seed = _num("study.seed", head.get("seed", 0), int)
+        rng = np.random.default_rng(seed)
+        cols: dict[str, list] = {}
+        for name in sorted(set(axes) | set(draws)):  # sorted: the draws do not depend on file order
+            if name in axes:
+                idx = rng.integers(0, len(axes[name]), samples)
+                cols[name] = [axes[name][i] for i in idx]
+            else:
+                dist, args = draws[name]
+                if dist == "uniform":
+                    cols[name] = rng.uniform(args[0], args[1], samples).tolist()
+                elif dist == "normal":
+                    cols[name] = rng.normal(args[0], args[1], samples).tolist()
+                else:
+                    idx = rng.integers(0, len(args), samples)
+                    cols[name] = [args[i] for i in idx]
+        for k in range(samples):
+            scenarios.append({**fixed, **{n: cols[n][k] for n in cols}})
+        swept = tuple(sorted(cols))
+    scenarios = [_defaults(s) for s in scenarios]
+    for i, s in enumerate(scenarios):
+        _validate(i, s)
+    return Study(str(head.get("name", "study")), kind, duration, dt, chunk, tuple(scenarios), swept, data)
+
+
+def _check_name(name: str, params: dict) -> None:
+    if name in ("controller", "inner"):
+        return
+    section, _, field = name.partition(".")
+    if section in _SECTIONS:
+        allowed = {f.name for f in dataclasses.fields(_SECTIONS[section])}
+        if field not in allowed:
+            raise ParameterError(f"study: {name}: unknown parameter; {section} has {', '.join(sorted(allowed))}")
+        return
+    if section == "road":
+        fields = {"kind"} | {f for fs in ROAD_KINDS.values() for f in fs}
+        if field not in fields:
+            raise ParameterError(f"study: {name}: unknown road parameter; allowed: {', '.join(sorted(fields))}")
+        return
+    raise ParameterError(f"study: {name}: unknown parameter; names are controller, inner, road.<field>,"
+                         " vehicle.<field>, actuator.<field>, arc.<field>")
+
+
+def _defaults(s: dict[str, Any]) -> dict[str, Any]:
+    return {"controller": "passive", "inner": "ideal", "road.kind": "bump", **s}
+
+
+def split_config(s: dict[str, Any]) -> tuple[Config, dict[str, Any]]:
+    """The Config and the road fields of a flat scenario dict."""
+    parts: dict[str, dict[str, Any]] = {"vehicle": {}, "actuator": {}, "arc": {}}
+    road: dict[str, Any] = {}
+    for k, v in s.items():
+        sec, _, f = k.partition(".")
+        if sec in parts:
+            parts[sec][f] = v
+        elif sec == "road":
+            road[f] = v
+    cfg = Config(VehicleParams(**parts["vehicle"]), ActuatorParams(**parts["actuator"]), ArcParams(**parts["arc"]))
+    return cfg, road
+
+
+def _validate(i: int, s: dict[str, Any]) -> None:
+    if s["controller"] not in CONTROLLERS:
+        raise ParameterError(f"study: scenario {i}: controller = {s['controller']!r}: allowed {', '.join(CONTROLLERS)}")
+    if s["inner"] not in INNERS:
+        raise ParameterError(f"study: scenario {i}: inner = {s['inner']!r}: allowed {', '.join(INNERS)}")
+    try:
+        _, road = split_config(s)
+        make_road(road)
+    except ParameterError as exc:
+        raise ParameterError(f"study: scenario {i}: {exc}") from None
+    except TypeError as exc:
+        raise ParameterError(f"study: scenario {i}: {exc}") from None
+
+
+def scenario_config(s: dict[str, Any]) -> tuple[Config, Any]:
+    cfg, road = split_config(s)
+    return cfg, make_road(road)
+
+
+def make_road(spec: dict[str, Any]):
+    from .road import BumpRoad, ISO8608Road, SineRoad, StepRoad, preset
+
+    kind = spec.get("kind", "bump")
+    if kind not in ROAD_KINDS:
+        raise ParameterError(f"road.kind = {kind!r}: allowed {', '.join(ROAD_KINDS)}")
+    kw = {k: v for k, v in spec.items() if k != "kind"}
+    extra = sorted(set(kw) - set(ROAD_KINDS[kind]))
+    if extra:
+        raise ParameterError(f"road.{extra[0]}: not a parameter of a {kind} road ({', '.join(ROAD_KINDS[kind])})")
+    if kind in ("mild", "malevolent"):
+        return preset(kind, kw.get("speed_mps"))
+    if kind == "iso8608":
+        if "seed" in kw:
+            kw["seed"] = int(kw["seed"]) if isinstance(kw["seed"], (int, float)) and float(kw["seed"]).is_integer() \
+                else kw["seed"]
+        return ISO8608Road(**kw)
+    if kind == "bump" and "height_m" not in kw:
+        raise ParameterError("road.height_m: a bump road needs a height")
+    cls = {"bump": BumpRoad, "sine": SineRoad, "step": StepRoad}[kind]
+    if kind == "sine" and "amplitude_m" not in kw:
+        raise ParameterError("road.amplitude_m: a sine road needs an amplitude")
+    if kind == "step" and "height_m" not in kw:
+        raise ParameterError("road.height_m: a step road needs a height")
+    return cls(**kw)
