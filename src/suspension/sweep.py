@@ -191,7 +191,10 @@ def _run_pool(src, todo, workers, done, log) -> dict[int, str]:
 
 
 def _run_dask(src, todo, address, done) -> dict[int, str]:
-    from distributed import Client, LocalCluster, as_completed
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ParameterError("--dask needs dask.distributed: pip install 'suspension[studies]'") from None
 
     cluster = None
     if address == "local":
