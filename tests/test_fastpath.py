@@ -32,11 +32,17 @@ def test_fast_path_matches_numpy_engine(law):
         assert err < 1e-9, (name, err)
 
 
-def test_fast_path_without_recording_keeps_only_states():
+def test_streaming_metrics_equal_metrics_of_the_recorded_run():
+    from suspension.metrics import metrics
+
     cfg = Config()
-    out = simulate_fast(VehicleParams(), preset("mild"), make_controller("lqr", cfg), make_inner("arc", cfg),
-                        duration_s=1.0, record=False)
-    assert set(out) == {"x", "s"} and out["x"].shape == (1, 14)
-    ref = simulate(VehicleParams(), preset("mild"), make_controller("lqr", cfg), make_inner("arc", cfg),
-                   duration_s=1.0)
-    assert np.isfinite(out["x"]).all() and np.abs(ref["heave"]).max() > 0
+    ctrl, inner = make_controller("fuzzy-hinf", cfg), make_inner("arc", cfg)
+    roads = [preset("mild"), preset("malevolent")]
+    out = simulate_fast(VehicleParams(), roads, ctrl, inner, duration_s=2.0, record=False)
+    assert set(out) == {"x", "s", "metrics"} and out["x"].shape == (2, 14)
+    ref = simulate(VehicleParams(), roads, ctrl, inner, duration_s=2.0)
+    for i in range(2):
+        want = metrics(ref, i)
+        for key, value in out["metrics"][i].items():
+            assert value == pytest.approx(want[key], rel=1e-9, abs=1e-12), key
+    assert out["metrics"][1]["bumpstop_contacts_total"] > 0
