@@ -72,6 +72,12 @@ def rhs(x, s, u_des, y0, T, ib, imu, ks, cs, kt, lim, kbs, cbs, floor, act, law,
             ds[12 + i] = 0.0
 
 @nb.njit(cache=True, inline="always")
+def _axpy(dst, base, h, k):
+    for i in range(base.shape[0]):
+        dst[i] = base[i] + h * k[i]
+
+
+@nb.njit(cache=True, inline="always")
 def _sos_step(sos, z, x):
     y = x
     for q in range(sos.shape[0]):
@@ -190,22 +196,16 @@ def run_block(x, s, k0, nsteps, total, dt, disp, T, ib, imu, ks, cs, kt, lim, kb
             if k0 + j == total - 1:  # the last sample is recorded, not integrated past
                 break
             h2 = 0.5 * dt
-            for k in range(14):
-                xt[k] = xb[k] + h2 * k1x[k]
-            for k in range(16):
-                st[k] = sb[k] + h2 * k1s[k]
+            _axpy(xt, xb, h2, k1x)
+            _axpy(st, sb, h2, k1s)
             rhs(xt, st, u, disp[j, 1, b], T[b], ib[b], imu[b], ks[b], cs[b], kt[b], lim[b], kbs[b], cbs[b],
                 floor[b], act, law, k2x, k2s, out)
-            for k in range(14):
-                xt[k] = xb[k] + h2 * k2x[k]
-            for k in range(16):
-                st[k] = sb[k] + h2 * k2s[k]
+            _axpy(xt, xb, h2, k2x)
+            _axpy(st, sb, h2, k2s)
             rhs(xt, st, u, disp[j, 1, b], T[b], ib[b], imu[b], ks[b], cs[b], kt[b], lim[b], kbs[b], cbs[b],
                 floor[b], act, law, k3x, k3s, out)
-            for k in range(14):
-                xt[k] = xb[k] + dt * k3x[k]
-            for k in range(16):
-                st[k] = sb[k] + dt * k3s[k]
+            _axpy(xt, xb, dt, k3x)
+            _axpy(st, sb, dt, k3s)
             rhs(xt, st, u, disp[j, 2, b], T[b], ib[b], imu[b], ks[b], cs[b], kt[b], lim[b], kbs[b], cbs[b],
                 floor[b], act, law, k4x, k4s, out)
             for k in range(14):

@@ -240,18 +240,20 @@ class Config:
                 "arc": self.arc.to_dict()}
 
 
-def load_config(path: str | Path) -> Config:
-    """Read a TOML file with optional ``[vehicle]``, ``[actuator]`` and ``[arc]`` tables."""
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """A TOML file as a dict, or one ParameterError naming ``what`` file and why."""
     path = Path(path)
     try:
-        text = path.read_text()
+        return tomllib.loads(path.read_text())
     except OSError as exc:
-        raise ParameterError(f"config file {str(path)!r}: cannot be read ({exc.strerror})") from None
-    try:
-        data = tomllib.loads(text)
+        raise ParameterError(f"{what} file {str(path)!r}: cannot be read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"config file {str(path)!r}: not valid TOML ({exc})") from None
-    return Config.from_dict(data)
+        raise ParameterError(f"{what} file {str(path)!r}: not valid TOML ({exc})") from None
+
+
+def load_config(path: str | Path) -> Config:
+    """Read a TOML file with optional ``[vehicle]``, ``[actuator]`` and ``[arc]`` tables."""
+    return Config.from_dict(read_toml(path, "config"))
 
 
 def _toml_value(value: Any) -> str:

@@ -34,14 +34,13 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .params import ActuatorParams, ArcParams, Config, ParameterError, VehicleParams
+from .params import ActuatorParams, ArcParams, Config, ParameterError, VehicleParams, read_toml
 
 __all__ = ["Study", "load_study", "parse_study", "make_road", "split_config", "scenario_config"]
 
@@ -78,14 +77,8 @@ class Study:
 
 
 def load_study(path: str | Path) -> Study:
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise ParameterError(f"study file {str(path)!r}: cannot be read ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"study file {str(path)!r}: not valid TOML ({exc})") from None
-    return parse_study(data)
+    """Read, expand and validate a study file."""
+    return parse_study(read_toml(path, "study"))
 
 
 def _num(entry: str, v: Any, kind: type = float) -> Any:
