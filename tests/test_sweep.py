@@ -80,8 +80,13 @@ def test_serial_pool_and_dask_give_one_table(study, tmp_path):
     serial = run_study(study, tmp_path / "serial", executor="serial", progress=False).read_bytes()
     pool = run_study(study, tmp_path / "pool", workers=2, progress=False).read_bytes()
     assert pool == serial
-    dask = run_study(study, tmp_path / "dask", dask="local", progress=False).read_bytes()
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:  # a scheduler on loopback, as --dask ADDRESS
+        dask = run_study(study, tmp_path / "dask", dask=cluster.scheduler_address, progress=False).read_bytes()
     assert dask == serial
+    assert run_study(study, tmp_path / "dask-local", dask="local", progress=False).read_bytes() == serial
     lines = serial.decode().splitlines()
     assert len(lines) == 7 and lines[0].startswith("scenario,in.controller")
     import pyarrow.parquet as pq
