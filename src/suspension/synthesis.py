@@ -367,42 +367,65 @@ def _stage1(sc: _Scaled, spec: HinfSpec, rules: np.ndarray, rho: float, *, hinf:
 def _stage2(sc: _Scaled, spec: HinfSpec, rules: np.ndarray, rho: float, Q: np.ndarray,
             Y1: np.ndarray, t1: float):
     """Per-rule gains with the common Q fixed: rule j minimizes its own bound t_j over its
-    acceleration rows. Always feasible: the joint gain ``Y1`` satisfies every rule's LMIs."""
+    acceleration rows. Always feasible: the joint gain ``Y1`` satisfies every rule's LMIs.
+
+    The rules are independent problems; they are solved on one thread per core (Clarabel releases
+    the GIL), each thread with its own cvxpy problem, so the result does not depend on scheduling.
+    """
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
     import cvxpy as cp
 
     n = sc.A.shape[0]
     m2 = 2 * spec.margin
-    Y = cp.Variable((4, n))
-    t = cp.Variable(nonneg=True)
-    rcQ = cp.Parameter((4, n))
-    rd = cp.Parameter((4, 4))
     AQ = sc.A @ Q
-    cons = []
-    for i in range(4):
-        psiQ = rcQ[i:i + 1, :] + rd[i:i + 1, :] @ Y
-        cons.append(_hinf_lmi(cp, sc, spec, AQ, Q, Y, t, psiQ) << -m2 * np.eye(n + 9))
     w, V = np.linalg.eigh(Q)
     Qinv_half = V @ np.diag(w ** -0.5) @ V.T
     k = np.sqrt(rho) / (spec.sigma_n / sc.su)
-    for i in range(4):  # (28) with Q fixed is a second-order cone
-        cons.append(cp.norm(k * Y[i, :] @ Qinv_half) <= np.sqrt(1 - 2 * m2))
-    prob = cp.Problem(cp.Minimize(t), cons)
-    Ys, ts, statuses, wall = [], [], [], 0.0
-    for lam in rules:
-        if not np.any(lam == 1):  # no row to minimize: the joint gain is as good as any
+
+    def solve_rules(indices: list[int]) -> list[tuple[int, np.ndarray, float, str, float]]:
+        Y = cp.Variable((4, n))
+        t = cp.Variable(nonneg=True)
+        rcQ = cp.Parameter((4, n))
+        rd = cp.Parameter((4, 4))
+        cons = []
+        for i in range(4):
+            psiQ = rcQ[i:i + 1, :] + rd[i:i + 1, :] @ Y
+            cons.append(_hinf_lmi(cp, sc, spec, AQ, Q, Y, t, psiQ) << -m2 * np.eye(n + 9))
+        for i in range(4):  # (28) with Q fixed is a second-order cone
+            cons.append(cp.norm(k * Y[i, :] @ Qinv_half) <= np.sqrt(1 - 2 * m2))
+        prob = cp.Problem(cp.Minimize(t), cons)
+        out = []
+        for j in indices:
+            c, d = _rows(sc, spec, rules[j])
+            rcQ.value, rd.value = c @ Q, d
+            status, dt = _cvx_solve(prob, spec)
+            ok = status in _OK
+            out.append((j, Y.value.copy() if ok else None, float(t.value) if ok else np.nan, status, dt))
+        return out
+
+    todo = [j for j, lam in enumerate(rules) if np.any(lam == 1)]
+    threads = max(1, min(os.cpu_count() or 1, 4, len(todo)))
+    parts = [todo[i::threads] for i in range(threads)]
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(threads) as pool:
+        results = [r for part in pool.map(solve_rules, parts) for r in part]
+    wall = time.perf_counter() - t0
+    by_rule = {j: (Yj, tj, st) for j, Yj, tj, st, _ in results}
+    Ys, ts, statuses = [], [], []
+    for j in range(len(rules)):
+        if j not in by_rule:  # no row to minimize: the joint gain is as good as any
             Ys.append(Y1.copy())
             ts.append(t1)
             statuses.append("joint gain")
             continue
-        c, d = _rows(sc, spec, lam)
-        rcQ.value, rd.value = c @ Q, d
-        status, dt = _cvx_solve(prob, spec)
-        wall += dt
-        statuses.append(status)
-        if status not in _OK:
+        Yj, tj, st = by_rule[j]
+        statuses.append(st)
+        if Yj is None:
             return None, statuses, wall
-        Ys.append(Y.value.copy())
-        ts.append(float(t.value))
+        Ys.append(Yj)
+        ts.append(tj)
     return (np.array(Ys), np.array(ts)), statuses, wall
 
 
