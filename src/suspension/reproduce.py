@@ -34,7 +34,9 @@ from .road import preset
 
 __all__ = ["reproduce", "Reproduction", "METRIC_COLUMNS"]
 
-SYSTEMS = ("passive", "backstepping", "T-S fuzzy H∞")
+SYSTEMS = ("passive", "backstepping", "T-S fuzzy H∞", "T-S fuzzy H∞ physical, ideal actuator",
+           "T-S fuzzy H∞ physical + ARC")
+PAPER_SYSTEMS = SYSTEMS[:3]  # the paper's comparison; the others are this tool's physical preset
 ROADS = ("mild", "malevolent")
 PAPER_GAMMA2 = 333.0  # Table 3
 SIMILAR = 1.25  # "almost the same" / "as large as": within this factor
@@ -97,7 +99,7 @@ def _row(table, system: str, road: str) -> dict[str, Any]:
 
 
 def _claims(table, tracking, frequency, design) -> list[dict[str, Any]]:
-    ts, bs, ps = SYSTEMS[2], SYSTEMS[1], SYSTEMS[0]
+    ts, bs, ps = PAPER_SYSTEMS[2], PAPER_SYSTEMS[1], PAPER_SYSTEMS[0]
     g = lambda s, r, k: _row(table, s, r)[k]  # noqa: E731
     out = []
 
@@ -181,7 +183,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
     def step(msg: str):
         progress(f"[{time.perf_counter() - t_start:6.1f} s] {msg}")
 
-    step("T-S fuzzy H-infinity design (paper preset; cached after the first solve)")
+    step("T-S fuzzy H-infinity designs (paper and physical presets; cached after the first solve)")
     from .synthesis import cached_design, load_design, preset_spec
 
     if design_path is not None:
@@ -195,6 +197,9 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
                      make_inner("arc", cfg)),
         SYSTEMS[2]: (fuzzy, make_inner("arc", cfg)),
     }
+    physical = fuzzy_controller(cfg, None, "physical")
+    controllers[SYSTEMS[3]] = (physical, make_inner("ideal", cfg))
+    controllers[SYSTEMS[4]] = (physical, make_inner("arc", cfg))
     runs: dict[str, dict[str, Results]] = {}
     for road in ROADS:
         runs[road] = {}
@@ -229,9 +234,10 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
 # ------------------------------------------------------------------------------------ writing
 def _write_all(rep: Reproduction, cfg: Config, tmp: Path, quick: bool) -> None:
     lim = cfg.vehicle.rattle_limit_m
-    plot_panels(rep.runs["mild"], tmp / "fig3.png", "Fig. 3: mild road (0.03 m bump)", lim)
-    plot_panels(rep.runs["malevolent"], tmp / "fig4.png", "Fig. 4: malevolent road (0.12 m bump)", lim)
-    plot_forces({r: {s: rep.runs[r][s] for s in SYSTEMS[1:]} for r in ROADS}, tmp / "fig5.png")
+    paper = {r: {s: rep.runs[r][s] for s in PAPER_SYSTEMS} for r in ROADS}
+    plot_panels(paper["mild"], tmp / "fig3.png", "Fig. 3: mild road (0.03 m bump)", lim)
+    plot_panels(paper["malevolent"], tmp / "fig4.png", "Fig. 4: malevolent road (0.12 m bump)", lim)
+    plot_forces({r: {s: paper[r][s] for s in PAPER_SYSTEMS[1:]} for r in ROADS}, tmp / "fig5.png")
     tr = rep.tracking["runs"]
     t = tr["arc"].time_s
     fr = {law: tr[law]["force"][:, 0, 0] for law in ("backstepping", "arc")}
@@ -257,7 +263,7 @@ def _write_all(rep: Reproduction, cfg: Config, tmp: Path, quick: bool) -> None:
     md_table = _metrics_markdown(rep.table)
     (tmp / "metrics.md").write_text(md_table)
     (tmp / "claims.json").write_text(json.dumps(rep.claims, indent=1, ensure_ascii=False) + "\n")
-    report = _report_markdown(rep, md_table, quick)
+    report = _report_markdown(rep, md_table, quick, cfg)
     (tmp / "report.md").write_text(report)
     (tmp / "report.html").write_text(_report_html(report, tmp))
 
@@ -294,7 +300,7 @@ def _metrics_markdown(table) -> str:
     return "\n".join(lines) + "\n\nIn brackets: change against passive on the same road.\n"
 
 
-def _report_markdown(rep: Reproduction, md_table: str, quick: bool) -> str:
+def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config) -> str:
     d = rep.design
     cert = d["certificate"]
     held = sum(c["holds"] for c in rep.claims)
@@ -327,6 +333,31 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool) -> str:
                      f" {'**yes**' if c['holds'] else '**no**'} |")
     lines += ["", "Where a claim does not hold, the numbers say by how much; no parameter was tuned to"
               " make a claim hold. The choices behind every number are listed under *Assumptions* below.", ""]
+    rg = d.get("rule_gammas") or []
+    if rg:
+        lines += [f"Per-rule bounds of the paper design (each rule's own minimum with the common Q fixed):"
+                  f" γ_j² from {min(rg) ** 2:.2f} to {max(rg) ** 2:.2f}, against the joint γ² ="
+                  f" {d['gamma'] ** 2:.2f}: with one Lyapunov matrix the rules cannot do better than the joint"
+                  " gain (see *Assumptions*).", ""]
+    row = lambda s, r: _row(rep.table, s, r)  # noqa: E731
+    lines += ["## Beyond the paper: the physical preset", "",
+              "The same 16-rule design with δ = the rattle limit, σ from the actuator's force limit and ρ from"
+              " the mild road's energy, so that eq. (38)–(41) guarantee the bounds on that road, with the"
+              " ideal actuator the LMIs assume and with the hydraulic actuator under ARC:", "",
+              "| road | system | RMS FR accel (m/s²) | peak deflection / limit | bump-stop contacts"
+              " | RMS FR force (N) |",
+              "|---|---|---|---|---|---|"]
+    for r in ROADS:
+        for sname in (SYSTEMS[0], SYSTEMS[2], SYSTEMS[3], SYSTEMS[4]):
+            x = row(sname, r)
+            lines.append(f"| {r} | {sname} | {x['rms_accel_FR']:.3f} | {x['peak_deflection_ratio']:.2f} |"
+                         f" {x['bumpstop_contacts']} | {x['force_rms_FR']:.0f} |")
+    f_id, f_arc = row(SYSTEMS[3], "mild")["force_rms_FR"], row(SYSTEMS[4], "mild")["force_rms_FR"]
+    c_id, c_arc = row(SYSTEMS[3], "malevolent")["bumpstop_contacts"], row(SYSTEMS[4], "malevolent")["bumpstop_contacts"]
+    lines += ["", f"The LMIs model the actuator as ideal (saturation aside). On the mild road the hydraulic inner"
+              f" loop needs {f_arc / max(f_id, 1e-9):.1f} times the ideal actuator's RMS FR force for this design"
+              f" ({f_arc:.0f} N against {f_id:.0f} N, force limit {cfg.actuator.force_limit_n:.0f} N); on the"
+              f" malevolent road it has {c_arc} bump-stop contacts against {c_id} with the ideal actuator.", ""]
     for fig, title in (("fig3.png", "Fig. 3: mild road"), ("fig4.png", "Fig. 4: malevolent road"),
                        ("fig5.png", "Fig. 5: actuator forces"), ("fig6.png", "Fig. 6: inner-loop tracking, 1.4θ"),
                        ("fig7.png", "Fig. 7: inner-loop frequency response")):
