@@ -19,7 +19,7 @@ FILES = {"fig3.png", "fig4.png", "fig5.png", "fig6.png", "fig7.png", "metrics.cs
 def cache(tmp_path_factory):
     import os
 
-    path = tmp_path_factory.mktemp("cache")
+    path = tmp_path_factory.getbasetemp() / "design-cache"  # shared with the other modules' designs
     old = os.environ.get("SUSPENSION_CACHE")
     os.environ["SUSPENSION_CACHE"] = str(path)
     yield path
