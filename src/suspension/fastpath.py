@@ -9,6 +9,7 @@ callers use the numpy engine.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -25,7 +26,6 @@ __all__ = ["available", "simulate_fast", "RECORDED", "METRIC_KEYS"]
 
 RECORDED = ("body_accel", "deflection", "tyre_deflection", "road", "force", "force_desired", "tyre_load",
             "heave_accel", "pitch_accel", "roll_accel")
-_KERNELS: dict = {}
 
 
 def available() -> bool:
@@ -36,12 +36,12 @@ def available() -> bool:
     return True
 
 
-def _kernels():
-    if not _KERNELS:
-        from . import _fastkernels
+@functools.cache
+def _run_block():
+    """The compiled kernel (numba imported on first use)."""
+    from . import _fastkernels
 
-        _KERNELS.update(run_block=_fastkernels.run_block)
-    return _KERNELS
+    return _fastkernels.run_block
 
 
 def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road | Sequence[Road],
@@ -67,7 +67,7 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
     roads = roads * n if len(roads) == 1 else roads
     car = CarBatch(vehicles, n=n)
     sampler = _RoadSampler(roads, car)
-    kern = _kernels()["run_block"]
+    kern = _run_block()
     p, g = inner.p, inner.g
     act = np.array([p.q1_m4, p.q2, p.theta, p.theta_nominal, p.theta_min, p.theta_max, p.kf, p.supply_pressure_pa,
                     p.piston_area_m2, p.spool_limit_m, inner.force_limit_n, inner._wc, g.c1, g.eta, g.epsilon1,

@@ -11,7 +11,7 @@ from .params import VehicleParams
 from .plant import FullCar
 from .synthesis import HinfSpec
 
-__all__ = ["lqr_gain", "LQR_WEIGHTS", "single_rule_spec"]
+__all__ = ["lqr_gain", "lqr_controller", "LQR_WEIGHTS", "single_rule_spec"]
 
 # Cost: integral of sum_i accel_i^2 + (defl_i / 0.01 m)^2 + (u_i / 1 kN)^2, in (m/s^2)^2 units.
 LQR_WEIGHTS = {"accel": 1.0, "deflection_ref_m": 0.01, "force_ref_n": 1000.0}
