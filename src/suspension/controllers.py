@@ -8,7 +8,7 @@ from pathlib import Path
 from .engine import IdealActuator, InnerLoop, OuterController, PassiveController
 from .params import Config, ParameterError
 
-__all__ = ["make_controller", "make_inner", "fuzzy_controller"]
+__all__ = ["make_controller", "make_inner", "fuzzy_controller", "controller_from_design"]
 
 CONTROLLERS = ("passive", "fuzzy-hinf", "hinf", "lqr", "backstepping")
 INNER = ("ideal", "arc", "backstepping")
@@ -21,7 +21,6 @@ def _note_solve(spec) -> None:
 def fuzzy_controller(cfg: Config, design_path: str | Path | None = None, preset: str = "paper",
                      single_rule: bool = False) -> OuterController:
     """The PDC controller of a design file, or of the cached design of ``preset``."""
-    from .fuzzy import Membership, PDCController
     from .statefbk import single_rule_spec
     from .synthesis import cached_design, load_design, preset_spec
 
@@ -32,6 +31,13 @@ def fuzzy_controller(cfg: Config, design_path: str | Path | None = None, preset:
         if single_rule:
             spec = single_rule_spec(spec)
         data = cached_design(cfg.vehicle, spec, on_solve=_note_solve)
+    return controller_from_design(cfg, data)
+
+
+def controller_from_design(cfg: Config, data: dict) -> OuterController:
+    """The PDC controller of a loaded design dict (:func:`suspension.synthesis.load_design`)."""
+    from .fuzzy import Membership, PDCController
+
     mem = data["preset"].get("membership") or {}
     membership = Membership(**mem) if mem else Membership()
     name = "hinf" if data["gains"].shape[0] == 1 else "fuzzy-hinf"

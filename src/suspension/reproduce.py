@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from .backstepping import BacksteppingController
-from .controllers import fuzzy_controller, make_inner
+from .controllers import controller_from_design, fuzzy_controller, make_inner
 from .engine import PassiveController, simulate
 from .innerloop import frequency_response, tracking_study
 from .metrics import metrics
@@ -190,7 +190,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
         design = load_design(design_path)
     else:
         design = cached_design(cfg.vehicle, preset_spec("paper", cfg.vehicle, cfg.actuator.force_limit_n))
-    fuzzy = fuzzy_controller(cfg, design_path, "paper") if design_path else fuzzy_controller(cfg, None, "paper")
+    fuzzy = controller_from_design(cfg, design)
     controllers = {
         SYSTEMS[0]: (PassiveController(), make_inner("ideal", cfg)),
         SYSTEMS[1]: (BacksteppingController(cfg.vehicle, force_limit_n=cfg.actuator.force_limit_n),

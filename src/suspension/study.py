@@ -243,9 +243,9 @@ def make_road(spec: dict[str, Any]):
     if kind in ("mild", "malevolent"):
         return preset(kind, kw.get("speed_mps"))
     if kind == "iso8608":
-        if "seed" in kw:
-            kw["seed"] = int(kw["seed"]) if isinstance(kw["seed"], (int, float)) and float(kw["seed"]).is_integer() \
-                else kw["seed"]
+        seed = kw.get("seed")
+        if isinstance(seed, float) and seed.is_integer():  # TOML or a draw may give 3.0 for 3
+            kw["seed"] = int(seed)
         return ISO8608Road(**kw)
     if kind == "bump" and "height_m" not in kw:
         raise ParameterError("road.height_m: a bump road needs a height")

@@ -177,8 +177,8 @@ def _run_pool(src, todo, workers, done, log) -> dict[int, str]:
                 except BrokenProcessPool:
                     broken.append(k)
                     failed[k] = "a worker died"
-                except ParameterError as exc:
-                    raise exc
+                except ParameterError:
+                    raise  # a bad study is the user's to fix, not a chunk to retry
                 except Exception as exc:  # noqa: BLE001 - reported with the chunk, never silently
                     broken.append(k)
                     failed[k] = f"{type(exc).__name__}: {exc}"
