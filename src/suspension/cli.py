@@ -11,7 +11,8 @@ import json
 import sys
 import time
 
-from .params import Config, ParameterError, load_config
+from .exceptions import ParameterError, SimulationError
+from .params import Config, load_config
 
 __all__ = ["main"]
 
@@ -316,6 +317,9 @@ def main(argv: list[str] | None = None) -> int:
     except ParameterError as exc:
         sys.stderr.write(f"suspension: error: {exc}\n")
         return 2
+    except SimulationError as exc:  # a run with no true result: reported, never written as numbers
+        sys.stderr.write(f"suspension: error: {exc}\n")
+        return 1
     except KeyboardInterrupt:
         sys.stderr.write("suspension: interrupted; nothing was written\n")
         return 130

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .exceptions import ParameterError
+
 __all__ = [
     "ParameterError",
     "VehicleParams",
@@ -30,10 +32,6 @@ __all__ = [
 ]
 
 CORNERS = ("FR", "FL", "RR", "RL")
-
-
-class ParameterError(ValueError):
-    """A parameter value, key or file was refused; the message names the field."""
 
 
 def _p(default: float, unit: str, doc: str, *, lo: float | None = 0.0, strict: bool = True,

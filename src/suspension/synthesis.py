@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
+from .exceptions import DesignError
 from .fuzzy import RULES, Membership
 from .params import ParameterError, VehicleParams
 from .plant import FullCar, Realization, pbh_uncontrollable_modes
@@ -48,10 +49,6 @@ FORCE_SCALE_N = 1000.0  # the solver sees forces in kN
 DISTURBANCE_SCALE = 100.0  # gamma^2/4 is of this order: the solver sees it near 1
 RATTLE_SLACK = 1e-3  # (27) is imposed as |deflection| <= sqrt(1 - 1e-3) delta
 SOLVER_TOL = 1e-6  # Clarabel's gap and feasibility tolerances; the margin stays well above
-
-
-class DesignError(ParameterError):
-    """The LMIs could not be solved or the design file is unusable; the message says why."""
 
 
 @dataclass(frozen=True)

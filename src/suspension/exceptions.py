@@ -1,0 +1,53 @@
+"""The errors the library raises. Every one carries a message meant for a user: it names the
+field or file, the value and what is allowed (or what happened, and where).
+
+``ParameterError`` and its subclasses are bad input (the CLI exits 2 and writes nothing);
+``SimulationError`` is a run that produced no true result (a NaN, a diverged integration), which
+the CLI reports with exit code 1 and never as numbers.
+"""
+
+from __future__ import annotations
+
+__all__ = ["SuspensionError", "ParameterError", "DesignError", "DesignFileError", "NotCertifiedError",
+           "SimulationError", "DivergedError", "MissingDependencyError"]
+
+
+class SuspensionError(Exception):
+    """Base class of every error this package raises on purpose."""
+
+
+class ParameterError(SuspensionError, ValueError):
+    """A parameter value, key or file was refused; the message names the field."""
+
+
+class DesignError(ParameterError):
+    """The LMIs could not be solved or a design is unusable; the message says why."""
+
+
+class DesignFileError(DesignError):
+    """A design file is unreadable, malformed, or does not match the vehicle it is used with."""
+
+
+class NotCertifiedError(DesignError):
+    """A design failed its independent certificate; it is never used by a controller."""
+
+
+class SimulationError(SuspensionError):
+    """A simulation that produced no true result."""
+
+
+class DivergedError(SimulationError):
+    """A scenario's state became non-finite or exploded.
+
+    Attributes: ``scenario`` (index in the batch), ``label``, ``time_s`` (first bad sample) and
+    ``reason``.
+    """
+
+    def __init__(self, scenario: int, time_s: float, reason: str, label: str | None = None) -> None:
+        self.scenario, self.time_s, self.reason, self.label = scenario, time_s, reason, label
+        who = f"scenario {scenario}" + (f" ({label})" if label else "")
+        super().__init__(f"{who} diverged at t = {time_s:.4g} s: {reason}")
+
+
+class MissingDependencyError(SuspensionError, ImportError):
+    """An optional dependency needed for this call is not installed; the message names it."""
