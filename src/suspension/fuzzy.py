@@ -67,8 +67,9 @@ class PDCController:
     """
 
     def __init__(self, gains: np.ndarray, membership: Membership | None, force_limit_n: float,
-                 rules: np.ndarray = RULES, name: str = "fuzzy-hinf") -> None:
+                 rules: np.ndarray = RULES, name: str = "fuzzy-hinf", design_sha256: str | None = None) -> None:
         self.gains = np.asarray(gains, dtype=float)  # (R,4,n)
+        self.design_sha256 = design_sha256  # the design file these gains came from (provenance)
         self.rules = rules
         self.membership = membership
         self.force_limit_n = force_limit_n

@@ -85,6 +85,12 @@ class Road(ABC):
         return {"kind": type(self).__name__, **{k: v for k, v in vars(self).items()
                                                  if not k.startswith("_")}}
 
+    def check_run(self, duration_s: float, dt_s: float, wheelbase_m: float) -> None:
+        """Refuse (:class:`ParameterError`) a run of ``duration_s`` at step ``dt_s`` that this road
+        cannot cover truthfully, for a car of wheelbase ``wheelbase_m``. The engines call it for
+        every scenario before any work. Roads defined by a formula everywhere accept any run."""
+        return None
+
 
 def _by_side(side: str, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     zero = np.zeros_like(h)
