@@ -42,7 +42,35 @@ def test_what_does_not_hold_is_what_the_report_says():
     assert _run("fuzzy-hinf", "mild", "physical")["rms_body_accel_FR"] > _run("passive", "mild")["rms_body_accel_FR"]
 
 
-def test_lqr_and_hinf_run_and_stabilize():
-    for name in ("lqr", "hinf"):
-        m = _run(name, "mild")
-        assert np.isfinite(m["rms_body_accel_FR"]) and m["force_peak_FR"] > 0
+def test_lqr_gain_is_the_riccati_solution_and_stabilizes():
+    # Independent of python-control: scipy's CARE with the same cost, K = -R^-1 (B' P + N').
+    import scipy.linalg as sla
+
+    from suspension.plant import FullCar
+    from suspension.statefbk import LQR_WEIGHTS
+
+    cfg = Config()
+    m = FullCar(cfg.vehicle).minimal
+    K = make_controller("lqr", cfg).gains[0]
+    w = LQR_WEIGHTS
+    Q = m.C_accel.T @ m.C_accel + m.C_deflection.T @ m.C_deflection / w["deflection_ref_m"] ** 2
+    R = m.D_accel.T @ m.D_accel + np.eye(4) / w["force_ref_n"] ** 2
+    N = m.C_accel.T @ m.D_accel
+    P = sla.solve_continuous_are(m.A, m.B_u, Q, R, s=N)
+    assert K == pytest.approx(-np.linalg.solve(R, m.B_u.T @ P + N.T), rel=1e-6, abs=1e-6)
+    assert np.linalg.eigvals(m.A + m.B_u @ K).real.max() < -0.5  # closed-loop poles, 1/s
+
+
+def test_hinf_closed_loop_poles_are_stable_and_the_run_settles():
+    cfg = Config()
+    ctrl = make_controller("hinf", cfg)
+    from suspension.plant import FullCar
+
+    m = FullCar(cfg.vehicle).minimal
+    K = ctrl.gains[0]
+    assert K.shape == (4, 18)
+    # The road states only feed forward: the loop's poles are those of A + B K on the 14 plant states.
+    assert np.linalg.eigvals(m.A + m.B_u @ K[:, :14]).real.max() < -0.5
+    res = simulate(cfg.vehicle, preset("mild"), ctrl, duration_s=4.0)
+    heave = np.abs(res["heave"][:, 0])
+    assert heave[-200:].max() < 0.02 * heave.max()  # 3 s after the bump the body has settled
