@@ -63,7 +63,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .road import parse_road
 
     cfg = _config(args.config)
-    road = parse_road(args.road, speed_mps=args.speed, seed=args.seed)
+    # The road is sized to and checked for this run before the (possibly slow) controller design.
+    road = parse_road(args.road, speed_mps=args.speed, seed=args.seed, duration_s=args.duration)
+    road.check_run(args.duration, args.dt, cfg.vehicle.a_m + cfg.vehicle.b_m)
     controller = make_controller(args.controller, cfg, design_path=args.design, preset=args.preset)
     inner = make_inner(args.inner, cfg)
     res = simulate(cfg.vehicle, road, controller, inner, duration_s=args.duration, dt_s=args.dt,
@@ -114,8 +116,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", choices=("paper", "physical"), default="paper",
                    help="LMI preset when no --design is given (default: paper, Table 3)")
     p.add_argument("--road", required=True, help="mild | malevolent (1-cos bumps 0.03/0.12 m, 5 m long,"
-                   " 10 m/s) | iso8608:A..H | bump:height_m=..,length_m=.. | sine:amplitude_m=..,"
-                   "wavelength_m=.. | step:height_m=..,length_m=.. | a CSV file x_m,left_m,right_m")
+                   " 10 m/s) | iso8608:A..H[,key=value,...], keys length_m (default: as long as the run),"
+                   " dx_m, ramp_m, n_min, n_max (seed: --seed) | bump:height_m=..[,length_m,start_m,side] |"
+                   " sine:amplitude_m=..[,wavelength_m,side] | step:height_m=..[,start_m,length_m,ramp_m,side]"
+                   " (side: both, left, right; any kind may take speed_mps instead of --speed; each key once)"
+                   " | a UTF-8 CSV file x_m,left_m,right_m that covers the run (0 to speed x duration)")
     p.add_argument("--speed", type=float, default=None, metavar="MPS",
                    help="vehicle speed in m/s (default: the road's own, 10 m/s)")
     p.add_argument("--seed", type=int, default=0, help="seed of a random (ISO 8608) road (default 0)")

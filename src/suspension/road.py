@@ -2,31 +2,42 @@
 
 A road is a pair of track profiles (left, right) over distance ``x`` (m) travelled at a constant
 ``speed_mps``. At ``t = 0`` the front axle is at ``x = 0`` and the rear axle at ``x = -(a+b)``, so
-the rear wheels see the front ones' road ``(a+b)/V`` later. Corners FR and RR run on the right
-track, FL and RL on the left.
+the rear wheels see the front ones' road ``(a+b)/V`` later, and a run of ``duration_s`` puts the
+wheels on ``x`` in ``[-(a+b), speed_mps * duration_s]``. Corners FR and RR run on the right track,
+FL and RL on the left.
 
-Kinds: :class:`BumpRoad` (1 - cos), the presets ``mild`` and ``malevolent``
-(:func:`preset`), :class:`ISO8608Road` (random, seeded), :class:`SineRoad`, :class:`StepRoad`
-(step or pothole with smoothed edges), and :class:`ProfileRoad` (a user CSV
+Kinds: :class:`BumpRoad` (1 - cos), the presets ``mild`` and ``malevolent`` (:func:`preset`),
+:class:`ISO8608Road` (random, seeded, as long as the run needs), :class:`SineRoad`,
+:class:`StepRoad` (step or pothole with smoothed edges), and :class:`ProfileRoad` (a user CSV
 ``x_m,left_m,right_m``). :func:`parse_road` turns a command-line spec into a road.
+
+Every road answers :meth:`Road.check_run`: it refuses (:class:`ParameterError`) a run it cannot
+cover truthfully, before any work: a profile that ends before the run does, or a feature too short
+for the run's road step ``speed_mps * dt_s`` (see :data:`MIN_STEPS`). :meth:`Road.describe` says
+how the road was made, in JSON-ready plain values.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
+import hashlib
+import io
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from .params import ParameterError
+from .exceptions import ParameterError
 
 __all__ = ["Road", "BumpRoad", "SineRoad", "StepRoad", "ISO8608Road", "ProfileRoad", "preset",
-           "parse_road", "PRESETS", "ISO_CLASSES"]
+           "parse_road", "PRESETS", "ISO_CLASSES", "SPEC_KEYS", "MIN_STEPS", "ISO_MARGIN_M"]
 
 SIDES = ("both", "left", "right")
+N0 = 0.1  # ISO 8608 reference spatial frequency, cycle/m
 # ISO 8608 geometric-mean displacement PSD at n0 = 0.1 cycle/m, m^3, classes A..H.
 ISO_CLASSES = {k: 16e-6 * 4.0 ** i for i, k in enumerate("ABCDEFGH")}
 # The paper gives only the heights (0.03 m, 0.12 m); length, speed and start are our choice.
@@ -34,6 +45,21 @@ PRESETS = {
     "mild": dict(height_m=0.03, length_m=5.0, speed_mps=10.0, start_m=1.0),
     "malevolent": dict(height_m=0.12, length_m=5.0, speed_mps=10.0, start_m=1.0),
 }
+# A bump, step edge, pothole or sine wavelength must span at least this many RK4 steps of the
+# road (speed * dt): 5 steps are 10 road samples, as RK4 also samples at every half step.
+MIN_STEPS = 5
+# An ISO road sized to a run (parse_road with duration_s) is this much longer than the front
+# axle travels, so the engines' look-ahead sample past the end is still on the road.
+ISO_MARGIN_M = 10.0
+# The keys each ``kind:key=value,...`` spec takes, the required ones first (see parse_road).
+SPEC_KEYS = {
+    "bump": ("height_m", "length_m", "start_m", "side", "speed_mps"),
+    "sine": ("amplitude_m", "wavelength_m", "side", "speed_mps"),
+    "step": ("height_m", "start_m", "length_m", "ramp_m", "side", "speed_mps"),
+    "iso8608": ("length_m", "dx_m", "ramp_m", "n_min", "n_max", "speed_mps"),
+}
+_REQUIRED = {"bump": ("height_m",), "sine": ("amplitude_m",), "step": ("height_m",), "iso8608": ()}
+_TOL = 1e-9  # relative slack in coverage and resolution comparisons (floating point only)
 
 
 def _positive(name: str, value: float) -> float:
@@ -50,9 +76,49 @@ def _finite(name: str, value: float) -> float:
 
 
 def _side(value: str) -> str:
-    if value not in SIDES:
+    if not isinstance(value, str) or value not in SIDES:
         raise ParameterError(f"road.side = {value!r}: must be one of {', '.join(SIDES)}")
     return value
+
+
+def _seconds(name: str, value: float) -> float:
+    # Same wording as the engines' own check, so a bad --duration / --dt reads the same wherever caught.
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value <= 0:
+        raise ParameterError(f"{name} = {value!r}: must be a finite number of seconds > 0")
+    return float(value)
+
+
+def _down(value: float) -> str:
+    """``value`` rounded DOWN to 3 significant digits: a limit quoted to the user must be safe to use."""
+    if value <= 0 or not math.isfinite(value):
+        return f"{value:g}"
+    q = 10.0 ** (math.floor(math.log10(value)) - 2)
+    return f"{math.floor(value / q * (1 + 1e-12)) * q:g}"
+
+
+def _plain(value: Any) -> Any:
+    """``value`` as a JSON-ready plain value, or ``None`` if it has none (arrays, objects)."""
+    if value is None or isinstance(value, (bool, int, str)):
+        return value
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, np.generic) and np.ndim(value) == 0:
+        return _plain(value.item())
+    if isinstance(value, (list, tuple)):
+        items = [_plain(v) for v in value]
+        return items if all(v is not None or o is None for v, o in zip(items, value, strict=True)) else None
+    return None
+
+
+def _resolved(what: str, length: float, speed: float, dt: float, steps: float) -> None:
+    """Refuse a feature ``length`` m long that spans fewer than ``steps`` road steps ``speed * dt``."""
+    step = speed * dt
+    if length < steps * step * (1 - _TOL):
+        raise ParameterError(
+            f"{what} = {length:g} m spans fewer than {steps:g} steps of speed x dt = {speed:g} m/s x"
+            f" {dt:g} s = {step:g} m, so the run cannot resolve it; use dt <= {_down(length / (steps * speed))} s"
+            f" or speed_mps <= {_down(length / (steps * dt))} m/s")
 
 
 class Road(ABC):
@@ -81,15 +147,52 @@ class Road(ABC):
         vel = self.speed_mps * np.stack([srf, slf, srr, slr], axis=-1)
         return disp, vel
 
-    def describe(self) -> dict:
-        return {"kind": type(self).__name__, **{k: v for k, v in vars(self).items()
-                                                 if not k.startswith("_")}}
+    def describe(self) -> dict[str, Any]:
+        """How the road was made, as JSON-ready plain values (str, float, int, bool, None, lists).
+
+        Returns
+        -------
+        dict
+            ``kind`` (the class name) and the road's public settings. Values with no plain form
+            (arrays, objects) are left out; the road kinds here override this to say what they hold.
+        """
+        if dataclasses.is_dataclass(self):
+            items = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
+        else:
+            items = dict(vars(self))
+        out: dict[str, Any] = {"kind": type(self).__name__}
+        for k, v in items.items():
+            if k.startswith("_"):
+                continue
+            p = _plain(v)
+            if p is not None or v is None:
+                out[k] = p
+        return out
 
     def check_run(self, duration_s: float, dt_s: float, wheelbase_m: float) -> None:
-        """Refuse (:class:`ParameterError`) a run of ``duration_s`` at step ``dt_s`` that this road
-        cannot cover truthfully, for a car of wheelbase ``wheelbase_m``. The engines call it for
-        every scenario before any work. Roads defined by a formula everywhere accept any run."""
-        return None
+        """Refuse a run this road cannot cover truthfully, before any work.
+
+        Parameters
+        ----------
+        duration_s, dt_s : float
+            Simulated time and RK4 step (s); the wheels travel ``x`` in
+            ``[-wheelbase_m, speed_mps * duration_s]`` and the road is sampled every
+            ``speed_mps * dt_s / 2`` m.
+        wheelbase_m : float
+            Front to rear axle, ``a + b`` (m).
+
+        Raises
+        ------
+        ParameterError
+            A bad argument, or (in the road kinds that override this) a road that ends before the
+            run does or a feature shorter than :data:`MIN_STEPS` road steps. The base class checks
+            only the arguments: a road defined by a formula everywhere covers any run.
+        """
+        _seconds("duration", duration_s)
+        _seconds("dt", dt_s)
+        if isinstance(wheelbase_m, bool) or not isinstance(wheelbase_m, (int, float)) \
+                or not math.isfinite(wheelbase_m) or wheelbase_m < 0:
+            raise ParameterError(f"wheelbase_m = {wheelbase_m!r}: must be a finite number of metres >= 0")
 
 
 def _by_side(side: str, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -128,6 +231,11 @@ class BumpRoad(Road):
         k = np.pi * self.height_m / self.length_m
         return _by_side(self.side, np.where(inside, k * np.sin(ph), 0.0))
 
+    def check_run(self, duration_s: float, dt_s: float, wheelbase_m: float) -> None:
+        """Refuse a bump shorter than :data:`MIN_STEPS` road steps ``speed_mps * dt_s``."""
+        super().check_run(duration_s, dt_s, wheelbase_m)
+        _resolved("road bump: length_m", self.length_m, self.speed_mps, dt_s, MIN_STEPS)
+
 
 @dataclass
 class SineRoad(Road):
@@ -153,6 +261,11 @@ class SineRoad(Road):
         x = np.asarray(x)
         k = 2 * np.pi / self.wavelength_m
         return _by_side(self.side, np.where(x >= 0, self.amplitude_m * k * np.cos(k * x), 0.0))
+
+    def check_run(self, duration_s: float, dt_s: float, wheelbase_m: float) -> None:
+        """Refuse a wavelength shorter than :data:`MIN_STEPS` road steps ``speed_mps * dt_s``."""
+        super().check_run(duration_s, dt_s, wheelbase_m)
+        _resolved("road sine: wavelength_m", self.wavelength_m, self.speed_mps, dt_s, MIN_STEPS)
 
 
 @dataclass
@@ -197,36 +310,52 @@ class StepRoad(Road):
     def slope(self, x):
         return _by_side(self.side, self._h(x)[1])
 
+    def check_run(self, duration_s: float, dt_s: float, wheelbase_m: float) -> None:
+        """Refuse an edge ramp (or a pothole) shorter than :data:`MIN_STEPS` road steps."""
+        super().check_run(duration_s, dt_s, wheelbase_m)
+        _resolved("road step: ramp_m", self.ramp_m, self.speed_mps, dt_s, MIN_STEPS)
+        if self.length_m > 0:
+            _resolved("road step: length_m", self.length_m, self.speed_mps, dt_s, MIN_STEPS)
+
 
 @dataclass
 class ProfileRoad(Road):
-    """Tracks given at points ``x_m`` (strictly increasing), linear between them, flat at the first
-    value before and at the last value after."""
+    """Tracks given at points ``x_m`` (strictly increasing), linear between them.
+
+    The road must cover the run (:meth:`check_run`): it must reach ``speed_mps * duration_s``, and
+    either start at or behind the rear axle (``x_m[0] <= -wheelbase_m``) or start at height 0 on
+    both tracks, in which case the road before its first point is flat at 0 (a level lead-in, the
+    car's own rest position). Nothing is ever extrapolated past the last point for a run.
+    """
 
     x_m: np.ndarray
     left_m: np.ndarray
     right_m: np.ndarray
     speed_mps: float = 10.0
-    source: str = field(default="arrays")
+    path: str | None = None  # the CSV it was read from (from_csv), for messages and provenance
+    sha256: str | None = None  # of that file's bytes
 
     def __post_init__(self) -> None:
         self.speed_mps = _positive("speed_mps", self.speed_mps)
         x, left, right = (np.asarray(v, dtype=float) for v in (self.x_m, self.left_m, self.right_m))
         if x.ndim != 1 or x.size < 2 or left.shape != x.shape or right.shape != x.shape:
-            raise ParameterError(f"road profile {self.source}: needs at least 2 rows of x_m, left_m,"
-                                 f" right_m of equal length")
+            raise ParameterError(f"{self._name()}: needs at least 2 rows of x_m, left_m, right_m of"
+                                 f" equal length")
         for name, v in (("x_m", x), ("left_m", left), ("right_m", right)):
             bad = np.flatnonzero(~np.isfinite(v))
             if bad.size:
-                raise ParameterError(f"road profile {self.source}: {name} at row {bad[0] + 1} is"
-                                     f" {v[bad[0]]!r}; every value must be a finite number")
+                raise ParameterError(f"{self._name()}: {name} at row {bad[0] + 1} is {v[bad[0]]!r};"
+                                     f" every value must be a finite number")
         steps = np.flatnonzero(np.diff(x) <= 0)
         if steps.size:
-            raise ParameterError(f"road profile {self.source}: x_m must increase strictly; row"
-                                 f" {steps[0] + 2} has x_m = {x[steps[0] + 1]!r} after {x[steps[0]]!r}")
+            raise ParameterError(f"{self._name()}: x_m must increase strictly; row {steps[0] + 2} has"
+                                 f" x_m = {x[steps[0] + 1]!r} after {x[steps[0]]!r}")
         self.x_m, self.left_m, self.right_m = x, left, right
         dx = np.diff(x)
         self._slopes = (np.diff(left) / dx, np.diff(right) / dx)
+
+    def _name(self) -> str:
+        return f"road file {self.path!r}" if self.path is not None else "road profile"
 
     def profile(self, x):
         x = np.asarray(x)
@@ -238,92 +367,255 @@ class ProfileRoad(Road):
         inside = (x >= self.x_m[0]) & (x < self.x_m[-1])
         return tuple(np.where(inside, s[idx], 0.0) for s in self._slopes)  # type: ignore[return-value]
 
+    def describe(self) -> dict[str, Any]:
+        """The file (path, sha256) or ``arrays``, the row count and the x range it covers."""
+        out: dict[str, Any] = {"kind": "ProfileRoad", "source": "csv" if self.path is not None else "arrays"}
+        if self.path is not None:
+            out["path"] = self.path
+            out["sha256"] = self.sha256
+        out.update(rows=int(self.x_m.size), x_first_m=float(self.x_m[0]), x_last_m=float(self.x_m[-1]),
+                   speed_mps=self.speed_mps)
+        return out
+
+    def check_run(self, duration_s: float, dt_s: float, wheelbase_m: float) -> None:
+        """Refuse a run whose wheels leave the profile: past its end, or before its start when it
+        does not start at height 0 (see the class docstring)."""
+        super().check_run(duration_s, dt_s, wheelbase_m)
+        v = self.speed_mps
+        need = v * duration_s
+        x0, x1 = float(self.x_m[0]), float(self.x_m[-1])
+        if x1 < need - _TOL * max(1.0, need):
+            longest = (f"the longest run it covers at {v:g} m/s is {_down(x1 / v)} s" if x1 > 0
+                       else "it covers no run (it ends before x = 0)")
+            raise ParameterError(
+                f"{self._name()} ends at x = {x1:g} m, but this run needs x up to {need:g} m (speed {v:g} m/s"
+                f" x duration {duration_s:g} s); {longest}; a road is never extended past its last point")
+        l0, r0 = float(self.left_m[0]), float(self.right_m[0])
+        if x0 > -wheelbase_m + _TOL * max(1.0, wheelbase_m) and (l0 != 0.0 or r0 != 0.0):
+            raise ParameterError(
+                f"{self._name()} starts at x = {x0:g} m at height left {l0:g} m, right {r0:g} m, but the rear"
+                f" wheels start at x = {-wheelbase_m:g} m (the wheelbase behind the front axle); start the"
+                f" profile at x <= {-wheelbase_m:g} m, or at height 0 on both tracks (the road before the"
+                f" first point is then level at 0)")
+
     @classmethod
     def from_csv(cls, path: str | Path, speed_mps: float = 10.0) -> ProfileRoad:
-        """Read columns ``x_m,left_m,right_m`` (a header row is required)."""
-        path = Path(path)
+        """Read a UTF-8 CSV with columns ``x_m,left_m,right_m`` (a header row is required).
+
+        Parameters
+        ----------
+        path : str or Path
+            The file; its sha256 is kept for :meth:`describe`.
+        speed_mps : float
+            Vehicle speed (m/s).
+
+        Raises
+        ------
+        ParameterError
+            An unreadable, non-UTF-8 or binary file, a wrong header, a row that is not three
+            numbers, or values :class:`ProfileRoad` refuses.
+        """
+        speed_mps = _positive("speed_mps", speed_mps)  # before reading anything
+        name = str(path)
+        where = f"road file {name!r}"
         try:
-            with path.open(newline="") as fh:
-                rows = list(csv.reader(fh))
+            raw = Path(path).read_bytes()
         except OSError as exc:
-            raise ParameterError(f"road file {str(path)!r}: cannot be read ({exc.strerror})") from None
+            raise ParameterError(f"{where}: cannot be read ({exc.strerror or exc})") from None
+        if b"\0" in raw:
+            raise ParameterError(f"{where}: is a binary file (it has NUL bytes); a road file is a text CSV"
+                                 f" x_m,left_m,right_m")
+        try:
+            text = raw.decode("utf-8-sig")  # -sig: a spreadsheet's byte-order mark is not a header
+        except UnicodeDecodeError as exc:
+            raise ParameterError(f"{where}: is not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset"
+                                 f" {exc.start}); a road file is a UTF-8 CSV x_m,left_m,right_m") from None
+        reader = csv.reader(io.StringIO(text, newline=""))
+        try:
+            rows = list(reader)
+        except csv.Error as exc:
+            raise ParameterError(f"{where}: line {reader.line_num} is not valid CSV ({exc})") from None
         need = ["x_m", "left_m", "right_m"]
         if not rows or [c.strip() for c in rows[0]] != need:
             got = ",".join(rows[0]) if rows else "(empty file)"
-            raise ParameterError(f"road file {str(path)!r}: header must be x_m,left_m,right_m, got {got!r}")
+            got = got if len(got) <= 60 else got[:57] + "..."
+            raise ParameterError(f"{where}: header must be x_m,left_m,right_m, got {got!r}")
         data = []
         for i, row in enumerate(rows[1:], start=2):
             if not row or all(not c.strip() for c in row):
                 continue
             if len(row) != 3:
-                raise ParameterError(f"road file {str(path)!r}: line {i} has {len(row)} fields, needs 3")
+                raise ParameterError(f"{where}: line {i} has {len(row)} fields, needs 3")
             try:
                 data.append([float(c) for c in row])
             except ValueError:
-                raise ParameterError(f"road file {str(path)!r}: line {i} is {','.join(row)!r}; each"
-                                     f" field must be a number") from None
+                shown = ",".join(row)
+                shown = shown if len(shown) <= 60 else shown[:57] + "..."
+                raise ParameterError(f"{where}: line {i} is {shown!r}; each field must be a number") from None
         if len(data) < 2:
-            raise ParameterError(f"road file {str(path)!r}: needs at least 2 data rows")
+            raise ParameterError(f"{where}: needs at least 2 data rows")
         arr = np.array(data)
-        return cls(arr[:, 0], arr[:, 1], arr[:, 2], speed_mps=speed_mps, source=repr(str(path)))
+        return cls(arr[:, 0], arr[:, 1], arr[:, 2], speed_mps=speed_mps, path=name,
+                   sha256=hashlib.sha256(raw).hexdigest())
 
 
 @dataclass
 class ISO8608Road(Road):
-    """A random road of an ISO 8608 class (A-H), displacement PSD ``Gd(n0) (n/n0)^-2``,
+    """A random road of an ISO 8608 class (A-H): displacement PSD ``Gd(n0) (n/n0)^-2``,
     ``n0 = 0.1`` cycle/m, between ``n_min`` and ``n_max``; left and right tracks independent.
 
-    Made by summing the PSD's harmonics with random phases (an inverse FFT on a ``dx_m`` grid),
-    so the same ``seed`` always gives the same road.
+    Generator (deterministic for a given class, seed, ``dx_m``, ``n_min``, ``n_max``): unit white
+    noise on a ``dx_m`` grid, drawn in blocks of ``B`` points, block ``q`` of track ``t`` (0 left,
+    1 right) from ``np.random.SeedSequence(seed, spawn_key=(t, q + 1))``, through a zero-phase FIR
+    filter of ``2H + 1`` points (``H >= 4 / (n_min dx_m)``, a power of two; Tukey-windowed) whose
+    gain is ``sqrt(Gd(n) / (2 dx_m))`` in the band and 0 outside, so the one-sided PSD of the
+    result is ``Gd(n)``; linear between grid points. The height at ``x`` depends only on the noise
+    within ``H dx_m`` of it: it does not depend on the road's length, and the road never runs out.
+    It is made block by block as the run reaches it.
+
+    Ramp-in: the heights are multiplied by a window that is 0 for ``x <= 0`` and rises as a half
+    cosine to 1 at ``x = ramp_m``, and the slope is that product's derivative, so both axles start
+    on level road (height and slope 0 under every wheel at ``t = 0``; the rear axle, behind
+    ``x = 0``, rolls on level road for its first ``a + b`` metres).
+
+    ``length_m = None`` (the default): as long as any run needs. A number: the road is that long,
+    and :meth:`check_run` refuses a run past it.
     """
 
     road_class: str = "C"
     speed_mps: float = 10.0
     seed: int = 0
-    length_m: float = 500.0
+    length_m: float | None = None
     dx_m: float = 0.02
     n_min: float = 0.011
     n_max: float = 10.0
+    ramp_m: float = 20.0
+    _kernel: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
+    _blocks: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    _CACHE_BLOCKS = 8  # output blocks kept; a run reads the road front to back
+    _MAX_HALF = 1 << 20  # largest filter half-length, points
 
     def __post_init__(self) -> None:
-        if self.road_class not in ISO_CLASSES:
+        if not isinstance(self.road_class, str) or self.road_class not in ISO_CLASSES:
             raise ParameterError(f"road.road_class = {self.road_class!r}: must be one of"
                                  f" {', '.join(ISO_CLASSES)}")
         self.speed_mps = _positive("speed_mps", self.speed_mps)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ParameterError(f"road.seed = {self.seed!r}: must be a whole number >= 0")
-        self.length_m = _positive("length_m", self.length_m)
+        self.seed = int(self.seed)
+        if self.length_m is not None:
+            self.length_m = _positive("length_m", self.length_m)
         self.dx_m = _positive("dx_m", self.dx_m)
         self.n_min = _positive("n_min", self.n_min)
         self.n_max = _positive("n_max", self.n_max)
+        self.ramp_m = _positive("ramp_m", self.ramp_m)
         if self.n_min >= self.n_max:
             raise ParameterError(f"road.n_min = {self.n_min!r}: must be < n_max = {self.n_max!r}")
-        lead = 20.0  # covers the rear axle, which starts behind x = 0
-        n_pts = int(math.ceil((self.length_m + lead) / self.dx_m)) + 1
-        n_fft = 1 << (n_pts - 1).bit_length()
-        freqs = np.fft.rfftfreq(n_fft, d=self.dx_m)
-        dn = freqs[1]
-        gd = np.where((freqs >= self.n_min) & (freqs <= self.n_max),
-                      ISO_CLASSES[self.road_class] * (np.maximum(freqs, 1e-12) / 0.1) ** -2, 0.0)
-        amp = np.sqrt(2 * gd * dn)
-        rng = np.random.default_rng(self.seed)
-        tracks = []
-        for _ in range(2):
-            phase = rng.uniform(0, 2 * np.pi, freqs.size)
-            tracks.append(np.fft.irfft(amp * np.exp(1j * phase), n=n_fft)[:n_pts] * n_fft / 2)
-        x = -lead + self.dx_m * np.arange(n_pts)
-        self._profile = ProfileRoad(x, tracks[0], tracks[1], speed_mps=self.speed_mps,
-                                    source=f"iso8608:{self.road_class}")
+        nyquist = 0.5 / self.dx_m
+        if self.n_max > nyquist * (1 + _TOL):
+            raise ParameterError(f"road.n_max = {self.n_max!r}: must be <= 1/(2 dx_m) = {nyquist:g} cycle/m,"
+                                 f" the grid's Nyquist frequency (dx_m = {self.dx_m!r})")
+        if 4.0 / (self.n_min * self.dx_m) > self._MAX_HALF:
+            raise ParameterError(f"road.n_min x road.dx_m = {self.n_min * self.dx_m:g}: the generator's"
+                                 f" filter would exceed {self._MAX_HALF} points; must be >="
+                                 f" {4.0 / self._MAX_HALF:.3g}")
+
+    @property
+    def _half(self) -> int:
+        return 1 << max(4, math.ceil(math.log2(4.0 / (self.n_min * self.dx_m))))
+
+    def _filter(self) -> np.ndarray:
+        if self._kernel is None:
+            h = self._half
+            nd = 8 * h  # design grid: 4x finer in n than the filter resolves
+            n = np.fft.rfftfreq(nd, d=self.dx_m)
+            band = (n >= self.n_min) & (n <= self.n_max)
+            gain = np.zeros_like(n)
+            gain[band] = np.sqrt(ISO_CLASSES[self.road_class] * (n[band] / N0) ** -2 / (2 * self.dx_m))
+            k = np.fft.irfft(gain, nd)
+            k = np.concatenate([k[-h:], k[:h + 1]])  # taps d = -H..H, centred: zero phase
+            r = np.abs(np.arange(-h, h + 1)) / h
+            k *= np.where(r <= 0.5, 1.0, 0.5 * (1 + np.cos(2 * np.pi * (r - 0.5))))  # Tukey, alpha 0.5
+            self._kernel = k
+        return self._kernel
+
+    def _noise(self, track: int, q: int, size: int) -> np.ndarray:
+        seq = np.random.SeedSequence(self.seed, spawn_key=(track, q + 1))
+        return np.random.default_rng(seq).standard_normal(size)
+
+    def _block(self, j: int) -> np.ndarray:
+        """Grid heights of output block ``j`` (points ``j B .. (j+1) B - 1``), both tracks, unramped."""
+        if j not in self._blocks:
+            from scipy.signal import fftconvolve
+
+            h = self._half
+            b = 2 * h
+            k = self._filter()
+            out = np.empty((2, b))
+            for t in range(2):
+                seg = np.concatenate([self._noise(t, q, b) for q in (j - 1, j, j + 1)])[b - h:2 * b + h]
+                out[t] = fftconvolve(seg, k, mode="valid")
+            while len(self._blocks) >= self._CACHE_BLOCKS:
+                self._blocks.pop(next(iter(self._blocks)))
+            self._blocks[j] = out
+        return self._blocks[j]
+
+    def _raw(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Unramped heights (2, ...) and slopes (2, ...) at ``x`` (x < 0 reads the grid at 0)."""
+        x = np.maximum(np.asarray(x, dtype=float), 0.0)
+        if x.size == 0:
+            return np.zeros((2,) + x.shape), np.zeros((2,) + x.shape)
+        u = x / self.dx_m
+        i0 = np.floor(u).astype(np.int64)
+        frac = u - i0
+        b = 2 * self._half
+        j0, j1 = int(i0.min()) // b, (int(i0.max()) + 1) // b
+        grid = np.concatenate([self._block(j) for j in range(j0, j1 + 1)], axis=1)
+        i0 = i0 - j0 * b
+        g0, g1 = grid[:, i0], grid[:, i0 + 1]
+        return g0 + (g1 - g0) * frac, (g1 - g0) / self.dx_m
+
+    def _window(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s = np.clip(np.asarray(x, dtype=float) / self.ramp_m, 0.0, 1.0)
+        w = 0.5 * (1 - np.cos(np.pi * s))
+        dw = np.where((s > 0) & (s < 1), 0.5 * np.pi / self.ramp_m * np.sin(np.pi * s), 0.0)
+        return w, dw
 
     def profile(self, x):
-        return self._profile.profile(x)
+        h, _ = self._raw(x)
+        w, _ = self._window(x)
+        return w * h[0], w * h[1]
 
     def slope(self, x):
-        return self._profile.slope(x)
+        h, dh = self._raw(x)
+        w, dw = self._window(x)
+        return dw * h[0] + w * dh[0], dw * h[1] + w * dh[1]  # product rule: d(w h)/dx
 
-    def describe(self) -> dict:
-        return {"kind": "ISO8608Road", "road_class": self.road_class, "speed_mps": self.speed_mps,
-                "seed": self.seed, "length_m": self.length_m}
+    def describe(self) -> dict[str, Any]:
+        """Class, Gd(n0), seed, length (``None``: as long as the run needs), grid, band, ramp, generator."""
+        return {"kind": "ISO8608Road", "road_class": self.road_class,
+                "gd_n0_m3": ISO_CLASSES[self.road_class], "n0_cycle_per_m": N0, "seed": self.seed,
+                "length_m": self.length_m, "dx_m": self.dx_m, "n_min": self.n_min, "n_max": self.n_max,
+                "ramp_m": self.ramp_m, "speed_mps": self.speed_mps,
+                "generator": "white noise (numpy SeedSequence(seed, spawn_key=(track, block + 1)), PCG64)"
+                             " through a zero-phase FIR, sqrt(Gd/(2 dx)) in band",
+                "block_points": 2 * self._half, "filter_points": 2 * self._half + 1}
+
+    def check_run(self, duration_s: float, dt_s: float, wheelbase_m: float) -> None:
+        """Refuse a run past ``length_m``, a ramp shorter than :data:`MIN_STEPS` road steps, and a
+        road step so long that the shortest wavelength ``1/n_max`` gets fewer than 2 steps (it would alias)."""
+        super().check_run(duration_s, dt_s, wheelbase_m)
+        v = self.speed_mps
+        need = v * duration_s
+        if self.length_m is not None and self.length_m < need - _TOL * max(1.0, need):
+            raise ParameterError(
+                f"road iso8608:{self.road_class} is length_m = {self.length_m:g} m long, but this run needs x up to"
+                f" {need:g} m (speed {v:g} m/s x duration {duration_s:g} s); the longest run it covers at"
+                f" {v:g} m/s is {_down(self.length_m / v)} s; set length_m >= {need:g} or leave it out (as long"
+                f" as the run needs)")
+        _resolved(f"road iso8608:{self.road_class}: ramp_m", self.ramp_m, v, dt_s, MIN_STEPS)
+        _resolved(f"road iso8608:{self.road_class}: shortest wavelength 1/n_max", 1.0 / self.n_max, v, dt_s, 2)
 
 
 def preset(name: str, speed_mps: float | None = None) -> BumpRoad:
@@ -336,44 +628,101 @@ def preset(name: str, speed_mps: float | None = None) -> BumpRoad:
     return BumpRoad(**kw)
 
 
-_KINDS = {"bump": BumpRoad, "sine": SineRoad, "step": StepRoad}
+_CLASSES = {"bump": BumpRoad, "sine": SineRoad, "step": StepRoad, "iso8608": ISO8608Road}
+_FORMS = ("a preset (mild, malevolent), iso8608:A..H[,key=value...], bump:/sine:/step:key=value,... or a CSV file"
+          " x_m,left_m,right_m")
 
 
-def parse_road(spec: str, speed_mps: float | None = None, seed: int = 0) -> Road:
+def _spec_items(spec: str, kind: str, items: list[str]) -> dict[str, Any]:
+    """``key=value`` items of a spec: known keys only, each once, each with a value."""
+    allowed = SPEC_KEYS[kind]
+    keys = f"{kind} keys: {', '.join(allowed)}"
+    kw: dict[str, Any] = {}
+    for item in items:
+        key, eq, val = (s.strip() for s in item.partition("="))
+        if not eq:
+            raise ParameterError(f"road = {spec!r}: {item.strip()!r} must be key=value; {keys}")
+        if key not in allowed:
+            raise ParameterError(f"road = {spec!r}: unknown key {key!r}; {keys}")
+        if key in kw:
+            raise ParameterError(f"road = {spec!r}: {key} is given twice; give each key once")
+        if not val:
+            raise ParameterError(f"road = {spec!r}: {key} has no value; give {key}=VALUE")
+        if key == "side":
+            kw[key] = _side(val)
+        else:
+            try:
+                kw[key] = float(val)
+            except ValueError:
+                raise ParameterError(f"road = {spec!r}: {key} = {val!r} must be a number") from None
+    return kw
+
+
+def parse_road(spec: str, speed_mps: float | None = None, seed: int = 0,
+               duration_s: float | None = None) -> Road:
     """Turn a command-line road spec into a :class:`Road`.
 
-    ``mild`` | ``malevolent`` | ``iso8608:C`` | ``bump:height_m=0.05,length_m=3`` |
-    ``sine:amplitude_m=0.01,wavelength_m=8`` | ``step:height_m=-0.05,length_m=0.5`` | a CSV path.
+    Parameters
+    ----------
+    spec : str
+        ``mild`` | ``malevolent`` | ``iso8608:C`` or ``iso8608:C,length_m=2000,dx_m=0.02`` |
+        ``bump:height_m=0.05,length_m=3`` | ``sine:amplitude_m=0.01,wavelength_m=8`` |
+        ``step:height_m=-0.05,length_m=0.5`` | a CSV path. The keys each kind takes are
+        :data:`SPEC_KEYS` (the first of bump, sine, step is required); each key once.
+    speed_mps : float, optional
+        Vehicle speed (m/s); default the road's own (10 m/s). A spec may give ``speed_mps`` instead,
+        not both.
+    seed : int
+        Seed of an ISO 8608 road (the spec takes none, so it is set in one place).
+    duration_s : float, optional
+        The run's duration (s): an ISO road without ``length_m`` is then made
+        ``speed * duration_s + ISO_MARGIN_M`` long (without it: as long as any run needs).
+
+    Returns
+    -------
+    Road
+
+    Raises
+    ------
+    ParameterError
+        One line naming the spec (or argument), the bad part and what is allowed.
     """
+    if speed_mps is not None:
+        speed_mps = _positive("speed_mps", speed_mps)  # checked for every kind, before any file is read
+    if duration_s is not None:
+        duration_s = _seconds("duration", duration_s)
+    if not isinstance(spec, str):
+        raise ParameterError(f"road = {spec!r}: must be a string naming {_FORMS}")
+    spec = spec.strip()
     if spec in PRESETS:
         return preset(spec, speed_mps)
-    if spec.startswith("iso8608:"):
-        kw: dict = {"road_class": spec.split(":", 1)[1], "seed": seed}
+    kind, colon, rest = spec.partition(":")
+    if kind in _CLASSES:
+        items = rest.split(",") if rest.strip() else []
+        if kind == "iso8608":
+            if not items or "=" in items[0] or not items[0].strip():
+                raise ParameterError(f"road = {spec!r}: give the class first, iso8608:A..H, then any of"
+                                     f" key=value; iso8608 keys: {', '.join(SPEC_KEYS['iso8608'])}"
+                                     f" (the seed is the seed argument, --seed)")
+            cls_letter, items = items[0].strip(), items[1:]
+        if kind != "iso8608" and not items:
+            raise ParameterError(f"road = {spec!r}: give {kind}:key=value,...; {kind} keys:"
+                                 f" {', '.join(SPEC_KEYS[kind])} ({', '.join(_REQUIRED[kind])} required)")
+        kw = _spec_items(spec, kind, items)
+        for req in _REQUIRED[kind]:
+            if req not in kw:
+                raise ParameterError(f"road = {spec!r}: {req} is required; {kind} keys: {', '.join(SPEC_KEYS[kind])}")
         if speed_mps is not None:
+            if "speed_mps" in kw:
+                raise ParameterError(f"road = {spec!r}: speed_mps is given in the spec and as the speed"
+                                     f" argument ({speed_mps:g}); give it once")
             kw["speed_mps"] = speed_mps
-        return ISO8608Road(**kw)
-    kind, _, rest = spec.partition(":")
-    if kind in _KINDS and rest:
-        kw = {}
-        for item in rest.split(","):
-            key, eq, val = item.partition("=")
-            if not eq:
-                raise ParameterError(f"road = {spec!r}: {item!r} must be key=value")
-            kw[key.strip()] = val.strip() if key.strip() == "side" else _number(spec, key, val)
-        if speed_mps is not None:
-            kw.setdefault("speed_mps", speed_mps)
-        try:
-            return _KINDS[kind](**kw)
-        except TypeError as exc:
-            raise ParameterError(f"road = {spec!r}: {exc}") from None
-    if spec.lower().endswith(".csv") or Path(spec).exists():
+        if kind == "iso8608":
+            road: Road = ISO8608Road(road_class=cls_letter, seed=seed, **kw)
+            if duration_s is not None and road.length_m is None:
+                road = dataclasses.replace(road, length_m=road.speed_mps * duration_s + ISO_MARGIN_M)
+            return road
+        return _CLASSES[kind](**kw)
+    if spec.lower().endswith(".csv") or (spec and Path(spec).exists()):
         return ProfileRoad.from_csv(spec, speed_mps=speed_mps if speed_mps is not None else 10.0)
-    raise ParameterError(f"road = {spec!r}: not a preset (mild, malevolent), iso8608:A..H,"
-                         f" bump:/sine:/step:key=value,... or a CSV file")
-
-
-def _number(spec: str, key: str, val: str) -> float:
-    try:
-        return float(val)
-    except ValueError:
-        raise ParameterError(f"road = {spec!r}: {key} = {val!r} must be a number") from None
+    raise ParameterError(f"road = {spec!r}: not {_FORMS}")

@@ -49,7 +49,7 @@ INNERS = ("ideal", "arc", "backstepping")
 ROAD_KINDS = {"bump": ("height_m", "length_m", "speed_mps", "start_m", "side"),
               "sine": ("amplitude_m", "wavelength_m", "speed_mps", "side"),
               "step": ("height_m", "start_m", "length_m", "ramp_m", "speed_mps", "side"),
-              "iso8608": ("road_class", "speed_mps", "seed", "length_m"),
+              "iso8608": ("road_class", "speed_mps", "seed", "length_m", "dx_m", "n_min", "n_max", "ramp_m"),
               "mild": ("speed_mps",), "malevolent": ("speed_mps",)}
 _SECTIONS = {"vehicle": VehicleParams, "actuator": ActuatorParams, "arc": ArcParams}
 _STUDY_KEYS = {"name": str, "kind": str, "samples": int, "seed": int, "duration_s": float, "dt_s": float,
