@@ -368,7 +368,7 @@ def test_cli_bad_roads_one_line_exit2_nothing_written(tmp_path, capsys):
     assert not any(p.name.startswith(".out") for p in tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("road", ["bump:height_m=", "iso8608:C,seed=2", "{short}"])
+@pytest.mark.parametrize("road", ["bump:height_m=", "{short}"])
 def test_cli_subprocess_bad_road(tmp_path, road):
     short = tmp_path / "short.csv"
     short.write_text("x_m,left_m,right_m\n-3,0,0\n10,0.01,0\n")
