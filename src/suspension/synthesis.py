@@ -30,25 +30,92 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-from dataclasses import asdict, dataclass, field, replace
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
 
-from .exceptions import DesignError
+from .exceptions import DesignError, DesignFileError, NotCertifiedError
 from .fuzzy import RULES, Membership
-from .params import ParameterError, VehicleParams
+from .params import CORNERS, ParameterError, VehicleParams
 from .plant import FullCar, Realization, pbh_uncontrollable_modes
 
-__all__ = ["HinfSpec", "PRESETS", "DesignError", "Design", "synthesize", "certify", "hinf_norm",
-           "diagnose", "preset_spec"]
+__all__ = ["HinfSpec", "PRESETS", "DesignError", "DesignFileError", "NotCertifiedError", "Design",
+           "synthesize", "certify", "hinf_norm", "diagnose", "preset_spec", "check_rules", "save_design",
+           "load_design", "check_design_vehicle", "cached_design", "cache_dir", "DESIGN_FORMAT", "MATCH_RTOL",
+           "SIMULATION_ONLY_FIELDS"]
 
 FORCE_SCALE_N = 1000.0  # the solver sees forces in kN
 DISTURBANCE_SCALE = 100.0  # gamma^2/4 is of this order: the solver sees it near 1
 RATTLE_SLACK = 1e-3  # (27) is imposed as |deflection| <= sqrt(1 - 1e-3) delta
 SOLVER_TOL = 1e-6  # Clarabel's gap and feasibility tolerances; the margin stays well above
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    """``repr`` of a value a user wrote, cut to ``limit`` characters (a matrix would fill a screen)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 4] + " ..."
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def check_rules(rules: Any, key: str) -> None:
+    """Refuse a rule table that PDC cannot blend: rows of four premises, each 0 or 1, and either one
+    rule or all 16 combinations once each (only then do the weights sum to 1 at every state).
+
+    Raises
+    ------
+    ParameterError
+        Naming ``key`` (and the entry), the value and what is allowed.
+    """
+    if not isinstance(rules, (list, tuple)) or not rules:
+        raise ParameterError(f"{key} = {_short(rules)}: must be a non-empty list of rules, each a list"
+                             " of 4 premises (FR, FL, RR, RL), 0 or 1")
+    for j, row in enumerate(rules):
+        if not isinstance(row, (list, tuple)) or len(row) != 4:
+            raise ParameterError(f"{key}[{j}] = {_short(row)}: must be a list of 4 premises (FR, FL, RR,"
+                                 " RL), each 0 or 1")
+        for i, v in enumerate(row):
+            if not _is_number(v) or v not in (0, 1):
+                raise ParameterError(f"{key}[{j}][{i}] = {_short(v)}: must be 0 (weight the deflection)"
+                                     " or 1 (weight the acceleration)")
+    rows = [tuple(int(v) for v in r) for r in rules]
+    if len(rows) != 1 and sorted(rows) != sorted(tuple(int(v) for v in r) for r in RULES):
+        raise ParameterError(f"{key}: {len(rows)} rules{' with repeats' if len(set(rows)) < len(rows) else ''};"
+                             " must be one rule, or the 16 premise combinations of Table 1 once each"
+                             " (otherwise the PDC weights do not sum to 1)")
+
+
+def _check_spec_values(v: dict[str, Any], section: str) -> None:
+    """Types and ranges of every :class:`HinfSpec` field, named ``<section>.<field>``."""
+    if not isinstance(v["name"], str) or not v["name"]:
+        raise ParameterError(f"{section}.name = {_short(v['name'])}: must be a non-empty string")
+    for k in ("epsilon", "kappa", "delta_m", "sigma_n", "road_filter_rad_s", "margin",
+              "deflection_weight_per_s2"):
+        x = v[k]
+        if not (_is_number(x) and np.isfinite(x) and x > 0):
+            raise ParameterError(f"{section}.{k} = {_short(x)}: must be a finite number > 0")
+    if not v["epsilon"] < 1:
+        raise ParameterError(f"{section}.epsilon = {v['epsilon']!r}: must be in (0, 1)")
+    for k in ("rho", "road_energy"):
+        x = v[k]
+        if x is not None and not (_is_number(x) and np.isfinite(x) and x > 0):
+            raise ParameterError(f"{section}.{k} = {_short(x)}: must be null or a finite number > 0")
+    if v["rho"] is None and v["road_energy"] is None:
+        raise ParameterError(f"{section}.road_energy = None: must be > 0 when rho is taken from the road")
+    for k in ("common_lyapunov", "fallback"):
+        if not isinstance(v[k], bool):
+            raise ParameterError(f"{section}.{k} = {_short(v[k])}: must be true or false")
+    if not isinstance(v["membership"], Membership):
+        raise ParameterError(f"{section}.membership = {_short(v['membership'])}: must be a Membership")
+    check_rules(v["rules"], f"{section}.rules")
+    if v["solver"] not in ("CLARABEL", "SCS"):
+        raise ParameterError(f"{section}.solver = {_short(v['solver'])}: must be CLARABEL or SCS")
 
 
 @dataclass(frozen=True)
@@ -78,19 +145,46 @@ class HinfSpec:
     fallback: bool = False  # retry with SCS when Clarabel fails (off by default: slow, rarely accurate)
 
     def __post_init__(self) -> None:
-        for k in ("epsilon", "kappa", "delta_m", "sigma_n", "road_filter_rad_s", "margin",
-                  "deflection_weight_per_s2"):
-            v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-                raise ParameterError(f"design.{k} = {v!r}: must be a finite number > 0")
-        if not self.epsilon < 1:
-            raise ParameterError(f"design.epsilon = {self.epsilon!r}: must be in (0, 1)")
-        if self.rho is None and not (self.road_energy and self.road_energy > 0):
-            raise ParameterError("design.road_energy: must be > 0 when rho is taken from the road")
-        if self.rho is not None and not (np.isfinite(self.rho) and self.rho > 0):
-            raise ParameterError(f"design.rho = {self.rho!r}: must be a finite number > 0")
-        if self.solver not in ("CLARABEL", "SCS"):
-            raise ParameterError(f"design.solver = {self.solver!r}: must be CLARABEL or SCS")
+        _check_spec_values({f.name: getattr(self, f.name) for f in fields(self)}, "design")
+
+    @classmethod
+    def from_dict(cls, data: Any, section: str = "preset") -> HinfSpec:
+        """The spec of a :meth:`to_dict` record, every key required and checked.
+
+        Raises
+        ------
+        ParameterError
+            Naming ``<section>.<key>``, the value and what is allowed, for a record that is not an
+            object, an unknown or missing key, or a value of the wrong type or range.
+        """
+        if not isinstance(data, dict):
+            raise ParameterError(f"{section} = {_short(data)}: must be an object with the keys"
+                                 f" {', '.join(f.name for f in fields(cls))}")
+        names = [f.name for f in fields(cls)]
+        unknown = sorted(set(data) - set(names))
+        if unknown:
+            raise ParameterError(f"{section}.{unknown[0]}: unknown key; allowed: {', '.join(names)}")
+        missing = [k for k in names if k not in data]
+        if missing:
+            raise ParameterError(f"{section}.{missing[0]}: missing")
+        values = dict(data)
+        mem = values["membership"]
+        if not isinstance(mem, dict):
+            raise ParameterError(f"{section}.membership = {_short(mem)}: must be an object with the"
+                                 " keys low_m, high_m, shape")
+        mnames = [f.name for f in fields(Membership)]
+        bad = sorted(set(mem) - set(mnames))
+        if bad:
+            raise ParameterError(f"{section}.membership.{bad[0]}: unknown key; allowed: {', '.join(mnames)}")
+        try:
+            values["membership"] = Membership(**mem)
+        except ParameterError as exc:  # Membership names its fields "membership.<key>"
+            raise ParameterError(f"{section}.{exc}") from None
+        rules = values["rules"]
+        if isinstance(rules, list) and all(isinstance(r, list) for r in rules):
+            values["rules"] = tuple(tuple(r) for r in rules)
+        _check_spec_values(values, section)
+        return cls(**values)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -597,7 +691,10 @@ def hinf_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None 
     if np.max(np.linalg.eigvals(A).real) >= 0:
         return np.inf
     w = np.r_[0.0, np.logspace(-2, 4, 400)]
-    lo = max(np.linalg.norm(C @ np.linalg.solve(1j * wk * np.eye(A.shape[0]) - A, B) + D, 2) for wk in w)
+    # the lower bound from a frequency grid, all 401 solves in one batched call (a loop of small
+    # solves was most of the time of certify)
+    G = C @ np.linalg.solve(1j * w[:, None, None] * np.eye(A.shape[0]) - A, B) + D
+    lo = float(np.linalg.svd(G, compute_uv=False)[:, 0].max())
     lo = max(lo, np.linalg.norm(D, 2))
     hi = 2 * lo + 1e-12
     def exceeds(g: float) -> bool:
@@ -655,11 +752,9 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
     checks["rules_stable"] = {"figure": amax, "passed": bool(amax < 0)}
     if len(rules) > 1:
         rng = np.random.default_rng(seed)
-        bmax = -np.inf
-        for _ in range(n_blends):
-            w = rng.dirichlet(np.full(len(rules), 0.3))
-            K = np.tensordot(w, design.gains, axes=1)
-            bmax = max(bmax, float(np.linalg.eigvals(r.A + r.B_u @ K).real.max()))
+        w = rng.dirichlet(np.full(len(rules), 0.3), size=n_blends)
+        K = np.tensordot(w, design.gains, axes=1)  # (n_blends, 4, n): every blend in one batched call
+        bmax = float(np.linalg.eigvals(r.A + r.B_u @ K).real.max())
         checks["random_blends_stable"] = {"figure": bmax, "samples": n_blends, "passed": bool(bmax < 0)}
     worst_ratio, where = 0.0, ""
     wd = 0.0 if spec.common_lyapunov else spec.deflection_weight_per_s2
@@ -770,51 +865,306 @@ def diagnose(vehicle: VehicleParams | None, spec: HinfSpec, realization: Realiza
 
 
 # --------------------------------------------------------------------------------- files
-_DESIGN_KEYS = ("states", "A", "B_u", "B_w", "C_accel", "D_accel", "rules", "gains", "gamma",
-                "lyapunov", "solver", "status", "solve_time_s", "certificate", "preset")
+DESIGN_FORMAT = "suspension-design/1"
+#: A file's matrix entry may differ from the vehicle's by this fraction of that matrix's largest entry
+#: (JSON round-trips floats exactly; this leaves room only for BLAS rounding on another machine).
+MATCH_RTOL = 1e-9
+#: Vehicle fields the design does not depend on: they switch or shape the simulation's nonlinear
+#: effects only. Every other field of the vehicle a file records must equal the run's.
+SIMULATION_ONLY_FIELDS = ("bump_stops", "tyre_liftoff", "bumpstop_stiffness_npm", "bumpstop_damping_nspm",
+                          "gravity_mps2")
+_MATRICES = ("A", "B_u", "B_w", "C_accel", "D_accel", "C_deflection")
+_DESIGN_KEYS = ("states", "disturbance", "corners", *_MATRICES, "rules", "gains", "gamma", "gamma_squared",
+                "gamma_joint", "rule_gammas", "lyapunov", "common_lyapunov", "rho", "solver", "status",
+                "solve_time_s", "scaling", "certificate", "iterations", "preset", "vehicle", "format")
+
+
+def _finite_or_none(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None (strict JSON has no NaN or Infinity)."""
+    if isinstance(obj, float):
+        return obj if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_none(v) for v in obj]
+    return obj
 
 
 def save_design(design: Design, vehicle: VehicleParams, path: str | Path) -> None:
-    """Write the design JSON atomically."""
+    """Write the design JSON atomically, as strict JSON: a non-finite figure (the H-infinity norm of an
+    unstable loop in a failed certificate) is written as null, and such a file is refused on load."""
     from .outputs import atomic_write_text
 
-    atomic_write_text(path, json.dumps(design.to_json(vehicle), indent=1) + "\n")
+    data = _finite_or_none(design.to_json(vehicle))
+    atomic_write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
 
 
-def load_design(path: str | Path) -> dict[str, Any]:
-    """Read and check a design file; returns its dict with ``gains`` as an array (R, 4, n)."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except OSError as exc:
-        raise DesignError(f"design file {str(path)!r}: cannot be read ({exc.strerror})") from None
-    except json.JSONDecodeError as exc:
-        raise DesignError(f"design file {str(path)!r}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
-    if not isinstance(data, dict):
-        raise DesignError(f"design file {str(path)!r}: must hold a JSON object")
+class _File:
+    """Field checks of one design file; every refusal names the file, the key and the value."""
+
+    def __init__(self, where: str) -> None:
+        self.where = where
+
+    def error(self, text: str) -> DesignFileError:
+        return DesignFileError(f"design file {self.where!r}: {text}")
+
+    def bad(self, key: str, value: Any, must: str) -> DesignFileError:
+        return self.error(f"{key} = {_short(value)}: must be {must}")
+
+    def number(self, value: Any, key: str, *, optional: bool = False, lo: float = 0.0,
+               strict: bool = True) -> float | None:
+        if optional and value is None:
+            return None
+        ok = _is_number(value) and np.isfinite(value) and (value > lo if strict else value >= lo)
+        if not ok:
+            rel = ">" if strict else ">="
+            raise self.bad(key, value, f"{'null or ' if optional else ''}a finite number {rel} {lo:g}")
+        return float(value)
+
+    def strings(self, value: Any, key: str, length: int | tuple[int, ...]) -> list[str]:
+        lengths = (length,) if isinstance(length, int) else length
+        if (not isinstance(value, list) or len(value) not in lengths
+                or not all(isinstance(x, str) and x for x in value) or len(set(value)) != len(value)):
+            raise self.bad(key, value, f"a list of {' or '.join(map(str, lengths))} distinct names")
+        return value
+
+    def array(self, value: Any, key: str, shape: tuple[int, ...], what: str) -> np.ndarray:
+        """A nested list of finite numbers of exactly ``shape`` (``what`` names the axes)."""
+        must = f"a {' x '.join(map(str, shape))} array ({what}) of finite numbers"
+        if not isinstance(value, list):
+            raise self.bad(key, value, must)
+        try:
+            a = np.array(value, dtype=object)
+        except ValueError:
+            a = None
+        if a is None or any(isinstance(x, list) for x in a.flat):  # rows of different lengths
+            raise self.error(f"{key} = a ragged list: must be {must}")
+        if a.shape != shape:  # the shape, not a screenful of numbers
+            raise self.error(f"{key} = a {' x '.join(map(str, a.shape))} list: must be {must}")
+        for idx in np.ndindex(shape):
+            x = a[idx]
+            if not (_is_number(x) and np.isfinite(x)):
+                raise self.bad(f"{key}{list(idx)}", x, "a finite number")
+        return a.astype(float)
+
+
+def _no_constant(name: str) -> None:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _read_design(data: dict[str, Any], where: str) -> tuple[Design, VehicleParams]:
+    """Rebuild the :class:`Design` a file holds, checking every field's type and shape first.
+
+    The stored certificate is read (its verdict is compared later) but not trusted; the returned
+    design has an empty certificate.
+    """
+    f = _File(where)
     missing = [k for k in _DESIGN_KEYS if k not in data]
     if missing:
-        raise DesignError(f"design file {str(path)!r}: missing key {missing[0]!r}")
+        raise f.error(f"missing key {missing[0]!r}")
+    unknown = sorted(set(data) - set(_DESIGN_KEYS))
+    if unknown:
+        raise f.error(f"{unknown[0]!r}: unknown key; a design file has the keys {', '.join(_DESIGN_KEYS)}")
+    if data["format"] != DESIGN_FORMAT:
+        raise f.bad("format", data["format"], repr(DESIGN_FORMAT))
+    states = f.strings(data["states"], "states", (14, 18))
+    n = len(states)
+    disturbance = f.strings(data["disturbance"], "disturbance", 4)
+    if data["corners"] != list(CORNERS):
+        raise f.bad("corners", data["corners"], f"{list(CORNERS)}")
+    shapes = {"A": ((n, n), "states x states"), "B_u": ((n, 4), "states x forces"),
+              "B_w": ((n, 4), "states x disturbances"), "C_accel": ((4, n), "corners x states"),
+              "D_accel": ((4, 4), "corners x forces"), "C_deflection": ((4, n), "corners x states")}
+    mats = {k: f.array(data[k], k, *shapes[k]) for k in _MATRICES}
     try:
-        gains = np.asarray(data["gains"], dtype=float)
-        rules = np.asarray(data["rules"], dtype=float)
-    except (TypeError, ValueError):
-        raise DesignError(f"design file {str(path)!r}: gains and rules must be numeric arrays") from None
-    n = len(data["states"])
-    if gains.ndim != 3 or gains.shape[1:] != (4, n) or rules.shape != (gains.shape[0], 4):
-        raise DesignError(f"design file {str(path)!r}: gains must have shape (rules, 4, {n}) matching"
-                          f" {len(rules)} rules, got {list(gains.shape)}")
-    if n not in (14, 18):
-        raise DesignError(f"design file {str(path)!r}: {n} states; a controller needs 14 or 18")
-    if not np.all(np.isfinite(gains)):
-        raise DesignError(f"design file {str(path)!r}: gains contain NaN or inf")
-    if not data.get("certificate", {}).get("certified", False):
-        failed = data.get("certificate", {}).get("failed", ["unknown"])
-        raise DesignError(f"design file {str(path)!r}: not certified (failed: {', '.join(failed)});"
-                          " an uncertified design is never used")
-    data["gains"] = gains
-    data["rules"] = rules
-    return data
+        spec = HinfSpec.from_dict(data["preset"], "preset")
+        check_rules(data["rules"], "rules")
+        vehicle = VehicleParams.from_dict(data["vehicle"])
+    except ParameterError as exc:  # the spec's, the rules' and the vehicle's own checks, named
+        raise f.error(str(exc)) from None
+    rules = [tuple(int(v) for v in r) for r in data["rules"]]
+    if rules != [tuple(r) for r in spec.rules]:
+        raise f.bad("rules", data["rules"], f"the rules of preset.rules ({_short([list(r) for r in spec.rules])})")
+    R = len(rules)
+    gains = f.array(data["gains"], "gains", (R, 4, n), "rules x corners x states")
+    if data["common_lyapunov"] is not spec.common_lyapunov:
+        raise f.bad("common_lyapunov", data["common_lyapunov"], f"preset.common_lyapunov = {spec.common_lyapunov}")
+    if spec.common_lyapunov:
+        P = f.array(data["lyapunov"], "lyapunov", (n, n), "states x states")
+    else:
+        P = f.array(data["lyapunov"], "lyapunov", (R, n, n), "rules x states x states")
+    asym = float(np.abs(P - np.swapaxes(P, -1, -2)).max())
+    if asym > MATCH_RTOL * float(np.abs(P).max()):
+        raise f.error(f"lyapunov: not symmetric (largest |P - P'| = {asym:.3g}, largest |P| ="
+                      f" {np.abs(P).max():.3g}): must be symmetric within {MATCH_RTOL:g} of its largest entry")
+    gamma = f.number(data["gamma"], "gamma")
+    g2 = f.number(data["gamma_squared"], "gamma_squared")
+    if abs(g2 - gamma ** 2) > 1e-9 * gamma ** 2:
+        raise f.bad("gamma_squared", g2, f"gamma^2 = {gamma ** 2!r}")
+    rule_gammas = None
+    if data["rule_gammas"] is not None:
+        rule_gammas = f.array(data["rule_gammas"], "rule_gammas", (R,), "rules")
+        if not np.all(rule_gammas > 0):
+            raise f.bad("rule_gammas", data["rule_gammas"], "positive numbers")
+        if abs(gamma - rule_gammas.max()) > 1e-9 * gamma:  # gamma is the bound every rule is held to
+            raise f.bad("gamma", gamma, f"the largest of rule_gammas ({rule_gammas.max()!r})")
+    gamma_joint = f.number(data["gamma_joint"], "gamma_joint", optional=True)
+    rho = f.number(data["rho"], "rho")
+    if spec.rho is not None and rho != spec.rho:
+        raise f.bad("rho", rho, f"preset.rho = {spec.rho!r}")
+    if spec.rho is None and rho < gamma ** 2 / 4 * spec.road_energy * (1 - 1e-9):
+        # eq. (38): the ellipsoid level that guarantees the bounds on a road of that energy
+        raise f.bad("rho", rho, f">= gamma^2/4 * preset.road_energy = {gamma ** 2 / 4 * spec.road_energy:.6g}")
+    for k in ("solver", "status"):
+        if not isinstance(data[k], str):
+            raise f.bad(k, data[k], "a string")
+    solve_time = f.number(data["solve_time_s"], "solve_time_s", strict=False)
+    scaling = f.array(data["scaling"], "scaling", (n,), "states")
+    if not isinstance(data["iterations"], list) or not all(isinstance(x, dict) for x in data["iterations"]):
+        raise f.bad("iterations", data["iterations"], "a list of objects")
+    cert = data["certificate"]
+    if not isinstance(cert, dict):
+        raise f.bad("certificate", cert, "an object with certified (true or false), failed and checks")
+    if "certified" not in cert:
+        raise f.error("certificate.certified: missing")
+    if not isinstance(cert["certified"], bool):
+        raise f.bad("certificate.certified", cert["certified"], "true or false")
+    if not isinstance(cert.get("failed"), list) or not all(isinstance(x, str) for x in cert["failed"]):
+        raise f.bad("certificate.failed", cert.get("failed"), "a list of check names")
+    if not isinstance(cert.get("checks"), dict):
+        raise f.bad("certificate.checks", cert.get("checks"), "an object")
+    car = FullCar(vehicle)
+    model = car.design(spec.road_filter_rad_s) if n == 18 else car.minimal
+    r = Realization(model.name, mats["A"], mats["B_u"], mats["B_w"], tuple(states), tuple(disturbance),
+                    mats["C_accel"], mats["D_accel"], mats["C_deflection"], model.C_tyre, model.D_tyre_w)
+    design = Design(gains, gamma, P, r, spec, rho, data["status"], data["solver"], solve_time, scaling,
+                    iterations=data["iterations"], rule_gammas=rule_gammas, gamma_joint=gamma_joint)
+    return design, vehicle
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, bool) or isinstance(b, bool):
+        return a is b
+    return abs(a - b) <= MATCH_RTOL * max(abs(a), abs(b))
+
+
+def check_design_vehicle(design: Design, vehicle: VehicleParams, recorded: VehicleParams | None = None,
+                         where: str = "design") -> None:
+    """Refuse a design whose plant is not ``vehicle``'s.
+
+    Compares the vehicle the design ``recorded`` (field by field, all but
+    :data:`SIMULATION_ONLY_FIELDS`, relative tolerance :data:`MATCH_RTOL`), then the design's
+    realization (A, B_u, B_w, C_accel, D_accel, C_deflection and the state names) with
+    ``vehicle``'s own model, entry by entry within :data:`MATCH_RTOL` of each matrix's largest entry:
+    the first catches a design for another car, the second a matrix edited by hand.
+
+    Raises
+    ------
+    DesignFileError
+        Naming the first field or matrix entry that differs, and both values.
+    """
+    if recorded is not None:
+        diff = [x.name for x in fields(VehicleParams) if x.name not in SIMULATION_ONLY_FIELDS
+                and not _same(getattr(recorded, x.name), getattr(vehicle, x.name))]
+        if diff:
+            k = diff[0]
+            more = f" (and {len(diff) - 1} more: {', '.join(diff[1:])})" if len(diff) > 1 else ""
+            raise DesignFileError(
+                f"{where}: made for a vehicle with vehicle.{k} = {getattr(recorded, k)!r}, this run has"
+                f" {getattr(vehicle, k)!r}{more}; make a design for this vehicle (suspension design --config)")
+    r = design.realization
+    car = FullCar(vehicle)
+    model = car.design(design.spec.road_filter_rad_s) if r.n_states == 18 else car.minimal
+    if tuple(r.states) != tuple(model.states):
+        raise DesignFileError(f"{where}: states = {_short(list(r.states))}: must be this vehicle's"
+                              f" {model.n_states} design states {_short(list(model.states))}")
+    for name in _MATRICES:
+        got, want = getattr(r, name), getattr(model, name)
+        scale = max(float(np.abs(want).max()), np.finfo(float).tiny)
+        err = np.abs(got - want)
+        if err.max() > MATCH_RTOL * scale:
+            idx = tuple(int(i) for i in np.unravel_index(np.argmax(err), err.shape))
+            raise DesignFileError(
+                f"{where}: {name}{list(idx)} = {got[idx]!r}: must be this vehicle's {want[idx]!r} (within"
+                f" {MATCH_RTOL:g} of the matrix's largest entry, {scale:.4g}); the matrices are not this"
+                " vehicle's (edited, or made for another model)")
+
+
+def _failed_checks(cert: dict[str, Any]) -> str:
+    parts = []
+    for k in cert["failed"]:
+        chk = cert["checks"][k]
+        fig = chk.get("figure")
+        parts.append(f"{k} (figure {fig:.4g}{', ' + chk['where'] if chk.get('where') else ''})"
+                     if isinstance(fig, float) else k)
+    return "; ".join(parts)
+
+
+def load_design(path: str | Path, vehicle: VehicleParams | None = None) -> dict[str, Any]:
+    """Read a design file, check it against ``vehicle`` and re-run its certificate.
+
+    Every field's type and shape is checked; the :class:`Design` is rebuilt from the file (spec
+    from ``preset`` through :meth:`HinfSpec.from_dict`, realization from the stored matrices);
+    :func:`check_design_vehicle` compares it with ``vehicle`` (default: the paper's Table 2 car);
+    :func:`certify` is run on it again. The stored certificate is never trusted: the recomputed
+    one decides, and a file whose stored verdict disagrees with it is refused as well.
+
+    Parameters
+    ----------
+    path : str or Path
+        A JSON file written by :func:`save_design` (``suspension design``).
+    vehicle : VehicleParams, optional
+        The vehicle the design will control.
+
+    Returns
+    -------
+    dict
+        The file's fields, with ``gains`` (R, 4, n) and ``rules`` (R, 4) as arrays,
+        ``certificate`` the recomputed certificate (the file's is ``stored_certificate``),
+        ``design`` the rebuilt :class:`Design`, ``sha256`` the hash of the file's bytes and ``path``.
+
+    Raises
+    ------
+    DesignFileError
+        The file is unreadable, not UTF-8 JSON, has a missing, unknown or malformed field, is
+        for another vehicle or model, or contradicts its recomputed certificate.
+    NotCertifiedError
+        The recomputed certificate fails.
+    """
+    path = Path(path)
+    f = _File(str(path))
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise f.error(f"cannot be read ({exc.strerror})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise f.error(f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); must be the"
+                      " JSON that 'suspension design' writes") from None
+    try:
+        data = json.loads(text, parse_constant=_no_constant)
+    except json.JSONDecodeError as exc:
+        raise f.error(f"not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    except ValueError as exc:  # NaN, Infinity: not JSON numbers
+        raise f.error(f"not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise f.error(f"must hold a JSON object, not {type(data).__name__}")
+    design, recorded = _read_design(data, f.where)
+    check_design_vehicle(design, vehicle or VehicleParams(), recorded, where=f"design file {f.where!r}")
+    cert = certify(design)
+    design.certificate = cert
+    if not cert["certified"]:
+        raise NotCertifiedError(f"design file {f.where!r}: the certificate re-run on load fails:"
+                                f" {_failed_checks(cert)}; an uncertified design is never used")
+    if data["certificate"]["certified"] is not True:
+        raise f.error("certificate.certified = False, but the certificate re-run on load passes: the file"
+                      " contradicts itself; write it again with 'suspension design'")
+    out = dict(data)
+    out.update(gains=design.gains, rules=np.array(design.spec.rules, dtype=float), certificate=cert,
+               stored_certificate=data["certificate"], design=design,
+               sha256=hashlib.sha256(raw).hexdigest(), path=f.where)
+    return out
 
 
 def cache_dir() -> Path:
@@ -824,15 +1174,25 @@ def cache_dir() -> Path:
     return Path(os.environ.get("SUSPENSION_CACHE", Path.home() / ".cache" / "suspension"))
 
 
-def cached_design(vehicle: VehicleParams, spec: HinfSpec, on_solve=None) -> dict[str, Any]:
-    """Load the design for (vehicle, spec) from the cache, computing and storing it once."""
+def cached_design(vehicle: VehicleParams, spec: HinfSpec,
+                  on_solve: Callable[[HinfSpec], None] | None = None) -> dict[str, Any]:
+    """The design for (vehicle, spec) from the cache, computed and stored once.
+
+    Loaded with :func:`load_design` like any file, so checked against ``vehicle`` and
+    re-certified on every call. A cache entry that fails those checks (edited, truncated, written
+    by another version) is never used: it is solved again and replaced.
+    """
     path = cache_dir() / f"design-{spec.name}-{spec_hash(vehicle, spec)}.json"
-    if not path.exists():
-        if on_solve is not None:
-            on_solve(spec)
-        design = synthesize(vehicle, spec)
-        if not design.certified:
-            raise DesignError(f"the {spec.name} design is not certified (failed:"
-                              f" {', '.join(design.certificate['failed'])}); it is not used")
-        save_design(design, vehicle, path)
-    return load_design(path)
+    if path.exists():
+        try:
+            return load_design(path, vehicle)
+        except DesignError:
+            pass  # recomputed below; the fresh file is loaded and checked the same way
+    if on_solve is not None:
+        on_solve(spec)
+    design = synthesize(vehicle, spec)
+    if not design.certified:
+        raise NotCertifiedError(f"the {spec.name} design is not certified (failed:"
+                                f" {_failed_checks(design.certificate)}); it is not used")
+    save_design(design, vehicle, path)
+    return load_design(path, vehicle)
