@@ -28,6 +28,10 @@ def _config(path: str | None) -> Config:
     return load_config(path) if path else Config()
 
 
+def _note_solve(spec) -> None:
+    sys.stderr.write(f"computing the {spec.name} LMI design once (it is cached afterwards)...\n")
+
+
 def _progress(label: str):
     """A one-line progress callback for steps longer than a second (stderr, so --json stays clean)."""
     start = time.perf_counter()
@@ -64,7 +68,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     cfg = _config(args.config)
     road = parse_road(args.road, speed_mps=args.speed, seed=args.seed)
-    controller = make_controller(args.controller, cfg, design_path=args.design, preset=args.preset)
+    controller = make_controller(args.controller, cfg, design_path=args.design, preset=args.preset,
+                                 on_solve=_note_solve)
     inner = make_inner(args.inner, cfg)
     res = simulate(cfg.vehicle, road, controller, inner, duration_s=args.duration, dt_s=args.dt,
                    labels=[args.controller], on_block=_progress("simulate"))
@@ -109,10 +114,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--inner", choices=INNER, default="ideal",
                    help="inner loop turning desired into actual force: ideal actuator, hydraulic"
                    " actuator under ARC (eq. 46) or under backstepping with nominal theta (default: ideal)")
-    p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design' (fuzzy-hinf);"
-                   " without it a design is computed once and cached")
-    p.add_argument("--preset", choices=("paper", "physical"), default="paper",
-                   help="LMI preset when no --design is given (default: paper, Table 3)")
+    p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design' (fuzzy-hinf:"
+                   " 16 rules), checked against this vehicle and re-certified on load; without it a design"
+                   " is computed once and cached")
+    p.add_argument("--preset", choices=("paper", "physical"), default=None,
+                   help="LMI preset of fuzzy-hinf/hinf when no --design is given (default: paper, Table 3)")
     p.add_argument("--road", required=True, help="mild | malevolent (1-cos bumps 0.03/0.12 m, 5 m long,"
                    " 10 m/s) | iso8608:A..H | bump:height_m=..,length_m=.. | sine:amplitude_m=..,"
                    "wavelength_m=.. | step:height_m=..,length_m=.. | a CSV file x_m,left_m,right_m")
@@ -184,7 +190,8 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
     if args.analysis == "tracking":
         if not args.theta_factor > 0:
             raise ParameterError(f"--theta-factor = {args.theta_factor!r}: must be > 0")
-        ctrl = make_controller(args.controller, cfg, preset=args.preset)
+        ctrl = make_controller(args.controller, cfg, design_path=args.design, preset=args.preset,
+                               on_solve=_note_solve)
         out = tracking_study(cfg, ctrl, theta_factor=args.theta_factor, road=args.road,
                              duration_s=args.duration)
         with atomic_dir(args.out) as tmp:
@@ -204,6 +211,8 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
             print(f"{law:>12}: RMS error {e['rms_error_filtered_n']:.2f} N against the filtered command,"
                   f" {e['rms_error_n']:.2f} N against the desired force")
     else:
+        if args.design is not None:
+            raise ParameterError(f"--design = {args.design!r}: applies to the tracking analysis only")
         masses = [float(m) for m in args.masses.split(",")]
         if any(not m > 0 for m in masses):
             raise ParameterError(f"--masses = {args.masses!r}: every mass must be > 0 kg")
@@ -242,7 +251,9 @@ def _add_inner_loop(sub) -> None:
     p.add_argument("--theta-factor", type=float, default=1.4, help="plant theta / nominal (default 1.4)")
     p.add_argument("--road", default="malevolent", choices=("mild", "malevolent"), help="tracking road")
     p.add_argument("--controller", default="fuzzy-hinf", choices=CONTROLLERS, help="outer loop for tracking")
-    p.add_argument("--preset", default="paper", choices=("paper", "physical"))
+    p.add_argument("--preset", default=None, choices=("paper", "physical"),
+                   help="LMI preset of a fuzzy-hinf/hinf outer loop (default: paper)")
+    p.add_argument("--design", metavar="FILE", help="design.json for a fuzzy-hinf/hinf outer loop (tracking)")
     p.add_argument("--duration", type=float, default=3.0, metavar="S", help="tracking run, s")
     p.add_argument("--masses", default="1300,1500", help="sprung masses in kg for frequency (default 1300,1500)")
     p.add_argument("--law", default="arc", choices=("arc", "backstepping"), help="inner law for frequency")

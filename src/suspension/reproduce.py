@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from .backstepping import BacksteppingController
-from .controllers import controller_from_design, fuzzy_controller, make_inner
+from .controllers import controller_from_design, fuzzy_controller, fuzzy_design, make_inner
 from .engine import PassiveController, simulate
 from .innerloop import frequency_response, tracking_study
 from .metrics import metrics
@@ -184,12 +184,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
         progress(f"[{time.perf_counter() - t_start:6.1f} s] {msg}")
 
     step("T-S fuzzy H-infinity designs (paper and physical presets; cached after the first solve)")
-    from .synthesis import cached_design, load_design, preset_spec
-
-    if design_path is not None:
-        design = load_design(design_path)
-    else:
-        design = cached_design(cfg.vehicle, preset_spec("paper", cfg.vehicle, cfg.actuator.force_limit_n))
+    design = fuzzy_design(cfg, design_path)  # a file: checked against cfg.vehicle, re-certified, 16 rules
     fuzzy = controller_from_design(cfg, design)
     controllers = {
         SYSTEMS[0]: (PassiveController(), make_inner("ideal", cfg)),
