@@ -16,7 +16,7 @@ def _cache(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("SUSPENSION_CACHE", str(tmp_path_factory.getbasetemp() / "design-cache"))
 
 
-def _run(name, road, preset_name="paper"):
+def _run(name, road, preset_name=None):  # None: the paper preset (a preset is refused for passive)
     cfg = Config()
     return metrics(simulate(cfg.vehicle, preset(road), make_controller(name, cfg, preset=preset_name),
                             duration_s=3.0))

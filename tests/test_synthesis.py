@@ -139,10 +139,10 @@ def test_design_file_round_trip_and_refusals(paper_design, tmp_path):
                 "solver", "solve_time_s", "certificate", "preset"):
         assert key in data
     raw = json.loads(p.read_text())
-    raw["certificate"]["certified"] = False
+    raw["certificate"]["certified"] = False  # the recomputed verdict counts; a file contradicting it is refused
     raw["certificate"]["failed"] = ["hinf_within_bound"]
     p.write_text(json.dumps(raw))
-    with pytest.raises(DesignError, match="not certified"):
+    with pytest.raises(DesignError, match="contradicts itself"):
         load_design(p)
     p.write_text("{not json")
     with pytest.raises(DesignError, match="not valid JSON"):
