@@ -19,13 +19,39 @@ def test_modes_json(capsys):
 
 
 def test_simulate_writes_outputs(tmp_path):
+    import os
+    import stat
+    from importlib.metadata import version
+
+    from suspension.params import Config
+    from suspension.road import preset
+
     out = tmp_path / "run"
-    assert main(["simulate", "--controller", "passive", "--road", "mild", "--duration", "1", "--out",
-                 str(out)]) == 0
-    assert {p.name for p in out.iterdir()} == {"timeseries.csv", "metrics.json", "panels.png"}
+    argv = ["simulate", "--controller", "passive", "--road", "mild", "--duration", "1", "--out", str(out)]
+    old = os.umask(0o027)  # not the usual 022: a mode that merely happens to be 0644 cannot pass
+    try:
+        assert main(argv) == 0
+    finally:
+        os.umask(old)
+    assert {p.name: stat.S_IMODE(p.stat().st_mode) for p in out.iterdir()} == {
+        "timeseries.csv": 0o640, "metrics.json": 0o640, "panels.png": 0o640}
+    assert stat.S_IMODE(out.stat().st_mode) == 0o750
     m = json.loads((out / "metrics.json").read_text())
     assert m["metrics"]["bumpstop_contacts_total"] == 0
     assert (out / "panels.png").stat().st_size > 10000
+    # provenance: how the result was made
+    assert m["suspension_version"] == version("suspension") and m["argv"] == argv
+    assert m["config"] == Config().to_dict() and m["road"] == preset("mild").describe()
+    assert (m["controller"], m["inner"], m["design_sha256"], m["engine"]) == ("passive", "ideal", None, "numpy")
+    assert (m["dt_s"], m["duration_s"]) == (1e-3, 1.0)
+
+
+def test_version(capsys):
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.strip() == f"suspension {version('suspension')}"
 
 
 @pytest.mark.parametrize("setup,args,needle", [
@@ -97,3 +123,146 @@ def test_malformed_design_file(tmp_path, content, needle):
 def test_unknown_preset_one_line():
     r = run("design", "--preset", "nonsense", "--out", "x.json")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "nonsense" in r.stderr
+
+
+# ------------------------------------------------------------------ every command: bad input, before any work
+STUDY_OK = '[study]\nduration_s = 0.2\n[parameters]\n"road.height_m" = 0.05\n'
+
+
+@pytest.fixture
+def no_work(monkeypatch):
+    """Any solve or run before the input is checked fails the test: refusals come before work."""
+    import suspension.engine
+    import suspension.innerloop
+    import suspension.reproduce
+    import suspension.sweep
+    import suspension.synthesis
+
+    def work(*a, **k):
+        raise AssertionError("work was done before the input was checked")
+
+    for mod, name in ((suspension.synthesis, "synthesize"), (suspension.engine, "simulate"),
+                      (suspension.innerloop, "tracking_study"), (suspension.innerloop, "frequency_response"),
+                      (suspension.reproduce, "simulate"), (suspension.sweep, "run_chunk")):
+        monkeypatch.setattr(mod, name, work)
+
+
+def _unwritable(tmp_path):
+    import os
+
+    if os.geteuid() == 0:  # chmod does not stop root; /proc refuses new entries even to root
+        return "/proc/suspension-test/out"
+    d = tmp_path / "ro"
+    d.mkdir()
+    d.chmod(0o500)
+    return str(d / "out")
+
+
+BAD = [
+    (["simulate", "--road", "mild", "--dt", "0.005"], "--dt = 0.005: the ISO 2631-1"),
+    (["simulate", "--road", "mild", "--out", ""], "--out = '': an empty path"),
+    (["simulate", "--road", "mild", "--out", "{file}"], "exists and is not a folder"),
+    (["simulate", "--road", "mild", "--out", "{file}/sub"], "is not a folder; the output cannot go under it"),
+    (["simulate", "--road", "mild", "--out", "/dev/null/x"], "'/dev/null' is not a folder"),
+    (["simulate", "--road", "mild", "--out", "{unwritable}"], "writ"),
+    (["simulate", "--road", "mild", "--config", "{latin1}"], "not UTF-8 text"),
+    (["simulate", "--road", "mild", "--config", "{shape}"], "[vehicle] must be a table"),
+    (["modes", "--config", "{latin1}"], "not UTF-8 text"),
+    (["design", "--out", "{tmp}"], "is a folder; give a file name"),
+    (["design", "--out", "{file}/design.json"], "is not a folder"),
+    (["design", "--out", ""], "an empty path"),
+    (["design", "--out", "/dev/null/design.json"], "'/dev/null' is not a folder"),
+    (["inner-loop", "tracking", "--theta-factor", "inf"], "--theta-factor = inf"),
+    (["inner-loop", "tracking", "--duration", "nan"], "--duration = nan"),
+    (["inner-loop", "tracking", "--out", "{file}"], "exists and is not a folder"),
+    (["inner-loop", "frequency", "--masses", "abc"], "--masses = 'abc': must be comma-separated"),
+    (["inner-loop", "frequency", "--masses", ""], "--masses = '': must be"),
+    (["inner-loop", "frequency", "--masses", "1e400"], "--masses = '1e400': must be"),
+    (["inner-loop", "frequency", "--masses", "1300,,1500"], "--masses = '1300,,1500'"),
+    (["inner-loop", "frequency", "--masses", "-5"], "--masses = '-5'"),
+    (["inner-loop", "frequency", "--out", "/dev/null/x"], "'/dev/null' is not a folder"),
+    (["reproduce", "--out", "{file}"], "exists and is not a folder"),
+    (["reproduce", "--out", "/dev/null/x"], "'/dev/null' is not a folder"),
+    (["reproduce", "--config", "{latin1}"], "not UTF-8 text"),
+    (["sweep", "{study_ok}", "--dask", "localhost:8786"], "--dask = 'localhost:8786'"),
+    (["sweep", "{study_ok}", "--out", "{file}"], "exists and is not a folder"),
+    (["sweep", "{study_ok}", "--workers", "0"], "--workers = 0"),
+    (["sweep", "{study_dt}"], "study.dt_s = 0.005: the ISO 2631-1"),
+    (["sweep", "{study_5}"], "study = 5: must be a table"),
+    (["sweep", "{latin1}"], "study file"),
+]
+
+
+@pytest.mark.parametrize("args,needle", BAD, ids=[" ".join(a[:2]) + f" #{i}" for i, (a, _) in enumerate(BAD)])
+def test_bad_input_every_command(tmp_path, capsys, no_work, args, needle):
+    files = {"file": tmp_path / "file.txt", "latin1": tmp_path / "latin1.toml", "shape": tmp_path / "shape.toml",
+             "study_ok": tmp_path / "ok.toml", "study_dt": tmp_path / "dt.toml", "study_5": tmp_path / "five.toml"}
+    files["file"].write_text("x")
+    files["latin1"].write_bytes(b'[vehicle]\n# d\xe9faut\n')
+    files["shape"].write_text("vehicle = 5\n")
+    files["study_ok"].write_text(STUDY_OK)
+    files["study_dt"].write_text(STUDY_OK.replace("duration_s = 0.2", "dt_s = 0.005"))
+    files["study_5"].write_text('study = 5\n[parameters]\n"road.height_m" = 0.05\n')
+    fmt = {**{k: str(v) for k, v in files.items()}, "tmp": str(tmp_path), "unwritable": _unwritable(tmp_path)}
+    argv = [a.format(**fmt) for a in args]
+    if "--out" not in argv and args[0] != "modes":
+        argv += ["--out", str(tmp_path / ("d.json" if args[0] == "design" else "out"))]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("suspension: error:") and needle in err[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written, nothing half-done
+
+
+def test_design_checks_out_before_the_solve_and_writes_the_umask_mode(tmp_path, monkeypatch, capsys):
+    import os
+    import stat
+
+    import suspension.synthesis as syn
+
+    class Fake:
+        gamma, status, solve_time_s, certified = 18.0, "optimal", 0.1, True
+        certificate = {"checks": {"lmi": {"passed": True, "figure": -1.0}}, "failed": []}
+
+        def to_json(self, vehicle):
+            return {"gamma": self.gamma}
+
+    monkeypatch.setattr(syn, "synthesize", lambda vehicle, spec: Fake())
+    old = os.umask(0o027)
+    try:
+        assert main(["design", "--out", str(tmp_path / "sub" / "design.json")]) == 0
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "sub" / "design.json").stat().st_mode) == 0o640  # not mkstemp's 0600
+    assert json.loads((tmp_path / "sub" / "design.json").read_text()) == {"gamma": 18.0}
+
+
+def test_progress_to_a_log_is_whole_lines(monkeypatch):
+    import io
+
+    import suspension.cli as cli
+
+    clock = [0.0]
+    monkeypatch.setattr(cli.time, "perf_counter", lambda: clock[0])
+    buf = io.StringIO()  # not a terminal, as a log file or a pipe
+    monkeypatch.setattr(cli.sys, "stderr", buf)
+    cb = cli._progress("simulate")
+    for k in range(1, 301):  # 300 updates over 30 s
+        clock[0] = 0.1 * k
+        cb(k, 300)
+    text = buf.getvalue()
+    assert "\r" not in text
+    lines = text.splitlines()
+    assert 1 <= len(lines) <= 4 and lines[-1].startswith("simulate: 100%")
+
+
+def test_dask_without_scheduler_is_one_line(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(STUDY_OK)
+    out = tmp_path / "out"
+    r = run("sweep", str(p), "--out", str(out), "--dask", "tcp://127.0.0.1:1")
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        "suspension: error: --dask = 'tcp://127.0.0.1:1': cannot reach the Dask scheduler at tcp://127.0.0.1:1"), lines
+    assert not out.exists()

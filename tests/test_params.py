@@ -58,3 +58,32 @@ def test_actuator_cross_checks():
         ActuatorParams(supply_pressure_pa=0.0)
     with pytest.raises(ParameterError, match="spool_limit_m"):
         ActuatorParams(spool_limit_m=-1e-3)
+
+
+@pytest.mark.parametrize("raw", [b"[vehicle]\nsprung_mass_kg = 1300 # \xe9t\xe9\n", b"\xff\xfe[\x00v\x00"])
+def test_non_utf8_file_is_one_clear_error(tmp_path, raw):
+    p = tmp_path / "latin1.toml"
+    p.write_bytes(raw)
+    with pytest.raises(ParameterError, match=r"latin1.toml'.*not UTF-8 text \(byte 0x.. on line \d\)") as e:
+        load_config(p)
+    assert "\n" not in str(e.value)
+
+
+def test_config_shape_errors_name_the_file(tmp_path):
+    p = tmp_path / "c.toml"
+    p.write_text("vehicle = 5\n")
+    with pytest.raises(ParameterError, match=r"c.toml'.*\[vehicle\] must be a table"):
+        load_config(p)
+
+
+def test_save_config_has_the_umask_mode(tmp_path):
+    import os
+    import stat
+
+    old = os.umask(0o027)
+    try:
+        save_config(Config(), tmp_path / "c.toml")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "c.toml").stat().st_mode) == 0o640
+    assert load_config(tmp_path / "c.toml") == Config()

@@ -47,6 +47,8 @@ def test_every_file_written(run):
     assert {p.name for p in out.iterdir()} == FILES
     for name in FILES:
         assert (out / name).stat().st_size > 500, name
+    prov = json.loads((out / "claims.json").read_text())["provenance"]  # how the result was made
+    assert prov["config"] == Config().to_dict() and prov["dt_s"] == 1e-3 and prov["engine"] == "numpy"
 
 
 def test_figures_are_pngs_with_expected_panels(run):

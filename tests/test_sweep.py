@@ -134,3 +134,218 @@ def test_interrupted_study_resumes(study, tmp_path):
     other.write_text(STUDY.replace("0.03", "0.04"))
     with pytest.raises(ParameterError, match="another study"):
         run_study(load_study(other), out, executor="serial", progress=False)
+
+
+# ------------------------------------------------------------------ issue 9: checks, chunks, provenance
+def _toml(tmp_path, text, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+TINY = """
+[study]
+name = "tiny"
+kind = "montecarlo"
+samples = 4
+seed = 2
+duration_s = 0.3
+chunk_size = 2
+
+[parameters]
+controller = "passive"
+inner = "ideal"
+"road.height_m" = {uniform = [0.02, 0.06]}
+"""
+
+
+@pytest.mark.parametrize("text,needle", [
+    ('study = 5\n[parameters]\n"road.height_m" = 0.05\n', "study = 5: must be a table"),
+    ('parameters = 5\n', "parameters = 5: must be a table"),
+    ('[study]\nname = 5\n[parameters]\n"road.height_m" = 0.05\n', "study.name = 5: must be a string"),
+    ('[study]\nkind = "montecarlo"\nsamples = 2\nseed = -1\n[parameters]\n"road.height_m" = 0.05\n',
+     "study.seed = -1"),
+    ('[parameters]\n"road.height_m" = 1979-05-27\n', "must be a string, a number or true/false"),
+    ('[parameters]\n"road.height_m" = [[0.1]]\n', "must be a string, a number or true/false"),
+    ('[study]\nkind = "montecarlo"\nsamples = 2\n[parameters]\n"road.height_m" = {choice = "abc"}\n',
+     "choice = 'abc': must be a list"),
+    ('[study]\ndt_s = 0.005\n[parameters]\n"road.height_m" = 0.05\n', "study.dt_s = 0.005: the ISO 2631-1"),
+    ('[study]\nduration_s = 1e7\n[parameters]\n"road.height_m" = 0.05\n', "steps per scenario: the limit"),
+    ('[study]\ndt_s = 1e-9\n[parameters]\n"road.height_m" = 0.05\n', "steps per scenario: the limit"),
+    ('[study]\ndt_s = 0.004\nduration_s = 0.001\n[parameters]\n"road.height_m" = 0.05\n', "must not exceed"),
+    ('[study]\nkind = "montecarlo"\nsamples = 1000000000\n[parameters]\n"road.height_m" = 0.05\n',
+     "1e+09 scenarios: the limit is 1,000,000"),
+])
+def test_study_shape_and_size_errors_are_one_line(tmp_path, text, needle):
+    with pytest.raises(ParameterError) as e:
+        load_study(_toml(tmp_path, text))
+    assert needle in str(e.value) and "\n" not in str(e.value)
+
+
+def test_non_utf8_study_is_one_line(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_bytes(b'[study]\nname = "\xe9t\xe9"\n')
+    with pytest.raises(ParameterError, match="study file .*not UTF-8 text"):
+        load_study(p)
+
+
+def test_huge_grid_refused_before_expanding(monkeypatch):
+    import time
+
+    import suspension.study as st
+
+    fields = ["sprung_mass_kg", "pitch_inertia_kgm2", "roll_inertia_kgm2", "a_m", "b_m", "c_m", "d_m",
+              "spring_front_npm", "spring_rear_npm"]
+    params = {"road.height_m": 0.05, **{f"vehicle.{f}": [1.0 + i for i in range(10)] for f in fields}}
+    t = time.perf_counter()
+    with pytest.raises(ParameterError, match=r"= 1e\+09 scenarios: the limit .* about [\d,.]+ GB of memory"):
+        parse_study({"parameters": params})  # 1e9 scenarios: refused from the axis lengths
+    assert time.perf_counter() - t < 1.0
+    monkeypatch.setattr(st, "MAX_SCENARIOS", 100)  # the check, at a size that could be expanded
+    with pytest.raises(ParameterError, match=r"10 \(road.height_m\) x 20 \(controller\) = 200 scenarios"):
+        parse_study({"parameters": {"road.height_m": [0.01 * i for i in range(1, 11)],
+                                    "controller": ["passive", "lqr"] * 10}})
+
+
+@pytest.mark.parametrize("address", ["localhost:8786", "tcp://host", "tcp://h:99999", "", "tcp:// h:1",
+                                     "tcp://h:0"])
+def test_dask_address_syntax(address):
+    from suspension.sweep import check_dask_address
+
+    with pytest.raises(ParameterError, match="--dask = .*'local' .* scheme://host:port"):
+        check_dask_address(address)
+
+
+def test_unreachable_scheduler_refused_before_writing(study, tmp_path):
+    out = tmp_path / "out"
+    with pytest.raises(ParameterError, match=r"cannot reach the Dask scheduler at tcp://127.0.0.1:1: "):
+        run_study(study, out, dask="tcp://127.0.0.1:1", dask_timeout_s=1.0, progress=False)
+    assert not out.exists()
+
+
+def test_refused_in_a_chunk_leaves_nothing(study, tmp_path, monkeypatch):
+    import suspension.sweep as sw
+
+    def refuse(src, k):
+        raise ParameterError("study: scenario 0: refused by the engine")
+
+    monkeypatch.setattr(sw, "run_chunk", refuse)
+    out = tmp_path / "out"
+    with pytest.raises(ParameterError, match="refused by the engine"):
+        run_study(study, out, executor="serial", progress=False)
+    assert not out.exists()
+    out.mkdir()  # an existing (empty) folder is left as it was found
+    with pytest.raises(ParameterError):
+        run_study(study, out, executor="serial", progress=False)
+    assert list(out.iterdir()) == []
+
+
+def test_invalid_chunks_are_redone(study, tmp_path):
+    out = tmp_path / "r"
+    ref = run_study(study, out, executor="serial", progress=False).read_bytes()
+    chunks = [out / "chunks" / f"chunk-0000{k}.json" for k in range(3)]
+    good = [c.read_text() for c in chunks]
+    for bad in (["\x00{corrupt", "", good[2][: len(good[2]) // 2]],  # corrupt, emptied, truncated
+                [good[0], good[0], "[]"],  # another chunk's rows; no rows
+                [good[0].replace('"scenario": 0', '"scenario": 7'), "{}", good[2].replace(
+                    '"rms_body_accel_FR"', '"other"')]):
+        for c, text in zip(chunks, bad, strict=True):
+            c.write_text(text)
+        (out / "results.csv").unlink()
+        logs = []
+        again = run_study(study, out, executor="serial", progress=False, log=logs.append).read_bytes()
+        assert again == ref  # every row, the same table as the uninterrupted run
+        redone = [m for m in logs if "redoing chunk" in m]
+        assert len(redone) == sum(t != g for t, g in zip(bad, good, strict=True)), logs
+
+
+def test_nan_and_none_metrics_keep_their_rows(tmp_path, monkeypatch):
+    import json
+    import math
+
+    import pyarrow.parquet as pq
+
+    import suspension.sweep as sw
+
+    real = sw.run_chunk
+
+    def failing(src, k):  # the engine's failed scenarios: NaN or None metrics
+        rows = real(src, k)
+        for r, bad in zip(rows, (float("nan"), None), strict=True):
+            if k == 0 or bad is None:
+                r.update({c: bad for c in r if not c.startswith("in.") and c not in ("scenario", "engine")})
+        return rows
+
+    monkeypatch.setattr(sw, "run_chunk", failing)
+    study = load_study(_toml(tmp_path, TINY))
+    out = tmp_path / "out"
+    csv_path = run_study(study, out, executor="serial", progress=False)
+    lines = csv_path.read_text().splitlines()
+    header = lines[0].split(",")
+    col = header.index("rms_body_accel_FR")
+    assert len(lines) == 5 and "nan" not in csv_path.read_text().lower()
+    cells = [line.split(",")[col] for line in lines[1:]]
+    assert cells[0] == "" and cells[1] == "" and cells[3] == "" and float(cells[2]) > 0
+    json.loads((out / "chunks" / "chunk-00000.json").read_text(), parse_constant=lambda c: 1 / 0)  # strict
+    t = pq.read_table(out / "results.parquet")
+    assert str(t.schema.field("rms_body_accel_FR").type) == "double"
+    assert t.column("rms_body_accel_FR").null_count == 3 and t.num_rows == 4
+    assert (out / "summary.png").stat().st_size > 5000
+    monkeypatch.setattr(sw, "run_chunk", real)
+    assert run_study(study, out, executor="serial", progress=False).read_text() == csv_path.read_text()
+    grid = parse_study({"parameters": {"road.height_m": [0.02, 0.05]}})
+    rows = [{"in.controller": "passive", "in.road.height_m": h, "rms_body_accel_FR": v,
+             "peak_deflection_ratio_max": v} for h, v in ((0.02, None), (0.05, math.nan))]
+    sw._summary_plot(grid, rows, tmp_path / "grid.png")  # a grid with every point failed still plots
+    assert (tmp_path / "grid.png").exists()
+
+
+def test_interrupt_says_what_is_kept_and_rerun_resumes(tmp_path, monkeypatch, capsys):
+    import suspension.sweep as sw
+    from suspension.cli import main
+
+    real = sw.run_chunk
+
+    def interrupted(src, k):
+        if k == 1:
+            raise KeyboardInterrupt
+        return real(src, k)
+
+    monkeypatch.setattr(sw, "run_chunk", interrupted)
+    p = _toml(tmp_path, TINY.replace("samples = 4", "samples = 6"))
+    out = tmp_path / "out"
+    assert main(["sweep", str(p), "--out", str(out), "--workers", "1", "--no-progress"]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "interrupted: 1 of 3 chunks are written in" in err[0], err
+    assert "run the same command again to resume" in err[0]
+    monkeypatch.setattr(sw, "run_chunk", real)
+    assert main(["sweep", str(p), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    assert "1 of 3 chunks already done" in capsys.readouterr().err
+
+
+def test_sweep_cli_files_modes_provenance_and_log_progress(tmp_path):
+    import json
+    import os
+    import stat
+    from importlib.metadata import version
+
+    import pyarrow.parquet as pq
+
+    p = _toml(tmp_path, TINY)
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "suspension.cli", "sweep", str(p), "--out", str(out), "--workers",
+                        "1"], capture_output=True, text=True, umask=0o027)  # stderr is a pipe, not a terminal
+    assert r.returncode == 0, r.stderr
+    assert "\r" not in r.stderr and "sweep: 2/2 chunks (100%)" in r.stderr
+    modes = {str(f.relative_to(out)): stat.S_IMODE(f.stat().st_mode) for f in [out, *out.rglob("*")]}
+    assert modes == {".": 0o750, "chunks": 0o750, "chunks/chunk-00000.json": 0o640,
+                     "chunks/chunk-00001.json": 0o640, "study.json": 0o640, "results.csv": 0o640,
+                     "results.parquet": 0o640, "summary.png": 0o640}
+    meta = json.loads((out / "study.json").read_text())
+    prov = meta["provenance"]
+    assert prov["suspension_version"] == version("suspension") and prov["argv"][0] == "sweep"
+    assert prov["config"]["vehicle"]["sprung_mass_kg"] == 1300.0 and prov["dt_s"] == 0.001
+    assert prov["duration_s"] == 0.3 and prov["controller"] == ["passive"] and "engine" in prov
+    md = pq.read_schema(out / "results.parquet").metadata
+    assert json.loads(md[b"suspension_provenance"]) == prov
+    assert os.path.exists(out / "summary.png")

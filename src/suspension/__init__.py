@@ -8,7 +8,9 @@ from .road import parse_road, preset
 __all__ = ["ActuatorParams", "ArcParams", "Config", "ParameterError", "VehicleParams", "load_config",
            "CORNERS", "FullCar", "Results", "parse_road", "preset", "simulate"]
 
-__version__ = "0.1.0"
+from .outputs import version as _version  # noqa: E402  (pyproject.toml is the one source)
+
+__version__ = _version()
 
 
 def __getattr__(name: str):

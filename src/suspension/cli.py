@@ -1,17 +1,19 @@
 """The ``suspension`` command line.
 
 Every bad input ends in one line ``suspension: error: ...`` on stderr and exit code 2, with no
-output files written (outputs go through :func:`suspension.outputs.atomic_dir`).
+output files written: each command checks its ``--out`` (:mod:`suspension.outputs`) and its other
+inputs before any work, and writes through :func:`suspension.outputs.atomic_dir`.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 
-from .exceptions import ParameterError, SimulationError
+from .exceptions import MissingDependencyError, ParameterError, SimulationError
 from .params import Config, load_config
 
 __all__ = ["main"]
@@ -28,16 +30,29 @@ def _config(path: str | None) -> Config:
     return load_config(path) if path else Config()
 
 
+LOG_PROGRESS_EVERY_S = 10.0  # a progress line at most this often when stderr is a log
+
+
 def _progress(label: str):
-    """A one-line progress callback for steps longer than a second (stderr, so --json stays clean)."""
+    """A progress callback for steps longer than a second (stderr, so --json stays clean).
+
+    On a terminal one line is rewritten in place; to a log or a pipe a whole line is written at
+    most every ``LOG_PROGRESS_EVERY_S`` and at the end, never a carriage return.
+    """
     start = time.perf_counter()
+    last = [start]
+    tty = sys.stderr.isatty()
 
     def cb(done: int, total: int) -> None:
-        if time.perf_counter() - start > 1.0 or done == total:
-            sys.stderr.write(f"\r{label}: {100 * done // total:3d}% ({time.perf_counter() - start:.1f} s)")
-            if done == total:
-                sys.stderr.write("\n")
-            sys.stderr.flush()
+        now = time.perf_counter()
+        text = f"{label}: {100 * done // total:3d}% ({now - start:.1f} s)"
+        if tty:
+            if now - start > 1.0 or done == total:
+                sys.stderr.write(f"\r{text}" + ("\n" if done == total else ""))
+        elif (done == total and now - start > 1.0) or now - last[0] >= LOG_PROGRESS_EVERY_S:
+            last[0] = now
+            sys.stderr.write(text + "\n")
+        sys.stderr.flush()
     return cb
 
 
@@ -57,11 +72,14 @@ def cmd_modes(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .controllers import make_controller, make_inner
     from .engine import simulate
-    from .metrics import metrics
-    from .outputs import atomic_dir, write_json
+    from .metrics import check_sample_rate, metrics
+    from .outputs import atomic_dir, check_out_dir, provenance, to_json
     from .plots import plot_panels
     from .road import parse_road
 
+    # Everything that can be refused is refused before the (possibly long) run.
+    check_out_dir(args.out)
+    check_sample_rate(args.dt, "--dt")
     cfg = _config(args.config)
     road = parse_road(args.road, speed_mps=args.speed, seed=args.seed)
     controller = make_controller(args.controller, cfg, design_path=args.design, preset=args.preset)
@@ -69,11 +87,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     res = simulate(cfg.vehicle, road, controller, inner, duration_s=args.duration, dt_s=args.dt,
                    labels=[args.controller], on_block=_progress("simulate"))
     m = metrics(res)
+    prov = provenance(cfg, argv=args.argv, controller=args.controller, inner=args.inner, controller_obj=controller,
+                      design_path=args.design, road=road, dt_s=args.dt, duration_s=args.duration, engine="numpy")
+    # Serialized before the folder is created: a NaN metric is an error, not a half-written run.
+    metrics_json = to_json({**prov, "metrics": m, "units": res.column_units()}, what="metrics.json")
     with atomic_dir(args.out) as tmp:
         res.to_csv(tmp / "timeseries.csv")
-        write_json(tmp / "metrics.json", {"controller": args.controller, "inner": args.inner,
-                                          "road": road.describe(), "metrics": m,
-                                          "units": res.column_units()})
+        (tmp / "metrics.json").write_text(metrics_json, encoding="utf-8")
         plot_panels({args.controller: res}, tmp / "panels.png",
                     title=f"{args.controller} on {args.road}", rattle_limit_m=cfg.vehicle.rattle_limit_m)
     print(f"wrote {args.out}/timeseries.csv, metrics.json, panels.png")
@@ -89,8 +109,11 @@ def _add_common(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .outputs import version
+
     parser = _Parser(prog="suspension", description="Design, simulate and compare active-suspension"
                      " controllers on a 7-DoF full car. All quantities are SI: m, s, N, kg, rad.")
+    parser.add_argument("--version", action="version", version=f"suspension {version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("modes", help="natural frequencies and damping of the passive car",
@@ -132,8 +155,10 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_design(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
+    from .outputs import check_out_file
     from .synthesis import preset_spec, save_design, synthesize
 
+    check_out_file(args.out)  # a FILE; checked before the solve, not after it
     cfg = _config(args.config)
     spec = preset_spec(args.preset, cfg.vehicle, cfg.actuator.force_limit_n)
     if args.per_rule_lyapunov:
@@ -177,16 +202,26 @@ def _add_design(sub) -> None:
 def cmd_inner_loop(args: argparse.Namespace) -> int:
     from .controllers import make_controller
     from .innerloop import frequency_response, tracking_study
-    from .outputs import atomic_dir, write_json
+    from .outputs import atomic_dir, check_out_dir, provenance, to_json
     from .plots import plot_bode, plot_lines
 
+    check_out_dir(args.out)
     cfg = _config(args.config)
     if args.analysis == "tracking":
-        if not args.theta_factor > 0:
-            raise ParameterError(f"--theta-factor = {args.theta_factor!r}: must be > 0")
+        if not (math.isfinite(args.theta_factor) and args.theta_factor > 0):
+            raise ParameterError(f"--theta-factor = {args.theta_factor!r}: must be a finite number > 0")
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise ParameterError(f"--duration = {args.duration!r}: must be a finite number of seconds > 0")
         ctrl = make_controller(args.controller, cfg, preset=args.preset)
         out = tracking_study(cfg, ctrl, theta_factor=args.theta_factor, road=args.road,
                              duration_s=args.duration)
+        from .road import preset
+
+        prov = provenance(cfg, argv=args.argv, controller=args.controller, inner="arc, backstepping",
+                          controller_obj=ctrl, road=preset(args.road), dt_s=1e-3, duration_s=args.duration,
+                          engine="numpy")
+        tracking_json = to_json({**prov, "theta_factor": args.theta_factor, "errors": out["errors"]},
+                                what="tracking.json")
         with atomic_dir(args.out) as tmp:
             runs = out["runs"]
             t = runs["arc"].time_s
@@ -195,8 +230,7 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
                 cols[f"force_{law}_FR"] = res["force"][:, 0, 0]
                 cols[f"force_filtered_{law}_FR"] = res["force_filtered"][:, 0, 0]
             _write_columns(tmp / "tracking.csv", cols)
-            write_json(tmp / "tracking.json", {"theta_factor": args.theta_factor, "road": args.road,
-                                               "errors": out["errors"]})
+            (tmp / "tracking.json").write_text(tracking_json, encoding="utf-8")
             plot_lines(t, [{"desired": cols["force_desired_FR"], law: cols[f"force_{law}_FR"]}
                            for law in runs], [f"{law}, theta = {args.theta_factor:g} x nominal (FR)"
                                               for law in runs], "N", tmp / "tracking.png")
@@ -204,9 +238,7 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
             print(f"{law:>12}: RMS error {e['rms_error_filtered_n']:.2f} N against the filtered command,"
                   f" {e['rms_error_n']:.2f} N against the desired force")
     else:
-        masses = [float(m) for m in args.masses.split(",")]
-        if any(not m > 0 for m in masses):
-            raise ParameterError(f"--masses = {args.masses!r}: every mass must be > 0 kg")
+        masses = _masses(args.masses)
         fr = frequency_response(cfg, masses_kg=masses, law=args.law)
         with atomic_dir(args.out) as tmp:
             cols = {"freq_hz": fr["freq_hz"]}
@@ -221,6 +253,18 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
             print(f"{label}: magnitude {mag.min():+.2f} .. {mag.max():+.2f} dB, phase down to {ph.min():.1f} deg")
     print(f"wrote {args.out}")
     return 0
+
+
+def _masses(text: str) -> list[float]:
+    """``--masses``: comma-separated finite sprung masses > 0 kg."""
+    rule = "must be comma-separated sprung masses in kg, each a finite number > 0, e.g. 1300,1500"
+    try:
+        masses = [float(m) for m in text.split(",")]
+    except ValueError:
+        raise ParameterError(f"--masses = {text!r}: {rule}") from None
+    if not masses or any(not (math.isfinite(m) and m > 0) for m in masses):
+        raise ParameterError(f"--masses = {text!r}: {rule}")
+    return masses
 
 
 def _write_columns(path, cols) -> None:
@@ -251,11 +295,13 @@ def _add_inner_loop(sub) -> None:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .outputs import check_out_dir
     from .reproduce import reproduce
 
+    check_out_dir(args.out)
     cfg = _config(args.config)
     rep = reproduce(cfg, args.out, quick=args.quick, design_path=args.design,
-                    progress=lambda m: print(m, flush=True))
+                    progress=lambda m: print(m, flush=True), argv=args.argv)
     held = sum(c["holds"] for c in rep.claims)
     print(f"{held} of {len(rep.claims)} of the paper's claims hold here; see {args.out}/report.md")
     return 0
@@ -275,16 +321,22 @@ def _add_reproduce(sub) -> None:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    from .outputs import check_out_dir
     from .study import load_study
-    from .sweep import ChunkFailed, run_study
+    from .sweep import ChunkFailed, check_dask_address, run_study
 
-    study = load_study(args.study)  # every scenario validated before anything is written
+    # Everything is checked before study.json or chunks/ is written (run_study checks again and
+    # reaches the Dask scheduler first).
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers = {args.workers}: must be >= 1")
+    check_out_dir(args.out)
+    if args.dask is not None:
+        check_dask_address(args.dask)
+    study = load_study(args.study)  # every scenario validated
     print(f"{study.name}: {len(study.scenarios)} scenarios in {study.n_chunks} chunks", flush=True)
     try:
         path = run_study(study, args.out, executor="serial" if args.workers == 1 else "process",
-                         workers=args.workers, dask=args.dask, progress=not args.no_progress)
+                         workers=args.workers, dask=args.dask, progress=not args.no_progress, argv=args.argv)
     except ChunkFailed as exc:
         sys.stderr.write(f"suspension: error: {exc}\n")
         return 1
@@ -311,18 +363,24 @@ _EXTRA_COMMANDS: list = [_add_design, _add_inner_loop, _add_reproduce, _add_swee
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args.argv = argv  # recorded in every output's provenance
     try:
         return args.func(args)
-    except ParameterError as exc:
-        sys.stderr.write(f"suspension: error: {exc}\n")
+    except (ParameterError, MissingDependencyError) as exc:
+        sys.stderr.write(f"suspension: error: {_one_line(exc)}\n")
         return 2
     except SimulationError as exc:  # a run with no true result: reported, never written as numbers
-        sys.stderr.write(f"suspension: error: {exc}\n")
+        sys.stderr.write(f"suspension: error: {_one_line(exc)}\n")
         return 1
-    except KeyboardInterrupt:
-        sys.stderr.write("suspension: interrupted; nothing was written\n")
+    except KeyboardInterrupt as exc:  # a sweep says what it kept; everything else writes atomically
+        sys.stderr.write(f"suspension: {_one_line(exc) or 'interrupted; nothing was written'}\n")
         return 130
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())  # a message with a newline in it is still one line
 
 
 if __name__ == "__main__":  # pragma: no cover

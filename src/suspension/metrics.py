@@ -9,10 +9,33 @@ from typing import Any
 import numpy as np
 from scipy import signal as sps
 
-from .params import CORNERS
+from .params import CORNERS, ParameterError
 from .results import Results
 
-__all__ = ["wk_filter", "wk_sos", "wk_weighted", "metrics", "rms", "peak", "ride_metrics"]
+__all__ = ["wk_filter", "wk_sos", "wk_weighted", "metrics", "rms", "peak", "ride_metrics", "check_sample_rate",
+           "MIN_SAMPLE_RATE_HZ"]
+
+MIN_SAMPLE_RATE_HZ = 250.0  # Wk reaches 100 Hz; the bilinear transform needs fs well above 2 x 100 Hz
+
+
+def check_sample_rate(dt_s: float, name: str = "dt") -> None:
+    """Refuse a step the ISO 2631-1 weighting cannot be computed at, before any run.
+
+    Parameters
+    ----------
+    dt_s : sample time (s) of the run whose metrics will be computed.
+    name : the option or field the value came from, for the message.
+
+    Raises
+    ------
+    ParameterError
+        ``dt_s`` is not a finite number > 0, or ``1/dt_s`` is below 250 Hz (``dt_s > 0.004``).
+    """
+    if isinstance(dt_s, bool) or not isinstance(dt_s, (int, float)) or not np.isfinite(dt_s) or dt_s <= 0:
+        raise ParameterError(f"{name} = {dt_s!r}: must be a finite number of seconds > 0")
+    if 1.0 / dt_s < MIN_SAMPLE_RATE_HZ:
+        raise ParameterError(f"{name} = {dt_s!r}: the ISO 2631-1 comfort weighting needs a sample rate >="
+                             f" {MIN_SAMPLE_RATE_HZ:g} Hz, i.e. a step <= {1 / MIN_SAMPLE_RATE_HZ:g} s")
 
 
 def rms(x: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -46,9 +69,8 @@ def wk_filter():
 
 def wk_sos(dt_s: float) -> np.ndarray:
     """Second-order sections of Wk at sample time ``dt_s`` (bilinear transform)."""
+    check_sample_rate(dt_s)
     fs = 1.0 / dt_s
-    if fs < 250.0:
-        raise ValueError(f"dt = {dt_s!r}: ISO 2631 weighting needs a sample rate >= 250 Hz")
     z, p, k = sps.tf2zpk(*wk_filter())
     return sps.zpk2sos(*sps.bilinear_zpk(z, p, k, fs))
 

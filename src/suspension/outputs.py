@@ -1,48 +1,196 @@
-"""Atomic output: a run writes into a hidden temporary folder beside the target and moves the
-files into place only when everything succeeded, so a failed or interrupted run leaves nothing
-half-written."""
+"""Everything a run writes goes through here.
+
+- :func:`check_out_dir` / :func:`check_out_file`: refuse an output path that cannot be written
+  (empty, a file where a folder is wanted, a path under a file, an unwritable place) *before* any
+  work, with one :class:`~suspension.exceptions.ParameterError`.
+- :func:`atomic_dir` / :func:`atomic_write_text`: a run writes into a hidden temporary folder or
+  file beside the target and moves it into place only when everything succeeded, so a failed or
+  interrupted run leaves nothing half-written. Files get the user's normal permissions
+  (``0666 & ~umask``), not the 0600 of a temporary file.
+- :func:`to_json` / :func:`write_json`: strict JSON; a NaN or infinity is an error, never a number.
+- :func:`provenance`: how a result was made (version, configuration, controller and design hash,
+  road, step, duration, engine), one function for every command.
+"""
 
 from __future__ import annotations
 
+import hashlib
 import json
+import math
 import os
+import shlex
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_dir", "atomic_write_text", "write_json"]
+from .exceptions import ParameterError, SimulationError
+
+__all__ = ["atomic_dir", "atomic_write_text", "write_json", "to_json", "check_out_dir", "check_out_file",
+           "provenance", "version", "file_sha256", "file_mode", "dir_mode"]
+
+_NAME_MAX = 255  # longest file name on the usual file systems (ext4, xfs, btrfs, tmpfs, APFS)
 
 
+def version() -> str:
+    """The installed package's version (from its metadata: one source of truth, pyproject.toml)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as _v
+
+    try:
+        return _v("suspension")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "0+unknown"
+
+
+def _umask() -> int:
+    # Linux reports the umask without changing it; elsewhere set and restore it at once.
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    old = os.umask(0o022)
+    os.umask(old)
+    return old
+
+
+def file_mode() -> int:
+    """The mode a normally created file gets: ``0o666 & ~umask``."""
+    return 0o666 & ~_umask()
+
+
+def dir_mode() -> int:
+    """The mode a normally created folder gets: ``0o777 & ~umask``."""
+    return 0o777 & ~_umask()
+
+
+# ------------------------------------------------------------------------------------ checks
+def _nearest_existing(p: Path) -> Path:
+    anc = p
+    while True:
+        try:
+            if anc.exists() or anc.is_symlink():
+                return anc
+        except OSError:  # e.g. no permission to look inside a parent
+            return anc
+        if anc.parent == anc:
+            return anc
+        anc = anc.parent
+
+
+def _check_writable_place(option: str, shown: str, target: Path) -> None:
+    """``target`` does not exist or is a folder; refuse unless it can be created / written in."""
+    target = Path(os.path.abspath(target))
+    anc = _nearest_existing(target)
+    if not anc.is_dir():
+        raise ParameterError(f"{option} = {shown!r}: {str(anc)!r} is not a folder; the output cannot go"
+                             " under it")
+    for part in target.relative_to(anc).parts:
+        if len(os.fsencode(part)) > _NAME_MAX:
+            raise ParameterError(f"{option} = {shown!r}: the name {part[:20]!r}... is longer than"
+                                 f" {_NAME_MAX} bytes")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise ParameterError(f"{option} = {shown!r}: {str(anc)!r} is not writable")
+    # os.access says yes to root everywhere and knows nothing of some file systems: try it.
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".suspension-write-test-", dir=anc))
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise ParameterError(f"{option} = {shown!r}: cannot write in {str(anc)!r} ({why})") from None
+
+
+def check_out_dir(path: str | os.PathLike, option: str = "--out") -> Path:
+    """Refuse an output folder that cannot be written, before any work is done.
+
+    Parameters
+    ----------
+    path : the folder a command will create (or write into, if it exists).
+    option : the option's name, for the message.
+
+    Returns
+    -------
+    Path
+        ``path`` as a Path. Nothing is created.
+
+    Raises
+    ------
+    ParameterError
+        ``''``; an existing file; a path under a file (``/dev/null/x``); a name too long; a place
+        that is not writable.
+    """
+    shown = os.fspath(path)
+    if not str(shown).strip():
+        raise ParameterError(f"{option} = {shown!r}: an empty path; give a folder to write to")
+    p = Path(shown)
+    try:
+        exists, is_dir = p.exists(), p.is_dir()
+    except OSError as exc:
+        raise ParameterError(f"{option} = {shown!r}: cannot be used ({exc.strerror})") from None
+    if exists and not is_dir:
+        raise ParameterError(f"{option} = {shown!r}: exists and is not a folder")
+    _check_writable_place(option, shown, p)
+    return p
+
+
+def check_out_file(path: str | os.PathLike, option: str = "--out") -> Path:
+    """Refuse an output file that cannot be written, before any work is done.
+
+    Raises :class:`ParameterError` for ``''``, an existing folder or a name ending in a separator,
+    a path under a file, and a parent folder that cannot be created or written in. Nothing is
+    created.
+    """
+    shown = os.fspath(path)
+    if not str(shown).strip():
+        raise ParameterError(f"{option} = {shown!r}: an empty path; give a file to write, e.g. design.json")
+    p = Path(shown)
+    if str(shown).endswith(("/", os.sep)) or p.is_dir():
+        raise ParameterError(f"{option} = {shown!r}: is a folder; give a file name, e.g. design.json")
+    if len(os.fsencode(p.name)) > _NAME_MAX:
+        raise ParameterError(f"{option} = {shown!r}: the file name is longer than {_NAME_MAX} bytes")
+    _check_writable_place(option, shown, Path(os.path.abspath(p)).parent)
+    return p
+
+
+# ------------------------------------------------------------------------------------ writing
 @contextmanager
 def atomic_dir(out: str | Path) -> Iterator[Path]:
-    """Yield a temporary folder; on success move its files into ``out`` (created if needed)."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        from .params import ParameterError
+    """Yield a temporary folder; on success move its files into ``out`` (created if needed).
 
-        raise ParameterError(f"--out {str(out)!r}: exists and is not a folder")
+    Raises :class:`ParameterError` (before yielding) when ``out`` cannot be written; see
+    :func:`check_out_dir`.
+    """
+    out = check_out_dir(out)
     parent = out.parent if str(out.parent) else Path(".")
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=parent))
     try:
         yield tmp
         out.mkdir(exist_ok=True)
+        mode = file_mode()
         for item in sorted(tmp.iterdir()):
+            if item.is_file():
+                os.chmod(item, mode)  # whatever wrote it (a temp file, a library) the user's mode
             os.replace(item, out / item.name)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
+    """Write ``text`` (UTF-8) to ``path`` through a temporary file and a rename.
+
+    The file gets the mode a plain ``open(path, 'w')`` would give it (``0o666 & ~umask``);
+    a missing parent folder is created.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
-        with os.fdopen(fd, "w") as fh:
+        os.fchmod(fd, file_mode())  # mkstemp makes 0600: give the user's normal permissions
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         os.replace(tmp, path)
     except BaseException:
@@ -50,5 +198,112 @@ def atomic_write_text(path: str | Path, text: str) -> None:
         raise
 
 
-def write_json(path: str | Path, data: Any) -> None:
-    Path(path).write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
+def _plain(obj: Any) -> Any:
+    import numpy as np
+
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating):
+        return float(obj)
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"{type(obj).__name__} is not JSON serializable")
+
+
+def _first_non_finite(obj: Any, where: str = "") -> str | None:
+    obj = _plain(obj) if not isinstance(obj, (dict, list, tuple, str, int, float, type(None))) else obj
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return f"{where or 'value'} = {obj!r}"
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            hit = _first_non_finite(v, f"{where}.{k}" if where else str(k))
+            if hit:
+                return hit
+    if isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            hit = _first_non_finite(v, f"{where}[{i}]")
+            if hit:
+                return hit
+    return None
+
+
+def to_json(data: Any, what: str = "output", indent: int | None = 2, **kw: Any) -> str:
+    """Strict JSON text of ``data`` (numpy scalars and arrays allowed).
+
+    Raises
+    ------
+    SimulationError
+        A NaN or infinity anywhere: a result that is not a number is never written as one.
+    """
+    try:
+        return json.dumps(data, indent=indent, allow_nan=False, default=_plain, **kw) + "\n"
+    except ValueError:
+        hit = _first_non_finite(data) or "a value"
+        raise SimulationError(f"{what}: {hit} is not a number; not written") from None
+
+
+def write_json(path: str | Path, data: Any, **kw: Any) -> None:
+    """Write ``data`` as strict JSON (see :func:`to_json`) atomically."""
+    atomic_write_text(path, to_json(data, what=Path(path).name, **kw))
+
+
+def file_sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+# ------------------------------------------------------------------------------------ provenance
+def provenance(config: Any = None, *, argv: Sequence[str] | None = None, controller: str | None = None,
+               inner: str | None = None, controller_obj: Any = None, design_path: str | Path | None = None,
+               design_sha256: str | None = None, road: Any = None, dt_s: float | None = None,
+               duration_s: float | None = None, engine: str | None = None, **extra: Any) -> dict[str, Any]:
+    """How a result was made: the block every command writes beside its results.
+
+    Parameters
+    ----------
+    config : Config, optional
+        The full configuration (vehicle, actuator, ARC); recorded as ``Config.to_dict()``.
+    argv : the command line (without the program name); ``None``: not from the command line.
+    controller, inner : names of the outer controller and inner loop.
+    controller_obj : the controller object; its ``design_sha256`` is recorded when it has one.
+    design_path : the design file given by the user; hashed when the controller carries no hash.
+    design_sha256 : an explicit design hash (wins over the two above).
+    road : a Road (recorded by ``describe()``) or an already plain description.
+    dt_s, duration_s : RK4 step and simulated time (s).
+    engine : ``"numpy"`` or ``"numba"`` (or a note when it varies by row).
+    **extra : further entries, recorded as given.
+
+    Returns
+    -------
+    dict
+        ``suspension_version``, ``python``, ``numpy``, ``command``, ``argv``, ``config``,
+        ``controller``, ``inner``, ``design_sha256``, ``road``, ``dt_s``, ``duration_s``,
+        ``engine`` and ``extra``'s keys.
+    """
+    import platform
+
+    import numpy as np
+
+    sha = design_sha256
+    if sha is None and controller_obj is not None:
+        sha = getattr(controller_obj, "design_sha256", None)
+    if sha is None and design_path is not None:
+        try:
+            sha = file_sha256(design_path)
+        except OSError:  # already loaded once; a file gone since is not this block's to report
+            sha = None
+    if road is not None and hasattr(road, "describe"):
+        road = road.describe()
+    return {
+        "suspension_version": version(), "python": platform.python_version(), "numpy": np.__version__,
+        "command": None if argv is None else shlex.join(["suspension", *argv]),
+        "argv": None if argv is None else list(argv),
+        "config": None if config is None else config.to_dict(),
+        "controller": controller, "inner": inner, "design_sha256": sha, "road": road,
+        "dt_s": dt_s, "duration_s": duration_s, "engine": engine, **extra,
+    }
+

@@ -242,16 +242,28 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     """A TOML file as a dict, or one ParameterError naming ``what`` file and why."""
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text())
+        raw = path.read_bytes()
     except OSError as exc:
         raise ParameterError(f"{what} file {str(path)!r}: cannot be read ({exc.strerror})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:  # TOML is UTF-8 by definition
+        line = raw[:exc.start].count(b"\n") + 1
+        raise ParameterError(f"{what} file {str(path)!r}: not UTF-8 text (byte 0x{raw[exc.start]:02x} on line"
+                             f" {line}); save it as UTF-8") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{what} file {str(path)!r}: not valid TOML ({exc})") from None
 
 
 def load_config(path: str | Path) -> Config:
     """Read a TOML file with optional ``[vehicle]``, ``[actuator]`` and ``[arc]`` tables."""
-    return Config.from_dict(read_toml(path, "config"))
+    data = read_toml(path, "config")
+    try:
+        return Config.from_dict(data)
+    except ParameterError as exc:
+        raise ParameterError(f"config file {str(path)!r}: {exc}") from None
 
 
 def _toml_value(value: Any) -> str:
@@ -269,4 +281,6 @@ def save_config(config: Config, path: str | Path) -> None:
         lines.append(f"[{section}]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
         lines.append("")
-    Path(path).write_text("\n".join(lines))
+    from .outputs import atomic_write_text
+
+    atomic_write_text(path, "\n".join(lines))

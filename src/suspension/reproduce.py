@@ -11,9 +11,8 @@ from __future__ import annotations
 import base64
 import csv
 import io
-import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -26,7 +25,7 @@ from .controllers import controller_from_design, fuzzy_controller, make_inner
 from .engine import PassiveController, simulate
 from .innerloop import frequency_response, tracking_study
 from .metrics import metrics
-from .outputs import atomic_dir
+from .outputs import atomic_dir, check_out_dir, provenance, to_json
 from .params import CORNERS, Config
 from .plots import PANELS, plot_bode, plot_forces, plot_lines, plot_panels
 from .results import Results
@@ -176,8 +175,14 @@ def _claims(table, tracking, frequency, design) -> list[dict[str, Any]]:
 
 
 def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_path: str | Path | None = None,
-              progress: Callable[[str], None] = print, duration_s: float = 3.0) -> Reproduction:
-    """Run the comparison and write figures, metrics and report to ``out_dir`` atomically."""
+              progress: Callable[[str], None] = print, duration_s: float = 3.0,
+              argv: Sequence[str] | None = None) -> Reproduction:
+    """Run the comparison and write figures, metrics and report to ``out_dir`` atomically.
+
+    ``out_dir`` is checked before any work (:func:`suspension.outputs.check_out_dir`); ``argv``
+    (the command line, if any) is recorded in the provenance block of ``claims.json``.
+    """
+    check_out_dir(out_dir)
     t_start = time.perf_counter()
 
     def step(msg: str):
@@ -223,16 +228,20 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
     table = _table(runs)
     claims = _claims(table, tracking, frequency, design)
     rep = Reproduction(design, runs, table, claims, tracking, frequency)
+    prov = provenance(cfg, argv=argv, controller=", ".join(SYSTEMS), inner="ideal, arc (per system; see report.md)",
+                      controller_obj=fuzzy, design_path=design_path,
+                      road={r: preset(r).describe() for r in ROADS}, dt_s=1e-3, duration_s=duration_s,
+                      engine="numpy", quick=quick)
     step("writing figures, metrics and report")
     with atomic_dir(out_dir) as tmp:
-        _write_all(rep, cfg, tmp, quick)
+        _write_all(rep, cfg, tmp, quick, prov)
     step(f"done: {Path(out_dir) / 'report.html'}")
     progress(f"total time {time.perf_counter() - t_start:.1f} s")
     return rep
 
 
 # ------------------------------------------------------------------------------------ writing
-def _write_all(rep: Reproduction, cfg: Config, tmp: Path, quick: bool) -> None:
+def _write_all(rep: Reproduction, cfg: Config, tmp: Path, quick: bool, prov: dict[str, Any]) -> None:
     lim = cfg.vehicle.rattle_limit_m
     paper = {r: {s: rep.runs[r][s] for s in PAPER_SYSTEMS} for r in ROADS}
     plot_panels(paper["mild"], tmp / "fig3.png", "Fig. 3: mild road (0.03 m bump)", lim)
@@ -258,14 +267,15 @@ def _write_all(rep: Reproduction, cfg: Config, tmp: Path, quick: bool) -> None:
         "fig6.png": ["force", "error against the filtered command", "error against the desired force"],
         "fig7.png": ["magnitude", "phase"],
     }
-    (tmp / "figures.json").write_text(json.dumps(rep.figures, indent=1) + "\n")
+    (tmp / "figures.json").write_text(to_json(rep.figures, "figures.json", indent=1), encoding="utf-8")
     _write_metrics_csv(rep.table, tmp / "metrics.csv")
     md_table = _metrics_markdown(rep.table)
-    (tmp / "metrics.md").write_text(md_table)
-    (tmp / "claims.json").write_text(json.dumps(rep.claims, indent=1, ensure_ascii=False) + "\n")
+    (tmp / "metrics.md").write_text(md_table, encoding="utf-8")
+    (tmp / "claims.json").write_text(to_json({"provenance": prov, "claims": rep.claims}, "claims.json", indent=1,
+                                             ensure_ascii=False), encoding="utf-8")
     report = _report_markdown(rep, md_table, quick, cfg)
-    (tmp / "report.md").write_text(report)
-    (tmp / "report.html").write_text(_report_html(report, tmp))
+    (tmp / "report.md").write_text(report, encoding="utf-8")
+    (tmp / "report.html").write_text(_report_html(report, tmp), encoding="utf-8")
 
 
 def _fmt(v: Any) -> str:
@@ -285,7 +295,7 @@ def _write_metrics_csv(table, path: Path) -> None:
     w.writerow(keys)
     for row in table:
         w.writerow(["" if row[k] is None else (repr(row[k]) if isinstance(row[k], float) else row[k]) for k in keys])
-    path.write_text(buf.getvalue())
+    path.write_text(buf.getvalue(), encoding="utf-8")
 
 
 def _metrics_markdown(table) -> str:

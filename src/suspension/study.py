@@ -42,7 +42,8 @@ import numpy as np
 
 from .params import ActuatorParams, ArcParams, Config, ParameterError, VehicleParams, read_toml
 
-__all__ = ["Study", "load_study", "parse_study", "make_road", "split_config", "scenario_config"]
+__all__ = ["Study", "load_study", "parse_study", "make_road", "split_config", "scenario_config", "MAX_SCENARIOS",
+           "MAX_STEPS"]
 
 CONTROLLERS = ("passive", "fuzzy-hinf", "hinf", "lqr", "backstepping")
 INNERS = ("ideal", "arc", "backstepping")
@@ -52,6 +53,10 @@ ROAD_KINDS = {"bump": ("height_m", "length_m", "speed_mps", "start_m", "side"),
               "iso8608": ("road_class", "speed_mps", "seed", "length_m"),
               "mild": ("speed_mps",), "malevolent": ("speed_mps",)}
 _SECTIONS = {"vehicle": VehicleParams, "actuator": ActuatorParams, "arc": ArcParams}
+MAX_SCENARIOS = 1_000_000  # a study's scenarios are expanded in memory, one dict each
+MAX_STEPS = 10 ** 8  # steps per scenario: 28 simulated hours at 1 kHz
+_BYTES_PER_ENTRY = 100  # a dict entry with its key and a boxed value, roughly
+_BYTES_PER_STEP = 60 * 8  # the numpy engine records about 60 float64 signals per step and scenario
 _STUDY_KEYS = {"name": str, "kind": str, "samples": int, "seed": int, "duration_s": float, "dt_s": float,
                "chunk_size": int}
 
@@ -90,54 +95,105 @@ def _num(entry: str, v: Any, kind: type = float) -> Any:
 
 
 def parse_study(data: dict[str, Any]) -> Study:
+    """Expand and validate a study (the dict of a study file); see the module docstring.
+
+    Everything that can be refused is refused here, before any scenario runs or any file is
+    written: shapes and names, every scenario's parameters and road, the step (the ISO 2631-1
+    weighting needs >= 250 Hz), the steps per scenario (:data:`MAX_STEPS`) and the number of
+    scenarios (:data:`MAX_SCENARIOS`, computed before expanding).
+
+    Raises
+    ------
+    ParameterError
+        One line naming the entry, its value and what is allowed.
+    """
+    from .metrics import check_sample_rate
+
+    if not isinstance(data, dict):
+        raise ParameterError(f"study: must be a TOML table with [study] and [parameters], got {data!r}")
     unknown = sorted(set(data) - {"study", "parameters"})
     if unknown:
         raise ParameterError(f"study: [{unknown[0]}]: unknown table; allowed: [study], [parameters]")
     head = data.get("study", {})
+    if not isinstance(head, dict):
+        raise ParameterError(f"study: study = {head!r}: must be a table ([study] with name, kind, ...)")
     for k in head:
         if k not in _STUDY_KEYS:
             raise ParameterError(f"study: study.{k}: unknown key; allowed: {', '.join(_STUDY_KEYS)}")
     kind = head.get("kind", "grid")
     if kind not in ("grid", "montecarlo"):
         raise ParameterError(f"study: study.kind = {kind!r}: must be 'grid' or 'montecarlo'")
+    name = head.get("name", "study")
+    if not isinstance(name, str):
+        raise ParameterError(f"study: study.name = {name!r}: must be a string")
     duration = _num("study.duration_s", head.get("duration_s", 3.0))
     dt = _num("study.dt_s", head.get("dt_s", 1e-3))
     chunk = _num("study.chunk_size", head.get("chunk_size", 64), int)
-    for name, v in (("study.duration_s", duration), ("study.dt_s", dt), ("study.chunk_size", chunk)):
+    for key, v in (("study.duration_s", duration), ("study.dt_s", dt), ("study.chunk_size", chunk)):
         if v <= 0:
-            raise ParameterError(f"study: {name} = {v!r}: must be > 0")
+            raise ParameterError(f"study: {key} = {v!r}: must be > 0")
+    check_sample_rate(dt, "study: study.dt_s")
+    if dt > duration:
+        raise ParameterError(f"study: study.dt_s = {dt!r}: must not exceed study.duration_s = {duration!r}")
+    steps = duration / dt
+    if steps > MAX_STEPS:
+        raise ParameterError(
+            f"study: study.duration_s / study.dt_s = {duration!r} / {dt!r} = {steps:.3g} steps per scenario:"
+            f" the limit is {MAX_STEPS:.0e} (a recorded run of that length would need about"
+            f" {_gb(steps * _BYTES_PER_STEP)} per scenario)")
     params = data.get("parameters", {})
-    if not isinstance(params, dict) or not params:
+    if not isinstance(params, dict):
+        raise ParameterError(f"study: parameters = {params!r}: must be a table ([parameters])")
+    if not params:
         raise ParameterError("study: [parameters] is missing or empty")
     axes: dict[str, list] = {}
     draws: dict[str, tuple[str, list]] = {}
     fixed: dict[str, Any] = {}
-    for name, v in params.items():
-        _check_name(name, params)
+    for name_, v in params.items():
+        _check_name(name_, params)
         if isinstance(v, list):
             if not v:
-                raise ParameterError(f"study: {name} = []: an empty range; give at least one value")
-            axes[name] = v
+                raise ParameterError(f"study: {name_} = []: an empty range; give at least one value")
+            for x in v:
+                _scalar(name_, x)
+            axes[name_] = v
         elif isinstance(v, dict):
             if len(v) != 1 or next(iter(v)) not in ("uniform", "normal", "choice"):
-                raise ParameterError(f"study: {name} = {v!r}: a draw is {{uniform = [lo, hi]}},"
+                raise ParameterError(f"study: {name_} = {v!r}: a draw is {{uniform = [lo, hi]}},"
                                      " {normal = [mean, sd]} or {choice = [...]}")
             dist, args = next(iter(v.items()))
             if kind != "montecarlo":
-                raise ParameterError(f"study: {name}: a {dist} draw needs study.kind = 'montecarlo'")
-            if not isinstance(args, list) or not args:
-                raise ParameterError(f"study: {name}.{dist} = {args!r}: an empty range")
+                raise ParameterError(f"study: {name_}: a {dist} draw needs study.kind = 'montecarlo'")
+            if not isinstance(args, list):
+                raise ParameterError(f"study: {name_}.{dist} = {args!r}: must be a list")
+            if not args:
+                raise ParameterError(f"study: {name_}.{dist} = {args!r}: an empty range")
             if dist in ("uniform", "normal"):
                 if len(args) != 2:
-                    raise ParameterError(f"study: {name}.{dist} = {args!r}: needs two numbers")
-                a, b = (_num(f"{name}.{dist}", x) for x in args)
+                    raise ParameterError(f"study: {name_}.{dist} = {args!r}: needs two numbers")
+                a, b = (_num(f"{name_}.{dist}", x) for x in args)
                 if dist == "uniform" and not a < b:
-                    raise ParameterError(f"study: {name}.uniform = {args!r}: an empty range (needs lo < hi)")
+                    raise ParameterError(f"study: {name_}.uniform = {args!r}: an empty range (needs lo < hi)")
                 if dist == "normal" and not b > 0:
-                    raise ParameterError(f"study: {name}.normal = {args!r}: the sd must be > 0")
-            draws[name] = (dist, args)
+                    raise ParameterError(f"study: {name_}.normal = {args!r}: the sd must be > 0")
+            else:
+                for x in args:
+                    _scalar(f"{name_}.choice", x)
+            draws[name_] = (dist, args)
         else:
-            fixed[name] = v
+            fixed[name_] = _scalar(name_, v)
+    # The size before expanding: a product of axis lengths is cheap, the list it describes may not be.
+    if kind == "grid":
+        n_total = math.prod(len(v) for v in axes.values())
+        what = " x ".join(f"{len(v)} ({k})" for k, v in axes.items()) or "1"
+    else:
+        n_total = _num("study.samples", head.get("samples", 0), int)
+        what = "study.samples"
+    if n_total > MAX_SCENARIOS:
+        need = _gb(n_total * (len(params) + 3) * _BYTES_PER_ENTRY)
+        raise ParameterError(f"study: {what} = {n_total:.4g} scenarios: the limit is {MAX_SCENARIOS:,};"
+                             f" expanding them would need about {need} of memory before the first run."
+                             " Split it into smaller studies")
     scenarios: list[dict[str, Any]] = []
     if kind == "grid":
         if "samples" in head or "seed" in head:
@@ -151,6 +207,8 @@ def parse_study(data: dict[str, Any]) -> Study:
         if samples <= 0:
             raise ParameterError(f"study: study.samples = {head.get('samples')!r}: must be a whole number > 0")
         seed = _num("study.seed", head.get("seed", 0), int)
+        if seed < 0:
+            raise ParameterError(f"study: study.seed = {seed!r}: must be a whole number >= 0")
         rng = np.random.default_rng(seed)
         cols: dict[str, list] = {}
         for name in sorted(set(axes) | set(draws)):  # sorted: the draws do not depend on file order
@@ -172,7 +230,23 @@ def parse_study(data: dict[str, Any]) -> Study:
     scenarios = [_defaults(s) for s in scenarios]
     for i, s in enumerate(scenarios):
         _validate(i, s)
-    return Study(str(head.get("name", "study")), kind, duration, dt, chunk, tuple(scenarios), swept, data)
+    return Study(name, kind, duration, dt, chunk, tuple(scenarios), swept, data)
+
+
+def _gb(n_bytes: float) -> str:
+    gb = n_bytes / 1e9
+    return f"{gb:,.0f} GB" if gb >= 10 else f"{gb:.2g} GB"
+
+
+def _scalar(entry: str, v: Any) -> Any:
+    """A parameter value is a string, a number or a boolean (TOML dates, tables, nested lists are not)."""
+    if isinstance(v, bool) or isinstance(v, str):
+        return v
+    if isinstance(v, (int, float)):
+        if not math.isfinite(v):
+            raise ParameterError(f"study: {entry} = {v!r}: must be a finite number")
+        return v
+    raise ParameterError(f"study: {entry} = {v!r}: must be a string, a number or true/false")
 
 
 def _check_name(name: str, params: dict) -> None:

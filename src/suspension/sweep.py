@@ -2,10 +2,15 @@
 
 Every chunk is computed by :func:`run_chunk` from the study and the chunk's index alone, so the
 table is the same whichever executor ran it. The parent process alone writes files: a finished
-chunk goes to ``DIR/chunks/chunk-NNNNN.json`` atomically, a rerun skips the chunks already there,
-and the table (``results.csv``, ``results.parquet``) and ``summary.png`` are written only when every
-chunk is in. A worker that dies takes only its chunk with it: the chunk is retried (twice) and, if
-it still fails, reported, with the finished chunks kept.
+chunk goes to ``DIR/chunks/chunk-NNNNN.json`` atomically, a rerun skips the chunks already there
+(each is validated when read: a corrupt, emptied, truncated or foreign chunk is redone), and the
+table (``results.csv``, ``results.parquet``) and ``summary.png`` are written only when every chunk
+is in. A worker that dies takes only its chunk with it: the chunk is retried (twice) and, if it
+still fails, reported, with the finished chunks kept.
+
+Everything that can be refused is refused before ``study.json`` or ``chunks/`` is written: the
+study (see :func:`suspension.study.parse_study`), the output folder, the Dask address and the
+scheduler's reachability, the controllers' designs. A refused sweep leaves nothing behind.
 
 Within a chunk, scenarios that share controller, inner loop and actuator parameters run as one
 batch: on the compiled path (:mod:`suspension.fastpath`, metrics computed on the fly) for a
@@ -16,26 +21,43 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
+import re
 import sys
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .outputs import atomic_write_text
+from .exceptions import MissingDependencyError
+from .outputs import atomic_write_text, check_out_dir, provenance, to_json
 from .params import CORNERS, Config, ParameterError
 from .study import Study, parse_study, scenario_config, split_config
 
-__all__ = ["run_chunk", "run_study", "ChunkFailed"]
+__all__ = ["run_chunk", "run_study", "ChunkFailed", "SweepInterrupted", "check_dask_address", "read_chunk",
+           "ChunkInvalid"]
 
 RETRIES = 2
 KILL_ENV = "SUSPENSION_FAULT_KILL_CHUNK"  # fault injection for tests: "<chunk>:<marker file>"
+DASK_TIMEOUT_S = 5.0  # how long to try reaching a Dask scheduler before refusing the sweep
+PROGRESS_EVERY_S = 10.0  # a progress line at most this often when stderr is a log, not a terminal
+_DASK_ADDRESS = re.compile(r"^[a-z][a-z0-9+.-]*://(\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+):(\d{1,5})$")
 
 
 class ChunkFailed(RuntimeError):
     """Chunks that failed on every try; the finished ones are kept for a rerun."""
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """An interrupted sweep; the message says how many chunks are written and how to resume."""
+
+
+class ChunkInvalid(ValueError):
+    """A chunk file that does not hold the rows it should; it is redone."""
 
 
 def _study_hash(src: dict[str, Any]) -> str:
@@ -106,54 +128,304 @@ def _chunk_path(out: Path, k: int) -> Path:
     return out / "chunks" / f"chunk-{k:05d}.json"
 
 
+def check_dask_address(address: str) -> str:
+    """``'local'`` or ``scheme://host:port`` (port 1-65535); else one :class:`ParameterError`."""
+    m = _DASK_ADDRESS.match(address) if isinstance(address, str) else None
+    if address == "local" or (m and 1 <= int(m.group(2)) <= 65535):
+        return address
+    raise ParameterError(f"--dask = {address!r}: must be 'local' (a LocalCluster) or a scheduler address"
+                         " scheme://host:port, e.g. tcp://10.0.0.5:8786")
+
+
+def _required_columns(study: Study, k: int) -> tuple[set[str], list[tuple[int, dict[str, Any]]]]:
+    from .fastpath import METRIC_KEYS
+
+    items = study.chunk(k)
+    names = {f"in.{n}" for _, s in items for n in s}
+    return {"scenario", "engine", "peak_deflection_ratio_max", *METRIC_KEYS, *names}, items
+
+
+def read_chunk(study: Study, k: int, text: str) -> list[dict[str, Any]]:
+    """The rows of chunk ``k`` of ``study`` from a chunk file's text, validated.
+
+    A valid chunk is strict JSON: a list of one row (an object) per scenario of the chunk, in
+    order, each with ``scenario`` equal to the scenario's index, the scenario's inputs
+    (``in.<name>``) equal to the study's, every metric column, and numbers or null for metrics.
+
+    Raises
+    ------
+    ChunkInvalid
+        Why the text is not chunk ``k`` of this study.
+    """
+    def no_nan(c: str) -> Any:
+        raise ChunkInvalid(f"holds {c}, not strict JSON")
+
+    try:
+        rows = json.loads(text, parse_constant=no_nan)
+    except json.JSONDecodeError as exc:
+        raise ChunkInvalid(f"not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    required, items = _required_columns(study, k)
+    if not isinstance(rows, list):
+        raise ChunkInvalid(f"holds a {type(rows).__name__}, not a list of rows")
+    if len(rows) != len(items):
+        raise ChunkInvalid(f"holds {len(rows)} rows; the chunk has {len(items)} scenarios")
+    keys = None
+    for row, (idx, s) in zip(rows, items, strict=True):
+        if not isinstance(row, dict):
+            raise ChunkInvalid(f"a row is a {type(row).__name__}, not an object")
+        if row.get("scenario") != idx:
+            raise ChunkInvalid(f"row for scenario {row.get('scenario')!r} where scenario {idx} belongs")
+        missing = sorted(required - set(row))
+        if missing:
+            raise ChunkInvalid(f"scenario {idx}: column {missing[0]!r} is missing")
+        if keys is not None and set(row) != keys:
+            raise ChunkInvalid(f"scenario {idx}: its columns differ from the chunk's other rows")
+        keys = set(row)
+        for n, v in s.items():
+            if row[f"in.{n}"] != v:
+                raise ChunkInvalid(f"scenario {idx}: in.{n} = {row[f'in.{n}']!r}, the study has {v!r}")
+        for c, v in row.items():
+            if not c.startswith("in.") and c not in ("engine", "status") and v is not None and (
+                    isinstance(v, bool) or not isinstance(v, (int, float))):
+                raise ChunkInvalid(f"scenario {idx}: {c} = {v!r} is not a number")
+    return rows
+
+
+def _clean_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Non-finite metric values become null: a failed scenario keeps its row with empty cells."""
+    return [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()} for r in rows]
+
+
+@contextmanager
+def _quiet_logger(name: str) -> Iterator[None]:
+    import logging
+
+    logger = logging.getLogger(name)
+    old = logger.level
+    logger.setLevel(logging.CRITICAL)  # distributed logs each failed connection attempt
+    try:
+        yield
+    finally:
+        logger.setLevel(old)
+
+
+@contextmanager
+def _dask_client(address: str, timeout_s: float) -> Iterator[Any]:
+    """A connected Dask client (and its LocalCluster for 'local'), or one ParameterError."""
+    try:
+        import dask
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise MissingDependencyError("--dask needs dask.distributed: pip install 'suspension[studies]'") from None
+    cluster = None
+    with _quiet_logger("distributed"), dask.config.set({"distributed.comm.timeouts.connect": f"{timeout_s}s"}):
+        try:
+            if address == "local":
+                cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+                client = Client(cluster)
+            else:
+                client = Client(address, timeout=f"{timeout_s}s")
+        except (OSError, TimeoutError, ValueError, RuntimeError) as exc:
+            if cluster is not None:
+                cluster.close()
+            why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            what = "start a local Dask cluster" if address == "local" else f"reach the Dask scheduler at {address}"
+            raise ParameterError(f"--dask = {address!r}: cannot {what}: {why}") from None
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _designs(study: Study, base: Config) -> dict[str, str | None]:
+    """Build each controller once in the parent: a design that is missing or not certified is
+    refused before anything is written (and cached for the workers); returns the design hashes."""
+    from .controllers import make_controller
+
+    out: dict[str, str | None] = {}
+    for name in sorted({s["controller"] for s in study.scenarios} - {"passive"}):
+        out[name] = getattr(make_controller(name, base), "design_sha256", None)
+    return out
+
+
 def run_study(study: Study, out: str | Path, *, executor: str = "process", workers: int | None = None,
               dask: str | None = None, progress: bool = True,
-              log: Callable[[str], None] = lambda m: sys.stderr.write(m + "\n")) -> Path:
-    """Run every chunk not yet done, then write the table and plots. Returns the CSV path."""
-    out = Path(out)
+              log: Callable[[str], None] = lambda m: sys.stderr.write(m + "\n"),
+              argv: Sequence[str] | None = None, dask_timeout_s: float = DASK_TIMEOUT_S) -> Path:
+    """Run every chunk not yet done (or not valid), then write the table and plots.
+
+    Parameters
+    ----------
+    study : a parsed study (:func:`suspension.study.load_study`).
+    out : output folder; ``study.json``, ``chunks/``, ``results.csv``/``.parquet``, ``summary.png``.
+    executor : ``"process"`` (a local pool of ``workers``) or ``"serial"``.
+    dask : ``'local'`` or a scheduler address ``scheme://host:port``; overrides ``executor``.
+    progress : show progress (a bar on a terminal, a line at most every 10 s otherwise).
+    log : where messages go (default: stderr).
+    argv : the command line, recorded in the provenance.
+    dask_timeout_s : how long to try reaching the scheduler before refusing.
+
+    Returns
+    -------
+    Path
+        ``out/results.csv``.
+
+    Raises
+    ------
+    ParameterError
+        Before anything is written: a folder that cannot be written or holds another study, a bad
+        Dask address or an unreachable scheduler, a design that cannot be built.
+    ChunkFailed
+        Chunks that failed on every try (the finished ones are kept).
+    SweepInterrupted
+        Ctrl-C; the finished chunks are kept and a rerun resumes.
+    """
+    out = check_out_dir(out)
+    if dask is not None:
+        check_dask_address(dask)
     src = study.source
     h = _study_hash(src)
     meta_path = out / "study.json"
     if meta_path.exists():
-        old = json.loads(meta_path.read_text()).get("hash")
-        if old != h:
+        try:
+            old = json.loads(meta_path.read_text(encoding="utf-8")).get("hash")
+        except (OSError, ValueError, AttributeError):
+            old = None  # unreadable: the chunks are validated against this study one by one
+            log(f"{meta_path} is not readable study metadata; rewriting it")
+        if old is not None and old != h:
             raise ParameterError(f"--out {str(out)!r}: holds the chunks of another study (hash {old});"
                                  " use a new folder")
-    (out / "chunks").mkdir(parents=True, exist_ok=True)
-    atomic_write_text(meta_path, json.dumps({"hash": h, "name": study.name, "scenarios": len(study.scenarios),
-                                             "chunks": study.n_chunks, "study": src}, indent=1, default=str))
-    todo = [k for k in range(study.n_chunks) if not _chunk_path(out, k).exists()]
-    if len(todo) < study.n_chunks:
-        log(f"{study.n_chunks - len(todo)} of {study.n_chunks} chunks already done; running {len(todo)}")
-    bar = _bar(study.n_chunks, study.n_chunks - len(todo), progress)
+    base = _base_config(study)
+    designs = _designs(study, base)
+    prov = provenance(base, argv=argv, controller=sorted({s["controller"] for s in study.scenarios}),
+                      inner=sorted({s["inner"] for s in study.scenarios}), design_sha256=designs or None,
+                      road="per row: the in.road.* columns", dt_s=study.dt_s, duration_s=study.duration_s,
+                      engine="per row: the engine column (numba: the compiled path, numpy: the engine)",
+                      study_hash=h)
+    meta = to_json({"hash": h, "name": study.name, "scenarios": len(study.scenarios), "chunks": study.n_chunks,
+                    "provenance": prov, "study": src}, what="study.json", indent=1)
+    with _executor(dask, dask_timeout_s) as client:  # a scheduler is reached before anything is written
+        created = not out.exists()
+        (out / "chunks").mkdir(parents=True, exist_ok=True)
+        atomic_write_text(meta_path, meta)
+        rows = _done_chunks(study, out, log)
+        todo = [k for k in range(study.n_chunks) if k not in rows]
+        if len(todo) < study.n_chunks:
+            log(f"{study.n_chunks - len(todo)} of {study.n_chunks} chunks already done; running {len(todo)}")
+        bar = _bar(study.n_chunks, study.n_chunks - len(todo), progress, log)
+        new = [0]
 
-    def done(k: int, rows: list[dict[str, Any]]) -> None:
-        atomic_write_text(_chunk_path(out, k), json.dumps(rows))
-        bar.update(1)
+        def done(k: int, chunk_rows: list[dict[str, Any]]) -> None:
+            chunk_rows = _clean_rows(chunk_rows)
+            atomic_write_text(_chunk_path(out, k), to_json(chunk_rows, what=f"chunk {k}", indent=None))
+            rows[k] = chunk_rows
+            new[0] += 1
+            bar.update(1)
 
-    failed: dict[int, str] = {}
-    try:
-        if dask is not None:
-            failed = _run_dask(src, todo, dask, done)
-        elif executor == "serial" or (workers or 2) == 1:
-            for k in todo:
-                done(k, run_chunk(src, k))
-        else:
-            failed = _run_pool(src, todo, workers, done, log)
-    finally:
+        failed: dict[int, str] = {}
+        try:
+            if client is not None:
+                failed = _run_dask(client, src, todo, done)
+            elif executor == "serial" or (workers or 2) == 1:
+                for k in todo:
+                    done(k, run_chunk(src, k))
+            else:
+                failed = _run_pool(src, todo, workers, done, log)
+        except KeyboardInterrupt:
+            bar.close()
+            raise SweepInterrupted(
+                f"interrupted: {len(rows)} of {study.n_chunks} chunks are written in {out / 'chunks'};"
+                " run the same command again to resume (only the missing chunks are computed)") from None
+        except ParameterError:
+            bar.close()
+            if not rows:  # refused before any result: leave nothing behind
+                _remove_run(out, created)
+            raise
         bar.close()
     if failed:
         raise ChunkFailed(f"{len(failed)} chunk(s) failed on every try: "
                           + "; ".join(f"chunk {k}: {why}" for k, why in sorted(failed.items()))
                           + f". The {study.n_chunks - len(failed)} finished chunks are kept; rerun to retry.")
-    return _assemble(study, out)
+    return _assemble(study, out, [r for k in range(study.n_chunks) for r in rows[k]], prov)
 
 
-def _bar(total: int, initial: int, enabled: bool):
+@contextmanager
+def _executor(dask: str | None, timeout_s: float) -> Iterator[Any]:
+    if dask is None:
+        yield None
+        return
+    with _dask_client(dask, timeout_s) as client:
+        yield client
+
+
+def _remove_run(out: Path, created: bool) -> None:
+    import shutil
+
+    (out / "study.json").unlink(missing_ok=True)
+    chunks = out / "chunks"
+    if chunks.is_dir() and not any(chunks.iterdir()):
+        chunks.rmdir()
+    if created:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+def _done_chunks(study: Study, out: Path, log: Callable[[str], None]) -> dict[int, list[dict[str, Any]]]:
+    """The chunks already on disk that validate; the others are logged and will be redone."""
+    rows: dict[int, list[dict[str, Any]]] = {}
+    for k in range(study.n_chunks):
+        path = _chunk_path(out, k)
+        if not path.exists():
+            continue
+        try:
+            rows[k] = read_chunk(study, k, path.read_text(encoding="utf-8"))
+        except (ChunkInvalid, OSError, UnicodeDecodeError) as exc:
+            log(f"{path}: {exc}; redoing chunk {k}")
+    return rows
+
+
+class _LineProgress:
+    """Progress for a log: one line per update, at most every ``PROGRESS_EVERY_S``, and the last."""
+
+    def __init__(self, total: int, initial: int, log: Callable[[str], None]) -> None:
+        self.total, self.n, self.log = total, initial, log
+        self.start = self.last = time.perf_counter()
+
+    def update(self, k: int = 1) -> None:
+        self.n += k
+        now = time.perf_counter()
+        if now - self.last >= PROGRESS_EVERY_S or self.n == self.total:
+            self.last = now
+            self.log(f"sweep: {self.n}/{self.total} chunks ({100 * self.n // max(self.total, 1)}%),"
+                     f" {now - self.start:.0f} s")
+
+    def close(self) -> None:
+        return None
+
+
+class _NoProgress:
+    def update(self, k: int = 1) -> None:
+        return None
+
+    def close(self) -> None:
+        return None
+
+
+def _bar(total: int, initial: int, enabled: bool, log: Callable[[str], None]):
+    if not enabled:
+        return _NoProgress()
+    if not sys.stderr.isatty():  # a log file or a pipe: lines, never carriage returns
+        return _LineProgress(total, initial, log)
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=initial, unit="chunk", disable=not enabled, file=sys.stderr,
-                desc="sweep", dynamic_ncols=True)
+    return tqdm(total=total, initial=initial, unit="chunk", file=sys.stderr, desc="sweep", dynamic_ncols=True)
+
+
+def _ignore_sigint() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle, once
 
 
 def _run_pool(src, todo, workers, done, log) -> dict[int, str]:
@@ -168,7 +440,9 @@ def _run_pool(src, todo, workers, done, log) -> dict[int, str]:
             break
         broken: list[int] = []
         ctx = mp.get_context("spawn")  # no forked copies of solver or BLAS state
-        with ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=ctx) as pool:
+        pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=ctx,
+                                   initializer=_ignore_sigint)
+        try:
             futs = {pool.submit(run_chunk, src, k): k for k in pending}
             for fut in as_completed(futs):
                 k = futs[fut]
@@ -182,6 +456,13 @@ def _run_pool(src, todo, workers, done, log) -> dict[int, str]:
                 except Exception as exc:  # noqa: BLE001 - reported with the chunk, never silently
                     broken.append(k)
                     failed[k] = f"{type(exc).__name__}: {exc}"
+        except BaseException:
+            # Interrupted or refused: stop the workers now rather than wait for their chunks.
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
         for k in set(pending) - set(broken):
             failed.pop(k, None)
         if broken and attempt < RETRIES:
@@ -190,102 +471,114 @@ def _run_pool(src, todo, workers, done, log) -> dict[int, str]:
     return {k: failed[k] for k in pending}
 
 
-def _run_dask(src, todo, address, done) -> dict[int, str]:
-    try:
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError:
-        raise ParameterError("--dask needs dask.distributed: pip install 'suspension[studies]'") from None
+def _run_dask(client, src, todo, done) -> dict[int, str]:
+    from distributed import as_completed
 
-    cluster = None
-    if address == "local":
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster)
-    else:
-        client = Client(address, timeout="10s")
     failed: dict[int, str] = {}
-    try:
-        futs = {client.submit(run_chunk, src, k, retries=RETRIES, pure=False): k for k in todo}
-        for fut in as_completed(list(futs)):
-            k = futs[fut]
-            try:
-                done(k, fut.result())
-            except Exception as exc:  # noqa: BLE001
-                failed[k] = f"{type(exc).__name__}: {exc}"
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    futs = {client.submit(run_chunk, src, k, retries=RETRIES, pure=False): k for k in todo}
+    for fut in as_completed(list(futs)):
+        k = futs[fut]
+        try:
+            done(k, fut.result())
+        except ParameterError:
+            raise
+        except Exception as exc:  # noqa: BLE001
+            failed[k] = f"{type(exc).__name__}: {exc}"
     return failed
 
 
-def _assemble(study: Study, out: Path) -> Path:
-    rows: list[dict[str, Any]] = []
-    for k in range(study.n_chunks):
-        rows += json.loads(_chunk_path(out, k).read_text())
-    keys = list(rows[0])
+def _assemble(study: Study, out: Path, rows: list[dict[str, Any]], prov: dict[str, Any]) -> Path:
+    keys = list(dict.fromkeys(k for r in rows for k in r))  # every column any row has, first-seen order
     lines = [",".join(keys)]
     for r in rows:
         lines.append(",".join(_cell(r.get(k)) for k in keys))
     csv_path = out / "results.csv"
     atomic_write_text(csv_path, "\n".join(lines) + "\n")
-    _write_parquet(rows, keys, out / "results.parquet")
+    _write_parquet(rows, keys, out / "results.parquet", prov)
     _summary_plot(study, rows, out / "summary.png")
     return csv_path
 
 
 def _cell(v: Any) -> str:
-    if v is None:
-        return ""
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return ""  # a failed scenario's metric: an empty cell, never 'nan'
     if isinstance(v, float):
         return repr(v)
     s = str(v)
     return f'"{s}"' if "," in s else s
 
 
-def _write_parquet(rows, keys, path: Path) -> None:
+def _write_parquet(rows, keys, path: Path, prov: dict[str, Any]) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
+
+    from .outputs import file_mode
 
     cols = {}
     for k in keys:
         vals = [r.get(k) for r in rows]
-        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
-            cols[k] = pa.array([float(v) if isinstance(v, float) else v for v in vals])
+        vals = [None if isinstance(v, float) and not math.isfinite(v) else v for v in vals]
+        present = [v for v in vals if v is not None]
+        if present and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present):
+            is_float = any(isinstance(v, float) for v in present)
+            cols[k] = pa.array([None if v is None else (float(v) if is_float else v) for v in vals],
+                               type=pa.float64() if is_float else pa.int64())
         else:
             cols[k] = pa.array([None if v is None else str(v) for v in vals], type=pa.string())
+    table = pa.table(cols).replace_schema_metadata({"suspension_provenance": to_json(prov, indent=None)})
     tmp = path.with_name(f".{path.name}.tmp")
-    pq.write_table(pa.table(cols), tmp)
+    pq.write_table(table, tmp)
+    os.chmod(tmp, file_mode())
     os.replace(tmp, path)
 
 
+def _finite(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def _summary_plot(study: Study, rows, path: Path) -> None:
+    from .outputs import file_mode
     from .plots import _plt
 
     plt = _plt()
     metrics_shown = (("rms_body_accel_FR", "RMS FR body acceleration (m/s²)"),
                      ("peak_deflection_ratio_max", "peak |deflection| / rattle limit"))
-    ctrls = sorted({r["in.controller"] for r in rows})
+    ctrls = sorted({str(r["in.controller"]) for r in rows})
     numeric = [n for n in study.swept if n not in ("controller", "inner")
-               and all(isinstance(r[f"in.{n}"], (int, float)) for r in rows)]
+               and all(_finite(r[f"in.{n}"]) for r in rows)]
+    n_failed = sum(1 for r in rows if not all(_finite(r.get(k)) for k, _ in metrics_shown))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     for ax, (key, label) in zip(axes, metrics_shown, strict=True):
         for c in ctrls:
-            sel = [r for r in rows if r["in.controller"] == c]
+            sel = [r for r in rows if str(r["in.controller"]) == c]
             if study.kind == "grid" and numeric:
                 x = numeric[0]
                 xs = sorted({r[f"in.{x}"] for r in sel})
-                ys = [np.mean([r[key] for r in sel if r[f"in.{x}"] == v]) for v in xs]
-                ax.plot(xs, ys, "o-", label=c)
+                ys, bad = [], []
+                for v in xs:  # a point with no finite value is marked, not averaged in
+                    vals = [r[key] for r in sel if r[f"in.{x}"] == v and _finite(r.get(key))]
+                    ys.append(float(np.mean(vals)) if vals else np.nan)
+                    if len(vals) < sum(1 for r in sel if r[f"in.{x}"] == v):
+                        bad.append(v)
+                line, = ax.plot(xs, ys, "o-", label=c)
+                if bad:
+                    ax.plot(bad, [0.0] * len(bad), "x", color=line.get_color(), ms=9, mew=2,
+                            label=f"{c}: failed scenarios")
                 ax.set_xlabel(x + (" (mean over the other axes)" if len(study.swept) > 2 else ""))
             else:
-                ax.hist([r[key] for r in sel], bins=30, alpha=0.6, label=c)
+                vals = [r[key] for r in sel if _finite(r.get(key))]
+                if vals:
+                    ax.hist(vals, bins=30, alpha=0.6, label=c)
                 ax.set_xlabel(label)
         ax.set_ylabel(label if study.kind == "grid" and numeric else "scenarios")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle(f"{study.name}: {len(rows)} scenarios")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+    fig.suptitle(f"{study.name}: {len(rows)} scenarios"
+                 + (f" ({n_failed} failed: marked x / left out)" if n_failed else ""))
     fig.tight_layout()
     tmp = path.with_name(f".{path.name}.tmp.png")
     fig.savefig(tmp, dpi=100)
     plt.close(fig)
+    os.chmod(tmp, file_mode())
     os.replace(tmp, path)
