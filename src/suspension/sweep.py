@@ -197,19 +197,6 @@ def _clean_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 @contextmanager
-def _quiet_logger(name: str) -> Iterator[None]:
-    import logging
-
-    logger = logging.getLogger(name)
-    old = logger.level
-    logger.setLevel(logging.CRITICAL)  # distributed logs each failed connection attempt
-    try:
-        yield
-    finally:
-        logger.setLevel(old)
-
-
-@contextmanager
 def _dask_client(address: str, timeout_s: float) -> Iterator[Any]:
     """A connected Dask client (and its LocalCluster for 'local'), or one ParameterError."""
     try:
@@ -218,7 +205,7 @@ def _dask_client(address: str, timeout_s: float) -> Iterator[Any]:
     except ImportError:
         raise MissingDependencyError("--dask needs dask.distributed: pip install 'suspension[studies]'") from None
     cluster = None
-    with _quiet_logger("distributed"), dask.config.set({"distributed.comm.timeouts.connect": f"{timeout_s}s"}):
+    with dask.config.set({"distributed.comm.timeouts.connect": f"{timeout_s}s"}):
         try:
             if address == "local":
                 cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
