@@ -66,12 +66,25 @@ def test_arc_beats_backstepping_under_1p4_theta():
     assert bs["rms_error_n"] < arc["rms_error_n"]
 
 
+class _CarriedStates(HydraulicInnerLoop):
+    """Records the state the engine carries from step to step (after its post-step projection)."""
+
+    def __init__(self, *args, **kw) -> None:
+        super().__init__(*args, **kw)
+        self.carried: list[np.ndarray] = []
+
+    def project(self, s: np.ndarray) -> np.ndarray:
+        out = super().project(s)
+        self.carried.append(out.copy())
+        return out
+
+
 @settings(max_examples=12, deadline=None)
 @given(amp=st.floats(500, 12000), freq=st.floats(0.3, 12.0), theta=st.floats(0.5, 1.6),
        r0=st.floats(0.6, 1.39), f0=st.floats(-3000, 3000))
 def test_theta_hat_stays_in_bounds(amp, freq, theta, r0, f0):
     p = ActuatorParams(theta=3.79e11 * theta)
-    inner = HydraulicInnerLoop(p, ArcParams(eta=1e4), "arc")  # fast adaptation: hit the bounds
+    inner = _CarriedStates(p, ArcParams(eta=1e4), "arc")  # fast adaptation: hit the bounds
     orig = inner.initial_state
 
     def init(n):
@@ -81,19 +94,67 @@ def test_theta_hat_stays_in_bounds(amp, freq, theta, r0, f0):
         return s
     inner.initial_state = init
     res = simulate(VehicleParams(), preset("malevolent"), SineForce(np.array([freq]), amp), inner, duration_s=1.0)
-    th = res["theta_hat"]
-    assert np.all(th >= p.theta_min) and np.all(th <= p.theta_max)
+    r = np.array(inner.carried)[:, 0, 12:16]  # raw state theta_hat/theta_nominal, no signal clipping
+    assert len(r) == res.time_s.size - 1  # every step went through the projection
+    assert r.min() >= p.theta_min / p.theta_nominal and r.max() <= p.theta_max / p.theta_nominal
+    # the recorded theta_hat is that state (to rounding), not a clipped copy of it
+    assert res["theta_hat"][1:, 0] == pytest.approx(r * p.theta_nominal, rel=1e-15)
     assert np.all(np.isfinite(res["force"]))
+
+
+def test_adaptation_rate_is_projected_at_the_bounds():
+    # Proj[eta Z phi]: at theta_M and theta_m an outward rate is stopped, an inward one is not.
+    p, g = ActuatorParams(), ArcParams()
+    inner = HydraulicInnerLoop(p, g, "arc")
+    zeros = np.zeros((4, 4))
+
+    def rates(r, z, fcd):
+        s = inner.initial_state(4)
+        s[:, 12:16] = np.array(r)[:, None]
+        s[:, 0:4] = np.array(z)[:, None]  # F_c = 0, so Z = F_a
+        s[:, 8:12] = np.array(fcd)[:, None]  # F_c' sets the sign of phi
+        _, _, phi, _ = inner._law(s, zeros, zeros)
+        free = g.eta * (s[:, 0:4] / g.force_ref_n) * (p.theta_nominal * phi / g.force_ref_n)
+        return inner.derivative(s, zeros, zeros, zeros)[:, 12:16], free
+
+    hi, lo = inner._r_max, inner._r_min
+    # rows: at theta_M pushed out, at theta_m pushed out, at theta_M pulled in, at theta_m pulled in
+    d, free = rates([hi, lo, hi, lo], [-500.0, 500.0, -500.0, 500.0], [-1e6, -1e6, 1e6, 1e6])
+    assert np.all(free[0] > 0) and np.all(free[1] < 0) and np.all(free[2] < 0) and np.all(free[3] > 0)
+    assert np.all(d[0:2] == 0.0)
+    assert np.array_equal(d[2:4], free[2:4])
+    d, free = rates([1.0] * 4, [-500.0, 500.0, -500.0, 500.0], [-1e6, -1e6, 1e6, 1e6])
+    assert np.all(free != 0) and np.array_equal(d, free)  # inside the bounds: the law's own rate
+
+
+def test_relief_valve_and_supply_limit_act_on_the_raw_force_state():
+    # The derivative itself stops the force at the relief setting and never takes the root of a
+    # negative pressure margin, whatever the (raw, unclipped) state it is given.
+    p = ActuatorParams()
+    inner = HydraulicInnerLoop(p, ArcParams(), "arc")
+    cap = inner.force_limit_n
+    s = inner.initial_state(4)
+    s[:, 0:4] = np.array([cap, -cap, 1.2 * p.supply_pressure_pa * p.piston_area_m2, 0.5 * cap])[:, None]
+    push = np.array([1e6, -1e6, 1e6, 1e6])[:, None] * np.ones((1, 4))  # the command drives outwards
+    s[:, 4:8] = push
+    s[:, 8:12] = 1e9 * np.sign(push)  # and fast: the spool opens fully
+    vel = np.zeros((4, 4))
+    d = inner.derivative(s, push, vel, vel)[:, 0:4]
+    assert np.all(np.isfinite(d))
+    assert np.all(d[0] == 0) and np.all(d[1] == 0)  # the relief holds |F| at the cap
+    assert np.all(d[2] == 0)  # beyond supply pressure the valve delivers no flow (no sqrt of < 0)
+    assert np.all(d[3] > 0)  # below the cap the valve still pushes
 
 
 def test_no_pressure_above_supply_or_nan_at_spool_saturation():
     p = ActuatorParams(spool_limit_m=5e-5)  # a small valve saturates constantly
-    inner = HydraulicInnerLoop(p, ArcParams(), "arc")
+    inner = _CarriedStates(p, ArcParams(), "arc")
     res = simulate(VehicleParams(), preset("malevolent"), SineForce(np.array([5.0]), 20000.0), inner,
                    duration_s=2.0)
-    f = res["force"]
-    assert np.all(np.isfinite(f))
-    assert np.abs(f).max() <= p.pressure_margin * p.supply_pressure_pa * p.piston_area_m2 * (1 + 1e-12)
+    fa = np.array(inner.carried)[:, 0, 0:4]  # the force state carried between steps
+    assert np.all(np.isfinite(fa))
+    assert np.abs(fa).max() <= p.pressure_margin * p.supply_pressure_pa * p.piston_area_m2 * (1 + 1e-12)
+    assert np.abs(res["force"]).max() > 0.98 * inner.force_limit_n  # the run really reached the relief
     assert np.abs(res["spool"]).max() <= p.spool_limit_m
 
 

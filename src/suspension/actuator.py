@@ -136,5 +136,5 @@ class HydraulicInnerLoop:
         spool = s[:, 16:20] if self.lag else self._spool_command(g_cmd, s[:, 0:4])
         out = {"spool": spool, "force_filtered": s[:, 4:8].copy()}
         if self.law == "arc":
-            out["theta_hat"] = np.clip(r * self.p.theta_nominal, self.p.theta_min, self.p.theta_max)  # rounding
+            out["theta_hat"] = s[:, 12:16] * self.p.theta_nominal  # the carried state, unclipped
         return out
