@@ -39,7 +39,8 @@ def test_streaming_metrics_equal_metrics_of_the_recorded_run():
     ctrl, inner = make_controller("fuzzy-hinf", cfg), make_inner("arc", cfg)
     roads = [preset("mild"), preset("malevolent")]
     out = simulate_fast(VehicleParams(), roads, ctrl, inner, duration_s=2.0, record=False)
-    assert set(out) == {"x", "s", "metrics"} and out["x"].shape == (2, 14)
+    assert set(out) == {"x", "s", "metrics", "status"} and out["x"].shape == (2, 14)
+    assert out["status"] == ["ok", "ok"]
     ref = simulate(VehicleParams(), roads, ctrl, inner, duration_s=2.0)
     for i in range(2):
         want = metrics(ref, i)

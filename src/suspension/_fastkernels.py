@@ -127,11 +127,15 @@ def _accumulate(b, out, xb, y0, k1x, static, lim, dt, sos, cm, bm, wkz, prev_on,
 @nb.njit(parallel=True, cache=True)
 def run_block(x, s, k0, nsteps, total, dt, disp, T, ib, imu, ks, cs, kt, lim, kbs, cbs, floor, act, law,
               gains, rules, mlow, mhigh, mcos, road_in_state, fmax, static, rec, record,
-              sos, cm, bm, wkz, prev_on, do_metrics):
+              sos, cm, bm, wkz, prev_on, do_metrics, bounds, fail, bad):
+    # bounds: |deflection|, |tyre deflection| (m), |pitch|, |roll| (rad), |any rate|; fail[b]: the
+    # first bad sample of scenario b (-1: ok), bad[b]: that state and the road under it
     n = x.shape[0]
     nr = gains.shape[0]
     nd = gains.shape[2]
     for b in nb.prange(n):
+        if fail[b] >= 0:  # stopped: its state stays frozen at the last good step
+            continue
         xb = x[b].copy()
         sb = s[b].copy()
         xd = np.empty(nd)
@@ -209,9 +213,38 @@ def run_block(x, s, k0, nsteps, total, dt, disp, T, ib, imu, ks, cs, kt, lim, kb
             rhs(xt, st, u, disp[j, 2, b], T[b], ib[b], imu[b], ks[b], cs[b], kt[b], lim[b], kbs[b], cbs[b],
                 floor[b], act, law, k4x, k4s, out)
             for k in range(14):
-                xb[k] = xb[k] + (dt / 6.0) * (k1x[k] + 2 * k2x[k] + 2 * k3x[k] + k4x[k])
+                xt[k] = xb[k] + (dt / 6.0) * (k1x[k] + 2 * k2x[k] + 2 * k3x[k] + k4x[k])
             for k in range(16):
-                sb[k] = sb[k] + (dt / 6.0) * (k1s[k] + 2 * k2s[k] + 2 * k3s[k] + k4s[k])
+                st[k] = sb[k] + (dt / 6.0) * (k1s[k] + 2 * k2s[k] + 2 * k3s[k] + k4s[k])
+            # divergence: ``<=`` is False for NaN, so each test also catches non-finite values
+            ok = True
+            y1 = disp[j, 2, b]
+            for i in range(4):
+                ys = T[b, i, 0] * xt[0] + T[b, i, 1] * xt[1] + T[b, i, 2] * xt[2]
+                if not (abs(ys - xt[3 + i]) <= bounds[0] and abs(xt[3 + i] - y1[i]) <= bounds[1]):
+                    ok = False
+            for k in range(1, 3):
+                if not abs(xt[k]) <= bounds[2]:
+                    ok = False
+            for k in range(7, 14):
+                if not abs(xt[k]) <= bounds[3]:
+                    ok = False
+            for k in range(16):
+                if not np.isfinite(st[k]):
+                    ok = False
+            if not ok:  # stop here: keep the last good state, note the bad one
+                fail[b] = k0 + j + 1
+                for k in range(14):
+                    bad[b, k] = xt[k]
+                for k in range(16):
+                    bad[b, 14 + k] = st[k]
+                for i in range(4):
+                    bad[b, 30 + i] = y1[i]
+                break
+            for k in range(14):
+                xb[k] = xt[k]
+            for k in range(16):
+                sb[k] = st[k]
             act_rmin, act_rmax = act[16], act[17]
             for i in range(4):
                 sb[12 + i] = min(max(sb[12 + i], act_rmin), act_rmax)

@@ -61,6 +61,51 @@ class HydraulicInnerLoop:
         self._r_max = p.theta_max / p.theta_nominal
         self._wc = 2 * np.pi * p.command_filter_hz
 
+    # ------------------------------------------------------------------ RK4 step limit
+    @property
+    def hydraulic_stiffness_npm(self) -> float:
+        """``theta q1`` (N/m): the piston's stiffness against suspension motion when the valve
+        saturates (below saturation the law's ``+q1 v`` term cancels it)."""
+        return self.p.theta * self.p.q1_m4
+
+    def force_loop_rate_per_s(self) -> float:
+        """The fastest rate ``k`` (1/s) of the force-error loop ``Z' = -k Z``.
+
+        With the spool following its command, ``x_s sqrt(head) = g`` and
+        ``F_a' = (theta / theta_hat)(F_c' - c1 Z - k_f a) + theta q2 g_s + k_f a``, so
+        ``Z' = -(c1 theta / theta_hat) Z - (theta / theta_M) min(k_s, cap) Z + ...``. Worst case:
+        ``theta_hat`` at ``theta_min`` and the robust gain at its cap (ARC);
+        ``c1 theta / theta_nominal`` for backstepping (fixed ``theta_hat``, no robust term). Below
+        the cap the robust gain's own slope in ``Z`` is not linearized further.
+        """
+        p, g = self.p, self.g
+        if self.law == "arc":
+            return g.c1 * p.theta / p.theta_min + g.robust_gain_max_per_s * p.theta / p.theta_max
+        return g.c1 * p.theta / p.theta_nominal
+
+    def rk4_modes(self) -> list:
+        """The inner loop's eigenvalues for RK4's step limit (:mod:`suspension.stability`): the
+        command filter's Butterworth pair, the force-error loop and, with a valve lag ``tau``,
+        the pair ``s^2 + s / tau + k / tau = 0`` of force loop and spool."""
+        from .stability import Mode
+
+        p, g = self.p, self.g
+        wc = self._wc
+        k = self.force_loop_rate_per_s()
+        gains = (f"c1 = {g.c1:g} 1/s, robust gain cap {g.robust_gain_max_per_s:g} 1/s,"
+                 f" theta/theta_min = {p.theta / p.theta_min:.3g}") if self.law == "arc" else (
+                 f"c1 = {g.c1:g} 1/s, theta/theta_nominal = {p.theta / p.theta_nominal:.3g}")
+        out = [Mode("command filter", complex(wc * np.exp(0.75j * np.pi)),
+                    f"command_filter_hz = {p.command_filter_hz:g}")]
+        if self.lag:
+            tau = p.valve_time_constant_s
+            for r in np.roots([1.0, 1.0 / tau, k / tau]):
+                out.append(Mode(f"{self.law} force loop with the valve lag", complex(r),
+                                f"valve_time_constant_s = {tau:g}, {gains}"))
+        else:
+            out.append(Mode(f"{self.law} force loop", complex(-k), gains))
+        return out
+
     # ------------------------------------------------------------------ state layout
     def initial_state(self, n: int) -> np.ndarray:
         s = np.zeros((n, self.n_states))

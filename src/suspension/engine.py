@@ -6,23 +6,37 @@ held constant over the step (zero-order hold). The inner loop (an ideal actuator
 actuator under ARC or backstepping) turns desired into actual force inside the RK4 stages. All
 arithmetic is numpy over the batch axis: no Python work per scenario per step (roads are sampled
 per scenario once per block of steps).
+
+Before any work, :func:`validate_batch` (shared with :func:`suspension.fastpath.simulate_fast`)
+checks the batch: counts, time step and duration, step count, the memory of the recorded signals,
+each road's coverage of the run and RK4's step limit (:mod:`suspension.stability`).
+
+After every step a scenario whose state is non-finite or beyond :func:`divergence_bounds` is
+stopped: its state is frozen at the last good step (so nothing non-finite enters the batch's
+arithmetic), its samples from then on are NaN, and :attr:`Results.failures` says when and why.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-from .params import ParameterError, VehicleParams
+from .params import CORNERS, ParameterError, VehicleParams
 from .plant import FullCar
-from .results import SIGNAL_UNITS, Results
+from .results import SIGNAL_UNITS, Failure, Results
 from .road import Road
+from .stability import check_step
 
 __all__ = ["CarBatch", "OuterController", "InnerLoop", "IdealActuator", "PassiveController",
-           "simulate", "Observation"]
+           "simulate", "Observation", "Batch", "validate_batch", "divergence_bounds", "MAX_STEPS",
+           "MEMORY_FRACTION"]
+
+MAX_STEPS = 10 ** 8  # steps per scenario: 28 h simulated at 1 ms, hours of wall time per scenario
+MEMORY_FRACTION = 0.8  # recorded signals may use this share of the memory available at the start
 
 
 class CarBatch:
@@ -145,6 +159,183 @@ def _check_time(dt: float, duration: float) -> int:
     return int(round(duration / dt))
 
 
+def divergence_bounds() -> dict[str, float]:
+    """The bounds beyond which a state counts as exploded (besides any non-finite value).
+
+    ``deflection_m`` and ``tyre_deflection_m`` (relative motions, so a road climbing a hill is no
+    divergence), ``angle_rad`` (pitch, roll) and ``rate`` (any velocity, m/s or rad/s). Each is far
+    beyond what the car can do (a stroke of ~0.1 m, angles of ~0.1 rad), so only a run that has
+    left physics trips it; RK4 past its stability limit grows ~2.5x a step and gets there in a
+    few dozen steps.
+    """
+    return {"deflection_m": 10.0, "tyre_deflection_m": 10.0, "angle_rad": 10.0, "rate": 1e5}
+
+
+def _state_ok(x: np.ndarray, s: np.ndarray, T: np.ndarray, y0: np.ndarray) -> np.ndarray:
+    """(N,) True where plant state ``x`` (N,14) and inner state ``s`` are finite and in bounds."""
+    b = divergence_bounds()
+    d = np.einsum("nij,nj->ni", T, x[:, 0:3]) - x[:, 3:7]
+    # ``<=`` is False for NaN, so each test also catches non-finite values
+    ok = (np.abs(d) <= b["deflection_m"]).all(axis=1)
+    ok &= (np.abs(x[:, 3:7] - y0) <= b["tyre_deflection_m"]).all(axis=1)
+    ok &= (np.abs(x[:, 1:3]) <= b["angle_rad"]).all(axis=1)
+    ok &= (np.abs(x[:, 7:14]) <= b["rate"]).all(axis=1)
+    return ok & np.isfinite(s).all(axis=1)
+
+
+_RATES = ("heave rate", "pitch rate", "roll rate", *(f"wheel rate {c}" for c in CORNERS))
+
+
+def _reason(x: np.ndarray, s: np.ndarray, T: np.ndarray, y0: np.ndarray) -> str:
+    """Why one scenario's state (x (14,), s, T (4,3), y0 (4,)) failed :func:`_state_ok`."""
+    b = divergence_bounds()
+    checks = [(f"deflection {c}", T[i] @ x[0:3] - x[3 + i], b["deflection_m"], "m") for i, c in enumerate(CORNERS)]
+    checks += [(f"tyre deflection {c}", x[3 + i] - y0[i], b["tyre_deflection_m"], "m") for i, c in enumerate(CORNERS)]
+    checks += [("pitch", x[1], b["angle_rad"], "rad"), ("roll", x[2], b["angle_rad"], "rad")]
+    checks += [(name, x[7 + k], b["rate"], "m/s" if "wheel" in name or "heave" in name else "rad/s")
+               for k, name in enumerate(_RATES)]
+    bad = [name for name, v, _, _ in checks if not np.isfinite(v)] + [
+        f"inner-loop state {k}" for k in np.flatnonzero(~np.isfinite(s))]
+    if bad or not np.isfinite(x[0]):
+        bad = bad or ["heave"]
+        return f"non-finite state ({bad[0]}" + (f" and {len(bad) - 1} more)" if len(bad) > 1 else ")")
+    for name, v, lim, unit in checks:
+        if abs(v) > lim:
+            return f"|{name}| = {abs(v):.3g} {unit}, beyond the divergence bound {lim:g} {unit}"
+    return "state beyond the divergence bounds"  # pragma: no cover - _state_ok and this agree
+
+
+@dataclass(frozen=True)
+class Batch:
+    """A validated batch: one vehicle (as :class:`CarBatch`), road and label per scenario, and
+    the number of RK4 steps (``n_steps + 1`` samples from t = 0)."""
+
+    car: CarBatch
+    roads: list[Road]
+    labels: list[str]
+    n: int
+    n_steps: int
+
+
+def _available_memory_bytes() -> int | None:
+    """Memory available to a new allocation now: MemAvailable (Linux), else free pages."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _bytes(b: float) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if b >= scale:
+            return f"{b / scale:.3g} {unit}"
+    return f"{b:.0f} B"
+
+
+def validate_batch(vehicle: VehicleParams | Sequence[VehicleParams], road: Road | Sequence[Road],
+                   inner: object | None = None, *, duration_s: float, dt_s: float,
+                   labels: Sequence[str] | None = None, block_steps: int = 1,
+                   bytes_per_sample: int = 0, check_stability: bool = True,
+                   memory_limit_bytes: int | None = None) -> Batch:
+    """Check a batch before any work, as both engines do, and return it expanded.
+
+    In this order, each refusal one :class:`ParameterError` naming the field, the value and what
+    is allowed: every vehicle is a :class:`VehicleParams` and every road a :class:`Road`; 1 or N
+    of each (N the batch size); ``labels`` (if given) one per scenario; ``block_steps`` a whole
+    number >= 1; ``dt_s`` and ``duration_s`` finite, > 0, ``dt_s <= duration_s``; the recorded
+    signals (``bytes_per_sample`` per scenario and sample, the engine's figure) within
+    :data:`MEMORY_FRACTION` of the memory available now (or ``memory_limit_bytes``); at most
+    :data:`MAX_STEPS` steps; ``road.check_run(duration_s, dt_s, wheelbase)`` for every scenario;
+    and, if ``check_stability``, ``dt_s`` within RK4's stability limit for the fastest mode of
+    plant and ``inner`` (:func:`suspension.stability.check_step`).
+
+    Parameters
+    ----------
+    vehicle, road : one for all scenarios, or one per scenario.
+    inner : the inner loop (its RK4 modes count in the stability check), or ``None``.
+    duration_s, dt_s : simulated time and RK4 step (s).
+    labels : one per scenario; default ``scenario0`` ...
+    block_steps : the engine's steps per block.
+    bytes_per_sample : memory the engine records per scenario and sample (0: nothing recorded).
+    check_stability : apply RK4's step limit (``False`` only to study the limit itself).
+    memory_limit_bytes : the memory limit; default :data:`MEMORY_FRACTION` of what is available.
+
+    Returns
+    -------
+    Batch
+    """
+    roads = [road] if isinstance(road, Road) else list(road)
+    vehicles = [vehicle] if isinstance(vehicle, VehicleParams) else list(vehicle)
+    for name, seq, kind in (("vehicle", vehicles, VehicleParams), ("road", roads, Road)):
+        for i, v in enumerate(seq):
+            if not isinstance(v, kind):
+                raise ParameterError(f"{name}[{i}] = {v!r}: must be a {kind.__module__}.{kind.__name__}")
+    nv, nr = len(vehicles), len(roads)
+    if nv == 0 or nr == 0 or (nv != nr and 1 not in (nv, nr)):
+        raise ParameterError(f"{nr} road(s) for {nv} vehicle(s): give 1 or N of each (N scenarios),"
+                             " e.g. one road for all vehicles or one road per vehicle")
+    n = max(nv, nr)
+    if labels is not None:
+        labels = [str(x) for x in labels]
+        if len(labels) != n:
+            raise ParameterError(f"labels: {len(labels)} given for {n} scenario(s); give one per scenario")
+    if isinstance(block_steps, bool) or not isinstance(block_steps, (int, np.integer)) or block_steps < 1:
+        raise ParameterError(f"block_steps = {block_steps!r}: must be a whole number >= 1")
+    n_steps = _check_time(dt_s, duration_s)
+    need = float(n_steps + 1) * (n * bytes_per_sample + 8)  # + the time axis
+    if bytes_per_sample:
+        if memory_limit_bytes is None:
+            avail = _available_memory_bytes()
+            limit = MEMORY_FRACTION * avail if avail is not None else 4e9
+            source = (f"{MEMORY_FRACTION:.0%} of the {_bytes(avail)} available" if avail is not None
+                      else "a fixed 4 GB (available memory unknown)")
+        else:
+            limit, source = float(memory_limit_bytes), "the limit given"
+        if need > limit:
+            raise ParameterError(
+                f"duration = {duration_s!r} s at dt = {dt_s!r} s: recording {n_steps + 1:.3g} samples of {n}"
+                f" scenario(s) needs {_bytes(need)}, above {_bytes(limit)} ({source}); shorten duration_s,"
+                " raise dt_s or run fewer scenarios at once (a sweep records nothing)")
+    if n_steps > MAX_STEPS:
+        raise ParameterError(f"duration = {duration_s!r} s at dt = {dt_s!r} s: {n_steps:.3g} steps per scenario,"
+                             f" above the limit of {MAX_STEPS:.0e}; shorten duration_s or raise dt_s")
+    roads = roads * n if nr == 1 else roads
+    vehicles = vehicles * n if nv == 1 else vehicles
+    labels = labels if labels is not None else [f"scenario{i}" for i in range(n)]
+    seen: set[tuple[int, float]] = set()
+    for i, (r, v) in enumerate(zip(roads, vehicles, strict=True)):
+        key = (id(r), v.a_m + v.b_m)
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            r.check_run(duration_s, dt_s, v.a_m + v.b_m)
+        except ParameterError as exc:
+            if n == 1:
+                raise
+            raise ParameterError(f"scenario {i} ({labels[i]}): {exc}") from None
+    car = CarBatch(vehicles)
+    if check_stability:
+        check_step(dt_s, car, inner)
+    return Batch(car, roads, labels, n, n_steps)
+
+
+def _engine_bytes_per_sample(inner: InnerLoop) -> int:
+    """What :func:`simulate` records per scenario and sample: 10 corner and 6 body signals and
+    the inner loop's own."""
+    s0 = inner.initial_state(1)
+    z = np.zeros((1, 4))
+    extra = inner.signals(s0, z, z, z)
+    return 8 * (10 * 4 + 6 + sum(int(np.prod(np.shape(v)[1:])) for v in extra.values()))
+
+
 class _RoadSampler:
     """Samples the batch's roads on a time grid, block by block (Python per scenario per block)."""
 
@@ -169,7 +360,8 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
              *, duration_s: float = 3.0, dt_s: float = 1e-3,
              labels: Sequence[str] | None = None,
              block_steps: int = 500,
-             on_block: Callable[[int, int], None] | None = None) -> Results:
+             on_block: Callable[[int, int], None] | None = None,
+             check_stability: bool = True) -> Results:
     """Simulate a batch of scenarios and return every named signal.
 
     Parameters
@@ -177,23 +369,33 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     vehicle : VehicleParams or sequence of them
         One set for all scenarios, or one per scenario.
     road : Road or sequence of Road
-        One road for all, or one per scenario. The batch size is the longest of the two.
+        One road for all, or one per scenario (1 or N of each).
     controller : outer controller; default :class:`PassiveController`.
     inner : inner loop; default :class:`IdealActuator`.
     duration_s, dt_s : simulated time and RK4 step (s).
+    labels : one name per scenario.
+    block_steps : steps per block of road sampling (and per ``on_block`` call).
+    on_block : called with (samples done, samples in all) after each block.
+    check_stability : refuse a ``dt_s`` above RK4's limit (:mod:`suspension.stability`).
+
+    Returns
+    -------
+    Results
+        With :attr:`Results.failures` for scenarios that diverged (their samples NaN from the
+        failure on); :meth:`Results.check` raises for them.
+
+    Raises
+    ------
+    ParameterError
+        A bad batch (:func:`validate_batch`), before any work.
     """
-    n_steps = _check_time(dt_s, duration_s)
-    roads = [road] if isinstance(road, Road) else list(road)
-    vehicles = [vehicle] if isinstance(vehicle, VehicleParams) else list(vehicle)
-    n = max(len(roads), len(vehicles))
-    for name, seq in (("road", roads), ("vehicle", vehicles)):
-        if len(seq) not in (1, n):
-            raise ParameterError(f"{name}: {len(seq)} given for a batch of {n}; give 1 or {n}")
-    roads = roads * n if len(roads) == 1 else roads
-    car = CarBatch(vehicles, n=n)
     controller = controller or PassiveController()
     inner = inner or IdealActuator()
-    sampler = _RoadSampler(roads, car)
+    batch = validate_batch(vehicle, road, inner, duration_s=duration_s, dt_s=dt_s, labels=labels,
+                           block_steps=block_steps, bytes_per_sample=_engine_bytes_per_sample(inner),
+                           check_stability=check_stability)
+    n, n_steps, car = batch.n, batch.n_steps, batch.car
+    sampler = _RoadSampler(batch.roads, car)
     ideal = inner.n_states == 0
     limit = getattr(inner, "force_limit_n", np.inf)
 
@@ -201,6 +403,9 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     s = inner.initial_state(n)
     project = getattr(inner, "project", None)  # e.g. keep an adapted parameter in its bounds
     rec: dict[str, np.ndarray] = {}
+    alive = np.ones(n, dtype=bool)
+    fail_sample = np.full(n, n_steps + 1)  # index of the first bad sample, per scenario
+    failures: list[Failure | None] = [None] * n
 
     def rhs(x: np.ndarray, s: np.ndarray, u_des: np.ndarray, y0: np.ndarray):
         u = np.clip(u_des, -limit, limit) if ideal else inner.force(s)
@@ -226,6 +431,8 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
             force_now = np.clip(u_prev, -limit, limit) if ideal else inner.force(s)
             obs = Observation(float(time[k]), x, y0, vel[j, 0], force_now)
             u_des = np.asarray(controller(obs, car), dtype=float)
+            if not alive.all():  # a stopped scenario's command is never used: keep it finite
+                u_des = np.where(alive[:, None], u_des, 0.0)
             k1x, k1s, f, u = rhs(x, s, u_des, y0)
             _record(rec, k, n_steps + 1, f, u, u_des, y0, x,
                     inner.signals(s, u_des, f["deflection_rate"], f["ysdd"] - f["zudd"]))
@@ -235,19 +442,32 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
             k2x, k2s, _, _ = rhs(x + 0.5 * h * k1x, s + 0.5 * h * k1s, u_des, y0h)
             k3x, k3s, _, _ = rhs(x + 0.5 * h * k2x, s + 0.5 * h * k2s, u_des, y0h)
             k4x, k4s, _, _ = rhs(x + h * k3x, s + h * k3s, u_des, y01)
-            x = x + (h / 6.0) * (k1x + 2 * k2x + 2 * k3x + k4x)
-            s = s + (h / 6.0) * (k1s + 2 * k2s + 2 * k3s + k4s)
+            x_new = x + (h / 6.0) * (k1x + 2 * k2x + 2 * k3x + k4x)
+            s_new = s + (h / 6.0) * (k1s + 2 * k2s + 2 * k3s + k4s)
+            ok = _state_ok(x_new, s_new, car.T, y01)  # before the projection, which clips
+            if not ok.all():  # cold path: stop the new failures, keep the stopped ones frozen
+                for i in np.flatnonzero(alive & ~ok):
+                    failures[i] = Failure(float(time[k + 1]), _reason(x_new[i], s_new[i], car.T[i], y01[i]))
+                    fail_sample[i] = k + 1
+                alive &= ok
             if project is not None:
-                s = project(s)
-            u_prev = u_des
+                s_new = project(s_new)
+            if not alive.all():
+                x_new = np.where(alive[:, None], x_new, x)
+                s_new = np.where(alive[:, None], s_new, s)
+            x, s = x_new, s_new
+            u_prev = u_des if alive.all() else np.where(alive[:, None], u_des, 0.0)
         if on_block is not None:
             on_block(b1, n_steps + 1)
-    labels = list(labels) if labels is not None else [f"scenario{i}" for i in range(n)]
-    return Results(time, rec, {k: SIGNAL_UNITS[k] for k in rec}, labels,
+    for i in np.flatnonzero(~alive):  # a stopped scenario has no samples from its failure on
+        for v in rec.values():
+            v[fail_sample[i]:, i] = np.nan
+    return Results(time, rec, {k: SIGNAL_UNITS[k] for k in rec}, batch.labels,
                    meta={"controller": getattr(controller, "name", type(controller).__name__),
                          "inner": inner.name, "dt_s": dt_s, "duration_s": duration_s,
                          "rattle_limit_m": car.limit[:, 0].tolist(),
-                         "static_tyre_load_n": car.static_tyre.tolist()})
+                         "static_tyre_load_n": car.static_tyre.tolist()},
+                   failures=failures)
 
 
 def _record(rec: dict[str, np.ndarray], k: int, total: int, f: dict, u: np.ndarray, u_des: np.ndarray,

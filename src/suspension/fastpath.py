@@ -5,6 +5,11 @@ It computes exactly what :func:`suspension.engine.simulate` computes for that co
 holds them within 1e-9 relative); :func:`simulate` there stays the general, readable reference.
 numba is an optional dependency, imported lazily: without it, :func:`available` is False and
 callers use the numpy engine.
+
+It validates a batch with the numpy engine's :func:`suspension.engine.validate_batch` (the same
+refusals, in the same order) and stops a diverged scenario the same way: the kernel checks each
+new state against :func:`suspension.engine.divergence_bounds`, freezes a scenario that fails and
+records the step; its metrics are then ``None`` and its status says when and why.
 """
 
 from __future__ import annotations
@@ -15,17 +20,18 @@ from collections.abc import Sequence
 import numpy as np
 
 from .actuator import HydraulicInnerLoop
-from .engine import CarBatch, _check_time, _RoadSampler
+from .engine import CarBatch, _reason, _RoadSampler, divergence_bounds, validate_batch
 from .fuzzy import PDCController
 from .metrics import wk_sos
 from .params import CORNERS, ParameterError, VehicleParams
-from .results import SIGNAL_UNITS, Results
+from .results import SIGNAL_UNITS, Failure, Results
 from .road import Road
 
 __all__ = ["available", "simulate_fast", "RECORDED", "METRIC_KEYS"]
 
 RECORDED = ("body_accel", "deflection", "tyre_deflection", "road", "force", "force_desired", "tyre_load",
             "heave_accel", "pitch_accel", "roll_accel")
+_BYTES_PER_SAMPLE = 8 * (8 * 4 + 7 * 4 + 3)  # the kernel's (T,N,8,4) record and its copy in Results
 
 
 def available() -> bool:
@@ -47,12 +53,33 @@ def _run_block():
 def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road | Sequence[Road],
                   controller: PDCController, inner: HydraulicInnerLoop, *, duration_s: float = 3.0,
                   dt_s: float = 1e-3, block_steps: int = 50, record: bool = True,
-                  labels: Sequence[str] | None = None) -> Results | dict[str, np.ndarray]:
+                  labels: Sequence[str] | None = None,
+                  check_stability: bool = True) -> Results | dict[str, object]:
     """The closed loop of ``controller`` and ``inner`` on a batch, compiled.
 
-    Returns :class:`Results` with the signals in :data:`RECORDED` when ``record``; otherwise the
-    final plant and actuator states and the metrics of every scenario, computed on the fly (memory
-    independent of the number of steps).
+    Parameters
+    ----------
+    vehicle, road : one for all scenarios or one per scenario, as :func:`suspension.engine.simulate`.
+    controller, inner : a :class:`PDCController` and a :class:`HydraulicInnerLoop` without valve lag.
+    duration_s, dt_s : simulated time and RK4 step (s).
+    block_steps : steps per compiled call (roads are sampled per block).
+    record : return the signals in :data:`RECORDED`; otherwise metrics on the fly.
+    labels : one name per scenario.
+    check_stability : refuse a ``dt_s`` above RK4's limit (:mod:`suspension.stability`).
+
+    Returns
+    -------
+    Results or dict
+        :class:`Results` with the signals in :data:`RECORDED` (and ``failures``) when ``record``;
+        otherwise ``{"x", "s", "metrics", "status"}``: final plant and actuator states (a
+        diverged scenario's frozen at its last good step), per scenario the metrics (``None``
+        for a scenario that diverged) and ``"ok"`` or why it stopped. Memory independent of the
+        number of steps.
+
+    Raises
+    ------
+    ParameterError
+        A bad batch (:func:`suspension.engine.validate_batch`), before any work.
     """
     if not available():
         raise ParameterError("the compiled path needs numba (pip install numba); use engine.simulate")
@@ -60,13 +87,11 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
         raise ParameterError("the compiled path covers a PDC/LQR/H-inf outer loop with a hydraulic inner loop")
     if inner.lag:
         raise ParameterError("the compiled path has no valve lag; use engine.simulate")
-    n_steps = _check_time(dt_s, duration_s)
-    roads = [road] if isinstance(road, Road) else list(road)
-    vehicles = [vehicle] if isinstance(vehicle, VehicleParams) else list(vehicle)
-    n = max(len(roads), len(vehicles))
-    roads = roads * n if len(roads) == 1 else roads
-    car = CarBatch(vehicles, n=n)
-    sampler = _RoadSampler(roads, car)
+    batch = validate_batch(vehicle, road, inner, duration_s=duration_s, dt_s=dt_s, labels=labels,
+                           block_steps=block_steps, bytes_per_sample=_BYTES_PER_SAMPLE if record else 0,
+                           check_stability=check_stability)
+    n, n_steps, car = batch.n, batch.n_steps, batch.car
+    sampler = _RoadSampler(batch.roads, car)
     kern = _run_block()
     p, g = inner.p, inner.g
     act = np.array([p.q1_m4, p.q2, p.theta, p.theta_nominal, p.theta_min, p.theta_max, p.kf, p.supply_pressure_pa,
@@ -81,7 +106,6 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
     s = inner.initial_state(n)
     total = n_steps + 1
     rec = np.empty((total, n, 8, 4)) if record else np.empty((1, 1, 8, 4))
-    time = dt_s * np.arange(total)
     lim = np.ascontiguousarray(car.limit[:, 0])
     kbs = np.ascontiguousarray(car.k_bs[:, 0])
     cbs = np.ascontiguousarray(car.c_bs[:, 0])
@@ -91,28 +115,40 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
     bm = np.zeros((n, 8))
     wkz = np.zeros((n, 5, sos.shape[0], 2))
     prev_on = np.zeros((n, 4), dtype=np.bool_)
+    bnd = divergence_bounds()
+    bounds = np.array([bnd["deflection_m"], bnd["tyre_deflection_m"], bnd["angle_rad"], bnd["rate"]])
+    fail = np.full(n, -1, dtype=np.int64)  # index of the first bad sample; -1 while ok
+    bad = np.zeros((n, 14 + 16 + 4))  # the bad state and the road under it, for the reason
     for b0 in range(0, total, block_steps):
         b1 = min(b0 + block_steps, total)
-        tk = time[b0:b1]
+        tk = dt_s * np.arange(b0, b1)  # no time axis of the whole run: record=False needs none
         grid = np.concatenate([tk[:, None], tk[:, None] + 0.5 * dt_s, tk[:, None] + dt_s], axis=1)
         disp, _ = sampler(grid.ravel())
         disp = np.array(disp.reshape(b1 - b0, 3, n, 4), order="C")  # writable: one compiled signature
         kern(x, s, b0, b1 - b0, total, dt_s, disp, car.T, car.inv_body, car.inv_mu,
              car.k_s, car.c_s, car.k_t, lim, kbs, cbs, floor, act, law, gains, rules, mlow, mhigh, mcos,
              gains.shape[2] == 18, controller.force_limit_n, car.static_tyre, rec, record,
-             sos, cm, bm, wkz, prev_on, not record)
+             sos, cm, bm, wkz, prev_on, not record, bounds, fail, bad)
+    failures: list[Failure | None] = [
+        None if fail[b] < 0 else Failure(fail[b] * dt_s, _reason(bad[b, :14], bad[b, 14:30], car.T[b], bad[b, 30:]))
+        for b in range(n)]
     if not record:
-        return {"x": x, "s": s, "metrics": _metric_dicts(cm, bm, total, dt_s, car)}
+        metrics = _metric_dicts(cm, bm, total, dt_s, car)
+        return {"x": x, "s": s,
+                "metrics": [None if f is not None else m for f, m in zip(failures, metrics, strict=True)],
+                "status": ["ok" if f is None else str(f) for f in failures]}
+    for b in np.flatnonzero(fail >= 0):  # a stopped scenario has no samples from its failure on
+        rec[fail[b]:, b] = np.nan
     names = RECORDED
     sig = {names[k]: rec[:, :, k, :].copy() for k in range(7)}
     sig["heave_accel"] = rec[:, :, 7, 0].copy()
     sig["pitch_accel"] = rec[:, :, 7, 1].copy()
     sig["roll_accel"] = rec[:, :, 7, 2].copy()
-    labels = list(labels) if labels is not None else [f"scenario{i}" for i in range(n)]
-    return Results(time, sig, {k: SIGNAL_UNITS[k] for k in sig}, labels,
+    return Results(dt_s * np.arange(total), sig, {k: SIGNAL_UNITS[k] for k in sig}, batch.labels,
                    meta={"controller": controller.name, "inner": inner.name, "dt_s": dt_s, "duration_s": duration_s,
                          "rattle_limit_m": car.limit[:, 0].tolist(), "static_tyre_load_n": car.static_tyre.tolist(),
-                         "engine": "numba", "corners": list(CORNERS)})
+                         "engine": "numba", "corners": list(CORNERS)},
+                   failures=failures)
 
 
 def _metric_dicts(cm: np.ndarray, bm: np.ndarray, total: int, dt: float, car: CarBatch) -> list[dict[str, float]]:

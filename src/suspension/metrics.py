@@ -80,7 +80,11 @@ def metrics(res: Results, i: int = 0) -> dict[str, Any]:
     tyre load over the static load), ``time_tyre_off_s_<C>``; ``force_rms_<C>``, ``force_peak_<C>``,
     ``actuator_energy_j_<C>`` (sum of |F v_rel| dt, the mechanical work the actuator does or
     absorbs). RMS is over every sample, the first (t = 0) included.
+
+    Raises :class:`~suspension.exceptions.DivergedError` for a scenario that diverged: its
+    samples are no result, so it has no metrics.
     """
+    res.check(i)
     dt = float(res.time_s[1] - res.time_s[0])
     out: dict[str, Any] = {}
     for name, v in res.signals.items():

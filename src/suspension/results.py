@@ -2,6 +2,11 @@
 
 A corner signal has shape ``(T, N, 4)`` (time, scenario, corner FR FL RR RL); a body signal
 ``(T, N)``. In a CSV every corner signal ``name`` becomes four columns ``name_FR`` ... ``name_RL``.
+
+A scenario whose integration diverged (non-finite or exploding state) has a :class:`Failure` in
+:attr:`Results.failures` and NaN samples from the failure on; its status is not "ok", and
+:meth:`Results.check`, :func:`suspension.metrics.metrics` and the CSV writers raise
+:class:`~suspension.exceptions.DivergedError` for it rather than return numbers.
 """
 
 from __future__ import annotations
@@ -15,9 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from .exceptions import DivergedError
 from .params import CORNERS
 
-__all__ = ["Results", "SIGNAL_UNITS", "load_npz"]
+__all__ = ["Results", "Failure", "SIGNAL_UNITS", "load_npz"]
 
 SIGNAL_UNITS: dict[str, str] = {
     "body_accel": "m/s^2", "deflection": "m", "deflection_rate": "m/s", "tyre_deflection": "m", "road": "m",
@@ -29,19 +35,50 @@ SIGNAL_UNITS: dict[str, str] = {
 }
 
 
+@dataclass(frozen=True)
+class Failure:
+    """Why and when a scenario stopped: ``time_s`` of the first bad state, ``reason``."""
+
+    time_s: float
+    reason: str
+
+    def __str__(self) -> str:
+        return f"diverged at t = {self.time_s:.4g} s: {self.reason}"
+
+
 @dataclass
 class Results:
-    """Time ``time_s`` (T,) and ``signals`` by name; ``units`` by name; one label per scenario."""
+    """Time ``time_s`` (T,) and ``signals`` by name; ``units`` by name; one label per scenario;
+    ``failures``: ``None`` per scenario that ran to the end, else its :class:`Failure` (an empty
+    list means every scenario is ok)."""
 
     time_s: np.ndarray
     signals: dict[str, np.ndarray]
     units: dict[str, str]
     labels: list[str]
     meta: dict[str, Any] = field(default_factory=dict)
+    failures: list[Failure | None] = field(default_factory=list)
 
     @property
     def n_scenarios(self) -> int:
         return len(self.labels)
+
+    def failure(self, i: int) -> Failure | None:
+        """The :class:`Failure` of scenario ``i``, or ``None`` if it ran to the end."""
+        return self.failures[i] if self.failures else None
+
+    @property
+    def status(self) -> list[str]:
+        """Per scenario ``"ok"``, or the reason it stopped (``"diverged at t = 1.234 s: ..."``)."""
+        return ["ok" if self.failure(i) is None else str(self.failure(i)) for i in range(self.n_scenarios)]
+
+    def check(self, i: int | None = None) -> None:
+        """Raise :class:`~suspension.exceptions.DivergedError` if scenario ``i`` (default: any
+        scenario) did not run to the end; its samples are not a result."""
+        for j in range(self.n_scenarios) if i is None else (i,):
+            f = self.failure(j)
+            if f is not None:
+                raise DivergedError(j, f.time_s, f.reason, self.labels[j])
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.signals[name]
@@ -51,10 +88,12 @@ class Results:
         meta = {k: ([v[i]] if isinstance(v, list) and len(v) == self.n_scenarios else v)
                 for k, v in self.meta.items()}
         return Results(self.time_s, {k: v[:, i:i + 1] for k, v in self.signals.items()},
-                       dict(self.units), [self.labels[i]], meta)
+                       dict(self.units), [self.labels[i]], meta, [self.failure(i)])
 
     def columns(self, i: int = 0) -> dict[str, np.ndarray]:
-        """Flat columns of scenario ``i``: ``time_s``, ``name_<C>`` per corner, ``name`` per body."""
+        """Flat columns of scenario ``i``: ``time_s``, ``name_<C>`` per corner, ``name`` per body.
+        Raises :class:`~suspension.exceptions.DivergedError` for a scenario that diverged."""
+        self.check(i)
         cols = {"time_s": self.time_s}
         for name, v in self.signals.items():
             if v.ndim == 3:
@@ -87,14 +126,19 @@ class Results:
 
     def to_npz(self, path: str | Path) -> None:
         """Write the whole batch to a compressed NPZ; :func:`load_npz` reads it back."""
-        header = json.dumps({"units": self.units, "labels": self.labels, "meta": self.meta})
+        failures = [None if f is None else [f.time_s, f.reason] for f in
+                    (self.failure(i) for i in range(self.n_scenarios))]
+        header = json.dumps({"units": self.units, "labels": self.labels, "meta": self.meta,
+                             "failures": failures})
         with open(path, "wb") as fh:
             np.savez_compressed(fh, time_s=self.time_s, __header__=np.array(header),
                                 **{f"sig_{k}": v for k, v in self.signals.items()})
 
 
 def load_npz(path: str | Path) -> Results:
+    """Read a batch written by :meth:`Results.to_npz` (failures included)."""
     with np.load(path, allow_pickle=False) as z:
         header = json.loads(str(z["__header__"]))
         sig = {k[4:]: z[k] for k in z.files if k.startswith("sig_")}
-        return Results(z["time_s"], sig, header["units"], header["labels"], header["meta"])
+        failures = [None if f is None else Failure(float(f[0]), str(f[1])) for f in header.get("failures", [])]
+        return Results(z["time_s"], sig, header["units"], header["labels"], header["meta"], failures)

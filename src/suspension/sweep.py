@@ -60,7 +60,11 @@ def _base_config(study: Study) -> Config:
 
 
 def run_chunk(source: dict[str, Any], k: int) -> list[dict[str, Any]]:
-    """Rows (inputs and metrics) of chunk ``k`` of the study ``source``: a pure function."""
+    """Rows (inputs and metrics) of chunk ``k`` of the study ``source``: a pure function.
+
+    One row per scenario, always, with a ``status`` column: ``"ok"``, or why the scenario stopped
+    (``"diverged at t = ... s: ..."``); a stopped scenario's metric cells are ``None`` (empty).
+    """
     from .controllers import make_controller, make_inner
     from .engine import simulate
     from .fastpath import METRIC_KEYS, available, simulate_fast
@@ -89,15 +93,20 @@ def run_chunk(source: dict[str, Any], k: int) -> list[dict[str, Any]]:
             ctrl = make_controller(cname, base)
         fast = available() and isinstance(ctrl, PDCController) and iname != "ideal" and not inner.lag
         if fast:
-            out = simulate_fast(vehicles, roads, ctrl, inner, duration_s=study.duration_s, dt_s=study.dt_s,
-                                record=False)["metrics"]
+            run = simulate_fast(vehicles, roads, ctrl, inner, duration_s=study.duration_s, dt_s=study.dt_s,
+                                record=False)
+            out, status = run["metrics"], run["status"]
         else:
             res = simulate(vehicles, roads, ctrl, inner, duration_s=study.duration_s, dt_s=study.dt_s)
-            out = [metrics(res, i) for i in range(len(members))]
-        for (idx, s), m in zip(members, out, strict=True):
-            row = {"scenario": idx, **{f"in.{n}": v for n, v in s.items()}, "engine": "numba" if fast else "numpy"}
-            row.update({key: m[key] for key in METRIC_KEYS})  # the same columns from either engine
-            row["peak_deflection_ratio_max"] = max(m[f"peak_deflection_ratio_{c}"] for c in CORNERS)
+            status = res.status
+            out = [metrics(res, i) if st == "ok" else None for i, st in enumerate(status)]
+        for (idx, s), m, st in zip(members, out, status, strict=True):
+            row = {"scenario": idx, **{f"in.{n}": v for n, v in s.items()}, "engine": "numba" if fast else "numpy",
+                   "status": st}
+            # the same columns from either engine; a diverged scenario has no numbers, only its status
+            row.update({key: None if m is None else m[key] for key in METRIC_KEYS})
+            row["peak_deflection_ratio_max"] = (None if m is None else
+                                                max(m[f"peak_deflection_ratio_{c}"] for c in CORNERS))
             rows[idx] = row
     return [rows[i] for i, _ in items]
 
@@ -146,7 +155,7 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
         raise ChunkFailed(f"{len(failed)} chunk(s) failed on every try: "
                           + "; ".join(f"chunk {k}: {why}" for k, why in sorted(failed.items()))
                           + f". The {study.n_chunks - len(failed)} finished chunks are kept; rerun to retry.")
-    return _assemble(study, out)
+    return _assemble(study, out, log)
 
 
 def _bar(total: int, initial: int, enabled: bool):
@@ -218,10 +227,14 @@ def _run_dask(src, todo, address, done) -> dict[int, str]:
     return failed
 
 
-def _assemble(study: Study, out: Path) -> Path:
+def _assemble(study: Study, out: Path, log: Callable[[str], None] | None = None) -> Path:
     rows: list[dict[str, Any]] = []
     for k in range(study.n_chunks):
         rows += json.loads(_chunk_path(out, k).read_text())
+    failed = [r for r in rows if r.get("status", "ok") != "ok"]
+    if failed and log is not None:  # kept as rows with a status and no numbers; the sweep goes on
+        log(f"note: {len(failed)} of {len(rows)} scenarios did not finish (status column, empty metrics);"
+            f" first: scenario {failed[0]['scenario']}: {failed[0]['status']}")
     keys = list(rows[0])
     lines = [",".join(keys)]
     for r in rows:
@@ -249,7 +262,8 @@ def _write_parquet(rows, keys, path: Path) -> None:
     cols = {}
     for k in keys:
         vals = [r.get(k) for r in rows]
-        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+        if all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in vals) and any(
+                v is not None for v in vals):  # None: a diverged scenario's empty cell
             cols[k] = pa.array([float(v) if isinstance(v, float) else v for v in vals])
         else:
             cols[k] = pa.array([None if v is None else str(v) for v in vals], type=pa.string())
@@ -262,6 +276,7 @@ def _summary_plot(study: Study, rows, path: Path) -> None:
     from .plots import _plt
 
     plt = _plt()
+    rows = [r for r in rows if r.get("status", "ok") == "ok"]  # a diverged scenario has no numbers
     metrics_shown = (("rms_body_accel_FR", "RMS FR body acceleration (m/s²)"),
                      ("peak_deflection_ratio_max", "peak |deflection| / rattle limit"))
     ctrls = sorted({r["in.controller"] for r in rows})

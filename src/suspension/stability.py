@@ -1,0 +1,254 @@
+"""RK4's step-size limit for a batch: the fastest mode of plant plus inner loop, before any run.
+
+Classical RK4 on ``x' = lambda x`` multiplies the state by ``R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24``
+per step, ``z = lambda dt``; the step is stable while ``|R(z)| <= 1``. The region reaches
+``|z| = 2.785`` on the negative real axis and ``2.828`` on the imaginary axis, but only about
+``2.62`` near 120 degrees (damping ratio 0.5), so the limit used here is the region's radius in
+the direction of each eigenvalue (:func:`rk4_radius`), not one number. A step is refused above
+``SAFETY * rk4_radius(angle) / |lambda|`` for the fastest mode.
+
+Modes analysed (the linearization of every piece integrated inside the RK4 stages):
+
+* the plant, minimal 14-state realization ``[q, q']``, ``M q'' + C q' + K q = ...``, with the
+  suspension as built; with the bump stops engaged (spring ``k_s + k_bs``, damper
+  ``c_s + c_bs``); and, with a hydraulic inner loop, with the bump stops engaged *and* the
+  valve saturated: the actuator's hydraulic stiffness ``theta q1`` in parallel with the spring
+  (the message's "suspension" stiffness is the sum in that case). That stiffness is what
+  the piston presents when the valve saturates: ``F_a' = -theta q1 (y_s' - y_u') + ...`` with the
+  spool term fixed, i.e. ``F_a = -theta q1 d + const`` (below saturation ARC's ``+q1 v`` term
+  cancels it exactly). Tyre lift-off only removes stiffness, so it is not a separate case.
+* the inner loop's own rates (:meth:`suspension.actuator.HydraulicInnerLoop.rk4_modes`): the
+  command filter's Butterworth pair ``2 pi f_c e^{+-i 135 deg}``; the force-error loop
+  ``Z' = -k Z`` with ``k = c1 theta / theta_min + cap theta / theta_M`` for ARC (``theta_hat`` at
+  its lower bound, the robust gain at its cap) and ``k = c1 theta / theta_nominal`` for
+  backstepping; with a valve lag ``tau`` the pair ``s^2 + s / tau + k / tau = 0``.
+
+The outer controller is not in this analysis: it is sampled and held over each step (zero-order
+hold), outside the RK4 stages, so a gain too high for the step is a sampled-data instability;
+the engines' divergence detection stops such a run. The adaptation of ``theta_hat`` is slow
+(rates of order ``eta``) and is left out.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import ParameterError
+
+__all__ = ["Mode", "RK4_REAL_LIMIT", "RK4_IMAG_LIMIT", "SAFETY", "rk4_radius", "plant_mode",
+           "fastest_mode", "max_stable_dt", "check_step"]
+
+RK4_REAL_LIMIT = 2.785  # |lambda dt| where RK4's region meets the negative real axis
+RK4_IMAG_LIMIT = 2.828  # ... and the imaginary axis (2 sqrt 2)
+SAFETY = 0.9  # fraction of the stability limit a step may use: margin for the nonlinearities
+
+
+@dataclass(frozen=True)
+class Mode:
+    """An eigenvalue ``eig`` (1/s) of the linearized loop, a name and what sets it."""
+
+    name: str
+    eig: complex
+    detail: str = ""
+
+    @property
+    def rate_per_s(self) -> float:
+        """``|lambda|``, rad/s."""
+        return float(abs(self.eig))
+
+    @property
+    def max_dt_s(self) -> float:
+        """The largest RK4 step that keeps this mode stable, with :data:`SAFETY` applied."""
+        return SAFETY * rk4_radius(self.eig) / self.rate_per_s if self.rate_per_s > 0 else np.inf
+
+
+def _rk4_gain(z: np.ndarray) -> np.ndarray:
+    return np.abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24)
+
+
+def rk4_radius(eig: complex) -> float:
+    """The radius of RK4's stability region in the direction of ``eig``: the smallest ``r`` with
+    ``|R(r e^{i arg eig})| > 1`` (2.785 on the real axis, 2.828 on the imaginary axis). An
+    eigenvalue in the right half-plane is unstable in any case and gets the real-axis figure."""
+    phi = np.angle(complex(eig))
+    if np.cos(phi) > 1e-12:
+        return RK4_REAL_LIMIT
+    d = np.exp(1j * phi)
+    r = np.linspace(1e-3, 3.2, 3201)  # the region lies inside |z| < 3.2 in the left half-plane
+    out = np.flatnonzero(_rk4_gain(r * d) > 1.0 + 1e-12)
+    hi = r[out[0]] if out.size else 3.2
+    lo = hi - (r[1] - r[0])
+    for _ in range(40):  # bisect the boundary to ~1e-12
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _rk4_gain(np.array(mid * d)) <= 1.0 + 1e-12 else (lo, mid)
+    return float(lo)
+
+
+def _plant_matrices(T, inertia, m_u, k, c, k_t) -> np.ndarray:
+    """Batched minimal-realization ``A`` (B,14,14) from corner maps (B,4,3) and (B,4) arrays."""
+    b = T.shape[0]
+    D = np.concatenate([T, -np.broadcast_to(np.eye(4), (b, 4, 4))], axis=2)  # (B,4,7)
+    K = np.einsum("bci,bc,bcj->bij", D, k, D)
+    K[:, 3:, 3:] += k_t[:, :, None] * np.eye(4)
+    C = np.einsum("bci,bc,bcj->bij", D, c, D)
+    minv = 1.0 / np.concatenate([inertia, m_u], axis=1)  # (B,7)
+    A = np.zeros((b, 14, 14))
+    A[:, :7, 7:] = np.eye(7)
+    A[:, 7:, :7] = -minv[:, :, None] * K
+    A[:, 7:, 7:] = -minv[:, :, None] * C
+    return A
+
+
+def _variants(car, idx: np.ndarray, hydraulic_npm: float):
+    """(label, k, c) per plant case for the scenarios ``idx`` of ``car`` (an engine CarBatch)."""
+    ks, cs = car.k_s[idx], car.c_s[idx]
+    kbs, cbs = car.k_bs[idx], car.c_bs[idx]  # (B,1); zero where bump stops are off
+    out = [("", ks, cs)]
+    if np.any(kbs > 0) or np.any(cbs > 0):
+        out.append((" with the bump stops engaged", ks + kbs, cs + cbs))
+    if hydraulic_npm > 0:
+        out.append((" with the bump stops engaged and the valve saturated", ks + kbs + hydraulic_npm, cs + cbs))
+    return out
+
+
+def _name_plant_mode(car, i: int, A: np.ndarray, eig: complex, k: np.ndarray) -> tuple[str, str]:
+    """'wheel-hop' or 'body heave/pitch/roll' from the eigenvector, and what sets its rate."""
+    w, v = np.linalg.eig(A)
+    vec = v[:, int(np.argmin(np.abs(w - eig)))][:7]
+    corner_body = np.abs(car.T[i] @ vec[:3])
+    wheel = np.abs(vec[3:7])
+    if wheel.max() >= corner_body.max():
+        c = int(np.argmax(wheel))
+        return "wheel-hop", (f"tyre {car.k_t[i, c]:.3g} N/m, suspension {k[c]:.3g} N/m,"
+                             f" unsprung mass {1.0 / car.inv_mu[i, c]:.3g} kg")
+    dof = int(np.argmax(np.abs(vec[:3]) * np.array([1.0, *np.abs(car.T[i, :, 1:]).max(axis=0)])))
+    what = ("heave", "pitch", "roll")[dof]
+    inertia = 1.0 / car.inv_body[i, dof]
+    unit = "kg" if dof == 0 else "kg m^2"
+    return f"body {what}", f"suspension {k.max():.3g} N/m, {what} inertia {inertia:.4g} {unit}"
+
+
+@functools.cache
+def _radius_table() -> tuple[np.ndarray, np.ndarray]:
+    """:func:`rk4_radius` on angles 90..180 deg in 0.5 deg steps (computed once, read-only)."""
+    phi = np.linspace(np.pi / 2, np.pi, 361)
+    return phi, np.array([rk4_radius(np.exp(1j * p)) for p in phi])
+
+
+def _radius_of(eigs: np.ndarray) -> np.ndarray:
+    """RK4's radius in the direction of each eigenvalue, vectorized: the smaller of the two
+    neighbouring table entries (conservative)."""
+    phi_t, r_t = _radius_table()
+    phi = np.clip(np.abs(np.angle(eigs)), phi_t[0], phi_t[-1])  # passive: closed left half-plane
+    j = np.clip(np.searchsorted(phi_t, phi), 1, phi_t.size - 1)
+    return np.minimum(r_t[j - 1], r_t[j])
+
+
+def _rate_bound(car, idx: np.ndarray, k: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """An upper bound on ``|lambda|`` of each plant in ``idx``, cheap (no eigenvalues).
+
+    For an eigenpair of ``lambda^2 M + lambda C + K`` with ``m, c, k`` the Rayleigh quotients of
+    ``v``, complex roots have ``|lambda|^2 = k/m`` and real ones ``|lambda| <= c/m``; so
+    ``|lambda| <= max(sqrt(lmax(M^-1 K)), lmax(M^-1 C))``, each bounded by Gershgorin's row sums
+    of ``M^-1/2 K M^-1/2``. Stiffer springs and dampers only raise it (Loewner order).
+    """
+    A = _plant_matrices(car.T[idx], 1.0 / car.inv_body[idx], 1.0 / car.inv_mu[idx], k, c, car.k_t[idx])
+    sq = np.sqrt(np.concatenate([1.0 / car.inv_body[idx], 1.0 / car.inv_mu[idx]], axis=1))  # sqrt(diag M)
+    scale = sq[:, :, None] / sq[:, None, :]  # M^1/2 (M^-1 K) M^-1/2 = M^-1/2 K M^-1/2
+    kk = np.abs(A[:, 7:, :7] * scale).sum(axis=2).max(axis=1)
+    cc = np.abs(A[:, 7:, 7:] * scale).sum(axis=2).max(axis=1)
+    return np.maximum(np.sqrt(kk), cc)
+
+
+def plant_mode(car, hydraulic_stiffness_npm: float = 0.0, dt_s: float | None = None) -> tuple[Mode | None, int]:
+    """The plant mode that limits the step most over the batch ``car`` (an engine
+    :class:`~suspension.engine.CarBatch`) and the cases of the module docstring, and the index of
+    the first scenario it belongs to. Vectorized over the batch's distinct vehicles.
+
+    With ``dt_s``, vehicles that :func:`_rate_bound` clears for that step are not analysed, and
+    ``(None, -1)`` means every vehicle is cleared.
+    """
+    first: dict = {}
+    for i, p in enumerate(car.params):
+        first.setdefault(p, i)
+    idx = np.fromiter(first.values(), dtype=int, count=len(first))
+    cases = _variants(car, idx, hydraulic_stiffness_npm)
+    if dt_s is not None:
+        _, k, c = cases[-1]  # the stiffest case bounds the others
+        bound = _rate_bound(car, idx, np.broadcast_to(k, (idx.size, 4)), np.broadcast_to(c, (idx.size, 4)))
+        keep = dt_s * bound > SAFETY * _radius_table()[1].min()
+        if not keep.any():
+            return None, -1
+        idx = idx[keep]
+        cases = _variants(car, idx, hydraulic_stiffness_npm)
+    T, inertia, mu, kt = car.T[idx], 1.0 / car.inv_body[idx], 1.0 / car.inv_mu[idx], car.k_t[idx]
+    rows = np.arange(idx.size)
+    best_dt = np.full(idx.size, np.inf)
+    best_eig = np.zeros(idx.size, dtype=complex)
+    best_case = np.zeros(idx.size, dtype=int)
+    mats = []
+    for v, (_, k, c) in enumerate(cases):
+        A = _plant_matrices(T, inertia, mu, np.broadcast_to(k, (idx.size, 4)),
+                            np.broadcast_to(c, (idx.size, 4)), kt)
+        mats.append(A)
+        eigs = np.linalg.eigvals(A)  # (B,14)
+        mag = np.abs(eigs)
+        dts = np.where(mag > 0, SAFETY * _radius_of(eigs) / np.where(mag > 0, mag, 1.0), np.inf)
+        m = np.argmin(dts, axis=1)
+        better = dts[rows, m] < best_dt
+        best_dt = np.where(better, dts[rows, m], best_dt)
+        best_eig = np.where(better, eigs[rows, m], best_eig)
+        best_case = np.where(better, v, best_case)
+    j = int(np.argmin(best_dt))
+    label, k, _ = cases[best_case[j]]
+    k_j = np.broadcast_to(k, (idx.size, 4))[j]
+    name, detail = _name_plant_mode(car, int(idx[j]), mats[best_case[j]][j], complex(best_eig[j]), k_j)
+    return Mode(name + " mode" + label, complex(best_eig[j]), detail), int(idx[j])
+
+
+def fastest_mode(car, inner=None, dt_s: float | None = None) -> tuple[Mode | None, int | None]:
+    """The mode that sets the smallest stable RK4 step for the batch ``car`` with ``inner``, and
+    the scenario it belongs to (``None``: the inner loop's, the same in every scenario). Any
+    inner loop may offer ``rk4_modes()`` (a list of :class:`Mode`) and
+    ``hydraulic_stiffness_npm``; :class:`~suspension.actuator.HydraulicInnerLoop` does.
+    With ``dt_s``, plant modes cleared for that step by a cheap bound are skipped (the result is
+    then ``(None, None)`` when nothing limits ``dt_s``)."""
+    mode, where = plant_mode(car, float(getattr(inner, "hydraulic_stiffness_npm", 0.0)), dt_s)
+    best: tuple[Mode | None, int | None] = (mode, where)
+    rk4_modes = getattr(inner, "rk4_modes", None)
+    for m in (rk4_modes() if rk4_modes is not None else ()):
+        if best[0] is None or m.max_dt_s < best[0].max_dt_s:
+            best = (m, None)
+    return best
+
+
+def max_stable_dt(car, inner=None) -> tuple[float, Mode]:
+    """The largest RK4 step (s) :func:`check_step` accepts for the batch ``car`` with ``inner``,
+    and the mode that sets it."""
+    m, _ = fastest_mode(car, inner)
+    assert m is not None
+    return m.max_dt_s, m
+
+
+def _round_down(x: float) -> float:
+    """``x`` rounded down to two significant digits, so the figure printed is itself accepted."""
+    e = np.floor(np.log10(x)) - 1
+    return float(np.floor(x / 10 ** e) * 10 ** e)
+
+
+def check_step(dt_s: float, car, inner=None) -> None:
+    """Refuse (:class:`ParameterError`) a step ``dt_s`` above RK4's limit for the fastest mode,
+    naming the mode and the largest stable step."""
+    m, where = fastest_mode(car, inner, dt_s)
+    if m is None or dt_s <= m.max_dt_s:
+        return
+    detail = f" ({m.detail})" if m.detail else ""
+    who = f"scenario {where}: " if where is not None and car.n > 1 else ""
+    largest = f"{_round_down(m.max_dt_s):.1e}".replace("e-0", "e-")
+    raise ParameterError(
+        f"{who}dt = {dt_s!r} s is above RK4's stability limit for the {m.name} at {m.rate_per_s:.4g} rad/s"
+        f"{detail}: use dt <= {largest} s (|lambda| dt <= {rk4_radius(m.eig):.3f} in this mode's"
+        f" direction, times a safety factor {SAFETY:g})")
