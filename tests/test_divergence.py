@@ -302,3 +302,14 @@ def test_sweep_keeps_going_past_a_diverged_scenario(tmp_path, monkeypatch, capsy
     assert str(table.schema.field("rms_body_accel_FR").type) == "double" and col.count(None) == 2
     lines = (tmp_path / "o" / "results.csv").read_text().splitlines()
     assert "status" in lines[0].split(",") and len(lines) == 5
+
+
+def test_inner_loop_studies_refuse_a_diverged_run(monkeypatch):
+    from suspension import Config
+    from suspension.innerloop import SineForce, frequency_response, tracking_study
+
+    with pytest.raises(DivergedError, match="scenario 0 \\(backstepping\\) diverged at t = 0.051 s"):
+        tracking_study(Config(), _NaNAfter(0, 0.05), duration_s=0.2)
+    monkeypatch.setattr(SineForce, "__call__", lambda self, obs, car: np.full((obs.x.shape[0], 4), np.nan))
+    with pytest.raises(DivergedError, match="diverged at t = 0.001 s"):
+        frequency_response(Config(), masses_kg=(1300.0,), freqs_hz=[5.0], settle_s=0.1, periods=1)

@@ -51,6 +51,7 @@ def tracking_study(cfg: Config, controller, theta_factor: float = 1.4, road: str
     for law in ("backstepping", "arc"):
         res = simulate(cfg.vehicle, preset(road), controller, HydraulicInnerLoop(act, cfg.arc, law),
                        duration_s=duration_s, dt_s=dt_s, labels=[law])
+        res.check()  # a diverged run has no errors to report, only its failure
         out["runs"][law] = res
         out["errors"][law] = _errors(res)
     return out
@@ -77,6 +78,7 @@ def frequency_response(cfg: Config, masses_kg=(1300.0, 1500.0), freqs_hz=None, l
     flat = BumpRoad(0.0)
     res = simulate(vehicles, flat, SineForce(f_all, amplitude_n), HydraulicInnerLoop(cfg.actuator, cfg.arc, law),
                    duration_s=duration, dt_s=dt_s, on_block=on_block)
+    res.check()  # no phasor of a run that diverged
     t = res.time_s
     mag = np.empty(f_all.size)
     ph = np.empty(f_all.size)
