@@ -241,10 +241,8 @@ def run_block(x, s, k0, nsteps, total, dt, disp, T, ib, imu, ks, cs, kt, lim, kb
                 for i in range(4):
                     bad[b, 30 + i] = y1[i]
                 break
-            for k in range(14):
-                xb[k] = xt[k]
-            for k in range(16):
-                sb[k] = st[k]
+            xb, xt = xt, xb  # the new state becomes current; the old buffer is the next scratch
+            sb, st = st, sb
             act_rmin, act_rmax = act[16], act[17]
             for i in range(4):
                 sb[12 + i] = min(max(sb[12 + i], act_rmin), act_rmax)

@@ -60,9 +60,14 @@ class Mode:
         return float(abs(self.eig))
 
     @property
+    def radius(self) -> float:
+        """RK4's ``|lambda dt|`` limit in this mode's direction (:func:`rk4_radius`, tabulated)."""
+        return float(_radius_of(np.array([self.eig]))[0])
+
+    @property
     def max_dt_s(self) -> float:
         """The largest RK4 step that keeps this mode stable, with :data:`SAFETY` applied."""
-        return SAFETY * rk4_radius(self.eig) / self.rate_per_s if self.rate_per_s > 0 else np.inf
+        return SAFETY * self.radius / self.rate_per_s if self.rate_per_s > 0 else np.inf
 
 
 def _rk4_gain(z: np.ndarray) -> np.ndarray:
@@ -140,7 +145,7 @@ def _radius_table() -> tuple[np.ndarray, np.ndarray]:
 
 def _radius_of(eigs: np.ndarray) -> np.ndarray:
     """RK4's radius in the direction of each eigenvalue, vectorized: the smaller of the two
-    neighbouring table entries (conservative)."""
+    neighbouring entries of a 0.5-degree table of :func:`rk4_radius` (conservative)."""
     phi_t, r_t = _radius_table()
     phi = np.clip(np.abs(np.angle(eigs)), phi_t[0], phi_t[-1])  # passive: closed left half-plane
     j = np.clip(np.searchsorted(phi_t, phi), 1, phi_t.size - 1)
@@ -250,5 +255,5 @@ def check_step(dt_s: float, car, inner=None) -> None:
     largest = f"{_round_down(m.max_dt_s):.1e}".replace("e-0", "e-")
     raise ParameterError(
         f"{who}dt = {dt_s!r} s is above RK4's stability limit for the {m.name} at {m.rate_per_s:.4g} rad/s"
-        f"{detail}: use dt <= {largest} s (|lambda| dt <= {rk4_radius(m.eig):.3f} in this mode's"
+        f"{detail}: use dt <= {largest} s (|lambda| dt <= {m.radius:.3f} in this mode's"
         f" direction, times a safety factor {SAFETY:g})")
