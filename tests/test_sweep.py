@@ -1,5 +1,6 @@
 """Studies: expansion and refusals, executors giving one table, resume, a worker dying."""
 
+import re
 import subprocess
 import sys
 
@@ -349,3 +350,23 @@ def test_sweep_cli_files_modes_provenance_and_log_progress(tmp_path):
     md = pq.read_schema(out / "results.parquet").metadata
     assert json.loads(md[b"suspension_provenance"]) == prov
     assert os.path.exists(out / "summary.png")
+
+
+@pytest.mark.parametrize("param,values,needle", [
+    ("vehicle.tyre_front_npm", [190000.0, 1.9e9], "RK4's stability limit"),  # the step is too coarse
+    ("road.length_m", [100.0, 20.0], "length_m = 20 m long"),  # the road ends before the run does
+])
+def test_a_scenario_the_engine_would_refuse_is_refused_at_load(tmp_path, param, values, needle):
+    src = {"study": {"duration_s": 5.0},
+           "parameters": {"controller": "passive", "road.kind": "iso8608" if param.startswith("road") else "mild",
+                          param: values}}
+    with pytest.raises(ParameterError, match=f"scenario 1: .*{re.escape(needle)}"):
+        parse_study(src)
+    study = tmp_path / "s.toml"
+    study.write_text("[study]\nduration_s = 5.0\n[parameters]\ncontroller = 'passive'\n"
+                     f"'road.kind' = '{src['parameters']['road.kind']}'\n'{param}' = {values}\n")
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "suspension.cli", "sweep", str(study), "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists()

@@ -229,7 +229,7 @@ def parse_study(data: dict[str, Any]) -> Study:
         swept = tuple(sorted(cols))
     scenarios = [_defaults(s) for s in scenarios]
     for i, s in enumerate(scenarios):
-        _validate(i, s)
+        _validate(i, s, duration, dt)
     return Study(name, kind, duration, dt, chunk, tuple(scenarios), swept, data)
 
 
@@ -285,14 +285,20 @@ def split_config(s: dict[str, Any]) -> tuple[Config, dict[str, Any]]:
     return cfg, road
 
 
-def _validate(i: int, s: dict[str, Any]) -> None:
+def _validate(i: int, s: dict[str, Any], duration_s: float, dt_s: float) -> None:
+    """Scenario ``i`` as the engine will see it: names, parameters, its road over the whole run
+    and RK4's step limit for its car and inner loop, so no chunk fails on an input (checked here,
+    before anything is written)."""
+    from .controllers import make_inner
+    from .engine import validate_batch
+
     if s["controller"] not in CONTROLLERS:
         raise ParameterError(f"study: scenario {i}: controller = {s['controller']!r}: allowed {', '.join(CONTROLLERS)}")
     if s["inner"] not in INNERS:
         raise ParameterError(f"study: scenario {i}: inner = {s['inner']!r}: allowed {', '.join(INNERS)}")
     try:
-        _, road = split_config(s)
-        make_road(road)
+        cfg, road = split_config(s)
+        validate_batch(cfg.vehicle, make_road(road), make_inner(s["inner"], cfg), duration_s=duration_s, dt_s=dt_s)
     except ParameterError as exc:
         raise ParameterError(f"study: scenario {i}: {exc}") from None
     except TypeError as exc:
