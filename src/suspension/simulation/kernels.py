@@ -1,0 +1,1135 @@
+"""The closed loop's physics as compiled scalar kernels over named parameter records.
+
+Every model exists once, here, as a numba ``@njit(cache=True)`` function that works on one
+scenario ``b`` of a batch (plain loops over the four corners, no allocation):
+
+``plant_rhs``      the 7-DoF car with bump stops and tyre lift-off (as ``engine.CarBatch.forces``)
+``actuator_force`` the force the inner loop applies (clipped state, or clipped desired when ideal)
+``actuator_rhs``   Merritt flow with the supply clip and relief, ARC (Lemma 3 robust term with its
+                   cap, normalized adaptation with projection) or backstepping, the 2nd-order
+                   command filter and the optional valve lag (as ``actuator.HydraulicInnerLoop``)
+``pdc_force``      the PDC / LQR / H-inf outer controller (as ``fuzzy.PDCController``)
+``rk4_step``       one RK4 step, desired force held over the step, projection after it (as
+                   ``engine.simulate``)
+
+Parameters travel as :class:`typing.NamedTuple` records of arrays with a leading batch axis
+(:class:`CarRecord`, :class:`ActuatorRecord`, :class:`ControllerRecord`): one batch may mix
+vehicles, actuator laws, plant thetas and controllers, and a whole chunk is one compiled call.
+
+Two drivers use them: :func:`step_batch` (one step of every scenario for desired forces computed
+by any Python outer controller: the general engine) and :func:`run_fused` (a block of steps with
+the PDC inside, parallel over scenarios: the fast loop). Both record the same quantities, detect
+divergence per scenario (:data:`FAIL_NONFINITE`, :data:`FAIL_BOUND`) and feed the one streaming
+metric accumulator (:func:`accumulate`), which :func:`metrics_from_signals` also runs over recorded
+arrays, so a recorded and a streamed run share one definition of every metric.
+
+State layout per scenario: plant ``x`` (14) ``[heave, pitch, roll, z_u (4), their rates]``;
+inner loop ``s`` (20) ``[F_a (4), F_c (4), F_c' (4), r = theta_hat/theta_nominal (4), x_s (4)]``,
+the layout of ``HydraulicInnerLoop`` (``x_s`` is used only with a valve lag; an ideal actuator
+uses none of ``s``).
+
+``NUMBA_DISABLE_JIT=1`` runs all of this as plain Python (slow, for debugging); the arithmetic
+uses :mod:`math` on scalars so both paths give the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any, NamedTuple
+
+import numba as nb
+import numpy as np
+
+from ..params import CORNERS, ActuatorParams, ArcParams, ParameterError, VehicleParams
+
+__all__ = [
+    # records and their builders
+    "CarRecord", "ActuatorRecord", "ControllerRecord", "Accumulators", "accumulator_view", "N_ACC",
+    "car_record", "actuator_record", "controller_record", "new_accumulators", "initial_state",
+    "CarScenario", "ActuatorScenario", "ControllerScenario", "car_scenario", "actuator_scenario",
+    "controller_scenario",
+    # codes and layouts
+    "LAW_ARC", "LAW_BACKSTEPPING", "LAW_IDEAL", "LAWS", "SHAPE_LINEAR", "SHAPE_COSINE",
+    "N_PLANT", "N_INNER", "N_OUT", "OUT_ROWS", "CORNER_SIGNALS", "BODY_SIGNALS", "signal_names",
+    "FAIL_OK", "FAIL_NONFINITE", "FAIL_BOUND", "MAX_STROKE_M", "MAX_ANGLE_RAD", "MAX_FORCE_FACTOR",
+    # kernels
+    "plant_rhs", "actuator_force", "actuator_rhs", "project", "pdc_force", "stage", "rk4_step",
+    "sample", "state_code", "accumulate",
+    # drivers
+    "step_batch", "run_fused", "accumulate_signals",
+    # batch wrappers (tests, and numpy callers that want one component)
+    "plant_rhs_batch", "actuator_rhs_batch", "actuator_force_batch", "project_batch", "pdc_force_batch",
+    # metrics
+    "metric_dicts", "metrics_from_signals", "metrics_of_results",
+]
+
+# ---------------------------------------------------------------------------------------- codes
+LAW_ARC, LAW_BACKSTEPPING, LAW_IDEAL = 0, 1, 2
+LAWS = {"arc": LAW_ARC, "backstepping": LAW_BACKSTEPPING, "ideal": LAW_IDEAL}
+SHAPE_LINEAR, SHAPE_COSINE = 0, 1
+
+N_PLANT = 14
+N_INNER = 20
+
+# Rows of a stage's corner outputs ``out`` (N_OUT, 4).
+O_DEFL, O_DEFL_RATE, O_TYRE, O_BUMP, O_CORNER, O_YSDD, O_ZUDD, O_CONTACT = 0, 1, 2, 3, 4, 5, 6, 7
+O_FORCE, O_SPOOL, O_THETA, O_RELACC = 8, 9, 10, 11
+N_OUT = 12
+OUT_ROWS = ("deflection", "deflection_rate", "tyre_force", "bumpstop_force", "corner_force", "body_accel",
+            "wheel_accel", "contact", "force", "spool", "theta_hat", "rel_accel")
+
+# What a step records (engine._record's names, in the rows of a sample).
+CORNER_SIGNALS = ("body_accel", "deflection", "deflection_rate", "tyre_deflection", "road", "force",
+                  "force_desired", "tyre_load", "bumpstop_force", "wheel_accel", "spool", "force_filtered",
+                  "theta_hat")
+BODY_SIGNALS = ("heave_accel", "pitch_accel", "roll_accel", "heave", "pitch", "roll")
+N_CS, N_BS = len(CORNER_SIGNALS), len(BODY_SIGNALS)
+C_BODY_ACCEL, C_DEFL, C_DEFL_RATE, C_TYRE_DEFL, C_ROAD, C_FORCE, C_FORCE_DES, C_TYRE_LOAD = 0, 1, 2, 3, 4, 5, 6, 7
+C_BUMP, C_WHEEL_ACCEL, C_SPOOL, C_FORCE_FILT, C_THETA = 8, 9, 10, 11, 12
+# engine.simulate records the hydraulic signals only for a hydraulic law, theta_hat only for ARC
+_INNER_SIGNALS = {LAW_ARC: ("spool", "force_filtered", "theta_hat"),
+                  LAW_BACKSTEPPING: ("spool", "force_filtered"), LAW_IDEAL: ()}
+# engine._record's order, for metric names in the order metrics.metrics gives them
+_RECORD_ORDER = ("body_accel", "deflection", "deflection_rate", "tyre_deflection", "road", "force",
+                 "force_desired", "tyre_load", "bumpstop_force", "wheel_accel", "heave_accel", "pitch_accel",
+                 "roll_accel", "heave", "pitch", "roll", "spool", "force_filtered", "theta_hat")
+
+# Divergence. A scenario fails at the first sample whose inputs (road, desired force) or whose
+# state after the step is non-finite (FAIL_NONFINITE), or whose state is past a physical bound
+# (FAIL_BOUND). The bounds are far outside anything the model describes, yet far below overflow,
+# so a blow-up is caught early and no healthy run is ever flagged:
+# - suspension stroke and tyre deflection (relative, so a road that climbs is fine): a car has
+#   ~0.1 m of stroke and a tyre a few cm of deflection; 10 m is two orders past either.
+# - pitch and roll: the corner map is a small-angle one; at 1.5 rad (86 deg) the car is on its side.
+# - filtered force command F_c: the cylinder cannot exceed its cap; 10x the cap means the outer
+#   loop is running away (F_a itself is clipped at the cap after every step).
+FAIL_OK, FAIL_NONFINITE, FAIL_BOUND = 0, 1, 2
+MAX_STROKE_M = 10.0
+MAX_ANGLE_RAD = 1.5
+MAX_FORCE_FACTOR = 10.0
+
+_SQRT2 = math.sqrt(2.0)
+# Without lift-off a tyre may pull without limit: a floor no finite state reaches (not -inf, so a
+# record holds finite numbers only).
+_NO_FLOOR = -1e300
+
+# numpy error model: a blow-up gives inf/nan, not an exception (and no zero-division checks)
+_jit = nb.njit(cache=True, error_model="numpy")
+# The components allocate nothing, so they are compiled without numba's reference counting: with
+# it, every array argument of every call costs an atomic increment and decrement, which took more
+# time than the physics. Their callers (drivers, batch wrappers) own all arrays.
+_kernel = nb.njit(cache=True, error_model="numpy", _nrt=False)
+
+
+# ======================================================================================= records
+class CarRecord(NamedTuple):
+    """Vehicle parameters of a batch, leading axis the scenario (built by :func:`car_record`)."""
+
+    T: np.ndarray  #: (N,4,3) corner map, y_s = T @ [z, theta, phi]
+    inv_body_inertia: np.ndarray  #: (N,3) 1 / [m, Iyy, Ixx]
+    inv_unsprung_mass: np.ndarray  #: (N,4)
+    k_s: np.ndarray  #: (N,4) suspension stiffness
+    c_s: np.ndarray  #: (N,4) suspension damping
+    k_t: np.ndarray  #: (N,4) tyre stiffness
+    rattle_limit: np.ndarray  #: (N,) |deflection| where the bump stop is touched
+    k_bumpstop: np.ndarray  #: (N,) 0 when the stops are off
+    c_bumpstop: np.ndarray  #: (N,) 0 when the stops are off
+    tyre_floor: np.ndarray  #: (N,4) -static load with lift-off, a huge negative number without
+    static_tyre_load: np.ndarray  #: (N,4)
+
+
+class ActuatorRecord(NamedTuple):
+    """Actuator and inner-loop (ARC / backstepping / ideal) parameters, one entry per scenario."""
+
+    law: np.ndarray  #: (N,) int: LAW_ARC, LAW_BACKSTEPPING, LAW_IDEAL
+    q1: np.ndarray
+    q2: np.ndarray
+    theta: np.ndarray  #: the plant's true theta
+    theta_nominal: np.ndarray
+    theta_min: np.ndarray
+    theta_max: np.ndarray
+    r_min: np.ndarray  #: theta_min / theta_nominal (normalized adaptation bounds)
+    r_max: np.ndarray
+    kf: np.ndarray
+    supply_pressure: np.ndarray
+    piston_area: np.ndarray
+    spool_limit: np.ndarray
+    force_cap: np.ndarray  #: relief cap of F_a (hydraulic) or the clip of an ideal actuator
+    filter_wc: np.ndarray  #: command filter natural frequency (rad/s)
+    c1: np.ndarray
+    eta: np.ndarray
+    eps1: np.ndarray
+    force_ref: np.ndarray
+    robust_gain_max: np.ndarray
+    valve_tau: np.ndarray  #: servo-valve time constant; 0 = no lag state
+
+
+class ControllerRecord(NamedTuple):
+    """Gain sets of PDC-form controllers (PDC, H-inf, LQR, passive) and which one each scenario uses."""
+
+    gains: np.ndarray  #: (G,R,4,ND) per set, rules padded to R, design states padded to ND
+    rules: np.ndarray  #: (G,R,4) premise lambda per rule and corner
+    n_rules: np.ndarray  #: (G,) int; 1 = plain state feedback (no memberships)
+    road_in_state: np.ndarray  #: (G,) bool: design state is [x, road under each corner] (18)
+    mem_low: np.ndarray  #: (G,)
+    mem_high: np.ndarray  #: (G,)
+    mem_shape: np.ndarray  #: (G,) int: SHAPE_LINEAR, SHAPE_COSINE
+    force_limit: np.ndarray  #: (G,) saturation of the desired force
+    index: np.ndarray  #: (N,) int: the gain set of each scenario
+
+
+class Accumulators(NamedTuple):
+    """Named views of the streaming metric sums (:func:`accumulator_view`); see :func:`metric_dicts`.
+
+    The kernels keep the sums in one flat array ``acc`` (N, N_ACC) (a tuple of arrays would be
+    reference-counted at every sample) plus the Wk filter states ``wk`` (N,5,S,2).
+    """
+
+    count: np.ndarray  #: (N,) samples accumulated
+    sq_corner: np.ndarray  #: (N,13,4) sum of squares of every CORNER_SIGNALS channel
+    peak_corner: np.ndarray  #: (N,13,4) max |.|
+    sq_body: np.ndarray  #: (N,6)
+    peak_body: np.ndarray  #: (N,6)
+    dyn_tyre_sq: np.ndarray  #: (N,4) sum of (tyre load - static)^2
+    off_ground: np.ndarray  #: (N,4) samples with tyre load <= 0
+    contacts: np.ndarray  #: (N,4) rising edges of |deflection| > rattle limit
+    energy: np.ndarray  #: (N,4) sum |F v_rel| (times dt at the end)
+    wk_sq: np.ndarray  #: (N,5) sum aw^2 of the Wk-weighted body accel (4 corners, heave)
+    wk_4: np.ndarray  #: (N,5) sum aw^4
+    prev_on: np.ndarray  #: (N,4) 1.0: in bump-stop contact at the previous sample
+    wk_state: np.ndarray  #: (N,5,S,2) SOS filter states
+
+
+# Columns of the flat accumulator array (counts are exact in float64 below 2**53 samples).
+A_COUNT = 0
+A_SQ_C = 1
+A_PK_C = A_SQ_C + N_CS * 4
+A_SQ_B = A_PK_C + N_CS * 4
+A_PK_B = A_SQ_B + N_BS
+A_DYN = A_PK_B + N_BS
+A_OFF = A_DYN + 4
+A_CONTACTS = A_OFF + 4
+A_ENERGY = A_CONTACTS + 4
+A_WK_SQ = A_ENERGY + 4
+A_WK_4 = A_WK_SQ + 5
+A_PREV_ON = A_WK_4 + 5
+N_ACC = A_PREV_ON + 4
+
+
+# -------------------------------------------------------------------------------- record builders
+# Each builder is a per-object field function plus a stack: at the merge, the field function
+# becomes a method of the class that owns the parameters (VehicleParams / HydraulicInnerLoop /
+# PDCController) and the stack a classmethod of the record.
+
+def _vehicle_fields(p: VehicleParams) -> tuple:
+    """CarRecord fields of one vehicle (engine.CarBatch's arithmetic, so the numbers are equal)."""
+    from ..plant import FullCar
+
+    c = FullCar(p)
+    static = c.static_tyre_load_n
+    return (c.T, 1.0 / c.body_inertia, 1.0 / c.m_u, c.k_s, c.c_s, c.k_t, p.rattle_limit_m,
+            p.bumpstop_stiffness_npm if p.bump_stops else 0.0,
+            p.bumpstop_damping_nspm if p.bump_stops else 0.0,
+            -static if p.tyre_liftoff else np.full(4, _NO_FLOOR), static)
+
+
+def _stack(cls: type, rows: list[tuple], dtypes: Mapping[str, Any] | None = None) -> Any:
+    dtypes = dtypes or {}
+    cols = zip(*rows, strict=True)
+    return cls(*(np.ascontiguousarray(np.array(col, dtype=dtypes.get(name, np.float64)))
+                 for name, col in zip(cls._fields, cols, strict=True)))
+
+
+def car_record(vehicles: Sequence[VehicleParams]) -> CarRecord:
+    """The :class:`CarRecord` of one vehicle per scenario."""
+    if not vehicles:
+        raise ParameterError("car_record: an empty batch")
+    return _stack(CarRecord, [_vehicle_fields(v) for v in vehicles])
+
+
+def _actuator_fields(actuator: ActuatorParams | None, arc: ArcParams | None, law: str,
+                     force_cap: float | None = None) -> tuple:
+    """ActuatorRecord fields of one scenario (HydraulicInnerLoop's arithmetic for derived numbers).
+
+    An ideal actuator (``law = "ideal"``) only uses the force cap: ``actuator.force_limit_n``, or
+    ``force_cap``, or no limit; the other fields hold valid defaults so the record stays finite.
+    """
+    if law not in LAWS:
+        raise ParameterError(f"inner law = {law!r}: must be one of {', '.join(LAWS)}")
+    p = actuator or ActuatorParams()
+    g = arc or ArcParams()
+    if force_cap is None:
+        force_cap = np.inf if (law == "ideal" and actuator is None) else p.force_limit_n
+    return (LAWS[law], p.q1_m4, p.q2, p.theta, p.theta_nominal, p.theta_min, p.theta_max,
+            p.theta_min / p.theta_nominal, p.theta_max / p.theta_nominal, p.kf, p.supply_pressure_pa,
+            p.piston_area_m2, p.spool_limit_m, force_cap, 2 * np.pi * p.command_filter_hz, g.c1, g.eta,
+            g.epsilon1, g.force_ref_n, g.robust_gain_max_per_s,
+            p.valve_time_constant_s if law != "ideal" else 0.0)
+
+
+def _inner_item(item: Any) -> tuple:
+    """(ActuatorParams, ArcParams, law[, force_cap]) from a tuple or an engine inner-loop object."""
+    if isinstance(item, tuple):
+        return item
+    from ..actuator import HydraulicInnerLoop
+    from ..engine import IdealActuator
+
+    if isinstance(item, HydraulicInnerLoop):
+        return (item.p, item.g, item.law)
+    if isinstance(item, IdealActuator):
+        return (None, None, "ideal", float(item.force_limit_n))
+    raise ParameterError(f"actuator_record: {item!r} is neither (ActuatorParams, ArcParams, law) nor an inner loop")
+
+
+def actuator_record(items: Sequence[Any]) -> ActuatorRecord:
+    """The :class:`ActuatorRecord` of one ``(ActuatorParams, ArcParams, law)`` per scenario.
+
+    ``law`` is ``"arc"``, ``"backstepping"`` or ``"ideal"``; an optional 4th element overrides the
+    force cap. A ``HydraulicInnerLoop`` or ``IdealActuator`` object is accepted in place of a tuple.
+    """
+    if not items:
+        raise ParameterError("actuator_record: an empty batch")
+    return _stack(ActuatorRecord, [_actuator_fields(*_inner_item(it)) for it in items], {"law": np.int64})
+
+
+def _controller_fields(ctrl: Any) -> tuple:
+    """(gains (R,4,n), rules (R,4), membership low, high, shape, force limit) of one controller.
+
+    ``None`` or a ``PassiveController`` is the zero gain: exactly zero force, as the engine's.
+    """
+    from ..engine import PassiveController
+    from ..fuzzy import PDCController
+
+    if ctrl is None or isinstance(ctrl, PassiveController):
+        return np.zeros((1, 4, 14)), np.ones((1, 4)), 0.0, 1.0, SHAPE_COSINE, np.inf
+    if not isinstance(ctrl, PDCController):
+        raise ParameterError(f"controller_record: {type(ctrl).__name__} is not a PDC-form controller"
+                             " (drive it from Python with step_batch)")
+    gains = np.asarray(ctrl.gains, dtype=float)
+    if gains.shape[2] not in (14, 18):
+        raise ParameterError(f"controller {ctrl.name!r}: design state of {gains.shape[2]}, expected 14 or 18")
+    mem = ctrl.membership
+    low, high, shape = (mem.low_m, mem.high_m, SHAPE_COSINE if mem.shape == "cosine" else SHAPE_LINEAR) \
+        if mem is not None else (0.0, 1.0, SHAPE_COSINE)
+    if gains.shape[0] > 1 and mem is None:
+        raise ParameterError(f"controller {ctrl.name!r}: {gains.shape[0]} rules need a membership")
+    return gains, np.asarray(ctrl.rules, dtype=float).reshape(gains.shape[0], 4), low, high, shape, \
+        float(ctrl.force_limit_n)
+
+
+def controller_record(controllers: Sequence[Any]) -> ControllerRecord:
+    """The :class:`ControllerRecord` of one PDC-form controller (or ``None``: passive) per scenario.
+
+    Scenarios given the same object share a gain set.
+    """
+    if not controllers:
+        raise ParameterError("controller_record: an empty batch")
+    sets: list[tuple] = []
+    seen: dict[int, int] = {}
+    index = np.empty(len(controllers), dtype=np.int64)
+    for k, c in enumerate(controllers):
+        if id(c) not in seen:
+            seen[id(c)] = len(sets)
+            sets.append(_controller_fields(c))
+        index[k] = seen[id(c)]
+    n_rules = max(s[0].shape[0] for s in sets)
+    nd = max(s[0].shape[2] for s in sets)
+    G = len(sets)
+    gains = np.zeros((G, n_rules, 4, nd))
+    rules = np.zeros((G, n_rules, 4))
+    for g, s in enumerate(sets):
+        gains[g, :s[0].shape[0], :, :s[0].shape[2]] = s[0]
+        rules[g, :s[1].shape[0]] = s[1]
+    return ControllerRecord(
+        gains, rules, np.array([s[0].shape[0] for s in sets], dtype=np.int64),
+        np.array([s[0].shape[2] == 18 for s in sets], dtype=np.bool_),
+        np.array([s[2] for s in sets], dtype=float), np.array([s[3] for s in sets], dtype=float),
+        np.array([s[4] for s in sets], dtype=np.int64), np.array([s[5] for s in sets], dtype=float), index)
+
+
+def initial_state(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Plant (N,14) and inner-loop (N,20) states at rest: zero, theta_hat at its nominal value."""
+    s = np.zeros((n, N_INNER))
+    s[:, 12:16] = 1.0
+    return np.zeros((n, N_PLANT)), s
+
+
+def new_accumulators(n: int, sos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Empty streaming metric sums ``acc`` (N, N_ACC) and Wk filter states ``wk`` (N,5,S,2) for
+    ``n`` scenarios and the Wk filter ``sos`` (S,6)."""
+    return np.zeros((n, N_ACC)), np.zeros((n, 5, sos.shape[0], 2))
+
+
+def accumulator_view(acc: np.ndarray, wk: np.ndarray) -> Accumulators:
+    """Named views of the flat sums (no copy)."""
+    n = acc.shape[0]
+    return Accumulators(acc[:, A_COUNT], acc[:, A_SQ_C:A_PK_C].reshape(n, N_CS, 4),
+                        acc[:, A_PK_C:A_SQ_B].reshape(n, N_CS, 4), acc[:, A_SQ_B:A_PK_B], acc[:, A_PK_B:A_DYN],
+                        acc[:, A_DYN:A_OFF], acc[:, A_OFF:A_CONTACTS], acc[:, A_CONTACTS:A_ENERGY],
+                        acc[:, A_ENERGY:A_WK_SQ], acc[:, A_WK_SQ:A_WK_4], acc[:, A_WK_4:A_PREV_ON],
+                        acc[:, A_PREV_ON:N_ACC], wk)
+
+
+def signal_names(law: int) -> tuple[str, ...]:
+    """The signals engine.simulate records for an inner loop of ``law`` (corner ones, then body)."""
+    inner = _INNER_SIGNALS[int(law)]
+    return tuple(n for n in CORNER_SIGNALS if n not in ("spool", "force_filtered", "theta_hat") or n in inner) \
+        + BODY_SIGNALS
+
+
+# =========================================================================== per-scenario views
+# The kernels take one scenario's parameters as NamedTuples of scalars (and tuples of scalars),
+# extracted from the records once per scenario per call: numba passes them by value, while an
+# array pulled out of a record inside the hot loop is reference-counted at every use.
+
+class CarScenario(NamedTuple):
+    """One scenario's vehicle (:func:`car_scenario`): the fields of :class:`CarRecord` at ``b``."""
+
+    T: tuple  #: 4 rows of 3
+    inv_body_inertia: tuple  #: 3
+    inv_unsprung_mass: tuple  #: 4
+    k_s: tuple
+    c_s: tuple
+    k_t: tuple
+    rattle_limit: float
+    k_bumpstop: float
+    c_bumpstop: float
+    tyre_floor: tuple
+    static_tyre_load: tuple
+
+
+class ActuatorScenario(NamedTuple):
+    """One scenario's actuator and inner loop (:func:`actuator_scenario`), fields of :class:`ActuatorRecord`."""
+
+    law: int
+    q1: float
+    q2: float
+    theta: float
+    theta_nominal: float
+    theta_min: float
+    theta_max: float
+    r_min: float
+    r_max: float
+    kf: float
+    supply_pressure: float
+    piston_area: float
+    spool_limit: float
+    force_cap: float
+    filter_wc: float
+    c1: float
+    eta: float
+    eps1: float
+    force_ref: float
+    robust_gain_max: float
+    valve_tau: float
+
+
+class ControllerScenario(NamedTuple):
+    """One gain set's scalars (:func:`controller_scenario`); its gains and rules stay arrays."""
+
+    n_rules: int
+    road_in_state: bool
+    mem_low: float
+    mem_high: float
+    mem_shape: int
+    force_limit: float
+
+
+@_kernel
+def _row4(a, b):
+    return (a[b, 0], a[b, 1], a[b, 2], a[b, 3])
+
+
+@_kernel
+def car_scenario(car, b):
+    """The :class:`CarScenario` of scenario ``b`` of a :class:`CarRecord`."""
+    T = car.T
+    return CarScenario(((T[b, 0, 0], T[b, 0, 1], T[b, 0, 2]), (T[b, 1, 0], T[b, 1, 1], T[b, 1, 2]),
+                        (T[b, 2, 0], T[b, 2, 1], T[b, 2, 2]), (T[b, 3, 0], T[b, 3, 1], T[b, 3, 2])),
+                       (car.inv_body_inertia[b, 0], car.inv_body_inertia[b, 1], car.inv_body_inertia[b, 2]),
+                       _row4(car.inv_unsprung_mass, b), _row4(car.k_s, b), _row4(car.c_s, b), _row4(car.k_t, b),
+                       car.rattle_limit[b], car.k_bumpstop[b], car.c_bumpstop[b], _row4(car.tyre_floor, b),
+                       _row4(car.static_tyre_load, b))
+
+
+@_kernel
+def actuator_scenario(act, b):
+    """The :class:`ActuatorScenario` of scenario ``b`` of an :class:`ActuatorRecord`."""
+    return ActuatorScenario(act.law[b], act.q1[b], act.q2[b], act.theta[b], act.theta_nominal[b], act.theta_min[b],
+                            act.theta_max[b], act.r_min[b], act.r_max[b], act.kf[b], act.supply_pressure[b],
+                            act.piston_area[b], act.spool_limit[b], act.force_cap[b], act.filter_wc[b], act.c1[b],
+                            act.eta[b], act.eps1[b], act.force_ref[b], act.robust_gain_max[b], act.valve_tau[b])
+
+
+@_kernel
+def controller_scenario(ctrl, g):
+    """The :class:`ControllerScenario` of gain set ``g`` (a scenario's set is ``ctrl.index[b]``)."""
+    return ControllerScenario(ctrl.n_rules[g], ctrl.road_in_state[g], ctrl.mem_low[g], ctrl.mem_high[g],
+                              ctrl.mem_shape[g], ctrl.force_limit[g])
+
+
+# ======================================================================================= kernels
+# Hot-path rule: no array views and no tuples of arrays inside a step (numba reference-counts each
+# with an atomic operation, which cost more than the physics). Components exchange their corner
+# quantities through documented rows of one ``out`` (N_OUT,4) array, and derivatives go to a row
+# of a caller's 2-D array.
+
+@_kernel
+def _sign(v: float) -> float:
+    # np.sign: 0 at 0, nan at nan
+    if v > 0.0:
+        return 1.0
+    if v < 0.0:
+        return -1.0
+    return v * 0.0
+
+
+@_kernel
+def _clip(v: float, lo: float, hi: float) -> float:
+    # np.clip = minimum(maximum(v, lo), hi), nan passes
+    if v < lo:
+        v = lo
+    if v > hi:
+        v = hi
+    return v
+
+
+@_kernel
+def plant_rhs(x, y0, cp, dx, row, out):
+    """Car derivatives and corner outputs of one scenario (engine.CarBatch.forces, one row).
+
+    Parameters
+    ----------
+    x : (14,) plant state; y0 : (4,) road under each corner; cp : CarScenario.
+    dx : (M,14), row ``row`` written: the state derivative.
+    out : (N_OUT,4); reads the actual actuator force from row O_FORCE; writes rows O_DEFL,
+        O_DEFL_RATE, O_TYRE (dynamic tyre force, floored), O_BUMP, O_CORNER (force on the body,
+        up positive), O_YSDD (sprung corner accel), O_ZUDD, O_CONTACT (1.0 in bump-stop contact),
+        O_RELACC (y_s'' - y_u'').
+    """
+    T = cp.T
+    lim = cp.rattle_limit
+    kbs = cp.k_bumpstop
+    cbs = cp.c_bumpstop
+    q0 = 0.0
+    q1 = 0.0
+    q2 = 0.0
+    for i in range(4):
+        Ti = T[i]
+        ys = Ti[0] * x[0] + Ti[1] * x[1] + Ti[2] * x[2]
+        ysd = Ti[0] * x[7] + Ti[1] * x[8] + Ti[2] * x[9]
+        d = ys - x[3 + i]
+        dd = ysd - x[10 + i]
+        over = abs(d) - lim
+        fbs = 0.0
+        contact = over > 0.0
+        if contact:
+            fbs = -kbs * _sign(d) * over - cbs * dd
+        fc = -cp.k_s[i] * d - cp.c_s[i] * dd + out[O_FORCE, i] + fbs
+        ft = max(cp.k_t[i] * (y0[i] - x[3 + i]), cp.tyre_floor[i])
+        out[O_DEFL, i] = d
+        out[O_DEFL_RATE, i] = dd
+        out[O_TYRE, i] = ft
+        out[O_BUMP, i] = fbs
+        out[O_CORNER, i] = fc
+        out[O_CONTACT, i] = 1.0 if contact else 0.0
+        q0 += Ti[0] * fc
+        q1 += Ti[1] * fc
+        q2 += Ti[2] * fc
+    for k in range(7):
+        dx[row, k] = x[7 + k]
+    a0 = q0 * cp.inv_body_inertia[0]
+    a1 = q1 * cp.inv_body_inertia[1]
+    a2 = q2 * cp.inv_body_inertia[2]
+    dx[row, 7] = a0
+    dx[row, 8] = a1
+    dx[row, 9] = a2
+    for i in range(4):
+        Ti = T[i]
+        zudd = (out[O_TYRE, i] - out[O_CORNER, i]) * cp.inv_unsprung_mass[i]
+        dx[row, 10 + i] = zudd
+        ysdd = Ti[0] * a0 + Ti[1] * a1 + Ti[2] * a2
+        out[O_ZUDD, i] = zudd
+        out[O_YSDD, i] = ysdd
+        out[O_RELACC, i] = ysdd - zudd
+
+
+@_kernel
+def actuator_force(s, u_des, ap, out):
+    """Row O_FORCE of ``out``: the force the inner loop applies, clipped F_a (hydraulic) or the
+    clipped desired force ``u_des`` (ideal)."""
+    cap = ap.force_cap
+    if ap.law == LAW_IDEAL:
+        for i in range(4):
+            out[O_FORCE, i] = _clip(u_des[i], -cap, cap)
+    else:
+        for i in range(4):
+            out[O_FORCE, i] = _clip(s[i], -cap, cap)
+
+
+@_kernel
+def actuator_rhs(s, u_des, ap, ds, row, out):
+    """Inner-loop state derivative of one scenario (HydraulicInnerLoop.derivative and .signals).
+
+    Parameters
+    ----------
+    s : (20,) inner state; u_des : (4,) desired force (held); ap : ActuatorScenario.
+    ds : (M,20), row ``row`` written: the derivative (all zero for the ideal actuator, zero lag
+        entries without a lag).
+    out : (N_OUT,4); reads rows O_DEFL_RATE and O_RELACC (y_s - y_u rate and acceleration);
+        writes O_SPOOL (the spool position the flow uses: the lag state, or the command) and
+        O_THETA (theta_hat clipped to [theta_min, theta_max], ARC's recorded signal).
+    """
+    law = ap.law
+    if law == LAW_IDEAL:
+        for k in range(N_INNER):
+            ds[row, k] = 0.0
+        for i in range(4):
+            out[O_SPOOL, i] = 0.0
+            out[O_THETA, i] = 0.0
+        return
+    arc = law == LAW_ARC
+    q1 = ap.q1
+    q2 = ap.q2
+    thn = ap.theta_nominal
+    thm = ap.theta_min
+    thM = ap.theta_max
+    rmin = ap.r_min
+    rmax = ap.r_max
+    kf = ap.kf
+    ps = ap.supply_pressure
+    area = ap.piston_area
+    xmax = ap.spool_limit
+    cap = ap.force_cap
+    wc = ap.filter_wc
+    tau = ap.valve_tau
+    lag = tau > 0.0
+    for i in range(4):
+        fa = s[i]
+        fc = s[4 + i]
+        fcd = s[8 + i]
+        v = out[O_DEFL_RATE, i]
+        a = out[O_RELACC, i]
+        z = fa - fc
+        r = _clip(s[12 + i], rmin, rmax) if arc else 1.0
+        thh = r * thn
+        phi = (fcd - ap.c1 * z - kf * a) / thh  # desired -q1 v + q2 g
+        g = (phi + q1 * v) / q2
+        if arc:
+            # Lemma 3's gain on Z as the force loop sees it at theta_M, capped for the time step
+            k_s = thM * (thM - thm) ** 2 * phi ** 2 / (4 * ap.eps1 * thm)
+            g = g + -z * min(k_s, ap.robust_gain_max) / (thM * q2)
+        head = ps - _sign(g) * fa / area
+        xc = _clip(g / math.sqrt(max(head, 1e-3 * ps)), -xmax, xmax)
+        xs = s[16 + i] if lag else xc
+        head2 = max(ps - _sign(xs) * fa / area, 0.0)  # the valve cannot push past supply
+        fad = ap.theta * (-q1 * v + q2 * xs * math.sqrt(head2)) + kf * a
+        if (fa >= cap and fad > 0.0) or (fa <= -cap and fad < 0.0):  # relief valve
+            fad = 0.0
+        ds[row, i] = fad
+        ds[row, 4 + i] = fcd
+        ds[row, 8 + i] = wc * wc * (u_des[i] - fc) - _SQRT2 * wc * fcd
+        if arc:
+            fr = ap.force_ref
+            rate = ap.eta * (z / fr) * (thn * phi / fr)
+            if (r >= rmax and rate > 0.0) or (r <= rmin and rate < 0.0):  # projection
+                rate = 0.0
+            ds[row, 12 + i] = rate
+            out[O_THETA, i] = _clip(r * thn, thm, thM)
+        else:
+            ds[row, 12 + i] = 0.0
+            out[O_THETA, i] = thn
+        ds[row, 16 + i] = (xc - xs) / tau if lag else 0.0
+        out[O_SPOOL, i] = xs
+
+
+@_kernel
+def project(s, ap):
+    """After a step: theta_hat back into its bounds and F_a at the relief cap (RK4 stages overshoot)."""
+    if ap.law == LAW_IDEAL:
+        return
+    cap = ap.force_cap
+    for i in range(4):
+        s[12 + i] = _clip(s[12 + i], ap.r_min, ap.r_max)
+        s[i] = _clip(s[i], -cap, cap)
+
+
+@_kernel
+def _membership(h, low, high, shape):
+    sc = _clip((abs(h) - low) / (high - low), 0.0, 1.0)
+    if shape == SHAPE_LINEAR:
+        return 1.0 - sc
+    return 0.5 * (1.0 + math.cos(math.pi * sc))
+
+
+@_kernel
+def pdc_force(x, y0, cp, cs, gains, rules, u):
+    """Desired force ``u`` (4,): ``sat(sum_j h_j K_j x_d)`` (PDCController.__call__, one scenario).
+
+    ``cs`` is the gain set's :class:`ControllerScenario`, ``gains`` (R,4,ND) and ``rules`` (R,4)
+    its arrays. ``x_d = [x, y0]`` when the design includes the road. One rule is plain state
+    feedback (no memberships). The premise is each corner's deflection through ``cp.T``.
+    """
+    nr = cs.n_rules
+    for c in range(4):
+        u[c] = 0.0
+    m = (1.0, 1.0, 1.0, 1.0)  # memberships M1 per corner (unused with one rule)
+    if nr > 1:
+        T = cp.T
+        lo = cs.mem_low
+        hi = cs.mem_high
+        sh = cs.mem_shape
+        m = (_membership(T[0][0] * x[0] + T[0][1] * x[1] + T[0][2] * x[2] - x[3], lo, hi, sh),
+             _membership(T[1][0] * x[0] + T[1][1] * x[1] + T[1][2] * x[2] - x[4], lo, hi, sh),
+             _membership(T[2][0] * x[0] + T[2][1] * x[1] + T[2][2] * x[2] - x[5], lo, hi, sh),
+             _membership(T[3][0] * x[0] + T[3][1] * x[1] + T[3][2] * x[2] - x[6], lo, hi, sh))
+    for r in range(nr):
+        w = 1.0
+        if nr > 1:
+            for i in range(4):
+                lam = rules[r, i]
+                w *= lam * m[i] + (1.0 - lam) * (1.0 - m[i])
+        for c in range(4):
+            acc = 0.0
+            for k in range(N_PLANT):
+                acc += gains[r, c, k] * x[k]
+            if cs.road_in_state:
+                for k in range(4):
+                    acc += gains[r, c, N_PLANT + k] * y0[k]
+            if nr > 1:
+                u[c] += w * acc
+            else:
+                u[c] = acc
+    fmax = cs.force_limit
+    for c in range(4):
+        u[c] = _clip(u[c], -fmax, fmax)
+
+
+@_kernel
+def stage(x, s, u_des, y0, cp, ap, kx, ks, row, out):
+    """One right-hand-side evaluation of the closed loop (engine.simulate's ``rhs``): derivatives
+    to ``kx[row]`` (14) and ``ks[row]`` (20), corner quantities to ``out``."""
+    actuator_force(s, u_des, ap, out)
+    plant_rhs(x, y0, cp, kx, row, out)
+    actuator_rhs(s, u_des, ap, ks, row, out)
+
+
+@_kernel
+def rk4_step(x, s, u_des, y0, y0h, y01, dt, cp, ap, kx, ks, xt, st, out1, out, x_new, s_new, advance):
+    """One RK4 step of one scenario with ``u_des`` held (zero-order hold) over it.
+
+    ``y0, y0h, y01`` are the road at t, t + dt/2, t + dt. Scratch: ``kx`` (4,14), ``ks`` (4,20)
+    stage derivatives, ``xt``, ``st`` stage states, ``out`` (N_OUT,4). Writes the first stage's
+    outputs to ``out1`` and derivative to ``kx[0]`` (what the sample at t records) and, when
+    ``advance``, the state at t + dt, projected, to ``x_new``/``s_new`` (``x``, ``s`` are not
+    touched: the caller accepts the new state after checking it).
+    """
+    stage(x, s, u_des, y0, cp, ap, kx, ks, 0, out1)
+    if not advance:
+        return
+    # the inner states that move: none (ideal), 16, or 20 with the valve lag; the rest stay put
+    ns = 0 if ap.law == LAW_IDEAL else (N_INNER if ap.valve_tau > 0.0 else N_INNER - 4)
+    for k in range(N_INNER):
+        st[k] = s[k]
+        s_new[k] = s[k]
+    for j in range(1, 4):
+        h = dt if j == 3 else 0.5 * dt
+        for k in range(N_PLANT):
+            xt[k] = x[k] + h * kx[j - 1, k]
+        for k in range(ns):
+            st[k] = s[k] + h * ks[j - 1, k]
+        stage(xt, st, u_des, y01 if j == 3 else y0h, cp, ap, kx, ks, j, out)
+    w = dt / 6.0
+    for k in range(N_PLANT):
+        x_new[k] = x[k] + w * (kx[0, k] + 2 * kx[1, k] + 2 * kx[2, k] + kx[3, k])
+    for k in range(ns):
+        s_new[k] = s[k] + w * (ks[0, k] + 2 * ks[1, k] + 2 * ks[2, k] + ks[3, k])
+    project(s_new, ap)
+
+
+@_kernel
+def sample(x, s, u_des, y0, kx, out1, cp, samp_c, samp_b):
+    """The recorded quantities at a sample (engine._record) from the state, the first stage's
+    derivative ``kx[0]`` and outputs ``out1``: ``samp_c`` (13,4) CORNER_SIGNALS, ``samp_b`` (6,)."""
+    for i in range(4):
+        samp_c[C_BODY_ACCEL, i] = out1[O_YSDD, i]
+        samp_c[C_DEFL, i] = out1[O_DEFL, i]
+        samp_c[C_DEFL_RATE, i] = out1[O_DEFL_RATE, i]
+        samp_c[C_TYRE_DEFL, i] = x[3 + i] - y0[i]
+        samp_c[C_ROAD, i] = y0[i]
+        samp_c[C_FORCE, i] = out1[O_FORCE, i]
+        samp_c[C_FORCE_DES, i] = u_des[i]
+        samp_c[C_TYRE_LOAD, i] = cp.static_tyre_load[i] + out1[O_TYRE, i]
+        samp_c[C_BUMP, i] = out1[O_BUMP, i]
+        samp_c[C_WHEEL_ACCEL, i] = out1[O_ZUDD, i]
+        samp_c[C_SPOOL, i] = out1[O_SPOOL, i]
+        samp_c[C_FORCE_FILT, i] = s[4 + i]
+        samp_c[C_THETA, i] = out1[O_THETA, i]
+    for k in range(3):
+        samp_b[k] = kx[0, 7 + k]
+        samp_b[3 + k] = x[k]
+
+
+@_kernel
+def _finite4(v):
+    for i in range(4):
+        if not math.isfinite(v[i]):
+            return False
+    return True
+
+
+@_kernel
+def state_code(x, s, y, cp, ap):
+    """FAIL_OK, FAIL_NONFINITE or FAIL_BOUND for state ``x``, ``s`` with the road ``y`` under it."""
+    for k in range(N_PLANT):
+        if not math.isfinite(x[k]):
+            return FAIL_NONFINITE
+    for k in range(N_INNER):
+        if not math.isfinite(s[k]):
+            return FAIL_NONFINITE
+    if abs(x[1]) > MAX_ANGLE_RAD or abs(x[2]) > MAX_ANGLE_RAD:
+        return FAIL_BOUND
+    hydraulic = ap.law != LAW_IDEAL
+    fmax = MAX_FORCE_FACTOR * ap.force_cap
+    for i in range(4):
+        Ti = cp.T[i]
+        ys = Ti[0] * x[0] + Ti[1] * x[1] + Ti[2] * x[2]
+        if abs(ys - x[3 + i]) > MAX_STROKE_M or abs(x[3 + i] - y[i]) > MAX_STROKE_M:
+            return FAIL_BOUND
+        if hydraulic and abs(s[4 + i]) > fmax:
+            return FAIL_BOUND
+    return FAIL_OK
+
+
+# ======================================================================================= metrics
+@_kernel
+def _sos_step(sos, wk, b, ch, v):
+    # scipy.signal.sosfilt's direct form II transposed, one sample, states wk[b, ch]
+    y = v
+    for q in range(sos.shape[0]):
+        yq = sos[q, 0] * y + wk[b, ch, q, 0]
+        wk[b, ch, q, 0] = sos[q, 1] * y - sos[q, 4] * yq + wk[b, ch, q, 1]
+        wk[b, ch, q, 1] = sos[q, 2] * y - sos[q, 5] * yq
+        y = yq
+    return y
+
+
+@_kernel
+def accumulate(acc, wk, b, samp_c, samp_b, limit, static, sos):
+    """Add one sample of scenario ``b`` to the streaming metrics: the one definition of them.
+
+    ``acc`` (N, N_ACC) and ``wk`` (N,5,S,2) from :func:`new_accumulators`; ``samp_c`` (13,4) /
+    ``samp_b`` (6,) in CORNER_SIGNALS / BODY_SIGNALS order (the energy uses the deflection_rate
+    row as v_rel); ``limit`` the rattle limit; ``static`` (4,) static tyre loads; ``sos`` the Wk
+    filter (metrics.wk_sos).
+    """
+    first = acc[b, A_COUNT] == 0.0
+    for c in range(N_CS):
+        for i in range(4):
+            v = samp_c[c, i]
+            q = c * 4 + i
+            acc[b, A_SQ_C + q] += v * v
+            acc[b, A_PK_C + q] = max(acc[b, A_PK_C + q], abs(v))
+    for c in range(N_BS):
+        v = samp_b[c]
+        acc[b, A_SQ_B + c] += v * v
+        acc[b, A_PK_B + c] = max(acc[b, A_PK_B + c], abs(v))
+    for i in range(4):
+        load = samp_c[C_TYRE_LOAD, i]
+        dyn = load - static[i]
+        acc[b, A_DYN + i] += dyn * dyn
+        if load <= 0.0:
+            acc[b, A_OFF + i] += 1.0
+        on = abs(samp_c[C_DEFL, i]) > limit
+        if on and (first or acc[b, A_PREV_ON + i] == 0.0):  # a contact is a rising edge (or on at t = 0)
+            acc[b, A_CONTACTS + i] += 1.0
+        acc[b, A_PREV_ON + i] = 1.0 if on else 0.0
+        acc[b, A_ENERGY + i] += abs(samp_c[C_FORCE, i] * samp_c[C_DEFL_RATE, i])
+        aw = _sos_step(sos, wk, b, i, samp_c[C_BODY_ACCEL, i])
+        acc[b, A_WK_SQ + i] += aw * aw
+        acc[b, A_WK_4 + i] += aw ** 4
+    aw = _sos_step(sos, wk, b, 4, samp_b[0])
+    acc[b, A_WK_SQ + 4] += aw * aw
+    acc[b, A_WK_4 + 4] += aw ** 4
+    acc[b, A_COUNT] += 1.0
+
+
+@_kernel
+def _record_sample(rec_c, rec_b, row, b, channels, samp_c, samp_b):
+    for q in range(channels.shape[0]):
+        for i in range(4):
+            rec_c[row, b, q, i] = samp_c[channels[q], i]
+    for k in range(N_BS):
+        rec_b[row, b, k] = samp_b[k]
+
+
+@_kernel
+def _one_step(xb, sb, u_des, y0, y0h, y01, k, total, dt, cp, ap, b, kx, ks, xt, st, out1, out, x_new, s_new,
+              samp_c, samp_b, record, rec_c, rec_b, rec_start, channels, do_metrics, acc, wk, sos, fail_step,
+              fail_code):
+    """Sample k of scenario b and the step to k + 1, shared by both drivers. False: it failed."""
+    if not (_finite4(y0) and _finite4(u_des)):
+        fail_step[b] = k
+        fail_code[b] = FAIL_NONFINITE
+        return False
+    advance = k < total - 1  # the last sample is recorded, not integrated past
+    rk4_step(xb, sb, u_des, y0, y0h, y01, dt, cp, ap, kx, ks, xt, st, out1, out, x_new, s_new, advance)
+    if record or do_metrics:
+        sample(xb, sb, u_des, y0, kx, out1, cp, samp_c, samp_b)
+        if record:
+            _record_sample(rec_c, rec_b, k - rec_start, b, channels, samp_c, samp_b)
+        if do_metrics:
+            accumulate(acc, wk, b, samp_c, samp_b, cp.rattle_limit, cp.static_tyre_load, sos)
+    if advance:
+        code = state_code(x_new, s_new, y01, cp, ap)
+        if code != FAIL_OK:  # frozen at the last good state
+            fail_step[b] = k + 1
+            fail_code[b] = code
+            return False
+        for q in range(N_PLANT):
+            xb[q] = x_new[q]
+        for q in range(N_INNER):
+            sb[q] = s_new[q]
+    return True
+
+
+@_jit
+def step_batch(x, s, u_des, y, k, total, dt, car, act, record, rec_c, rec_b, rec_start, channels,
+               do_metrics, acc, wk, sos, fail_step, fail_code):
+    """Sample ``k`` and one RK4 step of every live scenario, for desired forces from Python.
+
+    Parameters
+    ----------
+    x : (N,14), s : (N,20) states at sample ``k``, advanced in place to ``k + 1`` (a scenario that
+        fails keeps its last good state).
+    u_des : (N,4) desired forces of the outer controller, held over the step.
+    y : (3,N,4) road at t, t + dt/2, t + dt.
+    k, total : sample index and number of samples (the last, ``total - 1``, is not integrated past).
+    dt : step (s). car, act : CarRecord, ActuatorRecord.
+    record : write the sample to ``rec_c[k - rec_start, :, q] = sample[channels[q]]`` (R,N,K,4)
+        and ``rec_b[k - rec_start]`` (R,N,6).
+    do_metrics : add the sample to ``acc``, ``wk`` (:func:`new_accumulators`; Wk filter ``sos``).
+    fail_step, fail_code : (N,) int, -1 / 0 while the scenario is healthy; a failed scenario is
+        skipped (no integration, recording or metrics).
+    """
+    # Serial on purpose: a parallel region per step costs more than the step (tens of microseconds
+    # to wake the threads, milliseconds on a busy machine); the Python controller dominates anyway.
+    _stepped(x, s, u_des, y, k, total, dt, car, act, record, rec_c, rec_b, rec_start, channels, do_metrics, acc, wk,
+             sos, fail_step, fail_code, np.empty((4, N_PLANT)), np.empty((4, N_INNER)), np.empty(N_PLANT),
+             np.empty(N_INNER), np.empty((N_OUT, 4)), np.empty((N_OUT, 4)), np.empty(N_PLANT), np.empty(N_INNER),
+             np.empty((N_CS, 4)), np.empty(N_BS))
+
+
+@_kernel
+def _stepped(x, s, u_des, y, k, total, dt, car, act, record, rec_c, rec_b, rec_start, channels, do_metrics, acc, wk,
+             sos, fail_step, fail_code, kx, ks, xt, st, out1, out, x_new, s_new, samp_c, samp_b):
+    # step_batch's loop over scenarios, without reference counting (see _kernel)
+    for b in range(x.shape[0]):
+        if fail_step[b] >= 0:
+            continue
+        _one_step(x[b], s[b], u_des[b], y[0, b], y[1, b], y[2, b], k, total, dt, car_scenario(car, b),
+                  actuator_scenario(act, b), b, kx, ks, xt, st, out1, out, x_new, s_new, samp_c, samp_b, record,
+                  rec_c, rec_b, rec_start, channels, do_metrics, acc, wk, sos, fail_step, fail_code)
+
+
+@_kernel
+def _fused_block(xb, sb, k0, nsteps, total, dt, disp, b, cp, ap, cs, gains, rules, u, y0, y0h, y01, kx, ks, xt, st,
+                 out1, out, x_new, s_new, samp_c, samp_b, record, rec_c, rec_b, rec_start, channels, do_metrics, acc,
+                 wk, sos, fail_step, fail_code):
+    # run_fused's per-scenario loop, without reference counting (see _kernel)
+    for j in range(nsteps):
+        k = k0 + j
+        for i in range(4):  # copies, not views of disp
+            y0[i] = disp[j, 0, b, i]
+            y0h[i] = disp[j, 1, b, i]
+            y01[i] = disp[j, 2, b, i]
+        pdc_force(xb, y0, cp, cs, gains, rules, u)
+        ok = _one_step(xb, sb, u, y0, y0h, y01, k, total, dt, cp, ap, b, kx, ks, xt, st, out1, out, x_new, s_new,
+                       samp_c, samp_b, record, rec_c, rec_b, rec_start, channels, do_metrics, acc, wk, sos,
+                       fail_step, fail_code)
+        if not ok or k == total - 1:
+            return
+
+
+@nb.njit(cache=True, error_model="numpy", parallel=True)
+def run_fused(x, s, k0, nsteps, total, dt, disp, car, act, ctrl, record, rec_c, rec_b, rec_start, channels,
+              do_metrics, acc, wk, sos, fail_step, fail_code):
+    """Samples ``k0 .. k0 + nsteps - 1`` of every scenario with the PDC controller inside the loop.
+
+    As :func:`step_batch` with the outer controller :func:`pdc_force` (``ctrl``, a
+    ControllerRecord) evaluated at each sample, and ``disp`` (nsteps,3,N,4) the road at t,
+    t + dt/2, t + dt of each step. Parallel over scenarios, one parallel region per call.
+    """
+    n = x.shape[0]
+    for b in nb.prange(n):
+        if fail_step[b] >= 0:
+            continue
+        xb = x[b].copy()
+        sb = s[b].copy()
+        g = ctrl.index[b]
+        _fused_block(xb, sb, k0, nsteps, total, dt, disp, b, car_scenario(car, b), actuator_scenario(act, b),
+                     controller_scenario(ctrl, g), ctrl.gains[g].copy(), ctrl.rules[g].copy(), np.empty(4),
+                     np.empty(4), np.empty(4), np.empty(4), np.empty((4, N_PLANT)), np.empty((4, N_INNER)),
+                     np.empty(N_PLANT), np.empty(N_INNER), np.empty((N_OUT, 4)), np.empty((N_OUT, 4)),
+                     np.empty(N_PLANT), np.empty(N_INNER), np.empty((N_CS, 4)), np.empty(N_BS), record, rec_c, rec_b,
+                     rec_start, channels, do_metrics, acc, wk, sos, fail_step, fail_code)
+        x[b] = xb
+        s[b] = sb
+
+
+@nb.njit(cache=True, error_model="numpy", parallel=True)
+def accumulate_signals(corner, body, limit, static, sos, acc, wk):
+    """Run :func:`accumulate` over recorded samples: ``corner`` (T,N,13,4), ``body`` (T,N,6);
+    ``limit`` (N,), ``static`` (N,4)."""
+    n = corner.shape[1]
+    for b in nb.prange(n):
+        for t in range(corner.shape[0]):
+            accumulate(acc, wk, b, corner[t, b], body[t, b], limit[b], static[b], sos)
+
+
+# ==================================================================================== batch wrappers
+@_jit
+def plant_rhs_batch(x, u, y0, car):
+    """:func:`plant_rhs` of every scenario for actual forces ``u`` (N,4): dx (N,14), out (N,N_OUT,4)."""
+    n = x.shape[0]
+    dx = np.zeros((n, N_PLANT))
+    out = np.zeros((n, N_OUT, 4))
+    for b in range(n):
+        for i in range(4):
+            out[b, O_FORCE, i] = u[b, i]
+        plant_rhs(x[b], y0[b], car_scenario(car, b), dx, b, out[b])
+    return dx, out
+
+
+@_jit
+def actuator_force_batch(s, u_des, act):
+    """:func:`actuator_force` of every scenario (N,4)."""
+    n = s.shape[0]
+    out = np.zeros((n, N_OUT, 4))
+    for b in range(n):
+        actuator_force(s[b], u_des[b], actuator_scenario(act, b), out[b])
+    return out[:, O_FORCE].copy()
+
+
+@_jit
+def actuator_rhs_batch(s, u_des, rel_vel, rel_acc, act):
+    """:func:`actuator_rhs` of every scenario: ds (N,20), spool (N,4), theta_hat (N,4)."""
+    n = s.shape[0]
+    ds = np.zeros((n, N_INNER))
+    out = np.zeros((n, N_OUT, 4))
+    for b in range(n):
+        for i in range(4):
+            out[b, O_DEFL_RATE, i] = rel_vel[b, i]
+            out[b, O_RELACC, i] = rel_acc[b, i]
+        actuator_rhs(s[b], u_des[b], actuator_scenario(act, b), ds, b, out[b])
+    return ds, out[:, O_SPOOL].copy(), out[:, O_THETA].copy()
+
+
+@_jit
+def project_batch(s, act):
+    """:func:`project` of every scenario, in place."""
+    for b in range(s.shape[0]):
+        project(s[b], actuator_scenario(act, b))
+
+
+@_jit
+def pdc_force_batch(x, y0, car, ctrl):
+    """:func:`pdc_force` of every scenario (N,4)."""
+    u = np.empty((x.shape[0], 4))
+    for b in range(x.shape[0]):
+        g = ctrl.index[b]
+        pdc_force(x[b], y0[b], car_scenario(car, b), controller_scenario(ctrl, g), ctrl.gains[g], ctrl.rules[g],
+                  u[b])
+    return u
+
+
+# ================================================================================== metric dicts
+def metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, static_tyre_load: np.ndarray,
+                 present: Sequence[Sequence[str]]) -> list[dict[str, Any]]:
+    """The accumulators ``acc_flat`` (N, N_ACC) as ``metrics.metrics`` names them, one dict per scenario.
+
+    ``present[b]`` lists the recorded signals of scenario ``b`` (e.g. :func:`signal_names` of its
+    law): each gets ``rms_<name>[_<C>]`` and ``peak_<name>[_<C>]``, then come the derived
+    metrics. RMS is over every sample accumulated (t = 0 included), as in metrics.metrics.
+    Duplicates kept for compatibility: ``force_rms_<C>`` = ``rms_force_<C>``, ``force_peak_<C>`` =
+    ``peak_force_<C>``.
+    """
+    acc = accumulator_view(acc_flat, np.empty((acc_flat.shape[0], 5, 0, 2)))
+    out = []
+    for b in range(acc.count.shape[0]):
+        cnt = int(acc.count[b])
+        have = set(present[b])
+        m: dict[str, Any] = {}
+        for name in _RECORD_ORDER:
+            if name not in have:
+                continue
+            if name in CORNER_SIGNALS:
+                q = CORNER_SIGNALS.index(name)
+                for i, c in enumerate(CORNERS):
+                    m[f"rms_{name}_{c}"] = float(np.sqrt(acc.sq_corner[b, q, i] / cnt))
+                    m[f"peak_{name}_{c}"] = float(acc.peak_corner[b, q, i])
+            else:
+                q = BODY_SIGNALS.index(name)
+                m[f"rms_{name}"] = float(np.sqrt(acc.sq_body[b, q] / cnt))
+                m[f"peak_{name}"] = float(acc.peak_body[b, q])
+        limit = float(rattle_limit[b])
+        energy = acc.energy[b] * dt
+        for i, c in enumerate(CORNERS):
+            m[f"wk_rms_body_accel_{c}"] = float(np.sqrt(acc.wk_sq[b, i] / cnt))
+            m[f"vdv_body_accel_{c}"] = float((acc.wk_4[b, i] * dt) ** 0.25)
+            m[f"peak_deflection_ratio_{c}"] = float(acc.peak_corner[b, C_DEFL, i] / limit)
+            m[f"bumpstop_contacts_{c}"] = int(acc.contacts[b, i])
+            m[f"dynamic_tyre_load_ratio_{c}"] = float(np.sqrt(acc.dyn_tyre_sq[b, i] / cnt) / static_tyre_load[b, i])
+            m[f"time_tyre_off_s_{c}"] = float(acc.off_ground[b, i] * dt)
+            m[f"force_rms_{c}"] = float(np.sqrt(acc.sq_corner[b, C_FORCE, i] / cnt))
+            m[f"force_peak_{c}"] = float(acc.peak_corner[b, C_FORCE, i])
+            m[f"actuator_energy_j_{c}"] = float(energy[i])
+        m["wk_rms_heave_accel"] = float(np.sqrt(acc.wk_sq[b, 4] / cnt))
+        m["vdv_heave_accel"] = float((acc.wk_4[b, 4] * dt) ** 0.25)
+        m["rattle_limit_m"] = limit
+        m["bumpstop_contacts_total"] = int(acc.contacts[b].sum())
+        m["actuator_energy_j_total"] = float(energy.sum())
+        out.append(m)
+    return out
+
+
+def metrics_from_signals(signals: Mapping[str, np.ndarray], dt: float, rattle_limit: np.ndarray,
+                         static_tyre_load: np.ndarray, sos: np.ndarray | None = None) -> list[dict[str, Any]]:
+    """Metrics of recorded signals (engine naming, (T,N,4) or (T,N)), by the streaming accumulator.
+
+    ``body_accel``, ``deflection``, ``force``, ``tyre_load`` and ``heave_accel`` are required;
+    without ``deflection_rate`` the energy uses the deflection's numerical gradient (as
+    metrics.metrics does). A signal this module does not know is refused (ValueError), so no
+    metric is silently dropped.
+    """
+    unknown = sorted(set(signals) - set(CORNER_SIGNALS) - set(BODY_SIGNALS))
+    if unknown:
+        raise ValueError(f"metrics_from_signals: unknown signal(s) {', '.join(unknown)}")
+    if sos is None:
+        from ..metrics import wk_sos
+
+        sos = wk_sos(dt)
+    defl = np.asarray(signals["deflection"], dtype=float)
+    t_len, n = defl.shape[:2]
+    corner = np.zeros((t_len, n, N_CS, 4))
+    body = np.zeros((t_len, n, N_BS))
+    for name, v in signals.items():
+        if name in CORNER_SIGNALS:
+            corner[:, :, CORNER_SIGNALS.index(name)] = v
+        else:
+            body[:, :, BODY_SIGNALS.index(name)] = v
+    if "deflection_rate" not in signals:  # the energy's v_rel, as metrics.metrics computes it
+        corner[:, :, C_DEFL_RATE] = np.gradient(defl, dt, axis=0)
+    acc, wk = new_accumulators(n, sos)
+    limit = np.ascontiguousarray(rattle_limit, dtype=float).reshape(n)
+    static = np.ascontiguousarray(static_tyre_load, dtype=float).reshape(n, 4)
+    accumulate_signals(corner, body, limit, static, np.ascontiguousarray(sos, dtype=float), acc, wk)
+    return metric_dicts(acc, dt, limit, static, [list(signals)] * n)
+
+
+def metrics_of_results(res: Any) -> list[dict[str, Any]]:
+    """:func:`metrics_from_signals` of a :class:`~suspension.results.Results` (its meta's limits)."""
+    dt = float(res.time_s[1] - res.time_s[0])
+    return metrics_from_signals(res.signals, dt, np.asarray(res.meta["rattle_limit_m"], dtype=float),
+                                np.asarray(res.meta["static_tyre_load_n"], dtype=float))

@@ -1,0 +1,174 @@
+"""Python drivers of the kernels: what ``engine.simulate`` and ``fastpath.simulate_fast`` become.
+
+:func:`simulate_stepped` runs any Python outer controller (one :func:`~.kernels.step_batch` per
+step) and :func:`simulate_fused` a PDC-form controller inside :func:`~.kernels.run_fused`, a block
+of steps per compiled call. Both take one vehicle, road, controller and inner loop per scenario
+(or one for all), so a batch may mix them; both return per-scenario ``fail_step``/``fail_code``.
+They do no validation beyond shapes (issue 9's shared batch validation goes in front of them).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..params import ParameterError, VehicleParams
+from ..road import Road
+from . import kernels as K
+
+__all__ = ["Batch", "make_batch", "road_block", "simulate_stepped", "simulate_fused"]
+
+
+class Batch:
+    """The records of a batch and the per-scenario lists they came from."""
+
+    def __init__(self, vehicles: list[VehicleParams], roads: list[Road], inners: list[Any],
+                 controllers: list[Any] | None) -> None:
+        self.vehicles, self.roads, self.inners, self.controllers = vehicles, roads, inners, controllers
+        self.n = len(vehicles)
+        self.car = K.car_record(vehicles)
+        self.act = K.actuator_record(inners)
+        self.ctrl = K.controller_record(controllers) if controllers is not None else None
+        self.wheelbase = np.array([v.a_m + v.b_m for v in vehicles])
+
+
+def _per_scenario(name: str, value: Any, kind: type | tuple[type, ...] | None, n: int | None) -> list[Any]:
+    items = [value] if (kind is not None and isinstance(value, kind)) or not isinstance(value, (list, tuple)) \
+        else list(value)
+    if n is not None and len(items) not in (1, n):
+        raise ParameterError(f"{name}: {len(items)} given for a batch of {n}; give 1 or {n}")
+    return items
+
+
+def make_batch(vehicle: Any, road: Any, inner: Any, controller: Any = None, *, fused: bool = False) -> Batch:
+    """One vehicle / road / inner loop (/ PDC controller when ``fused``) per scenario, or one for all."""
+    vehicles = _per_scenario("vehicle", vehicle, VehicleParams, None)
+    roads = _per_scenario("road", road, Road, None)
+    # an inner loop is an engine object or an (ActuatorParams, ArcParams, law[, cap]) tuple
+    spec = isinstance(inner, tuple) and len(inner) in (3, 4) and isinstance(inner[2], str)
+    inners = [inner] if spec or not isinstance(inner, list | tuple) else list(inner)
+    ctrls = _per_scenario("controller", controller, None, None) if fused else None
+    n = max(len(vehicles), len(roads), len(inners), len(ctrls or [None]))
+    for name, seq in (("vehicle", vehicles), ("road", roads), ("inner", inners), ("controller", ctrls or [None])):
+        if len(seq) not in (1, n):
+            raise ParameterError(f"{name}: {len(seq)} given for a batch of {n}; give 1 or {n}")
+    ext = lambda seq: seq * n if len(seq) == 1 else seq  # noqa: E731
+    return Batch(ext(vehicles), ext(roads), ext(inners), ext(ctrls) if fused else None)
+
+
+def road_block(batch: Batch, t: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Road displacement and velocity (len(t),3,N,4) at t, t + dt/2, t + dt; one evaluation per
+    distinct (road, wheelbase)."""
+    grid = np.concatenate([t[:, None], t[:, None] + 0.5 * dt, t[:, None] + dt], axis=1).ravel()
+    disp = np.empty((grid.size, batch.n, 4))
+    vel = np.empty((grid.size, batch.n, 4))
+    done: dict[tuple[int, float], tuple[np.ndarray, np.ndarray]] = {}
+    for b, (road, wb) in enumerate(zip(batch.roads, batch.wheelbase, strict=True)):
+        key = (id(road), float(wb))
+        if key not in done:
+            done[key] = road.corner_inputs(grid, float(wb))
+        disp[:, b], vel[:, b] = done[key]
+    return disp.reshape(t.size, 3, batch.n, 4), vel.reshape(t.size, 3, batch.n, 4)
+
+
+def _buffers(batch: Batch, total: int, record: bool, channels: np.ndarray):
+    if record:
+        return np.full((total, batch.n, channels.size, 4), np.nan), np.full((total, batch.n, K.N_BS), np.nan)
+    return np.empty((1, 1, channels.size, 4)), np.empty((1, 1, K.N_BS))
+
+
+def _finish(batch: Batch, time: np.ndarray, dt: float, rec_c, rec_b, channels, record, acc, do_metrics,
+            x, s, fail_step, fail_code, labels, meta) -> dict[str, Any]:
+    from ..results import SIGNAL_UNITS, Results
+
+    out: dict[str, Any] = {"x": x, "s": s, "fail_step": fail_step, "fail_code": fail_code}
+    if do_metrics:
+        out["metrics"] = K.metric_dicts(acc, dt, batch.car.rattle_limit, batch.car.static_tyre_load,
+                                        [K.signal_names(law) for law in batch.act.law])
+    if record:
+        laws = set(batch.act.law.tolist())
+        wanted = set().union(*(K.signal_names(law) for law in laws))  # as engine.simulate records
+        sig = {K.CORNER_SIGNALS[c]: rec_c[:, :, q].copy() for q, c in enumerate(channels)
+               if K.CORNER_SIGNALS[c] in wanted}
+        sig.update({name: rec_b[:, :, q].copy() for q, name in enumerate(K.BODY_SIGNALS)})
+        labels = list(labels) if labels is not None else [f"scenario{i}" for i in range(batch.n)]
+        out["results"] = Results(time, sig, {k: SIGNAL_UNITS[k] for k in sig}, labels, meta={
+            **meta, "dt_s": dt, "rattle_limit_m": batch.car.rattle_limit.tolist(),
+            "static_tyre_load_n": batch.car.static_tyre_load.tolist(),
+            "fail_step": fail_step.tolist(), "fail_code": fail_code.tolist()})
+    return out
+
+
+def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, duration_s: float = 3.0,
+                     dt_s: float = 1e-3, block_steps: int = 500, record: bool = True, metrics: bool = False,
+                     labels: Sequence[str] | None = None) -> dict[str, Any]:
+    """A Python outer controller (``engine.OuterController``) on the kernels, one step per call.
+
+    Returns ``x``, ``s``, ``fail_step``, ``fail_code``, and ``results`` (when ``record``, signals
+    as engine.simulate names them) and ``metrics`` (streamed, when ``metrics``).
+    """
+    from ..engine import CarBatch, Observation
+    from ..metrics import wk_sos
+
+    batch = make_batch(vehicle, road, inner)
+    n_steps = int(round(duration_s / dt_s))
+    total = n_steps + 1
+    carb = CarBatch(batch.vehicles)  # what a Python controller is handed (it reads car.T)
+    x, s = K.initial_state(batch.n)
+    channels = np.arange(K.N_CS, dtype=np.int64)
+    rec_c, rec_b = _buffers(batch, total, record, channels)
+    sos = wk_sos(dt_s)
+    acc, wk = K.new_accumulators(batch.n if metrics else 1, sos)
+    fail_step = np.full(batch.n, -1, dtype=np.int64)
+    fail_code = np.zeros(batch.n, dtype=np.int64)
+    time = dt_s * np.arange(total)
+    u_prev = np.zeros((batch.n, 4))
+    for b0 in range(0, total, block_steps):
+        b1 = min(b0 + block_steps, total)
+        disp, vel = road_block(batch, time[b0:b1], dt_s)
+        for j, k in enumerate(range(b0, b1)):
+            force_now = K.actuator_force_batch(s, u_prev, batch.act)
+            obs = Observation(float(time[k]), x, disp[j, 0], vel[j, 0], force_now)
+            u_des = np.ascontiguousarray(controller(obs, carb), dtype=float)
+            K.step_batch(x, s, u_des, np.ascontiguousarray(disp[j]), k, total, dt_s, batch.car, batch.act,
+                         record, rec_c, rec_b, 0, channels, metrics, acc, wk, sos, fail_step, fail_code)
+            u_prev = u_des
+    meta = {"controller": getattr(controller, "name", type(controller).__name__), "engine": "kernels-stepped"}
+    return _finish(batch, time, dt_s, rec_c, rec_b, channels, record, acc, metrics, x, s, fail_step, fail_code,
+                   labels, meta)
+
+
+def simulate_fused(vehicle: Any, road: Any, controller: Any, inner: Any, *, duration_s: float = 3.0,
+                   dt_s: float = 1e-3, block_steps: int = 500, record: bool = True, metrics: bool | None = None,
+                   channels: Sequence[str] | None = None, labels: Sequence[str] | None = None) -> dict[str, Any]:
+    """PDC-form controllers (PDC, H-inf, LQR, ``None`` = passive; one per scenario or one for all)
+    inside :func:`~.kernels.run_fused`, ``block_steps`` samples per compiled call.
+
+    ``metrics`` defaults to ``not record`` (streaming); ``channels`` picks the recorded corner
+    signals (default all). Returns as :func:`simulate_stepped`.
+    """
+    from ..metrics import wk_sos
+
+    batch = make_batch(vehicle, road, inner, controller, fused=True)
+    metrics = (not record) if metrics is None else metrics
+    n_steps = int(round(duration_s / dt_s))
+    total = n_steps + 1
+    x, s = K.initial_state(batch.n)
+    names = K.CORNER_SIGNALS if channels is None else tuple(channels)
+    ch = np.array([K.CORNER_SIGNALS.index(c) for c in names], dtype=np.int64)
+    rec_c, rec_b = _buffers(batch, total, record, ch)
+    sos = wk_sos(dt_s)
+    acc, wk = K.new_accumulators(batch.n if metrics else 1, sos)
+    fail_step = np.full(batch.n, -1, dtype=np.int64)
+    fail_code = np.zeros(batch.n, dtype=np.int64)
+    time = dt_s * np.arange(total)
+    for b0 in range(0, total, block_steps):
+        b1 = min(b0 + block_steps, total)
+        disp, _ = road_block(batch, time[b0:b1], dt_s)
+        K.run_fused(x, s, b0, b1 - b0, total, dt_s, disp, batch.car, batch.act, batch.ctrl, record, rec_c, rec_b,
+                    0, ch, metrics, acc, wk, sos, fail_step, fail_code)
+    meta = {"controller": [getattr(c, "name", "passive") for c in batch.controllers], "engine": "kernels-fused"}
+    return _finish(batch, time, dt_s, rec_c, rec_b, ch, record, acc, metrics, x, s, fail_step, fail_code, labels,
+                   meta)
