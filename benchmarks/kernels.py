@@ -34,7 +34,7 @@ def main() -> None:
     from suspension import Config, VehicleParams, preset
     from suspension.actuator import HydraulicInnerLoop
     from suspension.engine import simulate
-    from suspension.fastpath import simulate_fast
+    from suspension.fastpath import RECORDED, simulate_fast
     from suspension.fuzzy import RULES, Membership, PDCController
     from suspension.simulation.run import simulate_fused, simulate_stepped
     from suspension.statefbk import lqr_gain
@@ -46,6 +46,7 @@ def main() -> None:
     inner = HydraulicInnerLoop(cfg.actuator, cfg.arc, "arc")
     road = preset("malevolent")
     n, sim = args.n, args.sim_s
+    FAST_CORNER = [c for c in RECORDED if c not in ("heave_accel", "pitch_accel", "roll_accel")]  # noqa: N806
     vehicles = [VehicleParams(sprung_mass_kg=1200.0 + 300.0 * i / max(n - 1, 1)) for i in range(n)]
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, numba threads {numba.get_num_threads()},"
           f" load {os.getloadavg()[0]:.1f}; N = {n}, {sim:g} s at 1 ms")
@@ -64,8 +65,9 @@ def main() -> None:
                                                                       record=False)),
         ("run_fused, streaming", lambda d: simulate_fused(vehicles, road, ctrl, inner, duration_s=d, record=False)),
         ("fastpath.simulate_fast, recording", lambda d: simulate_fast(vehicles, road, ctrl, inner, duration_s=d)),
-        ("run_fused, recording (all 19 signals)",
-         lambda d: simulate_fused(vehicles, road, ctrl, inner, duration_s=d)),
+        ("run_fused, recording fastpath's 10 signals",
+         lambda d: simulate_fused(vehicles, road, ctrl, inner, duration_s=d, channels=FAST_CORNER)),
+        ("run_fused, recording all 19 signals", lambda d: simulate_fused(vehicles, road, ctrl, inner, duration_s=d)),
         ("engine.simulate (numpy, PDC in Python)", lambda d: simulate(vehicles, road, ctrl, inner, duration_s=d)),
         ("step_batch (PDC in Python)", lambda d: simulate_stepped(vehicles, road, ctrl, inner, duration_s=d)),
     ]

@@ -248,6 +248,15 @@ def test_accumulators_equal_metrics_on_recorded_runs():
             seen_contacts |= want["bumpstop_contacts_total"] > 0
             seen_off |= want["time_tyre_off_s_FR"] > 0
     assert seen_contacts and seen_off
+    # without deflection_rate (a fastpath recording) the energy uses the gradient, as metrics.metrics
+    from suspension.results import Results
+
+    res = runs[0]
+    sig = {k: v for k, v in res.signals.items() if k != "deflection_rate"}
+    cut = Results(res.time_s, sig, {k: res.units[k] for k in sig}, res.labels, res.meta)
+    want, got = metrics(cut, 1), K.metrics_of_results(cut)[1]
+    assert want["actuator_energy_j_total"] > 0 and "rms_deflection_rate_FR" not in got
+    assert got == pytest.approx(want, rel=1e-12, abs=1e-15)
 
 
 # =================================================================================== end to end

@@ -120,6 +120,10 @@ _jit = nb.njit(cache=True, error_model="numpy")
 # it, every array argument of every call costs an atomic increment and decrement, which took more
 # time than the physics. Their callers (drivers, batch wrappers) own all arrays.
 _kernel = nb.njit(cache=True, error_model="numpy", _nrt=False)
+# The three models and the stage that composes them are also inlined (numba IR level) into
+# rk4_step, their one hot caller: as calls they pass ~100 scalars (arrays are exploded structs) each,
+# four times per step.
+_leaf = nb.njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 
 
 # ======================================================================================= records
@@ -183,7 +187,7 @@ class Accumulators(NamedTuple):
     """Named views of the streaming metric sums (:func:`accumulator_view`); see :func:`metric_dicts`.
 
     The kernels keep the sums in one flat array ``acc`` (N, N_ACC) (a tuple of arrays would be
-    reference-counted at every sample) plus the Wk filter states ``wk`` (N,5,S,2).
+    reference-counted at every sample) plus the Wk filter states ``wk`` (N, 5*S*2).
     """
 
     count: np.ndarray  #: (N,) samples accumulated
@@ -356,9 +360,10 @@ def initial_state(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def new_accumulators(n: int, sos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Empty streaming metric sums ``acc`` (N, N_ACC) and Wk filter states ``wk`` (N,5,S,2) for
+    """Empty streaming metric sums ``acc`` (N, N_ACC) and Wk filter states ``wk`` (N, 5*S*2) (the
+    5 filters of 4 corners and heave, S sections of 2 states; flat, as the kernel indexes them) for
     ``n`` scenarios and the Wk filter ``sos`` (S,6)."""
-    return np.zeros((n, N_ACC)), np.zeros((n, 5, sos.shape[0], 2))
+    return np.zeros((n, N_ACC)), np.zeros((n, 5 * sos.shape[0] * 2))
 
 
 def accumulator_view(acc: np.ndarray, wk: np.ndarray) -> Accumulators:
@@ -368,7 +373,7 @@ def accumulator_view(acc: np.ndarray, wk: np.ndarray) -> Accumulators:
                         acc[:, A_PK_C:A_SQ_B].reshape(n, N_CS, 4), acc[:, A_SQ_B:A_PK_B], acc[:, A_PK_B:A_DYN],
                         acc[:, A_DYN:A_OFF], acc[:, A_OFF:A_CONTACTS], acc[:, A_CONTACTS:A_ENERGY],
                         acc[:, A_ENERGY:A_WK_SQ], acc[:, A_WK_SQ:A_WK_4], acc[:, A_WK_4:A_PREV_ON],
-                        acc[:, A_PREV_ON:N_ACC], wk)
+                        acc[:, A_PREV_ON:N_ACC], wk.reshape(n, 5, -1, 2))
 
 
 def signal_names(law: int) -> tuple[str, ...]:
@@ -495,7 +500,7 @@ def _clip(v: float, lo: float, hi: float) -> float:
     return v
 
 
-@_kernel
+@_leaf
 def plant_rhs(x, y0, cp, dx, row, out):
     """Car derivatives and corner outputs of one scenario (engine.CarBatch.forces, one row).
 
@@ -555,7 +560,7 @@ def plant_rhs(x, y0, cp, dx, row, out):
         out[O_RELACC, i] = ysdd - zudd
 
 
-@_kernel
+@_leaf
 def actuator_force(s, u_des, ap, out):
     """Row O_FORCE of ``out``: the force the inner loop applies, clipped F_a (hydraulic) or the
     clipped desired force ``u_des`` (ideal)."""
@@ -568,7 +573,7 @@ def actuator_force(s, u_des, ap, out):
             out[O_FORCE, i] = _clip(s[i], -cap, cap)
 
 
-@_kernel
+@_leaf
 def actuator_rhs(s, u_des, ap, ds, row, out):
     """Inner-loop state derivative of one scenario (HydraulicInnerLoop.derivative and .signals).
 
@@ -706,7 +711,7 @@ def pdc_force(x, y0, cp, cs, gains, rules, u):
         u[c] = _clip(u[c], -fmax, fmax)
 
 
-@_kernel
+@_leaf
 def stage(x, s, u_des, y0, cp, ap, kx, ks, row, out):
     """One right-hand-side evaluation of the closed loop (engine.simulate's ``rhs``): derivatives
     to ``kx[row]`` (14) and ``ks[row]`` (20), corner quantities to ``out``."""
@@ -803,56 +808,58 @@ def state_code(x, s, y, cp, ap):
 
 
 # ======================================================================================= metrics
-@_kernel
-def _sos_step(sos, wk, b, ch, v):
-    # scipy.signal.sosfilt's direct form II transposed, one sample, states wk[b, ch]
+@_leaf
+def _sos_step(sos, wkb, ch, v):
+    # scipy.signal.sosfilt's direct form II transposed, one sample; filter ch's states in wkb
     y = v
+    base = ch * sos.shape[0] * 2
     for q in range(sos.shape[0]):
-        yq = sos[q, 0] * y + wk[b, ch, q, 0]
-        wk[b, ch, q, 0] = sos[q, 1] * y - sos[q, 4] * yq + wk[b, ch, q, 1]
-        wk[b, ch, q, 1] = sos[q, 2] * y - sos[q, 5] * yq
+        z = base + 2 * q
+        yq = sos[q, 0] * y + wkb[z]
+        wkb[z] = sos[q, 1] * y - sos[q, 4] * yq + wkb[z + 1]
+        wkb[z + 1] = sos[q, 2] * y - sos[q, 5] * yq
         y = yq
     return y
 
 
 @_kernel
-def accumulate(acc, wk, b, samp_c, samp_b, limit, static, sos):
-    """Add one sample of scenario ``b`` to the streaming metrics: the one definition of them.
+def accumulate(acc, wk, samp_c, samp_b, limit, static, sos):
+    """Add one sample of a scenario to the streaming metrics: the one definition of them.
 
-    ``acc`` (N, N_ACC) and ``wk`` (N,5,S,2) from :func:`new_accumulators`; ``samp_c`` (13,4) /
+    ``acc`` (N_ACC,) and ``wk`` (5*S*2,): the scenario's rows of :func:`new_accumulators`; ``samp_c`` (13,4) /
     ``samp_b`` (6,) in CORNER_SIGNALS / BODY_SIGNALS order (the energy uses the deflection_rate
     row as v_rel); ``limit`` the rattle limit; ``static`` (4,) static tyre loads; ``sos`` the Wk
     filter (metrics.wk_sos).
     """
-    first = acc[b, A_COUNT] == 0.0
+    first = acc[A_COUNT] == 0.0
     for c in range(N_CS):
         for i in range(4):
             v = samp_c[c, i]
             q = c * 4 + i
-            acc[b, A_SQ_C + q] += v * v
-            acc[b, A_PK_C + q] = max(acc[b, A_PK_C + q], abs(v))
+            acc[A_SQ_C + q] += v * v
+            acc[A_PK_C + q] = max(acc[A_PK_C + q], abs(v))
     for c in range(N_BS):
         v = samp_b[c]
-        acc[b, A_SQ_B + c] += v * v
-        acc[b, A_PK_B + c] = max(acc[b, A_PK_B + c], abs(v))
+        acc[A_SQ_B + c] += v * v
+        acc[A_PK_B + c] = max(acc[A_PK_B + c], abs(v))
     for i in range(4):
         load = samp_c[C_TYRE_LOAD, i]
         dyn = load - static[i]
-        acc[b, A_DYN + i] += dyn * dyn
+        acc[A_DYN + i] += dyn * dyn
         if load <= 0.0:
-            acc[b, A_OFF + i] += 1.0
+            acc[A_OFF + i] += 1.0
         on = abs(samp_c[C_DEFL, i]) > limit
-        if on and (first or acc[b, A_PREV_ON + i] == 0.0):  # a contact is a rising edge (or on at t = 0)
-            acc[b, A_CONTACTS + i] += 1.0
-        acc[b, A_PREV_ON + i] = 1.0 if on else 0.0
-        acc[b, A_ENERGY + i] += abs(samp_c[C_FORCE, i] * samp_c[C_DEFL_RATE, i])
-        aw = _sos_step(sos, wk, b, i, samp_c[C_BODY_ACCEL, i])
-        acc[b, A_WK_SQ + i] += aw * aw
-        acc[b, A_WK_4 + i] += aw ** 4
-    aw = _sos_step(sos, wk, b, 4, samp_b[0])
-    acc[b, A_WK_SQ + 4] += aw * aw
-    acc[b, A_WK_4 + 4] += aw ** 4
-    acc[b, A_COUNT] += 1.0
+        if on and (first or acc[A_PREV_ON + i] == 0.0):  # a contact is a rising edge (or on at t = 0)
+            acc[A_CONTACTS + i] += 1.0
+        acc[A_PREV_ON + i] = 1.0 if on else 0.0
+        acc[A_ENERGY + i] += abs(samp_c[C_FORCE, i] * samp_c[C_DEFL_RATE, i])
+        aw = _sos_step(sos, wk, i, samp_c[C_BODY_ACCEL, i])
+        acc[A_WK_SQ + i] += aw * aw
+        acc[A_WK_4 + i] += aw ** 4
+    aw = _sos_step(sos, wk, 4, samp_b[0])
+    acc[A_WK_SQ + 4] += aw * aw
+    acc[A_WK_4 + 4] += aw ** 4
+    acc[A_COUNT] += 1.0
 
 
 @_kernel
@@ -868,7 +875,9 @@ def _record_sample(rec_c, rec_b, row, b, channels, samp_c, samp_b):
 def _one_step(xb, sb, u_des, y0, y0h, y01, k, total, dt, cp, ap, b, kx, ks, xt, st, out1, out, x_new, s_new,
               samp_c, samp_b, record, rec_c, rec_b, rec_start, channels, do_metrics, acc, wk, sos, fail_step,
               fail_code):
-    """Sample k of scenario b and the step to k + 1, shared by both drivers. False: it failed."""
+    """Sample k of scenario b and the step to k + 1, shared by both drivers. False: it failed.
+
+    ``acc``, ``wk`` are scenario b's rows of the accumulators (only used with ``do_metrics``)."""
     if not (_finite4(y0) and _finite4(u_des)):
         fail_step[b] = k
         fail_code[b] = FAIL_NONFINITE
@@ -880,7 +889,7 @@ def _one_step(xb, sb, u_des, y0, y0h, y01, k, total, dt, cp, ap, b, kx, ks, xt, 
         if record:
             _record_sample(rec_c, rec_b, k - rec_start, b, channels, samp_c, samp_b)
         if do_metrics:
-            accumulate(acc, wk, b, samp_c, samp_b, cp.rattle_limit, cp.static_tyre_load, sos)
+            accumulate(acc, wk, samp_c, samp_b, cp.rattle_limit, cp.static_tyre_load, sos)
     if advance:
         code = state_code(x_new, s_new, y01, cp, ap)
         if code != FAIL_OK:  # frozen at the last good state
@@ -928,9 +937,10 @@ def _stepped(x, s, u_des, y, k, total, dt, car, act, record, rec_c, rec_b, rec_s
     for b in range(x.shape[0]):
         if fail_step[b] >= 0:
             continue
+        row = b if do_metrics else 0  # without metrics the accumulators are a dummy row
         _one_step(x[b], s[b], u_des[b], y[0, b], y[1, b], y[2, b], k, total, dt, car_scenario(car, b),
                   actuator_scenario(act, b), b, kx, ks, xt, st, out1, out, x_new, s_new, samp_c, samp_b, record,
-                  rec_c, rec_b, rec_start, channels, do_metrics, acc, wk, sos, fail_step, fail_code)
+                  rec_c, rec_b, rec_start, channels, do_metrics, acc[row], wk[row], sos, fail_step, fail_code)
 
 
 @_kernel
@@ -938,6 +948,10 @@ def _fused_block(xb, sb, k0, nsteps, total, dt, disp, b, cp, ap, cs, gains, rule
                  out1, out, x_new, s_new, samp_c, samp_b, record, rec_c, rec_b, rec_start, channels, do_metrics, acc,
                  wk, sos, fail_step, fail_code):
     # run_fused's per-scenario loop, without reference counting (see _kernel)
+    # without metrics the accumulators are a dummy row (no ternary on the index: the parfor index
+    # is unsigned and would unify with a literal 0 to float)
+    accb = acc[b] if do_metrics else acc[0]
+    wkb = wk[b] if do_metrics else wk[0]
     for j in range(nsteps):
         k = k0 + j
         for i in range(4):  # copies, not views of disp
@@ -946,7 +960,7 @@ def _fused_block(xb, sb, k0, nsteps, total, dt, disp, b, cp, ap, cs, gains, rule
             y01[i] = disp[j, 2, b, i]
         pdc_force(xb, y0, cp, cs, gains, rules, u)
         ok = _one_step(xb, sb, u, y0, y0h, y01, k, total, dt, cp, ap, b, kx, ks, xt, st, out1, out, x_new, s_new,
-                       samp_c, samp_b, record, rec_c, rec_b, rec_start, channels, do_metrics, acc, wk, sos,
+                       samp_c, samp_b, record, rec_c, rec_b, rec_start, channels, do_metrics, accb, wkb, sos,
                        fail_step, fail_code)
         if not ok or k == total - 1:
             return
@@ -985,7 +999,7 @@ def accumulate_signals(corner, body, limit, static, sos, acc, wk):
     n = corner.shape[1]
     for b in nb.prange(n):
         for t in range(corner.shape[0]):
-            accumulate(acc, wk, b, corner[t, b], body[t, b], limit[b], static[b], sos)
+            accumulate(acc[b], wk[b], corner[t, b], body[t, b], limit[b], static[b], sos)
 
 
 # ==================================================================================== batch wrappers
@@ -1055,41 +1069,57 @@ def metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, stat
     Duplicates kept for compatibility: ``force_rms_<C>`` = ``rms_force_<C>``, ``force_peak_<C>`` =
     ``peak_force_<C>``.
     """
-    acc = accumulator_view(acc_flat, np.empty((acc_flat.shape[0], 5, 0, 2)))
+    acc = accumulator_view(acc_flat, np.empty((acc_flat.shape[0], 0)))
+    # whole-batch arithmetic first, then plain Python floats per scenario (the dicts are the cost)
+    cnt = acc.count[:, None]
+    rms_c = np.sqrt(acc.sq_corner / cnt[:, :, None]).tolist()
+    pk_c = acc.peak_corner.tolist()
+    rms_b = np.sqrt(acc.sq_body / cnt).tolist()
+    pk_b = acc.peak_body.tolist()
+    wk_rms = np.sqrt(acc.wk_sq / cnt).tolist()
+    vdv = ((acc.wk_4 * dt) ** 0.25).tolist()
+    limit = np.asarray(rattle_limit, dtype=float).reshape(-1)
+    ratio = (acc.peak_corner[:, C_DEFL] / limit[:, None]).tolist()
+    contacts = acc.contacts.astype(np.int64)
+    dyn = (np.sqrt(acc.dyn_tyre_sq / cnt) / np.asarray(static_tyre_load, dtype=float)).tolist()
+    off = (acc.off_ground * dt).tolist()
+    energy = acc.energy * dt
+    energy_total = energy.sum(axis=1).tolist()
+    energy = energy.tolist()
+    contacts_total = contacts.sum(axis=1).tolist()
+    contacts = contacts.tolist()
+    order = [(name, name in CORNER_SIGNALS,
+              CORNER_SIGNALS.index(name) if name in CORNER_SIGNALS else BODY_SIGNALS.index(name))
+             for name in _RECORD_ORDER]
     out = []
     for b in range(acc.count.shape[0]):
-        cnt = int(acc.count[b])
         have = set(present[b])
         m: dict[str, Any] = {}
-        for name in _RECORD_ORDER:
+        for name, corner, q in order:
             if name not in have:
                 continue
-            if name in CORNER_SIGNALS:
-                q = CORNER_SIGNALS.index(name)
+            if corner:
                 for i, c in enumerate(CORNERS):
-                    m[f"rms_{name}_{c}"] = float(np.sqrt(acc.sq_corner[b, q, i] / cnt))
-                    m[f"peak_{name}_{c}"] = float(acc.peak_corner[b, q, i])
+                    m[f"rms_{name}_{c}"] = rms_c[b][q][i]
+                    m[f"peak_{name}_{c}"] = pk_c[b][q][i]
             else:
-                q = BODY_SIGNALS.index(name)
-                m[f"rms_{name}"] = float(np.sqrt(acc.sq_body[b, q] / cnt))
-                m[f"peak_{name}"] = float(acc.peak_body[b, q])
-        limit = float(rattle_limit[b])
-        energy = acc.energy[b] * dt
+                m[f"rms_{name}"] = rms_b[b][q]
+                m[f"peak_{name}"] = pk_b[b][q]
         for i, c in enumerate(CORNERS):
-            m[f"wk_rms_body_accel_{c}"] = float(np.sqrt(acc.wk_sq[b, i] / cnt))
-            m[f"vdv_body_accel_{c}"] = float((acc.wk_4[b, i] * dt) ** 0.25)
-            m[f"peak_deflection_ratio_{c}"] = float(acc.peak_corner[b, C_DEFL, i] / limit)
-            m[f"bumpstop_contacts_{c}"] = int(acc.contacts[b, i])
-            m[f"dynamic_tyre_load_ratio_{c}"] = float(np.sqrt(acc.dyn_tyre_sq[b, i] / cnt) / static_tyre_load[b, i])
-            m[f"time_tyre_off_s_{c}"] = float(acc.off_ground[b, i] * dt)
-            m[f"force_rms_{c}"] = float(np.sqrt(acc.sq_corner[b, C_FORCE, i] / cnt))
-            m[f"force_peak_{c}"] = float(acc.peak_corner[b, C_FORCE, i])
-            m[f"actuator_energy_j_{c}"] = float(energy[i])
-        m["wk_rms_heave_accel"] = float(np.sqrt(acc.wk_sq[b, 4] / cnt))
-        m["vdv_heave_accel"] = float((acc.wk_4[b, 4] * dt) ** 0.25)
-        m["rattle_limit_m"] = limit
-        m["bumpstop_contacts_total"] = int(acc.contacts[b].sum())
-        m["actuator_energy_j_total"] = float(energy.sum())
+            m[f"wk_rms_body_accel_{c}"] = wk_rms[b][i]
+            m[f"vdv_body_accel_{c}"] = vdv[b][i]
+            m[f"peak_deflection_ratio_{c}"] = ratio[b][i]
+            m[f"bumpstop_contacts_{c}"] = contacts[b][i]
+            m[f"dynamic_tyre_load_ratio_{c}"] = dyn[b][i]
+            m[f"time_tyre_off_s_{c}"] = off[b][i]
+            m[f"force_rms_{c}"] = rms_c[b][C_FORCE][i]
+            m[f"force_peak_{c}"] = pk_c[b][C_FORCE][i]
+            m[f"actuator_energy_j_{c}"] = energy[b][i]
+        m["wk_rms_heave_accel"] = wk_rms[b][4]
+        m["vdv_heave_accel"] = vdv[b][4]
+        m["rattle_limit_m"] = float(limit[b])
+        m["bumpstop_contacts_total"] = contacts_total[b]
+        m["actuator_energy_j_total"] = energy_total[b]
         out.append(m)
     return out
 

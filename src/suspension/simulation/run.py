@@ -58,24 +58,29 @@ def make_batch(vehicle: Any, road: Any, inner: Any, controller: Any = None, *, f
     return Batch(ext(vehicles), ext(roads), ext(inners), ext(ctrls) if fused else None)
 
 
-def road_block(batch: Batch, t: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Road displacement and velocity (len(t),3,N,4) at t, t + dt/2, t + dt; one evaluation per
-    distinct (road, wheelbase)."""
+def road_block(batch: Batch, t: np.ndarray, dt: float, velocity: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """Road displacement and velocity (len(t),3,N,4) at t, t + dt/2, t + dt (velocity None when
+    not asked for); one evaluation and one broadcast assignment per distinct (road, wheelbase)."""
     grid = np.concatenate([t[:, None], t[:, None] + 0.5 * dt, t[:, None] + dt], axis=1).ravel()
-    disp = np.empty((grid.size, batch.n, 4))
-    vel = np.empty((grid.size, batch.n, 4))
-    done: dict[tuple[int, float], tuple[np.ndarray, np.ndarray]] = {}
+    groups: dict[tuple[int, float], list[int]] = {}
     for b, (road, wb) in enumerate(zip(batch.roads, batch.wheelbase, strict=True)):
-        key = (id(road), float(wb))
-        if key not in done:
-            done[key] = road.corner_inputs(grid, float(wb))
-        disp[:, b], vel[:, b] = done[key]
-    return disp.reshape(t.size, 3, batch.n, 4), vel.reshape(t.size, 3, batch.n, 4)
+        groups.setdefault((id(road), float(wb)), []).append(b)
+    disp = np.empty((grid.size, batch.n, 4))
+    vel = np.empty((grid.size, batch.n, 4)) if velocity else None
+    for (_, wb), idx in groups.items():
+        d, v = batch.roads[idx[0]].corner_inputs(grid, wb)
+        sel = idx[0] if len(idx) == 1 else (slice(idx[0], idx[-1] + 1) if idx == list(range(idx[0], idx[-1] + 1))
+                                            else np.array(idx))
+        disp[:, sel] = d if len(idx) == 1 else d[:, None, :]
+        if vel is not None:
+            vel[:, sel] = v if len(idx) == 1 else v[:, None, :]
+    shape = (t.size, 3, batch.n, 4)
+    return disp.reshape(shape), (vel.reshape(shape) if vel is not None else None)
 
 
 def _buffers(batch: Batch, total: int, record: bool, channels: np.ndarray):
-    if record:
-        return np.full((total, batch.n, channels.size, 4), np.nan), np.full((total, batch.n, K.N_BS), np.nan)
+    if record:  # rows a failed scenario never reached are set to NaN in _finish
+        return np.empty((total, batch.n, channels.size, 4)), np.empty((total, batch.n, K.N_BS))
     return np.empty((1, 1, channels.size, 4)), np.empty((1, 1, K.N_BS))
 
 
@@ -88,6 +93,9 @@ def _finish(batch: Batch, time: np.ndarray, dt: float, rec_c, rec_b, channels, r
         out["metrics"] = K.metric_dicts(acc, dt, batch.car.rattle_limit, batch.car.static_tyre_load,
                                         [K.signal_names(law) for law in batch.act.law])
     if record:
+        for b in np.flatnonzero(fail_step >= 0):  # nothing was recorded from the failure on
+            rec_c[fail_step[b]:, b] = np.nan
+            rec_b[fail_step[b]:, b] = np.nan
         laws = set(batch.act.law.tolist())
         wanted = set().union(*(K.signal_names(law) for law in laws))  # as engine.simulate records
         sig = {K.CORNER_SIGNALS[c]: rec_c[:, :, q].copy() for q, c in enumerate(channels)
@@ -166,7 +174,7 @@ def simulate_fused(vehicle: Any, road: Any, controller: Any, inner: Any, *, dura
     time = dt_s * np.arange(total)
     for b0 in range(0, total, block_steps):
         b1 = min(b0 + block_steps, total)
-        disp, _ = road_block(batch, time[b0:b1], dt_s)
+        disp, _ = road_block(batch, time[b0:b1], dt_s, velocity=False)
         K.run_fused(x, s, b0, b1 - b0, total, dt_s, disp, batch.car, batch.act, batch.ctrl, record, rec_c, rec_b,
                     0, ch, metrics, acc, wk, sos, fail_step, fail_code)
     meta = {"controller": [getattr(c, "name", "passive") for c in batch.controllers], "engine": "kernels-fused"}
