@@ -584,7 +584,7 @@ def actuator_rhs(s, u_des, ap, ds, row, out):
         entries without a lag).
     out : (N_OUT,4); reads rows O_DEFL_RATE and O_RELACC (y_s - y_u rate and acceleration);
         writes O_SPOOL (the spool position the flow uses: the lag state, or the command) and
-        O_THETA (theta_hat clipped to [theta_min, theta_max], ARC's recorded signal).
+        O_THETA (theta_hat of the carried state, unclipped: ARC's recorded signal).
     """
     law = ap.law
     if law == LAW_IDEAL:
@@ -641,7 +641,7 @@ def actuator_rhs(s, u_des, ap, ds, row, out):
             if (r >= rmax and rate > 0.0) or (r <= rmin and rate < 0.0):  # projection
                 rate = 0.0
             ds[row, 12 + i] = rate
-            out[O_THETA, i] = _clip(r * thn, thm, thM)
+            out[O_THETA, i] = s[12 + i] * thn  # the carried state, unclipped (as recorded)
         else:
             ds[row, 12 + i] = 0.0
             out[O_THETA, i] = thn
