@@ -32,12 +32,13 @@ def main() -> None:
     import numba
 
     from suspension import Config, VehicleParams, preset
-    from suspension.actuator import HydraulicInnerLoop
-    from suspension.engine import simulate
-    from suspension.fastpath import RECORDED, simulate_fast
-    from suspension.fuzzy import RULES, Membership, PDCController
+    from suspension.actuators.hydraulic import HydraulicInnerLoop
+    from suspension.controllers.pdc import PDCController
+    from suspension.controllers.statefbk import lqr_gain
+    from suspension.model.fuzzy import RULES, Membership
+    from suspension.simulation.engine import simulate
+    from suspension.simulation.fastpath import RECORDED, simulate_fast
     from suspension.simulation.run import simulate_fused, simulate_stepped
-    from suspension.statefbk import lqr_gain
 
     cfg = Config()
     k = lqr_gain(cfg.vehicle)

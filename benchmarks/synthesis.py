@@ -23,7 +23,7 @@ def literal_192(spec, sc, rules, rho):
     """The paper's problem as written: common Q, per-rule Y_j, one gamma, every LMI at once."""
     import cvxpy as cp
 
-    from suspension.synthesis import _cvx_solve, _force_lmi, _hinf_lmi, _rattle_lmi
+    from suspension.design.synthesis import _cvx_solve, _force_lmi, _hinf_lmi, _rattle_lmi
 
     n = sc.A.shape[0]
     m2 = 2 * spec.margin
@@ -56,8 +56,8 @@ def main() -> None:
     import clarabel
     import cvxpy
 
-    from suspension.plant import FullCar
-    from suspension.synthesis import _scale, _stage1, _stage2, preset_spec, synthesize
+    from suspension.design.synthesis import _scale, _stage1, _stage2, preset_spec, synthesize
+    from suspension.model.plant import FullCar
 
     print(f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, python {platform.python_version()},"
           f" cvxpy {cvxpy.__version__}, clarabel {clarabel.__version__}")

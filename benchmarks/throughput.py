@@ -38,9 +38,11 @@ def main() -> None:
     from scipy.integrate import solve_ivp
 
     from suspension import Config, VehicleParams, preset
-    from suspension.controllers import make_controller, make_inner
-    from suspension.engine import CarBatch, Observation, simulate
-    from suspension.fastpath import simulate_fast
+    from suspension.controllers.base import Observation
+    from suspension.model.batch import CarBatch
+    from suspension.registry import make_controller, make_inner
+    from suspension.simulation.engine import simulate
+    from suspension.simulation.fastpath import simulate_fast
 
     cfg = Config()
     ctrl = make_controller("fuzzy-hinf", cfg)

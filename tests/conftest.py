@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from suspension.params import VehicleParams
+from suspension.model.params import VehicleParams
 
 
 @pytest.fixture

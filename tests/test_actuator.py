@@ -6,12 +6,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from suspension import Config, preset
-from suspension.actuator import HydraulicInnerLoop
-from suspension.controllers import make_controller
-from suspension.engine import simulate
-from suspension.innerloop import SineForce, fit_sine, frequency_response, tracking_study
-from suspension.params import ActuatorParams, ArcParams, ParameterError, VehicleParams
-from suspension.road import BumpRoad
+from suspension.actuators.hydraulic import HydraulicInnerLoop
+from suspension.analysis.innerloop import SineForce, fit_sine, frequency_response, tracking_study
+from suspension.exceptions import ParameterError
+from suspension.model.params import ActuatorParams, ArcParams, VehicleParams
+from suspension.model.road import BumpRoad
+from suspension.registry import make_controller
+from suspension.simulation.engine import simulate
 
 
 @pytest.fixture(autouse=True)

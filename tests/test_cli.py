@@ -23,8 +23,8 @@ def test_simulate_writes_outputs(tmp_path):
     import stat
     from importlib.metadata import version
 
-    from suspension.params import Config
-    from suspension.road import preset
+    from suspension.model.params import Config
+    from suspension.model.road import preset
 
     out = tmp_path / "run"
     argv = ["simulate", "--controller", "passive", "--road", "mild", "--duration", "1", "--out", str(out)]
@@ -132,18 +132,19 @@ STUDY_OK = '[study]\nduration_s = 0.2\n[parameters]\n"road.height_m" = 0.05\n'
 @pytest.fixture
 def no_work(monkeypatch):
     """Any solve or run before the input is checked fails the test: refusals come before work."""
-    import suspension.engine
-    import suspension.innerloop
-    import suspension.reproduce
-    import suspension.sweep
-    import suspension.synthesis
+    import suspension.analysis.innerloop
+    import suspension.design.synthesis
+    import suspension.paper.reproduce
+    import suspension.simulation.engine
+    import suspension.studies.sweep
 
     def work(*a, **k):
         raise AssertionError("work was done before the input was checked")
 
-    for mod, name in ((suspension.synthesis, "synthesize"), (suspension.engine, "simulate"),
-                      (suspension.innerloop, "tracking_study"), (suspension.innerloop, "frequency_response"),
-                      (suspension.reproduce, "simulate"), (suspension.sweep, "run_chunk")):
+    for mod, name in ((suspension.design.synthesis, "synthesize"), (suspension.simulation.engine, "simulate"),
+                      (suspension.analysis.innerloop, "tracking_study"),
+                      (suspension.analysis.innerloop, "frequency_response"),
+                      (suspension.paper.reproduce, "simulate"), (suspension.studies.sweep, "run_chunk")):
         monkeypatch.setattr(mod, name, work)
 
 
@@ -218,7 +219,7 @@ def test_design_checks_out_before_the_solve_and_writes_the_umask_mode(tmp_path, 
     import os
     import stat
 
-    import suspension.synthesis as syn
+    import suspension.design.synthesis as syn
 
     class Fake:
         gamma, status, solve_time_s, certified = 18.0, "optimal", 0.1, True

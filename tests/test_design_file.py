@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 from suspension.cli import main
-from suspension.controllers import make_controller
+from suspension.design.synthesis import cached_design, load_design, preset_spec, save_design, spec_hash
 from suspension.exceptions import DesignFileError, NotCertifiedError, ParameterError
-from suspension.params import Config, VehicleParams
-from suspension.synthesis import cached_design, load_design, preset_spec, save_design, spec_hash
+from suspension.model.params import Config, VehicleParams
+from suspension.registry import make_controller
 
 DESIGN_FORMAT = "suspension-design/1"
 
@@ -134,7 +134,7 @@ def test_a_cached_design_is_recertified_and_a_bad_one_never_used(good_file, tmp_
     def fake_synthesize(*args, **kwargs):
         raise Resolved
 
-    monkeypatch.setattr("suspension.synthesis.synthesize", fake_synthesize)
+    monkeypatch.setattr("suspension.design.synthesis.synthesize", fake_synthesize)
     with pytest.raises(Resolved):  # the tampered entry is refused, so it is solved again
         cached_design(VehicleParams(), preset_spec("paper"))
 
@@ -336,8 +336,8 @@ def test_reproduce_checks_its_design_against_the_vehicle(good_file, tmp_path, ca
 
 
 def test_check_rules_accepts_table1_and_one_rule():
-    from suspension.fuzzy import RULES
-    from suspension.synthesis import check_rules
+    from suspension.design.synthesis import check_rules
+    from suspension.model.fuzzy import RULES
 
     check_rules(RULES.astype(int).tolist()[::-1], "rules")
     check_rules([[0, 1, 0, 1]], "rules")

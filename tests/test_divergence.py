@@ -6,15 +6,17 @@ import numpy as np
 import pytest
 
 from suspension import cli
-from suspension.actuator import HydraulicInnerLoop
-from suspension.engine import CarBatch, IdealActuator, simulate, validate_batch
+from suspension.actuators.base import IdealActuator
+from suspension.actuators.hydraulic import HydraulicInnerLoop
+from suspension.controllers.pdc import PDCController
 from suspension.exceptions import DivergedError, ParameterError
-from suspension.fastpath import available, simulate_fast
-from suspension.fuzzy import PDCController
-from suspension.metrics import metrics
-from suspension.params import VehicleParams
-from suspension.road import BumpRoad, preset
-from suspension.stability import max_stable_dt
+from suspension.model.batch import CarBatch
+from suspension.model.params import VehicleParams
+from suspension.model.road import BumpRoad, preset
+from suspension.model.stability import max_stable_dt
+from suspension.simulation.engine import simulate, validate_batch
+from suspension.simulation.fastpath import available, simulate_fast
+from suspension.simulation.metrics import metrics
 
 needs_numba = pytest.mark.skipif(not available(), reason="numba is an optional dependency")
 STIFF = {"tyre_front_npm": 1.9e9, "tyre_rear_npm": 1.9e9}
@@ -51,7 +53,7 @@ MILD = preset("mild")
 BAD_BATCHES = [  # (id, vehicles, roads, keywords, what the one-line message must say)
     ("2 roads for 3 vehicles", [VehicleParams()] * 3, [MILD, MILD], {}, "2 road(s) for 3 vehicle(s)"),
     ("no vehicles", [], MILD, {}, "1 road(s) for 0 vehicle(s)"),
-    ("road not a Road", VehicleParams(), ["mild"], {}, "road[0] = 'mild': must be a suspension.road.Road"),
+    ("road not a Road", VehicleParams(), ["mild"], {}, "road[0] = 'mild': must be a suspension.model.road.Road"),
     ("vehicle not a VehicleParams", [{"sprung_mass_kg": 1.0}], MILD, {}, "vehicle[0] = "),
     ("labels", VehicleParams(), MILD, {"labels": ["a", "b"]}, "labels: 2 given for 1 scenario(s)"),
     ("dt zero", VehicleParams(), MILD, {"dt_s": 0.0}, "dt = 0.0: must be a finite number"),
@@ -172,7 +174,7 @@ def test_nan_controller_stops_its_scenario_only(tmp_path):
         res.to_csv(tmp_path / "b.csv", 1)
     assert not (tmp_path / "b.csv").exists()
     res.to_npz(tmp_path / "r.npz")  # the batch keeps its status
-    from suspension.results import load_npz
+    from suspension.simulation.results import load_npz
 
     assert load_npz(tmp_path / "r.npz").status == res.status
 
@@ -232,7 +234,7 @@ def test_nan_gain_is_caught_in_both_engines(engine, record):
 
 
 def test_cli_simulate_of_a_diverging_run_exits_1_and_writes_nothing(tmp_path, monkeypatch, capsys):
-    import suspension.controllers as controllers
+    import suspension.registry as controllers
 
     monkeypatch.setattr(controllers, "make_controller", lambda *a, **k: _NaNAfter(0, 0.1))
     out = tmp_path / "out"
@@ -307,7 +309,7 @@ def test_sweep_keeps_going_past_a_diverged_scenario(tmp_path, monkeypatch, capsy
 
 def test_inner_loop_studies_refuse_a_diverged_run(monkeypatch):
     from suspension import Config
-    from suspension.innerloop import SineForce, frequency_response, tracking_study
+    from suspension.analysis.innerloop import SineForce, frequency_response, tracking_study
 
     with pytest.raises(DivergedError, match="scenario 0 \\(backstepping\\) diverged at t = 0.051 s"):
         tracking_study(Config(), _NaNAfter(0, 0.05), duration_s=0.2)

@@ -2,10 +2,11 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
-from suspension.engine import Observation, simulate
-from suspension.params import VehicleParams
-from suspension.plant import FullCar
-from suspension.road import BumpRoad, ISO8608Road, ProfileRoad, preset
+from suspension.controllers.base import Observation
+from suspension.model.params import VehicleParams
+from suspension.model.plant import FullCar
+from suspension.model.road import BumpRoad, ISO8608Road, ProfileRoad, preset
+from suspension.simulation.engine import simulate
 
 
 def test_linear_matches_scipy_lsim_on_exported_statespace(linear_vehicle):
@@ -63,7 +64,7 @@ def test_static_equilibrium():
 
 
 def test_bump_stop_touched_on_malevolent_only():
-    from suspension.metrics import metrics
+    from suspension.simulation.metrics import metrics
 
     mal = metrics(simulate(VehicleParams(), preset("malevolent"), duration_s=3.0))
     mild = metrics(simulate(VehicleParams(), preset("mild"), duration_s=3.0))
@@ -99,7 +100,7 @@ def test_batch_equals_single_runs():
 
 
 def test_results_csv_and_npz(tmp_path):
-    from suspension.results import load_npz
+    from suspension.simulation.results import load_npz
 
     r = simulate(VehicleParams(), preset("mild"), duration_s=0.2)
     r.to_csv(tmp_path / "t.csv")

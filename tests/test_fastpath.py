@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from suspension import Config, VehicleParams, preset
-from suspension.controllers import make_controller, make_inner
-from suspension.engine import simulate
-from suspension.fastpath import RECORDED, available, simulate_fast
-from suspension.road import ISO8608Road
+from suspension.model.road import ISO8608Road
+from suspension.registry import make_controller, make_inner
+from suspension.simulation.engine import simulate
+from suspension.simulation.fastpath import RECORDED, available, simulate_fast
 
 pytestmark = pytest.mark.skipif(not available(), reason="numba is an optional dependency (pip install numba)")
 
@@ -33,7 +33,7 @@ def test_fast_path_matches_numpy_engine(law):
 
 
 def test_streaming_metrics_equal_metrics_of_the_recorded_run():
-    from suspension.metrics import metrics
+    from suspension.simulation.metrics import metrics
 
     cfg = Config()
     ctrl, inner = make_controller("fuzzy-hinf", cfg), make_inner("arc", cfg)

@@ -16,16 +16,20 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from suspension import Config, VehicleParams, preset
-from suspension.actuator import HydraulicInnerLoop
-from suspension.backstepping import BacksteppingController
-from suspension.engine import CarBatch, IdealActuator, Observation, PassiveController, simulate
-from suspension.fastpath import simulate_fast
-from suspension.fuzzy import RULES, Membership, PDCController
-from suspension.metrics import metrics, wk_sos
-from suspension.road import ISO8608Road, Road
+from suspension.actuators.base import IdealActuator
+from suspension.actuators.hydraulic import HydraulicInnerLoop
+from suspension.controllers.backstepping import BacksteppingController
+from suspension.controllers.base import Observation, PassiveController
+from suspension.controllers.pdc import PDCController
+from suspension.controllers.statefbk import lqr_gain
+from suspension.model.batch import CarBatch
+from suspension.model.fuzzy import RULES, Membership
+from suspension.model.road import ISO8608Road, Road
 from suspension.simulation import kernels as K
+from suspension.simulation.engine import simulate
+from suspension.simulation.fastpath import simulate_fast
+from suspension.simulation.metrics import metrics, wk_sos
 from suspension.simulation.run import simulate_fused, simulate_stepped
-from suspension.statefbk import lqr_gain
 
 CFG = Config()
 CAP = CFG.actuator.force_limit_n
@@ -249,7 +253,7 @@ def test_accumulators_equal_metrics_on_recorded_runs():
             seen_off |= want["time_tyre_off_s_FR"] > 0
     assert seen_contacts and seen_off
     # without deflection_rate (a fastpath recording) the energy uses the gradient, as metrics.metrics
-    from suspension.results import Results
+    from suspension.simulation.results import Results
 
     res = runs[0]
     sig = {k: v for k, v in res.signals.items() if k != "deflection_rate"}
@@ -390,9 +394,10 @@ _TINY = """
 import json, sys
 import numpy as np
 from suspension import Config, VehicleParams, preset
-from suspension.actuator import HydraulicInnerLoop
-from suspension.backstepping import BacksteppingController
-from suspension.fuzzy import RULES, Membership, PDCController
+from suspension.actuators.hydraulic import HydraulicInnerLoop
+from suspension.controllers.backstepping import BacksteppingController
+from suspension.controllers.pdc import PDCController
+from suspension.model.fuzzy import RULES, Membership
 from suspension.simulation import kernels as K
 from suspension.simulation.run import simulate_fused, simulate_stepped
 cfg = Config()
@@ -431,7 +436,7 @@ def test_pure_python_path_gives_the_compiled_numbers(tmp_path):
 
 
 def test_records_refuse_what_they_cannot_hold():
-    from suspension.params import ParameterError
+    from suspension.exceptions import ParameterError
 
     with pytest.raises(ParameterError):
         K.controller_record([BacksteppingController(CFG.vehicle)])

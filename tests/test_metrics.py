@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
-from suspension.engine import simulate
-from suspension.metrics import metrics, ride_metrics, wk_filter
-from suspension.params import VehicleParams
-from suspension.road import preset
+from suspension.model.params import VehicleParams
+from suspension.model.road import preset
+from suspension.simulation.engine import simulate
+from suspension.simulation.metrics import metrics, ride_metrics, wk_filter
 
 # ISO 2631-1:1997 Table 3, Wk weighting factors (x1000)
 ISO_WK = {0.5: 418, 1.0: 482, 2.0: 531, 4.0: 967, 5.0: 1039, 6.3: 1054, 8.0: 1036, 10.0: 988,

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from suspension import Config, preset
-from suspension.controllers import make_controller
-from suspension.engine import simulate
-from suspension.metrics import metrics
+from suspension.registry import make_controller
+from suspension.simulation.engine import simulate
+from suspension.simulation.metrics import metrics
 
 CORNERS = ("FR", "FL", "RR", "RL")
 
@@ -46,8 +46,8 @@ def test_lqr_gain_is_the_riccati_solution_and_stabilizes():
     # Independent of python-control: scipy's CARE with the same cost, K = -R^-1 (B' P + N').
     import scipy.linalg as sla
 
-    from suspension.plant import FullCar
-    from suspension.statefbk import LQR_WEIGHTS
+    from suspension.controllers.statefbk import LQR_WEIGHTS
+    from suspension.model.plant import FullCar
 
     cfg = Config()
     m = FullCar(cfg.vehicle).minimal
@@ -64,7 +64,7 @@ def test_lqr_gain_is_the_riccati_solution_and_stabilizes():
 def test_hinf_closed_loop_poles_are_stable_and_the_run_settles():
     cfg = Config()
     ctrl = make_controller("hinf", cfg)
-    from suspension.plant import FullCar
+    from suspension.model.plant import FullCar
 
     m = FullCar(cfg.vehicle).minimal
     K = ctrl.gains[0]

@@ -8,6 +8,7 @@ from importlib.metadata import version
 import pytest
 
 from suspension.exceptions import ParameterError, SimulationError
+from suspension.model.params import Config
 from suspension.outputs import (
     atomic_dir,
     atomic_write_text,
@@ -17,7 +18,6 @@ from suspension.outputs import (
     to_json,
     write_json,
 )
-from suspension.params import Config
 
 ROOT = os.geteuid() == 0
 
@@ -121,7 +121,7 @@ def test_json_is_strict():
 
 
 def test_provenance_block(tmp_path):
-    from suspension.road import preset
+    from suspension.model.road import preset
 
     design = tmp_path / "d.json"
     design.write_bytes(b"{}")

@@ -2,7 +2,8 @@ import math
 
 import pytest
 
-from suspension.params import ActuatorParams, Config, ParameterError, VehicleParams, load_config, save_config
+from suspension.exceptions import ParameterError
+from suspension.model.params import ActuatorParams, Config, VehicleParams, load_config, save_config
 
 
 def test_defaults_are_table2():

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from suspension.params import VehicleParams
-from suspension.plant import FullCar, modes, pbh_uncontrollable_modes
+from suspension.model.params import VehicleParams
+from suspension.model.plant import FullCar, modes, pbh_uncontrollable_modes
 
 
 def _independent_modes(p: VehicleParams):

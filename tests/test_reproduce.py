@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from suspension.params import Config, VehicleParams
-from suspension.reproduce import reproduce
+from suspension.model.params import Config, VehicleParams
+from suspension.paper.reproduce import reproduce
 
 FILES = {"fig3.png", "fig4.png", "fig5.png", "fig6.png", "fig7.png", "metrics.csv", "metrics.md",
          "claims.json", "figures.json", "report.md", "report.html"}
@@ -119,7 +119,7 @@ def test_failed_run_leaves_nothing(tmp_path):
 def test_claims_follow_the_table(run):
     from copy import deepcopy
 
-    from suspension.reproduce import _claims
+    from suspension.paper.reproduce import _claims
 
     _, rep = run
     table = deepcopy(rep.table)

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
-from suspension import road as road_module
 from suspension.cli import main
-from suspension.params import ParameterError
-from suspension.road import (
+from suspension.exceptions import ParameterError
+from suspension.model import road as road_module
+from suspension.model.road import (
     ISO_CLASSES,
     ISO_MARGIN_M,
     BumpRoad,
@@ -24,7 +24,7 @@ from suspension.road import (
     parse_road,
     preset,
 )
-from suspension.study import make_road
+from suspension.studies.study import make_road
 
 
 def test_bump_shape_and_rear_delay():

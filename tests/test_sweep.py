@@ -6,9 +6,9 @@ import sys
 
 import pytest
 
-from suspension.params import ParameterError
-from suspension.study import load_study, parse_study
-from suspension.sweep import KILL_ENV, run_study
+from suspension.exceptions import ParameterError
+from suspension.studies.study import load_study, parse_study
+from suspension.studies.sweep import KILL_ENV, run_study
 
 STUDY = """
 [study]
@@ -97,11 +97,11 @@ def test_serial_pool_and_dask_give_one_table(study, tmp_path):
 
 
 def test_batch_in_a_chunk_equals_single_runs(study):
-    from suspension.controllers import make_controller, make_inner
-    from suspension.engine import simulate
-    from suspension.fastpath import simulate_fast
-    from suspension.study import scenario_config, split_config
-    from suspension.sweep import run_chunk
+    from suspension.registry import make_controller, make_inner
+    from suspension.simulation.engine import simulate
+    from suspension.simulation.fastpath import simulate_fast
+    from suspension.studies.study import scenario_config, split_config
+    from suspension.studies.sweep import run_chunk
 
     rows = run_chunk(study.source, 1)  # lqr at both heights: one batch of two on the compiled path
     for row in rows:
@@ -193,7 +193,7 @@ def test_non_utf8_study_is_one_line(tmp_path):
 def test_huge_grid_refused_before_expanding(monkeypatch):
     import time
 
-    import suspension.study as st
+    import suspension.studies.study as st
 
     fields = ["sprung_mass_kg", "pitch_inertia_kgm2", "roll_inertia_kgm2", "a_m", "b_m", "c_m", "d_m",
               "spring_front_npm", "spring_rear_npm"]
@@ -211,7 +211,7 @@ def test_huge_grid_refused_before_expanding(monkeypatch):
 @pytest.mark.parametrize("address", ["localhost:8786", "tcp://host", "tcp://h:99999", "", "tcp:// h:1",
                                      "tcp://h:0"])
 def test_dask_address_syntax(address):
-    from suspension.sweep import check_dask_address
+    from suspension.studies.sweep import check_dask_address
 
     with pytest.raises(ParameterError, match="--dask = .*'local' .* scheme://host:port"):
         check_dask_address(address)
@@ -225,7 +225,7 @@ def test_unreachable_scheduler_refused_before_writing(study, tmp_path):
 
 
 def test_refused_in_a_chunk_leaves_nothing(study, tmp_path, monkeypatch):
-    import suspension.sweep as sw
+    import suspension.studies.sweep as sw
 
     def refuse(src, k):
         raise ParameterError("study: scenario 0: refused by the engine")
@@ -266,7 +266,7 @@ def test_nan_and_none_metrics_keep_their_rows(tmp_path, monkeypatch):
 
     import pyarrow.parquet as pq
 
-    import suspension.sweep as sw
+    import suspension.studies.sweep as sw
 
     real = sw.run_chunk
 
@@ -302,7 +302,7 @@ def test_nan_and_none_metrics_keep_their_rows(tmp_path, monkeypatch):
 
 
 def test_interrupt_says_what_is_kept_and_rerun_resumes(tmp_path, monkeypatch, capsys):
-    import suspension.sweep as sw
+    import suspension.studies.sweep as sw
     from suspension.cli import main
 
     real = sw.run_chunk

@@ -6,18 +6,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from suspension.fuzzy import RULES, Membership, rule_weights
-from suspension.params import ActuatorParams, VehicleParams
-from suspension.plant import FullCar
-from suspension.synthesis import (
-    DesignError,
-    certify,
-    hinf_norm,
-    load_design,
-    preset_spec,
-    save_design,
-    synthesize,
-)
+from suspension.design.synthesis import certify, hinf_norm, load_design, preset_spec, save_design, synthesize
+from suspension.exceptions import DesignError
+from suspension.model.fuzzy import RULES, Membership, rule_weights
+from suspension.model.params import ActuatorParams, VehicleParams
+from suspension.model.plant import FullCar
 
 
 @pytest.fixture(scope="module")

@@ -13,12 +13,12 @@ import math
 import sys
 import time
 
-from .exceptions import MissingDependencyError, ParameterError, SimulationError
-from .params import Config, load_config
+from suspension.exceptions import MissingDependencyError, ParameterError, SimulationError
+from suspension.model.params import Config, load_config
 
 __all__ = ["main"]
 
-from .controllers import CONTROLLERS, INNER  # noqa: E402  (names only; no heavy imports)
+from suspension.registry import CONTROLLERS, INNER  # noqa: E402  (names only; no heavy imports)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -61,7 +61,7 @@ def _progress(label: str):
 
 
 def cmd_modes(args: argparse.Namespace) -> int:
-    from .plant import modes
+    from suspension.model.plant import modes
 
     rows = modes(_config(args.config).vehicle)
     if args.json:
@@ -74,12 +74,12 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from .controllers import make_controller, make_inner
-    from .engine import simulate
-    from .metrics import check_sample_rate, metrics
-    from .outputs import atomic_dir, check_out_dir, provenance, to_json
-    from .plots import plot_panels
-    from .road import parse_road
+    from suspension.analysis.plots import plot_panels
+    from suspension.model.road import parse_road
+    from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
+    from suspension.registry import make_controller, make_inner
+    from suspension.simulation.engine import simulate
+    from suspension.simulation.metrics import check_sample_rate, metrics
 
     # Everything that can be refused is refused before the (possibly long) run.
     check_out_dir(args.out)
@@ -116,7 +116,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .outputs import version
+    from suspension.outputs import version
 
     parser = _Parser(prog="suspension", description="Design, simulate and compare active-suspension"
                      " controllers on a 7-DoF full car. All quantities are SI: m, s, N, kg, rad.")
@@ -166,8 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_design(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from .outputs import check_out_file
-    from .synthesis import preset_spec, save_design, synthesize
+    from suspension.design.synthesis import preset_spec, save_design, synthesize
+    from suspension.outputs import check_out_file
 
     check_out_file(args.out)  # a FILE; checked before the solve, not after it
     cfg = _config(args.config)
@@ -211,10 +211,10 @@ def _add_design(sub) -> None:
 
 
 def cmd_inner_loop(args: argparse.Namespace) -> int:
-    from .controllers import make_controller
-    from .innerloop import frequency_response, tracking_study
-    from .outputs import atomic_dir, check_out_dir, provenance, to_json
-    from .plots import plot_bode, plot_lines
+    from suspension.analysis.innerloop import frequency_response, tracking_study
+    from suspension.analysis.plots import plot_bode, plot_lines
+    from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
+    from suspension.registry import make_controller
 
     check_out_dir(args.out)
     cfg = _config(args.config)
@@ -227,7 +227,7 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
                                on_solve=_note_solve)
         out = tracking_study(cfg, ctrl, theta_factor=args.theta_factor, road=args.road,
                              duration_s=args.duration)
-        from .road import preset
+        from suspension.model.road import preset
 
         prov = provenance(cfg, argv=args.argv, controller=args.controller, inner="arc, backstepping",
                           controller_obj=ctrl, road=preset(args.road), dt_s=1e-3, duration_s=args.duration,
@@ -311,8 +311,8 @@ def _add_inner_loop(sub) -> None:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .outputs import check_out_dir
-    from .reproduce import reproduce
+    from suspension.outputs import check_out_dir
+    from suspension.paper.reproduce import reproduce
 
     check_out_dir(args.out)
     cfg = _config(args.config)
@@ -337,9 +337,9 @@ def _add_reproduce(sub) -> None:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .outputs import check_out_dir
-    from .study import load_study
-    from .sweep import ChunkFailed, check_dask_address, run_study
+    from suspension.outputs import check_out_dir
+    from suspension.studies.study import load_study
+    from suspension.studies.sweep import ChunkFailed, check_dask_address, run_study
 
     # Everything is checked before study.json or chunks/ is written (run_study checks again and
     # reaches the Dask scheduler first).
@@ -362,7 +362,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def _add_sweep(sub) -> None:
     p = sub.add_parser("sweep", help="a grid or Monte Carlo study: one row a scenario, inputs and metrics",
-                       description="Run STUDY.toml (see examples/ and suspension.study) in chunks on a local"
+                       description="Run STUDY.toml (see examples/ and suspension.studies.study) in chunks on a local"
                        " process pool (default), serially (--workers 1) or on Dask; write results.csv,"
                        " results.parquet and summary.png to --out. An interrupted run keeps its finished"
                        " chunks: run the same command again to complete it.")

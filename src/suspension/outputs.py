@@ -26,7 +26,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from .exceptions import ParameterError, SimulationError
+from suspension.exceptions import ParameterError, SimulationError
 
 __all__ = ["atomic_dir", "atomic_write_text", "write_json", "to_json", "check_out_dir", "check_out_file",
            "provenance", "version", "file_sha256", "file_mode", "dir_mode"]

@@ -41,7 +41,8 @@ from typing import Any, NamedTuple
 import numba as nb
 import numpy as np
 
-from ..params import CORNERS, ActuatorParams, ArcParams, ParameterError, VehicleParams
+from suspension.exceptions import ParameterError
+from suspension.model.params import CORNERS, ActuatorParams, ArcParams, VehicleParams
 
 __all__ = [
     # records and their builders
@@ -228,7 +229,7 @@ N_ACC = A_PREV_ON + 4
 
 def _vehicle_fields(p: VehicleParams) -> tuple:
     """CarRecord fields of one vehicle (engine.CarBatch's arithmetic, so the numbers are equal)."""
-    from ..plant import FullCar
+    from suspension.model.plant import FullCar
 
     c = FullCar(p)
     static = c.static_tyre_load_n
@@ -276,8 +277,8 @@ def _inner_item(item: Any) -> tuple:
     """(ActuatorParams, ArcParams, law[, force_cap]) from a tuple or an engine inner-loop object."""
     if isinstance(item, tuple):
         return item
-    from ..actuator import HydraulicInnerLoop
-    from ..engine import IdealActuator
+    from suspension.actuators.base import IdealActuator
+    from suspension.actuators.hydraulic import HydraulicInnerLoop
 
     if isinstance(item, HydraulicInnerLoop):
         return (item.p, item.g, item.law)
@@ -302,8 +303,8 @@ def _controller_fields(ctrl: Any) -> tuple:
 
     ``None`` or a ``PassiveController`` is the zero gain: exactly zero force, as the engine's.
     """
-    from ..engine import PassiveController
-    from ..fuzzy import PDCController
+    from suspension.controllers.base import PassiveController
+    from suspension.controllers.pdc import PDCController
 
     if ctrl is None or isinstance(ctrl, PassiveController):
         return np.zeros((1, 4, 14)), np.ones((1, 4)), 0.0, 1.0, SHAPE_COSINE, np.inf
@@ -1137,7 +1138,7 @@ def metrics_from_signals(signals: Mapping[str, np.ndarray], dt: float, rattle_li
     if unknown:
         raise ValueError(f"metrics_from_signals: unknown signal(s) {', '.join(unknown)}")
     if sos is None:
-        from ..metrics import wk_sos
+        from suspension.simulation.metrics import wk_sos
 
         sos = wk_sos(dt)
     defl = np.asarray(signals["deflection"], dtype=float)
@@ -1159,7 +1160,7 @@ def metrics_from_signals(signals: Mapping[str, np.ndarray], dt: float, rattle_li
 
 
 def metrics_of_results(res: Any) -> list[dict[str, Any]]:
-    """:func:`metrics_from_signals` of a :class:`~suspension.results.Results` (its meta's limits)."""
+    """:func:`metrics_from_signals` of a :class:`~suspension.simulation.results.Results` (its meta's limits)."""
     dt = float(res.time_s[1] - res.time_s[0])
     return metrics_from_signals(res.signals, dt, np.asarray(res.meta["rattle_limit_m"], dtype=float),
                                 np.asarray(res.meta["static_tyre_load_n"], dtype=float))

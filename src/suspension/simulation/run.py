@@ -14,9 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from ..params import ParameterError, VehicleParams
-from ..road import Road
-from . import kernels as K
+from suspension.exceptions import ParameterError
+from suspension.model.params import VehicleParams
+from suspension.model.road import Road
+from suspension.simulation import kernels as K
 
 __all__ = ["Batch", "make_batch", "road_block", "simulate_stepped", "simulate_fused"]
 
@@ -86,7 +87,7 @@ def _buffers(batch: Batch, total: int, record: bool, channels: np.ndarray):
 
 def _finish(batch: Batch, time: np.ndarray, dt: float, rec_c, rec_b, channels, record, acc, do_metrics,
             x, s, fail_step, fail_code, labels, meta) -> dict[str, Any]:
-    from ..results import SIGNAL_UNITS, Results
+    from suspension.simulation.results import SIGNAL_UNITS, Results
 
     out: dict[str, Any] = {"x": x, "s": s, "fail_step": fail_step, "fail_code": fail_code}
     if do_metrics:
@@ -117,8 +118,9 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     Returns ``x``, ``s``, ``fail_step``, ``fail_code``, and ``results`` (when ``record``, signals
     as engine.simulate names them) and ``metrics`` (streamed, when ``metrics``).
     """
-    from ..engine import CarBatch, Observation
-    from ..metrics import wk_sos
+    from suspension.controllers.base import Observation
+    from suspension.model.batch import CarBatch
+    from suspension.simulation.metrics import wk_sos
 
     batch = make_batch(vehicle, road, inner)
     n_steps = int(round(duration_s / dt_s))
@@ -157,7 +159,7 @@ def simulate_fused(vehicle: Any, road: Any, controller: Any, inner: Any, *, dura
     ``metrics`` defaults to ``not record`` (streaming); ``channels`` picks the recorded corner
     signals (default all). Returns as :func:`simulate_stepped`.
     """
-    from ..metrics import wk_sos
+    from suspension.simulation.metrics import wk_sos
 
     batch = make_batch(vehicle, road, inner, controller, fused=True)
     metrics = (not record) if metrics is None else metrics

@@ -7,9 +7,9 @@ actuator under ARC or backstepping) turns desired into actual force inside the R
 arithmetic is numpy over the batch axis: no Python work per scenario per step (roads are sampled
 per scenario once per block of steps).
 
-Before any work, :func:`validate_batch` (shared with :func:`suspension.fastpath.simulate_fast`)
+Before any work, :func:`validate_batch` (shared with :func:`suspension.simulation.fastpath.simulate_fast`)
 checks the batch: counts, time step and duration, step count, the memory of the recorded signals,
-each road's coverage of the run and RK4's step limit (:mod:`suspension.stability`).
+each road's coverage of the run and RK4's step limit (:mod:`suspension.model.stability`).
 
 After every step a scenario whose state is non-finite or beyond :func:`divergence_bounds` is
 stopped: its state is frozen at the last good step (so nothing non-finite enters the batch's
@@ -21,133 +21,36 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 
-from .params import CORNERS, ParameterError, VehicleParams
-from .plant import FullCar
-from .results import SIGNAL_UNITS, Failure, Results
-from .road import Road
-from .stability import check_step
+from suspension.actuators.base import IdealActuator, InnerLoop
+from suspension.controllers.base import Observation, OuterController, PassiveController
+from suspension.exceptions import ParameterError
+from suspension.model.batch import CarBatch
+from suspension.model.params import CORNERS, VehicleParams
+from suspension.model.road import Road
+from suspension.model.stability import check_step
+from suspension.simulation.results import SIGNAL_UNITS, Failure, Results
 
-__all__ = ["CarBatch", "OuterController", "InnerLoop", "IdealActuator", "PassiveController",
-           "simulate", "Observation", "Batch", "validate_batch", "divergence_bounds", "MAX_STEPS",
+__all__ = [
+           "simulate", "Batch", "validate_batch", "divergence_bounds", "MAX_STEPS",
            "MEMORY_FRACTION"]
 
 MAX_STEPS = 10 ** 8  # steps per scenario: 28 h simulated at 1 ms, hours of wall time per scenario
 MEMORY_FRACTION = 0.8  # recorded signals may use this share of the memory available at the start
 
 
-class CarBatch:
-    """Per-scenario physical parameters as arrays with a leading batch axis."""
-
-    def __init__(self, params: VehicleParams | Sequence[VehicleParams], n: int | None = None) -> None:
-        plist = [params] if isinstance(params, VehicleParams) else list(params)
-        if n is not None and len(plist) == 1:
-            plist = plist * n
-        self.params = plist
-        cars = [FullCar(p) for p in plist]
-        self.cars = cars
-        self.n = len(cars)
-        stack = np.stack
-        self.T = stack([c.T for c in cars])  # (N,4,3)
-        self.inv_body = stack([1.0 / c.body_inertia for c in cars])  # (N,3)
-        self.inv_mu = stack([1.0 / c.m_u for c in cars])
-        self.k_s = stack([c.k_s for c in cars])
-        self.c_s = stack([c.c_s for c in cars])
-        self.k_t = stack([c.k_t for c in cars])
-        self.limit = np.array([p.rattle_limit_m for p in plist])[:, None]
-        self.k_bs = np.array([p.bumpstop_stiffness_npm if p.bump_stops else 0.0 for p in plist])[:, None]
-        self.c_bs = np.array([p.bumpstop_damping_nspm if p.bump_stops else 0.0 for p in plist])[:, None]
-        self.static_tyre = stack([c.static_tyre_load_n for c in cars])
-        # Without lift-off the tyre force may go below -static load: use -inf as the floor.
-        self.tyre_floor = np.where(np.array([p.tyre_liftoff for p in plist])[:, None],
-                                   -self.static_tyre, -np.inf)
-        self.wheelbase = np.array([p.a_m + p.b_m for p in plist])
-        self.same_geometry = all(p.a_m + p.b_m == plist[0].a_m + plist[0].b_m for p in plist)
-
-    def forces(self, x: np.ndarray, u: np.ndarray, y0: np.ndarray) -> dict[str, np.ndarray]:
-        """Corner quantities and accelerations for states ``x`` (N,14), forces ``u``, road ``y0``."""
-        qb, zu, qbd, zud = x[:, 0:3], x[:, 3:7], x[:, 7:10], x[:, 10:14]
-        ys = np.einsum("nij,nj->ni", self.T, qb)
-        ysd = np.einsum("nij,nj->ni", self.T, qbd)
-        d, dd = ys - zu, ysd - zud
-        over = np.abs(d) - self.limit
-        contact = over > 0
-        f_bs = np.where(contact, -self.k_bs * np.sign(d) * over - self.c_bs * dd, 0.0)
-        f_corner = -self.k_s * d - self.c_s * dd + u + f_bs  # on the body, up positive
-        f_tyre = np.maximum(self.k_t * (y0 - zu), self.tyre_floor)
-        qbdd = np.einsum("nij,ni->nj", self.T, f_corner) * self.inv_body
-        zudd = (f_tyre - f_corner) * self.inv_mu
-        ysdd = np.einsum("nij,nj->ni", self.T, qbdd)
-        return {"qbdd": qbdd, "zudd": zudd, "ysdd": ysdd, "deflection": d, "deflection_rate": dd,
-                "tyre_force": f_tyre, "tyre_load": self.static_tyre + f_tyre,
-                "bumpstop_force": f_bs, "contact": contact}
 
 
-@dataclass(frozen=True)
-class Observation:
-    """What the outer controller sees at a sample: time, plant state and road under each corner."""
-
-    t: float
-    x: np.ndarray  # (N,14)
-    road_m: np.ndarray  # (N,4)
-    road_vel_mps: np.ndarray  # (N,4)
-    force_n: np.ndarray  # (N,4) actual actuator forces at this instant
 
 
-class OuterController(Protocol):
-    """State (and road) -> four desired corner forces (N), batch-wise."""
-
-    name: str
-
-    def __call__(self, obs: Observation, car: CarBatch) -> np.ndarray: ...
 
 
-class InnerLoop(Protocol):
-    """Desired -> actual corner force. States live in the engine's state vector."""
-
-    name: str
-    n_states: int
-
-    def initial_state(self, n: int) -> np.ndarray: ...
-    def force(self, s: np.ndarray) -> np.ndarray: ...
-    def derivative(self, s: np.ndarray, f_desired: np.ndarray, rel_vel: np.ndarray,
-                   rel_acc: np.ndarray) -> np.ndarray: ...
-    def signals(self, s: np.ndarray, f_desired: np.ndarray, rel_vel: np.ndarray,
-                rel_acc: np.ndarray) -> dict[str, np.ndarray]: ...
 
 
-class PassiveController:
-    """No actuator force: the passive car."""
-
-    name = "passive"
-
-    def __call__(self, obs: Observation, car: CarBatch) -> np.ndarray:
-        return np.zeros((obs.x.shape[0], 4))
 
 
-class IdealActuator:
-    """The actual force equals the desired force at every instant (no states)."""
-
-    name = "ideal"
-    n_states = 0
-
-    def __init__(self, force_limit_n: float = np.inf) -> None:
-        self.force_limit_n = force_limit_n
-
-    def initial_state(self, n: int) -> np.ndarray:
-        return np.zeros((n, 0))
-
-    def force(self, s: np.ndarray) -> np.ndarray:  # pragma: no cover - not used, desired passes
-        raise RuntimeError("IdealActuator has no force state")
-
-    def derivative(self, s, f_desired, rel_vel, rel_acc):
-        return np.zeros_like(s)
-
-    def signals(self, s, f_desired, rel_vel, rel_acc):
-        return {}
 
 
 def _check_time(dt: float, duration: float) -> int:
@@ -254,7 +157,7 @@ def validate_batch(vehicle: VehicleParams | Sequence[VehicleParams], road: Road 
     :data:`MEMORY_FRACTION` of the memory available now (or ``memory_limit_bytes``); at most
     :data:`MAX_STEPS` steps; ``road.check_run(duration_s, dt_s, wheelbase)`` for every scenario;
     and, if ``check_stability``, ``dt_s`` within RK4's stability limit for the fastest mode of
-    plant and ``inner`` (:func:`suspension.stability.check_step`).
+    plant and ``inner`` (:func:`suspension.model.stability.check_step`).
 
     Parameters
     ----------
@@ -376,7 +279,7 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     labels : one name per scenario.
     block_steps : steps per block of road sampling (and per ``on_block`` call).
     on_block : called with (samples done, samples in all) after each block.
-    check_stability : refuse a ``dt_s`` above RK4's limit (:mod:`suspension.stability`).
+    check_stability : refuse a ``dt_s`` above RK4's limit (:mod:`suspension.model.stability`).
 
     Returns
     -------

@@ -1,14 +1,14 @@
 """A compiled (numba) path for the full closed loop: PDC outer controller, four hydraulic
 actuators under ARC or backstepping, bump stops and tyre lift-off, RK4, parallel over scenarios.
 
-It computes exactly what :func:`suspension.engine.simulate` computes for that combination (a test
+It computes exactly what :func:`suspension.simulation.engine.simulate` computes for that combination (a test
 holds them within 1e-9 relative); :func:`simulate` there stays the general, readable reference.
 numba is an optional dependency, imported lazily: without it, :func:`available` is False and
 callers use the numpy engine.
 
-It validates a batch with the numpy engine's :func:`suspension.engine.validate_batch` (the same
+It validates a batch with the numpy engine's :func:`suspension.simulation.engine.validate_batch` (the same
 refusals, in the same order) and stops a diverged scenario the same way: the kernel checks each
-new state against :func:`suspension.engine.divergence_bounds`, freezes a scenario that fails and
+new state against :func:`suspension.simulation.engine.divergence_bounds`, freezes a scenario that fails and
 records the step; its metrics are then ``None`` and its status says when and why.
 """
 
@@ -19,13 +19,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .actuator import HydraulicInnerLoop
-from .engine import CarBatch, _reason, _RoadSampler, divergence_bounds, validate_batch
-from .fuzzy import PDCController
-from .metrics import wk_sos
-from .params import CORNERS, ParameterError, VehicleParams
-from .results import SIGNAL_UNITS, Failure, Results
-from .road import Road
+from suspension.actuators.hydraulic import HydraulicInnerLoop
+from suspension.controllers.pdc import PDCController
+from suspension.exceptions import ParameterError
+from suspension.model.batch import CarBatch
+from suspension.model.params import CORNERS, VehicleParams
+from suspension.model.road import Road
+from suspension.simulation.engine import _reason, _RoadSampler, divergence_bounds, validate_batch
+from suspension.simulation.metrics import wk_sos
+from suspension.simulation.results import SIGNAL_UNITS, Failure, Results
 
 __all__ = ["available", "simulate_fast", "RECORDED", "METRIC_KEYS"]
 
@@ -45,7 +47,7 @@ def available() -> bool:
 @functools.cache
 def _run_block():
     """The compiled kernel (numba imported on first use)."""
-    from . import _fastkernels
+    from suspension.simulation import _fastkernels
 
     return _fastkernels.run_block
 
@@ -59,13 +61,13 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
 
     Parameters
     ----------
-    vehicle, road : one for all scenarios or one per scenario, as :func:`suspension.engine.simulate`.
+    vehicle, road : one for all scenarios or one per scenario, as :func:`suspension.simulation.engine.simulate`.
     controller, inner : a :class:`PDCController` and a :class:`HydraulicInnerLoop` without valve lag.
     duration_s, dt_s : simulated time and RK4 step (s).
     block_steps : steps per compiled call (roads are sampled per block).
     record : return the signals in :data:`RECORDED`; otherwise metrics on the fly.
     labels : one name per scenario.
-    check_stability : refuse a ``dt_s`` above RK4's limit (:mod:`suspension.stability`).
+    check_stability : refuse a ``dt_s`` above RK4's limit (:mod:`suspension.model.stability`).
 
     Returns
     -------
@@ -79,7 +81,7 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
     Raises
     ------
     ParameterError
-        A bad batch (:func:`suspension.engine.validate_batch`), before any work.
+        A bad batch (:func:`suspension.simulation.engine.validate_batch`), before any work.
     """
     if not available():
         raise ParameterError("the compiled path needs numba (pip install numba); use engine.simulate")
@@ -152,7 +154,7 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
 
 
 def _metric_dicts(cm: np.ndarray, bm: np.ndarray, total: int, dt: float, car: CarBatch) -> list[dict[str, float]]:
-    """The streaming accumulators as :func:`suspension.metrics.metrics` names them."""
+    """The streaming accumulators as :func:`suspension.simulation.metrics.metrics` names them."""
     out = []
     for b in range(cm.shape[0]):
         m: dict[str, float] = {}

@@ -6,8 +6,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .engine import IdealActuator, InnerLoop, OuterController, PassiveController
-from .params import Config, ParameterError
+from suspension.actuators.base import IdealActuator, InnerLoop
+from suspension.controllers.base import OuterController, PassiveController
+from suspension.exceptions import ParameterError
+from suspension.model.params import Config
 
 __all__ = ["make_controller", "make_inner", "fuzzy_controller", "fuzzy_design", "controller_from_design",
            "CONTROLLERS", "DESIGN_RULES", "INNER"]
@@ -22,7 +24,7 @@ def fuzzy_design(cfg: Config, design_path: str | Path | None = None, preset: str
                  single_rule: bool = False, on_solve: Callable[[Any], None] | None = None) -> dict[str, Any]:
     """The checked design of a controller: a design file, or the cached design of ``preset``.
 
-    A file is checked against ``cfg.vehicle`` and re-certified (:func:`~suspension.synthesis.load_design`)
+    A file is checked against ``cfg.vehicle`` and re-certified (:func:`~suspension.design.synthesis.load_design`)
     and must have the rules the controller blends: 1 for ``hinf`` (``single_rule``), 16 for
     ``fuzzy-hinf``. ``preset`` (default ``paper``) chooses a cached design; a file carries its own
     preset, so giving both is refused. ``on_solve(spec)`` is called before a design is solved (the
@@ -34,8 +36,8 @@ def fuzzy_design(cfg: Config, design_path: str | Path | None = None, preset: str
         Both ``design_path`` and ``preset`` given, or a file with the wrong number of rules (and
         every refusal of ``load_design``: ``DesignFileError``, ``NotCertifiedError``).
     """
-    from .statefbk import single_rule_spec
-    from .synthesis import cached_design, load_design, preset_spec
+    from suspension.controllers.statefbk import single_rule_spec
+    from suspension.design.synthesis import cached_design, load_design, preset_spec
 
     name = "hinf" if single_rule else "fuzzy-hinf"
     if design_path is None:
@@ -63,11 +65,11 @@ def fuzzy_controller(cfg: Config, design_path: str | Path | None = None, preset:
 
 
 def controller_from_design(cfg: Config, data: dict[str, Any]) -> OuterController:
-    """The PDC controller of a loaded design (:func:`suspension.synthesis.load_design`).
+    """The PDC controller of a loaded design (:func:`suspension.design.synthesis.load_design`).
 
     The controller records the sha256 of the design file's bytes as ``design_sha256``.
     """
-    from .fuzzy import PDCController
+    from suspension.controllers.pdc import PDCController
 
     design = data["design"]
     name = "hinf" if design.gains.shape[0] == 1 else "fuzzy-hinf"
@@ -99,10 +101,10 @@ def make_controller(name: str, cfg: Config, design_path: str | Path | None = Non
     if name in DESIGN_RULES:
         return fuzzy_controller(cfg, design_path, preset, single_rule=name == "hinf", on_solve=on_solve)
     if name == "lqr":
-        from .statefbk import lqr_controller
+        from suspension.controllers.statefbk import lqr_controller
 
         return lqr_controller(cfg.vehicle, cfg.actuator.force_limit_n)
-    from .backstepping import BacksteppingController
+    from suspension.controllers.backstepping import BacksteppingController
 
     return BacksteppingController(cfg.vehicle, force_limit_n=cfg.actuator.force_limit_n)
 
@@ -112,7 +114,7 @@ def make_inner(name: str, cfg: Config) -> InnerLoop:
     if name == "ideal":
         return IdealActuator(cfg.actuator.force_limit_n)
     if name in ("arc", "backstepping"):
-        from .actuator import HydraulicInnerLoop
+        from suspension.actuators.hydraulic import HydraulicInnerLoop
 
         return HydraulicInnerLoop(cfg.actuator, cfg.arc, law=name)
     raise ParameterError(f"--inner = {name!r}: unknown; allowed: {', '.join(INNER)}")

@@ -17,7 +17,7 @@ Modes analysed (the linearization of every piece integrated inside the RK4 stage
   the piston presents when the valve saturates: ``F_a' = -theta q1 (y_s' - y_u') + ...`` with the
   spool term fixed, i.e. ``F_a = -theta q1 d + const`` (below saturation ARC's ``+q1 v`` term
   cancels it exactly). Tyre lift-off only removes stiffness, so it is not a separate case.
-* the inner loop's own rates (:meth:`suspension.actuator.HydraulicInnerLoop.rk4_modes`): the
+* the inner loop's own rates (:meth:`suspension.actuators.hydraulic.HydraulicInnerLoop.rk4_modes`): the
   command filter's Butterworth pair ``2 pi f_c e^{+-i 135 deg}``; the force-error loop
   ``Z' = -k Z`` with ``k = c1 theta / theta_min + cap theta / theta_M`` for ARC (``theta_hat`` at
   its lower bound, the robust gain at its cap) and ``k = c1 theta / theta_nominal`` for
@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .exceptions import ParameterError
+from suspension.exceptions import ParameterError
 
 __all__ = ["Mode", "RK4_REAL_LIMIT", "RK4_IMAG_LIMIT", "SAFETY", "rk4_radius", "plant_mode",
            "fastest_mode", "max_stable_dt", "check_step"]
@@ -170,7 +170,7 @@ def _rate_bound(car, idx: np.ndarray, k: np.ndarray, c: np.ndarray) -> np.ndarra
 
 def plant_mode(car, hydraulic_stiffness_npm: float = 0.0, dt_s: float | None = None) -> tuple[Mode | None, int]:
     """The plant mode that limits the step most over the batch ``car`` (an engine
-    :class:`~suspension.engine.CarBatch`) and the cases of the module docstring, and the index of
+    :class:`~suspension.simulation.engine.CarBatch`) and the cases of the module docstring, and the index of
     the first scenario it belongs to. Vectorized over the batch's distinct vehicles.
 
     With ``dt_s``, vehicles that :func:`_rate_bound` clears for that step are not analysed, and
@@ -218,7 +218,7 @@ def fastest_mode(car, inner=None, dt_s: float | None = None) -> tuple[Mode | Non
     """The mode that sets the smallest stable RK4 step for the batch ``car`` with ``inner``, and
     the scenario it belongs to (``None``: the inner loop's, the same in every scenario). Any
     inner loop may offer ``rk4_modes()`` (a list of :class:`Mode`) and
-    ``hydraulic_stiffness_npm``; :class:`~suspension.actuator.HydraulicInnerLoop` does.
+    ``hydraulic_stiffness_npm``; :class:`~suspension.actuators.hydraulic.HydraulicInnerLoop` does.
     With ``dt_s``, plant modes cleared for that step by a cheap bound are skipped (the result is
     then ``(None, None)`` when nothing limits ``dt_s``)."""
     mode, where = plant_mode(car, float(getattr(inner, "hydraulic_stiffness_npm", 0.0)), dt_s)

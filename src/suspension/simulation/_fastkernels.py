@@ -1,4 +1,4 @@
-"""numba kernels of :mod:`suspension.fastpath`, at module level so numba can cache them on disk
+"""numba kernels of :mod:`suspension.simulation.fastpath`, at module level so numba can cache them on disk
 (a kernel defined in a closure is compiled again in every process). Importing this module needs
 numba."""
 

@@ -6,10 +6,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from .fuzzy import PDCController
-from .params import VehicleParams
-from .plant import FullCar
-from .synthesis import HinfSpec
+from suspension.controllers.pdc import PDCController
+from suspension.design.synthesis import HinfSpec
+from suspension.model.params import VehicleParams
+from suspension.model.plant import FullCar
 
 __all__ = ["lqr_gain", "lqr_controller", "LQR_WEIGHTS", "single_rule_spec"]
 

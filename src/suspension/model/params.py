@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .exceptions import ParameterError
+from suspension.exceptions import ParameterError
 
 __all__ = [
     "ParameterError",
@@ -281,6 +281,6 @@ def save_config(config: Config, path: str | Path) -> None:
         lines.append(f"[{section}]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
         lines.append("")
-    from .outputs import atomic_write_text
+    from suspension.outputs import atomic_write_text
 
     atomic_write_text(path, "\n".join(lines))

@@ -24,7 +24,7 @@ A study is TOML::
     "actuator.theta" = 3.79e11
 
 Names are ``controller``, ``inner``, ``road.<field>`` (``kind`` and the fields of that road kind,
-``seed`` for ISO 8608) and ``vehicle.``/``actuator.``/``arc.<field>`` of :mod:`suspension.params`.
+``seed`` for ISO 8608) and ``vehicle.``/``actuator.``/``arc.<field>`` of :mod:`suspension.model.params`.
 Controllers are designed once for the base vehicle (the study's fixed vehicle values): a swept
 vehicle parameter changes the plant, not the controller, as a real car's would.
 """
@@ -40,7 +40,8 @@ from typing import Any
 
 import numpy as np
 
-from .params import ActuatorParams, ArcParams, Config, ParameterError, VehicleParams, read_toml
+from suspension.exceptions import ParameterError
+from suspension.model.params import ActuatorParams, ArcParams, Config, VehicleParams, read_toml
 
 __all__ = ["Study", "load_study", "parse_study", "make_road", "split_config", "scenario_config", "MAX_SCENARIOS",
            "MAX_STEPS"]
@@ -107,7 +108,7 @@ def parse_study(data: dict[str, Any]) -> Study:
     ParameterError
         One line naming the entry, its value and what is allowed.
     """
-    from .metrics import check_sample_rate
+    from suspension.simulation.metrics import check_sample_rate
 
     if not isinstance(data, dict):
         raise ParameterError(f"study: must be a TOML table with [study] and [parameters], got {data!r}")
@@ -289,8 +290,8 @@ def _validate(i: int, s: dict[str, Any], duration_s: float, dt_s: float) -> None
     """Scenario ``i`` as the engine will see it: names, parameters, its road over the whole run
     and RK4's step limit for its car and inner loop, so no chunk fails on an input (checked here,
     before anything is written)."""
-    from .controllers import make_inner
-    from .engine import validate_batch
+    from suspension.registry import make_inner
+    from suspension.simulation.engine import validate_batch
 
     if s["controller"] not in CONTROLLERS:
         raise ParameterError(f"study: scenario {i}: controller = {s['controller']!r}: allowed {', '.join(CONTROLLERS)}")
@@ -311,7 +312,7 @@ def scenario_config(s: dict[str, Any]) -> tuple[Config, Any]:
 
 
 def make_road(spec: dict[str, Any]):
-    from .road import BumpRoad, ISO8608Road, SineRoad, StepRoad, preset
+    from suspension.model.road import BumpRoad, ISO8608Road, SineRoad, StepRoad, preset
 
     kind = spec.get("kind", "bump")
     if kind not in ROAD_KINDS:

@@ -9,8 +9,9 @@ from typing import Any
 import numpy as np
 from scipy import signal as sps
 
-from .params import CORNERS, ParameterError
-from .results import Results
+from suspension.exceptions import ParameterError
+from suspension.model.params import CORNERS
+from suspension.simulation.results import Results
 
 __all__ = ["wk_filter", "wk_sos", "wk_weighted", "metrics", "rms", "peak", "ride_metrics", "check_sample_rate",
            "MIN_SAMPLE_RATE_HZ"]

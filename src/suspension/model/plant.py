@@ -26,7 +26,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .params import CORNERS, VehicleParams
+from suspension.model.params import CORNERS, VehicleParams
 
 __all__ = ["CORNERS", "FullCar", "Realization", "pbh_uncontrollable_modes", "modes"]
 

@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import VehicleParams
-from .plant import FullCar
+from suspension.model.params import VehicleParams
+from suspension.model.plant import FullCar
 
 __all__ = ["BacksteppingController"]
 
@@ -35,7 +35,7 @@ class BacksteppingController:
                  force_limit_n: float = np.inf) -> None:
         for k, v in (("c1", c1), ("c2", c2)):
             if not (np.isfinite(v) and v > 0):
-                from .params import ParameterError
+                from suspension.exceptions import ParameterError
 
                 raise ParameterError(f"backstepping.{k} = {v!r}: must be a finite number > 0 (1/s)")
         self.car = FullCar(vehicle)

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from .exceptions import ParameterError
+from suspension.exceptions import ParameterError
 
 __all__ = ["Road", "BumpRoad", "SineRoad", "StepRoad", "ISO8608Road", "ProfileRoad", "preset",
            "parse_road", "PRESETS", "ISO_CLASSES", "SPEC_KEYS", "MIN_STEPS", "ISO_MARGIN_M"]

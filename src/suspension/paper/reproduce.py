@@ -20,16 +20,17 @@ from typing import Any
 
 import numpy as np
 
-from .backstepping import BacksteppingController
-from .controllers import controller_from_design, fuzzy_controller, fuzzy_design, make_inner
-from .engine import PassiveController, simulate
-from .innerloop import frequency_response, tracking_study
-from .metrics import metrics
-from .outputs import atomic_dir, check_out_dir, provenance, to_json
-from .params import CORNERS, Config
-from .plots import PANELS, plot_bode, plot_forces, plot_lines, plot_panels
-from .results import Results
-from .road import preset
+from suspension.analysis.innerloop import frequency_response, tracking_study
+from suspension.analysis.plots import PANELS, plot_bode, plot_forces, plot_lines, plot_panels
+from suspension.controllers.backstepping import BacksteppingController
+from suspension.controllers.base import PassiveController
+from suspension.model.params import CORNERS, Config
+from suspension.model.road import preset
+from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
+from suspension.registry import controller_from_design, fuzzy_controller, fuzzy_design, make_inner
+from suspension.simulation.engine import simulate
+from suspension.simulation.metrics import metrics
+from suspension.simulation.results import Results
 
 __all__ = ["reproduce", "Reproduction", "METRIC_COLUMNS"]
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .params import CORNERS
-from .results import Results
+from suspension.model.params import CORNERS
+from suspension.simulation.results import Results
 
 __all__ = ["PANELS", "plot_panels", "plot_forces", "plot_lines", "plot_bode"]
 

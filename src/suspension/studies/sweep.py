@@ -9,11 +9,11 @@ is in. A worker that dies takes only its chunk with it: the chunk is retried (tw
 still fails, reported, with the finished chunks kept.
 
 Everything that can be refused is refused before ``study.json`` or ``chunks/`` is written: the
-study (see :func:`suspension.study.parse_study`), the output folder, the Dask address and the
+study (see :func:`suspension.studies.study.parse_study`), the output folder, the Dask address and the
 scheduler's reachability, the controllers' designs. A refused sweep leaves nothing behind.
 
 Within a chunk, scenarios that share controller, inner loop and actuator parameters run as one
-batch: on the compiled path (:mod:`suspension.fastpath`, metrics computed on the fly) for a
+batch: on the compiled path (:mod:`suspension.simulation.fastpath`, metrics computed on the fly) for a
 state-feedback outer loop with a hydraulic inner loop, on the numpy engine otherwise.
 """
 
@@ -33,10 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from .exceptions import MissingDependencyError
-from .outputs import atomic_write_text, check_out_dir, provenance, to_json
-from .params import CORNERS, Config, ParameterError
-from .study import Study, parse_study, scenario_config, split_config
+from suspension.exceptions import MissingDependencyError, ParameterError
+from suspension.model.params import CORNERS, Config
+from suspension.outputs import atomic_write_text, check_out_dir, provenance, to_json
+from suspension.studies.study import Study, parse_study, scenario_config, split_config
 
 __all__ = ["run_chunk", "run_study", "ChunkFailed", "SweepInterrupted", "check_dask_address", "read_chunk",
            "ChunkInvalid"]
@@ -87,11 +87,11 @@ def run_chunk(source: dict[str, Any], k: int) -> list[dict[str, Any]]:
     One row per scenario, always, with a ``status`` column: ``"ok"``, or why the scenario stopped
     (``"diverged at t = ... s: ..."``); a stopped scenario's metric cells are ``None`` (empty).
     """
-    from .controllers import make_controller, make_inner
-    from .engine import simulate
-    from .fastpath import METRIC_KEYS, available, simulate_fast
-    from .fuzzy import PDCController
-    from .metrics import metrics
+    from suspension.controllers.pdc import PDCController
+    from suspension.registry import make_controller, make_inner
+    from suspension.simulation.engine import simulate
+    from suspension.simulation.fastpath import METRIC_KEYS, available, simulate_fast
+    from suspension.simulation.metrics import metrics
 
     _fault_injection(k)
     study = parse_study(source)
@@ -147,7 +147,7 @@ def check_dask_address(address: str) -> str:
 
 
 def _required_columns(study: Study, k: int) -> tuple[set[str], list[tuple[int, dict[str, Any]]]]:
-    from .fastpath import METRIC_KEYS
+    from suspension.simulation.fastpath import METRIC_KEYS
 
     items = study.chunk(k)
     names = {f"in.{n}" for _, s in items for n in s}
@@ -238,7 +238,7 @@ def _dask_client(address: str, timeout_s: float) -> Iterator[Any]:
 def _designs(study: Study, base: Config) -> dict[str, str | None]:
     """Build each controller once in the parent: a design that is missing or not certified is
     refused before anything is written (and cached for the workers); returns the design hashes."""
-    from .controllers import make_controller
+    from suspension.registry import make_controller
 
     out: dict[str, str | None] = {}
     for name in sorted({s["controller"] for s in study.scenarios} - {"passive"}):
@@ -254,7 +254,7 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
 
     Parameters
     ----------
-    study : a parsed study (:func:`suspension.study.load_study`).
+    study : a parsed study (:func:`suspension.studies.study.load_study`).
     out : output folder; ``study.json``, ``chunks/``, ``results.csv``/``.parquet``, ``summary.png``.
     executor : ``"process"`` (a local pool of ``workers``) or ``"serial"``.
     dask : ``'local'`` or a scheduler address ``scheme://host:port``; overrides ``executor``.
@@ -513,7 +513,7 @@ def _write_parquet(rows, keys, path: Path, prov: dict[str, Any]) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from .outputs import file_mode
+    from suspension.outputs import file_mode
 
     cols = {}
     for k in keys:
@@ -538,8 +538,8 @@ def _finite(v: Any) -> bool:
 
 
 def _summary_plot(study: Study, rows, path: Path) -> None:
-    from .outputs import file_mode
-    from .plots import _plt
+    from suspension.analysis.plots import _plt
+    from suspension.outputs import file_mode
 
     plt = _plt()
     rows = [r for r in rows if r.get("status", "ok") == "ok"]  # a diverged scenario has no numbers

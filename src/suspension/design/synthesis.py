@@ -38,10 +38,10 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-from .exceptions import DesignError, DesignFileError, NotCertifiedError
-from .fuzzy import RULES, Membership
-from .params import CORNERS, ParameterError, VehicleParams
-from .plant import FullCar, Realization, pbh_uncontrollable_modes
+from suspension.exceptions import DesignError, DesignFileError, NotCertifiedError, ParameterError
+from suspension.model.fuzzy import RULES, Membership
+from suspension.model.params import CORNERS, VehicleParams
+from suspension.model.plant import FullCar, Realization, pbh_uncontrollable_modes
 
 __all__ = ["HinfSpec", "PRESETS", "DesignError", "DesignFileError", "NotCertifiedError", "Design",
            "synthesize", "certify", "hinf_norm", "diagnose", "preset_spec", "check_rules", "save_design",
@@ -194,7 +194,7 @@ class HinfSpec:
 
 def _road_energy(road_name: str) -> float:
     """Integral of |w|^2 over the four corners for a preset road, w = y0' + alpha y0."""
-    from .road import preset
+    from suspension.model.road import preset
 
     r = preset(road_name)
     t = np.arange(0, 6.0, 1e-4)
@@ -893,7 +893,7 @@ def _finite_or_none(obj: Any) -> Any:
 def save_design(design: Design, vehicle: VehicleParams, path: str | Path) -> None:
     """Write the design JSON atomically, as strict JSON: a non-finite figure (the H-infinity norm of an
     unstable loop in a failed certificate) is written as null, and such a file is refused on load."""
-    from .outputs import atomic_write_text
+    from suspension.outputs import atomic_write_text
 
     data = _finite_or_none(design.to_json(vehicle))
     atomic_write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")

@@ -8,11 +8,13 @@ from typing import Any
 
 import numpy as np
 
-from .actuator import HydraulicInnerLoop
-from .engine import CarBatch, Observation, simulate
-from .params import Config
-from .results import Results
-from .road import BumpRoad, preset
+from suspension.actuators.hydraulic import HydraulicInnerLoop
+from suspension.controllers.base import Observation
+from suspension.model.batch import CarBatch
+from suspension.model.params import Config
+from suspension.model.road import BumpRoad, preset
+from suspension.simulation.engine import simulate
+from suspension.simulation.results import Results
 
 __all__ = ["SineForce", "tracking_study", "frequency_response", "fit_sine"]
 

@@ -5,7 +5,7 @@ A corner signal has shape ``(T, N, 4)`` (time, scenario, corner FR FL RR RL); a 
 
 A scenario whose integration diverged (non-finite or exploding state) has a :class:`Failure` in
 :attr:`Results.failures` and NaN samples from the failure on; its status is not "ok", and
-:meth:`Results.check`, :func:`suspension.metrics.metrics` and the CSV writers raise
+:meth:`Results.check`, :func:`suspension.simulation.metrics.metrics` and the CSV writers raise
 :class:`~suspension.exceptions.DivergedError` for it rather than return numbers.
 """
 
@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from .exceptions import DivergedError
-from .params import CORNERS
+from suspension.exceptions import DivergedError
+from suspension.model.params import CORNERS
 
 __all__ = ["Results", "Failure", "SIGNAL_UNITS", "load_npz"]
 

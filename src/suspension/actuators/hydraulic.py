@@ -31,7 +31,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import ActuatorParams, ArcParams, ParameterError
+from suspension.exceptions import ParameterError
+from suspension.model.params import ActuatorParams, ArcParams
 
 __all__ = ["HydraulicInnerLoop", "LAWS"]
 
@@ -84,10 +85,10 @@ class HydraulicInnerLoop:
         return g.c1 * p.theta / p.theta_nominal
 
     def rk4_modes(self) -> list:
-        """The inner loop's eigenvalues for RK4's step limit (:mod:`suspension.stability`): the
+        """The inner loop's eigenvalues for RK4's step limit (:mod:`suspension.model.stability`): the
         command filter's Butterworth pair, the force-error loop and, with a valve lag ``tau``,
         the pair ``s^2 + s / tau + k / tau = 0`` of force loop and spool."""
-        from .stability import Mode
+        from suspension.model.stability import Mode
 
         p, g = self.p, self.g
         wc = self._wc

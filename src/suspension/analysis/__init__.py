@@ -1,0 +1,2 @@
+"""Analyses and figures built on simulations: inner-loop tracking and frequency
+response, plots."""
