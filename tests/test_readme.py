@@ -1,5 +1,6 @@
 """Every command the README shows runs, as written (but the two set-up commands, ``make demo`` and
-``make test``, which CI itself runs). Shell blocks run line by line with bash in one scratch folder
+``make test``, which CI itself runs). Marked slow (a few minutes: a reproduction and two sweeps);
+``.ci/run`` runs the slow tests after ``make test``. Shell blocks run line by line with bash in one scratch folder
 (so a command may use a file an earlier one wrote); Python blocks run as scripts there."""
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ def workdir(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind,cmd", COMMANDS, ids=[c.split("#")[0].strip()[:60] for _, c in COMMANDS])
 def test_readme_command_runs_as_written(kind, cmd, workdir, tmp_path_factory):
     env = dict(os.environ)
