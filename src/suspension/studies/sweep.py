@@ -12,9 +12,13 @@ Everything that can be refused is refused before ``study.json`` or ``chunks/`` i
 study (see :func:`suspension.studies.study.parse_study`), the output folder, the Dask address and the
 scheduler's reachability, the controllers' designs. A refused sweep leaves nothing behind.
 
-Within a chunk, scenarios that share controller, inner loop and actuator parameters run as one
-batch: on the compiled path (:mod:`suspension.simulation.fastpath`, metrics computed on the fly) for a
-state-feedback outer loop with a hydraulic inner loop, on the numpy engine otherwise.
+A chunk is one compiled call: every scenario with a PDC-form outer controller (passive, LQR,
+H-inf, fuzzy H-inf) runs in one :func:`suspension.simulation.run.simulate_fused` call whatever its
+vehicle, actuator, ARC values, inner loop or controller (per-scenario parameter records, metrics
+streamed); a Python outer controller (backstepping) runs in one
+:func:`~suspension.simulation.run.simulate_stepped` call per controller. The parent parses the
+study once and sends each worker only its chunk's scenarios (:class:`ChunkTask`); the worker
+builds each distinct road of its chunk once.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -35,11 +40,12 @@ import numpy as np
 
 from suspension.exceptions import MissingDependencyError, ParameterError
 from suspension.model.params import CORNERS, Config
+from suspension.model.road import Road
 from suspension.outputs import atomic_write_text, check_out_dir, provenance, to_json
-from suspension.studies.study import Study, parse_study, scenario_config, split_config
+from suspension.studies.study import Study, make_road, parse_study, split_config
 
-__all__ = ["run_chunk", "run_study", "ChunkFailed", "SweepInterrupted", "check_dask_address", "read_chunk",
-           "ChunkInvalid"]
+__all__ = ["run_chunk", "ChunkTask", "chunk_task", "build_controllers", "run_study", "ChunkFailed",
+           "SweepInterrupted", "check_dask_address", "read_chunk", "ChunkInvalid"]
 
 RETRIES = 2
 KILL_ENV = "SUSPENSION_FAULT_KILL_CHUNK"  # fault injection for tests: "<chunk>:<marker file>"
@@ -76,61 +82,265 @@ def _fault_injection(k: int) -> None:
 
 def _base_config(study: Study) -> Config:
     """The vehicle the controllers are designed for: the study's fixed (not swept) values."""
-    fixed = {k: v for k, v in study.scenarios[0].items()
-             if k not in study.swept and k.partition(".")[0] in ("vehicle", "actuator", "arc")}
-    return split_config(fixed)[0]
+    return split_config(_base_fixed(study))[0]
 
 
-def run_chunk(source: dict[str, Any], k: int) -> list[dict[str, Any]]:
-    """Rows (inputs and metrics) of chunk ``k`` of the study ``source``: a pure function.
+@dataclass(frozen=True)
+class ChunkTask:
+    """What a worker needs for one chunk, and no more: the chunk's own scenarios.
+
+    The parent parses and validates the study once and sends each worker its chunk's scenarios,
+    so a worker never re-parses the study nor builds another chunk's roads.
+
+    Attributes
+    ----------
+    k : the chunk's index.
+    duration_s, dt_s : the run's length and step.
+    base : the study's fixed vehicle/actuator/ARC values (the vehicle the controllers are designed for).
+    items : ``(scenario index, scenario dict)`` of the chunk, in order.
+    controllers : the chunk's outer controllers by name, built once by the parent (``None`` for
+        passive): a worker neither loads nor re-certifies a design.
+    batched : ``False``: each scenario alone (the reference path; see :func:`run_chunk`).
+    """
+
+    k: int
+    duration_s: float
+    dt_s: float
+    base: dict[str, Any]
+    items: tuple[tuple[int, dict[str, Any]], ...]
+    controllers: dict[str, Any]
+    batched: bool = True
+
+
+def chunk_task(study: Study, k: int, controllers: dict[str, Any] | None = None, *,
+               batched: bool = True) -> ChunkTask:
+    """The :class:`ChunkTask` of chunk ``k`` of a parsed ``study``.
+
+    Parameters
+    ----------
+    study : a parsed study (:func:`suspension.studies.study.parse_study`).
+    k : a chunk index, ``0 <= k < study.n_chunks``.
+    controllers : controllers already built, by name (see :func:`build_controllers`); the
+        chunk's others are built here.
+    batched : ``False``: the task runs each scenario alone.
+
+    Returns
+    -------
+    ChunkTask
+
+    Raises
+    ------
+    ParameterError
+        ``k`` is not a chunk of the study.
+
+    Examples
+    --------
+    >>> from suspension.studies.study import parse_study
+    >>> s = parse_study({"study": {"duration_s": 0.1}, "parameters": {"road.height_m": [0.02, 0.05]}})
+    >>> [i for i, _ in chunk_task(s, 0).items]
+    [0, 1]
+    """
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= k < study.n_chunks:
+        raise ParameterError(f"chunk k = {k!r}: must be a whole number in 0..{study.n_chunks - 1}")
+    items = tuple(study.chunk(int(k)))
+    names = {s["controller"] for _, s in items}
+    have = dict(controllers or {})
+    missing = names - set(have)
+    if missing:
+        have.update(build_controllers(study, missing))
+    return ChunkTask(int(k), study.duration_s, study.dt_s, _base_fixed(study), items,
+                     {n: have[n] for n in sorted(names)}, bool(batched))
+
+
+def build_controllers(study: Study, names: set[str] | None = None) -> dict[str, Any]:
+    """Each outer controller of ``study`` (or just ``names``), built once for the base vehicle.
+
+    Parameters
+    ----------
+    study : a parsed study.
+    names : controller names; default every one the study uses.
+
+    Returns
+    -------
+    dict
+        name -> controller; ``"passive"`` -> ``None`` (the zero gain of the fused loop).
+
+    Raises
+    ------
+    ParameterError
+        A design that is missing or not certified.
+
+    Examples
+    --------
+    >>> from suspension.studies.study import parse_study
+    >>> s = parse_study({"study": {"duration_s": 0.1}, "parameters": {"road.height_m": 0.02}})
+    >>> build_controllers(s)
+    {'passive': None}
+    """
+    from suspension.registry import make_controller
+
+    base = _base_config(study)
+    wanted = sorted(names if names is not None else {s["controller"] for s in study.scenarios})
+    return {n: None if n == "passive" else make_controller(n, base) for n in wanted}
+
+
+def _base_fixed(study: Study) -> dict[str, Any]:
+    return {k: v for k, v in study.scenarios[0].items()
+            if k not in study.swept and k.partition(".")[0] in ("vehicle", "actuator", "arc")}
+
+
+def run_chunk(source: dict[str, Any] | Study | ChunkTask, k: int | None = None, *,
+              batched: bool = True) -> list[dict[str, Any]]:
+    """Rows (inputs and metrics) of chunk ``k`` of a study: a pure function.
 
     One row per scenario, always, with a ``status`` column: ``"ok"``, or why the scenario stopped
     (``"diverged at t = ... s: ..."``); a stopped scenario's metric cells are ``None`` (empty).
-    """
-    from suspension.controllers.pdc import PDCController
-    from suspension.registry import make_controller, make_inner
-    from suspension.simulation.engine import simulate
-    from suspension.simulation.fastpath import METRIC_KEYS, available, simulate_fast
-    from suspension.simulation.metrics import metrics
 
-    _fault_injection(k)
-    study = parse_study(source)
-    base = _base_config(study)
-    items = study.chunk(k)
-    groups: dict[tuple, list[tuple[int, dict[str, Any]]]] = {}
-    for idx, s in items:
-        cfg, _ = scenario_config(s)
-        key = (s["controller"], s["inner"], tuple(cfg.actuator.to_dict().items()), tuple(cfg.arc.to_dict().items()))
-        groups.setdefault(key, []).append((idx, s))
-    rows: dict[int, dict[str, Any]] = {}
-    for (cname, iname, _, _), members in groups.items():
-        cfgs_roads = [scenario_config(s) for _, s in members]
-        cfg0 = cfgs_roads[0][0]
-        vehicles = [c.vehicle for c, _ in cfgs_roads]
-        roads = [r for _, r in cfgs_roads]
-        inner = make_inner(iname, cfg0)
-        if cname == "passive":
-            ctrl = PDCController(np.zeros((1, 4, 14)), None, np.inf, rules=np.ones((1, 4)), name="passive")
+    Every scenario whose outer controller is in PDC form (passive, LQR, H-inf, fuzzy H-inf) runs in
+    one call of :func:`suspension.simulation.run.simulate_fused`, whatever its vehicle, actuator,
+    ARC values, inner loop or controller; the other controllers (backstepping) run in one
+    :func:`~suspension.simulation.run.simulate_stepped` call per controller. Roads are built once
+    per distinct road within the chunk, controllers once per name (their designs come from the
+    cache that :func:`run_study` filled).
+
+    Parameters
+    ----------
+    source : the study's dict (as read from its file), a parsed :class:`Study`, or a
+        :class:`ChunkTask` (then ``k``, if given, must be its chunk, and ``batched`` is the task's).
+    k : the chunk's index.
+    batched : ``False`` runs each scenario alone through the same drivers: the reference path
+        that the batched one must equal to the last bit (for tests and ``benchmarks/sweep.py``).
+
+    Returns
+    -------
+    list of dict
+        One row per scenario of the chunk, in order.
+
+    Raises
+    ------
+    ParameterError
+        A study that does not parse, or ``k`` not a chunk of it.
+
+    Examples
+    --------
+    >>> src = {"study": {"duration_s": 0.05}, "parameters": {"road.height_m": [0.02, 0.05]}}
+    >>> [(r["scenario"], r["status"]) for r in run_chunk(src, 0)]
+    [(0, 'ok'), (1, 'ok')]
+    """
+    if isinstance(source, ChunkTask):
+        if k is not None and k != source.k:
+            raise ParameterError(f"chunk k = {k!r}: the task is chunk {source.k}")
+        task = source
+    else:
+        study = source if isinstance(source, Study) else parse_study(source)
+        task = chunk_task(study, k, batched=batched)  # type: ignore[arg-type]
+    return _run_task(task)
+
+
+def _run_task(task: ChunkTask) -> list[dict[str, Any]]:
+    from suspension.controllers.pdc import PDCController
+    from suspension.registry import make_inner
+    from suspension.simulation.fastpath import METRIC_KEYS
+    from suspension.simulation.run import simulate_fused, simulate_stepped
+
+    _fault_injection(task.k)
+    total = int(round(task.duration_s / task.dt_s)) + 1
+    roads: dict[str, Any] = {}  # one object per distinct road: built once, sampled once per run
+    vehicles, road_of, inners, ctrl_of = [], [], [], []
+    for _, s in task.items:
+        cfg, spec = split_config(s)
+        key = json.dumps(spec, sort_keys=True)
+        if key not in roads:
+            roads[key] = _TabulatedRoad(make_road(spec), task.dt_s, total)
+        vehicles.append(cfg.vehicle)
+        road_of.append(roads[key])
+        inners.append(make_inner(s["inner"], cfg))
+        ctrl_of.append(task.controllers[s["controller"]])  # passive: None, exactly zero force
+    n = len(task.items)
+    fused = [i for i in range(n) if ctrl_of[i] is None or isinstance(ctrl_of[i], PDCController)]
+    stepped: dict[str, list[int]] = {}
+    for i in sorted(set(range(n)) - set(fused)):
+        stepped.setdefault(task.items[i][1]["controller"], []).append(i)
+    # (driver, scenario indices) per call: one fused call for the chunk, one stepped per controller
+    calls = [("fused", fused)] if fused else []
+    calls += [("stepped", idx) for idx in stepped.values()]
+    if not task.batched:
+        calls = [(kind, [i]) for kind, idx in calls for i in idx]
+    metrics: list[dict[str, Any] | None] = [None] * n
+    status = [""] * n
+    engine = [""] * n
+    for kind, idx in calls:
+        args = ([vehicles[i] for i in idx], [road_of[i] for i in idx])
+        ins = [inners[i] for i in idx]
+        if kind == "fused":
+            out = simulate_fused(*args, [ctrl_of[i] for i in idx], ins, duration_s=task.duration_s,
+                                 dt_s=task.dt_s, record=False, metrics=True)
         else:
-            ctrl = make_controller(cname, base)
-        fast = available() and isinstance(ctrl, PDCController) and iname != "ideal" and not inner.lag
-        if fast:
-            run = simulate_fast(vehicles, roads, ctrl, inner, duration_s=study.duration_s, dt_s=study.dt_s,
-                                record=False)
-            out, status = run["metrics"], run["status"]
-        else:
-            res = simulate(vehicles, roads, ctrl, inner, duration_s=study.duration_s, dt_s=study.dt_s)
-            status = res.status
-            out = [metrics(res, i) if st == "ok" else None for i, st in enumerate(status)]
-        for (idx, s), m, st in zip(members, out, status, strict=True):
-            row = {"scenario": idx, **{f"in.{n}": v for n, v in s.items()}, "engine": "numba" if fast else "numpy",
-                   "status": st}
-            # the same columns from either engine; a diverged scenario has no numbers, only its status
-            row.update({key: None if m is None else m[key] for key in METRIC_KEYS})
-            row["peak_deflection_ratio_max"] = (None if m is None else
-                                                max(m[f"peak_deflection_ratio_{c}"] for c in CORNERS))
-            rows[idx] = row
-    return [rows[i] for i, _ in items]
+            out = simulate_stepped(*args, ctrl_of[idx[0]], ins, duration_s=task.duration_s, dt_s=task.dt_s,
+                                   record=False, metrics=True)
+        for j, i in enumerate(idx):
+            fs, fc = int(out["fail_step"][j]), int(out["fail_code"][j])
+            status[i] = "ok" if fs < 0 else _failure_status(fs, fc, task.dt_s)
+            metrics[i] = out["metrics"][j] if fs < 0 else None
+            engine[i] = f"kernels-{kind}"
+    rows = []
+    for i, (idx, s) in enumerate(task.items):
+        m = metrics[i]
+        row = {"scenario": idx, **{f"in.{n_}": v for n_, v in s.items()}, "engine": engine[i], "status": status[i]}
+        # the same columns from either driver; a diverged scenario has no numbers, only its status
+        row.update({key: None if m is None else m[key] for key in METRIC_KEYS})
+        row["peak_deflection_ratio_max"] = (None if m is None else
+                                            max(m[f"peak_deflection_ratio_{c}"] for c in CORNERS))
+        rows.append(row)
+    return rows
+
+
+class _TabulatedRoad(Road):
+    """A road evaluated once over a run's whole time grid (t, t + dt/2, t + dt of every step, as
+    the drivers sample it), then served block by block from that table.
+
+    Why: an ISO 8608 road costs far more per call than the compiled step; a chunk's scenarios share
+    a handful of roads. The road is pointwise in time, so a table row is the very number a direct
+    evaluation gives (a grid the table does not hold is passed to the road itself).
+    """
+
+    def __init__(self, road: Road, dt_s: float, total: int) -> None:
+        self.road, self.speed_mps, self.dt_s = road, road.speed_mps, dt_s
+        t = dt_s * np.arange(total)  # built as the drivers build their sample times
+        self.grid = np.concatenate([t[:, None], t[:, None] + 0.5 * dt_s, t[:, None] + dt_s], axis=1).ravel()
+        self.tables: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def profile(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.road.profile(x)
+
+    def slope(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.road.slope(x)
+
+    def check_run(self, *args: Any, **kw: Any) -> Any:
+        return self.road.check_run(*args, **kw)
+
+    def describe(self) -> dict[str, Any]:
+        return self.road.describe()
+
+    def corner_inputs(self, t: np.ndarray, wheelbase_m: float) -> tuple[np.ndarray, np.ndarray]:
+        t = np.asarray(t, dtype=float)
+        lo = 3 * int(round(t[0] / self.dt_s)) if t.size else 0
+        hi = lo + t.size
+        if t.size % 3 or hi > self.grid.size or not np.array_equal(t, self.grid[lo:hi]):
+            return self.road.corner_inputs(t, wheelbase_m)
+        key = float(wheelbase_m)
+        if key not in self.tables:
+            self.tables[key] = self.road.corner_inputs(self.grid, wheelbase_m)
+        disp, vel = self.tables[key]
+        return disp[lo:hi], vel[lo:hi]
+
+
+def _failure_status(fail_step: int, fail_code: int, dt_s: float) -> str:
+    from suspension.simulation import kernels as K
+    from suspension.simulation.results import Failure
+
+    why = {K.FAIL_NONFINITE: "non-finite state", K.FAIL_BOUND: "state beyond the divergence bounds"}
+    return str(Failure(fail_step * dt_s, why.get(fail_code, f"failure code {fail_code}")))
 
 
 def _chunk_path(out: Path, k: int) -> Path:
@@ -235,21 +445,16 @@ def _dask_client(address: str, timeout_s: float) -> Iterator[Any]:
             cluster.close()
 
 
-def _designs(study: Study, base: Config) -> dict[str, str | None]:
-    """Build each controller once in the parent: a design that is missing or not certified is
-    refused before anything is written (and cached for the workers); returns the design hashes."""
-    from suspension.registry import make_controller
-
-    out: dict[str, str | None] = {}
-    for name in sorted({s["controller"] for s in study.scenarios} - {"passive"}):
-        out[name] = getattr(make_controller(name, base), "design_sha256", None)
-    return out
+def _designs(controllers: dict[str, Any]) -> dict[str, str | None]:
+    """The design hash of each (non-passive) controller, for the provenance."""
+    return {n: getattr(c, "design_sha256", None) for n, c in controllers.items() if n != "passive"}
 
 
 def run_study(study: Study, out: str | Path, *, executor: str = "process", workers: int | None = None,
               dask: str | None = None, progress: bool = True,
               log: Callable[[str], None] = lambda m: sys.stderr.write(m + "\n"),
-              argv: Sequence[str] | None = None, dask_timeout_s: float = DASK_TIMEOUT_S) -> Path:
+              argv: Sequence[str] | None = None, dask_timeout_s: float = DASK_TIMEOUT_S,
+              batched: bool = True) -> Path:
     """Run every chunk not yet done (or not valid), then write the table and plots.
 
     Parameters
@@ -262,6 +467,7 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
     log : where messages go (default: stderr).
     argv : the command line, recorded in the provenance.
     dask_timeout_s : how long to try reaching the scheduler before refusing.
+    batched : ``False`` runs each scenario alone (the reference path: the table must not change).
 
     Returns
     -------
@@ -294,11 +500,15 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
             raise ParameterError(f"--out {str(out)!r}: holds the chunks of another study (hash {old});"
                                  " use a new folder")
     base = _base_config(study)
-    designs = _designs(study, base)
+    # each controller built once, here: a design that is missing or not certified is refused
+    # before anything is written, and the workers get the built controllers with their chunks
+    controllers = build_controllers(study)
+    designs = _designs(controllers)
     prov = provenance(base, argv=argv, controller=sorted({s["controller"] for s in study.scenarios}),
                       inner=sorted({s["inner"] for s in study.scenarios}), design_sha256=designs or None,
                       road="per row: the in.road.* columns", dt_s=study.dt_s, duration_s=study.duration_s,
-                      engine="per row: the engine column (numba: the compiled path, numpy: the engine)",
+                      engine="per row: the engine column (kernels-fused: PDC-form controllers in the compiled loop,"
+                      " kernels-stepped: a Python outer controller on the compiled kernels)",
                       study_hash=h)
     meta = to_json({"hash": h, "name": study.name, "scenarios": len(study.scenarios), "chunks": study.n_chunks,
                     "provenance": prov, "study": src}, what="study.json", indent=1)
@@ -311,6 +521,8 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
         if len(todo) < study.n_chunks:
             log(f"{study.n_chunks - len(todo)} of {study.n_chunks} chunks already done; running {len(todo)}")
         bar = _bar(study.n_chunks, study.n_chunks - len(todo), progress, log)
+        # each worker gets its chunk's scenarios, parsed and validated here once, never the source
+        tasks = {k: chunk_task(study, k, controllers, batched=batched) for k in todo}
         new = [0]
 
         def done(k: int, chunk_rows: list[dict[str, Any]]) -> None:
@@ -323,12 +535,12 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
         failed: dict[int, str] = {}
         try:
             if client is not None:
-                failed = _run_dask(client, src, todo, done)
+                failed = _run_dask(client, tasks, done)
             elif executor == "serial" or (workers or 2) == 1:
                 for k in todo:
-                    done(k, run_chunk(src, k))
+                    done(k, run_chunk(tasks[k], k))
             else:
-                failed = _run_pool(src, todo, workers, done, log)
+                failed = _run_pool(tasks, workers, done, log)
         except KeyboardInterrupt:
             bar.close()
             raise SweepInterrupted(
@@ -424,12 +636,12 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle, once
 
 
-def _run_pool(src, todo, workers, done, log) -> dict[int, str]:
+def _run_pool(tasks, workers, done, log) -> dict[int, str]:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
-    pending = list(todo)
+    pending = list(tasks)
     failed: dict[int, str] = {}
     for attempt in range(RETRIES + 1):
         if not pending:
@@ -439,7 +651,7 @@ def _run_pool(src, todo, workers, done, log) -> dict[int, str]:
         pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=ctx,
                                    initializer=_ignore_sigint)
         try:
-            futs = {pool.submit(run_chunk, src, k): k for k in pending}
+            futs = {pool.submit(run_chunk, tasks[k], k): k for k in pending}
             for fut in as_completed(futs):
                 k = futs[fut]
                 try:
@@ -467,11 +679,11 @@ def _run_pool(src, todo, workers, done, log) -> dict[int, str]:
     return {k: failed[k] for k in pending}
 
 
-def _run_dask(client, src, todo, done) -> dict[int, str]:
+def _run_dask(client, tasks, done) -> dict[int, str]:
     from distributed import as_completed
 
     failed: dict[int, str] = {}
-    futs = {client.submit(run_chunk, src, k, retries=RETRIES, pure=False): k for k in todo}
+    futs = {client.submit(run_chunk, task, k, retries=RETRIES, pure=False): k for k, task in tasks.items()}
     for fut in as_completed(list(futs)):
         k = futs[fut]
         try:
