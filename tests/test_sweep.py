@@ -370,3 +370,101 @@ def test_a_scenario_the_engine_would_refuse_is_refused_at_load(tmp_path, param, 
                        capture_output=True, text=True)
     assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ issue 10: a chunk is one compiled call
+MIXED = """
+[study]
+name = "mixed"
+kind = "montecarlo"
+samples = 8
+seed = 4
+duration_s = 0.4
+chunk_size = 8
+
+[parameters]
+controller = ["passive", "lqr", "backstepping"]
+inner = ["arc", "ideal", "backstepping"]
+"road.kind" = "iso8608"
+"road.road_class" = "C"
+"road.seed" = {choice = [0, 1]}
+"road.length_m" = 50.0
+"vehicle.sprung_mass_kg" = {uniform = [1200, 1500]}
+"actuator.theta" = {uniform = [3.0e11, 4.5e11]}
+"arc.c1" = {uniform = [40.0, 60.0]}
+"""
+
+
+def test_batched_chunk_equals_each_scenario_alone(tmp_path):
+    """Mixed controllers, inner loops, vehicles, thetas and ARC gains in one chunk: every row equals,
+    to the last bit, the scenario run alone, and the fused one equals simulate_fused on the raw road."""
+    import tomllib
+
+    from suspension.registry import make_inner
+    from suspension.simulation.run import simulate_fused
+    from suspension.studies.study import scenario_config
+    from suspension.studies.sweep import build_controllers, chunk_task, run_chunk
+
+    study = parse_study(tomllib.loads(MIXED))
+    assert len({s["controller"] for s in study.scenarios}) > 1 and len({s["inner"] for s in study.scenarios}) > 1
+    task = chunk_task(study, 0, build_controllers(study))
+    batched = run_chunk(task)
+    alone = run_chunk(study, 0, batched=False)
+    assert {r["engine"] for r in batched} == {"kernels-fused", "kernels-stepped"}
+    for b, a in zip(batched, alone, strict=True):
+        if b["engine"] == "kernels-fused":
+            assert b == a  # the same bits
+        else:  # backstepping's numpy matmuls round by batch size (BLAS blocking): the last bits only
+            assert b.keys() == a.keys() and b["status"] == a["status"] == "ok"
+            for k, v in b.items():
+                assert v == (pytest.approx(a[k], rel=1e-12, abs=0) if isinstance(v, float) else a[k]), k
+    for row in batched:
+        s = study.scenarios[row["scenario"]]
+        if s["controller"] == "backstepping":
+            continue
+        cfg, road = scenario_config(s)
+        one = simulate_fused(cfg.vehicle, road, task.controllers[s["controller"]], make_inner(s["inner"], cfg),
+                             duration_s=0.4, record=False, metrics=True)["metrics"][0]
+        assert row["status"] == "ok"
+        assert row["rms_body_accel_FR"] == one["rms_body_accel_FR"]
+        assert row["peak_deflection_FR"] == one["peak_deflection_FR"]
+
+
+def test_swept_theta_does_not_split_the_batch(monkeypatch):
+    """Five theta values (and five masses) in a chunk: one compiled call; the worker never parses."""
+    import suspension.simulation.run as run
+    import suspension.studies.sweep as sw
+
+    study = parse_study({"study": {"duration_s": 0.2, "chunk_size": 5},
+                         "parameters": {"controller": "lqr", "inner": "arc", "road.height_m": 0.05,
+                                        "actuator.theta": [3.0e11, 3.3e11, 3.6e11, 3.9e11, 4.2e11],
+                                        "vehicle.sprung_mass_kg": 1400.0}})
+    task = sw.chunk_task(study, 0)
+    calls = []
+    real = run.simulate_fused
+
+    def counting(*a, **kw):
+        calls.append(len(a[0]))
+        return real(*a, **kw)
+
+    def no_parse(*a, **kw):
+        raise AssertionError("a worker parsed the study")
+
+    monkeypatch.setattr(run, "simulate_fused", counting)
+    monkeypatch.setattr(sw, "parse_study", no_parse)
+    rows = sw.run_chunk(task)
+    assert calls == [5] and len({r["in.actuator.theta"] for r in rows}) == 5
+    assert all(r["status"] == "ok" for r in rows)
+    calls.clear()
+    sw.run_chunk(sw.chunk_task(study, 0, task.controllers, batched=False))
+    assert calls == [1] * 5  # the reference path: each scenario alone
+
+
+def test_chunk_index_refused():
+    from suspension.studies.sweep import chunk_task, run_chunk
+
+    study = parse_study({"study": {"duration_s": 0.1}, "parameters": {"road.height_m": 0.02}})
+    with pytest.raises(ParameterError, match=r"chunk k = 3: must be a whole number in 0\.\.0"):
+        chunk_task(study, 3)
+    with pytest.raises(ParameterError, match="the task is chunk 0"):
+        run_chunk(chunk_task(study, 0), 1)
