@@ -213,14 +213,14 @@ def _add_design(sub) -> None:
 def cmd_inner_loop(args: argparse.Namespace) -> int:
     from suspension.analysis.innerloop import frequency_response, tracking_study
     from suspension.analysis.plots import plot_bode, plot_lines
-    from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
+    from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json, write_table
     from suspension.registry import make_controller
+    from suspension.validation import check_number
 
     check_out_dir(args.out)
     cfg = _config(args.config)
     if args.analysis == "tracking":
-        if not (math.isfinite(args.theta_factor) and args.theta_factor > 0):
-            raise ParameterError(f"--theta-factor = {args.theta_factor!r}: must be a finite number > 0")
+        check_number("--theta-factor", args.theta_factor, lo=0.0, whole=True)
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise ParameterError(f"--duration = {args.duration!r}: must be a finite number of seconds > 0")
         ctrl = make_controller(args.controller, cfg, design_path=args.design, preset=args.preset,
@@ -241,7 +241,7 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
             for law, res in runs.items():
                 cols[f"force_{law}_FR"] = res["force"][:, 0, 0]
                 cols[f"force_filtered_{law}_FR"] = res["force_filtered"][:, 0, 0]
-            _write_columns(tmp / "tracking.csv", cols)
+            write_table(tmp / "tracking.csv", cols)
             (tmp / "tracking.json").write_text(tracking_json, encoding="utf-8")
             plot_lines(t, [{"desired": cols["force_desired_FR"], law: cols[f"force_{law}_FR"]}
                            for law in runs], [f"{law}, theta = {args.theta_factor:g} x nominal (FR)"
@@ -260,7 +260,7 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
                 key = label.replace("m = ", "").replace(" kg", "kg")
                 cols[f"magnitude_db_{key}"] = mag
                 cols[f"phase_deg_{key}"] = ph
-            _write_columns(tmp / "frequency.csv", cols)
+            write_table(tmp / "frequency.csv", cols)
             plot_bode(fr["freq_hz"], fr["curves"], tmp / "bode.png",
                       title=f"desired -> actual force, {args.law}")
         for label, (mag, ph) in fr["curves"].items():
@@ -279,14 +279,6 @@ def _masses(text: str) -> list[float]:
     if not masses or any(not (math.isfinite(m) and m > 0) for m in masses):
         raise ParameterError(f"--masses = {text!r}: {rule}")
     return masses
-
-
-def _write_columns(path, cols) -> None:
-    import numpy as np
-
-    keys = list(cols)
-    rows = np.column_stack([cols[k] for k in keys])
-    path.write_text(",".join(keys) + "\n" + "\n".join(",".join(repr(float(v)) for v in r) for r in rows) + "\n")
 
 
 def _add_inner_loop(sub) -> None:

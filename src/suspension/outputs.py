@@ -8,20 +8,24 @@
   interrupted run leaves nothing half-written. Files get the user's normal permissions
   (``0666 & ~umask``), not the 0600 of a temporary file.
 - :func:`to_json` / :func:`write_json`: strict JSON; a NaN or infinity is an error, never a number.
+- :func:`write_table` / :func:`table_text`: the one CSV writer (columns or rows; floats as their
+  shortest exact repr, a missing or non-finite value as an empty cell).
 - :func:`provenance`: how a result was made (version, configuration, controller and design hash,
   road, step, duration, engine), one function for every command.
 """
 
 from __future__ import annotations
 
+import csv
 import hashlib
+import io
 import json
 import math
 import os
 import shlex
 import shutil
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -29,7 +33,7 @@ from typing import Any
 from suspension.exceptions import ParameterError, SimulationError
 
 __all__ = ["atomic_dir", "atomic_write_text", "write_json", "to_json", "check_out_dir", "check_out_file",
-           "provenance", "version", "file_sha256", "file_mode", "dir_mode"]
+           "write_table", "table_text", "provenance", "version", "file_sha256", "file_mode", "dir_mode"]
 
 _NAME_MAX = 255  # longest file name on the usual file systems (ext4, xfs, btrfs, tmpfs, APFS)
 
@@ -244,6 +248,108 @@ def to_json(data: Any, what: str = "output", indent: int | None = 2, **kw: Any) 
     except ValueError:
         hit = _first_non_finite(data) or "a value"
         raise SimulationError(f"{what}: {hit} is not a number; not written") from None
+
+
+def _cell(v: Any, missing: str) -> Any:
+    import numpy as np
+
+    if v is None:
+        return missing
+    if isinstance(v, (bool, np.bool_)):
+        return str(bool(v))
+    if isinstance(v, (float, np.floating)):
+        # repr is the shortest text that reads back to the same float; NaN is no number to write
+        return repr(float(v)) if math.isfinite(v) else missing
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def table_text(table: Mapping[str, Any] | Sequence[Mapping[str, Any]], *, columns: Sequence[str] | None = None,
+               missing: str = "") -> str:
+    """CSV text of a table given as columns (``{name: 1-D array}``) or as rows (``[{name: value}]``).
+
+    Parameters
+    ----------
+    table : mapping of str to array-like, or sequence of mappings
+        Columns of equal length, or rows. Rows may lack keys: the header is every key any row has,
+        in first-seen order, and a missing key is an empty cell.
+    columns : sequence of str, optional
+        The header and its order (default: the keys as given).
+    missing : str
+        The cell written for ``None`` and for a NaN or infinite float (default: empty, never 'nan').
+
+    Returns
+    -------
+    str
+        Header line and one line per row, ``\\n``-terminated; floats as ``repr`` (exact round
+        trip), other values as ``str``, quoted only when they hold a comma, quote or newline.
+
+    Raises
+    ------
+    ParameterError
+        Columns of different lengths.
+
+    Examples
+    --------
+    >>> print(table_text({"t_s": [0.0, 0.5], "force_n": [1.5, float("nan")]}), end="")
+    t_s,force_n
+    0.0,1.5
+    0.5,
+    >>> print(table_text([{"name": "a,b", "n": 3}, {"name": "c"}]), end="")
+    name,n
+    "a,b",3
+    c,
+    """
+    if isinstance(table, Mapping):
+        keys = list(columns) if columns is not None else list(table)
+        cols = [list(table[k]) for k in keys]
+        lengths = {len(c) for c in cols}
+        if len(lengths) > 1:
+            shown = ", ".join(f"{k}: {len(c)}" for k, c in zip(keys, cols, strict=True))
+            raise ParameterError(f"table columns = ({shown}): must all have the same length")
+        rows: Iterator[Sequence[Any]] = zip(*cols, strict=True)
+    else:
+        keys = list(columns) if columns is not None else list(dict.fromkeys(k for r in table for k in r))
+        rows = ([r.get(k) for k in keys] for r in table)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(keys)
+    w.writerows([_cell(v, missing) for v in row] for row in rows)
+    return buf.getvalue()
+
+
+def write_table(path: str | Path, table: Mapping[str, Any] | Sequence[Mapping[str, Any]], *,
+                columns: Sequence[str] | None = None, missing: str = "") -> Path:
+    """Write a table as CSV atomically (:func:`atomic_write_text`); see :func:`table_text`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file (its folder is created if missing).
+    table, columns, missing
+        As for :func:`table_text`.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ParameterError
+        Columns of different lengths (nothing is written).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = write_table(pathlib.Path(tempfile.mkdtemp()) / "t.csv", {"x": [1.0, 2.0]})
+    >>> p.read_text()
+    'x\\n1.0\\n2.0\\n'
+    """
+    text = table_text(table, columns=columns, missing=missing)
+    atomic_write_text(path, text)
+    return Path(path)
 
 
 def write_json(path: str | Path, data: Any, **kw: Any) -> None:
