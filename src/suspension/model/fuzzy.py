@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from suspension.exceptions import ParameterError
+from suspension.validation import check_number
 
 __all__ = ["RULES", "Membership", "rule_weights",]
 
@@ -37,9 +38,7 @@ class Membership:
 
     def __post_init__(self) -> None:
         for name in ("low_m", "high_m"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
-                raise ParameterError(f"membership.{name} = {v!r}: must be a finite number >= 0 (m)")
+            check_number(f"membership.{name}", getattr(self, name), lo=0.0, strict=False, unit="m", whole=True)
         if self.high_m <= self.low_m:
             raise ParameterError(f"membership.high_m = {self.high_m!r}: must be > low_m = {self.low_m!r}")
         if self.shape not in ("cosine", "linear"):

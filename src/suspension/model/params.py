@@ -13,13 +13,13 @@ rattle limit, bump stops, supply pressure, piston area, spool limit.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from suspension.exceptions import ParameterError
+from suspension.validation import check_number
 
 __all__ = [
     "ParameterError",
@@ -55,19 +55,8 @@ def _validate(obj: Any, section: str) -> None:
             if not isinstance(value, bool):
                 raise ParameterError(f"{name} = {value!r}: must be true or false")
             continue
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(f"{name} = {value!r}: must be a number ({spec['unit'] or 'unitless'})")
-        if kind is int and not float(value).is_integer():
-            raise ParameterError(f"{name} = {value!r}: must be a whole number")
-        if not math.isfinite(value):
-            raise ParameterError(f"{name} = {value!r}: must be a finite number")
-        lo, hi, strict = spec.get("lo"), spec.get("hi"), spec.get("strict", True)
-        unit = f" {spec['unit']}" if spec["unit"] else ""
-        if lo is not None and (value <= lo if strict else value < lo):
-            rel = ">" if strict else ">="
-            raise ParameterError(f"{name} = {value!r}: must be {rel} {lo:g}{unit}")
-        if hi is not None and value > hi:
-            raise ParameterError(f"{name} = {value!r}: must be <= {hi:g}{unit}")
+        check_number(name, value, lo=spec.get("lo"), hi=spec.get("hi"), strict=spec.get("strict", True),
+                     integer=kind is int, unit=spec["unit"])
         # Store ints given for float fields as floats, so equality and hashing are stable.
         if kind is float and isinstance(value, int):
             object.__setattr__(obj, f.name, float(value))

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from suspension.exceptions import ParameterError
+from suspension.validation import check_number
 
 __all__ = ["Road", "BumpRoad", "SineRoad", "StepRoad", "ISO8608Road", "ProfileRoad", "preset",
            "parse_road", "PRESETS", "ISO_CLASSES", "SPEC_KEYS", "MIN_STEPS", "ISO_MARGIN_M"]
@@ -60,19 +61,6 @@ SPEC_KEYS = {
 }
 _REQUIRED = {"bump": ("height_m",), "sine": ("amplitude_m",), "step": ("height_m",), "iso8608": ()}
 _TOL = 1e-9  # relative slack in coverage and resolution comparisons (floating point only)
-
-
-def _positive(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or value <= 0:
-        raise ParameterError(f"road.{name} = {value!r}: must be a finite number > 0")
-    return float(value)
-
-
-def _finite(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(f"road.{name} = {value!r}: must be a finite number")
-    return float(value)
 
 
 def _side(value: str) -> str:
@@ -211,10 +199,10 @@ class BumpRoad(Road):
     side: str = "both"
 
     def __post_init__(self) -> None:
-        self.height_m = _finite("height_m", self.height_m)
-        self.length_m = _positive("length_m", self.length_m)
-        self.speed_mps = _positive("speed_mps", self.speed_mps)
-        self.start_m = _finite("start_m", self.start_m)
+        self.height_m = check_number("road.height_m", self.height_m, whole=True)
+        self.length_m = check_number("road.length_m", self.length_m, lo=0.0, whole=True)
+        self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
+        self.start_m = check_number("road.start_m", self.start_m, whole=True)
         self.side = _side(self.side)
 
     def _phase(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -247,9 +235,9 @@ class SineRoad(Road):
     side: str = "both"
 
     def __post_init__(self) -> None:
-        self.amplitude_m = _finite("amplitude_m", self.amplitude_m)
-        self.wavelength_m = _positive("wavelength_m", self.wavelength_m)
-        self.speed_mps = _positive("speed_mps", self.speed_mps)
+        self.amplitude_m = check_number("road.amplitude_m", self.amplitude_m, whole=True)
+        self.wavelength_m = check_number("road.wavelength_m", self.wavelength_m, lo=0.0, whole=True)
+        self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
         self.side = _side(self.side)
 
     def profile(self, x):
@@ -282,13 +270,13 @@ class StepRoad(Road):
     side: str = "both"
 
     def __post_init__(self) -> None:
-        self.height_m = _finite("height_m", self.height_m)
-        self.start_m = _finite("start_m", self.start_m)
-        self.length_m = _finite("length_m", self.length_m)
+        self.height_m = check_number("road.height_m", self.height_m, whole=True)
+        self.start_m = check_number("road.start_m", self.start_m, whole=True)
+        self.length_m = check_number("road.length_m", self.length_m, whole=True)
         if self.length_m < 0:
             raise ParameterError(f"road.length_m = {self.length_m!r}: must be >= 0 (0: no return)")
-        self.ramp_m = _positive("ramp_m", self.ramp_m)
-        self.speed_mps = _positive("speed_mps", self.speed_mps)
+        self.ramp_m = check_number("road.ramp_m", self.ramp_m, lo=0.0, whole=True)
+        self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
         self.side = _side(self.side)
 
     def _edge(self, x, x0):
@@ -336,7 +324,7 @@ class ProfileRoad(Road):
     sha256: str | None = None  # of that file's bytes
 
     def __post_init__(self) -> None:
-        self.speed_mps = _positive("speed_mps", self.speed_mps)
+        self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
         x, left, right = (np.asarray(v, dtype=float) for v in (self.x_m, self.left_m, self.right_m))
         if x.ndim != 1 or x.size < 2 or left.shape != x.shape or right.shape != x.shape:
             raise ParameterError(f"{self._name()}: needs at least 2 rows of x_m, left_m, right_m of"
@@ -415,7 +403,7 @@ class ProfileRoad(Road):
             An unreadable, non-UTF-8 or binary file, a wrong header, a row that is not three
             numbers, or values :class:`ProfileRoad` refuses.
         """
-        speed_mps = _positive("speed_mps", speed_mps)  # before reading anything
+        speed_mps = check_number("road.speed_mps", speed_mps, lo=0.0, whole=True)  # before reading anything
         name = str(path)
         where = f"road file {name!r}"
         try:
@@ -500,16 +488,16 @@ class ISO8608Road(Road):
         if not isinstance(self.road_class, str) or self.road_class not in ISO_CLASSES:
             raise ParameterError(f"road.road_class = {self.road_class!r}: must be one of"
                                  f" {', '.join(ISO_CLASSES)}")
-        self.speed_mps = _positive("speed_mps", self.speed_mps)
+        self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ParameterError(f"road.seed = {self.seed!r}: must be a whole number >= 0")
         self.seed = int(self.seed)
         if self.length_m is not None:
-            self.length_m = _positive("length_m", self.length_m)
-        self.dx_m = _positive("dx_m", self.dx_m)
-        self.n_min = _positive("n_min", self.n_min)
-        self.n_max = _positive("n_max", self.n_max)
-        self.ramp_m = _positive("ramp_m", self.ramp_m)
+            self.length_m = check_number("road.length_m", self.length_m, lo=0.0, whole=True)
+        self.dx_m = check_number("road.dx_m", self.dx_m, lo=0.0, whole=True)
+        self.n_min = check_number("road.n_min", self.n_min, lo=0.0, whole=True)
+        self.n_max = check_number("road.n_max", self.n_max, lo=0.0, whole=True)
+        self.ramp_m = check_number("road.ramp_m", self.ramp_m, lo=0.0, whole=True)
         if self.n_min >= self.n_max:
             raise ParameterError(f"road.n_min = {self.n_min!r}: must be < n_max = {self.n_max!r}")
         nyquist = 0.5 / self.dx_m
@@ -688,7 +676,8 @@ def parse_road(spec: str, speed_mps: float | None = None, seed: int = 0,
         One line naming the spec (or argument), the bad part and what is allowed.
     """
     if speed_mps is not None:
-        speed_mps = _positive("speed_mps", speed_mps)  # checked for every kind, before any file is read
+        # for every kind, before any file is read
+        speed_mps = check_number("road.speed_mps", speed_mps, lo=0.0, whole=True)
     if duration_s is not None:
         duration_s = _seconds("duration", duration_s)
     if not isinstance(spec, str):
