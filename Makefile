@@ -19,7 +19,7 @@ demo: $(STAMP)
 	@echo "Results are in results/paper (report.html, report.md, fig3-7.png, metrics.csv)"
 
 test: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q
 

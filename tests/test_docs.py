@@ -1,0 +1,102 @@
+"""The docs hold: doctests of the modules that carry Examples run, the one validator and the one
+table writer behave as documented, and every dotted code name in docs/*.md resolves."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+import math
+import re
+import time
+from pathlib import Path
+
+import pytest
+
+from suspension.exceptions import ParameterError
+from suspension.outputs import table_text, write_table
+from suspension.validation import check_number
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+DOCTEST_MODULES = [
+    "suspension.validation", "suspension.outputs", "suspension.model.params", "suspension.model.road",
+    "suspension.model.fuzzy", "suspension.model.plant", "suspension.analysis.innerloop",
+    "suspension.analysis.plots",
+]
+
+
+@pytest.mark.parametrize("name", DOCTEST_MODULES)
+def test_doctests(name):
+    start = time.perf_counter()
+    result = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS)
+    assert result.failed == 0
+    assert time.perf_counter() - start < 5.0  # examples are for reading, not benchmarks
+
+
+@pytest.mark.parametrize(("kw", "value", "message"), [
+    ({"lo": 0.0, "unit": "kg"}, -5.0, "x = -5.0: must be > 0 kg"),
+    ({"lo": 0.0, "unit": "kg"}, "5", "x = '5': must be a number (kg)"),
+    ({"lo": 0.0}, True, "x = True: must be a number (unitless)"),
+    ({}, math.inf, "x = inf: must be a finite number"),
+    ({"lo": 0.0, "strict": False}, -1, "x = -1: must be >= 0"),
+    ({"lo": 0.0, "hi": 1.0}, 2.0, "x = 2.0: must be > 0 and <= 1"),
+    ({"integer": True}, 2.5, "x = 2.5: must be a whole number"),
+    ({"lo": 0.0, "whole": True}, math.nan, "x = nan: must be a finite number > 0"),
+    ({"lo": 0.0, "strict": False, "unit": "m", "whole": True}, -1.0, "x = -1.0: must be a finite number >= 0 (m)"),
+])
+def test_check_number_refuses_in_one_form(kw, value, message):
+    with pytest.raises(ParameterError, match=f"^{re.escape(message)}$"):
+        check_number("x", value, **kw)
+
+
+def test_check_number_accepts_and_returns_a_float():
+    assert check_number("x", 3, lo=0.0, integer=True) == 3.0
+    assert isinstance(check_number("x", 3), float)
+    assert check_number("x", 0, lo=0.0, strict=False) == 0.0
+
+
+def test_table_writer_columns_rows_and_missing(tmp_path):
+    assert table_text({"a": [1.0, 0.1], "b": [2, None]}) == "a,b\n1.0,2\n0.1,\n"
+    assert table_text([{"a": 1.5}, {"b": "x,y", "a": math.nan}]) == 'a,b\n1.5,\n,"x,y"\n'
+    assert table_text({"a": [1.0]}, columns=["a"], missing="NA") == "a\n1.0\n"
+    assert table_text([{"a": None}], missing="NA") == "a\nNA\n"
+    with pytest.raises(ParameterError, match="must all have the same length"):
+        table_text({"a": [1.0, 2.0], "b": [1.0]})
+    p = write_table(tmp_path / "sub" / "t.csv", {"x": [0.1 + 0.2]})
+    assert float(p.read_text().splitlines()[1]) == 0.1 + 0.2  # exact round trip
+
+
+def _resolves(dotted: str) -> bool:
+    parts = dotted.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        for attr in parts[i:]:
+            fields = getattr(obj, "__dataclass_fields__", {})
+            if attr in fields:
+                return True
+            if not hasattr(obj, attr) and isinstance(obj, type):
+                try:  # an attribute set in __init__ (FullCar.T): look on a default instance
+                    obj = obj()
+                except TypeError:
+                    return False
+            if not hasattr(obj, attr):
+                return False
+            obj = getattr(obj, attr)
+        return True
+    return False
+
+
+@pytest.mark.parametrize("doc", ["architecture.md", "symbols.md"])
+def test_code_names_in_docs_resolve(doc):
+    names = set(re.findall(r"`(suspension(?:\.\w+)+)", (DOCS / doc).read_text(encoding="utf-8")))
+    assert names, doc
+    missing = sorted(n for n in names if not _resolves(n))
+    assert not missing, missing
+
+
+def test_docs_do_not_cite_notes():
+    for doc in DOCS.glob("*.md"):
+        if doc.name != "assumptions.md":  # the shared copy, owned with the package data
+            assert "NOTES.md" not in doc.read_text(encoding="utf-8"), doc.name
