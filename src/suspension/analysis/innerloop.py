@@ -21,7 +21,23 @@ __all__ = ["SineForce", "tracking_study", "frequency_response", "fit_sine"]
 
 class SineForce:
     """Outer 'controller' commanding ``amplitude sin(2 pi f t)`` at all four corners, with one
-    frequency per scenario of the batch."""
+    frequency per scenario of the batch.
+
+    Parameters
+    ----------
+    freq_hz : ndarray
+        One frequency (Hz) per scenario.
+    amplitude_n : float
+        Force amplitude (N).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from suspension.controllers.base import Observation
+    >>> obs = Observation(0.25, np.zeros((1, 14)), np.zeros((1, 4)), np.zeros((1, 4)), np.zeros((1, 4)))
+    >>> SineForce(np.array([1.0]), 100.0)(obs, None).round(6).tolist()
+    [[100.0, 100.0, 100.0, 100.0]]
+    """
 
     name = "sine"
 
@@ -46,8 +62,40 @@ def _errors(res: Results, i: int = 0) -> dict[str, float]:
 def tracking_study(cfg: Config, controller, theta_factor: float = 1.4, road: str = "mild",
                    duration_s: float = 3.0, dt_s: float = 1e-3) -> dict[str, Any]:
     """ARC against backstepping force tracking when the plant's theta is ``theta_factor`` times
-    the nominal one both are designed with. Errors over all corners: actual minus desired force,
-    and actual minus the filtered command the inner loop tracks."""
+    the nominal one both are designed with (the paper's Fig. 6).
+
+    Parameters
+    ----------
+    cfg : Config
+        Car, actuator and ARC gains; the plant's ``actuator.theta`` is replaced.
+    controller : OuterController
+        The outer controller commanding the forces (e.g. from :func:`suspension.registry.make_controller`).
+    theta_factor : float
+        Plant theta over the nominal theta the laws assume.
+    road : str
+        A road preset (:func:`suspension.model.road.preset`).
+    duration_s, dt_s : float
+        Simulated time and RK4 step (s).
+
+    Returns
+    -------
+    dict
+        ``runs`` (law -> Results) and ``errors`` (law -> RMS and peak of actual minus desired
+        force and of actual minus the filtered command, over all corners, N).
+
+    Raises
+    ------
+    DivergedError
+        A run diverged (it has no errors to report).
+
+    Examples
+    --------
+    >>> from suspension.controllers.base import PassiveController
+    >>> from suspension.model.params import Config
+    >>> out = tracking_study(Config(), PassiveController(), duration_s=0.05)
+    >>> sorted(out["errors"])
+    ['arc', 'backstepping']
+    """
     act = replace(cfg.actuator, theta=cfg.actuator.theta_nominal * theta_factor)
     out: dict[str, Any] = {"theta_factor": theta_factor, "road": road, "runs": {}, "errors": {}}
     for law in ("backstepping", "arc"):
@@ -60,7 +108,28 @@ def tracking_study(cfg: Config, controller, theta_factor: float = 1.4, road: str
 
 
 def fit_sine(t: np.ndarray, y: np.ndarray, freq_hz: float) -> complex:
-    """Least-squares phasor of ``y`` at ``freq_hz`` (with an offset): ``y ~ Re(P e^{i w t}) + c``."""
+    """Least-squares phasor of ``y`` at ``freq_hz`` (with an offset): ``y ~ Re(P e^{i w t}) + c``.
+
+    Parameters
+    ----------
+    t, y : ndarray
+        Samples (s) and values.
+    freq_hz : float
+        The frequency of the phasor (Hz).
+
+    Returns
+    -------
+    complex
+        ``P``: amplitude ``abs(P)``, phase ``angle(P)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 1.0, 201)
+    >>> p = fit_sine(t, 2.0 * np.cos(2 * np.pi * 3.0 * t + 0.5) + 1.0, 3.0)
+    >>> round(abs(p), 6), round(float(np.angle(p)), 6)
+    (2.0, 0.5)
+    """
     w = 2 * np.pi * freq_hz
     M = np.column_stack([np.cos(w * t), -np.sin(w * t), np.ones_like(t)])
     a, b, _ = np.linalg.lstsq(M, y, rcond=None)[0]
@@ -72,7 +141,45 @@ def frequency_response(cfg: Config, masses_kg=(1300.0, 1500.0), freqs_hz=None, l
                        periods: int = 2, on_block=None) -> dict[str, Any]:
     """Desired -> actual force of the whole nonlinear loop (car on a flat road, hydraulic actuator
     under ``law``), by simulating one sine per frequency and mass in one batch and fitting the
-    last ``periods`` whole periods. Returns magnitude (dB) and phase (deg) per mass."""
+    last ``periods`` whole periods (the paper's Fig. 7).
+
+    Parameters
+    ----------
+    cfg : Config
+        Car, actuator and ARC gains; the sprung mass is replaced by each of ``masses_kg``.
+    masses_kg : sequence of float
+        Sprung masses (kg).
+    freqs_hz : array-like, optional
+        Frequencies (Hz); default 11 from 0.1 to 10 Hz.
+    law : str
+        ``arc`` or ``backstepping``.
+    amplitude_n : float
+        Desired force amplitude (N).
+    dt_s, settle_s : float
+        RK4 step and settling time before the fitted periods (s).
+    periods : int
+        Whole periods of the lowest frequency fitted.
+    on_block : callable, optional
+        Progress callback ``(done, total)`` (see :func:`suspension.simulation.engine.simulate`).
+
+    Returns
+    -------
+    dict
+        ``freq_hz``, ``law``, ``amplitude_n`` and ``curves``: ``"m = <mass> kg"`` ->
+        (magnitude in dB, phase in degrees).
+
+    Raises
+    ------
+    ParameterError
+        A bad law or batch; DivergedError when a run diverged.
+
+    Examples
+    --------
+    >>> from suspension.model.params import Config
+    >>> fr = frequency_response(Config(), masses_kg=(1500.0,), freqs_hz=[5.0], settle_s=0.1, periods=1)
+    >>> list(fr["curves"])
+    ['m = 1500 kg']
+    """
     freqs = np.logspace(-1, 1, 11) if freqs_hz is None else np.asarray(freqs_hz, dtype=float)
     vehicles = [replace(cfg.vehicle, sprung_mass_kg=float(m)) for m in masses_kg for _ in freqs]
     f_all = np.tile(freqs, len(masses_kg))

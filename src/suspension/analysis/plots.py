@@ -8,13 +8,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from suspension.model.params import CORNERS
 from suspension.simulation.results import Results
 
-__all__ = ["PANELS", "plot_panels", "plot_forces", "plot_lines", "plot_bode"]
+__all__ = ["PANELS", "pyplot", "plot_panels", "plot_forces", "plot_lines", "plot_bode"]
 
 # (title, signal, corner index or None, unit label)
 PANELS = (
@@ -27,7 +28,20 @@ PANELS = (
 )
 
 
-def _plt():
+def pyplot() -> Any:
+    """``matplotlib.pyplot`` with the non-interactive Agg backend (imported on first use).
+
+    Returns
+    -------
+    module
+        ``matplotlib.pyplot``; figures are saved, never shown, so no screen is needed.
+
+    Examples
+    --------
+    >>> plt = pyplot()
+    >>> fig, ax = plt.subplots()
+    >>> plt.close(fig)
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -36,15 +50,40 @@ def _plt():
     return plt
 
 
+# The old private name, still imported by suspension.studies.sweep until it moves to pyplot().
+_plt = pyplot
+
+
 def _save(fig, path: str | Path) -> None:
     fig.savefig(path, dpi=110)
-    _plt().close(fig)
+    pyplot().close(fig)
 
 
 def plot_panels(runs: Mapping[str, Results], path: str | Path, title: str = "",
                 rattle_limit_m: float | None = None) -> None:
-    """Six panels (Fig. 3/4 layout), one line per labelled run (scenario 0 of each)."""
-    plt = _plt()
+    """Six panels (Fig. 3/4 layout), one line per labelled run (scenario 0 of each).
+
+    Parameters
+    ----------
+    runs : mapping of str to Results
+        Label -> run; scenario 0 of each is drawn (:data:`PANELS` says which signals).
+    path : str or Path
+        The image file (PNG by its suffix).
+    title : str
+        Figure title.
+    rattle_limit_m : float, optional
+        Draws the rattle limit on the deflection panel.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from suspension.model.params import VehicleParams
+    >>> from suspension.model.road import BumpRoad
+    >>> from suspension.simulation.engine import simulate
+    >>> res = simulate(VehicleParams(), BumpRoad(0.02, start_m=0.0), duration_s=0.05)
+    >>> plot_panels({"passive": res}, pathlib.Path(tempfile.mkdtemp()) / "panels.png")
+    """
+    plt = pyplot()
     fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
     for ax, (ptitle, sig, corner, unit) in zip(axes.ravel(), PANELS, strict=True):
         for label, res in runs.items():
@@ -65,8 +104,25 @@ def plot_panels(runs: Mapping[str, Results], path: str | Path, title: str = "",
 
 
 def plot_forces(runs_by_road: Mapping[str, Mapping[str, Results]], path: str | Path) -> None:
-    """Actuator force at every corner; one column per road, one line per system."""
-    plt = _plt()
+    """Actuator force at every corner; one column per road, one line per system.
+
+    Parameters
+    ----------
+    runs_by_road : mapping of str to mapping of str to Results
+        Road label -> (system label -> run); scenario 0 of each is drawn.
+    path : str or Path
+        The image file.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from suspension.model.params import VehicleParams
+    >>> from suspension.model.road import BumpRoad
+    >>> from suspension.simulation.engine import simulate
+    >>> res = simulate(VehicleParams(), BumpRoad(0.02, start_m=0.0), duration_s=0.05)
+    >>> plot_forces({"bump": {"passive": res}}, pathlib.Path(tempfile.mkdtemp()) / "forces.png")
+    """
+    plt = pyplot()
     roads = list(runs_by_road)
     fig, axes = plt.subplots(4, len(roads), figsize=(6 * len(roads), 9), sharex=True, squeeze=False)
     for j, road in enumerate(roads):
@@ -85,8 +141,34 @@ def plot_forces(runs_by_road: Mapping[str, Mapping[str, Results]], path: str | P
 
 def plot_lines(t: np.ndarray, series: Sequence[Mapping[str, np.ndarray]], titles: Sequence[str],
                ylabel: str, path: str | Path) -> None:
-    """Stacked panels, each with labelled lines over ``t``."""
-    plt = _plt()
+    """Stacked panels, each with labelled lines over ``t``.
+
+    Parameters
+    ----------
+    t : ndarray
+        The shared abscissa (s).
+    series : sequence of mappings of str to ndarray
+        One mapping (label -> values over ``t``) per panel.
+    titles : sequence of str
+        One title per panel.
+    ylabel : str
+        The unit of every panel.
+    path : str or Path
+        The image file.
+
+    Raises
+    ------
+    ValueError
+        ``titles`` and ``series`` of different lengths.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 1.0, 50)
+    >>> plot_lines(t, [{"sin": np.sin(t)}], ["a sine"], "m", pathlib.Path(tempfile.mkdtemp()) / "l.png")
+    """
+    plt = pyplot()
     fig, axes = plt.subplots(len(series), 1, figsize=(9, 3.2 * len(series)), sharex=True, squeeze=False)
     for ax, lines, title in zip(axes[:, 0], series, titles, strict=True):
         for label, y in lines.items():
@@ -102,8 +184,27 @@ def plot_lines(t: np.ndarray, series: Sequence[Mapping[str, np.ndarray]], titles
 
 def plot_bode(freq_hz: np.ndarray, curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
               path: str | Path, title: str = "") -> None:
-    """Magnitude (dB) and phase (deg) against frequency for each labelled (mag_db, phase_deg)."""
-    plt = _plt()
+    """Magnitude (dB) and phase (deg) against frequency for each labelled (mag_db, phase_deg).
+
+    Parameters
+    ----------
+    freq_hz : ndarray
+        Frequencies (Hz), drawn on a log axis.
+    curves : mapping of str to (ndarray, ndarray)
+        Label -> (magnitude in dB, phase in degrees) at ``freq_hz``.
+    path : str or Path
+        The image file.
+    title : str
+        Title of the magnitude panel.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> f = np.logspace(-1, 1, 5)
+    >>> plot_bode(f, {"flat": (np.zeros(5), np.zeros(5))}, pathlib.Path(tempfile.mkdtemp()) / "b.png")
+    """
+    plt = pyplot()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
     for label, (mag, ph) in curves.items():
         a1.semilogx(freq_hz, mag, "o-", ms=3, label=label)

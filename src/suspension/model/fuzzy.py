@@ -30,7 +30,27 @@ RULES = np.array([
 
 @dataclass(frozen=True)
 class Membership:
-    """Membership of the acceleration-weighted rule on a corner's deflection (m)."""
+    """Membership of the acceleration-weighted rule on a corner's deflection (m).
+
+    Parameters
+    ----------
+    low_m, high_m : float
+        Below ``low_m`` of deflection the rule weights acceleration fully, above ``high_m`` not
+        at all (0 <= low_m < high_m, m).
+    shape : str
+        ``cosine`` (smooth) or ``linear`` between them.
+
+    Raises
+    ------
+    ParameterError
+        A bound that is not a finite number >= 0, ``high_m <= low_m``, or an unknown shape.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> Membership().accel(np.array([0.0, 0.04, 0.1])).round(3).tolist()
+    [1.0, 0.5, 0.0]
+    """
 
     low_m: float = 0.02
     high_m: float = 0.06
@@ -51,7 +71,29 @@ class Membership:
 
 
 def rule_weights(deflection: np.ndarray, membership: Membership, rules: np.ndarray = RULES) -> np.ndarray:
-    """Blend weights ``(..., n_rules)`` from corner deflections ``(..., 4)``."""
+    """Blend weights ``(..., n_rules)`` from corner deflections ``(..., 4)``.
+
+    Parameters
+    ----------
+    deflection : ndarray
+        Suspension deflections (m), last axis the corners FR, FL, RR, RL.
+    membership : Membership
+        The premise membership.
+    rules : ndarray
+        (R, 4) premises: 1 weights a corner's acceleration, 0 its deflection (default Table 1).
+
+    Returns
+    -------
+    ndarray
+        ``(..., R)`` weights, summing to 1 over the rules.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> w = rule_weights(np.array([0.0, 0.04, 0.1, 0.0]), Membership())
+    >>> w.shape, round(float(w.sum()), 12)
+    ((16,), 1.0)
+    """
     m1 = membership.accel(deflection)[..., None, :]  # (...,1,4)
     lam = rules  # (R,4)
     return np.prod(lam * m1 + (1.0 - lam) * (1.0 - m1), axis=-1)

@@ -76,6 +76,13 @@ class _Params:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Any:
+        """The record of a TOML/JSON table; an unknown key is refused, not ignored.
+
+        Raises
+        ------
+        ParameterError
+            Not a table, an unknown key, or a bad value (``section.field = value: must be ...``).
+        """
         if not isinstance(data, dict):
             raise ParameterError(f"[{cls._section}] must be a table, got {data!r}")
         names = {f.name for f in dataclasses.fields(cls)}
@@ -86,9 +93,11 @@ class _Params:
         return cls(**data)
 
     def to_dict(self) -> dict[str, Any]:
+        """Every field by name (the inverse of :meth:`from_dict`)."""
         return dataclasses.asdict(self)  # type: ignore[call-overload]
 
     def replace(self, **changes: Any) -> Any:
+        """A copy with ``changes``, validated like a new record."""
         return dataclasses.replace(self, **changes)  # type: ignore[type-var]
 
     @classmethod
@@ -102,7 +111,23 @@ class VehicleParams(_Params):
     """The 7-DoF full car. Defaults: the paper's Table 2, front and rear settable apart.
 
     Geometry follows eq. (1): corner FR at (+a, -c), FL at (+a, +d), RR at (-b, -c), RL at (-b, +d),
-    x forward from the centre of gravity, y to the left.
+    x forward from the centre of gravity, y to the left. Every field is validated on
+    construction (units in each field's ``unit``; :meth:`describe` lists them).
+
+    Raises
+    ------
+    ParameterError
+        A field that is not a finite number within its bounds, e.g. a mass <= 0.
+
+    Examples
+    --------
+    >>> v = VehicleParams(sprung_mass_kg=1500.0)
+    >>> v.sprung_mass_kg, v.a_m, v.b_m
+    (1500.0, 1.2, 1.4)
+    >>> VehicleParams.from_dict({"sprung_mass_kg": -5})
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: vehicle.sprung_mass_kg = -5: must be > 0 kg
     """
 
     _section = "vehicle"
@@ -143,7 +168,14 @@ class VehicleParams(_Params):
 
 @dataclass(frozen=True)
 class ActuatorParams(_Params):
-    """Electrohydraulic actuator of eq. (42), one per corner (paper Table 2 where given)."""
+    """Electrohydraulic actuator of eq. (42), one per corner (paper Table 2 where given).
+
+    Examples
+    --------
+    >>> a = ActuatorParams()
+    >>> a.theta == a.theta_nominal, round(a.force_limit_n)
+    (True, 13350)
+    """
 
     _section = "actuator"
 
@@ -187,7 +219,13 @@ class ActuatorParams(_Params):
 
 @dataclass(frozen=True)
 class ArcParams(_Params):
-    """Inner-loop gains of eq. (46) (ARC) and of backstepping force tracking."""
+    """Inner-loop gains of eq. (46) (ARC) and of backstepping force tracking.
+
+    Examples
+    --------
+    >>> ArcParams().replace(c1=50.0).c1
+    50.0
+    """
 
     _section = "arc"
 
@@ -208,7 +246,14 @@ class ArcParams(_Params):
 
 @dataclass(frozen=True)
 class Config:
-    """All parameter sections of one run."""
+    """All parameter sections of one run.
+
+    Examples
+    --------
+    >>> cfg = Config.from_dict({"vehicle": {"sprung_mass_kg": 1400.0}})
+    >>> cfg.vehicle.sprung_mass_kg, cfg.arc == ArcParams()
+    (1400.0, True)
+    """
 
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     actuator: ActuatorParams = field(default_factory=ActuatorParams)
@@ -216,6 +261,13 @@ class Config:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Config:
+        """The config of a dict of ``vehicle``/``actuator``/``arc`` tables (each optional).
+
+        Raises
+        ------
+        ParameterError
+            An unknown section, or any refusal of the sections' own :meth:`from_dict`.
+        """
         sections = {"vehicle": VehicleParams, "actuator": ActuatorParams, "arc": ArcParams}
         unknown = sorted(set(data) - set(sections))
         if unknown:
@@ -223,12 +275,37 @@ class Config:
         return cls(**{k: sections[k].from_dict(v) for k, v in data.items()})
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
+        """The three sections as dicts (the inverse of :meth:`from_dict`)."""
         return {"vehicle": self.vehicle.to_dict(), "actuator": self.actuator.to_dict(),
                 "arc": self.arc.to_dict()}
 
 
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
-    """A TOML file as a dict, or one ParameterError naming ``what`` file and why."""
+    """A TOML file as a dict, or one ParameterError naming ``what`` file and why.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    what : str
+        What the file is, for the message (``config``, ``study``).
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ParameterError
+        The file cannot be read, is not UTF-8 or is not valid TOML.
+
+    Examples
+    --------
+    >>> read_toml("/nonexistent.toml", "config")
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: config file '/nonexistent.toml': cannot be read (No such file or directory)
+    """
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -247,7 +324,30 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
 
 
 def load_config(path: str | Path) -> Config:
-    """Read a TOML file with optional ``[vehicle]``, ``[actuator]`` and ``[arc]`` tables."""
+    """Read a TOML file with optional ``[vehicle]``, ``[actuator]`` and ``[arc]`` tables.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file; missing tables and keys keep the paper's defaults.
+
+    Returns
+    -------
+    Config
+
+    Raises
+    ------
+    ParameterError
+        See :func:`read_toml` and :meth:`Config.from_dict`; the message names the file.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "car.toml"
+    >>> _ = p.write_text("[vehicle]\\nsprung_mass_kg = 1450.0\\n")
+    >>> load_config(p).vehicle.sprung_mass_kg
+    1450.0
+    """
     data = read_toml(path, "config")
     try:
         return Config.from_dict(data)
@@ -264,7 +364,23 @@ def _toml_value(value: Any) -> str:
 
 
 def save_config(config: Config, path: str | Path) -> None:
-    """Write ``config`` as TOML that :func:`load_config` reads back to an equal Config."""
+    """Write ``config`` as TOML that :func:`load_config` reads back to an equal Config.
+
+    Parameters
+    ----------
+    config : Config
+        What to write (every field, defaults included).
+    path : str or Path
+        The TOML file, written atomically.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "all.toml"
+    >>> save_config(Config(), p)
+    >>> load_config(p) == Config()
+    True
+    """
     lines: list[str] = []
     for section, values in config.to_dict().items():
         lines.append(f"[{section}]")

@@ -60,7 +60,19 @@ class Realization:
 
 
 class FullCar:
-    """Matrices of the linear full car built from :class:`VehicleParams`."""
+    """Matrices of the linear full car built from :class:`VehicleParams`.
+
+    Parameters
+    ----------
+    params : VehicleParams, optional
+        The car; default the paper's Table 2.
+
+    Examples
+    --------
+    >>> car = FullCar()
+    >>> car.T.shape, car.minimal.A.shape, car.design(1.0).A.shape
+    ((4, 3), (14, 14), (18, 18))
+    """
 
     def __init__(self, params: VehicleParams | None = None) -> None:
         self.params = params or VehicleParams()
@@ -194,6 +206,24 @@ def pbh_uncontrollable_modes(A: np.ndarray, B: np.ndarray, tol: float = 1e-9) ->
     """Eigenvalues of A with Re >= 0 where the PBH rank of ``[A - lambda I, B]`` drops.
 
     An empty list means the pair is stabilizable.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        The pair (n, n) and (n, m).
+    tol : float
+        Relative tolerance on the smallest singular value of ``[A - lambda I, B]``.
+
+    Returns
+    -------
+    list of complex
+
+    Examples
+    --------
+    >>> pbh_uncontrollable_modes(FullCar().minimal.A, FullCar().minimal.B_u)
+    []
+    >>> len(pbh_uncontrollable_modes(FullCar().corner.A, FullCar().corner.B_u))  # the paper's form
+    2
     """
     n = A.shape[0]
     bad: list[complex] = []
@@ -209,7 +239,24 @@ def pbh_uncontrollable_modes(A: np.ndarray, B: np.ndarray, tol: float = 1e-9) ->
 
 
 def modes(params: VehicleParams | None = None) -> list[dict[str, float]]:
-    """The passive car's modes as python-control's ``damp`` reports them, one per pair."""
+    """The passive car's modes as python-control's ``damp`` reports them, one per pair.
+
+    Parameters
+    ----------
+    params : VehicleParams, optional
+        The car; default the paper's Table 2.
+
+    Returns
+    -------
+    list of dict
+        ``frequency_hz`` (undamped natural frequency) and ``damping_ratio``, by frequency.
+
+    Examples
+    --------
+    >>> rows = modes()
+    >>> len(rows), rows[0]["frequency_hz"] < 2.0 < rows[-1]["frequency_hz"]
+    (7, True)
+    """
     import control
 
     sys = control.ss(FullCar(params).minimal.A, np.zeros((14, 1)), np.zeros((1, 14)), 0)

@@ -110,7 +110,17 @@ def _resolved(what: str, length: float, speed: float, dt: float, steps: float) -
 
 
 class Road(ABC):
-    """Base class: two track profiles over distance, driven at ``speed_mps``."""
+    """Base class: two track profiles over distance, driven at ``speed_mps``.
+
+    Subclasses implement :meth:`profile` and :meth:`slope`; see docs/architecture.md, "How to
+    add a road".
+
+    Examples
+    --------
+    >>> disp, vel = BumpRoad(0.05, start_m=0.0).corner_inputs([0.25], wheelbase_m=2.6)
+    >>> disp.shape, round(float(disp[0, 0]), 4)  # FR at the crest (x = 2.5 m of 5)
+    ((1, 4), 0.05)
+    """
 
     speed_mps: float
 
@@ -190,7 +200,19 @@ def _by_side(side: str, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class BumpRoad(Road):
-    """A 1 - cos bump ``h/2 (1 - cos(2 pi (x - start)/length))`` on ``start <= x <= start+length``."""
+    """A 1 - cos bump ``h/2 (1 - cos(2 pi (x - start)/length))`` on ``start <= x <= start+length``.
+
+    Raises
+    ------
+    ParameterError
+        A height or start that is not a finite number, a length or speed not > 0, a bad side.
+
+    Examples
+    --------
+    >>> left, right = BumpRoad(0.1, length_m=2.0, start_m=0.0, side="left").profile([1.0])
+    >>> float(left[0]), float(right[0])
+    (0.1, 0.0)
+    """
 
     height_m: float
     length_m: float = 5.0
@@ -227,7 +249,14 @@ class BumpRoad(Road):
 
 @dataclass
 class SineRoad(Road):
-    """``amplitude sin(2 pi x / wavelength)`` for ``x >= 0``, flat before."""
+    """``amplitude sin(2 pi x / wavelength)`` for ``x >= 0``, flat before.
+
+    Examples
+    --------
+    >>> left, _ = SineRoad(0.01, wavelength_m=8.0).profile([2.0])
+    >>> round(float(left[0]), 6)
+    0.01
+    """
 
     amplitude_m: float
     wavelength_m: float = 10.0
@@ -260,7 +289,14 @@ class SineRoad(Road):
 class StepRoad(Road):
     """A step of ``height_m`` (negative: a pothole) at ``start_m``, back to zero after ``length_m``
     (``length_m = 0``: it never comes back). Each edge is a half-cosine ramp ``ramp_m`` long, since
-    a true step has infinite road velocity."""
+    a true step has infinite road velocity.
+
+    Examples
+    --------
+    >>> left, _ = StepRoad(-0.05, start_m=1.0, length_m=0.5).profile([1.25])
+    >>> float(left[0])  # inside the pothole
+    -0.05
+    """
 
     height_m: float
     start_m: float = 1.0
@@ -314,6 +350,14 @@ class ProfileRoad(Road):
     either start at or behind the rear axle (``x_m[0] <= -wheelbase_m``) or start at height 0 on
     both tracks, in which case the road before its first point is flat at 0 (a level lead-in, the
     car's own rest position). Nothing is ever extrapolated past the last point for a run.
+    :meth:`from_csv` reads ``x_m,left_m,right_m`` files.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> r = ProfileRoad(np.array([0.0, 10.0]), np.array([0.0, 0.1]), np.array([0.0, 0.0]))
+    >>> round(float(r.profile([5.0])[0][0]), 6)
+    0.05
     """
 
     x_m: np.ndarray
@@ -607,7 +651,29 @@ class ISO8608Road(Road):
 
 
 def preset(name: str, speed_mps: float | None = None) -> BumpRoad:
-    """The paper's bumps: ``mild`` (0.03 m) and ``malevolent`` (0.12 m), 5 m long, at 10 m/s."""
+    """The paper's bumps: ``mild`` (0.03 m) and ``malevolent`` (0.12 m), 5 m long, at 10 m/s.
+
+    Parameters
+    ----------
+    name : str
+        ``mild`` or ``malevolent`` (:data:`PRESETS`).
+    speed_mps : float, optional
+        Another speed (m/s).
+
+    Returns
+    -------
+    BumpRoad
+
+    Raises
+    ------
+    ParameterError
+        An unknown preset.
+
+    Examples
+    --------
+    >>> preset("malevolent").height_m
+    0.12
+    """
     if name not in PRESETS:
         raise ParameterError(f"road = {name!r}: unknown preset; allowed: {', '.join(PRESETS)}")
     kw = dict(PRESETS[name])
@@ -674,6 +740,17 @@ def parse_road(spec: str, speed_mps: float | None = None, seed: int = 0,
     ------
     ParameterError
         One line naming the spec (or argument), the bad part and what is allowed.
+
+    Examples
+    --------
+    >>> parse_road("bump:height_m=0.05,length_m=3").describe()["height_m"]
+    0.05
+    >>> parse_road("iso8608:C", seed=1, duration_s=2.0).speed_mps
+    10.0
+    >>> parse_road("bump:height_m=-inf")
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: road.height_m = -inf: must be a finite number
     """
     if speed_mps is not None:
         # for every kind, before any file is read
