@@ -20,7 +20,7 @@ DOCS = Path(__file__).resolve().parents[1] / "docs"
 DOCTEST_MODULES = [
     "suspension.validation", "suspension.outputs", "suspension.model.params", "suspension.model.road",
     "suspension.model.fuzzy", "suspension.model.plant", "suspension.analysis.innerloop",
-    "suspension.analysis.plots",
+    "suspension.analysis.plots", "suspension.cli",
 ]
 
 

@@ -370,6 +370,29 @@ _EXTRA_COMMANDS: list = [_add_design, _add_inner_loop, _add_reproduce, _add_swee
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the ``suspension`` command line (``suspension --help`` lists the commands).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments without the program name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit code: 0 done, 2 a bad input (one line ``suspension: error: ...`` on stderr, no
+        output written), 1 a run with no true result (it diverged), 130 interrupted.
+
+    Examples
+    --------
+    >>> main(["modes"])  # doctest: +ELLIPSIS
+    mode  frequency (Hz)  damping ratio
+       1           1.055          0.190
+    ...
+    0
+    >>> main(["simulate", "--road", "mild", "--dt", "0", "--out", "/tmp/never-written"])
+    2
+    """
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)

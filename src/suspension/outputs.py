@@ -39,7 +39,18 @@ _NAME_MAX = 255  # longest file name on the usual file systems (ext4, xfs, btrfs
 
 
 def version() -> str:
-    """The installed package's version (from its metadata: one source of truth, pyproject.toml)."""
+    """The installed package's version (from its metadata: one source of truth, pyproject.toml).
+
+    Returns
+    -------
+    str
+        ``0+unknown`` when run from a source tree that was never installed.
+
+    Examples
+    --------
+    >>> isinstance(version(), str)
+    True
+    """
     from importlib.metadata import PackageNotFoundError
     from importlib.metadata import version as _v
 
@@ -63,12 +74,32 @@ def _umask() -> int:
 
 
 def file_mode() -> int:
-    """The mode a normally created file gets: ``0o666 & ~umask``."""
+    """The mode a normally created file gets: ``0o666 & ~umask``.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> file_mode() & ~0o666
+    0
+    """
     return 0o666 & ~_umask()
 
 
 def dir_mode() -> int:
-    """The mode a normally created folder gets: ``0o777 & ~umask``."""
+    """The mode a normally created folder gets: ``0o777 & ~umask``.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> dir_mode() & ~0o777
+    0
+    """
     return 0o777 & ~_umask()
 
 
@@ -125,6 +156,16 @@ def check_out_dir(path: str | os.PathLike, option: str = "--out") -> Path:
     ParameterError
         ``''``; an existing file; a path under a file (``/dev/null/x``); a name too long; a place
         that is not writable.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> check_out_dir(pathlib.Path(tempfile.mkdtemp()) / "run").name
+    'run'
+    >>> check_out_dir("/dev/null/run")
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: --out = '/dev/null/run': '/dev/null' is not a folder; ...
     """
     shown = os.fspath(path)
     if not str(shown).strip():
@@ -143,9 +184,31 @@ def check_out_dir(path: str | os.PathLike, option: str = "--out") -> Path:
 def check_out_file(path: str | os.PathLike, option: str = "--out") -> Path:
     """Refuse an output file that cannot be written, before any work is done.
 
-    Raises :class:`ParameterError` for ``''``, an existing folder or a name ending in a separator,
-    a path under a file, and a parent folder that cannot be created or written in. Nothing is
-    created.
+    Parameters
+    ----------
+    path : str or PathLike
+        The file a command will write.
+    option : str
+        The option's name, for the message.
+
+    Returns
+    -------
+    Path
+        ``path`` as a Path. Nothing is created.
+
+    Raises
+    ------
+    ParameterError
+        ``''``, an existing folder or a name ending in a separator, a path under a file, a name
+        too long, a parent folder that cannot be created or written in.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> check_out_file(tempfile.mkdtemp(), option="--save")
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: --save = '...': is a folder; give a file name, e.g. design.json
     """
     shown = os.fspath(path)
     if not str(shown).strip():
@@ -164,8 +227,31 @@ def check_out_file(path: str | os.PathLike, option: str = "--out") -> Path:
 def atomic_dir(out: str | Path) -> Iterator[Path]:
     """Yield a temporary folder; on success move its files into ``out`` (created if needed).
 
-    Raises :class:`ParameterError` (before yielding) when ``out`` cannot be written; see
-    :func:`check_out_dir`.
+    On an exception nothing reaches ``out`` and the temporary folder is removed.
+
+    Parameters
+    ----------
+    out : str or Path
+        The output folder.
+
+    Yields
+    ------
+    Path
+        A hidden temporary folder beside ``out`` to write into.
+
+    Raises
+    ------
+    ParameterError
+        Before yielding, when ``out`` cannot be written; see :func:`check_out_dir`.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"
+    >>> with atomic_dir(out) as tmp:
+    ...     _ = (tmp / "a.txt").write_text("done")
+    >>> sorted(p.name for p in out.iterdir())
+    ['a.txt']
     """
     out = check_out_dir(out)
     parent = out.parent if str(out.parent) else Path(".")
@@ -187,7 +273,22 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` through a temporary file and a rename.
 
     The file gets the mode a plain ``open(path, 'w')`` would give it (``0o666 & ~umask``);
-    a missing parent folder is created.
+    a missing parent folder is created. A failed write leaves the old file (if any) untouched.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    text : str
+        Its whole content.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "sub" / "note.txt"
+    >>> atomic_write_text(p, "hello\\n")
+    >>> p.read_text()
+    'hello\\n'
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -237,6 +338,30 @@ def _first_non_finite(obj: Any, where: str = "") -> str | None:
 
 def to_json(data: Any, what: str = "output", indent: int | None = 2, **kw: Any) -> str:
     """Strict JSON text of ``data`` (numpy scalars and arrays allowed).
+
+    Parameters
+    ----------
+    data : Any
+        Dicts, lists, numbers, strings, numpy scalars and arrays, Paths.
+    what : str
+        What is being written, for the message.
+    indent : int, optional
+        As :func:`json.dumps`; further keywords go to it too.
+
+    Returns
+    -------
+    str
+        The JSON text with a final newline.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> to_json({"rms": np.float64(0.5), "n": np.arange(2)}, indent=None)
+    '{"rms": 0.5, "n": [0, 1]}\\n'
+    >>> to_json({"rms": float("nan")}, what="metrics.json")
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.SimulationError: metrics.json: rms = nan is not a number; not written
 
     Raises
     ------
@@ -353,12 +478,52 @@ def write_table(path: str | Path, table: Mapping[str, Any] | Sequence[Mapping[st
 
 
 def write_json(path: str | Path, data: Any, **kw: Any) -> None:
-    """Write ``data`` as strict JSON (see :func:`to_json`) atomically."""
+    """Write ``data`` as strict JSON (see :func:`to_json`) atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (its name is used in the message).
+    data : Any
+        As for :func:`to_json`; ``kw`` go to it as well.
+
+    Raises
+    ------
+    SimulationError
+        A NaN or infinity in ``data``; nothing is written.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, json
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "m.json"
+    >>> write_json(p, {"peak_m": 0.02})
+    >>> json.loads(p.read_text())
+    {'peak_m': 0.02}
+    """
     atomic_write_text(path, to_json(data, what=Path(path).name, **kw))
 
 
 def file_sha256(path: str | Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
+    """Hex SHA-256 of a file's bytes.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "e"
+    >>> _ = p.write_bytes(b"")
+    >>> file_sha256(p)[:16]
+    'e3b0c44298fc1c14'
+    """
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
@@ -389,6 +554,13 @@ def provenance(config: Any = None, *, argv: Sequence[str] | None = None, control
         ``suspension_version``, ``python``, ``numpy``, ``command``, ``argv``, ``config``,
         ``controller``, ``inner``, ``design_sha256``, ``road``, ``dt_s``, ``duration_s``,
         ``engine`` and ``extra``'s keys.
+
+    Examples
+    --------
+    >>> from suspension.model.params import Config
+    >>> prov = provenance(Config(), controller="lqr", inner="arc", dt_s=1e-3, duration_s=3.0)
+    >>> prov["controller"], prov["config"]["vehicle"]["sprung_mass_kg"]
+    ('lqr', 1300.0)
     """
     import platform
 
