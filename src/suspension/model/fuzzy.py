@@ -1,4 +1,5 @@
-"""T-S fuzzy rules of the paper's Table 1, membership functions and the PDC controller.
+"""T-S fuzzy rules of the paper's Table 1 and their memberships (the PDC controller that blends
+them is :class:`suspension.controllers.pdc.PDCController`).
 
 Each corner's premise is its suspension deflection ``h_i``. ``M1(h)`` is the membership of
 "weight the acceleration" (lambda_i = 1), ``M0 = 1 - M1`` of "weight the deflection" (lambda_i = 0).
@@ -17,7 +18,7 @@ import numpy as np
 from suspension.exceptions import ParameterError
 from suspension.validation import check_number
 
-__all__ = ["RULES", "Membership", "rule_weights",]
+__all__ = ["RULES", "Membership", "rule_weights"]
 
 # Table 1, rules 1..16, premise lambda per corner FR FL RR RL.
 RULES = np.array([
