@@ -1,4 +1,5 @@
-"""T-S fuzzy rules of the paper's Table 1, membership functions and the PDC controller.
+"""T-S fuzzy rules of the paper's Table 1 and their memberships (the PDC controller that blends
+them is :class:`suspension.controllers.pdc.PDCController`).
 
 Each corner's premise is its suspension deflection ``h_i``. ``M1(h)`` is the membership of
 "weight the acceleration" (lambda_i = 1), ``M0 = 1 - M1`` of "weight the deflection" (lambda_i = 0).
@@ -15,8 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from suspension.exceptions import ParameterError
+from suspension.validation import check_number
 
-__all__ = ["RULES", "Membership", "rule_weights",]
+__all__ = ["RULES", "Membership", "rule_weights"]
 
 # Table 1, rules 1..16, premise lambda per corner FR FL RR RL.
 RULES = np.array([
@@ -29,7 +31,27 @@ RULES = np.array([
 
 @dataclass(frozen=True)
 class Membership:
-    """Membership of the acceleration-weighted rule on a corner's deflection (m)."""
+    """Membership of the acceleration-weighted rule on a corner's deflection (m).
+
+    Parameters
+    ----------
+    low_m, high_m : float
+        Below ``low_m`` of deflection the rule weights acceleration fully, above ``high_m`` not
+        at all (0 <= low_m < high_m, m).
+    shape : str
+        ``cosine`` (smooth) or ``linear`` between them.
+
+    Raises
+    ------
+    ParameterError
+        A bound that is not a finite number >= 0, ``high_m <= low_m``, or an unknown shape.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> Membership().accel(np.array([0.0, 0.04, 0.1])).round(3).tolist()
+    [1.0, 0.5, 0.0]
+    """
 
     low_m: float = 0.02
     high_m: float = 0.06
@@ -37,9 +59,7 @@ class Membership:
 
     def __post_init__(self) -> None:
         for name in ("low_m", "high_m"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
-                raise ParameterError(f"membership.{name} = {v!r}: must be a finite number >= 0 (m)")
+            check_number(f"membership.{name}", getattr(self, name), lo=0.0, strict=False, unit="m", whole=True)
         if self.high_m <= self.low_m:
             raise ParameterError(f"membership.high_m = {self.high_m!r}: must be > low_m = {self.low_m!r}")
         if self.shape not in ("cosine", "linear"):
@@ -52,7 +72,29 @@ class Membership:
 
 
 def rule_weights(deflection: np.ndarray, membership: Membership, rules: np.ndarray = RULES) -> np.ndarray:
-    """Blend weights ``(..., n_rules)`` from corner deflections ``(..., 4)``."""
+    """Blend weights ``(..., n_rules)`` from corner deflections ``(..., 4)``.
+
+    Parameters
+    ----------
+    deflection : ndarray
+        Suspension deflections (m), last axis the corners FR, FL, RR, RL.
+    membership : Membership
+        The premise membership.
+    rules : ndarray
+        (R, 4) premises: 1 weights a corner's acceleration, 0 its deflection (default Table 1).
+
+    Returns
+    -------
+    ndarray
+        ``(..., R)`` weights, summing to 1 over the rules.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> w = rule_weights(np.array([0.0, 0.04, 0.1, 0.0]), Membership())
+    >>> w.shape, round(float(w.sum()), 12)
+    ((16,), 1.0)
+    """
     m1 = membership.accel(deflection)[..., None, :]  # (...,1,4)
     lam = rules  # (R,4)
     return np.prod(lam * m1 + (1.0 - lam) * (1.0 - m1), axis=-1)

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from suspension.exceptions import ParameterError
+from suspension.validation import check_number
 
 __all__ = ["Road", "BumpRoad", "SineRoad", "StepRoad", "ISO8608Road", "ProfileRoad", "preset",
            "parse_road", "PRESETS", "ISO_CLASSES", "SPEC_KEYS", "MIN_STEPS", "ISO_MARGIN_M"]
@@ -60,19 +61,6 @@ SPEC_KEYS = {
 }
 _REQUIRED = {"bump": ("height_m",), "sine": ("amplitude_m",), "step": ("height_m",), "iso8608": ()}
 _TOL = 1e-9  # relative slack in coverage and resolution comparisons (floating point only)
-
-
-def _positive(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or value <= 0:
-        raise ParameterError(f"road.{name} = {value!r}: must be a finite number > 0")
-    return float(value)
-
-
-def _finite(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(f"road.{name} = {value!r}: must be a finite number")
-    return float(value)
 
 
 def _side(value: str) -> str:
@@ -122,7 +110,17 @@ def _resolved(what: str, length: float, speed: float, dt: float, steps: float) -
 
 
 class Road(ABC):
-    """Base class: two track profiles over distance, driven at ``speed_mps``."""
+    """Base class: two track profiles over distance, driven at ``speed_mps``.
+
+    Subclasses implement :meth:`profile` and :meth:`slope`; see docs/architecture.md, "How to
+    add a road".
+
+    Examples
+    --------
+    >>> disp, vel = BumpRoad(0.05, start_m=0.0).corner_inputs([0.25], wheelbase_m=2.6)
+    >>> disp.shape, round(float(disp[0, 0]), 4)  # FR at the crest (x = 2.5 m of 5)
+    ((1, 4), 0.05)
+    """
 
     speed_mps: float
 
@@ -202,7 +200,19 @@ def _by_side(side: str, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class BumpRoad(Road):
-    """A 1 - cos bump ``h/2 (1 - cos(2 pi (x - start)/length))`` on ``start <= x <= start+length``."""
+    """A 1 - cos bump ``h/2 (1 - cos(2 pi (x - start)/length))`` on ``start <= x <= start+length``.
+
+    Raises
+    ------
+    ParameterError
+        A height or start that is not a finite number, a length or speed not > 0, a bad side.
+
+    Examples
+    --------
+    >>> left, right = BumpRoad(0.1, length_m=2.0, start_m=0.0, side="left").profile([1.0])
+    >>> float(left[0]), float(right[0])
+    (0.1, 0.0)
+    """
 
     height_m: float
     length_m: float = 5.0
@@ -211,10 +221,10 @@ class BumpRoad(Road):
     side: str = "both"
 
     def __post_init__(self) -> None:
-        self.height_m = _finite("height_m", self.height_m)
-        self.length_m = _positive("length_m", self.length_m)
-        self.speed_mps = _positive("speed_mps", self.speed_mps)
-        self.start_m = _finite("start_m", self.start_m)
+        self.height_m = check_number("road.height_m", self.height_m, whole=True)
+        self.length_m = check_number("road.length_m", self.length_m, lo=0.0, whole=True)
+        self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
+        self.start_m = check_number("road.start_m", self.start_m, whole=True)
         self.side = _side(self.side)
 
     def _phase(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -239,7 +249,14 @@ class BumpRoad(Road):
 
 @dataclass
 class SineRoad(Road):
-    """``amplitude sin(2 pi x / wavelength)`` for ``x >= 0``, flat before."""
+    """``amplitude sin(2 pi x / wavelength)`` for ``x >= 0``, flat before.
+
+    Examples
+    --------
+    >>> left, _ = SineRoad(0.01, wavelength_m=8.0).profile([2.0])
+    >>> round(float(left[0]), 6)
+    0.01
+    """
 
     amplitude_m: float
     wavelength_m: float = 10.0
@@ -247,9 +264,9 @@ class SineRoad(Road):
     side: str = "both"
 
     def __post_init__(self) -> None:
-        self.amplitude_m = _finite("amplitude_m", self.amplitude_m)
-        self.wavelength_m = _positive("wavelength_m", self.wavelength_m)
-        self.speed_mps = _positive("speed_mps", self.speed_mps)
+        self.amplitude_m = check_number("road.amplitude_m", self.amplitude_m, whole=True)
+        self.wavelength_m = check_number("road.wavelength_m", self.wavelength_m, lo=0.0, whole=True)
+        self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
         self.side = _side(self.side)
 
     def profile(self, x):
@@ -272,7 +289,14 @@ class SineRoad(Road):
 class StepRoad(Road):
     """A step of ``height_m`` (negative: a pothole) at ``start_m``, back to zero after ``length_m``
     (``length_m = 0``: it never comes back). Each edge is a half-cosine ramp ``ramp_m`` long, since
-    a true step has infinite road velocity."""
+    a true step has infinite road velocity.
+
+    Examples
+    --------
+    >>> left, _ = StepRoad(-0.05, start_m=1.0, length_m=0.5).profile([1.25])
+    >>> float(left[0])  # inside the pothole
+    -0.05
+    """
 
     height_m: float
     start_m: float = 1.0
@@ -282,13 +306,13 @@ class StepRoad(Road):
     side: str = "both"
 
     def __post_init__(self) -> None:
-        self.height_m = _finite("height_m", self.height_m)
-        self.start_m = _finite("start_m", self.start_m)
-        self.length_m = _finite("length_m", self.length_m)
+        self.height_m = check_number("road.height_m", self.height_m, whole=True)
+        self.start_m = check_number("road.start_m", self.start_m, whole=True)
+        self.length_m = check_number("road.length_m", self.length_m, whole=True)
         if self.length_m < 0:
             raise ParameterError(f"road.length_m = {self.length_m!r}: must be >= 0 (0: no return)")
-        self.ramp_m = _positive("ramp_m", self.ramp_m)
-        self.speed_mps = _positive("speed_mps", self.speed_mps)
+        self.ramp_m = check_number("road.ramp_m", self.ramp_m, lo=0.0, whole=True)
+        self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
         self.side = _side(self.side)
 
     def _edge(self, x, x0):
@@ -326,6 +350,14 @@ class ProfileRoad(Road):
     either start at or behind the rear axle (``x_m[0] <= -wheelbase_m``) or start at height 0 on
     both tracks, in which case the road before its first point is flat at 0 (a level lead-in, the
     car's own rest position). Nothing is ever extrapolated past the last point for a run.
+    :meth:`from_csv` reads ``x_m,left_m,right_m`` files.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> r = ProfileRoad(np.array([0.0, 10.0]), np.array([0.0, 0.1]), np.array([0.0, 0.0]))
+    >>> round(float(r.profile([5.0])[0][0]), 6)
+    0.05
     """
 
     x_m: np.ndarray
@@ -336,7 +368,7 @@ class ProfileRoad(Road):
     sha256: str | None = None  # of that file's bytes
 
     def __post_init__(self) -> None:
-        self.speed_mps = _positive("speed_mps", self.speed_mps)
+        self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
         x, left, right = (np.asarray(v, dtype=float) for v in (self.x_m, self.left_m, self.right_m))
         if x.ndim != 1 or x.size < 2 or left.shape != x.shape or right.shape != x.shape:
             raise ParameterError(f"{self._name()}: needs at least 2 rows of x_m, left_m, right_m of"
@@ -415,7 +447,7 @@ class ProfileRoad(Road):
             An unreadable, non-UTF-8 or binary file, a wrong header, a row that is not three
             numbers, or values :class:`ProfileRoad` refuses.
         """
-        speed_mps = _positive("speed_mps", speed_mps)  # before reading anything
+        speed_mps = check_number("road.speed_mps", speed_mps, lo=0.0, whole=True)  # before reading anything
         name = str(path)
         where = f"road file {name!r}"
         try:
@@ -500,16 +532,16 @@ class ISO8608Road(Road):
         if not isinstance(self.road_class, str) or self.road_class not in ISO_CLASSES:
             raise ParameterError(f"road.road_class = {self.road_class!r}: must be one of"
                                  f" {', '.join(ISO_CLASSES)}")
-        self.speed_mps = _positive("speed_mps", self.speed_mps)
+        self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ParameterError(f"road.seed = {self.seed!r}: must be a whole number >= 0")
         self.seed = int(self.seed)
         if self.length_m is not None:
-            self.length_m = _positive("length_m", self.length_m)
-        self.dx_m = _positive("dx_m", self.dx_m)
-        self.n_min = _positive("n_min", self.n_min)
-        self.n_max = _positive("n_max", self.n_max)
-        self.ramp_m = _positive("ramp_m", self.ramp_m)
+            self.length_m = check_number("road.length_m", self.length_m, lo=0.0, whole=True)
+        self.dx_m = check_number("road.dx_m", self.dx_m, lo=0.0, whole=True)
+        self.n_min = check_number("road.n_min", self.n_min, lo=0.0, whole=True)
+        self.n_max = check_number("road.n_max", self.n_max, lo=0.0, whole=True)
+        self.ramp_m = check_number("road.ramp_m", self.ramp_m, lo=0.0, whole=True)
         if self.n_min >= self.n_max:
             raise ParameterError(f"road.n_min = {self.n_min!r}: must be < n_max = {self.n_max!r}")
         nyquist = 0.5 / self.dx_m
@@ -619,7 +651,29 @@ class ISO8608Road(Road):
 
 
 def preset(name: str, speed_mps: float | None = None) -> BumpRoad:
-    """The paper's bumps: ``mild`` (0.03 m) and ``malevolent`` (0.12 m), 5 m long, at 10 m/s."""
+    """The paper's bumps: ``mild`` (0.03 m) and ``malevolent`` (0.12 m), 5 m long, at 10 m/s.
+
+    Parameters
+    ----------
+    name : str
+        ``mild`` or ``malevolent`` (:data:`PRESETS`).
+    speed_mps : float, optional
+        Another speed (m/s).
+
+    Returns
+    -------
+    BumpRoad
+
+    Raises
+    ------
+    ParameterError
+        An unknown preset.
+
+    Examples
+    --------
+    >>> preset("malevolent").height_m
+    0.12
+    """
     if name not in PRESETS:
         raise ParameterError(f"road = {name!r}: unknown preset; allowed: {', '.join(PRESETS)}")
     kw = dict(PRESETS[name])
@@ -686,9 +740,21 @@ def parse_road(spec: str, speed_mps: float | None = None, seed: int = 0,
     ------
     ParameterError
         One line naming the spec (or argument), the bad part and what is allowed.
+
+    Examples
+    --------
+    >>> parse_road("bump:height_m=0.05,length_m=3").describe()["height_m"]
+    0.05
+    >>> parse_road("iso8608:C", seed=1, duration_s=2.0).speed_mps
+    10.0
+    >>> parse_road("bump:height_m=-inf")
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: road.height_m = -inf: must be a finite number
     """
     if speed_mps is not None:
-        speed_mps = _positive("speed_mps", speed_mps)  # checked for every kind, before any file is read
+        # for every kind, before any file is read
+        speed_mps = check_number("road.speed_mps", speed_mps, lo=0.0, whole=True)
     if duration_s is not None:
         duration_s = _seconds("duration", duration_s)
     if not isinstance(spec, str):
