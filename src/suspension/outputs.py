@@ -181,7 +181,7 @@ def check_out_dir(path: str | os.PathLike, option: str = "--out") -> Path:
     return p
 
 
-def check_out_file(path: str | os.PathLike, option: str = "--out") -> Path:
+def check_out_file(path: str | os.PathLike, option: str = "--out", replaces: str | None = None) -> Path:
     """Refuse an output file that cannot be written, before any work is done.
 
     Parameters
@@ -190,6 +190,9 @@ def check_out_file(path: str | os.PathLike, option: str = "--out") -> Path:
         The file a command will write.
     option : str
         The option's name, for the message.
+    replaces : str, optional
+        The ``"format"`` prefix of the JSON files this output may overwrite (e.g.
+        ``"suspension-design/"``): an existing file without it is refused rather than replaced.
 
     Returns
     -------
@@ -199,8 +202,10 @@ def check_out_file(path: str | os.PathLike, option: str = "--out") -> Path:
     Raises
     ------
     ParameterError
-        ``''``, an existing folder or a name ending in a separator, a path under a file, a name
-        too long, a parent folder that cannot be created or written in.
+        ``''``, an existing folder or a name ending in a separator, an existing path that is not a
+        regular file (a device such as ``/dev/null``, a pipe, a socket: a rename would replace it),
+        an existing file of another kind than ``replaces``, a path under a file, a name too long, a
+        parent folder that cannot be created or written in.
 
     Examples
     --------
@@ -218,8 +223,28 @@ def check_out_file(path: str | os.PathLike, option: str = "--out") -> Path:
         raise ParameterError(f"{option} = {shown!r}: is a folder; give a file name, e.g. design.json")
     if len(os.fsencode(p.name)) > _NAME_MAX:
         raise ParameterError(f"{option} = {shown!r}: the file name is longer than {_NAME_MAX} bytes")
+    _check_not_special(option, shown, p)
+    if replaces is not None and p.is_file() and not _holds_format(p, replaces):
+        raise ParameterError(f"{option} = {shown!r}: exists and is not a {replaces.rstrip('/')} file;"
+                             " it is not replaced: remove it or give another name")
     _check_writable_place(option, shown, Path(os.path.abspath(p)).parent)
     return p
+
+
+def _check_not_special(option: str, shown: str, p: Path) -> None:
+    """An existing path that is not a regular file (a device, a pipe, a socket) is never replaced:
+    writing goes through a rename, which would put a regular file in its place."""
+    if os.path.lexists(p) and not p.is_dir() and not p.is_file():
+        raise ParameterError(f"{option} = {shown!r}: exists and is not a regular file (a device, a pipe or"
+                             " a socket); give a file to write")
+
+
+def _holds_format(p: Path, prefix: str) -> bool:
+    try:
+        head = p.read_bytes()[:4096].decode("utf-8", errors="replace")
+    except OSError:
+        return False
+    return f'"format": "{prefix}' in head
 
 
 # ------------------------------------------------------------------------------------ writing
@@ -291,6 +316,7 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     'hello\\n'
     """
     path = Path(path)
+    _check_not_special("path", str(path), path)  # a rename onto /dev/null would replace the device
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
