@@ -23,7 +23,8 @@ def literal_192(spec, sc, rules, rho):
     """The paper's problem as written: common Q, per-rule Y_j, one gamma, every LMI at once."""
     import cvxpy as cp
 
-    from suspension.design.synthesis import _cvx_solve, _force_lmi, _hinf_lmi, _rattle_lmi
+    from suspension.design.lmis import force_lmi, hinf_lmi, rattle_lmi
+    from suspension.design.solve import cvx_solve
 
     n = sc.A.shape[0]
     m2 = 2 * spec.margin
@@ -35,13 +36,13 @@ def literal_192(spec, sc, rules, rho):
     for j, lam in enumerate(rules):
         for i in range(4):
             psiQ = lam[i] * (sc.C_acc[i:i + 1] @ Q + sc.D_acc[i:i + 1] @ Ys[j])
-            cons.append(_hinf_lmi(cp, sc, spec, AQ, Q, Ys[j], t, psiQ) << -m2 * np.eye(n + 9))
+            cons.append(hinf_lmi(cp, sc, spec, AQ, Q, Ys[j], t, psiQ) << -m2 * np.eye(n + 9))
             if lam[i] == 0:
-                cons.append(_rattle_lmi(cp, sc, spec, Q, i, rho) << -m2 * np.eye(n + 1))
-            cons.append(_force_lmi(cp, sc, spec, Q, Ys[j], i, rho) << -m2 * np.eye(n + 1))
+                cons.append(rattle_lmi(cp, sc, spec, Q, i, rho) << -m2 * np.eye(n + 1))
+            cons.append(force_lmi(cp, sc, spec, Q, Ys[j], i, rho) << -m2 * np.eye(n + 1))
     prob = cp.Problem(cp.Minimize(t), cons)
     t0 = time.perf_counter()
-    status, _ = _cvx_solve(prob, spec)
+    status, _ = cvx_solve(prob, spec)
     wall = time.perf_counter() - t0
     g2 = 4 * float(t.value) * sc.t0 if t.value is not None else float("nan")
     return wall, status, g2, len(cons) - 1
@@ -56,19 +57,21 @@ def main() -> None:
     import clarabel
     import cvxpy
 
-    from suspension.design.synthesis import _scale, _stage1, _stage2, preset_spec, synthesize
+    from suspension.design import preset_spec, synthesize
+    from suspension.design.lmis import scale
+    from suspension.design.solve import stage1, stage2
     from suspension.model.plant import FullCar
 
     print(f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, python {platform.python_version()},"
           f" cvxpy {cvxpy.__version__}, clarabel {clarabel.__version__}")
     spec = preset_spec("paper")
     rules = np.array(spec.rules, dtype=float)
-    sc = _scale(FullCar().design(spec.road_filter_rad_s))
+    sc = scale(FullCar().design(spec.road_filter_rad_s))
     walls = []
     for _ in range(args.repeat):
         t0 = time.perf_counter()
-        s1, st1, w1 = _stage1(sc, spec, rules, spec.rho)
-        s2, st2, w2 = _stage2(sc, spec, rules, spec.rho, s1["Q"], s1["Y"], s1["t"])
+        s1, st1, w1 = stage1(sc, spec, rules, spec.rho)
+        s2, st2, w2 = stage2(sc, spec, rules, spec.rho, s1["Q"], s1["Y"], s1["t"])
         walls.append((time.perf_counter() - t0, w1, w2))
     t0 = time.perf_counter()
     d = synthesize(spec=spec)

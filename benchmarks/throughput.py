@@ -39,13 +39,15 @@ def main() -> None:
 
     from suspension import Config, VehicleParams, preset
     from suspension.controllers.base import Observation
+    from suspension.design import DesignCache
     from suspension.model.batch import CarBatch
-    from suspension.registry import make_controller, make_inner
+    from suspension.registry import design_for, make_controller, make_inner
     from suspension.simulation.engine import simulate
     from suspension.simulation.fastpath import simulate_fast
 
     cfg = Config()
-    ctrl = make_controller("fuzzy-hinf", cfg)
+    design = design_for("fuzzy-hinf", cfg, cache=DesignCache.from_environment())
+    ctrl = make_controller("fuzzy-hinf", cfg, design=design)
     inner = make_inner("arc", cfg)
     road = preset("malevolent")
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}")

@@ -8,10 +8,11 @@ from hypothesis import strategies as st
 from suspension import Config, preset
 from suspension.actuators.hydraulic import HydraulicInnerLoop
 from suspension.analysis.innerloop import SineForce, fit_sine, frequency_response, tracking_study
+from suspension.design import DesignCache
 from suspension.exceptions import ParameterError
 from suspension.model.params import ActuatorParams, ArcParams, VehicleParams
 from suspension.model.road import BumpRoad
-from suspension.registry import make_controller
+from suspension.registry import design_for, make_controller
 from suspension.simulation.engine import simulate
 
 
@@ -56,7 +57,9 @@ def test_exact_theta_smooth_force_tracks_within_bound():
 
 def test_arc_beats_backstepping_under_1p4_theta():
     cfg = Config()
-    out = tracking_study(cfg, make_controller("fuzzy-hinf", cfg), theta_factor=1.4, road="malevolent")
+    design = design_for("fuzzy-hinf", cfg, cache=DesignCache.from_environment())
+    ctrl = make_controller("fuzzy-hinf", cfg, design=design)
+    out = tracking_study(cfg, ctrl, theta_factor=1.4, road="malevolent")
     arc, bs = out["errors"]["arc"], out["errors"]["backstepping"]
     print("RMS error vs filtered command: ARC", arc["rms_error_filtered_n"], "backstepping",
           bs["rms_error_filtered_n"])

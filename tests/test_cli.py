@@ -133,7 +133,7 @@ STUDY_OK = '[study]\nduration_s = 0.2\n[parameters]\n"road.height_m" = 0.05\n'
 def no_work(monkeypatch):
     """Any solve or run before the input is checked fails the test: refusals come before work."""
     import suspension.analysis.innerloop
-    import suspension.design.synthesis
+    import suspension.design.solve
     import suspension.paper.reproduce
     import suspension.simulation.engine
     import suspension.studies.sweep
@@ -141,7 +141,7 @@ def no_work(monkeypatch):
     def work(*a, **k):
         raise AssertionError("work was done before the input was checked")
 
-    for mod, name in ((suspension.design.synthesis, "synthesize"), (suspension.simulation.engine, "simulate"),
+    for mod, name in ((suspension.design.solve, "synthesize"), (suspension.simulation.engine, "simulate"),
                       (suspension.analysis.innerloop, "tracking_study"),
                       (suspension.analysis.innerloop, "frequency_response"),
                       (suspension.paper.reproduce, "simulate"), (suspension.studies.sweep, "run_chunk")):
@@ -219,13 +219,13 @@ def test_design_checks_out_before_the_solve_and_writes_the_umask_mode(tmp_path, 
     import os
     import stat
 
-    import suspension.design.synthesis as syn
+    import suspension.design.solve as syn
 
     class Fake:
         gamma, status, solve_time_s, certified = 18.0, "optimal", 0.1, True
         certificate = {"checks": {"lmi": {"passed": True, "figure": -1.0}}, "failed": []}
 
-        def to_json(self, vehicle):
+        def to_json(self):
             return {"gamma": self.gamma}
 
     monkeypatch.setattr(syn, "synthesize", lambda vehicle, spec: Fake())

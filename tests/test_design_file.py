@@ -10,16 +10,17 @@ import hashlib
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from suspension.cli import main
-from suspension.design.synthesis import cached_design, load_design, preset_spec, save_design, spec_hash
+from suspension.design import DesignCache, load_design, preset_spec, save_design, spec_hash
 from suspension.exceptions import DesignFileError, NotCertifiedError, ParameterError
 from suspension.model.params import Config, VehicleParams
-from suspension.registry import make_controller
+from suspension.registry import design_for, make_controller
 
 DESIGN_FORMAT = "suspension-design/1"
 
@@ -27,9 +28,7 @@ DESIGN_FORMAT = "suspension-design/1"
 @pytest.fixture(scope="session")
 def good_file(tmp_path_factory) -> Path:
     cache = tmp_path_factory.getbasetemp() / "design-cache"
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SUSPENSION_CACHE", str(cache))
-        cached_design(VehicleParams(), preset_spec("paper"))
+    DesignCache(cache).get_or_solve(VehicleParams(), preset_spec("paper"))
     return cache / f"design-paper-{spec_hash(VehicleParams(), preset_spec('paper'))}.json"
 
 
@@ -78,15 +77,15 @@ def _refused(argv: list[str], out: Path, capsys, needle: str) -> str:
 # ------------------------------------------------------------------------- a good file
 def test_round_trip_recertifies_and_hashes(good_file):
     data = load_design(good_file, VehicleParams())
-    assert data["gains"].shape == (16, 4, 18) and data["rules"].shape == (16, 4)
-    assert data["certificate"]["certified"]
-    assert data["certificate"]["checks"]["lmis_negative_definite"]["count"] == 192
-    assert data["sha256"] == hashlib.sha256(good_file.read_bytes()).hexdigest()
-    assert data["design"].spec == preset_spec("paper")
+    assert data.gains.shape == (16, 4, 18) and data.rules.shape == (16, 4)
+    assert data.certificate["certified"]
+    assert data.certificate["checks"]["lmis_negative_definite"]["count"] == 192
+    assert data.source_sha256 == hashlib.sha256(good_file.read_bytes()).hexdigest()
+    assert data.spec == preset_spec("paper")
 
 
 def test_simulate_with_a_good_file_records_its_hash(good_file, tmp_path, capsys):
-    ctrl = make_controller("fuzzy-hinf", Config(), design_path=good_file)
+    ctrl = make_controller("fuzzy-hinf", Config(), design=design_for("fuzzy-hinf", Config(), design_path=good_file))
     assert ctrl.design_sha256 == hashlib.sha256(good_file.read_bytes()).hexdigest()
     assert main(_simulate(good_file, tmp_path / "o")) == 0
     assert (tmp_path / "o" / "metrics.json").exists()
@@ -94,7 +93,8 @@ def test_simulate_with_a_good_file_records_its_hash(good_file, tmp_path, capsys)
 
 def test_cached_design_controller_records_the_cache_files_hash(good_file, monkeypatch):
     monkeypatch.setenv("SUSPENSION_CACHE", str(good_file.parent))
-    ctrl = make_controller("fuzzy-hinf", Config())
+    design = design_for("fuzzy-hinf", Config(), cache=DesignCache.from_environment())
+    ctrl = make_controller("fuzzy-hinf", Config(), design=design)
     assert ctrl.design_sha256 == hashlib.sha256(good_file.read_bytes()).hexdigest()
 
 
@@ -134,17 +134,17 @@ def test_a_cached_design_is_recertified_and_a_bad_one_never_used(good_file, tmp_
     def fake_synthesize(*args, **kwargs):
         raise Resolved
 
-    monkeypatch.setattr("suspension.design.synthesis.synthesize", fake_synthesize)
+    monkeypatch.setattr("suspension.design.solve.synthesize", fake_synthesize)
     with pytest.raises(Resolved):  # the tampered entry is refused, so it is solved again
-        cached_design(VehicleParams(), preset_spec("paper"))
+        DesignCache.from_environment().get_or_solve(VehicleParams(), preset_spec("paper"))
 
 
 def test_save_design_writes_strict_json(good_file, tmp_path):
-    design = load_design(good_file)["design"]
-    design.certificate = {"certified": False, "failed": ["hinf_within_bound"],
-                          "checks": {"hinf_within_bound": {"figure": float("inf"), "passed": False}}}
+    design = replace(load_design(good_file),
+                     certificate={"certified": False, "failed": ["hinf_within_bound"],
+                                  "checks": {"hinf_within_bound": {"figure": float("inf"), "passed": False}}})
     p = tmp_path / "d.json"
-    save_design(design, VehicleParams(), p)
+    save_design(design, p)
 
     def refuse(name):
         raise AssertionError(f"{name} in a design file")
@@ -310,7 +310,7 @@ def test_rule_count_must_match_the_controller(good_file, raw, tmp_path, capsys):
     _refused(argv, tmp_path / "o", capsys, "holds a 16-rule design; --controller hinf needs 1 rule;"
              " it is a design for --controller fuzzy-hinf")
     single = _write(tmp_path, _single_rule(raw), "single.json")
-    assert load_design(single)["certificate"]["certified"]  # a valid 1-rule design ...
+    assert load_design(single).certificate["certified"]  # a valid 1-rule design ...
     _refused(_simulate(single, tmp_path / "o"), tmp_path / "o", capsys,  # ... but not a fuzzy one
              "holds a 1-rule design; --controller fuzzy-hinf needs 16 rules")
     argv[4] = str(single)
@@ -336,7 +336,7 @@ def test_reproduce_checks_its_design_against_the_vehicle(good_file, tmp_path, ca
 
 
 def test_check_rules_accepts_table1_and_one_rule():
-    from suspension.design.synthesis import check_rules
+    from suspension.design import check_rules
     from suspension.model.fuzzy import RULES
 
     check_rules(RULES.astype(int).tolist()[::-1], "rules")

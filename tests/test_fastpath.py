@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from suspension import Config, VehicleParams, preset
+from suspension.design import DesignCache
 from suspension.model.road import ISO8608Road
-from suspension.registry import make_controller, make_inner
+from suspension.registry import design_for, make_controller, make_inner
 from suspension.simulation.engine import simulate
 from suspension.simulation.fastpath import RECORDED, available, simulate_fast
 
@@ -20,7 +21,8 @@ def _cache(tmp_path_factory, monkeypatch):
 @pytest.mark.parametrize("law", ["arc", "backstepping"])
 def test_fast_path_matches_numpy_engine(law):
     cfg = Config()
-    ctrl = make_controller("fuzzy-hinf", cfg)
+    design = design_for("fuzzy-hinf", cfg, cache=DesignCache.from_environment())
+    ctrl = make_controller("fuzzy-hinf", cfg, design=design)
     inner = make_inner(law, cfg)
     roads = [preset("mild"), preset("malevolent"), ISO8608Road("D", seed=2, length_m=100)]
     vehicles = [VehicleParams(), VehicleParams(sprung_mass_kg=1500.0), VehicleParams(rattle_limit_m=0.05)]
@@ -36,7 +38,8 @@ def test_streaming_metrics_equal_metrics_of_the_recorded_run():
     from suspension.simulation.metrics import metrics
 
     cfg = Config()
-    ctrl, inner = make_controller("fuzzy-hinf", cfg), make_inner("arc", cfg)
+    design = design_for("fuzzy-hinf", cfg, cache=DesignCache.from_environment())
+    ctrl, inner = make_controller("fuzzy-hinf", cfg, design=design), make_inner("arc", cfg)
     roads = [preset("mild"), preset("malevolent")]
     out = simulate_fast(VehicleParams(), roads, ctrl, inner, duration_s=2.0, record=False)
     assert set(out) == {"x", "s", "metrics", "status"} and out["x"].shape == (2, 14)

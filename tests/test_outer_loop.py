@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from suspension import Config, preset
-from suspension.registry import make_controller
+from suspension.design import DesignCache
+from suspension.registry import DESIGN_RULES, design_for, make_controller
 from suspension.simulation.engine import simulate
 from suspension.simulation.metrics import metrics
 
@@ -16,10 +17,15 @@ def _cache(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("SUSPENSION_CACHE", str(tmp_path_factory.getbasetemp() / "design-cache"))
 
 
-def _run(name, road, preset_name=None):  # None: the paper preset (a preset is refused for passive)
+def _controller(name, cfg, preset_name=None):  # None: the paper preset (a preset is refused for passive)
+    design = (design_for(name, cfg, preset=preset_name, cache=DesignCache.from_environment())
+              if name in DESIGN_RULES else None)
+    return make_controller(name, cfg, design=design)
+
+
+def _run(name, road, preset_name=None):
     cfg = Config()
-    return metrics(simulate(cfg.vehicle, preset(road), make_controller(name, cfg, preset=preset_name),
-                            duration_s=3.0))
+    return metrics(simulate(cfg.vehicle, preset(road), _controller(name, cfg, preset_name), duration_s=3.0))
 
 
 def test_paper_fuzzy_hinf_beats_passive_comfort_on_mild():
@@ -63,7 +69,7 @@ def test_lqr_gain_is_the_riccati_solution_and_stabilizes():
 
 def test_hinf_closed_loop_poles_are_stable_and_the_run_settles():
     cfg = Config()
-    ctrl = make_controller("hinf", cfg)
+    ctrl = _controller("hinf", cfg)
     from suspension.model.plant import FullCar
 
     m = FullCar(cfg.vehicle).minimal

@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from suspension.design.synthesis import certify, hinf_norm, load_design, preset_spec, save_design, synthesize
+from suspension.design import certify, hinf_norm, load_design, preset_spec, save_design, synthesize
 from suspension.exceptions import DesignError
 from suspension.model.fuzzy import RULES, Membership, rule_weights
 from suspension.model.params import ActuatorParams, VehicleParams
@@ -125,12 +125,13 @@ def test_rule_weights_nonnegative_and_sum_to_one(rng):
 
 def test_design_file_round_trip_and_refusals(paper_design, tmp_path):
     p = tmp_path / "d.json"
-    save_design(paper_design, VehicleParams(), p)
+    save_design(paper_design, p)
     data = load_design(p)
-    assert data["gains"].shape == (16, 4, 18) and data["status"] == "optimal"
+    assert data.gains.shape == (16, 4, 18) and data.status == "optimal"
+    fields = data.to_json()  # the loaded Design holds what the file holds
     for key in ("states", "A", "B_u", "B_w", "C_accel", "D_accel", "rules", "gamma", "lyapunov",
                 "solver", "solve_time_s", "certificate", "preset"):
-        assert key in data
+        assert key in fields
     raw = json.loads(p.read_text())
     raw["certificate"]["certified"] = False  # the recomputed verdict counts; a file contradicting it is refused
     raw["certificate"]["failed"] = ["hinf_within_bound"]

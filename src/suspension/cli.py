@@ -34,6 +34,38 @@ def _note_solve(spec) -> None:
     sys.stderr.write(f"computing the {spec.name} LMI design once (it is cached afterwards)...\n")
 
 
+def _controller(args: argparse.Namespace, cfg):
+    """The outer controller of ``--controller``, ``--design``, ``--preset``: the CLI's "load the
+    file or get the preset from the cache". The option checks name the CLI's flags; the design
+    itself comes from the registry, the cache from ``$SUSPENSION_CACHE`` (or ~/.cache/suspension).
+    """
+    from suspension.design import DesignCache, load_design
+    from suspension.registry import DESIGN_RULES, design_for, make_controller
+
+    name = args.controller
+    if name not in DESIGN_RULES:
+        for option, value in (("--design", args.design), ("--preset", args.preset)):
+            if value is not None:
+                raise ParameterError(f"{option} = {str(value)!r}: --controller {name} takes no LMI design;"
+                                     f" only {' and '.join(DESIGN_RULES)} do")
+        return make_controller(name, cfg)
+    if args.design is not None and args.preset is not None:
+        raise ParameterError(f"--preset = {args.preset!r} with --design = {str(args.design)!r}: a design file"
+                             " carries its own preset; give one or the other")
+    if args.design is not None:
+        design = load_design(args.design, cfg.vehicle)
+        want = DESIGN_RULES[name]
+        if design.n_rules != want:  # said with the flags; the registry would say it with its names
+            other = {v: k for k, v in DESIGN_RULES.items()}.get(design.n_rules)
+            hint = f"; it is a design for --controller {other}" if other else ""
+            raise ParameterError(f"--design = {str(args.design)!r}: holds a {design.n_rules}-rule design;"
+                                 f" --controller {name} needs {want} rule{'s' if want > 1 else ''}{hint}")
+    else:
+        design = design_for(name, cfg, preset=args.preset, cache=DesignCache.from_environment(),
+                            on_solve=_note_solve)
+    return make_controller(name, cfg, design=design)
+
+
 LOG_PROGRESS_EVERY_S = 10.0  # a progress line at most this often when stderr is a log
 
 
@@ -77,7 +109,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from suspension.analysis.plots import plot_panels
     from suspension.model.road import parse_road
     from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
-    from suspension.registry import make_controller, make_inner
+    from suspension.registry import make_inner
     from suspension.simulation.engine import simulate
     from suspension.simulation.metrics import check_sample_rate, metrics
 
@@ -88,8 +120,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     # The road is sized to and checked for this run before the (possibly slow) controller design.
     road = parse_road(args.road, speed_mps=args.speed, seed=args.seed, duration_s=args.duration)
     road.check_run(args.duration, args.dt, cfg.vehicle.a_m + cfg.vehicle.b_m)
-    controller = make_controller(args.controller, cfg, design_path=args.design, preset=args.preset,
-                                 on_solve=_note_solve)
+    controller = _controller(args, cfg)
     inner = make_inner(args.inner, cfg)
     res = simulate(cfg.vehicle, road, controller, inner, duration_s=args.duration, dt_s=args.dt,
                    labels=[args.controller], on_block=_progress("simulate"))
@@ -166,7 +197,9 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_design(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from suspension.design.synthesis import preset_spec, save_design, synthesize
+    from suspension.design.files import save_design
+    from suspension.design.solve import synthesize
+    from suspension.design.spec import preset_spec
     from suspension.outputs import check_out_file
 
     check_out_file(args.out)  # a FILE; checked before the solve, not after it
@@ -180,7 +213,7 @@ def cmd_design(args: argparse.Namespace) -> int:
         spec = replace(spec, fallback=True)
     sys.stderr.write(f"solving the {args.preset} LMIs ({len(spec.rules)} rules)...\n")
     design = synthesize(cfg.vehicle, spec)
-    save_design(design, cfg.vehicle, args.out)
+    save_design(design, args.out)
     cert = design.certificate
     print(f"gamma^2 = {design.gamma ** 2:.6g}  status {design.status}  solve {design.solve_time_s:.2f} s"
           f"  certified: {'yes' if design.certified else 'NO (' + ', '.join(cert['failed']) + ')'}")
@@ -214,7 +247,6 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
     from suspension.analysis.innerloop import frequency_response, tracking_study
     from suspension.analysis.plots import plot_bode, plot_lines
     from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
-    from suspension.registry import make_controller
 
     check_out_dir(args.out)
     cfg = _config(args.config)
@@ -223,8 +255,7 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
             raise ParameterError(f"--theta-factor = {args.theta_factor!r}: must be a finite number > 0")
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise ParameterError(f"--duration = {args.duration!r}: must be a finite number of seconds > 0")
-        ctrl = make_controller(args.controller, cfg, design_path=args.design, preset=args.preset,
-                               on_solve=_note_solve)
+        ctrl = _controller(args, cfg)
         out = tracking_study(cfg, ctrl, theta_factor=args.theta_factor, road=args.road,
                              duration_s=args.duration)
         from suspension.model.road import preset
@@ -316,7 +347,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     check_out_dir(args.out)
     cfg = _config(args.config)
-    rep = reproduce(cfg, args.out, quick=args.quick, design_path=args.design,
+    from suspension.design import DesignCache
+
+    rep = reproduce(cfg, args.out, quick=args.quick, design_path=args.design, cache=DesignCache.from_environment(),
                     progress=lambda m: print(m, flush=True), argv=args.argv)
     held = sum(c["holds"] for c in rep.claims)
     print(f"{held} of {len(rep.claims)} of the paper's claims hold here; see {args.out}/report.md")
@@ -352,7 +385,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     print(f"{study.name}: {len(study.scenarios)} scenarios in {study.n_chunks} chunks", flush=True)
     try:
         path = run_study(study, args.out, executor="serial" if args.workers == 1 else "process",
-                         workers=args.workers, dask=args.dask, progress=not args.no_progress, argv=args.argv)
+                         workers=args.workers, dask=args.dask, progress=not args.no_progress, argv=args.argv,
+                         log=lambda m: sys.stderr.write(m + "\n"))
     except ChunkFailed as exc:
         sys.stderr.write(f"suspension: error: {exc}\n")
         return 1

@@ -1,105 +1,270 @@
-"""Factories that turn command-line names into outer controllers and inner loops."""
+"""The one name -> factory registry of outer controllers and inner loops, used by the CLI, the
+studies and the paper's reproduction.
+
+Design time is apart from run time: a controller made from an LMI design (``fuzzy-hinf``,
+``hinf``) takes a certified :class:`~suspension.design.Design`; it never solves, reads a cache or
+writes a file. :func:`design_for` is the one place that turns "a design file, or a preset from a
+cache" into a Design, and the cache is an object the caller (an application) made.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from suspension.actuators.base import IdealActuator, InnerLoop
 from suspension.controllers.base import OuterController, PassiveController
-from suspension.exceptions import ParameterError
+from suspension.exceptions import NotCertifiedError, ParameterError
 from suspension.model.params import Config
 
-__all__ = ["make_controller", "make_inner", "fuzzy_controller", "fuzzy_design", "controller_from_design",
-           "CONTROLLERS", "DESIGN_RULES", "INNER"]
+if TYPE_CHECKING:  # annotations only: the design layer is imported when a design is needed
+    from suspension.design import Design, DesignCache, HinfSpec
 
+__all__ = ["make_controller", "make_inner", "design_for", "design_spec", "check_design_for",
+           "controller_from_design", "CONTROLLERS", "DESIGN_RULES", "INNER"]
+
+#: Every outer controller's name, once: the CLI's choices and the studies' allowed values.
 CONTROLLERS = ("passive", "fuzzy-hinf", "hinf", "lqr", "backstepping")
+#: Every inner loop's name, once.
 INNER = ("ideal", "arc", "backstepping")
 #: The controllers made from an LMI design, and the number of rules each one's design has.
 DESIGN_RULES = {"fuzzy-hinf": 16, "hinf": 1}
 
 
-def fuzzy_design(cfg: Config, design_path: str | Path | None = None, preset: str | None = None,
-                 single_rule: bool = False, on_solve: Callable[[Any], None] | None = None) -> dict[str, Any]:
-    """The checked design of a controller: a design file, or the cached design of ``preset``.
+def _rules_text(n: int) -> str:
+    return f"{n} rule{'s' if n > 1 else ''}"
 
-    A file is checked against ``cfg.vehicle`` and re-certified (:func:`~suspension.design.synthesis.load_design`)
-    and must have the rules the controller blends: 1 for ``hinf`` (``single_rule``), 16 for
-    ``fuzzy-hinf``. ``preset`` (default ``paper``) chooses a cached design; a file carries its own
-    preset, so giving both is refused. ``on_solve(spec)`` is called before a design is solved (the
-    CLI says so on stderr; the library does not print).
+
+def _check_name(name: str) -> None:
+    if name not in CONTROLLERS:
+        raise ParameterError(f"controller = {name!r}: unknown; allowed: {', '.join(CONTROLLERS)}")
+
+
+def design_spec(name: str, cfg: Config, preset: str = "paper") -> HinfSpec:
+    """The LMI specification of controller ``name`` from ``preset``: 16 rules for ``fuzzy-hinf``,
+    the single-rule (Chen & Guo style) variant for ``hinf``.
+
+    Parameters
+    ----------
+    name : {"fuzzy-hinf", "hinf"}
+    cfg : Config
+        Its vehicle and actuator force limit shape the ``physical`` preset.
+    preset : {"paper", "physical"}
+
+    Returns
+    -------
+    HinfSpec
 
     Raises
     ------
     ParameterError
-        Both ``design_path`` and ``preset`` given, or a file with the wrong number of rules (and
-        every refusal of ``load_design``: ``DesignFileError``, ``NotCertifiedError``).
+        ``name`` is not made from a design, or ``preset`` is unknown.
+
+    Examples
+    --------
+    >>> from suspension.model.params import Config
+    >>> len(design_spec("hinf", Config()).rules)
+    1
     """
     from suspension.controllers.statefbk import single_rule_spec
-    from suspension.design.synthesis import cached_design, load_design, preset_spec
+    from suspension.design import preset_spec
 
-    name = "hinf" if single_rule else "fuzzy-hinf"
-    if design_path is None:
-        spec = preset_spec(preset or "paper", cfg.vehicle, cfg.actuator.force_limit_n)
-        if single_rule:
-            spec = single_rule_spec(spec)
-        return cached_design(cfg.vehicle, spec, on_solve=on_solve)
-    if preset is not None:
-        raise ParameterError(f"--preset = {preset!r} with --design = {str(design_path)!r}: a design file"
-                             " carries its own preset; give one or the other")
-    data = load_design(design_path, cfg.vehicle)
-    n_rules = data["gains"].shape[0]
-    if n_rules != DESIGN_RULES[name]:
-        other = {v: k for k, v in DESIGN_RULES.items()}.get(n_rules)
-        hint = f"; it is a design for --controller {other}" if other else ""
-        raise ParameterError(f"--design = {str(design_path)!r}: holds a {n_rules}-rule design; --controller"
-                             f" {name} needs {DESIGN_RULES[name]} rule{'s' if DESIGN_RULES[name] > 1 else ''}{hint}")
-    return data
+    _check_name(name)
+    if name not in DESIGN_RULES:
+        raise ParameterError(f"controller = {name!r}: takes no LMI design; only {' and '.join(DESIGN_RULES)} do")
+    spec = preset_spec(preset, cfg.vehicle, cfg.actuator.force_limit_n)
+    return single_rule_spec(spec) if name == "hinf" else spec
 
 
-def fuzzy_controller(cfg: Config, design_path: str | Path | None = None, preset: str | None = None,
-                     single_rule: bool = False, on_solve: Callable[[Any], None] | None = None) -> OuterController:
-    """The PDC controller of a design file, or of the cached design of ``preset`` (see :func:`fuzzy_design`)."""
-    return controller_from_design(cfg, fuzzy_design(cfg, design_path, preset, single_rule, on_solve))
+def check_design_for(name: str, cfg: Config, design: Design) -> None:
+    """Refuse a design controller ``name`` cannot use with ``cfg``.
 
+    Parameters
+    ----------
+    name : {"fuzzy-hinf", "hinf"}
+    cfg : Config
+    design : Design
 
-def controller_from_design(cfg: Config, data: dict[str, Any]) -> OuterController:
-    """The PDC controller of a loaded design (:func:`suspension.design.synthesis.load_design`).
+    Raises
+    ------
+    NotCertifiedError
+        The design's certificate failed (or it has none).
+    ParameterError
+        The design has another rule count than ``name`` blends (16 or 1), or was made for another
+        vehicle (:class:`~suspension.exceptions.DesignFileError`, naming the field).
 
-    The controller records the sha256 of the design file's bytes as ``design_sha256``.
+    Examples
+    --------
+    >>> from suspension.model.params import Config
+    >>> try:
+    ...     check_design_for("hinf", Config(), None)
+    ... except ParameterError as exc:
+    ...     print(str(exc)[:40])
+    design = None: controller 'hinf' needs a
     """
-    from suspension.controllers.pdc import PDCController
+    from suspension.design import Design, check_design_vehicle
 
-    design = data["design"]
-    name = "hinf" if design.gains.shape[0] == 1 else "fuzzy-hinf"
-    return PDCController(design.gains, design.spec.membership, cfg.actuator.force_limit_n,
-                         rules=data["rules"], name=name, design_sha256=data["sha256"])
+    if not isinstance(design, Design):
+        raise ParameterError(f"design = {design!r}: controller {name!r} needs a certified Design (from"
+                             " suspension.design.load_design or DesignCache.get_or_solve)")
+    where = f"design {design.source_path!r}" if design.source_path else f"design {design.spec.name!r}"
+    if not design.certified:
+        failed = ", ".join(design.certificate.get("failed", [])) or "no certificate"
+        raise NotCertifiedError(f"{where}: not certified (failed: {failed}); an uncertified design is never used")
+    want = DESIGN_RULES[name]
+    if design.n_rules != want:
+        other = {v: k for k, v in DESIGN_RULES.items()}.get(design.n_rules)
+        hint = f"; it is a design for controller {other!r}" if other else ""
+        raise ParameterError(f"{where}: holds a {design.n_rules}-rule design; controller {name!r} needs"
+                             f" {_rules_text(want)}{hint}")
+    check_design_vehicle(design, cfg.vehicle, design.vehicle, where=where)
 
 
-def make_controller(name: str, cfg: Config, design_path: str | Path | None = None,
-                    preset: str | None = None, on_solve: Callable[[Any], None] | None = None) -> OuterController:
-    """Outer controller by name: passive, fuzzy-hinf, hinf, lqr, backstepping.
+def design_for(name: str, cfg: Config, *, design_path: str | Path | None = None, preset: str | None = None,
+               cache: DesignCache | None = None,
+               on_solve: Callable[[HinfSpec], None] | None = None) -> Design:
+    """The checked design of controller ``name``: a design file, or ``preset``'s design from ``cache``.
 
-    ``design_path`` and ``preset`` apply to ``fuzzy-hinf`` and ``hinf`` only; given with another
-    controller they are refused, not ignored. ``on_solve``: see :func:`fuzzy_design`.
+    A file is checked against ``cfg.vehicle`` and re-certified (:func:`~suspension.design.load_design`)
+    and must have the rules the controller blends: 1 for ``hinf``, 16 for ``fuzzy-hinf``. Without a
+    file, ``preset`` (default ``paper``) chooses the design, which ``cache`` holds or solves once
+    (``on_solve(spec)`` is called first). A file carries its own preset, so giving both is refused.
+
+    Parameters
+    ----------
+    name : {"fuzzy-hinf", "hinf"}
+    cfg : Config
+    design_path : str or Path, optional
+        A design file (``suspension design --out``).
+    preset : {"paper", "physical"}, optional
+    cache : DesignCache, optional
+        Needed when no file is given; the library has no default location.
+    on_solve : callable, optional
+        Called with the spec before a solve.
+
+    Returns
+    -------
+    Design
+        Certified, for ``cfg.vehicle``, with the rule count ``name`` needs.
 
     Raises
     ------
     ParameterError
-        An unknown name, or an option the controller does not take.
+        Both ``design_path`` and ``preset`` given, no file and no cache, a controller that takes no
+        design, or a design with the wrong number of rules (and every refusal of ``load_design``:
+        ``DesignFileError``, ``NotCertifiedError``).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from suspension.design import DesignCache
+    >>> from suspension.model.params import Config
+    >>> d = design_for("hinf", Config(), cache=DesignCache(tempfile.mkdtemp()))  # doctest: +SKIP
+    >>> make_controller("hinf", Config(), design=d).name  # doctest: +SKIP
+    'hinf'
     """
-    if name not in CONTROLLERS:
-        raise ParameterError(f"--controller = {name!r}: unknown; allowed: {', '.join(CONTROLLERS)}")
+    from suspension.design import load_design
+
+    _check_name(name)
     if name not in DESIGN_RULES:
-        for option, value in (("--design", design_path), ("--preset", preset)):
+        for option, value in (("design_path", design_path), ("preset", preset)):
             if value is not None:
-                raise ParameterError(f"{option} = {str(value)!r}: --controller {name} takes no LMI design;"
+                raise ParameterError(f"{option} = {str(value)!r}: controller {name!r} takes no LMI design;"
                                      f" only {' and '.join(DESIGN_RULES)} do")
+        raise ParameterError(f"controller = {name!r}: takes no LMI design; only {' and '.join(DESIGN_RULES)} do")
+    if design_path is None:
+        spec = design_spec(name, cfg, preset or "paper")
+        if cache is None:
+            raise ParameterError(f"cache = None: controller {name!r} with preset {spec.name!r} needs a design"
+                                 " file (design_path) or a DesignCache to hold the solved design")
+        design = cache.get_or_solve(cfg.vehicle, spec, on_solve=on_solve)
+    else:
+        if preset is not None:
+            raise ParameterError(f"preset = {preset!r} with design_path = {str(design_path)!r}: a design file"
+                                 " carries its own preset; give one or the other")
+        design = load_design(design_path, cfg.vehicle)
+    check_design_for(name, cfg, design)
+    return design
+
+
+def controller_from_design(cfg: Config, design: Design) -> OuterController:
+    """The PDC controller of a certified design: ``hinf`` for one rule, ``fuzzy-hinf`` for 16.
+
+    The controller records the sha256 of the design file (``design.source_sha256``) as
+    ``design_sha256``.
+
+    Parameters
+    ----------
+    cfg : Config
+    design : Design
+
+    Returns
+    -------
+    PDCController
+
+    Raises
+    ------
+    ParameterError
+        See :func:`check_design_for`.
+
+    Examples
+    --------
+    >>> from suspension.model.params import Config
+    >>> controller_from_design(Config(), design)  # doctest: +SKIP
+    """
+    from suspension.controllers.pdc import PDCController
+    from suspension.design import Design
+
+    n = design.n_rules if isinstance(design, Design) else 16
+    name = {v: k for k, v in DESIGN_RULES.items()}.get(n, "fuzzy-hinf")
+    check_design_for(name, cfg, design)
+    return PDCController(design.gains, design.spec.membership, cfg.actuator.force_limit_n,
+                         rules=design.rules, name=name, design_sha256=design.source_sha256)
+
+
+def make_controller(name: str, cfg: Config, design: Design | None = None) -> OuterController:
+    """Outer controller by name: passive, fuzzy-hinf, hinf, lqr, backstepping.
+
+    ``fuzzy-hinf`` and ``hinf`` take a certified ``design`` (:func:`design_for`); nothing here
+    solves, caches or writes. Given with another controller, ``design`` is refused, not ignored.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`CONTROLLERS`.
+    cfg : Config
+    design : Design, optional
+        Required for ``fuzzy-hinf`` (16 rules) and ``hinf`` (1 rule), for ``cfg.vehicle``.
+
+    Returns
+    -------
+    OuterController
+
+    Raises
+    ------
+    ParameterError
+        An unknown name, a design given to a controller that takes none, or a missing, uncertified,
+        wrong-rule-count or other-vehicle design (see :func:`check_design_for`).
+
+    Examples
+    --------
+    >>> from suspension.model.params import Config
+    >>> make_controller("passive", Config()).name
+    'passive'
+    >>> make_controller("lqr", Config()).gains.shape
+    (1, 4, 14)
+    """
+    _check_name(name)
+    if name not in DESIGN_RULES:
+        if design is not None:
+            raise ParameterError(f"design = {getattr(design, 'source_path', None) or design!r}: controller"
+                                 f" {name!r} takes no LMI design; only {' and '.join(DESIGN_RULES)} do")
     if name == "passive":
         return PassiveController()
     if name in DESIGN_RULES:
-        return fuzzy_controller(cfg, design_path, preset, single_rule=name == "hinf", on_solve=on_solve)
+        check_design_for(name, cfg, design)
+        return controller_from_design(cfg, design)
     if name == "lqr":
         from suspension.controllers.statefbk import lqr_controller
 
@@ -110,11 +275,33 @@ def make_controller(name: str, cfg: Config, design_path: str | Path | None = Non
 
 
 def make_inner(name: str, cfg: Config) -> InnerLoop:
-    """Inner loop by name: ideal, arc, backstepping."""
+    """Inner loop by name: ideal, arc, backstepping.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`INNER`.
+    cfg : Config
+
+    Returns
+    -------
+    InnerLoop
+
+    Raises
+    ------
+    ParameterError
+        An unknown name.
+
+    Examples
+    --------
+    >>> from suspension.model.params import Config
+    >>> make_inner("ideal", Config()).__class__.__name__
+    'IdealActuator'
+    """
     if name == "ideal":
         return IdealActuator(cfg.actuator.force_limit_n)
     if name in ("arc", "backstepping"):
         from suspension.actuators.hydraulic import HydraulicInnerLoop
 
         return HydraulicInnerLoop(cfg.actuator, cfg.arc, law=name)
-    raise ParameterError(f"--inner = {name!r}: unknown; allowed: {', '.join(INNER)}")
+    raise ParameterError(f"inner = {name!r}: unknown; allowed: {', '.join(INNER)}")

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 
 from suspension.controllers.pdc import PDCController
-from suspension.design.synthesis import HinfSpec
+from suspension.design.spec import HinfSpec
 from suspension.model.params import VehicleParams
 from suspension.model.plant import FullCar
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import base64
 import csv
 import io
+import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -24,10 +25,11 @@ from suspension.analysis.innerloop import frequency_response, tracking_study
 from suspension.analysis.plots import PANELS, plot_bode, plot_forces, plot_lines, plot_panels
 from suspension.controllers.backstepping import BacksteppingController
 from suspension.controllers.base import PassiveController
+from suspension.design import Design, DesignCache
 from suspension.model.params import CORNERS, Config
 from suspension.model.road import preset
 from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
-from suspension.registry import controller_from_design, fuzzy_controller, fuzzy_design, make_inner
+from suspension.registry import controller_from_design, design_for, make_inner
 from suspension.simulation.engine import simulate
 from suspension.simulation.metrics import metrics
 from suspension.simulation.results import Results
@@ -64,7 +66,7 @@ METRIC_COLUMNS = (
 class Reproduction:
     """Everything the run computed (also returned to the caller and tests)."""
 
-    design: dict[str, Any]
+    design: Design
     runs: dict[str, dict[str, Results]]
     table: list[dict[str, Any]]
     claims: list[dict[str, Any]]
@@ -167,30 +169,70 @@ def _claims(table, tracking, frequency, design) -> list[dict[str, Any]]:
           "desired → actual force magnitude within ±1 dB over the band, for both masses",
           f"largest |magnitude| {worst:.3f} dB over {f.min():g}–{f.max():g} Hz; phase lag up to"
           f" {-lag:.1f}° (at {f[np.argmin(next(iter(phs.values())))]:g} Hz)", worst <= 1.0)
-    g2 = design["gamma"] ** 2
+    g2 = design.gamma ** 2
     claim("T3", "Table 3: γ² = 333 for the 16-rule design",
           "our certified γ² within a factor 1.25 of 333",
-          f"γ² = {g2:.1f} (status {design['status']}, certified: {design['certificate']['certified']})",
+          f"γ² = {g2:.1f} (status {design.status}, certified: {design.certificate['certified']})",
           abs(np.log(g2 / PAPER_GAMMA2)) <= np.log(SIMILAR))
     return out
 
 
 def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_path: str | Path | None = None,
-              progress: Callable[[str], None] = print, duration_s: float = 3.0,
-              argv: Sequence[str] | None = None) -> Reproduction:
+              cache: DesignCache | None = None, progress: Callable[[str], None] | None = None,
+              duration_s: float = 3.0, argv: Sequence[str] | None = None) -> Reproduction:
     """Run the comparison and write figures, metrics and report to ``out_dir`` atomically.
 
     ``out_dir`` is checked before any work (:func:`suspension.outputs.check_out_dir`); ``argv``
     (the command line, if any) is recorded in the provenance block of ``claims.json``.
+
+    Parameters
+    ----------
+    cfg : Config
+    out_dir : str or Path
+        Written atomically: all files or none.
+    quick : bool
+        A 3-point frequency response (for tests).
+    design_path : str or Path, optional
+        The paper design from a file (checked against ``cfg.vehicle``, re-certified, 16 rules)
+        instead of the cache.
+    cache : DesignCache, optional
+        Where the paper (unless ``design_path``) and physical designs are found or solved once.
+        The reproduction is an application: without one it uses
+        :meth:`DesignCache.from_environment` (``$SUSPENSION_CACHE`` or ~/.cache/suspension).
+    progress : callable, optional
+        Called with each step's message; default: the module's logger at INFO.
+    duration_s : float
+        Simulated seconds of each run.
+    argv : sequence of str, optional
+
+    Returns
+    -------
+    Reproduction
+
+    Raises
+    ------
+    ParameterError
+        A bad ``out_dir`` or design file (before any work), or a design that cannot be made.
+
+    Examples
+    --------
+    >>> from suspension.model.params import Config
+    >>> rep = reproduce(Config(), "out/paper", quick=True)  # doctest: +SKIP
+    >>> sum(c["holds"] for c in rep.claims)  # doctest: +SKIP
     """
     check_out_dir(out_dir)
+    if progress is None:
+        progress = logging.getLogger(__name__).info
+    if cache is None:
+        cache = DesignCache.from_environment()
     t_start = time.perf_counter()
 
     def step(msg: str):
         progress(f"[{time.perf_counter() - t_start:6.1f} s] {msg}")
 
     step("T-S fuzzy H-infinity designs (paper and physical presets; cached after the first solve)")
-    design = fuzzy_design(cfg, design_path)  # a file: checked against cfg.vehicle, re-certified, 16 rules
+    # a file: checked against cfg.vehicle, re-certified, 16 rules; else the cached paper design
+    design = design_for("fuzzy-hinf", cfg, design_path=design_path, cache=cache)
     fuzzy = controller_from_design(cfg, design)
     controllers = {
         SYSTEMS[0]: (PassiveController(), make_inner("ideal", cfg)),
@@ -198,7 +240,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
                      make_inner("arc", cfg)),
         SYSTEMS[2]: (fuzzy, make_inner("arc", cfg)),
     }
-    physical = fuzzy_controller(cfg, None, "physical")
+    physical = controller_from_design(cfg, design_for("fuzzy-hinf", cfg, preset="physical", cache=cache))
     controllers[SYSTEMS[3]] = (physical, make_inner("ideal", cfg))
     controllers[SYSTEMS[4]] = (physical, make_inner("arc", cfg))
     runs: dict[str, dict[str, Results]] = {}
@@ -308,7 +350,7 @@ def _metrics_markdown(table) -> str:
 
 def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config) -> str:
     d = rep.design
-    cert = d["certificate"]
+    cert = d.certificate
     held = sum(c["holds"] for c in rep.claims)
     lines = [
         "# Reproduction of Zhou, Yu, Zhao & Zhu: T-S fuzzy H∞ control of a 7-DoF electrohydraulic suspension",
@@ -323,8 +365,8 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
         "- **T-S fuzzy H∞**: 16 rules (Table 1), LMIs (26)–(28) with Table 3's values, one common Lyapunov"
         " matrix, PDC blending; forces tracked by the ARC inner loop (eq. 46).",
         "",
-        f"The LMI design: γ² = {d['gamma'] ** 2:.2f} (Table 3: {PAPER_GAMMA2:g}), solver {d['solver']} status"
-        f" `{d['status']}`, {len(d['rules'])} rules, certified: **{'yes' if cert['certified'] else 'no'}**.",
+        f"The LMI design: γ² = {d.gamma ** 2:.2f} (Table 3: {PAPER_GAMMA2:g}), solver {d.solver} status"
+        f" `{d.status}`, {d.n_rules} rules, certified: **{'yes' if cert['certified'] else 'no'}**.",
         "",
         "| certificate check | figure | passed |", "|---|---|---|",
     ]
@@ -339,11 +381,11 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
                      f" {'**yes**' if c['holds'] else '**no**'} |")
     lines += ["", "Where a claim does not hold, the numbers say by how much; no parameter was tuned to"
               " make a claim hold. The choices behind every number are listed under *Assumptions* below.", ""]
-    rg = d.get("rule_gammas") or []
+    rg = [] if d.rule_gammas is None else d.rule_gammas.tolist()
     if rg:
         lines += [f"Per-rule bounds of the paper design (each rule's own minimum with the common Q fixed):"
                   f" γ_j² from {min(rg) ** 2:.2f} to {max(rg) ** 2:.2f}, against the joint γ² ="
-                  f" {d['gamma'] ** 2:.2f}: with one Lyapunov matrix the rules cannot do better than the joint"
+                  f" {d.gamma ** 2:.2f}: with one Lyapunov matrix the rules cannot do better than the joint"
                   " gain (see *Assumptions*).", ""]
     row = lambda s, r: _row(rep.table, s, r)  # noqa: E731
     lines += ["## Beyond the paper: the physical preset", "",

@@ -42,12 +42,12 @@ import numpy as np
 
 from suspension.exceptions import ParameterError
 from suspension.model.params import ActuatorParams, ArcParams, Config, VehicleParams, read_toml
+from suspension.registry import CONTROLLERS  # the names are defined once, in the registry
+from suspension.registry import INNER as INNERS
 
 __all__ = ["Study", "load_study", "parse_study", "make_road", "split_config", "scenario_config", "MAX_SCENARIOS",
            "MAX_STEPS"]
 
-CONTROLLERS = ("passive", "fuzzy-hinf", "hinf", "lqr", "backstepping")
-INNERS = ("ideal", "arc", "backstepping")
 ROAD_KINDS = {"bump": ("height_m", "length_m", "speed_mps", "start_m", "side"),
               "sine": ("amplitude_m", "wavelength_m", "speed_mps", "side"),
               "step": ("height_m", "start_m", "length_m", "ramp_m", "speed_mps", "side"),

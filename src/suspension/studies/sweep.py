@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import os
 import re
@@ -88,7 +89,8 @@ def run_chunk(source: dict[str, Any], k: int) -> list[dict[str, Any]]:
     (``"diverged at t = ... s: ..."``); a stopped scenario's metric cells are ``None`` (empty).
     """
     from suspension.controllers.pdc import PDCController
-    from suspension.registry import make_controller, make_inner
+    from suspension.design import DesignCache
+    from suspension.registry import make_inner
     from suspension.simulation.engine import simulate
     from suspension.simulation.fastpath import METRIC_KEYS, available, simulate_fast
     from suspension.simulation.metrics import metrics
@@ -112,7 +114,7 @@ def run_chunk(source: dict[str, Any], k: int) -> list[dict[str, Any]]:
         if cname == "passive":
             ctrl = PDCController(np.zeros((1, 4, 14)), None, np.inf, rules=np.ones((1, 4)), name="passive")
         else:
-            ctrl = make_controller(cname, base)
+            ctrl = _controller(cname, base, DesignCache.from_environment())  # the parent filled this cache
         fast = available() and isinstance(ctrl, PDCController) and iname != "ideal" and not inner.lag
         if fast:
             run = simulate_fast(vehicles, roads, ctrl, inner, duration_s=study.duration_s, dt_s=study.dt_s,
@@ -235,20 +237,29 @@ def _dask_client(address: str, timeout_s: float) -> Iterator[Any]:
             cluster.close()
 
 
+def _controller(name: str, base: Config, cache: Any):
+    """Controller ``name`` through the registry; a design controller's design from ``cache``."""
+    from suspension.registry import DESIGN_RULES, design_for, make_controller
+
+    design = design_for(name, base, cache=cache) if name in DESIGN_RULES else None
+    return make_controller(name, base, design=design)
+
+
 def _designs(study: Study, base: Config) -> dict[str, str | None]:
     """Build each controller once in the parent: a design that is missing or not certified is
     refused before anything is written (and cached for the workers); returns the design hashes."""
-    from suspension.registry import make_controller
+    from suspension.design import DesignCache
 
+    cache = DesignCache.from_environment()  # the parent is the application that makes the cache
     out: dict[str, str | None] = {}
     for name in sorted({s["controller"] for s in study.scenarios} - {"passive"}):
-        out[name] = getattr(make_controller(name, base), "design_sha256", None)
+        out[name] = getattr(_controller(name, base, cache), "design_sha256", None)
     return out
 
 
 def run_study(study: Study, out: str | Path, *, executor: str = "process", workers: int | None = None,
               dask: str | None = None, progress: bool = True,
-              log: Callable[[str], None] = lambda m: sys.stderr.write(m + "\n"),
+              log: Callable[[str], None] | None = None,
               argv: Sequence[str] | None = None, dask_timeout_s: float = DASK_TIMEOUT_S) -> Path:
     """Run every chunk not yet done (or not valid), then write the table and plots.
 
@@ -259,7 +270,7 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
     executor : ``"process"`` (a local pool of ``workers``) or ``"serial"``.
     dask : ``'local'`` or a scheduler address ``scheme://host:port``; overrides ``executor``.
     progress : show progress (a bar on a terminal, a line at most every 10 s otherwise).
-    log : where messages go (default: stderr).
+    log : where messages go (default: this module's logger, at WARNING).
     argv : the command line, recorded in the provenance.
     dask_timeout_s : how long to try reaching the scheduler before refusing.
 
@@ -279,6 +290,8 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
         Ctrl-C; the finished chunks are kept and a rerun resumes.
     """
     out = check_out_dir(out)
+    if log is None:  # the library never prints: messages go to logging unless the caller takes them
+        log = logging.getLogger(__name__).warning
     if dask is not None:
         check_dask_address(dask)
     src = study.source

@@ -1,0 +1,135 @@
+"""The independent certificate of a design (:func:`certify`) and the H-infinity norm by Hamiltonian bisection."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from suspension.design.lmis import lmis_numpy, scale
+from suspension.design.record import Design
+
+__all__ = ["certify", "hinf_norm", "failed_checks"]
+
+# --------------------------------------------------------------------------------- certificate
+def hinf_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None,
+              rtol: float = 1e-6) -> float:
+    """H-infinity norm of a stable system by Hamiltonian bisection (Boyd-Balakrishnan style).
+
+    Independent of any LMI: a level ``g`` is exceeded iff the Hamiltonian of ``g`` has an
+    imaginary-axis eigenvalue.
+    """
+    if D is None:
+        D = np.zeros((C.shape[0], B.shape[1]))
+    if np.max(np.linalg.eigvals(A).real) >= 0:
+        return np.inf
+    w = np.r_[0.0, np.logspace(-2, 4, 400)]
+    # the lower bound from a frequency grid, all 401 solves in one batched call (a loop of small
+    # solves was most of the time of certify)
+    G = C @ np.linalg.solve(1j * w[:, None, None] * np.eye(A.shape[0]) - A, B) + D
+    lo = float(np.linalg.svd(G, compute_uv=False)[:, 0].max())
+    lo = max(lo, np.linalg.norm(D, 2))
+    hi = 2 * lo + 1e-12
+    def exceeds(g: float) -> bool:
+        R = g * g * np.eye(D.shape[1]) - D.T @ D
+        Ri = np.linalg.inv(R)
+        H = np.block([[A + B @ Ri @ D.T @ C, B @ Ri @ B.T],
+                      [-C.T @ (np.eye(C.shape[0]) + D @ Ri @ D.T) @ C, -(A + B @ Ri @ D.T @ C).T]])
+        ev = np.linalg.eigvals(H)
+        return bool(np.any(np.abs(ev.real) < 1e-7 * max(1.0, np.abs(ev).max())))
+
+    while exceeds(hi):
+        lo, hi = hi, 2 * hi
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        if exceeds(mid):
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any]:
+    """Check a design in numpy, independently of the solver. Every check reports its figure.
+
+    1. every LMI (26)-(28) of every rule and corner, rebuilt from the returned P and K, has its
+       largest eigenvalue below ``-margin``; 2. P is positive definite; 3. every rule's closed loop
+       is stable; 4. so are random convex blends of the gains; 5. each rule's H-infinity norm from
+       the disturbance to each of its performance rows, computed by Hamiltonian bisection (no LMI),
+       is within that rule's bound gamma_j / 2; 6. the gains are finite.
+    """
+    spec = design.spec
+    r = design.realization
+    rules = np.array(spec.rules, dtype=float)
+    sc = scale(r)
+    S = sc.S
+    Ps = [design.lyapunov] if spec.common_lyapunov else list(design.lyapunov)
+    Qs = [np.linalg.inv(S @ p @ S) for p in Ps]  # scaled Q
+    Ks = design.gains @ S / sc.su  # scaled gains
+    gammas = design.rule_gammas if design.rule_gammas is not None else np.full(len(rules), design.gamma)
+    Ys = np.array([Ks[j] @ (Qs[0] if len(Qs) == 1 else Qs[j]) for j in range(len(rules))])
+    ts = gammas ** 2 / (4 * sc.t0)
+    checks: dict[str, dict[str, Any]] = {}
+    worst, where = -np.inf, ""
+    lmis = lmis_numpy(sc, spec, rules, Qs, Ys, ts, design.rho)
+    for label, L in lmis:
+        e = float(np.linalg.eigvalsh(0.5 * (L + L.T)).max())
+        if e > worst:
+            worst, where = e, label
+    checks["lmis_negative_definite"] = {"figure": worst, "limit": -spec.margin, "where": where,
+                                        "count": len(lmis), "passed": bool(worst <= -spec.margin)}
+    eigp = min(float(np.linalg.eigvalsh(p).min()) for p in Ps)
+    checks["lyapunov_positive_definite"] = {"figure": eigp, "passed": bool(eigp > 0)}
+    Acl = [r.A + r.B_u @ K for K in design.gains]
+    amax = max(float(np.linalg.eigvals(a).real.max()) for a in Acl)
+    checks["rules_stable"] = {"figure": amax, "passed": bool(amax < 0)}
+    if len(rules) > 1:
+        rng = np.random.default_rng(seed)
+        w = rng.dirichlet(np.full(len(rules), 0.3), size=n_blends)
+        K = np.tensordot(w, design.gains, axes=1)  # (n_blends, 4, n): every blend in one batched call
+        bmax = float(np.linalg.eigvals(r.A + r.B_u @ K).real.max())
+        checks["random_blends_stable"] = {"figure": bmax, "samples": n_blends, "passed": bool(bmax < 0)}
+    worst_ratio, where = 0.0, ""
+    wd = 0.0 if spec.common_lyapunov else spec.deflection_weight_per_s2
+    for j, lam in enumerate(rules):
+        for i in range(4):
+            if lam[i] == 1:
+                C = r.C_accel[i:i + 1] + r.D_accel[i:i + 1] @ design.gains[j]
+            elif wd > 0:
+                C = wd * r.C_deflection[i:i + 1]
+            else:
+                continue
+            nrm = hinf_norm(Acl[j], r.B_w, C)
+            ratio = nrm / (gammas[j] / 2)
+            if ratio > worst_ratio:
+                worst_ratio, where = ratio, f"rule {j + 1} corner {i + 1}: {nrm:.5g} vs {gammas[j] / 2:.5g}"
+    checks["hinf_within_bound"] = {"figure": worst_ratio, "where": where,
+                                   "passed": bool(worst_ratio <= 1 + 1e-6)}
+    checks["gains_finite"] = {"figure": float(np.abs(design.gains).max()),
+                              "passed": bool(np.all(np.isfinite(design.gains)))}
+    failed = [k for k, v in checks.items() if not v["passed"]]
+    out: dict[str, Any] = {"certified": not failed, "failed": failed, "checks": checks}
+    if not spec.common_lyapunov:
+        out["note"] = "per-rule Lyapunov matrices: a PDC blend of the gains is not covered by the LMIs"
+    return out
+
+
+def failed_checks(cert: dict[str, Any]) -> str:
+    """The failed checks of a certificate, each with its figure and where: for an error message.
+
+    Parameters
+    ----------
+    cert : dict
+        What :func:`certify` returned.
+
+    Returns
+    -------
+    str
+    """
+    parts = []
+    for k in cert["failed"]:
+        chk = cert["checks"][k]
+        fig = chk.get("figure")
+        parts.append(f"{k} (figure {fig:.4g}{', ' + chk['where'] if chk.get('where') else ''})"
+                     if isinstance(fig, float) else k)
+    return "; ".join(parts)

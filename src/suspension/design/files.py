@@ -1,0 +1,335 @@
+"""Design files: strict JSON written by :func:`save_design`, checked field by field and
+re-certified by :func:`load_design`."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from suspension.design.certificate import certify, failed_checks
+from suspension.design.record import Design
+from suspension.design.spec import HinfSpec, check_rules, is_number, short_repr
+from suspension.exceptions import DesignFileError, NotCertifiedError, ParameterError
+from suspension.model.params import CORNERS, VehicleParams
+from suspension.model.plant import FullCar, Realization
+
+__all__ = ["save_design", "load_design", "check_design_vehicle", "DESIGN_FORMAT", "MATCH_RTOL",
+           "SIMULATION_ONLY_FIELDS"]
+
+# --------------------------------------------------------------------------------- files
+DESIGN_FORMAT = "suspension-design/1"
+#: A file's matrix entry may differ from the vehicle's by this fraction of that matrix's largest entry
+#: (JSON round-trips floats exactly; this leaves room only for BLAS rounding on another machine).
+MATCH_RTOL = 1e-9
+#: Vehicle fields the design does not depend on: they switch or shape the simulation's nonlinear
+#: effects only. Every other field of the vehicle a file records must equal the run's.
+SIMULATION_ONLY_FIELDS = ("bump_stops", "tyre_liftoff", "bumpstop_stiffness_npm", "bumpstop_damping_nspm",
+                          "gravity_mps2")
+_MATRICES = ("A", "B_u", "B_w", "C_accel", "D_accel", "C_deflection")
+_DESIGN_KEYS = ("states", "disturbance", "corners", *_MATRICES, "rules", "gains", "gamma", "gamma_squared",
+                "gamma_joint", "rule_gammas", "lyapunov", "common_lyapunov", "rho", "solver", "status",
+                "solve_time_s", "scaling", "certificate", "iterations", "preset", "vehicle", "format")
+
+
+def _finite_or_none(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None (strict JSON has no NaN or Infinity)."""
+    if isinstance(obj, float):
+        return obj if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_none(v) for v in obj]
+    return obj
+
+
+def save_design(design: Design, path: str | Path) -> None:
+    """Write ``design`` to ``path`` as a design file, atomically and as strict JSON.
+
+    A non-finite figure (the H-infinity norm of an unstable loop in a failed certificate) is
+    written as null, and such a file is refused on load. The vehicle written is ``design.vehicle``.
+
+    Parameters
+    ----------
+    design : Design
+        What :func:`~suspension.design.synthesize` or :func:`load_design` returned.
+    path : str or Path
+        The file; its directory is created.
+
+    Examples
+    --------
+    >>> from suspension.design import DesignCache, preset_spec, save_design
+    >>> from suspension.model.params import VehicleParams
+    >>> import tempfile, pathlib
+    >>> tmp = pathlib.Path(tempfile.mkdtemp())
+    >>> d = DesignCache(tmp).get_or_solve(VehicleParams(), preset_spec("paper"))  # doctest: +SKIP
+    >>> save_design(d, tmp / "paper.json")  # doctest: +SKIP
+    """
+    from suspension.outputs import atomic_write_text
+
+    data = _finite_or_none(design.to_json())
+    atomic_write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
+
+
+class _File:
+    """Field checks of one design file; every refusal names the file, the key and the value."""
+
+    def __init__(self, where: str) -> None:
+        self.where = where
+
+    def error(self, text: str) -> DesignFileError:
+        return DesignFileError(f"design file {self.where!r}: {text}")
+
+    def bad(self, key: str, value: Any, must: str) -> DesignFileError:
+        return self.error(f"{key} = {short_repr(value)}: must be {must}")
+
+    def number(self, value: Any, key: str, *, optional: bool = False, lo: float = 0.0,
+               strict: bool = True) -> float | None:
+        if optional and value is None:
+            return None
+        ok = is_number(value) and np.isfinite(value) and (value > lo if strict else value >= lo)
+        if not ok:
+            rel = ">" if strict else ">="
+            raise self.bad(key, value, f"{'null or ' if optional else ''}a finite number {rel} {lo:g}")
+        return float(value)
+
+    def strings(self, value: Any, key: str, length: int | tuple[int, ...]) -> list[str]:
+        lengths = (length,) if isinstance(length, int) else length
+        if (not isinstance(value, list) or len(value) not in lengths
+                or not all(isinstance(x, str) and x for x in value) or len(set(value)) != len(value)):
+            raise self.bad(key, value, f"a list of {' or '.join(map(str, lengths))} distinct names")
+        return value
+
+    def array(self, value: Any, key: str, shape: tuple[int, ...], what: str) -> np.ndarray:
+        """A nested list of finite numbers of exactly ``shape`` (``what`` names the axes)."""
+        must = f"a {' x '.join(map(str, shape))} array ({what}) of finite numbers"
+        if not isinstance(value, list):
+            raise self.bad(key, value, must)
+        try:
+            a = np.array(value, dtype=object)
+        except ValueError:
+            a = None
+        if a is None or any(isinstance(x, list) for x in a.flat):  # rows of different lengths
+            raise self.error(f"{key} = a ragged list: must be {must}")
+        if a.shape != shape:  # the shape, not a screenful of numbers
+            raise self.error(f"{key} = a {' x '.join(map(str, a.shape))} list: must be {must}")
+        for idx in np.ndindex(shape):
+            x = a[idx]
+            if not (is_number(x) and np.isfinite(x)):
+                raise self.bad(f"{key}{list(idx)}", x, "a finite number")
+        return a.astype(float)
+
+
+def _no_constant(name: str) -> None:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _read_design(data: dict[str, Any], where: str) -> tuple[Design, VehicleParams]:
+    """Rebuild the :class:`Design` a file holds, checking every field's type and shape first.
+
+    The stored certificate is read (its verdict is compared later) but not trusted; the returned
+    design has an empty certificate.
+    """
+    f = _File(where)
+    missing = [k for k in _DESIGN_KEYS if k not in data]
+    if missing:
+        raise f.error(f"missing key {missing[0]!r}")
+    unknown = sorted(set(data) - set(_DESIGN_KEYS))
+    if unknown:
+        raise f.error(f"{unknown[0]!r}: unknown key; a design file has the keys {', '.join(_DESIGN_KEYS)}")
+    if data["format"] != DESIGN_FORMAT:
+        raise f.bad("format", data["format"], repr(DESIGN_FORMAT))
+    states = f.strings(data["states"], "states", (14, 18))
+    n = len(states)
+    disturbance = f.strings(data["disturbance"], "disturbance", 4)
+    if data["corners"] != list(CORNERS):
+        raise f.bad("corners", data["corners"], f"{list(CORNERS)}")
+    shapes = {"A": ((n, n), "states x states"), "B_u": ((n, 4), "states x forces"),
+              "B_w": ((n, 4), "states x disturbances"), "C_accel": ((4, n), "corners x states"),
+              "D_accel": ((4, 4), "corners x forces"), "C_deflection": ((4, n), "corners x states")}
+    mats = {k: f.array(data[k], k, *shapes[k]) for k in _MATRICES}
+    try:
+        spec = HinfSpec.from_dict(data["preset"], "preset")
+        check_rules(data["rules"], "rules")
+        vehicle = VehicleParams.from_dict(data["vehicle"])
+    except ParameterError as exc:  # the spec's, the rules' and the vehicle's own checks, named
+        raise f.error(str(exc)) from None
+    rules = [tuple(int(v) for v in r) for r in data["rules"]]
+    if rules != [tuple(r) for r in spec.rules]:
+        raise f.bad("rules", data["rules"], f"the rules of preset.rules ({short_repr([list(r) for r in spec.rules])})")
+    R = len(rules)
+    gains = f.array(data["gains"], "gains", (R, 4, n), "rules x corners x states")
+    if data["common_lyapunov"] is not spec.common_lyapunov:
+        raise f.bad("common_lyapunov", data["common_lyapunov"], f"preset.common_lyapunov = {spec.common_lyapunov}")
+    if spec.common_lyapunov:
+        P = f.array(data["lyapunov"], "lyapunov", (n, n), "states x states")
+    else:
+        P = f.array(data["lyapunov"], "lyapunov", (R, n, n), "rules x states x states")
+    asym = float(np.abs(P - np.swapaxes(P, -1, -2)).max())
+    if asym > MATCH_RTOL * float(np.abs(P).max()):
+        raise f.error(f"lyapunov: not symmetric (largest |P - P'| = {asym:.3g}, largest |P| ="
+                      f" {np.abs(P).max():.3g}): must be symmetric within {MATCH_RTOL:g} of its largest entry")
+    gamma = f.number(data["gamma"], "gamma")
+    g2 = f.number(data["gamma_squared"], "gamma_squared")
+    if abs(g2 - gamma ** 2) > 1e-9 * gamma ** 2:
+        raise f.bad("gamma_squared", g2, f"gamma^2 = {gamma ** 2!r}")
+    rule_gammas = None
+    if data["rule_gammas"] is not None:
+        rule_gammas = f.array(data["rule_gammas"], "rule_gammas", (R,), "rules")
+        if not np.all(rule_gammas > 0):
+            raise f.bad("rule_gammas", data["rule_gammas"], "positive numbers")
+        if abs(gamma - rule_gammas.max()) > 1e-9 * gamma:  # gamma is the bound every rule is held to
+            raise f.bad("gamma", gamma, f"the largest of rule_gammas ({rule_gammas.max()!r})")
+    gamma_joint = f.number(data["gamma_joint"], "gamma_joint", optional=True)
+    rho = f.number(data["rho"], "rho")
+    if spec.rho is not None and rho != spec.rho:
+        raise f.bad("rho", rho, f"preset.rho = {spec.rho!r}")
+    if spec.rho is None and rho < gamma ** 2 / 4 * spec.road_energy * (1 - 1e-9):
+        # eq. (38): the ellipsoid level that guarantees the bounds on a road of that energy
+        raise f.bad("rho", rho, f">= gamma^2/4 * preset.road_energy = {gamma ** 2 / 4 * spec.road_energy:.6g}")
+    for k in ("solver", "status"):
+        if not isinstance(data[k], str):
+            raise f.bad(k, data[k], "a string")
+    solve_time = f.number(data["solve_time_s"], "solve_time_s", strict=False)
+    scaling = f.array(data["scaling"], "scaling", (n,), "states")
+    if not isinstance(data["iterations"], list) or not all(isinstance(x, dict) for x in data["iterations"]):
+        raise f.bad("iterations", data["iterations"], "a list of objects")
+    cert = data["certificate"]
+    if not isinstance(cert, dict):
+        raise f.bad("certificate", cert, "an object with certified (true or false), failed and checks")
+    if "certified" not in cert:
+        raise f.error("certificate.certified: missing")
+    if not isinstance(cert["certified"], bool):
+        raise f.bad("certificate.certified", cert["certified"], "true or false")
+    if not isinstance(cert.get("failed"), list) or not all(isinstance(x, str) for x in cert["failed"]):
+        raise f.bad("certificate.failed", cert.get("failed"), "a list of check names")
+    if not isinstance(cert.get("checks"), dict):
+        raise f.bad("certificate.checks", cert.get("checks"), "an object")
+    car = FullCar(vehicle)
+    model = car.design(spec.road_filter_rad_s) if n == 18 else car.minimal
+    r = Realization(model.name, mats["A"], mats["B_u"], mats["B_w"], tuple(states), tuple(disturbance),
+                    mats["C_accel"], mats["D_accel"], mats["C_deflection"], model.C_tyre, model.D_tyre_w)
+    design = Design(gains, gamma, P, r, spec, rho, data["status"], data["solver"], solve_time, scaling,
+                    vehicle, iterations=data["iterations"], rule_gammas=rule_gammas, gamma_joint=gamma_joint)
+    return design, vehicle
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, bool) or isinstance(b, bool):
+        return a is b
+    return abs(a - b) <= MATCH_RTOL * max(abs(a), abs(b))
+
+
+def check_design_vehicle(design: Design, vehicle: VehicleParams, recorded: VehicleParams | None = None,
+                         where: str = "design") -> None:
+    """Refuse a design whose plant is not ``vehicle``'s.
+
+    Compares the vehicle the design ``recorded`` (field by field, all but
+    :data:`SIMULATION_ONLY_FIELDS`, relative tolerance :data:`MATCH_RTOL`), then the design's
+    realization (A, B_u, B_w, C_accel, D_accel, C_deflection and the state names) with
+    ``vehicle``'s own model, entry by entry within :data:`MATCH_RTOL` of each matrix's largest entry:
+    the first catches a design for another car, the second a matrix edited by hand.
+
+    Raises
+    ------
+    DesignFileError
+        Naming the first field or matrix entry that differs, and both values.
+    """
+    if recorded is not None:
+        diff = [x.name for x in fields(VehicleParams) if x.name not in SIMULATION_ONLY_FIELDS
+                and not _same(getattr(recorded, x.name), getattr(vehicle, x.name))]
+        if diff:
+            k = diff[0]
+            more = f" (and {len(diff) - 1} more: {', '.join(diff[1:])})" if len(diff) > 1 else ""
+            raise DesignFileError(
+                f"{where}: made for a vehicle with vehicle.{k} = {getattr(recorded, k)!r}, this run has"
+                f" {getattr(vehicle, k)!r}{more}; make a design for this vehicle (synthesize with it)")
+    r = design.realization
+    car = FullCar(vehicle)
+    model = car.design(design.spec.road_filter_rad_s) if r.n_states == 18 else car.minimal
+    if tuple(r.states) != tuple(model.states):
+        raise DesignFileError(f"{where}: states = {short_repr(list(r.states))}: must be this vehicle's"
+                              f" {model.n_states} design states {short_repr(list(model.states))}")
+    for name in _MATRICES:
+        got, want = getattr(r, name), getattr(model, name)
+        scale = max(float(np.abs(want).max()), np.finfo(float).tiny)
+        err = np.abs(got - want)
+        if err.max() > MATCH_RTOL * scale:
+            idx = tuple(int(i) for i in np.unravel_index(np.argmax(err), err.shape))
+            raise DesignFileError(
+                f"{where}: {name}{list(idx)} = {got[idx]!r}: must be this vehicle's {want[idx]!r} (within"
+                f" {MATCH_RTOL:g} of the matrix's largest entry, {scale:.4g}); the matrices are not this"
+                " vehicle's (edited, or made for another model)")
+
+
+def load_design(path: str | Path, vehicle: VehicleParams | None = None) -> Design:
+    """Read a design file, check it against ``vehicle`` and re-run its certificate.
+
+    Every field's type and shape is checked; the :class:`Design` is rebuilt from the file (spec
+    from ``preset`` through :meth:`HinfSpec.from_dict`, realization from the stored matrices);
+    :func:`check_design_vehicle` compares it with ``vehicle`` (default: the paper's Table 2 car);
+    :func:`certify` is run on it again. The stored certificate is never trusted: the recomputed
+    one decides, and a file whose stored verdict disagrees with it is refused as well.
+
+    Parameters
+    ----------
+    path : str or Path
+        A JSON file written by :func:`save_design` (``suspension design``).
+    vehicle : VehicleParams, optional
+        The vehicle the design will control.
+
+    Returns
+    -------
+    Design
+        The rebuilt design, the same type :func:`~suspension.design.synthesize` returns, with the
+        recomputed certificate, ``vehicle`` the one the file records, ``source_sha256`` the hash of
+        the file's bytes and ``source_path`` the file.
+
+    Raises
+    ------
+    DesignFileError
+        The file is unreadable, not UTF-8 JSON, has a missing, unknown or malformed field, is
+        for another vehicle or model, or contradicts its recomputed certificate.
+    NotCertifiedError
+        The recomputed certificate fails.
+
+    Examples
+    --------
+    >>> from suspension.design import load_design
+    >>> d = load_design("paper.json")  # doctest: +SKIP
+    >>> d.certified, d.source_sha256[:8]  # doctest: +SKIP
+    (True, '...')
+    """
+    path = Path(path)
+    f = _File(str(path))
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise f.error(f"cannot be read ({exc.strerror})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise f.error(f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); must be the"
+                      " JSON that 'suspension design' writes") from None
+    try:
+        data = json.loads(text, parse_constant=_no_constant)
+    except json.JSONDecodeError as exc:
+        raise f.error(f"not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    except ValueError as exc:  # NaN, Infinity: not JSON numbers
+        raise f.error(f"not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise f.error(f"must hold a JSON object, not {type(data).__name__}")
+    design, recorded = _read_design(data, f.where)
+    check_design_vehicle(design, vehicle or VehicleParams(), recorded, where=f"design file {f.where!r}")
+    cert = certify(design)
+    if not cert["certified"]:
+        raise NotCertifiedError(f"design file {f.where!r}: the certificate re-run on load fails:"
+                                f" {failed_checks(cert)}; an uncertified design is never used")
+    if data["certificate"]["certified"] is not True:
+        raise f.error("certificate.certified = False, but the certificate re-run on load passes: the file"
+                      " contradicts itself; write it again with 'suspension design'")
+    return replace(design, certificate=cert, source_sha256=hashlib.sha256(raw).hexdigest(), source_path=f.where)

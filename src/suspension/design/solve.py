@@ -1,0 +1,347 @@
+"""T-S fuzzy constrained H-infinity state feedback from LMIs (26)-(28) of the paper.
+
+For rule ``j`` and corner ``i`` (``lambda = RULES[j, i]``), with ``Q = P^-1``, ``Y_j = K_j Q``,
+``c = (1+eps)/2``, ``t = gamma^2/4``:
+
+(26) ``[[A Q + Q A' + c (Y' B' + B Y) + B B'/kappa, Y', Q psi', E],
+        [Y, -(2/(1-eps))^2/kappa I, 0, 0], [psi Q, 0, -1, 0], [E', 0, 0, -t I]] < 0``
+     with ``psi Q = lambda (C_acc,i Q + D_acc,i Y)``: the H-infinity bound on corner-i sprung
+     acceleration under actuator saturation (sector ``eps``, Lemmas 1-2);
+(27) ``[[-1, sqrt(rho) phi Q], [., -delta^2 Q]] < 0`` with ``phi = (1 - lambda) C_defl,i``: the
+     rattle-space bound ``|y_s - y_u| <= delta`` on the invariant ellipsoid ``x' P x <= rho``;
+(28) ``[[-1, sqrt(rho) Y_i], [., -sigma^2 Q]] < 0``: the force bound ``|u_i| <= sigma``.
+
+12 LMIs a rule, 192 in all, minimizing ``gamma^2``. With one common ``Q`` (the default) every LMI is
+affine in ``Y_j``, so every PDC blend of the gains satisfies it: the blend is certified. With
+``common_lyapunov=False`` each rule has its own ``Q_j`` (as the paper writes), and the blend is
+*not* covered by the certificate.
+
+The LMIs are posed on the 18-state design realization (:meth:`FullCar.design`): the plant plus a
+stable road-shaping filter, so the disturbance ``w`` is a filtered road velocity, as the paper's
+``gamma`` requires (NOTES.md). The paper's 16-state corner form is not stabilizable and is refused.
+
+Numerics: states are balanced by the disturbance Gramian of the passive car, forces are in kN,
+every LMI is imposed with ``<= -2 margin I`` and the certificate checks ``<= -margin I``, so the
+strictness survives the solver's tolerance.
+
+This module: stage 1 (joint, common Q), stage 2 (per-rule gains), per-rule Q, bisection on rho,
+:func:`synthesize`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from suspension.design.certificate import certify
+from suspension.design.lmis import Scaled, hinf_lmi, performance_rows, scale
+from suspension.design.record import Design
+from suspension.design.spec import RATTLE_SLACK, SOLVER_TOL, HinfSpec
+from suspension.exceptions import DesignError
+from suspension.model.params import VehicleParams
+from suspension.model.plant import FullCar, Realization, pbh_uncontrollable_modes
+
+__all__ = ["synthesize", "cvx_solve", "stage1", "stage2", "per_rule", "bisect_rho", "SOLVED"]
+
+# --------------------------------------------------------------------------------- solve
+def cvx_solve(prob, spec: HinfSpec) -> tuple[str, float]:
+    import warnings
+
+    import cvxpy as cp
+
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": the status says so
+        solvers = ["CLARABEL", "SCS"] if spec.solver == "CLARABEL" else ["SCS"]
+        if "CLARABEL" not in cp.installed_solvers():
+            solvers = ["SCS"]  # the fallback; its answer is certified like any other
+        status = "not solved"
+        for name in solvers:
+            try:
+                if name == "CLARABEL":
+                    prob.solve(solver="CLARABEL", tol_gap_abs=SOLVER_TOL, tol_gap_rel=SOLVER_TOL,
+                               tol_feas=SOLVER_TOL, tol_ktratio=1e-5)
+                else:
+                    prob.solve(solver="SCS", eps=SOLVER_TOL, max_iters=100000)
+                status = prob.status if name == "CLARABEL" else f"{prob.status} (SCS)"
+                break
+            except cp.error.SolverError as exc:
+                status = f"solver_error ({str(exc).split('.')[0]})"
+                if name == "CLARABEL" and not spec.fallback:
+                    break
+    return status, time.perf_counter() - t0
+
+
+SOLVED = ("optimal", "optimal (SCS)")
+
+
+def stage1(sc: Scaled, spec: HinfSpec, rules: np.ndarray, rho: float, *, hinf: bool = True,
+            rattle: bool = True, force: bool = True, free: str | None = None,
+            fixed_t: float | None = None):
+    """The joint common-Q problem reduced to one gain: every corner row that any rule weights,
+    every corner's rattle bound, every force bound (see module docs: this has the same optimal
+    gamma as the 16-rule problem). ``free`` = 'delta' or 'sigma' minimizes that bound instead;
+    ``fixed_t`` makes it a feasibility problem at that level of gamma^2/(4 t0)."""
+    import cvxpy as cp
+
+    n = sc.A.shape[0]
+    m2 = 2 * spec.margin
+    Q = cp.Variable((n, n), symmetric=True)
+    Y = cp.Variable((4, n))
+    t = cp.Variable(nonneg=True) if fixed_t is None else fixed_t
+    cons = [Q >> m2 * np.eye(n)]
+    AQ = sc.A @ Q
+    rows = [i for i in range(4) if np.any(rules[:, i] == 1)] if hinf else []
+    for i in rows or [None]:
+        psiQ = (sc.C_acc[i:i + 1] @ Q + sc.D_acc[i:i + 1] @ Y) if i is not None else np.zeros((1, n))
+        cons.append(hinf_lmi(cp, sc, spec, AQ, Q, Y, t, psiQ) << -m2 * np.eye(n + 9))
+    bound = cp.Variable(nonneg=True) if free else None
+    if rattle:
+        for i in range(4):
+            # (27) in its Schur form rho phi Q phi' <= delta^2 (Q > 0): linear in Q and far better
+            # conditioned than the LMI, which the solver fails on once the bound binds. The slack
+            # RATTLE_SLACK leaves the LMI itself a margin, which the certificate checks.
+            quad = rho * (sc.C_defl[i:i + 1] @ Q @ sc.C_defl[i:i + 1].T)
+            cons.append(quad <= bound if free == "delta" else quad <= (1 - RATTLE_SLACK) * spec.delta_m ** 2)
+    if force:  # the four bounds (28) merged: Z >= y Q^-1 y', diag Z <= 1 (or <= sigma^2)
+        Z = cp.Variable((4, 4), symmetric=True)
+        scale = np.sqrt(rho) if free == "sigma" else np.sqrt(rho) / (spec.sigma_n / sc.su)
+        cons.append(cp.bmat([[Z, scale * Y], [scale * Y.T, Q]]) >> 0)
+        cons.append(cp.diag(Z) <= (bound if free == "sigma" else 1 - m2))
+    objective = bound if free else (t if fixed_t is None else cp.Constant(0.0))
+    prob = cp.Problem(cp.Minimize(objective), cons)
+    status, wall = cvx_solve(prob, spec)
+    if status not in SOLVED:
+        return None, status, wall
+    tval = fixed_t if fixed_t is not None else (float(t.value) if t.value is not None else None)
+    return {"Q": Q.value, "Y": Y.value, "t": tval,
+            "bound": float(bound.value) if free else None}, status, wall
+
+
+def stage2(sc: Scaled, spec: HinfSpec, rules: np.ndarray, rho: float, Q: np.ndarray,
+            Y1: np.ndarray, t1: float):
+    """Per-rule gains with the common Q fixed: rule j minimizes its own bound t_j over its
+    acceleration rows. Always feasible: the joint gain ``Y1`` satisfies every rule's LMIs.
+
+    The rules are independent problems; they are solved on one thread per core (Clarabel releases
+    the GIL), each thread with its own cvxpy problem, so the result does not depend on scheduling.
+    """
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    import cvxpy as cp
+
+    n = sc.A.shape[0]
+    m2 = 2 * spec.margin
+    AQ = sc.A @ Q
+    w, V = np.linalg.eigh(Q)
+    Qinv_half = V @ np.diag(w ** -0.5) @ V.T
+    k = np.sqrt(rho) / (spec.sigma_n / sc.su)
+
+    def solve_rules(indices: list[int]) -> list[tuple[int, np.ndarray, float, str, float]]:
+        Y = cp.Variable((4, n))
+        t = cp.Variable(nonneg=True)
+        rcQ = cp.Parameter((4, n))
+        rd = cp.Parameter((4, 4))
+        cons = []
+        for i in range(4):
+            psiQ = rcQ[i:i + 1, :] + rd[i:i + 1, :] @ Y
+            cons.append(hinf_lmi(cp, sc, spec, AQ, Q, Y, t, psiQ) << -m2 * np.eye(n + 9))
+        for i in range(4):  # (28) with Q fixed is a second-order cone
+            cons.append(cp.norm(k * Y[i, :] @ Qinv_half) <= np.sqrt(1 - 2 * m2))
+        prob = cp.Problem(cp.Minimize(t), cons)
+        out = []
+        for j in indices:
+            c, d = performance_rows(sc, spec, rules[j])
+            rcQ.value, rd.value = c @ Q, d
+            status, dt = cvx_solve(prob, spec)
+            ok = status in SOLVED
+            out.append((j, Y.value.copy() if ok else None, float(t.value) if ok else np.nan, status, dt))
+        return out
+
+    todo = [j for j, lam in enumerate(rules) if np.any(lam == 1)]
+    threads = max(1, min(os.cpu_count() or 1, 4, len(todo)))
+    parts = [todo[i::threads] for i in range(threads)]
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(threads) as pool:
+        results = [r for part in pool.map(solve_rules, parts) for r in part]
+    wall = time.perf_counter() - t0
+    by_rule = {j: (Yj, tj, st) for j, Yj, tj, st, _ in results}
+    Ys, ts, statuses = [], [], []
+    for j in range(len(rules)):
+        if j not in by_rule:  # no row to minimize: the joint gain is as good as any
+            Ys.append(Y1.copy())
+            ts.append(t1)
+            statuses.append("joint gain")
+            continue
+        Yj, tj, st = by_rule[j]
+        statuses.append(st)
+        if Yj is None:
+            return None, statuses, wall
+        Ys.append(Yj)
+        ts.append(tj)
+    return (np.array(Ys), np.array(ts)), statuses, wall
+
+
+def per_rule(sc: Scaled, spec: HinfSpec, rules: np.ndarray, rho: float):
+    """The paper's own form: each rule its own Q_j, Y_j, t_j (blends then not certified)."""
+    import cvxpy as cp
+
+    n = sc.A.shape[0]
+    m2 = 2 * spec.margin
+    Q = cp.Variable((n, n), symmetric=True)
+    Y = cp.Variable((4, n))
+    t = cp.Variable(nonneg=True)
+    rc = cp.Parameter((4, n))
+    rd = cp.Parameter((4, 4))
+    on = cp.Parameter(4, nonneg=True)  # 1 where the corner's rattle bound applies (lambda = 0)
+    AQ = sc.A @ Q
+    cons = [Q >> m2 * np.eye(n)]
+    for i in range(4):
+        psiQ = rc[i:i + 1, :] @ Q + rd[i:i + 1, :] @ Y
+        cons.append(hinf_lmi(cp, sc, spec, AQ, Q, Y, t, psiQ) << -m2 * np.eye(n + 9))
+        a = on[i] * (np.sqrt(rho) / spec.delta_m * (sc.C_defl[i:i + 1] @ Q))
+        cons.append(cp.bmat([[-np.eye(1), a], [a.T, -Q]]) << -m2 * np.eye(n + 1))
+    Z = cp.Variable((4, 4), symmetric=True)
+    k = np.sqrt(rho) / (spec.sigma_n / sc.su)
+    cons += [cp.bmat([[Z, k * Y], [k * Y.T, Q]]) >> 0, cp.diag(Z) <= 1 - m2]
+    prob = cp.Problem(cp.Minimize(t), cons)
+    Qs, Ys, ts, statuses, wall = [], [], [], [], 0.0
+    for lam in rules:
+        c, d = performance_rows(sc, spec, lam)
+        rc.value, rd.value, on.value = c, d, (lam == 0).astype(float)
+        status, dt = cvx_solve(prob, spec)
+        wall += dt
+        statuses.append(status)
+        if status not in SOLVED + ("optimal_inaccurate",):  # the certificate has the last word
+            return None, statuses, wall
+        Qs.append(Q.value.copy())
+        Ys.append(Y.value.copy())
+        ts.append(float(t.value))
+    return (np.array(Qs), np.array(Ys), np.array(ts)), statuses, wall
+
+
+def bisect_rho(sc: Scaled, spec: HinfSpec, rules: np.ndarray, vehicle: VehicleParams,
+                r: Realization, iterations: list, rel_tol: float = 0.005, force: bool = True):
+    """Smallest gamma^2 (to ``rel_tol``) whose LMIs are feasible with rho = gamma^2/4 * energy.
+
+    Then V(x(t)) <= gamma^2/4 * integral |w|^2 <= rho on every road of that energy (eq. 38), so the
+    rattle and force bounds hold there. Each step is a feasibility problem at fixed gamma^2.
+    """
+    from suspension.design.diagnose import diagnose  # diagnose builds on stage1: imported here, not at the top
+
+    total = 0.0
+
+    def feasible(g2: float):
+        nonlocal total
+        rho = g2 / 4 * spec.road_energy
+        sol, status, wall = stage1(sc, spec, rules, rho, fixed_t=g2 / (4 * sc.t0), force=force)
+        total += wall
+        iterations.append({"gamma_squared": g2, "rho": rho, "feasible": sol is not None, "status": status})
+        return sol, rho
+
+    base, status, wall = stage1(sc, spec, rules, 1e-12)  # no rattle/force: a lower bound
+    total += wall
+    if base is None:
+        raise DesignError(f"LMIs infeasible even without the rattle and force bounds (solver status"
+                          f" {status!r}). " + diagnose(vehicle, spec, r, 1e-12)["summary"])
+    lo = 4 * base["t"] * sc.t0
+    hi = lo * 1.02
+    best = None
+    for _ in range(8):
+        sol, rho = feasible(hi)
+        if sol is not None:
+            best = (hi, sol, rho)
+            break
+        lo, hi = hi, hi * 1.5
+    if best is None:
+        msg = (f"no gamma^2 up to {hi:.4g} makes the LMIs feasible with rho = gamma^2/4 * road energy"
+               f" ({spec.road_energy:.4g} m^2/s).")
+        if force:  # is the rattle bound alone satisfiable? then the force bound is to blame
+            try:
+                rho_r, _, _ = bisect_rho(sc, spec, rules, vehicle, r, [], rel_tol=0.05, force=False)
+            except DesignError:
+                raise DesignError(msg + " Diagnosis: the rattle-space bound (27) alone is infeasible"
+                                  " for every gamma; more rattle space (delta) or a road of less"
+                                  " energy is needed.") from None
+            g2 = 4 * rho_r / spec.road_energy
+            d = diagnose(vehicle, spec, r, rho_r, gamma_squared=g2)
+            raise DesignError(msg + f" The rattle bound (27) alone is feasible from gamma^2 ="
+                              f" {g2:.4g}; there " + d["summary"][len("Diagnosis: "):]
+                              .replace("infeasible", "infeasible", 1) + " Diagnosis: the force bound"
+                              " (28) makes them infeasible.")
+        raise DesignError(msg)
+    while best[0] - lo > rel_tol * best[0]:
+        mid = 0.5 * (lo + best[0])
+        sol, rho = feasible(mid)
+        if sol is not None:
+            best = (mid, sol, rho)
+        else:
+            lo = mid
+    return best[2], best[1], total
+
+
+def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = None,
+               realization: Realization | None = None) -> Design:
+    """Solve the LMIs and certify the result (the ``info`` record is the returned Design).
+
+    Common Q (default): stage 1 solves the joint problem for ``gamma`` and ``Q``; stage 2 gives
+    each rule its gain. Per-rule Q: 16 independent problems. Raises :class:`DesignError` with a
+    diagnosis when the LMIs are infeasible or the realization is not stabilizable.
+    """
+    from suspension.design.diagnose import diagnose  # diagnose builds on stage1: imported here, not at the top
+
+    vehicle = vehicle or VehicleParams()
+    spec = spec or HinfSpec()
+    r = realization or FullCar(vehicle).design(spec.road_filter_rad_s)
+    bad = pbh_uncontrollable_modes(r.A, r.B_u)
+    if bad:
+        raise DesignError(f"realization {r.name!r} is not stabilizable: the PBH rank of [A - sI, B]"
+                          f" drops at s = {', '.join(f'{b.real:.3g}' for b in bad)}; no gain moves"
+                          f" these modes, so the strict LMIs have no solution")
+    rules = np.array(spec.rules, dtype=float)
+    sc = scale(r)
+    iterations: list[dict[str, float]] = []
+    total = 0.0
+    gamma_joint = None
+    if spec.rho is not None:
+        rho = spec.rho
+    else:
+        rho, sol, total = bisect_rho(sc, spec, rules, vehicle, r, iterations)
+    status = "optimal"
+    if spec.common_lyapunov:
+        if spec.rho is not None:
+            sol, status, wall = stage1(sc, spec, rules, rho)
+            total += wall
+            if sol is None:
+                raise DesignError(f"LMIs infeasible (solver status {status!r}). "
+                                  + diagnose(vehicle, spec, r, rho)["summary"])
+        gamma_joint = float(np.sqrt(4 * sol["t"] * sc.t0))
+        Qc = sol["Q"]
+        res, statuses, wall = stage2(sc, spec, rules, rho, Qc, sol["Y"], sol["t"])
+        total += wall
+        if res is None:
+            raise DesignError(f"per-rule gains: solver status {statuses[-1]!r} at rule {len(statuses)}")
+        Ys, ts = res
+        Qv = np.array([Qc])
+    else:
+        res, statuses, wall = per_rule(sc, spec, rules, rho)
+        total += wall
+        status = "optimal" if all(x == "optimal" for x in statuses) else "optimal_inaccurate"
+        if res is None:
+            raise DesignError(f"rule {len(statuses)}: LMIs infeasible (solver status {statuses[-1]!r}). "
+                              + diagnose(vehicle, spec, r, rho)["summary"])
+        Qv, Ys, ts = res
+    S = sc.S
+    Si = np.linalg.inv(S)
+    gains = np.array([Ys[j] @ np.linalg.inv(Qv[0 if spec.common_lyapunov else j]) for j in range(len(rules))])
+    gains_si = sc.su * gains @ Si  # u = su K~ S^-1 x
+    P_si = np.array([Si @ np.linalg.inv(Q) @ Si for Q in Qv])
+    gammas = np.sqrt(4 * ts * sc.t0)
+    uncertified = Design(gains_si, float(gammas.max()), P_si[0] if spec.common_lyapunov else P_si, r, spec,
+                         rho, status, spec.solver, total, np.diag(S).copy(), vehicle, iterations=iterations,
+                         rule_gammas=gammas, gamma_joint=gamma_joint)
+    # the record handed out is made once its certificate is known; the uncertified one stays local
+    return replace(uncertified, certificate=certify(uncertified))

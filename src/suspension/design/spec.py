@@ -1,0 +1,192 @@
+"""The H-infinity design specification (:class:`HinfSpec`), its presets and the road energy of eq. (38)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from suspension.exceptions import ParameterError
+from suspension.model.fuzzy import RULES, Membership
+from suspension.model.params import VehicleParams
+
+__all__ = ["HinfSpec", "PRESETS", "preset_spec", "check_rules", "road_energy", "short_repr", "is_number",
+           "FORCE_SCALE_N", "DISTURBANCE_SCALE", "RATTLE_SLACK", "SOLVER_TOL"]
+
+FORCE_SCALE_N = 1000.0  # the solver sees forces in kN
+DISTURBANCE_SCALE = 100.0  # gamma^2/4 is of this order: the solver sees it near 1
+RATTLE_SLACK = 1e-3  # (27) is imposed as |deflection| <= sqrt(1 - 1e-3) delta
+SOLVER_TOL = 1e-6  # Clarabel's gap and feasibility tolerances; the margin stays well above
+
+
+def short_repr(value: Any, limit: int = 60) -> str:
+    """``repr`` of a value a user wrote, cut to ``limit`` characters (a matrix would fill a screen)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 4] + " ..."
+
+
+def is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def check_rules(rules: Any, key: str) -> None:
+    """Refuse a rule table that PDC cannot blend: rows of four premises, each 0 or 1, and either one
+    rule or all 16 combinations once each (only then do the weights sum to 1 at every state).
+
+    Raises
+    ------
+    ParameterError
+        Naming ``key`` (and the entry), the value and what is allowed.
+    """
+    if not isinstance(rules, (list, tuple)) or not rules:
+        raise ParameterError(f"{key} = {short_repr(rules)}: must be a non-empty list of rules, each a list"
+                             " of 4 premises (FR, FL, RR, RL), 0 or 1")
+    for j, row in enumerate(rules):
+        if not isinstance(row, (list, tuple)) or len(row) != 4:
+            raise ParameterError(f"{key}[{j}] = {short_repr(row)}: must be a list of 4 premises (FR, FL, RR,"
+                                 " RL), each 0 or 1")
+        for i, v in enumerate(row):
+            if not is_number(v) or v not in (0, 1):
+                raise ParameterError(f"{key}[{j}][{i}] = {short_repr(v)}: must be 0 (weight the deflection)"
+                                     " or 1 (weight the acceleration)")
+    rows = [tuple(int(v) for v in r) for r in rules]
+    if len(rows) != 1 and sorted(rows) != sorted(tuple(int(v) for v in r) for r in RULES):
+        raise ParameterError(f"{key}: {len(rows)} rules{' with repeats' if len(set(rows)) < len(rows) else ''};"
+                             " must be one rule, or the 16 premise combinations of Table 1 once each"
+                             " (otherwise the PDC weights do not sum to 1)")
+
+
+def _check_spec_values(v: dict[str, Any], section: str) -> None:
+    """Types and ranges of every :class:`HinfSpec` field, named ``<section>.<field>``."""
+    if not isinstance(v["name"], str) or not v["name"]:
+        raise ParameterError(f"{section}.name = {short_repr(v['name'])}: must be a non-empty string")
+    for k in ("epsilon", "kappa", "delta_m", "sigma_n", "road_filter_rad_s", "margin",
+              "deflection_weight_per_s2"):
+        x = v[k]
+        if not (is_number(x) and np.isfinite(x) and x > 0):
+            raise ParameterError(f"{section}.{k} = {short_repr(x)}: must be a finite number > 0")
+    if not v["epsilon"] < 1:
+        raise ParameterError(f"{section}.epsilon = {v['epsilon']!r}: must be in (0, 1)")
+    for k in ("rho", "road_energy"):
+        x = v[k]
+        if x is not None and not (is_number(x) and np.isfinite(x) and x > 0):
+            raise ParameterError(f"{section}.{k} = {short_repr(x)}: must be null or a finite number > 0")
+    if v["rho"] is None and v["road_energy"] is None:
+        raise ParameterError(f"{section}.road_energy = None: must be > 0 when rho is taken from the road")
+    for k in ("common_lyapunov", "fallback"):
+        if not isinstance(v[k], bool):
+            raise ParameterError(f"{section}.{k} = {short_repr(v[k])}: must be true or false")
+    if not isinstance(v["membership"], Membership):
+        raise ParameterError(f"{section}.membership = {short_repr(v['membership'])}: must be a Membership")
+    check_rules(v["rules"], f"{section}.rules")
+    if v["solver"] not in ("CLARABEL", "SCS"):
+        raise ParameterError(f"{section}.solver = {short_repr(v['solver'])}: must be CLARABEL or SCS")
+
+
+@dataclass(frozen=True)
+class HinfSpec:
+    """Numbers of one synthesis. See :data:`PRESETS` for what each preset means.
+
+    ``rho`` is the invariant-ellipsoid level; ``None`` means: take it from the design road,
+    ``rho = gamma^2/4 * road_energy`` (``road_energy`` = the bound on the integral of |w|^2, m^2/s),
+    found by fixed-point iteration on gamma^2 so that eq. (38)-(41) really guarantee the
+    deflection and force bounds on any road of that energy.
+    """
+
+    name: str = "paper"
+    epsilon: float = 0.96
+    kappa: float = 0.00016
+    rho: float | None = 1e-4
+    delta_m: float = 0.012
+    sigma_n: float = 10000.0
+    road_energy: float | None = None
+    road_filter_rad_s: float = 2 * np.pi * 0.011 * 10.0
+    common_lyapunov: bool = True
+    margin: float = 1e-5
+    deflection_weight_per_s2: float = 100.0
+    membership: Membership = field(default_factory=Membership)
+    rules: tuple[tuple[int, ...], ...] = tuple(tuple(int(v) for v in r) for r in RULES)
+    solver: str = "CLARABEL"
+    fallback: bool = False  # retry with SCS when Clarabel fails (off by default: slow, rarely accurate)
+
+    def __post_init__(self) -> None:
+        _check_spec_values({f.name: getattr(self, f.name) for f in fields(self)}, "design")
+
+    @classmethod
+    def from_dict(cls, data: Any, section: str = "preset") -> HinfSpec:
+        """The spec of a :meth:`to_dict` record, every key required and checked.
+
+        Raises
+        ------
+        ParameterError
+            Naming ``<section>.<key>``, the value and what is allowed, for a record that is not an
+            object, an unknown or missing key, or a value of the wrong type or range.
+        """
+        if not isinstance(data, dict):
+            raise ParameterError(f"{section} = {short_repr(data)}: must be an object with the keys"
+                                 f" {', '.join(f.name for f in fields(cls))}")
+        names = [f.name for f in fields(cls)]
+        unknown = sorted(set(data) - set(names))
+        if unknown:
+            raise ParameterError(f"{section}.{unknown[0]}: unknown key; allowed: {', '.join(names)}")
+        missing = [k for k in names if k not in data]
+        if missing:
+            raise ParameterError(f"{section}.{missing[0]}: missing")
+        values = dict(data)
+        mem = values["membership"]
+        if not isinstance(mem, dict):
+            raise ParameterError(f"{section}.membership = {short_repr(mem)}: must be an object with the"
+                                 " keys low_m, high_m, shape")
+        mnames = [f.name for f in fields(Membership)]
+        bad = sorted(set(mem) - set(mnames))
+        if bad:
+            raise ParameterError(f"{section}.membership.{bad[0]}: unknown key; allowed: {', '.join(mnames)}")
+        try:
+            values["membership"] = Membership(**mem)
+        except ParameterError as exc:  # Membership names its fields "membership.<key>"
+            raise ParameterError(f"{section}.{exc}") from None
+        rules = values["rules"]
+        if isinstance(rules, list) and all(isinstance(r, list) for r in rules):
+            values["rules"] = tuple(tuple(r) for r in rules)
+        _check_spec_values(values, section)
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["rules"] = [list(r) for r in self.rules]
+        return d
+
+
+def road_energy(road_name: str) -> float:
+    """Integral of |w|^2 over the four corners for a preset road, w = y0' + alpha y0."""
+    from suspension.model.road import preset
+
+    r = preset(road_name)
+    t = np.arange(0, 6.0, 1e-4)
+    d, v = r.corner_inputs(t, 2.6)
+    alpha = 2 * np.pi * 0.011 * r.speed_mps
+    return float(np.trapezoid(np.sum((v + alpha * d) ** 2, axis=1), t))
+
+
+def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: float = 13350.0) -> HinfSpec:
+    """``paper``: Table 3 as printed, road velocity (filtered) as the disturbance.
+
+    ``physical``: rattle bound ``delta`` = the vehicle's rattle limit (m); force bound
+    ``sigma = F_max/eps`` with ``F_max`` the actuator force limit (N), so the sector of Lemma 1
+    covers the saturation at ``F_max``; ``rho`` from the energy of the ``mild`` road (m^2/s), so the
+    bounds are guaranteed on that road.
+    """
+    vehicle = vehicle or VehicleParams()
+    if name == "paper":
+        return HinfSpec()
+    if name == "physical":
+        eps = 0.96
+        lim = vehicle.rattle_limit_m
+        return HinfSpec(name="physical", epsilon=eps, rho=None, delta_m=lim,
+                        sigma_n=force_limit_n / eps, road_energy=road_energy("mild"),
+                        membership=Membership(0.25 * lim, 0.75 * lim))
+    raise ParameterError(f"preset = {name!r}: unknown; allowed: {', '.join(PRESETS)}")
+
+
+PRESETS = ("paper", "physical")
