@@ -343,3 +343,51 @@ def test_check_rules_accepts_table1_and_one_rule():
     check_rules([[0, 1, 0, 1]], "rules")
     with pytest.raises(ParameterError, match="rules: 15 rules"):
         check_rules(RULES.astype(int).tolist()[:15], "rules")
+
+
+# ------------------------------------------------------------------------- design time apart from run time
+def test_a_design_is_a_frozen_record_with_its_certificate_and_vehicle(good_file):
+    import dataclasses
+
+    from suspension.design import Design
+
+    d = load_design(good_file, VehicleParams())
+    assert isinstance(d, Design) and d.certified and d.vehicle == VehicleParams()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        d.gains = None
+
+
+def test_save_and_load_give_the_same_type_and_the_same_file(good_file, tmp_path):
+    d = load_design(good_file)
+    p = tmp_path / "again.json"
+    save_design(d, p)  # the vehicle travels with the design
+    again = load_design(p)
+    assert type(again) is type(d) and again.source_path == str(p)
+    assert p.read_bytes() == good_file.read_bytes()
+
+
+def test_the_cache_is_explicit_and_controllers_never_solve(good_file, tmp_path, monkeypatch):
+    monkeypatch.setenv("HOME", str(tmp_path))  # nothing may appear under ~/.cache
+    monkeypatch.delenv("SUSPENSION_CACHE", raising=False)
+    monkeypatch.setattr("suspension.design.solve.synthesize", lambda *a, **k: pytest.fail("solved"))
+    with pytest.raises(ParameterError, match="design = None: controller 'fuzzy-hinf' needs a certified Design"):
+        make_controller("fuzzy-hinf", Config())
+    with pytest.raises(ParameterError, match="cache = None"):
+        design_for("fuzzy-hinf", Config())
+    assert list(tmp_path.iterdir()) == []
+    cache = DesignCache(good_file.parent)
+    assert cache.path_for(VehicleParams(), preset_spec("paper")) == good_file
+    assert cache.get_or_solve(VehicleParams(), preset_spec("paper")).source_sha256 is not None
+
+
+def test_make_controller_refuses_an_uncertified_a_wrong_rule_count_or_another_vehicles_design(good_file):
+    d = load_design(good_file)
+    with pytest.raises(NotCertifiedError, match="not certified"):
+        make_controller("fuzzy-hinf", Config(), design=replace(d, certificate={"certified": False, "failed": ["x"]}))
+    with pytest.raises(ParameterError, match="holds a 16-rule design; controller 'hinf' needs 1 rule"):
+        make_controller("hinf", Config(), design=d)
+    with pytest.raises(DesignFileError, match="vehicle.sprung_mass_kg"):
+        make_controller("fuzzy-hinf", Config(vehicle=VehicleParams(sprung_mass_kg=1500)), design=d)
+    with pytest.raises(ParameterError, match="controller 'lqr' takes no LMI design"):
+        make_controller("lqr", Config(), design=d)
+    assert make_controller("fuzzy-hinf", Config(), design=d).design_sha256 == d.source_sha256

@@ -27,7 +27,26 @@ __all__ = ["BacksteppingController"]
 
 
 class BacksteppingController:
-    """Outer controller ``u = pinv(T') (M_b q''_des - T' f_passive)``."""
+    """Outer controller ``u = pinv(T') (M_b q''_des - T' f_passive)``.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams, optional
+    c1, c2 : float
+        Backstepping gains (1/s), finite and > 0.
+    force_limit_n : float
+        Forces are saturated here (N).
+
+    Raises
+    ------
+    ParameterError
+        ``c1`` or ``c2`` not a finite number > 0.
+
+    Examples
+    --------
+    >>> BacksteppingController(c1=5.0).name
+    'backstepping'
+    """
 
     name = "backstepping"
 

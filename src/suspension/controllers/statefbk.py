@@ -22,6 +22,21 @@ def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) 
 
     The cost weights the corner accelerations (``C x + D u``, so with cross terms), the
     deflections against ``deflection_ref_m`` and the forces against ``force_ref_n``.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams, optional
+    weights : dict, optional
+        Overrides of :data:`LQR_WEIGHTS`.
+
+    Returns
+    -------
+    ndarray (4, 14)
+
+    Examples
+    --------
+    >>> lqr_gain().shape
+    (4, 14)
     """
     import control
 
@@ -37,9 +52,44 @@ def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) 
 
 def single_rule_spec(spec: HinfSpec) -> HinfSpec:
     """One rule weighting every corner's acceleration, with every rattle and force bound: the
-    constrained H-infinity design in the style of Chen & Guo (2005)."""
+    constrained H-infinity design in the style of Chen & Guo (2005).
+
+    Parameters
+    ----------
+    spec : HinfSpec
+
+    Returns
+    -------
+    HinfSpec
+        Named ``<name>-single``, with the one rule (1, 1, 1, 1).
+
+    Examples
+    --------
+    >>> from suspension.design import preset_spec
+    >>> single_rule_spec(preset_spec("paper")).rules
+    ((1, 1, 1, 1),)
+    """
     return replace(spec, name=f"{spec.name}-single", rules=((1, 1, 1, 1),))
 
 
 def lqr_controller(vehicle: VehicleParams, force_limit_n: float) -> PDCController:
+    """The LQR gain of :func:`lqr_gain` as a one-rule PDC controller.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    force_limit_n : float
+        Forces are saturated here (N).
+
+    Returns
+    -------
+    PDCController
+        One rule, named ``lqr``.
+
+    Examples
+    --------
+    >>> from suspension.model.params import VehicleParams
+    >>> lqr_controller(VehicleParams(), 13350.0).name
+    'lqr'
+    """
     return PDCController(lqr_gain(vehicle)[None], None, force_limit_n, rules=np.ones((1, 4)), name="lqr")

@@ -18,6 +18,23 @@ def hinf_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None 
 
     Independent of any LMI: a level ``g`` is exceeded iff the Hamiltonian of ``g`` has an
     imaginary-axis eigenvalue.
+
+    Parameters
+    ----------
+    A, B, C : ndarray
+    D : ndarray, optional
+    rtol : float
+
+    Returns
+    -------
+    float
+        ``inf`` when ``A`` is not stable.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> round(hinf_norm(np.array([[-2.0]]), np.array([[1.0]]), np.array([[1.0]])), 4)
+    0.5
     """
     if D is None:
         D = np.zeros((C.shape[0], B.shape[1]))
@@ -57,6 +74,24 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
        is stable; 4. so are random convex blends of the gains; 5. each rule's H-infinity norm from
        the disturbance to each of its performance rows, computed by Hamiltonian bisection (no LMI),
        is within that rule's bound gamma_j / 2; 6. the gains are finite.
+
+    Parameters
+    ----------
+    design : Design
+    n_blends : int
+        Random convex blends of the gains checked for stability.
+    seed : int
+
+    Returns
+    -------
+    dict
+        ``certified`` (bool), ``failed`` (names) and ``checks`` (each with ``figure`` and ``passed``).
+
+    Examples
+    --------
+    >>> from suspension.design import certify
+    >>> certify(design)["certified"]  # doctest: +SKIP
+    True
     """
     spec = design.spec
     r = design.realization
@@ -125,6 +160,11 @@ def failed_checks(cert: dict[str, Any]) -> str:
     Returns
     -------
     str
+
+    Examples
+    --------
+    >>> failed_checks({"failed": ["rules_stable"], "checks": {"rules_stable": {"figure": 0.5}}})
+    'rules_stable (figure 0.5)'
     """
     parts = []
     for k in cert["failed"]:

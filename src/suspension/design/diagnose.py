@@ -58,6 +58,26 @@ def diagnose(vehicle: VehicleParams | None, spec: HinfSpec, realization: Realiza
     infeasible through gamma, which is free, only through the saturation sector), and computes the
     smallest feasible ``delta`` (with (28) kept) and ``sigma`` (with (27) kept). With
     ``gamma_squared`` given (rho taken from the road), gamma is held there: feasibility problems.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams or None
+    spec : HinfSpec
+    realization : Realization, optional
+    rho : float, optional
+    gamma_squared : float, optional
+
+    Returns
+    -------
+    dict
+        ``feasible_as_asked``, ``feasible_without_rattle``, ``feasible_without_force``,
+        ``feasible_stability_only``, ``min_delta_m``, ``min_sigma_n`` and a ``summary`` sentence.
+
+    Examples
+    --------
+    >>> from suspension.design import diagnose, preset_spec
+    >>> diagnose(None, preset_spec("paper"))["summary"]  # doctest: +SKIP
+    'Diagnosis: feasible as asked; ...'
     """
     vehicle = vehicle or VehicleParams()
     r = realization or FullCar(vehicle).design(spec.road_filter_rad_s)

@@ -68,6 +68,10 @@ def save_design(design: Design, path: str | Path) -> None:
     >>> tmp = pathlib.Path(tempfile.mkdtemp())
     >>> d = DesignCache(tmp).get_or_solve(VehicleParams(), preset_spec("paper"))  # doctest: +SKIP
     >>> save_design(d, tmp / "paper.json")  # doctest: +SKIP
+
+    Returns
+    -------
+    None
     """
     from suspension.outputs import atomic_write_text
 
@@ -238,6 +242,25 @@ def check_design_vehicle(design: Design, vehicle: VehicleParams, recorded: Vehic
     ------
     DesignFileError
         Naming the first field or matrix entry that differs, and both values.
+
+    Parameters
+    ----------
+    design : Design
+    vehicle : VehicleParams
+        The run's vehicle.
+    recorded : VehicleParams, optional
+        The vehicle the design was made for (``design.vehicle``).
+    where : str
+        How messages name the design.
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> from suspension.design import check_design_vehicle, load_design
+    >>> check_design_vehicle(load_design("paper.json"), VehicleParams())  # doctest: +SKIP
     """
     if recorded is not None:
         diff = [x.name for x in fields(VehicleParams) if x.name not in SIMULATION_ONLY_FIELDS

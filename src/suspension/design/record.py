@@ -104,6 +104,16 @@ def spec_hash(vehicle: VehicleParams, spec: HinfSpec) -> str:
     >>> from suspension.model.params import VehicleParams
     >>> len(spec_hash(VehicleParams(), preset_spec("paper")))
     16
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    spec : HinfSpec
+
+    Returns
+    -------
+    str
+        16 hex digits.
     """
     blob = json.dumps({"v": vehicle.to_dict(), "s": spec.to_dict(), "fmt": 1}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

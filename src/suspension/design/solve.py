@@ -83,7 +83,24 @@ def stage1(sc: Scaled, spec: HinfSpec, rules: np.ndarray, rho: float, *, hinf: b
     """The joint common-Q problem reduced to one gain: every corner row that any rule weights,
     every corner's rattle bound, every force bound (see module docs: this has the same optimal
     gamma as the 16-rule problem). ``free`` = 'delta' or 'sigma' minimizes that bound instead;
-    ``fixed_t`` makes it a feasibility problem at that level of gamma^2/(4 t0)."""
+    ``fixed_t`` makes it a feasibility problem at that level of gamma^2/(4 t0).
+
+    Parameters
+    ----------
+    sc : Scaled
+    spec : HinfSpec
+    rules : ndarray (R, 4)
+    rho : float
+    hinf, rattle, force : bool
+        Which LMI families to impose (diagnosis drops them in turn).
+    free : {"delta", "sigma"}, optional
+    fixed_t : float, optional
+
+    Returns
+    -------
+    (dict or None, str, float)
+        ``Q``, ``Y``, ``t``, ``bound`` (None when not solved), the status and the wall time (s).
+    """
     import cvxpy as cp
 
     n = sc.A.shape[0]
@@ -127,6 +144,22 @@ def stage2(sc: Scaled, spec: HinfSpec, rules: np.ndarray, rho: float, Q: np.ndar
 
     The rules are independent problems; they are solved on one thread per core (Clarabel releases
     the GIL), each thread with its own cvxpy problem, so the result does not depend on scheduling.
+
+    Parameters
+    ----------
+    sc : Scaled
+    spec : HinfSpec
+    rules : ndarray (R, 4)
+    rho : float
+    Q, Y1 : ndarray
+        Stage 1's common Q and gain.
+    t1 : float
+        Stage 1's level.
+
+    Returns
+    -------
+    ((list, ndarray) or None, list of str, float)
+        Per-rule Y and t (None on failure), the statuses and the wall time (s).
     """
     import os
     from concurrent.futures import ThreadPoolExecutor
@@ -186,7 +219,20 @@ def stage2(sc: Scaled, spec: HinfSpec, rules: np.ndarray, rho: float, Q: np.ndar
 
 
 def per_rule(sc: Scaled, spec: HinfSpec, rules: np.ndarray, rho: float):
-    """The paper's own form: each rule its own Q_j, Y_j, t_j (blends then not certified)."""
+    """The paper's own form: each rule its own Q_j, Y_j, t_j (blends then not certified).
+
+    Parameters
+    ----------
+    sc : Scaled
+    spec : HinfSpec
+    rules : ndarray (R, 4)
+    rho : float
+
+    Returns
+    -------
+    ((Q, Y, t) or None, list of str, float)
+        Per-rule arrays (None at the first failure), the statuses and the wall time (s).
+    """
     import cvxpy as cp
 
     n = sc.A.shape[0]
@@ -229,6 +275,29 @@ def bisect_rho(sc: Scaled, spec: HinfSpec, rules: np.ndarray, vehicle: VehiclePa
 
     Then V(x(t)) <= gamma^2/4 * integral |w|^2 <= rho on every road of that energy (eq. 38), so the
     rattle and force bounds hold there. Each step is a feasibility problem at fixed gamma^2.
+
+    Parameters
+    ----------
+    sc : Scaled
+    spec : HinfSpec
+    rules : ndarray (R, 4)
+    vehicle : VehicleParams
+    r : Realization
+    iterations : list
+        Each step's record is appended (it goes into the design file).
+    rel_tol : float
+    force : bool
+        Impose the force bound (28).
+
+    Returns
+    -------
+    (float, dict, float)
+        rho, stage 1's solution there and the total solver time (s).
+
+    Raises
+    ------
+    DesignError
+        No gamma is feasible (with a diagnosis).
     """
     from suspension.design.diagnose import diagnose  # diagnose builds on stage1: imported here, not at the top
 
@@ -290,6 +359,32 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
     Common Q (default): stage 1 solves the joint problem for ``gamma`` and ``Q``; stage 2 gives
     each rule its gain. Per-rule Q: 16 independent problems. Raises :class:`DesignError` with a
     diagnosis when the LMIs are infeasible or the realization is not stabilizable.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams, optional
+        The car (default: the paper's Table 2 car); it travels with the design.
+    spec : HinfSpec, optional
+        Default: the paper preset.
+    realization : Realization, optional
+        Default: the 18-state design realization of ``vehicle`` (:meth:`FullCar.design`).
+
+    Returns
+    -------
+    Design
+        Frozen, with its certificate (:func:`~suspension.design.certify`) and ``vehicle``.
+
+    Raises
+    ------
+    DesignError
+        Infeasible LMIs (with a diagnosis) or a realization that is not stabilizable.
+
+    Examples
+    --------
+    >>> from suspension.design import preset_spec, synthesize
+    >>> d = synthesize(spec=preset_spec("paper"))  # doctest: +SKIP
+    >>> d.certified, round(d.gamma ** 2)  # doctest: +SKIP
+    (True, ...)
     """
     from suspension.design.diagnose import diagnose  # diagnose builds on stage1: imported here, not at the top
 

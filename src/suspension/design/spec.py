@@ -21,7 +21,22 @@ SOLVER_TOL = 1e-6  # Clarabel's gap and feasibility tolerances; the margin stays
 
 
 def short_repr(value: Any, limit: int = 60) -> str:
-    """``repr`` of a value a user wrote, cut to ``limit`` characters (a matrix would fill a screen)."""
+    """``repr`` of a value a user wrote, cut to ``limit`` characters (a matrix would fill a screen).
+
+    Parameters
+    ----------
+    value : object
+    limit : int
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> short_repr(list(range(100)), 20)
+    '[0, 1, 2, 3, 4, ...'
+    """
     text = repr(value)
     return text if len(text) <= limit else text[:limit - 4] + " ..."
 
@@ -38,6 +53,25 @@ def check_rules(rules: Any, key: str) -> None:
     ------
     ParameterError
         Naming ``key`` (and the entry), the value and what is allowed.
+
+    Parameters
+    ----------
+    rules : list of lists
+        The rule table as written by a user or a file.
+    key : str
+        The name the messages give it, e.g. ``preset.rules``.
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> check_rules([[1, 1, 1, 1]], "rules")
+    >>> check_rules([[1, 1]], "rules")
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: rules[0] = [1, 1]: must be a list of 4 premises (FR, FL, RR, RL), each 0 or 1
     """
     if not isinstance(rules, (list, tuple)) or not rules:
         raise ParameterError(f"{key} = {short_repr(rules)}: must be a non-empty list of rules, each a list"
@@ -92,6 +126,29 @@ class HinfSpec:
     ``rho = gamma^2/4 * road_energy`` (``road_energy`` = the bound on the integral of |w|^2, m^2/s),
     found by fixed-point iteration on gamma^2 so that eq. (38)-(41) really guarantee the
     deflection and force bounds on any road of that energy.
+
+    Parameters
+    ----------
+    name : str
+        The preset's name (it keys the cache).
+    epsilon, kappa : float
+        Saturation sector (0, 1) and the weight of Lemma 2.
+    rho : float or None
+        Ellipsoid level; None takes it from ``road_energy`` by bisection (eq. 38).
+    delta_m, sigma_n : float
+        Rattle-space bound (m) and force bound (N).
+    road_energy, road_filter_rad_s, common_lyapunov, margin, deflection_weight_per_s2
+        See the fields' comments (membership, rules, solver, fallback likewise); every value is checked on construction.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``design.<field>``, the value and what is allowed.
+
+    Examples
+    --------
+    >>> HinfSpec().delta_m, len(HinfSpec().rules)
+    (0.012, 16)
     """
 
     name: str = "paper"
@@ -159,7 +216,23 @@ class HinfSpec:
 
 
 def road_energy(road_name: str) -> float:
-    """Integral of |w|^2 over the four corners for a preset road, w = y0' + alpha y0."""
+    """Integral of |w|^2 over the four corners for a preset road, w = y0' + alpha y0.
+
+    Parameters
+    ----------
+    road_name : str
+        A preset road (:func:`suspension.model.road.preset`).
+
+    Returns
+    -------
+    float
+        In m^2/s.
+
+    Examples
+    --------
+    >>> road_energy("mild") > 0
+    True
+    """
     from suspension.model.road import preset
 
     r = preset(road_name)
@@ -176,6 +249,30 @@ def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: 
     ``sigma = F_max/eps`` with ``F_max`` the actuator force limit (N), so the sector of Lemma 1
     covers the saturation at ``F_max``; ``rho`` from the energy of the ``mild`` road (m^2/s), so the
     bounds are guaranteed on that road.
+
+    Parameters
+    ----------
+    name : {"paper", "physical"}
+    vehicle : VehicleParams, optional
+        Its rattle limit shapes ``physical`` (default: the paper's Table 2 car).
+    force_limit_n : float
+        The actuator force limit (N), for ``physical``.
+
+    Returns
+    -------
+    HinfSpec
+
+    Raises
+    ------
+    ParameterError
+        An unknown ``preset`` name.
+
+    Examples
+    --------
+    >>> preset_spec("paper").name
+    'paper'
+    >>> preset_spec("physical").rho is None
+    True
     """
     vehicle = vehicle or VehicleParams()
     if name == "paper":
