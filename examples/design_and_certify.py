@@ -12,7 +12,7 @@ import argparse
 from pathlib import Path
 
 from suspension.controllers.statefbk import single_rule_spec
-from suspension.design.synthesis import load_design, preset_spec, save_design, synthesize
+from suspension.design import load_design, preset_spec, save_design, synthesize
 from suspension.model.params import Config
 from suspension.registry import controller_from_design
 
@@ -36,10 +36,10 @@ def main() -> None:
 
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "design.json"
-    save_design(design, cfg.vehicle, path)
-    loaded = load_design(path, cfg.vehicle)  # checked against the car and re-certified on load
+    save_design(design, path)
+    loaded = load_design(path, cfg.vehicle)  # the same type, checked against the car and re-certified
     controller = controller_from_design(cfg, loaded)
-    print(f"wrote {path}; loaded as controller {controller.name!r} ({loaded['gains'].shape[0]} rule(s))")
+    print(f"wrote {path}; loaded as controller {controller.name!r} ({loaded.n_rules} rule(s))")
 
 
 if __name__ == "__main__":

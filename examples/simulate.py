@@ -11,9 +11,10 @@ import argparse
 from pathlib import Path
 
 from suspension.analysis.plots import plot_panels
+from suspension.design import DesignCache
 from suspension.model.params import Config
 from suspension.model.road import parse_road
-from suspension.registry import make_controller, make_inner
+from suspension.registry import DESIGN_RULES, design_for, make_controller, make_inner
 from suspension.simulation.engine import simulate
 from suspension.simulation.metrics import metrics
 
@@ -28,9 +29,12 @@ def main() -> None:
     cfg = Config()  # the paper's Table 2/3 car, actuator and ARC gains
     road = parse_road(args.road)
     inner = make_inner("arc", cfg)  # electrohydraulic actuator under ARC force tracking
+    cache = DesignCache(args.out / "design-cache")  # an H-inf design is solved once and kept here
     runs = {}
     for name in ("passive", args.controller):
-        runs[name] = simulate(cfg.vehicle, road, make_controller(name, cfg), inner, duration_s=2.0, dt_s=1e-3)
+        design = design_for(name, cfg, cache=cache) if name in DESIGN_RULES else None  # LMIs, certified
+        runs[name] = simulate(cfg.vehicle, road, make_controller(name, cfg, design=design), inner,
+                              duration_s=2.0, dt_s=1e-3)
 
     for name, res in runs.items():
         m = metrics(res)

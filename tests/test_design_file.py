@@ -10,16 +10,17 @@ import hashlib
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from suspension.cli import main
-from suspension.design.synthesis import cached_design, load_design, preset_spec, save_design, spec_hash
+from suspension.design import DesignCache, load_design, preset_spec, save_design, spec_hash
 from suspension.exceptions import DesignFileError, NotCertifiedError, ParameterError
 from suspension.model.params import Config, VehicleParams
-from suspension.registry import make_controller
+from suspension.registry import design_for, make_controller
 
 DESIGN_FORMAT = "suspension-design/1"
 
@@ -27,9 +28,7 @@ DESIGN_FORMAT = "suspension-design/1"
 @pytest.fixture(scope="session")
 def good_file(tmp_path_factory) -> Path:
     cache = tmp_path_factory.getbasetemp() / "design-cache"
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SUSPENSION_CACHE", str(cache))
-        cached_design(VehicleParams(), preset_spec("paper"))
+    DesignCache(cache).get_or_solve(VehicleParams(), preset_spec("paper"))
     return cache / f"design-paper-{spec_hash(VehicleParams(), preset_spec('paper'))}.json"
 
 
@@ -78,15 +77,15 @@ def _refused(argv: list[str], out: Path, capsys, needle: str) -> str:
 # ------------------------------------------------------------------------- a good file
 def test_round_trip_recertifies_and_hashes(good_file):
     data = load_design(good_file, VehicleParams())
-    assert data["gains"].shape == (16, 4, 18) and data["rules"].shape == (16, 4)
-    assert data["certificate"]["certified"]
-    assert data["certificate"]["checks"]["lmis_negative_definite"]["count"] == 192
-    assert data["sha256"] == hashlib.sha256(good_file.read_bytes()).hexdigest()
-    assert data["design"].spec == preset_spec("paper")
+    assert data.gains.shape == (16, 4, 18) and data.rules.shape == (16, 4)
+    assert data.certificate["certified"]
+    assert data.certificate["checks"]["lmis_negative_definite"]["count"] == 192
+    assert data.source_sha256 == hashlib.sha256(good_file.read_bytes()).hexdigest()
+    assert data.spec == preset_spec("paper")
 
 
 def test_simulate_with_a_good_file_records_its_hash(good_file, tmp_path, capsys):
-    ctrl = make_controller("fuzzy-hinf", Config(), design_path=good_file)
+    ctrl = make_controller("fuzzy-hinf", Config(), design=design_for("fuzzy-hinf", Config(), design_path=good_file))
     assert ctrl.design_sha256 == hashlib.sha256(good_file.read_bytes()).hexdigest()
     assert main(_simulate(good_file, tmp_path / "o")) == 0
     assert (tmp_path / "o" / "metrics.json").exists()
@@ -94,7 +93,8 @@ def test_simulate_with_a_good_file_records_its_hash(good_file, tmp_path, capsys)
 
 def test_cached_design_controller_records_the_cache_files_hash(good_file, monkeypatch):
     monkeypatch.setenv("SUSPENSION_CACHE", str(good_file.parent))
-    ctrl = make_controller("fuzzy-hinf", Config())
+    design = design_for("fuzzy-hinf", Config(), cache=DesignCache.from_environment())
+    ctrl = make_controller("fuzzy-hinf", Config(), design=design)
     assert ctrl.design_sha256 == hashlib.sha256(good_file.read_bytes()).hexdigest()
 
 
@@ -134,17 +134,17 @@ def test_a_cached_design_is_recertified_and_a_bad_one_never_used(good_file, tmp_
     def fake_synthesize(*args, **kwargs):
         raise Resolved
 
-    monkeypatch.setattr("suspension.design.synthesis.synthesize", fake_synthesize)
+    monkeypatch.setattr("suspension.design.solve.synthesize", fake_synthesize)
     with pytest.raises(Resolved):  # the tampered entry is refused, so it is solved again
-        cached_design(VehicleParams(), preset_spec("paper"))
+        DesignCache.from_environment().get_or_solve(VehicleParams(), preset_spec("paper"))
 
 
 def test_save_design_writes_strict_json(good_file, tmp_path):
-    design = load_design(good_file)["design"]
-    design.certificate = {"certified": False, "failed": ["hinf_within_bound"],
-                          "checks": {"hinf_within_bound": {"figure": float("inf"), "passed": False}}}
+    design = replace(load_design(good_file),
+                     certificate={"certified": False, "failed": ["hinf_within_bound"],
+                                  "checks": {"hinf_within_bound": {"figure": float("inf"), "passed": False}}})
     p = tmp_path / "d.json"
-    save_design(design, VehicleParams(), p)
+    save_design(design, p)
 
     def refuse(name):
         raise AssertionError(f"{name} in a design file")
@@ -310,7 +310,7 @@ def test_rule_count_must_match_the_controller(good_file, raw, tmp_path, capsys):
     _refused(argv, tmp_path / "o", capsys, "holds a 16-rule design; --controller hinf needs 1 rule;"
              " it is a design for --controller fuzzy-hinf")
     single = _write(tmp_path, _single_rule(raw), "single.json")
-    assert load_design(single)["certificate"]["certified"]  # a valid 1-rule design ...
+    assert load_design(single).certificate["certified"]  # a valid 1-rule design ...
     _refused(_simulate(single, tmp_path / "o"), tmp_path / "o", capsys,  # ... but not a fuzzy one
              "holds a 1-rule design; --controller fuzzy-hinf needs 16 rules")
     argv[4] = str(single)
@@ -336,10 +336,58 @@ def test_reproduce_checks_its_design_against_the_vehicle(good_file, tmp_path, ca
 
 
 def test_check_rules_accepts_table1_and_one_rule():
-    from suspension.design.synthesis import check_rules
+    from suspension.design import check_rules
     from suspension.model.fuzzy import RULES
 
     check_rules(RULES.astype(int).tolist()[::-1], "rules")
     check_rules([[0, 1, 0, 1]], "rules")
     with pytest.raises(ParameterError, match="rules: 15 rules"):
         check_rules(RULES.astype(int).tolist()[:15], "rules")
+
+
+# ------------------------------------------------------------------------- design time apart from run time
+def test_a_design_is_a_frozen_record_with_its_certificate_and_vehicle(good_file):
+    import dataclasses
+
+    from suspension.design import Design
+
+    d = load_design(good_file, VehicleParams())
+    assert isinstance(d, Design) and d.certified and d.vehicle == VehicleParams()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        d.gains = None
+
+
+def test_save_and_load_give_the_same_type_and_the_same_file(good_file, tmp_path):
+    d = load_design(good_file)
+    p = tmp_path / "again.json"
+    save_design(d, p)  # the vehicle travels with the design
+    again = load_design(p)
+    assert type(again) is type(d) and again.source_path == str(p)
+    assert p.read_bytes() == good_file.read_bytes()
+
+
+def test_the_cache_is_explicit_and_controllers_never_solve(good_file, tmp_path, monkeypatch):
+    monkeypatch.setenv("HOME", str(tmp_path))  # nothing may appear under ~/.cache
+    monkeypatch.delenv("SUSPENSION_CACHE", raising=False)
+    monkeypatch.setattr("suspension.design.solve.synthesize", lambda *a, **k: pytest.fail("solved"))
+    with pytest.raises(ParameterError, match="design = None: controller 'fuzzy-hinf' needs a certified Design"):
+        make_controller("fuzzy-hinf", Config())
+    with pytest.raises(ParameterError, match="cache = None"):
+        design_for("fuzzy-hinf", Config())
+    assert list(tmp_path.iterdir()) == []
+    cache = DesignCache(good_file.parent)
+    assert cache.path_for(VehicleParams(), preset_spec("paper")) == good_file
+    assert cache.get_or_solve(VehicleParams(), preset_spec("paper")).source_sha256 is not None
+
+
+def test_make_controller_refuses_an_uncertified_a_wrong_rule_count_or_another_vehicles_design(good_file):
+    d = load_design(good_file)
+    with pytest.raises(NotCertifiedError, match="not certified"):
+        make_controller("fuzzy-hinf", Config(), design=replace(d, certificate={"certified": False, "failed": ["x"]}))
+    with pytest.raises(ParameterError, match="holds a 16-rule design; controller 'hinf' needs 1 rule"):
+        make_controller("hinf", Config(), design=d)
+    with pytest.raises(DesignFileError, match="vehicle.sprung_mass_kg"):
+        make_controller("fuzzy-hinf", Config(vehicle=VehicleParams(sprung_mass_kg=1500)), design=d)
+    with pytest.raises(ParameterError, match="controller 'lqr' takes no LMI design"):
+        make_controller("lqr", Config(), design=d)
+    assert make_controller("fuzzy-hinf", Config(), design=d).design_sha256 == d.source_sha256

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import os
 import re
@@ -177,11 +178,12 @@ def build_controllers(study: Study, names: set[str] | None = None) -> dict[str, 
     >>> build_controllers(s)
     {'passive': None}
     """
-    from suspension.registry import make_controller
+    from suspension.design import DesignCache
 
     base = _base_config(study)
     wanted = sorted(names if names is not None else {s["controller"] for s in study.scenarios})
-    return {n: None if n == "passive" else make_controller(n, base) for n in wanted}
+    cache = DesignCache.from_environment()  # the parent (an application) solves and caches a design once
+    return {n: None if n == "passive" else _controller(n, base, cache) for n in wanted}
 
 
 def _base_fixed(study: Study) -> dict[str, Any]:
@@ -450,9 +452,17 @@ def _designs(controllers: dict[str, Any]) -> dict[str, str | None]:
     return {n: getattr(c, "design_sha256", None) for n, c in controllers.items() if n != "passive"}
 
 
+def _controller(name: str, base: Config, cache: Any):
+    """Controller ``name`` through the registry; a design controller's design from ``cache``."""
+    from suspension.registry import DESIGN_RULES, design_for, make_controller
+
+    design = design_for(name, base, cache=cache) if name in DESIGN_RULES else None
+    return make_controller(name, base, design=design)
+
+
 def run_study(study: Study, out: str | Path, *, executor: str = "process", workers: int | None = None,
               dask: str | None = None, progress: bool = True,
-              log: Callable[[str], None] = lambda m: sys.stderr.write(m + "\n"),
+              log: Callable[[str], None] | None = None,
               argv: Sequence[str] | None = None, dask_timeout_s: float = DASK_TIMEOUT_S,
               batched: bool = True) -> Path:
     """Run every chunk not yet done (or not valid), then write the table and plots.
@@ -464,7 +474,7 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
     executor : ``"process"`` (a local pool of ``workers``) or ``"serial"``.
     dask : ``'local'`` or a scheduler address ``scheme://host:port``; overrides ``executor``.
     progress : show progress (a bar on a terminal, a line at most every 10 s otherwise).
-    log : where messages go (default: stderr).
+    log : where messages go (default: this module's logger, at WARNING).
     argv : the command line, recorded in the provenance.
     dask_timeout_s : how long to try reaching the scheduler before refusing.
     batched : ``False`` runs each scenario alone (the reference path: the table must not change).
@@ -485,6 +495,8 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
         Ctrl-C; the finished chunks are kept and a rerun resumes.
     """
     out = check_out_dir(out)
+    if log is None:  # the library never prints: messages go to logging unless the caller takes them
+        log = logging.getLogger(__name__).warning
     if dask is not None:
         check_dask_address(dask)
     src = study.source
