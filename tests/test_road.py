@@ -4,6 +4,7 @@ import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -284,7 +285,7 @@ BAD_SPECS = [
     ("iso8608:C,length_m=-5", "road.length_m = -5.0"),
     ("iso8608:C,dx_m=0.1", "road.n_max = 10.0: must be <= 1/(2 dx_m) = 5"),
     ("iso8608:Q", "road.road_class = 'Q'"),
-    ("mild:", "not a preset"),
+    ("mild:", "a preset takes one key"),
 ]
 
 
@@ -385,3 +386,37 @@ def test_cli_iso_road_is_sized_to_the_run(tmp_path):
     assert main(["simulate", "--road", "iso8608:C", "--speed", "20", "--duration", "0.5", "--out", str(out)]) == 0
     d = json.loads((out / "metrics.json").read_text())["road"]
     assert d["length_m"] == pytest.approx(20 * 0.5 + ISO_MARGIN_M) and d["road_class"] == "C"
+
+
+def test_csv_feature_shorter_than_the_road_step_is_refused(tmp_path):
+    # A 0.3 m cliff over 1 mm: no step of 1 cm sees it; independent reference: the deviation of a
+    # step from its one-step average is half the step, 0.135 m here at the profile point.
+    cliff = tmp_path / "cliff.csv"
+    cliff.write_text("x_m,left_m,right_m\n-5,0,0\n10,0,0\n10.001,0.3,0.3\n80,0.3,0.3\n")
+    with pytest.raises(ParameterError, match=r"changes by 0\.135 m .* one road step .* near x = 10 m"):
+        parse_road(str(cliff)).check_run(3.0, 1e-3, 2.6)
+    r = subprocess.run([sys.executable, "-m", "suspension.cli", "simulate", "--road", str(cliff), "--out",
+                        str(tmp_path / "o")], capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "road step" in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_csv_sampled_finely_or_smooth_passes_the_step_check():
+    # A 5 cm long, 5 cm high 1 - cos bump sampled every millimetre (the shortest bump a BumpRoad
+    # accepts at 10 m/s and 1 ms) and the shipped example road are resolved.
+    x = np.arange(-5.0, 40.0, 0.001)
+    s = (x - 10.0) / 0.05
+    h = np.where((s >= 0) & (s <= 1), 0.025 * (1 - np.cos(2 * np.pi * s)), 0.0)
+    ProfileRoad(x, h, h).check_run(3.0, 1e-3, 2.6)
+    parse_road(str(Path(__file__).resolve().parents[1] / "examples" / "road.csv")).check_run(7.0, 1e-3, 2.6)
+
+
+def test_preset_takes_its_speed_in_the_spec():
+    assert parse_road("mild:speed_mps=20").speed_mps == 20.0
+    assert parse_road("malevolent:speed_mps=5").height_m == 0.12
+    for bad, needle in (("mild:speed=3", "one key"), ("mild:speed_mps=abc", "must be a number"),
+                        ("mild:speed_mps=-1", "road.speed_mps")):
+        with pytest.raises(ParameterError, match=needle):
+            parse_road(bad)
+    with pytest.raises(ParameterError, match="give it once"):
+        parse_road("mild:speed_mps=20", speed_mps=10.0)

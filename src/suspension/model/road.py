@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import hashlib
 import io
 import math
@@ -35,7 +36,8 @@ from suspension.exceptions import ParameterError
 from suspension.validation import check_number
 
 __all__ = ["Road", "BumpRoad", "SineRoad", "StepRoad", "ISO8608Road", "ProfileRoad", "preset",
-           "parse_road", "PRESETS", "ISO_CLASSES", "SPEC_KEYS", "MIN_STEPS", "ISO_MARGIN_M"]
+           "parse_road", "PRESETS", "ISO_CLASSES", "SPEC_KEYS", "MIN_STEPS", "ISO_MARGIN_M",
+           "CSV_STEP_TOLERANCE_M"]
 
 SIDES = ("both", "left", "right")
 N0 = 0.1  # ISO 8608 reference spatial frequency, cycle/m
@@ -49,6 +51,11 @@ PRESETS = {
 # A bump, step edge, pothole or sine wavelength must span at least this many RK4 steps of the
 # road (speed * dt): 5 steps are 10 road samples, as RK4 also samples at every half step.
 MIN_STEPS = 5
+# A profile road may differ from its own average over one road step (speed x dt) by at most this
+# much: anything larger is a feature shorter than the step, which the run would skip or alias. 2 mm
+# passes a 5 cm long, 5 cm high 1 - cos bump at 10 m/s and 1 ms (1.6 mm) and measured roads sampled
+# every millimetre, and refuses a cliff (0.15 m for a 0.3 m rise over 1 mm).
+CSV_STEP_TOLERANCE_M = 0.002
 # An ISO road sized to a run (parse_road with duration_s) is this much longer than the front
 # axle travels, so the engines' look-ahead sample past the end is still on the road.
 ISO_MARGIN_M = 10.0
@@ -342,6 +349,16 @@ class StepRoad(Road):
             _resolved("road step: length_m", self.length_m, self.speed_mps, dt_s, MIN_STEPS)
 
 
+def _profile_integral(x: np.ndarray, h: np.ndarray, slope: np.ndarray, cum: np.ndarray,
+                      q: np.ndarray) -> np.ndarray:
+    """The integral of the piecewise-linear profile (x, h) from x[0] to each q (held flat outside)."""
+    below, above = q < x[0], q > x[-1]
+    k = np.clip(np.searchsorted(x, q, side="right") - 1, 0, x.size - 2)
+    d = np.clip(q, x[0], x[-1]) - x[k]
+    inside = cum[k] + h[k] * d + 0.5 * slope[k] * d * d
+    return np.where(below, (q - x[0]) * h[0], np.where(above, cum[-1] + (q - x[-1]) * h[-1], inside))
+
+
 @dataclass
 class ProfileRoad(Road):
     """Tracks given at points ``x_m`` (strictly increasing), linear between them.
@@ -422,6 +439,16 @@ class ProfileRoad(Road):
             raise ParameterError(
                 f"{self._name()} ends at x = {x1:g} m, but this run needs x up to {need:g} m (speed {v:g} m/s"
                 f" x duration {duration_s:g} s); {longest}; a road is never extended past its last point")
+        dev, at = self._step_deviation(v * dt_s, -wheelbase_m, need)
+        if dev > CSV_STEP_TOLERANCE_M:
+            dt_ok = dt_s
+            while dt_ok > dt_s * 1e-6 and self._step_deviation(v * dt_ok, -wheelbase_m, need)[0] > CSV_STEP_TOLERANCE_M:
+                dt_ok /= 2
+            raise ParameterError(
+                f"{self._name()} changes by {dev:.3g} m from its own average over one road step (speed x dt ="
+                f" {v:g} m/s x {dt_s:g} s = {v * dt_s:g} m) near x = {at:g} m: a feature shorter than the"
+                f" step, which the run cannot resolve (at most {CSV_STEP_TOLERANCE_M:g} m is allowed); smooth"
+                f" the profile there, or use dt <= {_down(dt_ok)} s")
         l0, r0 = float(self.left_m[0]), float(self.right_m[0])
         if x0 > -wheelbase_m + _TOL * max(1.0, wheelbase_m) and (l0 != 0.0 or r0 != 0.0):
             raise ParameterError(
@@ -429,6 +456,28 @@ class ProfileRoad(Road):
                 f" wheels start at x = {-wheelbase_m:g} m (the wheelbase behind the front axle); start the"
                 f" profile at x <= {-wheelbase_m:g} m, or at height 0 on both tracks (the road before the"
                 f" first point is then level at 0)")
+
+    def _step_deviation(self, step_m: float, x_lo: float, x_hi: float) -> tuple[float, float]:
+        """Largest |h - mean of h over one road step| at the profile's points in [x_lo, x_hi], both
+        tracks, and where: the part of the road a step of ``step_m`` cannot see. Exact for the
+        piecewise-linear profile (its integral is piecewise quadratic)."""
+        x = self.x_m
+        sel = (x >= x_lo - step_m) & (x <= x_hi + step_m)
+        if not np.any(sel):
+            return 0.0, float(x[0])
+        pts = x[sel]
+        worst, where = 0.0, float(pts[0])
+        for h in (self.left_m, self.right_m):
+            seg = np.diff(x)
+            slope = np.diff(h) / seg
+            cum = np.concatenate([[0.0], np.cumsum(0.5 * (h[1:] + h[:-1]) * seg)])
+            integral = functools.partial(_profile_integral, x, h, slope, cum)
+            mean = (integral(pts + 0.5 * step_m) - integral(pts - 0.5 * step_m)) / step_m
+            dev = np.abs(h[sel] - mean)
+            i = int(np.argmax(dev))
+            if dev[i] > worst:
+                worst, where = float(dev[i]), float(pts[i])
+        return worst, where
 
     @classmethod
     def from_csv(cls, path: str | Path, speed_mps: float = 10.0) -> ProfileRoad:
@@ -763,6 +812,18 @@ def parse_road(spec: str, speed_mps: float | None = None, seed: int = 0,
     if spec in PRESETS:
         return preset(spec, speed_mps)
     kind, colon, rest = spec.partition(":")
+    if kind in PRESETS and colon:  # mild:speed_mps=20
+        key, eq, val = rest.partition("=")
+        if key.strip() != "speed_mps" or not eq or "," in val:
+            raise ParameterError(f"road = {spec!r}: a preset takes one key, {kind}:speed_mps=<m/s>")
+        if speed_mps is not None:
+            raise ParameterError(f"road = {spec!r}: speed_mps is given in the spec and as the speed"
+                                 f" argument ({speed_mps:g}); give it once")
+        try:
+            value = float(val)
+        except ValueError:
+            raise ParameterError(f"road = {spec!r}: speed_mps = {val.strip()!r}: must be a number (m/s)") from None
+        return preset(kind, check_number("road.speed_mps", value, lo=0.0, whole=True))
     if kind in _CLASSES:
         items = rest.split(",") if rest.strip() else []
         if kind == "iso8608":
