@@ -15,10 +15,10 @@ from suspension.model.params import VehicleParams
 from suspension.model.road import BumpRoad, preset
 from suspension.model.stability import max_stable_dt
 from suspension.simulation.engine import simulate, validate_batch
-from suspension.simulation.fastpath import available, simulate_fast
+from suspension.simulation.fastpath import simulate_fast
 from suspension.simulation.metrics import metrics
 
-needs_numba = pytest.mark.skipif(not available(), reason="numba is an optional dependency")
+needs_numba = pytest.mark.numba  # numba is a core dependency: a label only
 STIFF = {"tyre_front_npm": 1.9e9, "tyre_rear_npm": 1.9e9}
 
 
@@ -75,8 +75,7 @@ def test_a_bad_batch_is_one_clear_error_in_both_engines(vehicles, roads, kw, nee
     kw = {"duration_s": 3.0, "dt_s": 1e-3, **kw}
     errors = []
     engines = [("numpy", lambda: simulate(vehicles, roads, _zero_pdc(), HydraulicInnerLoop(), **kw))]
-    if available():
-        engines.append(("numba", lambda: simulate_fast(vehicles, roads, _zero_pdc(), HydraulicInnerLoop(), **kw)))
+    engines.append(("numba", lambda: simulate_fast(vehicles, roads, _zero_pdc(), HydraulicInnerLoop(), **kw)))
     for _, run in engines:
         with pytest.raises(ParameterError) as exc:  # never MemoryError, ValueError: zip() or a run
             run()
@@ -292,7 +291,7 @@ def test_sweep_keeps_going_past_a_diverged_scenario(tmp_path, monkeypatch, capsy
     for k in range(1):
         for r in json.loads((tmp_path / "o" / "chunks" / f"chunk-{k:05d}.json").read_text()):
             rows[(r["in.inner"], r["in.road.height_m"])] = r
-    assert {r["engine"] for r in rows.values()} == ({"numpy", "numba"} if available() else {"numpy"})
+    assert {r["engine"] for r in rows.values()} == {"numpy", "numba"}
     for (_, h), r in rows.items():
         metric_cells = [v for key, v in r.items() if key.startswith(("rms_", "peak_", "wk_", "bumpstop"))]
         if h == 0.05:

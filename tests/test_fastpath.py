@@ -7,9 +7,7 @@ from suspension import Config, VehicleParams, preset
 from suspension.model.road import ISO8608Road
 from suspension.registry import make_controller, make_inner
 from suspension.simulation.engine import simulate
-from suspension.simulation.fastpath import RECORDED, available, simulate_fast
-
-pytestmark = pytest.mark.skipif(not available(), reason="numba is an optional dependency (pip install numba)")
+from suspension.simulation.fastpath import RECORDED, simulate_fast
 
 
 @pytest.fixture(autouse=True)

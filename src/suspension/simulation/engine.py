@@ -31,10 +31,11 @@ from suspension.model.batch import CarBatch
 from suspension.model.params import CORNERS, VehicleParams
 from suspension.model.road import Road
 from suspension.model.stability import check_step
+from suspension.simulation import kernels as K
 from suspension.simulation.results import SIGNAL_UNITS, Failure, Results
 
 __all__ = [
-           "simulate", "Batch", "validate_batch", "divergence_bounds", "MAX_STEPS",
+           "simulate", "Batch", "validate_batch", "divergence_bounds", "kernel_failures", "MAX_STEPS",
            "MEMORY_FRACTION"]
 
 MAX_STEPS = 10 ** 8  # steps per scenario: 28 h simulated at 1 ms, hours of wall time per scenario
@@ -66,46 +67,100 @@ def divergence_bounds() -> dict[str, float]:
     """The bounds beyond which a state counts as exploded (besides any non-finite value).
 
     ``deflection_m`` and ``tyre_deflection_m`` (relative motions, so a road climbing a hill is no
-    divergence), ``angle_rad`` (pitch, roll) and ``rate`` (any velocity, m/s or rad/s). Each is far
-    beyond what the car can do (a stroke of ~0.1 m, angles of ~0.1 rad), so only a run that has
-    left physics trips it; RK4 past its stability limit grows ~2.5x a step and gets there in a
-    few dozen steps.
+    divergence), ``angle_rad`` (pitch, roll: the corner map is a small-angle one, at 1.5 rad the
+    car is on its side) and ``force_factor`` (the filtered force command of a hydraulic inner loop,
+    in multiples of its force cap). These are the compiled kernels' bounds
+    (:data:`suspension.simulation.kernels.MAX_STROKE_M` ...), so both engines stop a scenario at
+    the same step. Each is far beyond what the car can do, so only a run that has left physics
+    trips it; RK4 past its stability limit grows ~2.5x a step and gets there in a few dozen steps.
+
+    Returns
+    -------
+    dict of str to float
+
+    Examples
+    --------
+    >>> divergence_bounds()["angle_rad"]
+    1.5
     """
-    return {"deflection_m": 10.0, "tyre_deflection_m": 10.0, "angle_rad": 10.0, "rate": 1e5}
+    return {"deflection_m": K.MAX_STROKE_M, "tyre_deflection_m": K.MAX_STROKE_M, "angle_rad": K.MAX_ANGLE_RAD,
+            "force_factor": K.MAX_FORCE_FACTOR}
 
 
-def _state_ok(x: np.ndarray, s: np.ndarray, T: np.ndarray, y0: np.ndarray) -> np.ndarray:
-    """(N,) True where plant state ``x`` (N,14) and inner state ``s`` are finite and in bounds."""
+def _state_ok(x: np.ndarray, s: np.ndarray, T: np.ndarray, y0: np.ndarray, cap: float | None) -> np.ndarray:
+    """(N,) True where plant state ``x`` (N,14) and inner state ``s`` are finite and in bounds
+    (``cap``: the force cap of a hydraulic inner loop, ``None`` for an ideal one)."""
     b = divergence_bounds()
     d = np.einsum("nij,nj->ni", T, x[:, 0:3]) - x[:, 3:7]
     # ``<=`` is False for NaN, so each test also catches non-finite values
     ok = (np.abs(d) <= b["deflection_m"]).all(axis=1)
     ok &= (np.abs(x[:, 3:7] - y0) <= b["tyre_deflection_m"]).all(axis=1)
     ok &= (np.abs(x[:, 1:3]) <= b["angle_rad"]).all(axis=1)
-    ok &= (np.abs(x[:, 7:14]) <= b["rate"]).all(axis=1)
+    ok &= np.isfinite(x).all(axis=1)
+    if cap is not None:
+        ok &= (np.abs(s[:, 4:8]) <= b["force_factor"] * cap).all(axis=1)
     return ok & np.isfinite(s).all(axis=1)
 
 
 _RATES = ("heave rate", "pitch rate", "roll rate", *(f"wheel rate {c}" for c in CORNERS))
 
 
-def _reason(x: np.ndarray, s: np.ndarray, T: np.ndarray, y0: np.ndarray) -> str:
-    """Why one scenario's state (x (14,), s, T (4,3), y0 (4,)) failed :func:`_state_ok`."""
+def _reason(x: np.ndarray, s: np.ndarray, T: np.ndarray, y0: np.ndarray, cap: float | None = None) -> str:
+    """Why one scenario's state (x (14,), s, T (4,3), y0 (4,)) failed :func:`_state_ok`, in the
+    order the kernels' ``state_code`` tests it."""
     b = divergence_bounds()
-    checks = [(f"deflection {c}", T[i] @ x[0:3] - x[3 + i], b["deflection_m"], "m") for i, c in enumerate(CORNERS)]
-    checks += [(f"tyre deflection {c}", x[3 + i] - y0[i], b["tyre_deflection_m"], "m") for i, c in enumerate(CORNERS)]
-    checks += [("pitch", x[1], b["angle_rad"], "rad"), ("roll", x[2], b["angle_rad"], "rad")]
-    checks += [(name, x[7 + k], b["rate"], "m/s" if "wheel" in name or "heave" in name else "rad/s")
-               for k, name in enumerate(_RATES)]
-    bad = [name for name, v, _, _ in checks if not np.isfinite(v)] + [
+    checks = [(f"deflection {c}", T[i] @ x[0:3] - x[3 + i]) for i, c in enumerate(CORNERS)]
+    checks += [(f"tyre deflection {c}", x[3 + i] - y0[i]) for i, c in enumerate(CORNERS)]
+    checks += [("pitch", x[1]), ("roll", x[2])]
+    checks += [(name, x[7 + k]) for k, name in enumerate(_RATES)]
+    bad = [name for name, v in checks if not np.isfinite(v)] + [
         f"inner-loop state {k}" for k in np.flatnonzero(~np.isfinite(s))]
     if bad or not np.isfinite(x[0]):
         bad = bad or ["heave"]
         return f"non-finite state ({bad[0]}" + (f" and {len(bad) - 1} more)" if len(bad) > 1 else ")")
-    for name, v, lim, unit in checks:
+    bounds = [("pitch", x[1], b["angle_rad"], "rad"), ("roll", x[2], b["angle_rad"], "rad")]
+    for i, c in enumerate(CORNERS):
+        bounds += [(f"deflection {c}", T[i] @ x[0:3] - x[3 + i], b["deflection_m"], "m"),
+                   (f"tyre deflection {c}", x[3 + i] - y0[i], b["tyre_deflection_m"], "m")]
+        if cap is not None:
+            bounds.append((f"filtered force command {c}", s[4 + i], b["force_factor"] * cap, "N"))
+    for name, v, lim, unit in bounds:
         if abs(v) > lim:
             return f"|{name}| = {abs(v):.3g} {unit}, beyond the divergence bound {lim:g} {unit}"
     return "state beyond the divergence bounds"  # pragma: no cover - _state_ok and this agree
+
+
+def kernel_failures(fail_step: np.ndarray, bad: np.ndarray, dt_s: float, car: CarBatch,
+                    caps: Sequence[float | None]) -> list[Failure | None]:
+    """The :class:`Failure` of each scenario from the kernels' ``fail_step`` and ``bad`` buffer.
+
+    A failure is dated at the first sample whose state is not finite or out of bounds, as the
+    numpy engine dates it: a non-finite input (desired force or road) at sample ``k`` stops the
+    kernel there, and the state it leads to, at ``k + 1``, is what the message describes.
+
+    Parameters
+    ----------
+    fail_step : (N,) int, -1 for a healthy scenario.
+    bad : (N, kernels.N_BAD) the kernels' record of what a failing scenario reached.
+    dt_s : the step (s).
+    car : the batch's vehicles (corner maps).
+    caps : per scenario, the force cap of a hydraulic inner loop, or ``None`` for an ideal one.
+
+    Returns
+    -------
+    list of Failure or None
+    """
+    out: list[Failure | None] = []
+    n_x, n_s = K.N_PLANT, K.N_INNER
+    for b, k in enumerate(np.asarray(fail_step).tolist()):
+        if k < 0:
+            out.append(None)
+            continue
+        row = bad[b]
+        when = k + 1 if row[-1] == 1.0 else k
+        out.append(Failure(float(when * dt_s), _reason(row[:n_x], row[n_x:n_x + n_s], car.T[b],
+                                                       row[n_x + n_s:n_x + n_s + 4], caps[b])))
+    return out
 
 
 @dataclass(frozen=True)
@@ -162,7 +217,8 @@ def validate_batch(vehicle: VehicleParams | Sequence[VehicleParams], road: Road 
     Parameters
     ----------
     vehicle, road : one for all scenarios, or one per scenario.
-    inner : the inner loop (its RK4 modes count in the stability check), or ``None``.
+    inner : the inner loop (its RK4 modes count in the stability check), a list of them (one per
+        scenario), or ``None``.
     duration_s, dt_s : simulated time and RK4 step (s).
     labels : one per scenario; default ``scenario0`` ...
     block_steps : the engine's steps per block.
@@ -226,7 +282,10 @@ def validate_batch(vehicle: VehicleParams | Sequence[VehicleParams], road: Road 
             raise ParameterError(f"scenario {i} ({labels[i]}): {exc}") from None
     car = CarBatch(vehicles)
     if check_stability:
-        check_step(dt_s, car, inner)
+        # one inner loop for all, or one per scenario (the fused path): each distinct one is checked
+        inners = list(inner) if isinstance(inner, (list, tuple)) else [inner]
+        for one in {id(il): il for il in inners}.values():
+            check_step(dt_s, car, one)
     return Batch(car, roads, labels, n, n_steps)
 
 
@@ -301,6 +360,7 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     sampler = _RoadSampler(batch.roads, car)
     ideal = inner.n_states == 0
     limit = getattr(inner, "force_limit_n", np.inf)
+    cap = None if ideal else float(limit)
 
     x = np.zeros((n, 14))
     s = inner.initial_state(n)
@@ -347,10 +407,10 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
             k4x, k4s, _, _ = rhs(x + h * k3x, s + h * k3s, u_des, y01)
             x_new = x + (h / 6.0) * (k1x + 2 * k2x + 2 * k3x + k4x)
             s_new = s + (h / 6.0) * (k1s + 2 * k2s + 2 * k3s + k4s)
-            ok = _state_ok(x_new, s_new, car.T, y01)  # before the projection, which clips
+            ok = _state_ok(x_new, s_new, car.T, y01, cap)  # before the projection, which clips
             if not ok.all():  # cold path: stop the new failures, keep the stopped ones frozen
                 for i in np.flatnonzero(alive & ~ok):
-                    failures[i] = Failure(float(time[k + 1]), _reason(x_new[i], s_new[i], car.T[i], y01[i]))
+                    failures[i] = Failure(float(time[k + 1]), _reason(x_new[i], s_new[i], car.T[i], y01[i], cap))
                     fail_sample[i] = k + 1
                 alive &= ok
             if project is not None:

@@ -53,7 +53,8 @@ __all__ = [
     # codes and layouts
     "LAW_ARC", "LAW_BACKSTEPPING", "LAW_IDEAL", "LAWS", "SHAPE_LINEAR", "SHAPE_COSINE",
     "N_PLANT", "N_INNER", "N_OUT", "OUT_ROWS", "CORNER_SIGNALS", "BODY_SIGNALS", "signal_names",
-    "FAIL_OK", "FAIL_NONFINITE", "FAIL_BOUND", "MAX_STROKE_M", "MAX_ANGLE_RAD", "MAX_FORCE_FACTOR",
+    "FAIL_OK", "FAIL_NONFINITE", "FAIL_BOUND", "BAD_FIELDS", "N_BAD", "new_bad",
+    "MAX_STROKE_M", "MAX_ANGLE_RAD", "MAX_FORCE_FACTOR",
     # kernels
     "plant_rhs", "actuator_force", "actuator_rhs", "project", "pdc_force", "stage", "rk4_step",
     "sample", "state_code", "accumulate",
@@ -109,6 +110,10 @@ FAIL_OK, FAIL_NONFINITE, FAIL_BOUND = 0, 1, 2
 MAX_STROKE_M = 10.0
 MAX_ANGLE_RAD = 1.5
 MAX_FORCE_FACTOR = 10.0
+
+# What a driver keeps of a failing scenario (its row of ``bad``), for the failure message.
+BAD_FIELDS = ("x (14)", "s (20)", "road (4)", "input")
+N_BAD = N_PLANT + N_INNER + 4 + 1
 
 _SQRT2 = math.sqrt(2.0)
 # Without lift-off a tyre may pull without limit: a floor no finite state reaches (not -inf, so a
@@ -365,6 +370,11 @@ def new_accumulators(n: int, sos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     5 filters of 4 corners and heave, S sections of 2 states; flat, as the kernel indexes them) for
     ``n`` scenarios and the Wk filter ``sos`` (S,6)."""
     return np.zeros((n, N_ACC)), np.zeros((n, 5 * sos.shape[0] * 2))
+
+
+def new_bad(n: int) -> np.ndarray:
+    """The (N, N_BAD) buffer the drivers fill for a failing scenario (see :func:`step_batch`)."""
+    return np.full((n, N_BAD), np.nan)
 
 
 def accumulator_view(acc: np.ndarray, wk: np.ndarray) -> Accumulators:
@@ -864,6 +874,17 @@ def accumulate(acc, wk, samp_c, samp_b, limit, static, sos):
 
 
 @_kernel
+def _keep_bad(bad, b, x_new, s_new, y, from_input):
+    for q in range(N_PLANT):
+        bad[b, q] = x_new[q]
+    for q in range(N_INNER):
+        bad[b, N_PLANT + q] = s_new[q]
+    for i in range(4):
+        bad[b, N_PLANT + N_INNER + i] = y[i]
+    bad[b, N_BAD - 1] = from_input
+
+
+@_kernel
 def _record_sample(rec_c, rec_b, row, b, channels, samp_c, samp_b):
     for q in range(channels.shape[0]):
         for i in range(4):
@@ -875,13 +896,16 @@ def _record_sample(rec_c, rec_b, row, b, channels, samp_c, samp_b):
 @_kernel
 def _one_step(xb, sb, u_des, y0, y0h, y01, k, total, dt, cp, ap, b, kx, ks, xt, st, out1, out, x_new, s_new,
               samp_c, samp_b, record, rec_c, rec_b, rec_start, channels, do_metrics, acc, wk, sos, fail_step,
-              fail_code):
+              fail_code, bad):
     """Sample k of scenario b and the step to k + 1, shared by both drivers. False: it failed.
 
     ``acc``, ``wk`` are scenario b's rows of the accumulators (only used with ``do_metrics``)."""
     if not (_finite4(y0) and _finite4(u_des)):
         fail_step[b] = k
         fail_code[b] = FAIL_NONFINITE
+        # cold path: the state this input would have led to, for the caller's failure message
+        rk4_step(xb, sb, u_des, y0, y0h, y01, dt, cp, ap, kx, ks, xt, st, out1, out, x_new, s_new, True)
+        _keep_bad(bad, b, x_new, s_new, y01, 1.0)
         return False
     advance = k < total - 1  # the last sample is recorded, not integrated past
     rk4_step(xb, sb, u_des, y0, y0h, y01, dt, cp, ap, kx, ks, xt, st, out1, out, x_new, s_new, advance)
@@ -896,6 +920,7 @@ def _one_step(xb, sb, u_des, y0, y0h, y01, k, total, dt, cp, ap, b, kx, ks, xt, 
         if code != FAIL_OK:  # frozen at the last good state
             fail_step[b] = k + 1
             fail_code[b] = code
+            _keep_bad(bad, b, x_new, s_new, y01, 0.0)
             return False
         for q in range(N_PLANT):
             xb[q] = x_new[q]
@@ -906,7 +931,7 @@ def _one_step(xb, sb, u_des, y0, y0h, y01, k, total, dt, cp, ap, b, kx, ks, xt, 
 
 @_jit
 def step_batch(x, s, u_des, y, k, total, dt, car, act, record, rec_c, rec_b, rec_start, channels,
-               do_metrics, acc, wk, sos, fail_step, fail_code):
+               do_metrics, acc, wk, sos, fail_step, fail_code, bad):
     """Sample ``k`` and one RK4 step of every live scenario, for desired forces from Python.
 
     Parameters
@@ -922,18 +947,21 @@ def step_batch(x, s, u_des, y, k, total, dt, car, act, record, rec_c, rec_b, rec
     do_metrics : add the sample to ``acc``, ``wk`` (:func:`new_accumulators`; Wk filter ``sos``).
     fail_step, fail_code : (N,) int, -1 / 0 while the scenario is healthy; a failed scenario is
         skipped (no integration, recording or metrics).
+    bad : (N, N_BAD) what a failing scenario reached (:data:`BAD_FIELDS`), written once, at its
+        failure: the state after the failing step, the road under it, and 1.0 when the cause was
+        a non-finite input (road or desired force at sample ``fail_step``) rather than the state.
     """
     # Serial on purpose: a parallel region per step costs more than the step (tens of microseconds
     # to wake the threads, milliseconds on a busy machine); the Python controller dominates anyway.
     _stepped(x, s, u_des, y, k, total, dt, car, act, record, rec_c, rec_b, rec_start, channels, do_metrics, acc, wk,
-             sos, fail_step, fail_code, np.empty((4, N_PLANT)), np.empty((4, N_INNER)), np.empty(N_PLANT),
+             sos, fail_step, fail_code, bad, np.empty((4, N_PLANT)), np.empty((4, N_INNER)), np.empty(N_PLANT),
              np.empty(N_INNER), np.empty((N_OUT, 4)), np.empty((N_OUT, 4)), np.empty(N_PLANT), np.empty(N_INNER),
              np.empty((N_CS, 4)), np.empty(N_BS))
 
 
 @_kernel
 def _stepped(x, s, u_des, y, k, total, dt, car, act, record, rec_c, rec_b, rec_start, channels, do_metrics, acc, wk,
-             sos, fail_step, fail_code, kx, ks, xt, st, out1, out, x_new, s_new, samp_c, samp_b):
+             sos, fail_step, fail_code, bad, kx, ks, xt, st, out1, out, x_new, s_new, samp_c, samp_b):
     # step_batch's loop over scenarios, without reference counting (see _kernel)
     for b in range(x.shape[0]):
         if fail_step[b] >= 0:
@@ -941,13 +969,13 @@ def _stepped(x, s, u_des, y, k, total, dt, car, act, record, rec_c, rec_b, rec_s
         row = b if do_metrics else 0  # without metrics the accumulators are a dummy row
         _one_step(x[b], s[b], u_des[b], y[0, b], y[1, b], y[2, b], k, total, dt, car_scenario(car, b),
                   actuator_scenario(act, b), b, kx, ks, xt, st, out1, out, x_new, s_new, samp_c, samp_b, record,
-                  rec_c, rec_b, rec_start, channels, do_metrics, acc[row], wk[row], sos, fail_step, fail_code)
+                  rec_c, rec_b, rec_start, channels, do_metrics, acc[row], wk[row], sos, fail_step, fail_code, bad)
 
 
 @_kernel
 def _fused_block(xb, sb, k0, nsteps, total, dt, disp, b, cp, ap, cs, gains, rules, u, y0, y0h, y01, kx, ks, xt, st,
                  out1, out, x_new, s_new, samp_c, samp_b, record, rec_c, rec_b, rec_start, channels, do_metrics, acc,
-                 wk, sos, fail_step, fail_code):
+                 wk, sos, fail_step, fail_code, bad):
     # run_fused's per-scenario loop, without reference counting (see _kernel)
     # without metrics the accumulators are a dummy row (no ternary on the index: the parfor index
     # is unsigned and would unify with a literal 0 to float)
@@ -962,14 +990,14 @@ def _fused_block(xb, sb, k0, nsteps, total, dt, disp, b, cp, ap, cs, gains, rule
         pdc_force(xb, y0, cp, cs, gains, rules, u)
         ok = _one_step(xb, sb, u, y0, y0h, y01, k, total, dt, cp, ap, b, kx, ks, xt, st, out1, out, x_new, s_new,
                        samp_c, samp_b, record, rec_c, rec_b, rec_start, channels, do_metrics, accb, wkb, sos,
-                       fail_step, fail_code)
+                       fail_step, fail_code, bad)
         if not ok or k == total - 1:
             return
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def run_fused(x, s, k0, nsteps, total, dt, disp, car, act, ctrl, record, rec_c, rec_b, rec_start, channels,
-              do_metrics, acc, wk, sos, fail_step, fail_code):
+              do_metrics, acc, wk, sos, fail_step, fail_code, bad):
     """Samples ``k0 .. k0 + nsteps - 1`` of every scenario with the PDC controller inside the loop.
 
     As :func:`step_batch` with the outer controller :func:`pdc_force` (``ctrl``, a
@@ -988,7 +1016,7 @@ def run_fused(x, s, k0, nsteps, total, dt, disp, car, act, ctrl, record, rec_c, 
                      np.empty(4), np.empty(4), np.empty(4), np.empty((4, N_PLANT)), np.empty((4, N_INNER)),
                      np.empty(N_PLANT), np.empty(N_INNER), np.empty((N_OUT, 4)), np.empty((N_OUT, 4)),
                      np.empty(N_PLANT), np.empty(N_INNER), np.empty((N_CS, 4)), np.empty(N_BS), record, rec_c, rec_b,
-                     rec_start, channels, do_metrics, acc, wk, sos, fail_step, fail_code)
+                     rec_start, channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad)
         x[b] = xb
         s[b] = sb
 

@@ -86,10 +86,10 @@ def _buffers(batch: Batch, total: int, record: bool, channels: np.ndarray):
 
 
 def _finish(batch: Batch, time: np.ndarray, dt: float, rec_c, rec_b, channels, record, acc, do_metrics,
-            x, s, fail_step, fail_code, labels, meta) -> dict[str, Any]:
+            x, s, fail_step, fail_code, bad, labels, meta) -> dict[str, Any]:
     from suspension.simulation.results import SIGNAL_UNITS, Results
 
-    out: dict[str, Any] = {"x": x, "s": s, "fail_step": fail_step, "fail_code": fail_code}
+    out: dict[str, Any] = {"x": x, "s": s, "fail_step": fail_step, "fail_code": fail_code, "bad": bad}
     if do_metrics:
         out["metrics"] = K.metric_dicts(acc, dt, batch.car.rattle_limit, batch.car.static_tyre_load,
                                         [K.signal_names(law) for law in batch.act.law])
@@ -133,6 +133,7 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     acc, wk = K.new_accumulators(batch.n if metrics else 1, sos)
     fail_step = np.full(batch.n, -1, dtype=np.int64)
     fail_code = np.zeros(batch.n, dtype=np.int64)
+    bad = K.new_bad(batch.n)
     time = dt_s * np.arange(total)
     u_prev = np.zeros((batch.n, 4))
     for b0 in range(0, total, block_steps):
@@ -143,11 +144,11 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
             obs = Observation(float(time[k]), x, disp[j, 0], vel[j, 0], force_now)
             u_des = np.ascontiguousarray(controller(obs, carb), dtype=float)
             K.step_batch(x, s, u_des, np.ascontiguousarray(disp[j]), k, total, dt_s, batch.car, batch.act,
-                         record, rec_c, rec_b, 0, channels, metrics, acc, wk, sos, fail_step, fail_code)
+                         record, rec_c, rec_b, 0, channels, metrics, acc, wk, sos, fail_step, fail_code, bad)
             u_prev = u_des
     meta = {"controller": getattr(controller, "name", type(controller).__name__), "engine": "kernels-stepped"}
     return _finish(batch, time, dt_s, rec_c, rec_b, channels, record, acc, metrics, x, s, fail_step, fail_code,
-                   labels, meta)
+                   bad, labels, meta)
 
 
 def simulate_fused(vehicle: Any, road: Any, controller: Any, inner: Any, *, duration_s: float = 3.0,
@@ -173,12 +174,13 @@ def simulate_fused(vehicle: Any, road: Any, controller: Any, inner: Any, *, dura
     acc, wk = K.new_accumulators(batch.n if metrics else 1, sos)
     fail_step = np.full(batch.n, -1, dtype=np.int64)
     fail_code = np.zeros(batch.n, dtype=np.int64)
+    bad = K.new_bad(batch.n)
     time = dt_s * np.arange(total)
     for b0 in range(0, total, block_steps):
         b1 = min(b0 + block_steps, total)
         disp, _ = road_block(batch, time[b0:b1], dt_s, velocity=False)
         K.run_fused(x, s, b0, b1 - b0, total, dt_s, disp, batch.car, batch.act, batch.ctrl, record, rec_c, rec_b,
-                    0, ch, metrics, acc, wk, sos, fail_step, fail_code)
+                    0, ch, metrics, acc, wk, sos, fail_step, fail_code, bad)
     meta = {"controller": [getattr(c, "name", "passive") for c in batch.controllers], "engine": "kernels-fused"}
-    return _finish(batch, time, dt_s, rec_c, rec_b, ch, record, acc, metrics, x, s, fail_step, fail_code, labels,
-                   meta)
+    return _finish(batch, time, dt_s, rec_c, rec_b, ch, record, acc, metrics, x, s, fail_step, fail_code, bad,
+                   labels, meta)

@@ -90,7 +90,7 @@ def run_chunk(source: dict[str, Any], k: int) -> list[dict[str, Any]]:
     from suspension.controllers.pdc import PDCController
     from suspension.registry import make_controller, make_inner
     from suspension.simulation.engine import simulate
-    from suspension.simulation.fastpath import METRIC_KEYS, available, simulate_fast
+    from suspension.simulation.fastpath import METRIC_KEYS, simulate_fast
     from suspension.simulation.metrics import metrics
 
     _fault_injection(k)
@@ -113,7 +113,7 @@ def run_chunk(source: dict[str, Any], k: int) -> list[dict[str, Any]]:
             ctrl = PDCController(np.zeros((1, 4, 14)), None, np.inf, rules=np.ones((1, 4)), name="passive")
         else:
             ctrl = make_controller(cname, base)
-        fast = available() and isinstance(ctrl, PDCController) and iname != "ideal" and not inner.lag
+        fast = isinstance(ctrl, PDCController) and iname != "ideal" and not inner.lag
         if fast:
             run = simulate_fast(vehicles, roads, ctrl, inner, duration_s=study.duration_s, dt_s=study.dt_s,
                                 record=False)
