@@ -1,11 +1,13 @@
 """Fixed-step RK4 integration of plant + inner loops + outer controller, a batch at once.
 
 The state of scenario ``k`` is ``[x (14), s (inner-loop states)]``. At each step the outer
-controller sees ``x`` and the road under each corner and returns four desired corner forces,
-held constant over the step (zero-order hold). The inner loop (an ideal actuator, or a hydraulic
-actuator under ARC or backstepping) turns desired into actual force inside the RK4 stages. All
-arithmetic is numpy over the batch axis: no Python work per scenario per step (roads are sampled
-per scenario once per block of steps).
+controller (any Python object of the :class:`OuterController` protocol) sees ``x`` and the road
+under each corner and returns four desired corner forces, held constant over the step
+(zero-order hold). For the shipped inner loops (:class:`IdealActuator`, :class:`HydraulicInnerLoop`)
+all the physics of the step (plant, inner loop, RK4, projection, divergence check, recording) is
+one compiled :func:`suspension.simulation.kernels.step_batch` call over the batch, the models
+written once in :mod:`suspension.simulation.kernels`. An inner loop of the user's own runs on a
+numpy RK4 loop here (it has no compiled twin).
 
 Before any work, :func:`validate_batch` (shared with :func:`suspension.simulation.fastpath.simulate_fast`)
 checks the batch: counts, time step and duration, step count, the memory of the recorded signals,
@@ -25,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from suspension.actuators.base import IdealActuator, InnerLoop
+from suspension.actuators.hydraulic import HydraulicInnerLoop
 from suspension.controllers.base import Observation, OuterController, PassiveController
 from suspension.exceptions import ParameterError
 from suspension.model.batch import CarBatch
@@ -33,6 +36,7 @@ from suspension.model.road import Road
 from suspension.model.stability import check_step
 from suspension.simulation import kernels as K
 from suspension.simulation.results import SIGNAL_UNITS, Failure, Results
+from suspension.simulation.run import make_batch, road_block
 
 __all__ = [
            "simulate", "Batch", "validate_batch", "divergence_bounds", "kernel_failures", "MAX_STEPS",
@@ -356,6 +360,11 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     batch = validate_batch(vehicle, road, inner, duration_s=duration_s, dt_s=dt_s, labels=labels,
                            block_steps=block_steps, bytes_per_sample=_engine_bytes_per_sample(inner),
                            check_stability=check_stability)
+    if type(inner) in (HydraulicInnerLoop, IdealActuator):
+        return _simulate_kernels(batch, controller, inner, dt_s, duration_s, block_steps, on_block)
+    # An inner loop of the user's own (any object of the InnerLoop protocol, or a subclass that
+    # overrides its Python methods) has no compiled twin: it runs on this numpy RK4 loop, which
+    # therefore stays. tests/test_kernels.py holds it equal to the kernels for the shipped loops.
     n, n_steps, car = batch.n, batch.n_steps, batch.car
     sampler = _RoadSampler(batch.roads, car)
     ideal = inner.n_states == 0
@@ -426,6 +435,58 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
         for v in rec.values():
             v[fail_sample[i]:, i] = np.nan
     return Results(time, rec, {k: SIGNAL_UNITS[k] for k in rec}, batch.labels,
+                   meta={"controller": getattr(controller, "name", type(controller).__name__),
+                         "inner": inner.name, "dt_s": dt_s, "duration_s": duration_s,
+                         "rattle_limit_m": car.limit[:, 0].tolist(),
+                         "static_tyre_load_n": car.static_tyre.tolist()},
+                   failures=failures)
+
+
+def _simulate_kernels(batch: Batch, controller: OuterController, inner: InnerLoop, dt_s: float, duration_s: float,
+                      block_steps: int, on_block: Callable[[int, int], None] | None) -> Results:
+    """:func:`simulate` of a shipped inner loop: the Python controller, one compiled
+    :func:`~suspension.simulation.kernels.step_batch` per step for all the physics."""
+    n, n_steps, car = batch.n, batch.n_steps, batch.car
+    kb = make_batch([car.params[i] for i in range(n)], batch.roads, inner)
+    total = n_steps + 1
+    x, s = K.initial_state(n)
+    channels = np.arange(K.N_CS, dtype=np.int64)
+    rec_c, rec_b = np.empty((total, n, K.N_CS, 4)), np.empty((total, n, K.N_BS))
+    sos = np.zeros((1, 6))  # no streamed metrics here: metrics.metrics reads the recording
+    acc, wk = K.new_accumulators(1, sos)
+    fail_step = np.full(n, -1, dtype=np.int64)
+    fail_code = np.zeros(n, dtype=np.int64)
+    bad = K.new_bad(n)
+    time = dt_s * np.arange(total)
+    u_prev = np.zeros((n, 4))
+    for b0 in range(0, total, block_steps):
+        b1 = min(b0 + block_steps, total)
+        disp, vel = road_block(kb, time[b0:b1], dt_s)
+        for j, k in enumerate(range(b0, b1)):
+            force_now = K.actuator_force_batch(s, u_prev, kb.act)
+            obs = Observation(float(time[k]), x, disp[j, 0], vel[j, 0], force_now)
+            u_des = np.array(controller(obs, car), dtype=float, order="C")
+            K.step_batch(x, s, u_des, np.ascontiguousarray(disp[j]), k, total, dt_s, kb.car, kb.act, True, rec_c,
+                         rec_b, 0, channels, False, acc, wk, sos, fail_step, fail_code, bad)
+            # a stopped scenario's state is frozen and its command never used: keep both finite
+            u_prev = u_des if fail_step.max() < 0 else np.where(fail_step[:, None] < 0, u_des, 0.0)
+        if on_block is not None:
+            on_block(b1, total)
+    for b in np.flatnonzero(fail_step >= 0):  # a stopped scenario has no samples from its failure on
+        rec_c[fail_step[b]:, b] = np.nan
+        rec_b[fail_step[b]:, b] = np.nan
+    cap = None if isinstance(inner, IdealActuator) else float(inner.force_limit_n)
+    failures = kernel_failures(fail_step, bad, dt_s, car, [cap] * n)
+    wanted = K.signal_names(K.LAWS[inner.law if isinstance(inner, HydraulicInnerLoop) else "ideal"])
+    sig: dict[str, np.ndarray] = {}
+    for name in K.RECORD_ORDER:  # engine._record's order, so metrics come in the same order
+        if name not in wanted:
+            continue
+        if name in K.CORNER_SIGNALS:
+            sig[name] = rec_c[:, :, K.CORNER_SIGNALS.index(name)].copy()
+        else:
+            sig[name] = rec_b[:, :, K.BODY_SIGNALS.index(name)].copy()
+    return Results(time, sig, {k: SIGNAL_UNITS[k] for k in sig}, batch.labels,
                    meta={"controller": getattr(controller, "name", type(controller).__name__),
                          "inner": inner.name, "dt_s": dt_s, "duration_s": duration_s,
                          "rattle_limit_m": car.limit[:, 0].tolist(),

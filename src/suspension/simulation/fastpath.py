@@ -71,8 +71,9 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
     Results or dict
         :class:`Results` (with ``failures``) when ``record``; otherwise ``{"x", "s", "metrics",
         "status"}``: final plant and inner-loop states (``inner.n_states`` columns for one inner
-        loop, the kernels' 20 for a mixed batch; a diverged scenario's frozen at its last good step), per scenario the metrics (``None`` for a scenario that diverged) and ``"ok"``
-        or why it stopped. Memory independent of the number of steps.
+        loop, the kernels' 20 for a mixed batch; a diverged scenario's frozen at its last good
+        step), per scenario the metrics (``None`` for a scenario that diverged) and ``"ok"`` or
+        why it stopped. Memory independent of the number of steps.
 
     Raises
     ------

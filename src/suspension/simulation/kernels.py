@@ -52,7 +52,8 @@ __all__ = [
     "controller_scenario",
     # codes and layouts
     "LAW_ARC", "LAW_BACKSTEPPING", "LAW_IDEAL", "LAWS", "SHAPE_LINEAR", "SHAPE_COSINE",
-    "N_PLANT", "N_INNER", "N_OUT", "OUT_ROWS", "CORNER_SIGNALS", "BODY_SIGNALS", "signal_names",
+    "N_PLANT", "N_INNER", "N_OUT", "OUT_ROWS", "CORNER_SIGNALS", "BODY_SIGNALS", "RECORD_ORDER",
+    "signal_names",
     "FAIL_OK", "FAIL_NONFINITE", "FAIL_BOUND", "BAD_FIELDS", "N_BAD", "new_bad",
     "MAX_STROKE_M", "MAX_ANGLE_RAD", "MAX_FORCE_FACTOR",
     # kernels
@@ -93,7 +94,7 @@ C_BUMP, C_WHEEL_ACCEL, C_SPOOL, C_FORCE_FILT, C_THETA = 8, 9, 10, 11, 12
 _INNER_SIGNALS = {LAW_ARC: ("spool", "force_filtered", "theta_hat"),
                   LAW_BACKSTEPPING: ("spool", "force_filtered"), LAW_IDEAL: ()}
 # engine._record's order, for metric names in the order metrics.metrics gives them
-_RECORD_ORDER = ("body_accel", "deflection", "deflection_rate", "tyre_deflection", "road", "force",
+RECORD_ORDER = ("body_accel", "deflection", "deflection_rate", "tyre_deflection", "road", "force",
                  "force_desired", "tyre_load", "bumpstop_force", "wheel_accel", "heave_accel", "pitch_accel",
                  "roll_accel", "heave", "pitch", "roll", "spool", "force_filtered", "theta_hat")
 
@@ -1098,6 +1099,13 @@ def metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, stat
     Duplicates kept for compatibility: ``force_rms_<C>`` = ``rms_force_<C>``, ``force_peak_<C>`` =
     ``peak_force_<C>``.
     """
+    # a scenario that failed at its first sample has nothing accumulated: NaN, not a warning
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return _metric_dicts(acc_flat, dt, rattle_limit, static_tyre_load, present)
+
+
+def _metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, static_tyre_load: np.ndarray,
+                  present: Sequence[Sequence[str]]) -> list[dict[str, Any]]:
     acc = accumulator_view(acc_flat, np.empty((acc_flat.shape[0], 0)))
     # whole-batch arithmetic first, then plain Python floats per scenario (the dicts are the cost)
     cnt = acc.count[:, None]
@@ -1119,7 +1127,7 @@ def metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, stat
     contacts = contacts.tolist()
     order = [(name, name in CORNER_SIGNALS,
               CORNER_SIGNALS.index(name) if name in CORNER_SIGNALS else BODY_SIGNALS.index(name))
-             for name in _RECORD_ORDER]
+             for name in RECORD_ORDER]
     out = []
     for b in range(acc.count.shape[0]):
         have = set(present[b])
