@@ -32,6 +32,6 @@ def test_metric_keys_and_values():
     m = metrics(simulate(VehicleParams(), preset("malevolent"), duration_s=2.0))
     assert m["bumpstop_contacts_FR"] >= 1
     assert m["time_tyre_off_s_FR"] >= 0
-    assert m["force_rms_FR"] == 0 and m["actuator_energy_j_total"] == 0
+    assert m["rms_force_FR"] == 0 and m["actuator_energy_j_total"] == 0
     assert m["peak_deflection_FR"] == pytest.approx(m["peak_deflection_ratio_FR"] * 0.08)
     assert 0 < m["dynamic_tyre_load_ratio_FR"] < 1

@@ -55,7 +55,7 @@ METRIC_COLUMNS = (
     ("peak_deflection_ratio", "peak_deflection_ratio_max", "-"),
     ("bumpstop_contacts", "bumpstop_contacts_total", "-"),
     ("dynamic_tyre_load_FR", "dynamic_tyre_load_ratio_FR", "-"),
-    ("force_rms_FR", "force_rms_FR", "N"), ("force_peak_FR", "force_peak_FR", "N"),
+    ("force_rms_FR", "rms_force_FR", "N"), ("force_peak_FR", "peak_force_FR", "N"),
     ("actuator_energy", "actuator_energy_j_total", "J"),
 )
 

@@ -1095,9 +1095,9 @@ def metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, stat
 
     ``present[b]`` lists the recorded signals of scenario ``b`` (e.g. :func:`signal_names` of its
     law): each gets ``rms_<name>[_<C>]`` and ``peak_<name>[_<C>]``, then come the derived
-    metrics. RMS is over every sample accumulated (t = 0 included), as in metrics.metrics.
-    Duplicates kept for compatibility: ``force_rms_<C>`` = ``rms_force_<C>``, ``force_peak_<C>`` =
-    ``peak_force_<C>``.
+    metrics. RMS is over every sample accumulated (t = 0 included). One name per metric: the
+    actuator force is ``rms_force_<C>`` / ``peak_force_<C>`` (the old duplicates ``force_rms_<C>``,
+    ``force_peak_<C>`` are gone).
     """
     # a scenario that failed at its first sample has nothing accumulated: NaN, not a warning
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -1149,8 +1149,6 @@ def _metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, sta
             m[f"bumpstop_contacts_{c}"] = contacts[b][i]
             m[f"dynamic_tyre_load_ratio_{c}"] = dyn[b][i]
             m[f"time_tyre_off_s_{c}"] = off[b][i]
-            m[f"force_rms_{c}"] = rms_c[b][C_FORCE][i]
-            m[f"force_peak_{c}"] = pk_c[b][C_FORCE][i]
             m[f"actuator_energy_j_{c}"] = energy[b][i]
         m["wk_rms_heave_accel"] = wk_rms[b][4]
         m["vdv_heave_accel"] = vdv[b][4]

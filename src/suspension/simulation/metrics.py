@@ -87,64 +87,62 @@ def ride_metrics(accel: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
     return {"wk_rms": rms(aw), "vdv": (np.sum(aw ** 4, axis=0) * dt_s) ** 0.25}
 
 
-def _contacts(defl: np.ndarray, limit: float) -> np.ndarray:
-    """Number of separate bump-stop contacts per corner (rising edges of |d| > limit)."""
-    on = np.abs(defl) > limit
-    starts = on[1:] & ~on[:-1]
-    return starts.sum(axis=0) + on[0]
-
-
 def metrics(res: Results, i: int = 0) -> dict[str, Any]:
     """All metrics of scenario ``i`` as a flat dict of floats (SI units, corner-suffixed names).
 
-    ``rms_<signal>``/``peak_<signal>`` for every signal; ``wk_rms_body_accel_<C>``,
-    ``vdv_body_accel_<C>``, ``wk_rms_heave_accel``; ``peak_deflection_ratio_<C>`` (peak over the
-    rattle limit), ``bumpstop_contacts_<C>``; ``dynamic_tyre_load_ratio_<C>`` (RMS of the dynamic
-    tyre load over the static load), ``time_tyre_off_s_<C>``; ``force_rms_<C>``, ``force_peak_<C>``,
-    ``actuator_energy_j_<C>`` (sum of |F v_rel| dt, the mechanical work the actuator does or
-    absorbs). RMS is over every sample, the first (t = 0) included.
+    ``rms_<signal>``/``peak_<signal>`` for every signal (the actuator force: ``rms_force_<C>``,
+    ``peak_force_<C>``); ``wk_rms_body_accel_<C>``, ``vdv_body_accel_<C>``, ``wk_rms_heave_accel``;
+    ``peak_deflection_ratio_<C>`` (peak over the rattle limit), ``bumpstop_contacts_<C>``;
+    ``dynamic_tyre_load_ratio_<C>`` (RMS of the dynamic tyre load over the static load),
+    ``time_tyre_off_s_<C>``; ``actuator_energy_j_<C>`` (sum of |F v_rel| dt, the mechanical work
+    the actuator does or absorbs). RMS is over every sample, the first (t = 0) included.
 
-    Raises :class:`~suspension.exceptions.DivergedError` for a scenario that diverged: its
-    samples are no result, so it has no metrics.
+    The numbers come from the compiled accumulators
+    (:func:`suspension.simulation.kernels.metrics_from_signals`) that a streamed run feeds sample by
+    sample, so a recorded and a streamed run share one definition of every metric. A signal the
+    kernels do not record (a custom inner loop's) gets its RMS and peak here.
+
+    Parameters
+    ----------
+    res : a recorded run.
+    i : the scenario.
+
+    Returns
+    -------
+    dict of str to float or int
+
+    Raises
+    ------
+    DivergedError
+        For a scenario that diverged: its samples are no result, so it has no metrics.
+
+    Examples
+    --------
+    >>> from suspension import VehicleParams, preset
+    >>> from suspension.simulation.engine import simulate
+    >>> m = metrics(simulate(VehicleParams(), preset("mild"), duration_s=0.1))
+    >>> m["rms_force_FR"]
+    0.0
     """
+    from suspension.simulation import kernels as K
+
     res.check(i)
     dt = float(res.time_s[1] - res.time_s[0])
+    limit = np.asarray(res.meta["rattle_limit_m"], dtype=float).reshape(-1)[i:i + 1]
+    static = np.asarray(res.meta["static_tyre_load_n"], dtype=float).reshape(-1, 4)[i:i + 1]
+    known = set(K.CORNER_SIGNALS) | set(K.BODY_SIGNALS)
+    m = K.metrics_from_signals({k: v[:, i:i + 1] for k, v in res.signals.items() if k in known}, dt, limit,
+                               static)[0]
     out: dict[str, Any] = {}
-    for name, v in res.signals.items():
+    for name, v in res.signals.items():  # per signal in the recording's order, then the rest
         x = v[:, i]
-        r, p = rms(x), peak(x)
-        if x.ndim == 2:
-            for c, corner in enumerate(CORNERS):
-                out[f"rms_{name}_{corner}"] = float(r[c])
-                out[f"peak_{name}_{corner}"] = float(p[c])
-        else:
-            out[f"rms_{name}"] = float(r)
-            out[f"peak_{name}"] = float(p)
-    ride = ride_metrics(res["body_accel"][:, i], dt)
-    heave = ride_metrics(res["heave_accel"][:, i], dt)
-    limit = float(res.meta["rattle_limit_m"][i])
-    static = np.asarray(res.meta["static_tyre_load_n"][i])
-    defl = res["deflection"][:, i]
-    load = res["tyre_load"][:, i]
-    contacts = _contacts(defl, limit)
-    off = (load <= 0).sum(axis=0) * dt
-    dyn = rms(load - static) / static
-    force = res["force"][:, i]
-    rel_vel = res["deflection_rate"][:, i] if "deflection_rate" in res.signals else np.gradient(defl, dt, axis=0)
-    energy = np.sum(np.abs(force * rel_vel), axis=0) * dt
-    for c, corner in enumerate(CORNERS):
-        out[f"wk_rms_body_accel_{corner}"] = float(ride["wk_rms"][c])
-        out[f"vdv_body_accel_{corner}"] = float(ride["vdv"][c])
-        out[f"peak_deflection_ratio_{corner}"] = float(peak(defl[:, c]) / limit)
-        out[f"bumpstop_contacts_{corner}"] = int(contacts[c])
-        out[f"dynamic_tyre_load_ratio_{corner}"] = float(dyn[c])
-        out[f"time_tyre_off_s_{corner}"] = float(off[c])
-        out[f"force_rms_{corner}"] = float(rms(force[:, c]))
-        out[f"force_peak_{corner}"] = float(peak(force[:, c]))
-        out[f"actuator_energy_j_{corner}"] = float(energy[c])
-    out["wk_rms_heave_accel"] = float(heave["wk_rms"])
-    out["vdv_heave_accel"] = float(heave["vdv"])
-    out["rattle_limit_m"] = limit
-    out["bumpstop_contacts_total"] = int(contacts.sum())
-    out["actuator_energy_j_total"] = float(energy.sum())
+        suffixes = [f"_{c}" for c in CORNERS] if x.ndim == 2 else [""]
+        if name not in known:
+            r, p = rms(x), peak(x)
+            m.update({f"rms_{name}{s}": float(np.atleast_1d(r)[k]) for k, s in enumerate(suffixes)})
+            m.update({f"peak_{name}{s}": float(np.atleast_1d(p)[k]) for k, s in enumerate(suffixes)})
+        for s in suffixes:
+            out[f"rms_{name}{s}"] = m[f"rms_{name}{s}"]
+            out[f"peak_{name}{s}"] = m[f"peak_{name}{s}"]
+    out.update({k: v for k, v in m.items() if k not in out})
     return out
