@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from suspension import Config, VehicleParams, preset
+from suspension.exceptions import ParameterError
 from suspension.model.road import ISO8608Road
 from suspension.registry import make_controller, make_inner
 from suspension.simulation.engine import simulate
@@ -45,3 +46,33 @@ def test_streaming_metrics_equal_metrics_of_the_recorded_run():
         for key, value in out["metrics"][i].items():
             assert value == pytest.approx(want[key], rel=1e-9, abs=1e-12), key
     assert out["metrics"][1]["bumpstop_contacts_total"] > 0
+
+
+def test_fused_path_takes_per_scenario_controllers_and_every_inner_loop():
+    """Valve lag, the ideal actuator, passive, and one controller / inner loop per scenario: what
+    the old compiled path refused, now fused, and equal to the engine run scenario by scenario."""
+    from dataclasses import replace
+
+    from suspension.actuators.base import IdealActuator
+    from suspension.actuators.hydraulic import HydraulicInnerLoop
+    from suspension.simulation.metrics import metrics
+
+    cfg = Config()
+    ctrl = make_controller("fuzzy-hinf", cfg)
+    lag = HydraulicInnerLoop(replace(cfg.actuator, valve_time_constant_s=2e-3), cfg.arc, "arc")
+    ctrls = [ctrl, None, ctrl]
+    inners = [lag, make_inner("backstepping", cfg), IdealActuator(cfg.actuator.force_limit_n)]
+    vehicles = [VehicleParams(), VehicleParams(sprung_mass_kg=1500.0), VehicleParams()]
+    roads = [preset("malevolent"), preset("mild"), preset("malevolent")]
+    fast = simulate_fast(vehicles, roads, ctrls, inners, duration_s=0.5)
+    streamed = simulate_fast(vehicles, roads, ctrls, inners, duration_s=0.5, record=False)
+    assert fast.status == streamed["status"] == ["ok"] * 3
+    for i in range(3):
+        ref = simulate(vehicles[i], roads[i], ctrls[i], inners[i], duration_s=0.5)
+        for name in ref.signals:
+            np.testing.assert_allclose(fast[name][:, i], ref[name][:, 0], rtol=1e-9, atol=1e-9, err_msg=name)
+        want = metrics(ref, 0)
+        for key, value in want.items():
+            assert streamed["metrics"][i][key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
+    with pytest.raises(ParameterError, match="controller\\[0\\] = object"):
+        simulate_fast(VehicleParams(), preset("mild"), object(), None, duration_s=0.1)
