@@ -1,11 +1,13 @@
 """Fixed-step RK4 integration of plant + inner loops + outer controller, a batch at once.
 
 The state of scenario ``k`` is ``[x (14), s (inner-loop states)]``. At each step the outer
-controller sees ``x`` and the road under each corner and returns four desired corner forces,
-held constant over the step (zero-order hold). The inner loop (an ideal actuator, or a hydraulic
-actuator under ARC or backstepping) turns desired into actual force inside the RK4 stages. All
-arithmetic is numpy over the batch axis: no Python work per scenario per step (roads are sampled
-per scenario once per block of steps).
+controller (any Python object of the :class:`OuterController` protocol) sees ``x`` and the road
+under each corner and returns four desired corner forces, held constant over the step
+(zero-order hold). For the shipped inner loops (:class:`IdealActuator`, :class:`HydraulicInnerLoop`)
+all the physics of the step (plant, inner loop, RK4, projection, divergence check, recording) is
+one compiled :func:`suspension.simulation.kernels.step_batch` call over the batch, the models
+written once in :mod:`suspension.simulation.kernels`. An inner loop of the user's own runs on a
+numpy RK4 loop here (it has no compiled twin).
 
 Before any work, :func:`validate_batch` (shared with :func:`suspension.simulation.fastpath.simulate_fast`)
 checks the batch: counts, time step and duration, step count, the memory of the recorded signals,
@@ -25,16 +27,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from suspension.actuators.base import IdealActuator, InnerLoop
+from suspension.actuators.hydraulic import HydraulicInnerLoop
 from suspension.controllers.base import Observation, OuterController, PassiveController
 from suspension.exceptions import ParameterError
 from suspension.model.batch import CarBatch
 from suspension.model.params import CORNERS, VehicleParams
 from suspension.model.road import Road
 from suspension.model.stability import check_step
+from suspension.simulation import kernels as K
 from suspension.simulation.results import SIGNAL_UNITS, Failure, Results
+from suspension.simulation.run import make_batch, road_block
 
 __all__ = [
-           "simulate", "Batch", "validate_batch", "divergence_bounds", "MAX_STEPS",
+           "simulate", "Batch", "validate_batch", "divergence_bounds", "kernel_failures", "MAX_STEPS",
            "MEMORY_FRACTION"]
 
 MAX_STEPS = 10 ** 8  # steps per scenario: 28 h simulated at 1 ms, hours of wall time per scenario
@@ -66,46 +71,100 @@ def divergence_bounds() -> dict[str, float]:
     """The bounds beyond which a state counts as exploded (besides any non-finite value).
 
     ``deflection_m`` and ``tyre_deflection_m`` (relative motions, so a road climbing a hill is no
-    divergence), ``angle_rad`` (pitch, roll) and ``rate`` (any velocity, m/s or rad/s). Each is far
-    beyond what the car can do (a stroke of ~0.1 m, angles of ~0.1 rad), so only a run that has
-    left physics trips it; RK4 past its stability limit grows ~2.5x a step and gets there in a
-    few dozen steps.
+    divergence), ``angle_rad`` (pitch, roll: the corner map is a small-angle one, at 1.5 rad the
+    car is on its side) and ``force_factor`` (the filtered force command of a hydraulic inner loop,
+    in multiples of its force cap). These are the compiled kernels' bounds
+    (:data:`suspension.simulation.kernels.MAX_STROKE_M` ...), so both engines stop a scenario at
+    the same step. Each is far beyond what the car can do, so only a run that has left physics
+    trips it; RK4 past its stability limit grows ~2.5x a step and gets there in a few dozen steps.
+
+    Returns
+    -------
+    dict of str to float
+
+    Examples
+    --------
+    >>> divergence_bounds()["angle_rad"]
+    1.5
     """
-    return {"deflection_m": 10.0, "tyre_deflection_m": 10.0, "angle_rad": 10.0, "rate": 1e5}
+    return {"deflection_m": K.MAX_STROKE_M, "tyre_deflection_m": K.MAX_STROKE_M, "angle_rad": K.MAX_ANGLE_RAD,
+            "force_factor": K.MAX_FORCE_FACTOR}
 
 
-def _state_ok(x: np.ndarray, s: np.ndarray, T: np.ndarray, y0: np.ndarray) -> np.ndarray:
-    """(N,) True where plant state ``x`` (N,14) and inner state ``s`` are finite and in bounds."""
+def _state_ok(x: np.ndarray, s: np.ndarray, T: np.ndarray, y0: np.ndarray, cap: float | None) -> np.ndarray:
+    """(N,) True where plant state ``x`` (N,14) and inner state ``s`` are finite and in bounds
+    (``cap``: the force cap of a hydraulic inner loop, ``None`` for an ideal one)."""
     b = divergence_bounds()
     d = np.einsum("nij,nj->ni", T, x[:, 0:3]) - x[:, 3:7]
     # ``<=`` is False for NaN, so each test also catches non-finite values
     ok = (np.abs(d) <= b["deflection_m"]).all(axis=1)
     ok &= (np.abs(x[:, 3:7] - y0) <= b["tyre_deflection_m"]).all(axis=1)
     ok &= (np.abs(x[:, 1:3]) <= b["angle_rad"]).all(axis=1)
-    ok &= (np.abs(x[:, 7:14]) <= b["rate"]).all(axis=1)
+    ok &= np.isfinite(x).all(axis=1)
+    if cap is not None:
+        ok &= (np.abs(s[:, 4:8]) <= b["force_factor"] * cap).all(axis=1)
     return ok & np.isfinite(s).all(axis=1)
 
 
 _RATES = ("heave rate", "pitch rate", "roll rate", *(f"wheel rate {c}" for c in CORNERS))
 
 
-def _reason(x: np.ndarray, s: np.ndarray, T: np.ndarray, y0: np.ndarray) -> str:
-    """Why one scenario's state (x (14,), s, T (4,3), y0 (4,)) failed :func:`_state_ok`."""
+def _reason(x: np.ndarray, s: np.ndarray, T: np.ndarray, y0: np.ndarray, cap: float | None = None) -> str:
+    """Why one scenario's state (x (14,), s, T (4,3), y0 (4,)) failed :func:`_state_ok`, in the
+    order the kernels' ``state_code`` tests it."""
     b = divergence_bounds()
-    checks = [(f"deflection {c}", T[i] @ x[0:3] - x[3 + i], b["deflection_m"], "m") for i, c in enumerate(CORNERS)]
-    checks += [(f"tyre deflection {c}", x[3 + i] - y0[i], b["tyre_deflection_m"], "m") for i, c in enumerate(CORNERS)]
-    checks += [("pitch", x[1], b["angle_rad"], "rad"), ("roll", x[2], b["angle_rad"], "rad")]
-    checks += [(name, x[7 + k], b["rate"], "m/s" if "wheel" in name or "heave" in name else "rad/s")
-               for k, name in enumerate(_RATES)]
-    bad = [name for name, v, _, _ in checks if not np.isfinite(v)] + [
+    checks = [(f"deflection {c}", T[i] @ x[0:3] - x[3 + i]) for i, c in enumerate(CORNERS)]
+    checks += [(f"tyre deflection {c}", x[3 + i] - y0[i]) for i, c in enumerate(CORNERS)]
+    checks += [("pitch", x[1]), ("roll", x[2])]
+    checks += [(name, x[7 + k]) for k, name in enumerate(_RATES)]
+    bad = [name for name, v in checks if not np.isfinite(v)] + [
         f"inner-loop state {k}" for k in np.flatnonzero(~np.isfinite(s))]
     if bad or not np.isfinite(x[0]):
         bad = bad or ["heave"]
         return f"non-finite state ({bad[0]}" + (f" and {len(bad) - 1} more)" if len(bad) > 1 else ")")
-    for name, v, lim, unit in checks:
+    bounds = [("pitch", x[1], b["angle_rad"], "rad"), ("roll", x[2], b["angle_rad"], "rad")]
+    for i, c in enumerate(CORNERS):
+        bounds += [(f"deflection {c}", T[i] @ x[0:3] - x[3 + i], b["deflection_m"], "m"),
+                   (f"tyre deflection {c}", x[3 + i] - y0[i], b["tyre_deflection_m"], "m")]
+        if cap is not None:
+            bounds.append((f"filtered force command {c}", s[4 + i], b["force_factor"] * cap, "N"))
+    for name, v, lim, unit in bounds:
         if abs(v) > lim:
             return f"|{name}| = {abs(v):.3g} {unit}, beyond the divergence bound {lim:g} {unit}"
     return "state beyond the divergence bounds"  # pragma: no cover - _state_ok and this agree
+
+
+def kernel_failures(fail_step: np.ndarray, bad: np.ndarray, dt_s: float, car: CarBatch,
+                    caps: Sequence[float | None]) -> list[Failure | None]:
+    """The :class:`Failure` of each scenario from the kernels' ``fail_step`` and ``bad`` buffer.
+
+    A failure is dated at the first sample whose state is not finite or out of bounds, as the
+    numpy engine dates it: a non-finite input (desired force or road) at sample ``k`` stops the
+    kernel there, and the state it leads to, at ``k + 1``, is what the message describes.
+
+    Parameters
+    ----------
+    fail_step : (N,) int, -1 for a healthy scenario.
+    bad : (N, kernels.N_BAD) the kernels' record of what a failing scenario reached.
+    dt_s : the step (s).
+    car : the batch's vehicles (corner maps).
+    caps : per scenario, the force cap of a hydraulic inner loop, or ``None`` for an ideal one.
+
+    Returns
+    -------
+    list of Failure or None
+    """
+    out: list[Failure | None] = []
+    n_x, n_s = K.N_PLANT, K.N_INNER
+    for b, k in enumerate(np.asarray(fail_step).tolist()):
+        if k < 0:
+            out.append(None)
+            continue
+        row = bad[b]
+        when = k + 1 if row[-1] == 1.0 else k
+        out.append(Failure(float(when * dt_s), _reason(row[:n_x], row[n_x:n_x + n_s], car.T[b],
+                                                       row[n_x + n_s:n_x + n_s + 4], caps[b])))
+    return out
 
 
 @dataclass(frozen=True)
@@ -162,7 +221,8 @@ def validate_batch(vehicle: VehicleParams | Sequence[VehicleParams], road: Road 
     Parameters
     ----------
     vehicle, road : one for all scenarios, or one per scenario.
-    inner : the inner loop (its RK4 modes count in the stability check), or ``None``.
+    inner : the inner loop (its RK4 modes count in the stability check), a list of them (one per
+        scenario), or ``None``.
     duration_s, dt_s : simulated time and RK4 step (s).
     labels : one per scenario; default ``scenario0`` ...
     block_steps : the engine's steps per block.
@@ -226,7 +286,10 @@ def validate_batch(vehicle: VehicleParams | Sequence[VehicleParams], road: Road 
             raise ParameterError(f"scenario {i} ({labels[i]}): {exc}") from None
     car = CarBatch(vehicles)
     if check_stability:
-        check_step(dt_s, car, inner)
+        # one inner loop for all, or one per scenario (the fused path): each distinct one is checked
+        inners = list(inner) if isinstance(inner, (list, tuple)) else [inner]
+        for one in {id(il): il for il in inners}.values():
+            check_step(dt_s, car, one)
     return Batch(car, roads, labels, n, n_steps)
 
 
@@ -297,10 +360,16 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     batch = validate_batch(vehicle, road, inner, duration_s=duration_s, dt_s=dt_s, labels=labels,
                            block_steps=block_steps, bytes_per_sample=_engine_bytes_per_sample(inner),
                            check_stability=check_stability)
+    if type(inner) in (HydraulicInnerLoop, IdealActuator):
+        return _simulate_kernels(batch, controller, inner, dt_s, duration_s, block_steps, on_block)
+    # An inner loop of the user's own (any object of the InnerLoop protocol, or a subclass that
+    # overrides its Python methods) has no compiled twin: it runs on this numpy RK4 loop, which
+    # therefore stays. tests/test_kernels.py holds it equal to the kernels for the shipped loops.
     n, n_steps, car = batch.n, batch.n_steps, batch.car
     sampler = _RoadSampler(batch.roads, car)
     ideal = inner.n_states == 0
     limit = getattr(inner, "force_limit_n", np.inf)
+    cap = None if ideal else float(limit)
 
     x = np.zeros((n, 14))
     s = inner.initial_state(n)
@@ -347,10 +416,10 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
             k4x, k4s, _, _ = rhs(x + h * k3x, s + h * k3s, u_des, y01)
             x_new = x + (h / 6.0) * (k1x + 2 * k2x + 2 * k3x + k4x)
             s_new = s + (h / 6.0) * (k1s + 2 * k2s + 2 * k3s + k4s)
-            ok = _state_ok(x_new, s_new, car.T, y01)  # before the projection, which clips
+            ok = _state_ok(x_new, s_new, car.T, y01, cap)  # before the projection, which clips
             if not ok.all():  # cold path: stop the new failures, keep the stopped ones frozen
                 for i in np.flatnonzero(alive & ~ok):
-                    failures[i] = Failure(float(time[k + 1]), _reason(x_new[i], s_new[i], car.T[i], y01[i]))
+                    failures[i] = Failure(float(time[k + 1]), _reason(x_new[i], s_new[i], car.T[i], y01[i], cap))
                     fail_sample[i] = k + 1
                 alive &= ok
             if project is not None:
@@ -366,6 +435,58 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
         for v in rec.values():
             v[fail_sample[i]:, i] = np.nan
     return Results(time, rec, {k: SIGNAL_UNITS[k] for k in rec}, batch.labels,
+                   meta={"controller": getattr(controller, "name", type(controller).__name__),
+                         "inner": inner.name, "dt_s": dt_s, "duration_s": duration_s,
+                         "rattle_limit_m": car.limit[:, 0].tolist(),
+                         "static_tyre_load_n": car.static_tyre.tolist()},
+                   failures=failures)
+
+
+def _simulate_kernels(batch: Batch, controller: OuterController, inner: InnerLoop, dt_s: float, duration_s: float,
+                      block_steps: int, on_block: Callable[[int, int], None] | None) -> Results:
+    """:func:`simulate` of a shipped inner loop: the Python controller, one compiled
+    :func:`~suspension.simulation.kernels.step_batch` per step for all the physics."""
+    n, n_steps, car = batch.n, batch.n_steps, batch.car
+    kb = make_batch([car.params[i] for i in range(n)], batch.roads, inner)
+    total = n_steps + 1
+    x, s = K.initial_state(n)
+    channels = np.arange(K.N_CS, dtype=np.int64)
+    rec_c, rec_b = np.empty((total, n, K.N_CS, 4)), np.empty((total, n, K.N_BS))
+    sos = np.zeros((1, 6))  # no streamed metrics here: metrics.metrics reads the recording
+    acc, wk = K.new_accumulators(1, sos)
+    fail_step = np.full(n, -1, dtype=np.int64)
+    fail_code = np.zeros(n, dtype=np.int64)
+    bad = K.new_bad(n)
+    time = dt_s * np.arange(total)
+    u_prev = np.zeros((n, 4))
+    for b0 in range(0, total, block_steps):
+        b1 = min(b0 + block_steps, total)
+        disp, vel = road_block(kb, time[b0:b1], dt_s)
+        for j, k in enumerate(range(b0, b1)):
+            force_now = K.actuator_force_batch(s, u_prev, kb.act)
+            obs = Observation(float(time[k]), x, disp[j, 0], vel[j, 0], force_now)
+            u_des = np.array(controller(obs, car), dtype=float, order="C")
+            K.step_batch(x, s, u_des, np.ascontiguousarray(disp[j]), k, total, dt_s, kb.car, kb.act, True, rec_c,
+                         rec_b, 0, channels, False, acc, wk, sos, fail_step, fail_code, bad)
+            # a stopped scenario's state is frozen and its command never used: keep both finite
+            u_prev = u_des if fail_step.max() < 0 else np.where(fail_step[:, None] < 0, u_des, 0.0)
+        if on_block is not None:
+            on_block(b1, total)
+    for b in np.flatnonzero(fail_step >= 0):  # a stopped scenario has no samples from its failure on
+        rec_c[fail_step[b]:, b] = np.nan
+        rec_b[fail_step[b]:, b] = np.nan
+    cap = None if isinstance(inner, IdealActuator) else float(inner.force_limit_n)
+    failures = kernel_failures(fail_step, bad, dt_s, car, [cap] * n)
+    wanted = K.signal_names(K.LAWS[inner.law if isinstance(inner, HydraulicInnerLoop) else "ideal"])
+    sig: dict[str, np.ndarray] = {}
+    for name in K.RECORD_ORDER:  # engine._record's order, so metrics come in the same order
+        if name not in wanted:
+            continue
+        if name in K.CORNER_SIGNALS:
+            sig[name] = rec_c[:, :, K.CORNER_SIGNALS.index(name)].copy()
+        else:
+            sig[name] = rec_b[:, :, K.BODY_SIGNALS.index(name)].copy()
+    return Results(time, sig, {k: SIGNAL_UNITS[k] for k in sig}, batch.labels,
                    meta={"controller": getattr(controller, "name", type(controller).__name__),
                          "inner": inner.name, "dt_s": dt_s, "duration_s": duration_s,
                          "rattle_limit_m": car.limit[:, 0].tolist(),
