@@ -5,6 +5,7 @@ import sys
 import pytest
 
 from suspension.cli import main
+from suspension.exceptions import ParameterError
 
 
 def run(*args):
@@ -267,3 +268,37 @@ def test_dask_without_scheduler_is_one_line(tmp_path):
     assert len(lines) == 1 and lines[0].startswith(
         "suspension: error: --dask = 'tcp://127.0.0.1:1': cannot reach the Dask scheduler at tcp://127.0.0.1:1"), lines
     assert not out.exists()
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["inner-loop", "frequency", "--theta-factor", "5"], "--theta-factor = 5.0: applies to the tracking analysis"),
+    (["inner-loop", "frequency", "--road", "mild"], "--road = 'mild': applies to the tracking analysis"),
+    (["inner-loop", "tracking", "--masses", "1300"], "--masses = '1300': applies to the frequency analysis"),
+    (["inner-loop", "tracking", "--law", "arc"], "--law = 'arc': applies to the frequency analysis"),
+    (["simulate", "--road", "mild", "--seed", "3"], "--seed = 3: applies to a random road"),
+])
+def test_an_option_that_does_not_apply_is_an_error(tmp_path, capsys, args, needle):
+    out = tmp_path / "o"
+    assert main([*args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+    assert not out.exists()
+
+
+def test_an_output_file_never_replaces_a_device_or_an_unrelated_file(tmp_path, capsys):
+    import os
+
+    from suspension.outputs import atomic_write_text
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)  # like /dev/null: not a regular file, a rename would replace it
+    assert main(["design", "--out", str(fifo)]) == 2
+    assert "not a regular file" in capsys.readouterr().err and fifo.is_fifo()
+    with pytest.raises(ParameterError, match="not a regular file"):
+        atomic_write_text(fifo, "x")
+    assert fifo.is_fifo()
+    other = tmp_path / "notes.json"
+    other.write_text('{"mine": 1}')
+    assert main(["design", "--out", str(other)]) == 2
+    assert "is not a suspension-design file" in capsys.readouterr().err
+    assert other.read_text() == '{"mine": 1}'

@@ -291,7 +291,7 @@ def test_sweep_keeps_going_past_a_diverged_scenario(tmp_path, monkeypatch, capsy
     for k in range(1):
         for r in json.loads((tmp_path / "o" / "chunks" / f"chunk-{k:05d}.json").read_text()):
             rows[(r["in.inner"], r["in.road.height_m"])] = r
-    assert {r["engine"] for r in rows.values()} == {"numpy", "numba"}
+    assert {r["engine"] for r in rows.values()} == {"kernels-fused"}  # one compiled call for the chunk
     for (_, h), r in rows.items():
         metric_cells = [v for key, v in r.items() if key.startswith(("rms_", "peak_", "wk_", "bumpstop"))]
         if h == 0.05:

@@ -14,7 +14,7 @@ import sys
 import time
 
 from suspension.exceptions import MissingDependencyError, ParameterError, SimulationError
-from suspension.model.params import Config, load_config
+from suspension.model.params import CORNERS, Config, load_config
 
 __all__ = ["main"]
 
@@ -118,7 +118,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     check_sample_rate(args.dt, "--dt")
     cfg = _config(args.config)
     # The road is sized to and checked for this run before the (possibly slow) controller design.
-    road = parse_road(args.road, speed_mps=args.speed, seed=args.seed, duration_s=args.duration)
+    if args.seed is not None and not str(args.road).strip().startswith("iso8608"):
+        raise ParameterError(f"--seed = {args.seed}: applies to a random road (iso8608:...) only, not"
+                             f" --road {args.road}")
+    road = parse_road(args.road, speed_mps=args.speed, seed=0 if args.seed is None else args.seed,
+                      duration_s=args.duration)
     road.check_run(args.duration, args.dt, cfg.vehicle.a_m + cfg.vehicle.b_m)
     controller = _controller(args, cfg)
     inner = make_inner(args.inner, cfg)
@@ -126,7 +130,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                    labels=[args.controller], on_block=_progress("simulate"))
     m = metrics(res)
     prov = provenance(cfg, argv=args.argv, controller=args.controller, inner=args.inner, controller_obj=controller,
-                      design_path=args.design, road=road, dt_s=args.dt, duration_s=args.duration, engine="numpy")
+                      design_path=args.design, road=road, dt_s=args.dt, duration_s=args.duration,
+                      engine=str(res.meta.get("engine", "numpy")))
     # Serialized before the folder is created: a NaN metric is an error, not a half-written run.
     metrics_json = to_json({**prov, "metrics": m, "units": res.column_units()}, what="metrics.json")
     with atomic_dir(args.out) as tmp:
@@ -135,8 +140,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         plot_panels({args.controller: res}, tmp / "panels.png",
                     title=f"{args.controller} on {args.road}", rattle_limit_m=cfg.vehicle.rattle_limit_m)
     print(f"wrote {args.out}/timeseries.csv, metrics.json, panels.png")
-    print(f"peak FR deflection {m['peak_deflection_FR']:.4f} m (limit {m['rattle_limit_m']} m),"
-          f" bump-stop contacts {m['bumpstop_contacts_total']},"
+    worst = max(CORNERS, key=lambda c: m[f"peak_deflection_{c}"])
+    print(f"peak deflection {m[f'peak_deflection_{worst}']:.4f} m at {worst} (limit {m['rattle_limit_m']} m),"
+          f" bump-stop contacts {m['bumpstop_contacts_total']} (all corners),"
           f" RMS FR body accel {m['rms_body_accel_FR']:.3f} m/s^2")
     return 0
 
@@ -183,7 +189,8 @@ def build_parser() -> argparse.ArgumentParser:
                    " | a UTF-8 CSV file x_m,left_m,right_m that covers the run (0 to speed x duration)")
     p.add_argument("--speed", type=float, default=None, metavar="MPS",
                    help="vehicle speed in m/s (default: the road's own, 10 m/s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of a random (ISO 8608) road (default 0)")
+    p.add_argument("--seed", type=int, default=None, help="seed of a random (ISO 8608) road (default 0);"
+                   " refused with any other road")
     p.add_argument("--duration", type=float, default=3.0, metavar="S", help="simulated time, s (default 3)")
     p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="RK4 step, s (default 0.001)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
@@ -202,7 +209,7 @@ def cmd_design(args: argparse.Namespace) -> int:
     from suspension.design.spec import preset_spec
     from suspension.outputs import check_out_file
 
-    check_out_file(args.out)  # a FILE; checked before the solve, not after it
+    check_out_file(args.out, replaces="suspension-design/")  # a FILE; checked before the solve, not after it
     cfg = _config(args.config)
     spec = preset_spec(args.preset, cfg.vehicle, cfg.actuator.force_limit_n)
     if args.per_rule_lyapunov:
@@ -243,6 +250,24 @@ def _add_design(sub) -> None:
     p.set_defaults(func=cmd_design)
 
 
+_INNER_LOOP_OPTIONS = {  # option -> (analysis it belongs to, default)
+    "theta_factor": ("tracking", 1.4), "road": ("tracking", "malevolent"), "controller": ("tracking", "fuzzy-hinf"),
+    "preset": ("tracking", None), "design": ("tracking", None), "duration": ("tracking", 3.0),
+    "masses": ("frequency", "1300,1500"), "law": ("frequency", "arc"),
+}
+
+
+def _options_of(args: argparse.Namespace, analysis: str) -> None:
+    """An option of the other analysis is an error, not ignored; the unset ones get their defaults."""
+    for name, (owner, default) in _INNER_LOOP_OPTIONS.items():
+        value = getattr(args, name)
+        if value is not None and owner != analysis:
+            flag = "--" + name.replace("_", "-")
+            raise ParameterError(f"{flag} = {value!r}: applies to the {owner} analysis only, not {analysis}")
+        if value is None and owner == analysis and default is not None:
+            setattr(args, name, default)
+
+
 def cmd_inner_loop(args: argparse.Namespace) -> int:
     from suspension.analysis.innerloop import frequency_response, tracking_study
     from suspension.analysis.plots import plot_bode, plot_lines
@@ -251,6 +276,7 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
 
     check_out_dir(args.out)
     cfg = _config(args.config)
+    _options_of(args, args.analysis)
     if args.analysis == "tracking":
         check_number("--theta-factor", args.theta_factor, lo=0.0, whole=True)
         if not (math.isfinite(args.duration) and args.duration > 0):
@@ -320,15 +346,19 @@ def _add_inner_loop(sub) -> None:
                        " 0.1-10 Hz for each sprung mass; writes frequency.csv and bode.png.")
     p.add_argument("analysis", choices=("tracking", "frequency"))
     _add_common(p)
-    p.add_argument("--theta-factor", type=float, default=1.4, help="plant theta / nominal (default 1.4)")
-    p.add_argument("--road", default="malevolent", choices=("mild", "malevolent"), help="tracking road")
-    p.add_argument("--controller", default="fuzzy-hinf", choices=CONTROLLERS, help="outer loop for tracking")
+    p.add_argument("--theta-factor", type=float, default=None,
+                   help="tracking: plant theta / nominal (default 1.4)")
+    p.add_argument("--road", default=None, choices=("mild", "malevolent"),
+                   help="tracking: the road (default malevolent)")
+    p.add_argument("--controller", default=None, choices=CONTROLLERS,
+                   help="tracking: the outer loop (default fuzzy-hinf)")
     p.add_argument("--preset", default=None, choices=("paper", "physical"),
                    help="LMI preset of a fuzzy-hinf/hinf outer loop (default: paper)")
     p.add_argument("--design", metavar="FILE", help="design.json for a fuzzy-hinf/hinf outer loop (tracking)")
-    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="tracking run, s")
-    p.add_argument("--masses", default="1300,1500", help="sprung masses in kg for frequency (default 1300,1500)")
-    p.add_argument("--law", default="arc", choices=("arc", "backstepping"), help="inner law for frequency")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="tracking: the run, s (default 3)")
+    p.add_argument("--masses", default=None, help="frequency: sprung masses in kg (default 1300,1500)")
+    p.add_argument("--law", default=None, choices=("arc", "backstepping"),
+                   help="frequency: the inner law (default arc)")
     p.add_argument("--out", required=True, metavar="DIR")
     p.set_defaults(func=cmd_inner_loop)
 

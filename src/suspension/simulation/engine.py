@@ -438,7 +438,7 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
                    meta={"controller": getattr(controller, "name", type(controller).__name__),
                          "inner": inner.name, "dt_s": dt_s, "duration_s": duration_s,
                          "rattle_limit_m": car.limit[:, 0].tolist(),
-                         "static_tyre_load_n": car.static_tyre.tolist()},
+                         "static_tyre_load_n": car.static_tyre.tolist(), "engine": "numpy"},
                    failures=failures)
 
 
@@ -490,7 +490,7 @@ def _simulate_kernels(batch: Batch, controller: OuterController, inner: InnerLoo
                    meta={"controller": getattr(controller, "name", type(controller).__name__),
                          "inner": inner.name, "dt_s": dt_s, "duration_s": duration_s,
                          "rattle_limit_m": car.limit[:, 0].tolist(),
-                         "static_tyre_load_n": car.static_tyre.tolist()},
+                         "static_tyre_load_n": car.static_tyre.tolist(), "engine": "kernels-stepped"},
                    failures=failures)
 
 
