@@ -56,7 +56,7 @@ def main() -> None:
     for ctrl in (PassiveController(), Skyhook(force_limit_n=cfg.actuator.force_limit_n)):
         res = simulate(cfg.vehicle, road, ctrl, inner, duration_s=2.0, dt_s=1e-3)
         m = metrics(res)
-        table[ctrl.name] = {k: m[k] for k in ("rms_body_accel_FR", "peak_deflection_FR", "force_rms_FR")}
+        table[ctrl.name] = {k: m[k] for k in ("rms_body_accel_FR", "peak_deflection_FR", "rms_force_FR")}
         print(f"{ctrl.name:>8}: " + ", ".join(f"{k} {v:.4g}" for k, v in table[ctrl.name].items()))
 
     args.out.mkdir(parents=True, exist_ok=True)

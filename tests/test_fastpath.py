@@ -61,7 +61,8 @@ def test_fused_path_takes_per_scenario_controllers_and_every_inner_loop():
     from suspension.simulation.metrics import metrics
 
     cfg = Config()
-    ctrl = make_controller("fuzzy-hinf", cfg)
+    design = design_for("fuzzy-hinf", cfg, cache=DesignCache.from_environment())
+    ctrl = make_controller("fuzzy-hinf", cfg, design=design)
     lag = HydraulicInnerLoop(replace(cfg.actuator, valve_time_constant_s=2e-3), cfg.arc, "arc")
     ctrls = [ctrl, None, ctrl]
     inners = [lag, make_inner("backstepping", cfg), IdealActuator(cfg.actuator.force_limit_n)]
