@@ -1,6 +1,6 @@
 """Electrohydraulic actuators of eq. (42) and their inner loops: ARC (eq. 46) and backstepping.
 
-Per corner, the actuator force obeys (Merritt's model; NOTES.md, Section 4)::
+Per corner, the actuator force obeys (Merritt's model; docs/assumptions.md, "Actuator and inner loop")::
 
     F_a' = theta [-q1 (y_s' - y_u') + q2 g] + k_f (y_s'' - y_u''),
     g = x_s sqrt(P_s - sgn(x_s) F_a / A)

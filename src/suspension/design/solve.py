@@ -18,7 +18,7 @@ affine in ``Y_j``, so every PDC blend of the gains satisfies it: the blend is ce
 
 The LMIs are posed on the 18-state design realization (:meth:`FullCar.design`): the plant plus a
 stable road-shaping filter, so the disturbance ``w`` is a filtered road velocity, as the paper's
-``gamma`` requires (NOTES.md). The paper's 16-state corner form is not stabilizable and is refused.
+``gamma`` requires (docs/assumptions.md). The paper's 16-state corner form is not stabilizable and is refused.
 
 Numerics: states are balanced by the disturbance Gramian of the passive car, forces are in kN,
 every LMI is imposed with ``<= -2 margin I`` and the certificate checks ``<= -margin I``, so the
