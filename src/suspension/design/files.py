@@ -187,7 +187,7 @@ def _read_design(data: dict[str, Any], where: str) -> tuple[Design, VehicleParam
         if not np.all(rule_gammas > 0):
             raise f.bad("rule_gammas", data["rule_gammas"], "positive numbers")
         if abs(gamma - rule_gammas.max()) > 1e-9 * gamma:  # gamma is the bound every rule is held to
-            raise f.bad("gamma", gamma, f"the largest of rule_gammas ({rule_gammas.max()!r})")
+            raise f.bad("gamma", gamma, f"the largest of rule_gammas ({float(rule_gammas.max())!r})")
     gamma_joint = f.number(data["gamma_joint"], "gamma_joint", optional=True)
     rho = f.number(data["rho"], "rho")
     if spec.rho is not None and rho != spec.rho:
@@ -284,7 +284,7 @@ def check_design_vehicle(design: Design, vehicle: VehicleParams, recorded: Vehic
         if err.max() > MATCH_RTOL * scale:
             idx = tuple(int(i) for i in np.unravel_index(np.argmax(err), err.shape))
             raise DesignFileError(
-                f"{where}: {name}{list(idx)} = {got[idx]!r}: must be this vehicle's {want[idx]!r} (within"
+                f"{where}: {name}{list(idx)} = {float(got[idx])!r}: must be this vehicle's {float(want[idx])!r} (within"
                 f" {MATCH_RTOL:g} of the matrix's largest entry, {scale:.4g}); the matrices are not this"
                 " vehicle's (edited, or made for another model)")
 

@@ -393,12 +393,12 @@ class ProfileRoad(Road):
         for name, v in (("x_m", x), ("left_m", left), ("right_m", right)):
             bad = np.flatnonzero(~np.isfinite(v))
             if bad.size:
-                raise ParameterError(f"{self._name()}: {name} at row {bad[0] + 1} is {v[bad[0]]!r};"
+                raise ParameterError(f"{self._name()}: {name} at row {bad[0] + 1} is {float(v[bad[0]])!r};"
                                      f" every value must be a finite number")
         steps = np.flatnonzero(np.diff(x) <= 0)
         if steps.size:
             raise ParameterError(f"{self._name()}: x_m must increase strictly; row {steps[0] + 2} has"
-                                 f" x_m = {x[steps[0] + 1]!r} after {x[steps[0]]!r}")
+                                 f" x_m = {float(x[steps[0] + 1])!r} after {float(x[steps[0]])!r}")
         self.x_m, self.left_m, self.right_m = x, left, right
         dx = np.diff(x)
         self._slopes = (np.diff(left) / dx, np.diff(right) / dx)
