@@ -43,7 +43,8 @@ def test_simulate_writes_outputs(tmp_path):
     # provenance: how the result was made
     assert m["suspension_version"] == version("suspension") and m["argv"] == argv
     assert m["config"] == Config().to_dict() and m["road"] == preset("mild").describe()
-    assert (m["controller"], m["inner"], m["design_sha256"], m["engine"]) == ("passive", "ideal", None, "kernels-stepped")
+    assert (m["controller"], m["inner"], m["design_sha256"]) == ("passive", "ideal", None)
+    assert m["engine"] == "kernels-stepped"  # the compiled core ran it
     assert (m["dt_s"], m["duration_s"]) == (1e-3, 1.0)
 
 
