@@ -26,7 +26,7 @@ import hashlib
 import io
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -540,6 +540,46 @@ class ProfileRoad(Road):
                    sha256=hashlib.sha256(raw).hexdigest())
 
 
+# The road's grid depends only on (class, seed, dx, band): memoized per process, so a worker that
+# runs many scenarios on a few seeds (any speed, any length) filters each block once. Pure functions
+# of their arguments; the arrays are returned read-only.
+@functools.lru_cache(maxsize=8)
+def _iso_filter(road_class: str, dx_m: float, n_min: float, n_max: float, half: int) -> np.ndarray:
+    """The zero-phase FIR filter (2 half + 1 taps) that shapes white noise to the class's PSD."""
+    nd = 8 * half  # design grid: 4x finer in n than the filter resolves
+    n = np.fft.rfftfreq(nd, d=dx_m)
+    band = (n >= n_min) & (n <= n_max)
+    gain = np.zeros_like(n)
+    gain[band] = np.sqrt(ISO_CLASSES[road_class] * (n[band] / N0) ** -2 / (2 * dx_m))
+    k = np.fft.irfft(gain, nd)
+    k = np.concatenate([k[-half:], k[:half + 1]])  # taps d = -H..H, centred: zero phase
+    r = np.abs(np.arange(-half, half + 1)) / half
+    k *= np.where(r <= 0.5, 1.0, 0.5 * (1 + np.cos(2 * np.pi * (r - 0.5))))  # Tukey, alpha 0.5
+    k.flags.writeable = False
+    return k
+
+
+def _iso_noise(seed: int, track: int, q: int, size: int) -> np.ndarray:
+    seq = np.random.SeedSequence(seed, spawn_key=(track, q + 1))
+    return np.random.default_rng(seq).standard_normal(size)
+
+
+@functools.lru_cache(maxsize=32)
+def _iso_block(road_class: str, seed: int, dx_m: float, n_min: float, n_max: float, half: int,
+               j: int) -> np.ndarray:
+    """Grid heights (2, 2 half) of output block ``j`` of both tracks, unramped."""
+    from scipy.signal import fftconvolve
+
+    b = 2 * half
+    k = _iso_filter(road_class, dx_m, n_min, n_max, half)
+    out = np.empty((2, b))
+    for t in range(2):
+        seg = np.concatenate([_iso_noise(seed, t, q, b) for q in (j - 1, j, j + 1)])[b - half:2 * b + half]
+        out[t] = fftconvolve(seg, k, mode="valid")
+    out.flags.writeable = False
+    return out
+
+
 @dataclass
 class ISO8608Road(Road):
     """A random road of an ISO 8608 class (A-H): displacement PSD ``Gd(n0) (n/n0)^-2``,
@@ -571,10 +611,6 @@ class ISO8608Road(Road):
     n_min: float = 0.011
     n_max: float = 10.0
     ramp_m: float = 20.0
-    _kernel: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
-    _blocks: dict = field(default_factory=dict, init=False, repr=False, compare=False)
-
-    _CACHE_BLOCKS = 8  # output blocks kept; a run reads the road front to back
     _MAX_HALF = 1 << 20  # largest filter half-length, points
 
     def __post_init__(self) -> None:
@@ -607,40 +643,11 @@ class ISO8608Road(Road):
         return 1 << max(4, math.ceil(math.log2(4.0 / (self.n_min * self.dx_m))))
 
     def _filter(self) -> np.ndarray:
-        if self._kernel is None:
-            h = self._half
-            nd = 8 * h  # design grid: 4x finer in n than the filter resolves
-            n = np.fft.rfftfreq(nd, d=self.dx_m)
-            band = (n >= self.n_min) & (n <= self.n_max)
-            gain = np.zeros_like(n)
-            gain[band] = np.sqrt(ISO_CLASSES[self.road_class] * (n[band] / N0) ** -2 / (2 * self.dx_m))
-            k = np.fft.irfft(gain, nd)
-            k = np.concatenate([k[-h:], k[:h + 1]])  # taps d = -H..H, centred: zero phase
-            r = np.abs(np.arange(-h, h + 1)) / h
-            k *= np.where(r <= 0.5, 1.0, 0.5 * (1 + np.cos(2 * np.pi * (r - 0.5))))  # Tukey, alpha 0.5
-            self._kernel = k
-        return self._kernel
-
-    def _noise(self, track: int, q: int, size: int) -> np.ndarray:
-        seq = np.random.SeedSequence(self.seed, spawn_key=(track, q + 1))
-        return np.random.default_rng(seq).standard_normal(size)
+        return _iso_filter(self.road_class, self.dx_m, self.n_min, self.n_max, self._half)
 
     def _block(self, j: int) -> np.ndarray:
         """Grid heights of output block ``j`` (points ``j B .. (j+1) B - 1``), both tracks, unramped."""
-        if j not in self._blocks:
-            from scipy.signal import fftconvolve
-
-            h = self._half
-            b = 2 * h
-            k = self._filter()
-            out = np.empty((2, b))
-            for t in range(2):
-                seg = np.concatenate([self._noise(t, q, b) for q in (j - 1, j, j + 1)])[b - h:2 * b + h]
-                out[t] = fftconvolve(seg, k, mode="valid")
-            while len(self._blocks) >= self._CACHE_BLOCKS:
-                self._blocks.pop(next(iter(self._blocks)))
-            self._blocks[j] = out
-        return self._blocks[j]
+        return _iso_block(self.road_class, self.seed, self.dx_m, self.n_min, self.n_max, self._half, j)
 
     def _raw(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Unramped heights (2, ...) and slopes (2, ...) at ``x`` (x < 0 reads the grid at 0)."""
