@@ -256,7 +256,7 @@ def test_progress_to_a_log_is_whole_lines(monkeypatch):
     text = buf.getvalue()
     assert "\r" not in text
     lines = text.splitlines()
-    assert 1 <= len(lines) <= 4 and lines[-1].startswith("simulate: 100%")
+    assert len(lines) in range(1, 5) and lines[-1].startswith("simulate: 100%")  # whole lines, a few
 
 
 def test_dask_without_scheduler_is_one_line(tmp_path):

@@ -319,6 +319,14 @@ class _RoadSampler:
         return np.stack([o[0] for o in out], axis=1), np.stack([o[1] for o in out], axis=1)
 
 
+def _meta(controller: object, inner: object, dt_s: float, duration_s: float, car: CarBatch,
+          engine: str) -> dict:
+    """What a Results records about how it was made (both engine paths)."""
+    return {"controller": getattr(controller, "name", type(controller).__name__), "inner": inner.name,
+            "dt_s": dt_s, "duration_s": duration_s, "rattle_limit_m": car.limit[:, 0].tolist(),
+            "static_tyre_load_n": car.static_tyre.tolist(), "engine": engine}
+
+
 def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
              road: Road | Sequence[Road],
              controller: OuterController | None = None,
@@ -435,10 +443,7 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
         for v in rec.values():
             v[fail_sample[i]:, i] = np.nan
     return Results(time, rec, {k: SIGNAL_UNITS[k] for k in rec}, batch.labels,
-                   meta={"controller": getattr(controller, "name", type(controller).__name__),
-                         "inner": inner.name, "dt_s": dt_s, "duration_s": duration_s,
-                         "rattle_limit_m": car.limit[:, 0].tolist(),
-                         "static_tyre_load_n": car.static_tyre.tolist(), "engine": "numpy"},
+                   meta=_meta(controller, inner, dt_s, duration_s, car, "numpy"),
                    failures=failures)
 
 
@@ -487,10 +492,7 @@ def _simulate_kernels(batch: Batch, controller: OuterController, inner: InnerLoo
         else:
             sig[name] = rec_b[:, :, K.BODY_SIGNALS.index(name)].copy()
     return Results(time, sig, {k: SIGNAL_UNITS[k] for k in sig}, batch.labels,
-                   meta={"controller": getattr(controller, "name", type(controller).__name__),
-                         "inner": inner.name, "dt_s": dt_s, "duration_s": duration_s,
-                         "rattle_limit_m": car.limit[:, 0].tolist(),
-                         "static_tyre_load_n": car.static_tyre.tolist(), "engine": "kernels-stepped"},
+                   meta=_meta(controller, inner, dt_s, duration_s, car, "kernels-stepped"),
                    failures=failures)
 
 

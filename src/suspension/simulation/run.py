@@ -130,10 +130,7 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     channels = np.arange(K.N_CS, dtype=np.int64)
     rec_c, rec_b = _buffers(batch, total, record, channels)
     sos = wk_sos(dt_s)
-    acc, wk = K.new_accumulators(batch.n if metrics else 1, sos)
-    fail_step = np.full(batch.n, -1, dtype=np.int64)
-    fail_code = np.zeros(batch.n, dtype=np.int64)
-    bad = K.new_bad(batch.n)
+    acc, wk, fail_step, fail_code, bad = _run_state(batch.n, metrics, sos)
     time = dt_s * np.arange(total)
     u_prev = np.zeros((batch.n, 4))
     for b0 in range(0, total, block_steps):
@@ -149,6 +146,13 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     meta = {"controller": getattr(controller, "name", type(controller).__name__), "engine": "kernels-stepped"}
     return _finish(batch, time, dt_s, rec_c, rec_b, channels, record, acc, metrics, x, s, fail_step, fail_code,
                    bad, labels, meta)
+
+
+def _run_state(n: int, metrics: bool, sos: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The per-scenario buffers both drivers carry: metric accumulators (and the Wk filter states),
+    the failing step (-1: ok) and code, and the state a failing scenario reached."""
+    acc, wk = K.new_accumulators(n if metrics else 1, sos)
+    return acc, wk, np.full(n, -1, dtype=np.int64), np.zeros(n, dtype=np.int64), K.new_bad(n)
 
 
 def simulate_fused(vehicle: Any, road: Any, controller: Any, inner: Any, *, duration_s: float = 3.0,
@@ -171,10 +175,7 @@ def simulate_fused(vehicle: Any, road: Any, controller: Any, inner: Any, *, dura
     ch = np.array([K.CORNER_SIGNALS.index(c) for c in names], dtype=np.int64)
     rec_c, rec_b = _buffers(batch, total, record, ch)
     sos = wk_sos(dt_s)
-    acc, wk = K.new_accumulators(batch.n if metrics else 1, sos)
-    fail_step = np.full(batch.n, -1, dtype=np.int64)
-    fail_code = np.zeros(batch.n, dtype=np.int64)
-    bad = K.new_bad(batch.n)
+    acc, wk, fail_step, fail_code, bad = _run_state(batch.n, metrics, sos)
     time = dt_s * np.arange(total)
     for b0 in range(0, total, block_steps):
         b1 = min(b0 + block_steps, total)
