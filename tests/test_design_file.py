@@ -93,7 +93,7 @@ def test_simulate_with_a_good_file_records_its_hash(good_file, tmp_path, capsys)
 
 def test_cached_design_controller_records_the_cache_files_hash(good_file, monkeypatch):
     monkeypatch.setenv("SUSPENSION_CACHE", str(good_file.parent))
-    design = design_for("fuzzy-hinf", Config(), cache=DesignCache.from_environment())
+    design = design_for("fuzzy-hinf", Config(), preset="paper", cache=DesignCache.from_environment())
     ctrl = make_controller("fuzzy-hinf", Config(), design=design)
     assert ctrl.design_sha256 == hashlib.sha256(good_file.read_bytes()).hexdigest()
 

@@ -12,7 +12,7 @@ from suspension.model.params import Config, VehicleParams
 from suspension.paper.reproduce import reproduce
 
 FILES = {"fig3.png", "fig4.png", "fig5.png", "fig6.png", "fig7.png", "metrics.csv", "metrics.md",
-         "claims.json", "figures.json", "report.md", "report.html"}
+         "claims.json", "figures.json", "report.md", "report.html", "tradeoff.png", "tradeoff.csv"}
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +61,7 @@ def test_figures_are_pngs_with_expected_panels(run):
         w, h = _png_size(out / fig)
         assert w > 600 and h > 400
     html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 5  # self-contained
+    assert html.count("data:image/png;base64,") == 6  # self-contained
 
 
 def test_claims_are_computed_from_the_simulation(run):
@@ -135,6 +135,32 @@ def test_failed_run_leaves_nothing(tmp_path):
                         str(out)], capture_output=True, text=True)
     assert r.returncode == 2 and "missing key" in r.stderr
     assert not out.exists() and list(tmp_path.iterdir()) == [bad]
+
+
+def test_tradeoff_points_are_the_simulations(run):
+    from suspension.controllers.base import PassiveController
+    from suspension.model.road import preset
+    from suspension.registry import make_inner
+    from suspension.simulation.engine import simulate
+    from suspension.simulation.metrics import metrics
+
+    out, rep = run
+    rows = list(csv.DictReader((out / "tradeoff.csv").open()))
+    assert [r["system"] for r in rows] == [p["system"] for p in rep.tradeoff]
+    assert {r["family"] for r in rows} == {"passive", "lqr", "hinf + strut", "backstepping", "T-S fuzzy"}
+    default = next(p for p in rep.tradeoff if p["system"].endswith("(default)"))
+    assert default["meets_both"] and default["certificate"] == "certified, blend covered"
+    per_rule = next(p for p in rep.tradeoff if "per-rule" in p["system"])
+    assert per_rule["certificate"].startswith("not certified")  # the paper's own form: a blend is unstable
+    # a point is the simulation's metric: passive through ARC, run apart
+    cfg = Config()
+    res = simulate(cfg.vehicle, preset("mild"), PassiveController(), make_inner("arc", cfg), duration_s=3.0)
+    assert float(rows[0]["rms_accel_mild_FR"]) == metrics(res)["rms_body_accel_FR"]
+    # the report says whether a single linear gain meets both, as the table does
+    report = (out / "report.md").read_text()
+    single = [p for p in rep.tradeoff if p["family"] in ("lqr", "hinf + strut") and p["meets_both"]]
+    assert ("A single linear gain meets both" in report) == bool(single)
+    assert "tradeoff.png" in json.loads((out / "figures.json").read_text())
 
 
 def test_claims_follow_the_table(run):

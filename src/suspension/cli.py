@@ -18,6 +18,7 @@ from suspension.model.params import CORNERS, Config, load_config
 
 __all__ = ["main"]
 
+from suspension.design.spec import DEFAULT_PRESET, PRESETS  # noqa: E402
 from suspension.registry import CONTROLLERS, INNER  # noqa: E402  (names only; no heavy imports)
 
 
@@ -186,8 +187,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design' (fuzzy-hinf:"
                    " 16 rules), checked against this vehicle and re-certified on load; without it a design"
                    " is computed once and cached")
-    p.add_argument("--preset", choices=("paper", "physical"), default=None,
-                   help="LMI preset of fuzzy-hinf/hinf when no --design is given (default: paper, Table 3)")
+    p.add_argument("--preset", choices=PRESETS, default=None,
+                   help=f"LMI preset of fuzzy-hinf/hinf when no --design is given (default: {DEFAULT_PRESET}:"
+                   " Table 3's comfort rule, a clearance rule near the stops, the blend certified; paper:"
+                   " Table 3 as printed; physical: bounds from the car, rho from the mild road)")
     p.add_argument("--road", required=True, help="mild | malevolent (1-cos bumps 0.03/0.12 m, 5 m long,"
                    " 10 m/s) | iso8608:A..H[,key=value,...], keys length_m (default: as long as the run),"
                    " dx_m, ramp_m, n_min, n_max (seed: --seed) | bump:height_m=..[,length_m,start_m,side] |"
@@ -235,6 +238,10 @@ def cmd_design(args: argparse.Namespace) -> int:
         fig = chk.get("figure")
         fig = f"{fig:.4g}" if isinstance(fig, float) else fig
         print(f"  {'pass' if chk['passed'] else 'FAIL'}  {name}: {fig}  {chk.get('where', '')}")
+    blend = cert.get("blend")
+    if blend and design.n_rules > 1:
+        print(f"blend covered by the certificate: {'yes' if blend['covered'] else 'NO'}. Proves: {blend['proves']}."
+              + (f" Does not prove: {blend['does_not_prove']}." if blend["does_not_prove"] else ""))
     if design.certified:
         print(f"wrote {args.out}")
         return 0
@@ -249,9 +256,12 @@ def _add_design(sub) -> None:
                        " independently (certificate) and write the gains, gamma, Lyapunov matrix,"
                        " realization and certificate as JSON. Exit 1 if not certified.")
     _add_common(p)
-    p.add_argument("--preset", choices=("paper", "physical"), default="paper",
-                   help="paper: Table 3 as printed (gamma from filtered road velocity); physical:"
-                   " rattle limit in m, actuator force limit in N, rho from the mild road's energy")
+    p.add_argument("--preset", choices=PRESETS, default=DEFAULT_PRESET,
+                   help=f"(default {DEFAULT_PRESET}) clearance: Table 3's comfort rule for corners far from"
+                   " their stops, the comfort gain plus a strut spring and damper near them, the blend"
+                   " certified by one Lyapunov matrix; paper: Table 3 as printed (gamma from filtered"
+                   " road velocity); physical: rattle limit in m, actuator force limit in N, rho from the"
+                   " mild road's energy")
     p.add_argument("--per-rule-lyapunov", action="store_true",
                    help="one Q per rule, as the paper writes (PDC blends are then not certified)")
     p.add_argument("--solver", choices=("CLARABEL", "SCS"), help="SDP solver (default CLARABEL)")
@@ -366,8 +376,8 @@ def _add_inner_loop(sub) -> None:
                    help="tracking: the road (default malevolent)")
     p.add_argument("--controller", default=None, choices=CONTROLLERS,
                    help="tracking: the outer loop (default fuzzy-hinf)")
-    p.add_argument("--preset", default=None, choices=("paper", "physical"),
-                   help="LMI preset of a fuzzy-hinf/hinf outer loop (default: paper)")
+    p.add_argument("--preset", default=None, choices=PRESETS,
+                   help=f"LMI preset of a fuzzy-hinf/hinf outer loop (default: {DEFAULT_PRESET})")
     p.add_argument("--design", metavar="FILE", help="design.json for a fuzzy-hinf/hinf outer loop (tracking)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="tracking: the run, s (default 3)")
     p.add_argument("--masses", default=None, help="frequency: sprung masses in kg (default 1300,1500)")

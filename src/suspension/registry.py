@@ -41,7 +41,7 @@ def _check_name(name: str) -> None:
         raise ParameterError(f"controller = {name!r}: unknown; allowed: {', '.join(CONTROLLERS)}")
 
 
-def design_spec(name: str, cfg: Config, preset: str = "paper") -> HinfSpec:
+def design_spec(name: str, cfg: Config, preset: str | None = None) -> HinfSpec:
     """The LMI specification of controller ``name`` from ``preset``: 16 rules for ``fuzzy-hinf``,
     the single-rule (Chen & Guo style) variant for ``hinf``.
 
@@ -50,7 +50,8 @@ def design_spec(name: str, cfg: Config, preset: str = "paper") -> HinfSpec:
     name : {"fuzzy-hinf", "hinf"}
     cfg : Config
         Its vehicle and actuator force limit shape the ``physical`` preset.
-    preset : {"paper", "physical"}
+    preset : {"clearance", "paper", "physical"}, optional
+        Default :data:`~suspension.design.spec.DEFAULT_PRESET` (``clearance``).
 
     Returns
     -------
@@ -69,11 +70,13 @@ def design_spec(name: str, cfg: Config, preset: str = "paper") -> HinfSpec:
     """
     from suspension.controllers.statefbk import single_rule_spec
     from suspension.design import preset_spec
+    from suspension.design.spec import DEFAULT_PRESET
 
     _check_name(name)
     if name not in DESIGN_RULES:
         raise ParameterError(f"controller = {name!r}: takes no LMI design; only {' and '.join(DESIGN_RULES)} do")
-    spec = preset_spec(preset, cfg.vehicle, cfg.actuator.force_limit_n, actuator=cfg.actuator, arc=cfg.arc)
+    spec = preset_spec(preset or DEFAULT_PRESET, cfg.vehicle, cfg.actuator.force_limit_n, actuator=cfg.actuator,
+                       arc=cfg.arc)
     return single_rule_spec(spec) if name == "hinf" else spec
 
 
@@ -137,7 +140,8 @@ def design_for(name: str, cfg: Config, *, design_path: str | Path | None = None,
     cfg : Config
     design_path : str or Path, optional
         A design file (``suspension design --out``).
-    preset : {"paper", "physical"}, optional
+    preset : {"clearance", "paper", "physical"}, optional
+        Default ``clearance``.
     cache : DesignCache, optional
         Needed when no file is given; the library has no default location.
     on_solve : callable, optional
@@ -177,7 +181,7 @@ def design_for(name: str, cfg: Config, *, design_path: str | Path | None = None,
                                      f" only {' and '.join(DESIGN_RULES)} do")
         raise ParameterError(f"controller = {name!r}: takes no LMI design; only {' and '.join(DESIGN_RULES)} do")
     if design_path is None:
-        spec = design_spec(name, cfg, preset or "paper")
+        spec = design_spec(name, cfg, preset)
         if cache is None:
             raise ParameterError(f"cache = None: controller {name!r} with preset {spec.name!r} needs a design"
                                  " file (design_path) or a DesignCache to hold the solved design")

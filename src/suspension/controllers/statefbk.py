@@ -52,7 +52,8 @@ def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) 
 
 def single_rule_spec(spec: HinfSpec) -> HinfSpec:
     """One rule weighting every corner's acceleration, with every rattle and force bound: the
-    constrained H-infinity design in the style of Chen & Guo (2005).
+    constrained H-infinity design in the style of Chen & Guo (2005). Of a two-gain spec
+    (``clearance``) it is the comfort rule alone.
 
     Parameters
     ----------
@@ -69,7 +70,9 @@ def single_rule_spec(spec: HinfSpec) -> HinfSpec:
     >>> single_rule_spec(preset_spec("paper")).rules
     ((1, 1, 1, 1),)
     """
-    return replace(spec, name=f"{spec.name}-single", rules=((1, 1, 1, 1),))
+    # the two-gain form's single rule is its comfort rule: the per-rule problem on one rule
+    return replace(spec, name=f"{spec.name}-single", rules=((1, 1, 1, 1),), rule_form="per-rule",
+                   clearance_stiffness_n_per_m=0.0, clearance_damping_ns_per_m=0.0)
 
 
 def lqr_controller(vehicle: VehicleParams, force_limit_n: float) -> PDCController:

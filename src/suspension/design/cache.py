@@ -80,7 +80,8 @@ class DesignCache:
         return self.path / f"design-{spec.name}-{spec_hash(vehicle, spec)}.json"
 
     def get_or_solve(self, vehicle: VehicleParams, spec: HinfSpec,
-                     on_solve: Callable[[HinfSpec], None] | None = None) -> Design:
+                     on_solve: Callable[[HinfSpec], None] | None = None, *,
+                     uncertified_ok: bool = False) -> Design:
         """The design for (``vehicle``, ``spec``) from the cache, solved and stored once.
 
         Loaded with :func:`~suspension.design.load_design` like any file, so checked against
@@ -93,11 +94,15 @@ class DesignCache:
         spec : HinfSpec
         on_solve : callable, optional
             Called with ``spec`` before a solve (which takes seconds to minutes): the CLI says so.
+        uncertified_ok : bool
+            Store and return a design that fails its certificate (``design.certified`` False), for
+            a study that shows what an uncertified design does (the report's trade-off); no
+            controller is made from it by the registry.
 
         Returns
         -------
         Design
-            Certified, with ``source_sha256`` the hash of the cache file.
+            Certified (unless ``uncertified_ok``), with ``source_sha256`` the hash of the cache file.
 
         Raises
         ------
@@ -109,14 +114,14 @@ class DesignCache:
         path = self.path_for(vehicle, spec)
         if path.exists():
             try:
-                return load_design(path, vehicle)
+                return load_design(path, vehicle, uncertified_ok=uncertified_ok)
             except DesignError:
                 pass  # solved again below; the fresh file is loaded and checked the same way
         if on_solve is not None:
             on_solve(spec)
         design = solve.synthesize(vehicle, spec)  # through the module: a test can stand in for the solver
-        if not design.certified:
+        if not design.certified and not uncertified_ok:
             raise NotCertifiedError(f"the {spec.name} design is not certified (failed:"
                                     f" {failed_checks(design.certificate)}); it is not used")
         save_design(design, path)
-        return load_design(path, vehicle)
+        return load_design(path, vehicle, uncertified_ok=uncertified_ok)

@@ -7,11 +7,11 @@ from typing import Any
 import numpy as np
 
 from suspension.design.cascade import cascade_check
-from suspension.design.lmis import NUMPY_BLOCKS, lmis_numpy, region_lmi, scale
+from suspension.design.lmis import NUMPY_BLOCKS, acceleration_corners, lmis_numpy, region_lmi, scale
 from suspension.design.record import Design
 from suspension.model.plant import Realization
 
-__all__ = ["certify", "hinf_norm", "failed_checks"]
+__all__ = ["blend_statement", "certify", "hinf_norm", "failed_checks"]
 
 # --------------------------------------------------------------------------------- certificate
 def hinf_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None,
@@ -163,8 +163,9 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
     worst_ratio, where = 0.0, ""
     wd = 0.0 if spec.common_lyapunov else spec.deflection_weight_per_s2
     for j, lam in enumerate(rules):
+        acc = acceleration_corners(spec, lam)
         for i in range(4):
-            if lam[i] == 1:
+            if acc[i]:
                 C = r.C_accel[i:i + 1] + r.D_accel[i:i + 1] @ design.gains[j]
             elif wd > 0:
                 C = wd * r.C_deflection[i:i + 1]
@@ -176,6 +177,19 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
                 worst_ratio, where = ratio, f"rule {j + 1} corner {i + 1}: {nrm:.5g} vs {gammas[j] / 2:.5g}"
     checks["hinf_within_bound"] = {"figure": worst_ratio, "where": where,
                                    "passed": bool(worst_ratio <= 1 + 1e-6)}
+    if spec.rule_form == "two-gain" and design.gamma_joint is not None:
+        # the comfort rule's own bound (its own Lyapunov matrix, stage 1 and 2 of the single-rule
+        # problem): what holds while every corner stays in its comfort region
+        comfort = [j for j, lam in enumerate(rules) if np.all(lam == 1)]
+        worst_c, where_c = 0.0, ""
+        for j in comfort:
+            for i in range(4):
+                C = r.C_accel[i:i + 1] + r.D_accel[i:i + 1] @ design.gains[j]
+                ratio = hinf_norm(Acl[j], r.B_w, C) / (design.gamma_joint / 2)
+                if ratio > worst_c:
+                    worst_c, where_c = ratio, f"rule {j + 1} corner {i + 1}"
+        checks["comfort_rule_within_own_bound"] = {"figure": worst_c, "where": where_c,
+                                                   "passed": bool(comfort and worst_c <= 1 + 1e-6)}
     checks["gains_finite"] = {"figure": float(np.abs(design.gains).max()),
                               "passed": bool(np.all(np.isfinite(design.gains)))}
     cascade = None
@@ -200,9 +214,58 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
                           "max_real_per_s": cascade["cases"]["no_lag"]["max_real_per_s"],
                           "max_real_valve_lag_per_s": cascade["cases"]["valve_lag"]["max_real_per_s"],
                           "valve_lag_s": cascade["cases"]["valve_lag"]["lag_s"], "limit_per_s": cascade["limit_per_s"]}
+    out["blend"] = blend_statement(design, out["certified"])
     if not spec.common_lyapunov:
         out["note"] = "per-rule Lyapunov matrices: a PDC blend of the gains is not covered by the LMIs"
     return out
+
+
+def blend_statement(design: Design, certified: bool) -> dict[str, Any]:
+    """What a design's certificate proves about the PDC blend of its rules, and what it does not.
+
+    Parameters
+    ----------
+    design : Design
+    certified : bool
+        Whether every check passed.
+
+    Returns
+    -------
+    dict
+        ``covered`` (bool), ``proves`` and ``does_not_prove`` (text), and with one Lyapunov matrix
+        ``road_energy_m2_per_s``: the largest ``integral |w|^2`` whose trajectories the rattle and
+        force bounds are proven on.
+
+    Examples
+    --------
+    >>> from suspension.design import DesignCache, preset_spec
+    >>> from suspension.model.params import VehicleParams
+    >>> d = DesignCache.from_environment().get_or_solve(VehicleParams(), preset_spec("clearance"))  # once: ~20 s
+    >>> blend_statement(d, True)["covered"]
+    True
+    """
+    spec = design.spec
+    if design.n_rules == 1:
+        return {"covered": bool(certified), "proves": "one rule: no blend", "does_not_prove": ""}
+    if not spec.common_lyapunov:
+        return {"covered": False, "proves": "each rule's own closed loop is stable with its own bound",
+                "does_not_prove": "anything about a blend of the rules: each rule has its own Lyapunov"
+                                  " matrix, so a state-dependent blend may be unstable"}
+    energy = 4 * design.rho / design.gamma ** 2
+    proves = (f"one Lyapunov matrix P for all {design.n_rules} rules: V = x'Px decreases along every PDC"
+              " blend of the gains, for any membership values changing at any rate (so the state-dependent"
+              " blend as it occurs), with the force saturated within the sector of eps ="
+              f" {spec.epsilon:g}; V <= gamma^2/4 * integral |w|^2, so on every road with integral |w|^2 <="
+              f" {energy:.4g} m^2/s the deflection stays within {spec.delta_m:g} m and the force within"
+              f" {spec.sigma_n:g} N")
+    if spec.rule_form == "two-gain":
+        proves += (f"; the comfort rule alone has H-inf bound gamma/2 = {design.gamma_joint / 2:.4g} from w to each"
+                   " corner's acceleration, which holds while every corner stays below the membership's"
+                   f" low_m = {spec.membership.low_m:g} m (there the blend is that rule alone)")
+    return {"covered": bool(certified), "proves": proves, "road_energy_m2_per_s": energy,
+            "does_not_prove": "the bounds on roads of more energy (a severe bump), the acceleration bound"
+                              " once a corner leaves its comfort region, or the hydraulic loop beyond its"
+                              " linearization (the cascade checks)"}
 
 
 def failed_checks(cert: dict[str, Any]) -> str:

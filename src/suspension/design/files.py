@@ -297,7 +297,7 @@ def check_design_vehicle(design: Design, vehicle: VehicleParams, recorded: Vehic
                 " vehicle's (edited, or made for another model)")
 
 
-def load_design(path: str | Path, vehicle: VehicleParams | None = None) -> Design:
+def load_design(path: str | Path, vehicle: VehicleParams | None = None, *, uncertified_ok: bool = False) -> Design:
     """Read a design file, check it against ``vehicle`` and re-run its certificate.
 
     Every field's type and shape is checked; the :class:`Design` is rebuilt from the file (spec
@@ -312,6 +312,10 @@ def load_design(path: str | Path, vehicle: VehicleParams | None = None) -> Desig
         A JSON file written by :func:`save_design` (``suspension design``).
     vehicle : VehicleParams, optional
         The vehicle the design will control.
+    uncertified_ok : bool
+        Return a design whose recomputed certificate fails (``certified`` False) instead of
+        refusing it: for a study of what an uncertified design does; the registry makes no
+        controller from it.
 
     Returns
     -------
@@ -363,10 +367,11 @@ def load_design(path: str | Path, vehicle: VehicleParams | None = None) -> Desig
     design, recorded = _read_design(data, f.where)
     check_design_vehicle(design, vehicle or VehicleParams(), recorded, where=f"design file {f.where!r}")
     cert = certify(design)
-    if not cert["certified"]:
+    if not cert["certified"] and not uncertified_ok:
         raise NotCertifiedError(f"design file {f.where!r}: the certificate re-run on load fails:"
                                 f" {failed_checks(cert)}; an uncertified design is never used")
-    if data["certificate"]["certified"] is not True:
-        raise f.error("certificate.certified = False, but the certificate re-run on load passes: the file"
+    if data["certificate"]["certified"] is not cert["certified"]:
+        raise f.error(f"certificate.certified = {data['certificate']['certified']}, but the certificate re-run on"
+                      f" load {'passes' if cert['certified'] else 'fails'}: the file"
                       " contradicts itself; write it again with 'suspension design'")
     return replace(design, certificate=cert, source_sha256=hashlib.sha256(raw).hexdigest(), source_path=f.where)

@@ -10,8 +10,8 @@ import scipy.linalg as sla
 from suspension.design.spec import DISTURBANCE_SCALE, FORCE_SCALE_N, HinfSpec
 from suspension.model.plant import Realization
 
-__all__ = ["Scaled", "scale", "NumpyBlocks", "NUMPY_BLOCKS", "performance_rows", "hinf_lmi", "rattle_lmi",
-           "force_lmi", "region_lmi", "congruence_normalized", "lmis_numpy"]
+__all__ = ["Scaled", "scale", "NumpyBlocks", "NUMPY_BLOCKS", "acceleration_corners", "performance_rows",
+           "hinf_lmi", "rattle_lmi", "force_lmi", "region_lmi", "congruence_normalized", "lmis_numpy"]
 
 # --------------------------------------------------------------------------------- scaling
 @dataclass(frozen=True)
@@ -97,6 +97,40 @@ class NumpyBlocks:
 NUMPY_BLOCKS = NumpyBlocks()
 
 
+def acceleration_corners(spec: HinfSpec, lam: np.ndarray) -> np.ndarray:
+    """Which corners of a rule have an acceleration performance row.
+
+    Every corner whose premise weights the acceleration (``lambda_i = 1``), but in the two-gain
+    form (``spec.rule_form``) only the comfort rule's (every ``lambda_i = 1``): there a rule that
+    holds a clearance corner is certified for stability and the invariant set only, since its
+    gains are given, not minimized.
+
+    Parameters
+    ----------
+    spec : HinfSpec
+    lam : ndarray (4,)
+        The rule's premises per corner.
+
+    Returns
+    -------
+    ndarray (4,) of bool
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from suspension.design import preset_spec
+    >>> acceleration_corners(preset_spec("paper"), np.array([1, 1, 0, 0])).tolist()
+    [True, True, False, False]
+    >>> acceleration_corners(preset_spec("clearance"), np.array([1, 1, 0, 0])).tolist()
+    [False, False, False, False]
+    """
+    lam = np.asarray(lam)
+    on = lam == 1
+    if spec.rule_form == "two-gain" and not np.all(on):
+        return np.zeros(4, dtype=bool)
+    return on
+
+
 def performance_rows(sc: Scaled, spec: HinfSpec, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Performance rows of one rule: corner acceleration where lambda = 1; where lambda = 0 the
     weighted deflection (per-rule Q) or no row at all (common Q, where the deflection bound is a
@@ -128,8 +162,9 @@ def performance_rows(sc: Scaled, spec: HinfSpec, lam: np.ndarray) -> tuple[np.nd
     (True, True)
     """
     wd = 0.0 if spec.common_lyapunov else spec.deflection_weight_per_s2
-    rc = np.where(lam[:, None] == 1, sc.C_acc, wd * sc.C_defl)
-    rd = np.where(lam[:, None] == 1, sc.D_acc, 0.0)
+    acc = acceleration_corners(spec, lam)[:, None]
+    rc = np.where(acc, sc.C_acc, wd * sc.C_defl)
+    rd = np.where(acc, sc.D_acc, 0.0)
     return rc, rd
 
 

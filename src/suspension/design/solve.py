@@ -24,8 +24,16 @@ Numerics: states are balanced by the disturbance Gramian of the passive car, for
 every LMI is imposed with ``<= -2 margin I`` and the certificate checks ``<= -margin I``, so the
 strictness survives the solver's tolerance.
 
-This module: stage 1 (joint, common Q), stage 2 (per-rule gains), per-rule Q, bisection on rho,
-:func:`synthesize`.
+Two-gain form (``rule_form = "two-gain"``, the ``clearance`` preset): stage 1 and 2 on the single
+comfort rule give the comfort gain; the clearance gain adds a strut spring and damper
+(:func:`clearance_gain`); rule j takes corner i's row from the comfort gain where ``lambda_i = 1``
+and from the clearance gain where ``lambda_i = 0`` (:func:`two_gain_rules`); then, the gains fixed,
+:func:`blend_lyapunov` finds one Q for all 16 rules' LMIs: (26) with the comfort rule's acceleration
+rows and, for every other rule, without rows (stability under saturation and the dissipation level),
+(27) and (28) for every corner. The blend is then certified as it occurs.
+
+This module: stage 1 (joint, common Q), stage 2 (per-rule gains), per-rule Q, the two-gain form,
+bisection on rho, :func:`synthesize`.
 """
 
 from __future__ import annotations
@@ -43,11 +51,15 @@ from suspension.exceptions import DesignError
 from suspension.model.params import VehicleParams
 from suspension.model.plant import FullCar, Realization, pbh_uncontrollable_modes
 
-__all__ = ["synthesize", "cvx_solve", "stage1", "stage2", "per_rule", "bisect_rho", "SOLVED", "REGION_SLACK"]
+__all__ = ["synthesize", "cvx_solve", "stage1", "stage2", "per_rule", "bisect_rho", "clearance_gain",
+           "two_gain_rules", "blend_lyapunov", "SOLVED", "REGION_SLACK",
+           "BLEND_SCALE"]
 
 #: Stage 1 imposes the pole region on a disk this fraction smaller: with Q then fixed, stage 2's
 #: feasible set has an interior around stage 1's gain (on the edge the solver reports inaccurate).
 REGION_SLACK = 1e-3
+#: :func:`blend_lyapunov` scales the disturbance this many times more than the design problems.
+BLEND_SCALE = 100.0
 
 # --------------------------------------------------------------------------------- solve
 def cvx_solve(prob, spec: HinfSpec) -> tuple[str, float]:
@@ -357,6 +369,145 @@ def per_rule(sc: Scaled, spec: HinfSpec, rules: np.ndarray, rho: float):
     return (np.array(Qs), np.array(Ys), np.array(ts)), statuses, wall
 
 
+def clearance_gain(r: Realization, spec: HinfSpec) -> np.ndarray:
+    """The strut spring and damper the clearance rule adds, as a state feedback (SI).
+
+    ``dK x = -(k d + c d')`` per corner, with ``d = C_deflection x`` and ``d' = C_deflection A x``
+    (exact: the deflection reads positions only, whose derivatives are velocity states, so neither
+    the force nor the disturbance enters it).
+
+    Parameters
+    ----------
+    r : Realization
+        The design realization.
+    spec : HinfSpec
+        ``clearance_stiffness_n_per_m`` (k) and ``clearance_damping_ns_per_m`` (c).
+
+    Returns
+    -------
+    ndarray (4, n)
+        N per unit of each state.
+
+    Examples
+    --------
+    >>> from suspension.design import preset_spec
+    >>> from suspension.model.plant import FullCar
+    >>> r = FullCar().design(0.69)
+    >>> dK = clearance_gain(r, preset_spec("clearance"))
+    >>> float(dK[0] @ r.C_deflection[0] / (r.C_deflection[0] @ r.C_deflection[0]))  # -k along the deflection
+    -64000.0
+    """
+    Cd = r.C_deflection
+    rate = Cd @ r.A
+    if np.abs(Cd @ r.B_u).max() > 0 or np.abs(Cd @ r.B_w).max() > 0:
+        raise DesignError(f"realization {r.name!r}: the deflection reads an input; the clearance damper"
+                          " needs a deflection whose rate is a state")
+    return -(spec.clearance_stiffness_n_per_m * Cd + spec.clearance_damping_ns_per_m * rate)
+
+
+def two_gain_rules(comfort: np.ndarray, clearance: np.ndarray, rules: np.ndarray) -> np.ndarray:
+    """Each rule's gain: corner i's row from ``comfort`` where ``lambda_i = 1``, else from ``clearance``.
+
+    Parameters
+    ----------
+    comfort, clearance : ndarray (4, n)
+    rules : ndarray (R, 4)
+
+    Returns
+    -------
+    ndarray (R, 4, n)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> g = two_gain_rules(np.zeros((4, 2)), np.ones((4, 2)), np.array([[1, 0, 1, 0]]))
+    >>> g[0, :, 0].tolist()
+    [0.0, 1.0, 0.0, 1.0]
+    """
+    lam = np.asarray(rules, dtype=float)[:, :, None]
+    return lam * comfort[None] + (1 - lam) * clearance[None]
+
+
+def blend_lyapunov(sc: Scaled, spec: HinfSpec, rules: np.ndarray, gains: np.ndarray, rho: float):
+    """One Q for every rule's LMIs (26)-(28), the gains given (scaled): an analysis problem.
+
+    The rules with an acceleration row (:func:`~suspension.design.lmis.acceleration_corners`) share
+    one level ``t_c``, the others one level ``t_b``; minimizes ``t_c + t_b``.
+
+    Parameters
+    ----------
+    sc : Scaled
+    spec : HinfSpec
+    rules : ndarray (R, 4)
+    gains : ndarray (R, 4, n)
+        The rules' gains in the solver's units (``K_scaled = K_SI S / su``).
+    rho : float
+
+    Returns
+    -------
+    ((Q, ts) or None, str, float)
+        The scaled Q and each rule's level (in ``sc``'s units: ``gamma_j^2 = 4 t_j sc.t0``), the
+        status and the wall time (s).
+
+    Examples
+    --------
+    Takes a few seconds, so this one is not run with the tests:
+
+    >>> import numpy as np
+    >>> from suspension.design import preset_spec
+    >>> from suspension.design.lmis import scale
+    >>> from suspension.model.plant import FullCar
+    >>> spec = preset_spec("clearance")
+    >>> sc = scale(FullCar().design(spec.road_filter_rad_s))
+    >>> one = np.ones((1, 4))
+    >>> sol, _, _ = stage1(sc, spec, one, spec.rho)  # doctest: +SKIP
+    >>> K = sol["Y"] @ np.linalg.inv(sol["Q"])  # doctest: +SKIP
+    >>> (Q, ts), status, _ = blend_lyapunov(sc, spec, one, K[None], spec.rho)  # doctest: +SKIP
+    >>> status  # doctest: +SKIP
+    'optimal'
+    """
+    import cvxpy as cp
+
+    from suspension.design.lmis import acceleration_corners
+
+    n = sc.A.shape[0]
+    m2 = 2 * spec.margin
+    # the blend dissipates far less than a designed rule (gamma^2 in the 10^4): the disturbance is
+    # scaled BLEND_SCALE times more, so the levels stay near 1 where the solver's tolerance is small
+    # against the margin; a congruence (w scaled by sqrt(BLEND_SCALE)) maps the LMI back with a margin
+    # at least as large
+    sc2 = replace(sc, E=sc.E / np.sqrt(BLEND_SCALE), t0=sc.t0 * BLEND_SCALE)
+    Q = cp.Variable((n, n), symmetric=True)
+    tc = cp.Variable(nonneg=True)
+    tb = cp.Variable(nonneg=True)
+    AQ = sc.A @ Q
+    cons = [Q >> m2 * np.eye(n)]
+    with_rows = []
+    for j, lam in enumerate(rules):
+        Y = gains[j] @ Q
+        acc = np.flatnonzero(acceleration_corners(spec, lam))
+        with_rows.append(len(acc) > 0)
+        for i in acc if len(acc) else [None]:
+            psiQ = (sc.C_acc[i:i + 1] @ Q + sc.D_acc[i:i + 1] @ Y) if i is not None else np.zeros((1, n))
+            cons.append(hinf_lmi(cp, sc2, spec, AQ, Q, Y, tc if len(acc) else tb, psiQ) << -m2 * np.eye(n + 9))
+    for i in range(4):  # (27) in its Schur form, as in stage 1
+        cons.append(rho * (sc.C_defl[i:i + 1] @ Q @ sc.C_defl[i:i + 1].T) <= (1 - RATTLE_SLACK) * spec.delta_m ** 2)
+    k = np.sqrt(rho) / (spec.sigma_n / sc.su)
+    rows = np.unique(np.round(gains.reshape(-1, n), 12), axis=0)  # (28) once per distinct gain row
+    Z = cp.Variable(len(rows), nonneg=True)
+    for q, row in enumerate(rows):
+        a = k * (row[None] @ Q)
+        cons.append(cp.bmat([[cp.reshape(Z[q], (1, 1), order="C"), a], [a.T, Q]]) >> 0)
+    cons.append(Z <= 1 - m2)
+    prob = cp.Problem(cp.Minimize(tc + tb if any(with_rows) and not all(with_rows) else
+                                  (tc if all(with_rows) else tb)), cons)
+    status, wall = cvx_solve(prob, spec)
+    if status not in SOLVED:
+        return None, status, wall
+    ts = BLEND_SCALE * np.array([float(tc.value) if w else float(tb.value) for w in with_rows])
+    return (Q.value, ts), status, wall
+
+
 def bisect_rho(sc: Scaled, spec: HinfSpec, rules: np.ndarray, vehicle: VehicleParams,
                 r: Realization, iterations: list, rel_tol: float = 0.005, force: bool = True):
     """Smallest gamma^2 (to ``rel_tol``) whose LMIs are feasible with rho = gamma^2/4 * energy.
@@ -512,7 +663,31 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
     else:
         rho, sol, total = bisect_rho(sc, spec, rules, vehicle, r, iterations)
     status = "optimal"
-    if spec.common_lyapunov:
+    if spec.rule_form == "two-gain":
+        one = np.ones((1, 4))
+        sol, status, wall = stage1(sc, spec, one, rho)
+        total += wall
+        if sol is None:
+            raise DesignError(f"comfort rule: LMIs infeasible (solver status {status!r}). "
+                              + diagnose(vehicle, spec, r, rho)["summary"])
+        res, statuses, wall = stage2(sc, spec, one, rho, sol["Q"], sol["Y"], sol["t"])
+        total += wall
+        if res is None:
+            raise DesignError(f"comfort rule's gain: solver status {statuses[-1]!r}")
+        comfort = res[0][0] @ np.linalg.inv(sol["Q"])
+        gamma_joint = float(np.sqrt(4 * res[1][0] * sc.t0))  # the comfort rule's own bound, its own Q
+        clearance = comfort + clearance_gain(r, spec) @ sc.S / sc.su
+        Ks = two_gain_rules(comfort, clearance, rules)
+        got, status, wall = blend_lyapunov(sc, spec, rules, Ks, rho)
+        total += wall
+        if got is None:
+            raise DesignError(f"no single Lyapunov matrix certifies the blend of the comfort and clearance"
+                              f" gains (solver status {status!r}); a smaller clearance_stiffness_n_per_m or"
+                              " clearance_damping_ns_per_m may be certifiable")
+        Qc, ts = got
+        Ys = np.array([K @ Qc for K in Ks])
+        Qv = np.array([Qc])
+    elif spec.common_lyapunov:
         if spec.rho is not None:
             sol, status, wall = stage1(sc, spec, rules, rho)
             total += wall

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -10,11 +10,13 @@ import numpy as np
 from suspension.exceptions import ParameterError
 from suspension.model.fuzzy import RULES, Membership
 from suspension.model.params import ActuatorParams, ArcParams, VehicleParams
+from suspension.model.plant import FullCar
 from suspension.validation import check_number, is_number, short_repr  # re-exported: the names design.spec always had
 
-__all__ = ["HinfSpec", "PRESETS", "preset_spec", "check_rules", "road_energy", "short_repr", "is_number",
+__all__ = ["HinfSpec", "PRESETS", "DEFAULT_PRESET", "RULE_FORMS",
+           "preset_spec", "check_rules", "road_energy", "short_repr", "is_number",
            "pole_limit_radps", "FORCE_SCALE_N", "DISTURBANCE_SCALE", "RATTLE_SLACK", "SOLVER_TOL",
-           "CASCADE_SEPARATION"]
+           "CASCADE_SEPARATION", "CLEARANCE_STRUT_FACTOR", "CLEARANCE_MEMBERSHIP"]
 
 FORCE_SCALE_N = 1000.0  # the solver sees forces in kN
 DISTURBANCE_SCALE = 100.0  # gamma^2/4 is of this order: the solver sees it near 1
@@ -25,6 +27,22 @@ SOLVER_TOL = 1e-6  # Clarabel's gap and feasibility tolerances; the margin stays
 #: valve's 90-degree point and the load resonance it controls), where the command filter's phase
 #: lag at the outer loop's fastest pole stays below 28 degrees.
 CASCADE_SEPARATION = 3.0
+#: The ``clearance`` preset's strut spring and damper, in multiples of the car's passive strut: the
+#: largest of 1, 2, 4, 8 for which every vertex closed loop of Table 2's car keeps its poles within
+#: 3/4 of the pole region (8 puts the wheel-hop poles at 201-213 rad/s, outside the 184 rad/s region;
+#: 4 at 127-138 rad/s). tests/test_clearance.py checks that reason on the design.
+CLEARANCE_STRUT_FACTOR = 4.0
+#: The ``clearance`` preset's membership breakpoints, as fractions of the rattle limit: the comfort
+#: gain alone over the inner 3/8 of the stroke, the clearance gain alone over the outer 1/4.
+CLEARANCE_MEMBERSHIP = (0.375, 0.75)
+
+
+#: How the rules' gains are made. ``per-rule``: each rule minimizes its own bound with the common Q
+#: (stage 2, the paper's structure). ``two-gain``: one comfort gain from the single-rule problem for
+#: every corner whose premise weights the acceleration, and a clearance gain, the comfort gain plus
+#: a strut spring and damper, for every corner near its stop; the blend then certified by one
+#: Lyapunov matrix for all 16 vertices.
+RULE_FORMS = ("per-rule", "two-gain")
 
 
 def check_rules(rules: Any, key: str) -> None:
@@ -73,6 +91,9 @@ def check_rules(rules: Any, key: str) -> None:
                              " (otherwise the PDC weights do not sum to 1)")
 
 
+_FORM_DEFAULTS = {"rule_form": "per-rule", "clearance_stiffness_n_per_m": 0.0, "clearance_damping_ns_per_m": 0.0}
+
+
 def _check_spec_values(v: dict[str, Any], section: str) -> None:
     """Types and ranges of every :class:`HinfSpec` field, named ``<section>.<field>``."""
     if not isinstance(v["name"], str) or not v["name"]:
@@ -105,6 +126,18 @@ def _check_spec_values(v: dict[str, Any], section: str) -> None:
     if not isinstance(v["membership"], Membership):
         raise ParameterError(f"{section}.membership = {short_repr(v['membership'])}: must be a Membership")
     check_rules(v["rules"], f"{section}.rules")
+    if v["rule_form"] not in RULE_FORMS:
+        raise ParameterError(f"{section}.rule_form = {short_repr(v['rule_form'])}: must be one of"
+                             f" {', '.join(RULE_FORMS)}")
+    for k, unit in (("clearance_stiffness_n_per_m", "N/m"), ("clearance_damping_ns_per_m", "N s/m")):
+        check_number(f"{section}.{k}", v[k], lo=0.0, strict=False, unit=unit, whole=True)
+    if v["rule_form"] == "two-gain":
+        if not v["common_lyapunov"]:
+            raise ParameterError(f"{section}.common_lyapunov = false with rule_form = 'two-gain': the two-gain"
+                                 " form is certified by one Lyapunov matrix for every rule; must be true")
+        if v["rho"] is None:
+            raise ParameterError(f"{section}.rho = None with rule_form = 'two-gain': must be a number > 0"
+                                 " (the two-gain form takes rho as given)")
     if v["solver"] not in ("CLARABEL", "SCS"):
         raise ParameterError(f"{section}.solver = {short_repr(v['solver'])}: must be CLARABEL or SCS")
 
@@ -164,6 +197,13 @@ class HinfSpec:
     actuator, arc : ActuatorParams and ArcParams, or None
         The inner loop the cascade certificate checks the gains against
         (:func:`~suspension.design.cascade.cascade_check`); both None: no cascade check.
+    rule_form : {"per-rule", "two-gain"}
+        How the rules' gains are made (:data:`RULE_FORMS`). ``two-gain`` needs a common Q and a
+        given ``rho``.
+    clearance_stiffness_n_per_m, clearance_damping_ns_per_m : float
+        With ``two-gain``: the strut spring (N/m) and damper (N s/m) the clearance gain adds to
+        the comfort gain at a corner whose premise weights the deflection (``lambda_i = 0``):
+        ``u_i = K_comfort,i x - k d_i - c d_i'``.
 
     Every value is checked on construction.
 
@@ -197,6 +237,9 @@ class HinfSpec:
     impose_pole_region: bool = True
     actuator: ActuatorParams | None = None
     arc: ArcParams | None = None
+    rule_form: str = "per-rule"
+    clearance_stiffness_n_per_m: float = 0.0
+    clearance_damping_ns_per_m: float = 0.0
 
     def __post_init__(self) -> None:
         _check_spec_values({f.name: getattr(self, f.name) for f in fields(self)}, "design")
@@ -229,6 +272,8 @@ class HinfSpec:
         unknown = sorted(set(data) - set(names))
         if unknown:
             raise ParameterError(f"{section}.{unknown[0]}: unknown key; allowed: {', '.join(names)}")
+        # files written before the two-gain form existed were all per-rule
+        data = {**{k: v for k, v in _FORM_DEFAULTS.items() if k not in data}, **data}
         missing = [k for k in names if k not in data]
         if missing:
             raise ParameterError(f"{section}.{missing[0]}: missing")
@@ -331,7 +376,18 @@ def pole_limit_radps(actuator: ActuatorParams, arc: ArcParams) -> float:
 
 def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: float = 13350.0, *,
                 actuator: ActuatorParams | None = None, arc: ArcParams | None = None) -> HinfSpec:
-    """``paper``: Table 3 as printed, road velocity (filtered) as the disturbance.
+    """The design presets (:data:`PRESETS`); ``clearance`` is the default (:data:`DEFAULT_PRESET`).
+
+    ``paper``: Table 3 as printed, road velocity (filtered) as the disturbance; each rule's gain
+    minimizes its own bound with the common Q (``rule_form = "per-rule"``).
+
+    ``clearance``: the paper's LMIs and numbers for the comfort rule, and rules that differ
+    (``rule_form = "two-gain"``): a corner whose premise weights the acceleration gets the comfort
+    gain (the single-rule problem of ``paper``), a corner near its stop gets the clearance gain, the
+    comfort gain plus a strut spring ``CLEARANCE_STRUT_FACTOR k_s`` and damper
+    ``CLEARANCE_STRUT_FACTOR c_s`` (the car's mean passive strut). The membership moves from comfort
+    to clearance between ``CLEARANCE_MEMBERSHIP`` fractions of the rattle limit. The blend is
+    certified by one Lyapunov matrix for all 16 vertex closed loops.
 
     ``physical``: rattle bound ``delta`` = the vehicle's rattle limit (m); force bound
     ``sigma = F_max/eps`` with ``F_max`` the actuator force limit (N), so the sector of Lemma 1
@@ -340,14 +396,16 @@ def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: 
     (:func:`pole_limit_radps`: the inner loop's bandwidth / 3), so the hydraulic inner loop can
     follow the outer loop.
 
-    Both record ``actuator`` and ``arc``: the inner loop the cascade certificate checks them
-    against. ``paper`` has no pole region: it reproduces Table 3, and its cascade passes as it is.
+    All record ``actuator`` and ``arc``: the inner loop the cascade certificate checks them
+    against. ``paper`` and ``clearance`` certify the pole region without imposing it: the comfort
+    gain is Table 3's.
 
     Parameters
     ----------
-    name : {"paper", "physical"}
+    name : {"clearance", "paper", "physical"}
     vehicle : VehicleParams, optional
-        Its rattle limit shapes ``physical`` (default: the paper's Table 2 car).
+        Its rattle limit shapes ``physical`` and ``clearance``, its struts ``clearance``
+        (default: the paper's Table 2 car).
     force_limit_n : float
         The actuator force limit (N), for ``physical``.
     actuator : ActuatorParams, optional
@@ -370,15 +428,27 @@ def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: 
     (184, False)
     >>> round(preset_spec("physical").max_pole_radps)
     184
+    >>> s = preset_spec("clearance")
+    >>> s.rule_form, s.clearance_stiffness_n_per_m, s.clearance_damping_ns_per_m, s.membership.low_m
+    ('two-gain', 64000.0, 4000.0, 0.03)
     """
     vehicle = vehicle or VehicleParams()
     actuator = actuator or ActuatorParams()
     arc = arc or ArcParams()
-    if name == "paper":
+    if name in ("paper", "clearance"):
         # the region is certified, not imposed: imposing it moves the solver to other gains of the same
         # gamma (fastest pole 12 Hz instead of 22.8 Hz) and the preset reproduces Table 3 as printed
-        return HinfSpec(actuator=actuator, arc=arc, max_pole_radps=pole_limit_radps(actuator, arc),
+        spec = HinfSpec(actuator=actuator, arc=arc, max_pole_radps=pole_limit_radps(actuator, arc),
                         impose_pole_region=False)
+        if name == "paper":
+            return spec
+        car = FullCar(vehicle)
+        lo, hi = CLEARANCE_MEMBERSHIP
+        lim = vehicle.rattle_limit_m
+        return replace(spec, name="clearance", rule_form="two-gain",
+                       clearance_stiffness_n_per_m=CLEARANCE_STRUT_FACTOR * float(np.mean(car.k_s)),
+                       clearance_damping_ns_per_m=CLEARANCE_STRUT_FACTOR * float(np.mean(car.c_s)),
+                       membership=Membership(lo * lim, hi * lim))
     if name == "physical":
         eps = 0.96
         lim = vehicle.rattle_limit_m
@@ -389,4 +459,6 @@ def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: 
     raise ParameterError(f"preset = {name!r}: unknown; allowed: {', '.join(PRESETS)}")
 
 
-PRESETS = ("paper", "physical")
+PRESETS = ("clearance", "paper", "physical")
+#: What ``fuzzy-hinf`` (and ``hinf``, its comfort rule alone) use when no preset is named.
+DEFAULT_PRESET = "clearance"

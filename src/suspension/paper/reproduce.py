@@ -27,6 +27,7 @@ from suspension.design import Design, DesignCache
 from suspension.model.params import CORNERS, Config
 from suspension.model.road import preset
 from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json, write_table
+from suspension.paper.tradeoff import CLEARANCE_MAX, COMFORT_MAX_MPS2, plot_tradeoff, tradeoff
 from suspension.registry import controller_from_design, design_for, make_inner
 from suspension.simulation.engine import simulate
 from suspension.simulation.metrics import metrics
@@ -38,7 +39,7 @@ SYSTEMS = ("passive", "backstepping", "T-S fuzzy H∞", "T-S fuzzy H∞, ideal a
            "T-S fuzzy H∞ physical, ideal actuator", "T-S fuzzy H∞ physical + ARC")
 PAPER_SYSTEMS = SYSTEMS[:3]  # the paper's comparison; the others are this tool's checks of the cascade
 # each design preset through the ideal actuator the LMIs assume and through the hydraulic ARC loop
-CASCADE_PAIRS = (("paper", SYSTEMS[3], SYSTEMS[2]), ("physical", SYSTEMS[4], SYSTEMS[5]))
+CASCADE_PAIRS = (("default", SYSTEMS[3], SYSTEMS[2]), ("physical", SYSTEMS[4], SYSTEMS[5]))
 ROADS = ("mild", "malevolent")
 PAPER_GAMMA2 = 333.0  # Table 3
 SIMILAR = 1.25  # "almost the same" / "as large as": within this factor
@@ -69,7 +70,7 @@ class Reproduction:
     Attributes
     ----------
     design : Design
-        The fuzzy H-infinity design the run used (loaded, cached or solved).
+        The fuzzy H-infinity design the T-S system used (the default preset, or a file).
     runs : dict
         ``runs[road][system]``: the recorded :class:`~suspension.simulation.results.Results`.
     table : list of dict
@@ -80,6 +81,10 @@ class Reproduction:
         The inner-loop tracking study (Fig. 6) and frequency response (Fig. 7).
     figures : dict
         Each figure's file name and the panels it holds.
+    tradeoff : list of dict
+        The comfort/clearance trade-off's points (:func:`~suspension.paper.tradeoff.tradeoff`).
+    paper_design : Design or None
+        The ``paper`` preset's design (Table 3's γ², claim T3).
     """
 
     design: Design
@@ -89,6 +94,8 @@ class Reproduction:
     tracking: dict[str, Any]
     frequency: dict[str, Any]
     figures: dict[str, list[str]] = field(default_factory=dict)
+    tradeoff: list[dict[str, Any]] = field(default_factory=list)
+    paper_design: Design | None = None
 
 
 def _metrics(res: Results) -> dict[str, Any]:
@@ -211,7 +218,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
     out_dir : str or Path
         Written atomically: all files or none.
     quick : bool
-        A 3-point frequency response (for tests).
+        A 3-point frequency response and the trade-off families' two ends (for tests).
     design_path : str or Path, optional
         The paper design from a file (checked against ``cfg.vehicle``, re-certified, 16 rules)
         instead of the cache.
@@ -250,9 +257,10 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
     def step(msg: str):
         progress(f"[{time.perf_counter() - t_start:6.1f} s] {msg}")
 
-    step("T-S fuzzy H-infinity designs (paper and physical presets; cached after the first solve)")
-    # a file: checked against cfg.vehicle, re-certified, 16 rules; else the cached paper design
+    step("T-S fuzzy H-infinity designs (the default, paper and physical presets; cached after the first solve)")
+    # a file: checked against cfg.vehicle, re-certified, 16 rules; else the cached default design
     design = design_for("fuzzy-hinf", cfg, design_path=design_path, cache=cache)
+    paper_design = design_for("fuzzy-hinf", cfg, preset="paper", cache=cache)
     fuzzy = controller_from_design(cfg, design)
     controllers = {
         SYSTEMS[0]: (PassiveController(), make_inner("ideal", cfg)),
@@ -281,9 +289,13 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
             last[0] = time.perf_counter()
             step(f"  frequency response: {100 * done // total}% of the sine sweep")
     frequency = _frequency(cfg, quick, blocks)
+    step("the comfort/clearance trade-off: every family on both bumps with ARC (the paper per-rule-Q"
+         " design is solved once, ~1 min)")
+    trade = tradeoff(cfg, cache, design_path=design_path, duration_s=duration_s, quick=quick,
+                     on_point=lambda name: step(f"  trade-off: {name}"))
     table = _table(runs)
-    claims = _claims(table, tracking, frequency, design)
-    rep = Reproduction(design, runs, table, claims, tracking, frequency)
+    claims = _claims(table, tracking, frequency, paper_design)
+    rep = Reproduction(design, runs, table, claims, tracking, frequency, tradeoff=trade, paper_design=paper_design)
     prov = provenance(cfg, argv=argv, controller=", ".join(SYSTEMS), inner="ideal, arc (per system; see report.md)",
                       controller_obj=fuzzy, design_path=design_path,
                       road={r: preset(r).describe() for r in ROADS}, dt_s=1e-3, duration_s=duration_s,
@@ -338,6 +350,10 @@ def _write_all(rep: Reproduction, cfg: Config, tmp: Path, quick: bool, prov: dic
         "fig6.png": fig6,
         "fig7.png": ["magnitude", "phase"],
     }
+    plot_tradeoff(rep.tradeoff, tmp / "tradeoff.png")
+    rep.figures["tradeoff.png"] = ["RMS FR body acceleration on the mild bump against peak deflection / limit on"
+                                   " the malevolent bump, every family, ARC"]
+    write_table(tmp / "tradeoff.csv", rep.tradeoff, columns=list(rep.tradeoff[0]))
     (tmp / "figures.json").write_text(to_json(rep.figures, "figures.json", indent=1), encoding="utf-8")
     write_table(tmp / "metrics.csv", rep.table, columns=list(rep.table[0]))  # the header: the first row's keys
     md_table = _metrics_markdown(rep.table)
@@ -385,14 +401,28 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
         "- **passive**: Table 2's springs and dampers, no actuator force.",
         "- **backstepping**: full-car backstepping driving heave, pitch and roll to zero (the paper's own"
         " baseline is not given; see the assumptions), forces tracked by the ARC inner loop.",
-        "- **T-S fuzzy H∞**: 16 rules (Table 1), LMIs (26)–(28) with Table 3's values, one common Lyapunov"
-        " matrix, PDC blending; forces tracked by the ARC inner loop (eq. 46).",
+        "- **T-S fuzzy H∞**: 16 rules (Table 1), PDC blending, forces tracked by the ARC inner loop (eq. 46);"
+        f" the tool's default design (preset `{d.spec.name}`"
+        + (f", rule form `{d.spec.rule_form}`" if d.spec.rule_form != "per-rule" else "") + ")"
+        + (": a corner far from its stop gets the comfort gain (the single-rule LMIs (26)–(28) with Table 3's"
+           " values), a corner near its stop the comfort gain plus a strut spring"
+           f" {d.spec.clearance_stiffness_n_per_m:g} N/m and damper {d.spec.clearance_damping_ns_per_m:g} N s/m;"
+           f" the membership moves between {d.spec.membership.low_m:g} and {d.spec.membership.high_m:g} m of"
+           " deflection; one Lyapunov matrix certifies all 16 rules, so the blend as it occurs."
+           if d.spec.rule_form == "two-gain" else ": LMIs (26)–(28), one common Lyapunov matrix.") ,
         "",
-        f"The LMI design: γ² = {d.gamma ** 2:.2f} (Table 3: {PAPER_GAMMA2:g}), solver {d.solver} status"
-        f" `{d.status}`, {d.n_rules} rules, certified: **{'yes' if cert['certified'] else 'no'}**.",
+        f"The LMI design: γ² = {d.gamma ** 2:.2f}, solver {d.solver} status `{d.status}`, {d.n_rules} rules,"
+        f" certified: **{'yes' if cert['certified'] else 'no'}**."
+        + (f" Its comfort rule's own γ² = {d.gamma_joint ** 2:.2f} (Table 3: {PAPER_GAMMA2:g})."
+           if d.spec.rule_form == "two-gain" and d.gamma_joint is not None else ""),
         "",
-        "| certificate check | figure | passed |", "|---|---|---|",
     ]
+    blend = cert.get("blend")
+    if blend:
+        lines += [f"What the certificate proves about the blend (covered: **{'yes' if blend['covered'] else 'no'}**):"
+                  f" {blend['proves']}." + (f" It does not prove {blend['does_not_prove']}." if blend["does_not_prove"]
+                                           else ""), ""]
+    lines += ["| certificate check | figure | passed |", "|---|---|---|"]
     for name, chk in cert["checks"].items():
         ok = "yes" if chk["passed"] else "NO"
         lines.append(f"| {name} | {_fmt(chk.get('figure'))} {chk.get('where', '')} | {ok} |")
@@ -404,12 +434,14 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
                      f" {'**yes**' if c['holds'] else '**no**'} |")
     lines += ["", "Where a claim does not hold, the numbers say by how much; no parameter was tuned to"
               " make a claim hold. The choices behind every number are listed under *Assumptions* below.", ""]
-    rg = [] if d.rule_gammas is None else d.rule_gammas.tolist()
+    pd = rep.paper_design
+    rg = [] if pd is None or pd.rule_gammas is None else pd.rule_gammas.tolist()
     if rg:
-        lines += [f"Per-rule bounds of the paper design (each rule's own minimum with the common Q fixed):"
-                  f" γ_j² from {min(rg) ** 2:.2f} to {max(rg) ** 2:.2f}, against the joint γ² ="
-                  f" {d.gamma ** 2:.2f}: with one Lyapunov matrix the rules cannot do better than the joint"
-                  " gain (see *Assumptions*).", ""]
+        lines += [f"Per-rule bounds of the `paper` preset's design (each rule's own minimum with the common Q"
+                  f" fixed): γ_j² from {min(rg) ** 2:.2f} to {max(rg) ** 2:.2f}, against the joint γ² ="
+                  f" {pd.gamma ** 2:.2f}: with one Lyapunov matrix and acceleration rows only, the rules cannot"
+                  " do better than the joint gain, so they barely differ (see *Assumptions*).", ""]
+    lines += _tradeoff_markdown(rep.tradeoff)
     row = lambda s, r: _row(rep.table, s, r)  # noqa: E731
     lines += ["## Beyond the paper: the physical preset", "",
               "The same 16-rule design with δ = the rattle limit, σ from the actuator's force limit and ρ from"
@@ -450,7 +482,7 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
     cas = d.certificate.get("cascade")
     if cas:
         bw = cas.get("inner_bandwidth_hz")
-        lines += ["", "Cascade certificate of the paper design (plant + every rule's and blend's gain + the"
+        lines += ["", f"Cascade certificate of the {d.spec.name} design (plant + every rule's and blend's gain + the"
                   f" linearized inner loop): outer loop's fastest pole {cas['outer_fastest_pole_hz']:.1f} Hz;"
                   " inner loop's bandwidth " + ("unbounded" if bw is None else f"{bw:.1f} Hz") + " without a"
                   f" valve lag, {cas['inner_bandwidth_valve_lag_hz']:.1f} Hz with the datasheet lag"
@@ -465,6 +497,33 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
     assumptions = resources.files("suspension").joinpath("data/assumptions.md").read_text()
     lines += [assumptions.replace("# Where the paper", "## Assumptions: where the paper", 1)]
     return "\n".join(lines) + "\n"
+
+
+def _tradeoff_markdown(points: list[dict[str, Any]]) -> list[str]:
+    if not points:
+        return []
+    both = [p for p in points if p["meets_both"]]
+    single = [p for p in both if p["family"] in ("lqr", "hinf + strut")]
+    lines = ["## Beyond the paper: comfort on the mild bump and clearance on the malevolent one", "",
+             f"The goal: RMS FR body acceleration ≤ {COMFORT_MAX_MPS2:g} m/s² on the mild bump, and on the"
+             f" malevolent bump no bump-stop contact and peak |deflection| ≤ {CLEARANCE_MAX:g} of the rattle limit,"
+             " all with the ARC hydraulic loop. Every family (see tradeoff.csv):", "",
+             "![trade-off](tradeoff.png)", "",
+             "| system | certificate | RMS FR accel, mild (m/s²) | peak deflection / limit, malevolent | contacts"
+             " | comfort | clearance |", "|---|---|---|---|---|---|---|"]
+    for p in points:
+        lines.append(f"| {p['system']} | {p['certificate']} | {p['rms_accel_mild_FR']:.3f} |"
+                     f" {p['peak_deflection_ratio_malevolent']:.3f} | {p['contacts_malevolent']} |"
+                     f" {'yes' if p['comfort'] else 'no'} | {'yes' if p['clearance'] else 'no'} |")
+    lines.append("")
+    if single:
+        lines.append("**A single linear gain meets both**: " + ", ".join(p["system"] for p in single)
+                     + "; so the fuzzy blend is not what buys the result.")
+    else:
+        lines.append("**No single linear gain of the LQR or single-rule H∞ families meets both**; "
+                     + ("the systems that do: " + ", ".join(f"{p['system']} ({p['certificate']})" for p in both)
+                        if both else "and neither does any other system") + ".")
+    return lines + [""]
 
 
 def _report_html(md: str, folder: Path) -> str:
