@@ -17,7 +17,7 @@ def _cache(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("SUSPENSION_CACHE", str(tmp_path_factory.getbasetemp() / "design-cache"))
 
 
-def _controller(name, cfg, preset_name=None):  # None: the paper preset (a preset is refused for passive)
+def _controller(name, cfg, preset_name=None):  # None: the default preset (a preset is refused for passive)
     design = (design_for(name, cfg, preset=preset_name, cache=DesignCache.from_environment())
               if name in DESIGN_RULES else None)
     return make_controller(name, cfg, design=design)
@@ -28,8 +28,9 @@ def _run(name, road, preset_name=None):
     return metrics(simulate(cfg.vehicle, preset(road), _controller(name, cfg, preset_name), duration_s=3.0))
 
 
-def test_paper_fuzzy_hinf_beats_passive_comfort_on_mild():
-    fz, pas = _run("fuzzy-hinf", "mild"), _run("passive", "mild")
+@pytest.mark.parametrize("which", [None, "paper"])
+def test_fuzzy_hinf_beats_passive_comfort_on_mild(which):
+    fz, pas = _run("fuzzy-hinf", "mild", which), _run("passive", "mild")
     print("RMS FR accel: fuzzy", fz["rms_body_accel_FR"], "passive", pas["rms_body_accel_FR"])
     assert fz["rms_body_accel_FR"] < 0.5 * pas["rms_body_accel_FR"]
     assert fz["wk_rms_heave_accel"] < pas["wk_rms_heave_accel"]
@@ -44,7 +45,7 @@ def test_physical_fuzzy_hinf_keeps_rattle_limit_on_malevolent():
 def test_what_does_not_hold_is_what_the_report_says():
     # Documented in docs/assumptions.md: the paper preset hits the stops on malevolent, and the
     # physical preset is less comfortable than passive on mild. If either changes, the docs must.
-    assert _run("fuzzy-hinf", "malevolent")["bumpstop_contacts_total"] > 0
+    assert _run("fuzzy-hinf", "malevolent", "paper")["bumpstop_contacts_total"] > 0
     assert _run("fuzzy-hinf", "mild", "physical")["rms_body_accel_FR"] > _run("passive", "mild")["rms_body_accel_FR"]
 
 

@@ -456,7 +456,89 @@ def _add_sweep(sub) -> None:
     p.set_defaults(func=cmd_sweep)
 
 
-_EXTRA_COMMANDS: list = [_add_design, _add_inner_loop, _add_reproduce, _add_sweep]
+_COMPARE_OPTIONS = {"controllers": "--controllers", "design_path": "--design", "preset": "--preset"}
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from suspension.model.road import parse_road
+    from suspension.outputs import check_out_dir, provenance
+    from suspension.simulation.metrics import check_sample_rate
+    from suspension.studies.compare import compare, parse_controllers, write_comparison
+
+    # Everything that can be refused is refused before a design is solved or a run starts.
+    check_out_dir(args.out)
+    names = parse_controllers(args.controllers, "--controllers")
+    check_sample_rate(args.dt, "--dt")
+    cfg = _config(args.config)
+    if args.seed is not None and not str(args.road).strip().startswith("iso8608"):
+        raise ParameterError(f"--seed = {args.seed}: applies to a random road (iso8608:...) only, not"
+                             f" --road {args.road}")
+    road = parse_road(args.road, speed_mps=args.speed, seed=0 if args.seed is None else args.seed,
+                      duration_s=args.duration)
+    road.check_run(args.duration, args.dt, cfg.vehicle.a_m + cfg.vehicle.b_m)
+    from suspension.design import DesignCache
+
+    bars: dict = {}
+
+    def on_block(name: str, done: int, total: int) -> None:
+        bars.setdefault(name, _progress(f"simulate {name}"))(done, total)
+
+    cmp = compare(cfg, names, road, args.inner, duration_s=args.duration, dt_s=args.dt, design_path=args.design,
+                  preset=args.preset, cache=DesignCache.from_environment(), on_solve=_note_solve,
+                  on_block=on_block, option_names=_COMPARE_OPTIONS)
+    shas = {n: getattr(c, "design_sha256", None) for n, c in cmp.controller_objects.items()}
+    used = {n: s for n, s in shas.items() if s is not None}
+    prov = provenance(cfg, argv=args.argv, controller=",".join(names), inner=args.inner,
+                      design_sha256=next(iter(used.values())) if len(used) == 1 else None, road=road,
+                      dt_s=args.dt, duration_s=args.duration,
+                      engine=",".join(dict.fromkeys(str(r.meta.get("engine")) for r in cmp.runs.values())),
+                      design_sha256_by_controller=used)
+    written = write_comparison(cmp, args.out, provenance=prov, rattle_limit_m=cfg.vehicle.rattle_limit_m,
+                               road_label=args.road)
+    print(f"wrote {args.out.rstrip('/')}/{written[0]}, {', '.join(written[1:])}")
+    width = max(len(n) for n in names)
+    for row in cmp.table:
+        ratio = max(row[f"peak_deflection_ratio_{c}"] for c in CORNERS)
+        print(f"{row['controller']:>{width}}: RMS FR body accel {row['rms_body_accel_FR']:.3f} m/s^2,"
+              f" Wk RMS {row['wk_rms_body_accel_FR']:.3f} m/s^2, peak deflection / limit {ratio:.2f},"
+              f" bump-stop contacts {row['bumpstop_contacts_total']}, RMS FR force {row['rms_force_FR']:.0f} N")
+    return 0
+
+
+def _add_compare(sub) -> None:
+    p = sub.add_parser("compare", help="several controllers side by side on one road, one inner loop",
+                       description="Run each of --controllers alone on the same --road through the same"
+                       " --inner loop (each run is what 'suspension simulate' runs) and write to --out:"
+                       " metrics.csv (one row per controller: controller, then every metric of"
+                       " metrics.json), metrics.md, panels.png (the six panels, one colour per controller),"
+                       " compare.json (provenance and metrics) and, for a random road (iso8608), psd.png"
+                       " (FR body-acceleration PSD per controller, Welch, with the ISO 2631-1 Wk gain) and"
+                       " psd.csv.")
+    _add_common(p)
+    p.add_argument("--controllers", required=True, metavar="LIST",
+                   help=f"comma-separated outer controllers, each once, any of: {', '.join(CONTROLLERS)}")
+    p.add_argument("--inner", choices=INNER, default="ideal",
+                   help="the one inner loop of every controller: ideal actuator, hydraulic actuator under ARC"
+                   " or under backstepping (default: ideal)")
+    p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design': used by the listed"
+                   " controller whose rule count it holds (fuzzy-hinf: 16, hinf: 1); without it designs come"
+                   " from the cache (computed once)")
+    p.add_argument("--preset", choices=("paper", "physical"), default=None,
+                   help="LMI preset of the listed fuzzy-hinf/hinf without --design (default: paper, Table 3)")
+    p.add_argument("--road", required=True, help="as for 'suspension simulate --road': mild | malevolent |"
+                   " iso8608:A..H[,key=value,...] | bump:/sine:/step:key=value,... | a CSV file x_m,left_m,right_m")
+    p.add_argument("--speed", type=float, default=None, metavar="MPS",
+                   help="vehicle speed in m/s (default: the road's own, 10 m/s)")
+    p.add_argument("--seed", type=int, default=None, help="seed of a random (ISO 8608) road (default 0);"
+                   " refused with any other road")
+    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="simulated time, s (default 3)")
+    p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="RK4 step, s (default 0.001)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created): metrics.csv, metrics.md,"
+                   " panels.png, compare.json, and psd.png, psd.csv for a random road")
+    p.set_defaults(func=cmd_compare)
+
+
+_EXTRA_COMMANDS: list = [_add_design, _add_inner_loop, _add_reproduce, _add_sweep, _add_compare]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,4 +1,7 @@
-"""Figures: the six response panels of the paper's Fig. 3/4, forces, tracking and Bode plots.
+"""Figures: the six response panels of the paper's Fig. 3/4, forces, tracking, Bode and PSD plots.
+
+Every figure of the tool draws a controller in one colour, :func:`colour_of` (:data:`CONTROLLER_COLOURS`):
+a line labelled with a controller's name gets its colour unless the caller gives another.
 
 matplotlib is imported lazily with the non-interactive Agg backend, so plotting works on a
 machine with no screen.
@@ -12,10 +15,12 @@ from typing import Any
 
 import numpy as np
 
+from suspension.exceptions import ParameterError
 from suspension.model.params import CORNERS
 from suspension.simulation.results import Results
 
-__all__ = ["PANELS", "pyplot", "plot_panels", "plot_forces", "plot_lines", "plot_bode"]
+__all__ = ["PANELS", "CONTROLLER_COLOURS", "colour_of", "pyplot", "plot_panels", "plot_forces", "plot_lines",
+           "plot_bode", "plot_psd"]
 
 # (title, signal, corner index or None, unit label)
 PANELS = (
@@ -26,6 +31,53 @@ PANELS = (
     ("(e) pitch acceleration", "pitch_accel", None, "rad/s²"),
     ("(f) roll acceleration", "roll_accel", None, "rad/s²"),
 )
+
+
+#: One colour per controller of :data:`suspension.registry.CONTROLLERS`, the same in every figure
+#: (matplotlib's tab10 hues; passive, the reference, in dark grey).
+CONTROLLER_COLOURS = {
+    "passive": "#4d4d4d",
+    "fuzzy-hinf": "#d62728",
+    "hinf": "#ff7f0e",
+    "lqr": "#1f77b4",
+    "backstepping": "#2ca02c",
+}
+
+
+def colour_of(name: str) -> str:
+    """The colour controller ``name`` is drawn in, in every figure of the tool.
+
+    Parameters
+    ----------
+    name : str
+        A controller name of :data:`CONTROLLER_COLOURS` (those of :data:`suspension.registry.CONTROLLERS`).
+
+    Returns
+    -------
+    str
+        A matplotlib colour (``#rrggbb``).
+
+    Raises
+    ------
+    ParameterError
+        A name with no colour.
+
+    Examples
+    --------
+    >>> colour_of("passive"), colour_of("fuzzy-hinf")
+    ('#4d4d4d', '#d62728')
+    """
+    try:
+        return CONTROLLER_COLOURS[name]
+    except (KeyError, TypeError):
+        raise ParameterError(f"controller = {name!r}: has no colour; known: {', '.join(CONTROLLER_COLOURS)}") from None
+
+
+def _line_colour(label: str, colours: Mapping[str, str] | None) -> str | None:
+    """The caller's colour for ``label``, else its controller's, else None (matplotlib's cycle)."""
+    if colours and label in colours:
+        return colours[label]
+    return CONTROLLER_COLOURS.get(label)
 
 
 def pyplot() -> Any:
@@ -56,7 +108,7 @@ def _save(fig, path: str | Path) -> None:
 
 
 def plot_panels(runs: Mapping[str, Results], path: str | Path, title: str = "",
-                rattle_limit_m: float | None = None) -> None:
+                rattle_limit_m: float | None = None, colours: Mapping[str, str] | None = None) -> None:
     """Six panels (Fig. 3/4 layout), one line per labelled run (scenario 0 of each).
 
     Parameters
@@ -69,6 +121,8 @@ def plot_panels(runs: Mapping[str, Results], path: str | Path, title: str = "",
         Figure title.
     rattle_limit_m : float, optional
         Draws the rattle limit on the deflection panel.
+    colours : mapping of str to str, optional
+        Label -> colour; a label without one that is a controller's name gets :func:`colour_of`.
 
     Examples
     --------
@@ -84,7 +138,7 @@ def plot_panels(runs: Mapping[str, Results], path: str | Path, title: str = "",
     for ax, (ptitle, sig, corner, unit) in zip(axes.ravel(), PANELS, strict=True):
         for label, res in runs.items():
             y = res[sig][:, 0] if corner is None else res[sig][:, 0, corner]
-            ax.plot(res.time_s, y, label=label, lw=1.2)
+            ax.plot(res.time_s, y, label=label, lw=1.2, color=_line_colour(label, colours))
         if sig == "deflection" and rattle_limit_m is not None:
             for s in (1, -1):
                 ax.axhline(s * rattle_limit_m, color="k", ls=":", lw=0.8)
@@ -99,7 +153,8 @@ def plot_panels(runs: Mapping[str, Results], path: str | Path, title: str = "",
     _save(fig, path)
 
 
-def plot_forces(runs_by_road: Mapping[str, Mapping[str, Results]], path: str | Path) -> None:
+def plot_forces(runs_by_road: Mapping[str, Mapping[str, Results]], path: str | Path,
+                colours: Mapping[str, str] | None = None) -> None:
     """Actuator force at every corner; one column per road, one line per system.
 
     Parameters
@@ -108,6 +163,8 @@ def plot_forces(runs_by_road: Mapping[str, Mapping[str, Results]], path: str | P
         Road label -> (system label -> run); scenario 0 of each is drawn.
     path : str or Path
         The image file.
+    colours : mapping of str to str, optional
+        System label -> colour; a label without one that is a controller's name gets :func:`colour_of`.
 
     Examples
     --------
@@ -125,7 +182,8 @@ def plot_forces(runs_by_road: Mapping[str, Mapping[str, Results]], path: str | P
         for c, corner in enumerate(CORNERS):
             ax = axes[c, j]
             for label, res in runs_by_road[road].items():
-                ax.plot(res.time_s, res["force"][:, 0, c] / 1000, label=label, lw=1.1)
+                ax.plot(res.time_s, res["force"][:, 0, c] / 1000, label=label, lw=1.1,
+                        color=_line_colour(label, colours))
             ax.set_title(f"{road}: {corner} actuator force", fontsize=10)
             ax.set_ylabel("kN")
             ax.grid(alpha=0.3)
@@ -214,5 +272,57 @@ def plot_bode(freq_hz: np.ndarray, curves: Mapping[str, tuple[np.ndarray, np.nda
         ax.grid(alpha=0.3, which="both")
     a1.legend(fontsize=8)
     a1.set_title(title)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_psd(freq_hz: np.ndarray, curves: Mapping[str, np.ndarray], path: str | Path, title: str = "",
+             weighting: np.ndarray | None = None, colours: Mapping[str, str] | None = None,
+             fmin_hz: float = 0.2, fmax_hz: float = 50.0) -> None:
+    """Power spectral densities on log-log axes, with a frequency weighting's gain on a second axis.
+
+    Parameters
+    ----------
+    freq_hz : ndarray
+        Frequencies (Hz) of every curve; those in ``[fmin_hz, fmax_hz]`` are drawn.
+    curves : mapping of str to ndarray
+        Label -> PSD ((m/s²)²/Hz) at ``freq_hz``.
+    path : str or Path
+        The image file.
+    title : str
+        Figure title.
+    weighting : ndarray, optional
+        The ISO 2631-1 Wk gain (-) at ``freq_hz``, drawn dashed on the right-hand axis.
+    colours : mapping of str to str, optional
+        Label -> colour; a label without one that is a controller's name gets :func:`colour_of`.
+    fmin_hz, fmax_hz : float
+        The drawn band (Hz).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> f = np.linspace(0.0, 100.0, 401)
+    >>> plot_psd(f, {"passive": 1.0 / (1.0 + f ** 2)}, pathlib.Path(tempfile.mkdtemp()) / "psd.png",
+    ...          weighting=np.ones_like(f))
+    """
+    plt = pyplot()
+    f = np.asarray(freq_hz, dtype=float)
+    band = (f >= fmin_hz) & (f <= fmax_hz) & (f > 0)
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    for label, p in curves.items():
+        ax.loglog(f[band], np.asarray(p, dtype=float)[band], label=label, lw=1.2, color=_line_colour(label, colours))
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("PSD ((m/s²)²/Hz)")
+    ax.grid(alpha=0.3, which="both")
+    handles, labels = ax.get_legend_handles_labels()
+    if weighting is not None:
+        ax2 = ax.twinx()
+        (wl,) = ax2.loglog(f[band], np.asarray(weighting, dtype=float)[band], "k--", lw=1.0,
+                           label="ISO 2631-1 Wk gain (right axis)")
+        ax2.set_ylabel("Wk gain (-)")
+        handles, labels = handles + [wl], labels + [wl.get_label()]
+    ax.legend(handles, labels, fontsize=8, loc="lower left")
+    ax.set_title(title, fontsize=10)
     fig.tight_layout()
     _save(fig, path)

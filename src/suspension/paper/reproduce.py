@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from suspension.analysis.innerloop import frequency_response, tracking_study
-from suspension.analysis.plots import PANELS, plot_bode, plot_forces, plot_lines, plot_panels
+from suspension.analysis.plots import PANELS, colour_of, plot_bode, plot_forces, plot_lines, plot_panels
 from suspension.controllers.backstepping import BacksteppingController
 from suspension.controllers.base import PassiveController
 from suspension.design import Design, DesignCache
@@ -40,6 +40,8 @@ SYSTEMS = ("passive", "backstepping", "T-S fuzzy H∞", "T-S fuzzy H∞, ideal a
 PAPER_SYSTEMS = SYSTEMS[:3]  # the paper's comparison; the others are this tool's checks of the cascade
 # each design preset through the ideal actuator the LMIs assume and through the hydraulic ARC loop
 CASCADE_PAIRS = (("default", SYSTEMS[3], SYSTEMS[2]), ("physical", SYSTEMS[4], SYSTEMS[5]))
+# the controller each figure-drawn system runs, for its colour (the same in every figure of the tool)
+SYSTEM_CONTROLLERS = {SYSTEMS[0]: "passive", SYSTEMS[1]: "backstepping", SYSTEMS[2]: "fuzzy-hinf"}
 ROADS = ("mild", "malevolent")
 PAPER_GAMMA2 = 333.0  # Table 3
 SIMILAR = 1.25  # "almost the same" / "as large as": within this factor
@@ -320,9 +322,10 @@ def _frequency(cfg: Config, quick: bool, blocks: Any) -> dict[str, Any]:
 def _write_all(rep: Reproduction, cfg: Config, tmp: Path, quick: bool, prov: dict[str, Any]) -> None:
     lim = cfg.vehicle.rattle_limit_m
     paper = {r: {s: rep.runs[r][s] for s in PAPER_SYSTEMS} for r in ROADS}
-    plot_panels(paper["mild"], tmp / "fig3.png", "Fig. 3: mild road (0.03 m bump)", lim)
-    plot_panels(paper["malevolent"], tmp / "fig4.png", "Fig. 4: malevolent road (0.12 m bump)", lim)
-    plot_forces({r: {s: paper[r][s] for s in PAPER_SYSTEMS[1:]} for r in ROADS}, tmp / "fig5.png")
+    colours = {s: colour_of(c) for s, c in SYSTEM_CONTROLLERS.items()}
+    plot_panels(paper["mild"], tmp / "fig3.png", "Fig. 3: mild road (0.03 m bump)", lim, colours=colours)
+    plot_panels(paper["malevolent"], tmp / "fig4.png", "Fig. 4: malevolent road (0.12 m bump)", lim, colours=colours)
+    plot_forces({r: {s: paper[r][s] for s in PAPER_SYSTEMS[1:]} for r in ROADS}, tmp / "fig5.png", colours=colours)
     tr = rep.tracking["runs"]
     t = tr["arc"].time_s
     fr = {law: tr[law]["force"][:, 0, 0] for law in ("backstepping", "arc")}
