@@ -86,9 +86,11 @@ def test_holding_claims_asserted(run):
     holds = {c["id"]: c["holds"] for c in rep.claims}
     # C6b holds since the inner loop tracks the outer law itself (the continuous command path):
     # with the sampled path's 50 Hz filter it did not (tests/test_actuator.py keeps both)
-    for cid in ("C1b", "C5b", "C6", "C6b", "C7"):
+    for cid in ("C1b", "C6", "C6b", "C7"):
         assert holds[cid], cid
-    for cid in ("C1", "C2", "C3", "C5", "T3"):  # do not hold here; numbers in the report
+    # C5b held (T-S 37 % of backstepping's energy) only while backstepping's wheel hop was undamped;
+    # with its wheel damper (docs/assumptions.md) backstepping uses less energy than T-S.
+    for cid in ("C1", "C2", "C3", "C5", "C5b", "T3"):  # do not hold here; numbers in the report
         assert not holds[cid], cid
 
 
