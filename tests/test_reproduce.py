@@ -90,7 +90,8 @@ def test_holding_claims_asserted(run):
         assert holds[cid], cid
     # C5b held (T-S 37 % of backstepping's energy) only while backstepping's wheel hop was undamped;
     # with its wheel damper (docs/assumptions.md) backstepping uses less energy than T-S.
-    for cid in ("C1", "C2", "C3", "C5", "C5b", "T3"):  # do not hold here; numbers in the report
+    # C2 fails on backstepping's contacts alone: the default T-S design keeps off the stops (issue 12)
+    for cid in ("C1", "C2", "C3", "C4", "C5", "C5b", "T3"):  # do not hold here; numbers in the report
         assert not holds[cid], cid
 
 

@@ -403,7 +403,8 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
         "## Systems and design",
         "- **passive**: Table 2's springs and dampers, no actuator force.",
         "- **backstepping**: full-car backstepping driving heave, pitch and roll to zero (the paper's own"
-        " baseline is not given; see the assumptions), forces tracked by the ARC inner loop.",
+        " baseline is not given; see the assumptions), with a wheel (groundhook) damper so its wheel hop"
+        " decays at least as fast as the passive car's; forces tracked by the ARC inner loop.",
         "- **T-S fuzzy H∞**: 16 rules (Table 1), PDC blending, forces tracked by the ARC inner loop (eq. 46);"
         f" the tool's default design (preset `{d.spec.name}`"
         + (f", rule form `{d.spec.rule_form}`" if d.spec.rule_form != "per-rule" else "") + ")"

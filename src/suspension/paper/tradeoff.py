@@ -171,8 +171,10 @@ def tradeoff(cfg: Config, cache: DesignCache, *, design_path: str | Path | None 
     return rows
 
 
-_FAMILY_STYLE = {"passive": ("k", "s"), "lqr": ("tab:blue", "o"), "hinf + strut": ("tab:orange", "D"),
-                 "backstepping": ("tab:purple", "^"), "T-S fuzzy": ("tab:green", "*")}
+# each family in its controller's colour, the same as in every figure of the tool
+_FAMILY_STYLE = {"passive": ("passive", "s"), "lqr": ("lqr", "o"), "hinf + strut": ("hinf", "D"),
+                 "backstepping": ("backstepping", "^"), "T-S fuzzy": ("fuzzy-hinf", "*")}
+_GOAL = "0.35"  # the goal's lines and shading: a grey no controller has
 
 
 def plot_tradeoff(points: list[dict[str, Any]], path: str | Path) -> None:
@@ -193,20 +195,21 @@ def plot_tradeoff(points: list[dict[str, Any]], path: str | Path) -> None:
     ...       "meets_both": False}]
     >>> plot_tradeoff(p, pathlib.Path(tempfile.mkdtemp()) / "t.png")
     """
-    from suspension.analysis.plots import pyplot
+    from suspension.analysis.plots import colour_of, pyplot
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(11, 6.5))
-    ax.axhline(CLEARANCE_MAX, color="tab:green", lw=1, ls="--")
-    ax.axvline(COMFORT_MAX_MPS2, color="tab:green", lw=1, ls="--")
-    ax.axhline(1.0, color="tab:red", lw=1, ls=":")
-    ax.fill_between([0, COMFORT_MAX_MPS2], [0, 0], [CLEARANCE_MAX, CLEARANCE_MAX], color="tab:green", alpha=0.08,
+    ax.axhline(CLEARANCE_MAX, color=_GOAL, lw=1, ls="--")
+    ax.axvline(COMFORT_MAX_MPS2, color=_GOAL, lw=1, ls="--")
+    ax.axhline(1.0, color="k", lw=1, ls=":")
+    ax.fill_between([0, COMFORT_MAX_MPS2], [0, 0], [CLEARANCE_MAX, CLEARANCE_MAX], color=_GOAL, alpha=0.12,
                     zorder=0)
     side = ax.get_yaxis_transform()  # x in axes fraction, y in data
-    ax.text(0.01, 1.0, "rattle limit", color="tab:red", va="bottom", fontsize=8, transform=side)
+    ax.text(0.01, 1.0, "rattle limit", color="k", va="bottom", fontsize=8, transform=side)
     ax.text(0.01, CLEARANCE_MAX, f"goal: ≤ {CLEARANCE_MAX:g} of the limit, no contact, and"
-            f" ≤ {COMFORT_MAX_MPS2:g} m/s² (shaded)", color="tab:green", va="top", fontsize=8, transform=side)
-    for fam, (colour, marker) in _FAMILY_STYLE.items():
+            f" ≤ {COMFORT_MAX_MPS2:g} m/s² (shaded)", color=_GOAL, va="top", fontsize=8, transform=side)
+    for fam, (controller, marker) in _FAMILY_STYLE.items():
+        colour = colour_of(controller)
         pts = [p for p in points if p["family"] == fam]
         if not pts:
             continue
