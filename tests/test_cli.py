@@ -15,7 +15,8 @@ def run(*args):
 def test_modes_json(capsys):
     assert main(["modes", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
-    assert len(rows) == 7 and set(rows[0]) == {"frequency_hz", "damping_ratio"}
+    assert len(rows) == 7 and set(rows[0]) == {"frequency_hz", "damping_ratio", "label", "share"}
+    assert [r["label"] for r in rows[:3]] == ["heave", "pitch", "roll"]
     assert rows[0]["frequency_hz"] == pytest.approx(1.055, abs=1e-3)
 
 

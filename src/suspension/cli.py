@@ -99,9 +99,9 @@ def cmd_modes(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(rows, indent=2))
     else:
-        print(f"{'mode':>4} {'frequency (Hz)':>15} {'damping ratio':>14}")
+        print(f"{'mode':>4} {'frequency (Hz)':>15} {'damping ratio':>14}  {'dominant motion (energy share)'}")
         for i, r in enumerate(rows, 1):
-            print(f"{i:>4} {r['frequency_hz']:>15.3f} {r['damping_ratio']:>14.3f}")
+            print(f"{i:>4} {r['frequency_hz']:>15.3f} {r['damping_ratio']:>14.3f}  {r['label']} ({r['share']:.2f})")
     return 0
 
 
@@ -162,11 +162,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"suspension {version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("modes", help="natural frequencies and damping of the passive car",
-                       description="Print the passive car's modes: undamped natural frequency (Hz)"
-                       " and damping ratio, as python-control's damp reports them.")
+    p = sub.add_parser("modes", help="natural frequencies, damping and dominant motion of the passive car",
+                       description="Print the passive car's modes: undamped natural frequency (Hz),"
+                       " damping ratio (as python-control's damp reports them) and the dominant motion of"
+                       " each mode shape (heave, pitch, roll, wheel hop ...) with the share of the mode's"
+                       " kinetic energy it holds (suspension.model.plant.mode_label).")
     _add_common(p)
-    p.add_argument("--json", action="store_true", help="print a JSON list of {frequency_hz, damping_ratio}")
+    p.add_argument("--json", action="store_true", help="print a JSON list of {frequency_hz, damping_ratio, label, share}")
     p.set_defaults(func=cmd_modes)
 
     p = sub.add_parser("simulate", help="simulate one controller on one road",
@@ -466,8 +468,8 @@ def main(argv: list[str] | None = None) -> int:
     Examples
     --------
     >>> main(["modes"])  # doctest: +ELLIPSIS
-    mode  frequency (Hz)  damping ratio
-       1           1.055          0.190
+    mode  frequency (Hz)  damping ratio  dominant motion (energy share)
+       1           1.055          0.190  heave (0.87)
     ...
     0
     >>> main(["simulate", "--road", "mild", "--dt", "0", "--out", "/tmp/never-written"])

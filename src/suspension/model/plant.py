@@ -28,7 +28,8 @@ import numpy as np
 
 from suspension.model.params import CORNERS, VehicleParams
 
-__all__ = ["CORNERS", "FullCar", "Realization", "pbh_uncontrollable_modes", "modes"]
+__all__ = ["CORNERS", "FullCar", "Realization", "pbh_uncontrollable_modes", "modes", "mode_label",
+           "WHEEL_PATTERNS", "WHEEL_SHARE_FOR_AXLE"]
 
 BODY_DOF = ("heave", "pitch", "roll")
 
@@ -291,8 +292,85 @@ def pbh_uncontrollable_modes(A: np.ndarray, B: np.ndarray, tol: float = 1e-9) ->
     return bad
 
 
-def modes(params: VehicleParams | None = None) -> list[dict[str, float]]:
-    """The passive car's modes as python-control's ``damp`` reports them, one per pair.
+WHEEL_SHARE_FOR_AXLE = 0.75  # an axle (or one wheel) holding this much of the wheel energy names the mode
+
+
+def mode_label(car: FullCar, shape: np.ndarray) -> tuple[str, float]:
+    """The dominant motion of one mode shape and the share of the mode's kinetic energy it holds.
+
+    The kinetic energy of a mode (``|q_i|^2 M_ii`` for the 7 coordinates) is split into the body's
+    heave, pitch and roll and the wheels' motion. A mode whose body energy exceeds its wheel energy
+    is named by the larger of heave, pitch and roll. A wheel mode is named by where its wheel energy
+    is: ``wheel hop FR`` (one wheel holds at least :data:`WHEEL_SHARE_FOR_AXLE` of it), ``wheel
+    hop front, in phase`` / ``wheel hop rear, left/right`` ... (one axle holds it), or, when both
+    axles move, ``wheel hop, <pattern>`` with the four-wheel pattern holding most of it: ``in phase`` (all four together),
+    ``front/rear`` (front against rear), ``left/right`` (left against right) or ``warp`` (FR and RL
+    against FL and RR). The patterns are mass-weighted and orthonormal, so their shares add up to
+    the wheel energy.
+
+    Parameters
+    ----------
+    car : FullCar
+        The car the shape belongs to (its masses weight the energy).
+    shape : ndarray
+        (7,) or (14,) complex mode shape; only the 7 displacements ``q`` are used.
+
+    Returns
+    -------
+    label : str
+        ``heave``, ``pitch``, ``roll`` or ``wheel hop ...``.
+    share : float
+        The fraction (0..1] of the mode's kinetic energy in the named motion: near 1 a clean mode,
+        lower a mixed one.
+
+    Raises
+    ------
+    ValueError
+        ``shape`` not of length 7 or 14, or all zero.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> car = FullCar()
+    >>> mode_label(car, np.array([1e-3, 0, 0, 0, 0, 0, 0]))
+    ('heave', 1.0)
+    >>> mode_label(car, np.array([0, 0, 0, 1.0, -1.0, -1.0, 1.0]))
+    ('wheel hop, warp', 1.0)
+    """
+    q = np.asarray(shape)
+    if q.ndim != 1 or q.shape[0] not in (7, 14):
+        raise ValueError(f"shape: length {q.shape}; must be a (7,) or (14,) mode shape")
+    amp = np.sqrt(np.diag(car.M)) * q[:7]  # mass-weighted: |amp|^2 is the kinetic energy
+    total = float(np.sum(np.abs(amp) ** 2))
+    if not total > 0:
+        raise ValueError("shape: all zero; a mode shape has a non-zero displacement")
+    energy = np.abs(amp) ** 2 / total
+    body, wheels = energy[:3], energy[3:]
+    if body.sum() >= wheels.sum():
+        i = int(np.argmax(body))
+        return BODY_DOF[i], float(body[i])
+    w_amp, w_total = amp[3:], float(wheels.sum())
+    i = int(np.argmax(wheels))
+    if wheels[i] >= WHEEL_SHARE_FOR_AXLE * w_total:
+        return f"wheel hop {CORNERS[i]}", float(wheels[i])
+    for axle, idx in (("front", [0, 1]), ("rear", [2, 3])):
+        if wheels[idx].sum() >= WHEEL_SHARE_FOR_AXLE * w_total:
+            pair = w_amp[idx]
+            shares = {"in phase": abs(pair[0] + pair[1]) ** 2 / 2, "left/right": abs(pair[0] - pair[1]) ** 2 / 2}
+            name = max(shares, key=shares.__getitem__)
+            return f"wheel hop {axle}, {name}", float(shares[name] / total)
+    shares = {name: abs(np.dot(p, w_amp)) ** 2 / 4 for name, p in WHEEL_PATTERNS.items()}
+    name = max(shares, key=shares.__getitem__)
+    return f"wheel hop, {name}", float(shares[name] / total)
+
+
+#: Four-wheel patterns (FR, FL, RR, RL signs) of the mass-weighted wheel motion, orthogonal.
+WHEEL_PATTERNS = {"in phase": np.array([1.0, 1.0, 1.0, 1.0]), "front/rear": np.array([1.0, 1.0, -1.0, -1.0]),
+                  "left/right": np.array([1.0, -1.0, 1.0, -1.0]), "warp": np.array([1.0, -1.0, -1.0, 1.0])}
+
+
+def modes(params: VehicleParams | None = None) -> list[dict[str, float | str]]:
+    """The passive car's modes as python-control's ``damp`` reports them, one per pair, labelled.
 
     Parameters
     ----------
@@ -302,21 +380,27 @@ def modes(params: VehicleParams | None = None) -> list[dict[str, float]]:
     Returns
     -------
     list of dict
-        ``frequency_hz`` (undamped natural frequency) and ``damping_ratio``, by frequency.
+        ``frequency_hz`` (undamped natural frequency, ``|p| / 2 pi``), ``damping_ratio``
+        (``-Re p / |p|``), ``label`` (the dominant motion, :func:`mode_label`) and ``share`` (the
+        fraction of the mode's kinetic energy in that motion), by frequency. A real pole (an
+        overdamped motion) is a row of its own, as ``damp`` lists it.
 
     Examples
     --------
     >>> rows = modes()
     >>> len(rows), rows[0]["frequency_hz"] < 2.0 < rows[-1]["frequency_hz"]
     (7, True)
+    >>> [r["label"] for r in rows[:3]]
+    ['heave', 'pitch', 'roll']
     """
-    import control
-
-    sys = control.ss(FullCar(params).minimal.A, np.zeros((14, 1)), np.zeros((1, 14)), 0)
-    wn, zeta, poles = control.damp(sys, doprint=False)
+    car = FullCar(params)
+    poles, vectors = np.linalg.eig(car.minimal.A)
     out = []
-    for w, z, p in zip(wn, zeta, poles, strict=True):
+    for p, v in zip(poles, vectors.T, strict=True):
         if p.imag < 0:  # one row per complex pair
             continue
-        out.append({"frequency_hz": float(w / (2 * np.pi)), "damping_ratio": float(z)})
+        wn = abs(p)
+        label, share = mode_label(car, v)
+        out.append({"frequency_hz": float(wn / (2 * np.pi)), "damping_ratio": float(-p.real / wn),
+                    "label": label, "share": share})
     return sorted(out, key=lambda r: r["frequency_hz"])
