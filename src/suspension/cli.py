@@ -168,7 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
                        " each mode shape (heave, pitch, roll, wheel hop ...) with the share of the mode's"
                        " kinetic energy it holds (suspension.model.plant.mode_label).")
     _add_common(p)
-    p.add_argument("--json", action="store_true", help="print a JSON list of {frequency_hz, damping_ratio, label, share}")
+    p.add_argument("--json", action="store_true",
+                   help="print a JSON list of {frequency_hz, damping_ratio, label, share}")
     p.set_defaults(func=cmd_modes)
 
     p = sub.add_parser("simulate", help="simulate one controller on one road",

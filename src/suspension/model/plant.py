@@ -303,8 +303,8 @@ def mode_label(car: FullCar, shape: np.ndarray) -> tuple[str, float]:
     is named by the larger of heave, pitch and roll. A wheel mode is named by where its wheel energy
     is: ``wheel hop FR`` (one wheel holds at least :data:`WHEEL_SHARE_FOR_AXLE` of it), ``wheel
     hop front, in phase`` / ``wheel hop rear, left/right`` ... (one axle holds it), or, when both
-    axles move, ``wheel hop, <pattern>`` with the four-wheel pattern holding most of it: ``in phase`` (all four together),
-    ``front/rear`` (front against rear), ``left/right`` (left against right) or ``warp`` (FR and RL
+    axles move, ``wheel hop, <pattern>`` with the four-wheel pattern holding most of it: ``in phase``
+    (all four together), ``front/rear`` (front against rear), ``left/right`` (left against right) or ``warp`` (FR and RL
     against FL and RR). The patterns are mass-weighted and orthonormal, so their shares add up to
     the wheel energy.
 
