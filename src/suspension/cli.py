@@ -449,7 +449,93 @@ def _add_sweep(sub) -> None:
     p.set_defaults(func=cmd_sweep)
 
 
-_EXTRA_COMMANDS: list = [_add_design, _add_inner_loop, _add_reproduce, _add_sweep]
+#: The controllers whose linear closed loop ``frequency`` draws (state feedback; backstepping is not linear).
+_FREQUENCY_CONTROLLERS = ("passive", "lqr", "hinf", "fuzzy-hinf")
+
+
+def cmd_frequency(args: argparse.Namespace) -> int:
+    from suspension.analysis.frequency import OUTPUTS, UNITS, check_frequency_options, frequency_response
+    from suspension.analysis.plots import plot_frequency
+    from suspension.model.plant import modes
+    from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json, write_table
+
+    check_out_dir(args.out)
+    fmin, fmax, points = check_frequency_options(args.fmin_hz, args.fmax_hz, args.points, args.input)
+    cfg = _config(args.config)
+    controller = _controller(args, cfg)  # refuses --design/--preset where they do not apply
+    opts = {"input_corner": args.input, "fmin_hz": fmin, "fmax_hz": fmax, "points": points}
+    passive = frequency_response(cfg.vehicle, **opts)
+    if args.controller == "passive":
+        fr = passive
+    else:
+        gains = controller.gains
+        many = gains.shape[0] > 1
+        fr = frequency_response(cfg.vehicle, gains, names=None if many else (args.controller,),
+                                rules=controller.rules if many else None, **opts)
+    mode_rows = modes(cfg.vehicle)
+    loops = []
+    for j, name in enumerate(fr.loops):
+        entry = {"name": name, "peaks": fr.peaks(j),
+                 "least_damping_ratio": float(min(-p.real / abs(p) for p in fr.poles[j]))}
+        if fr.rules is not None:
+            entry["rule"], entry["lambda"] = j + 1, fr.rules[j].astype(int).tolist()
+        loops.append(entry)
+    prov = provenance(cfg, argv=args.argv, controller=args.controller, inner="ideal (linear, no saturation)",
+                      controller_obj=controller, design_path=args.design, input_corner=args.input,
+                      fmin_hz=fmin, fmax_hz=fmax, points=points)
+    summary = to_json({**prov, "units": {name: UNITS[name.rsplit("_", 1)[0]] for name in OUTPUTS},
+                       "loops": loops, "passive_peaks": passive.peaks(), "modes": mode_rows},
+                      what="frequency.json")
+    with atomic_dir(args.out) as tmp:
+        write_table(tmp / "frequency.csv", fr.table())
+        (tmp / "frequency.json").write_text(summary, encoding="utf-8")
+        plot_frequency(fr, tmp / "frequency.png", reference=None if args.controller == "passive" else passive,
+                       modes=mode_rows, title=f"{args.controller}: linear closed loop, ideal actuator")
+    print(f"wrote {args.out.rstrip('/')}/frequency.csv, frequency.json, frequency.png")
+    key = f"body_accel_{args.input}"
+    peaks = [fr.peaks(j)[key] for j in range(len(fr.loops))]
+    rows = [("passive", passive.peaks()[key])]
+    if args.controller != "passive" and len(peaks) == 1:
+        rows.append((args.controller, peaks[0]))
+    for name, pk in rows:
+        print(f"{name}: peak {key} {pk['peak']:.4g} (m/s^2)/m at {pk['at_hz']:.3g} Hz")
+    if len(peaks) > 1:
+        lo, hi = (min(range(len(peaks)), key=lambda j: s * peaks[j]["peak"]) for s in (1, -1))
+        print(f"{args.controller}, {len(peaks)} rules: peak {key} (m/s^2)/m from {peaks[lo]['peak']:.4g} (rule"
+              f" {lo + 1}) to {peaks[hi]['peak']:.4g} (rule {hi + 1}); every rule's peaks are in frequency.json")
+    return 0
+
+
+def _add_frequency(sub) -> None:
+    p = sub.add_parser("frequency", help="frequency response of the linear closed loop to the road at one corner",
+                       description="The linear closed loop of --controller with an ideal actuator (no"
+                       " saturation), driven by road displacement at the --input corner only: writes"
+                       " frequency.csv (frequency_hz, then body_accel_<C> in (m/s^2)/m, deflection_<C> and"
+                       " tyre_deflection_<C> in m/m for C in FR FL RR RL, each magnitude under its name and"
+                       " its phase as <name>_phase_deg; a fuzzy design: one block of rows per rule, column"
+                       " rule first), frequency.json (provenance, peaks, modes) and frequency.png (magnitude"
+                       " in dB, passive dashed, body and wheel-hop modes marked; a fuzzy design's 16 rules"
+                       " coloured by their number of deflection-weighted corners).")
+    _add_common(p)
+    p.add_argument("--controller", choices=_FREQUENCY_CONTROLLERS, default="passive",
+                   help="state-feedback outer controller (default: passive); fuzzy-hinf is drawn rule by rule")
+    p.add_argument("--input", choices=CORNERS, default="FR",
+                   help="the corner whose road moves; the other three are held at zero (default: FR)")
+    p.add_argument("--fmin-hz", type=float, default=0.1, metavar="HZ", help="lowest frequency, Hz (default 0.1)")
+    p.add_argument("--fmax-hz", type=float, default=30.0, metavar="HZ", help="highest frequency, Hz (default 30)")
+    p.add_argument("--points", type=int, default=400, metavar="N",
+                   help="log-spaced frequencies, 2 to 100000 (default 400)")
+    p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design' (fuzzy-hinf: 16 rules,"
+                   " hinf: 1), checked and re-certified on load; without it the preset's design is computed"
+                   " once and cached")
+    p.add_argument("--preset", choices=("paper", "physical"), default=None,
+                   help="LMI preset of fuzzy-hinf/hinf when no --design is given (default: paper)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder (created): frequency.csv, frequency.json, frequency.png")
+    p.set_defaults(func=cmd_frequency)
+
+
+_EXTRA_COMMANDS: list = [_add_design, _add_inner_loop, _add_reproduce, _add_sweep, _add_frequency]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -15,7 +15,7 @@ import numpy as np
 from suspension.model.params import CORNERS
 from suspension.simulation.results import Results
 
-__all__ = ["PANELS", "pyplot", "plot_panels", "plot_forces", "plot_lines", "plot_bode"]
+__all__ = ["PANELS", "pyplot", "plot_panels", "plot_forces", "plot_lines", "plot_bode", "plot_frequency"]
 
 # (title, signal, corner index or None, unit label)
 PANELS = (
@@ -215,4 +215,88 @@ def plot_bode(freq_hz: np.ndarray, curves: Mapping[str, tuple[np.ndarray, np.nda
     a1.legend(fontsize=8)
     a1.set_title(title)
     fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_frequency(response: Any, path: str | Path, reference: Any = None,
+                   modes: Sequence[Mapping[str, Any]] = (), title: str = "") -> None:
+    """Magnitude (dB) against frequency (log axis) of a :class:`~suspension.analysis.frequency.FrequencyResponse`.
+
+    One panel per output (rows: body acceleration, deflection, tyre deflection; columns: FR, FL,
+    RR, RL). A single loop is one line; the rules of a fuzzy design are coloured by how many
+    corners weight the deflection (lambda = 0): 0 is the comfort rule, 4 the all-clearance rule.
+
+    Parameters
+    ----------
+    response : FrequencyResponse
+        The loops to draw.
+    reference : FrequencyResponse, optional
+        Drawn dashed in black (the passive car).
+    modes : sequence of mapping
+        Rows of :func:`suspension.model.plant.modes` (``frequency_hz``, ``label``): body modes are
+        marked by grey dotted lines, wheel-hop modes by brown dash-dotted ones.
+    path : str or Path
+        The image file.
+    title : str
+        Figure title.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from suspension.analysis.frequency import frequency_response
+    >>> from suspension.model.plant import modes
+    >>> fr = frequency_response(None, fmin_hz=0.5, fmax_hz=20.0, points=20)
+    >>> plot_frequency(fr, pathlib.Path(tempfile.mkdtemp()) / "f.png", modes=modes())
+    """
+    from suspension.analysis.frequency import SIGNALS, UNITS
+
+    plt = pyplot()
+    fig, axes = plt.subplots(3, 4, figsize=(15, 9.5), sharex=True)
+    f = response.frequency_hz
+    rules = response.rules
+    n_loops = len(response.loops)
+    if rules is not None and n_loops > 1:
+        n_clear = (np.asarray(rules) == 0).sum(axis=1).astype(int)
+        cmap = plt.get_cmap("viridis")
+        colours = [cmap(k / 4.0) for k in n_clear]
+        legends = [f"rules with {k} deflection-weighted corner{'s' if k != 1 else ''}"
+                   + (" (comfort)" if k == 0 else " (all clearance)" if k == 4 else "") for k in n_clear]
+    else:
+        colours = [f"C{j}" for j in range(n_loops)]
+        legends = list(response.loops)
+    body = [m for m in modes if not str(m["label"]).startswith("wheel hop")]
+    wheel = [m for m in modes if str(m["label"]).startswith("wheel hop")]
+
+    def db(x):
+        with np.errstate(divide="ignore"):
+            return 20 * np.log10(x)
+
+    for r, sig in enumerate(SIGNALS):
+        for c, corner in enumerate(CORNERS):
+            ax = axes[r, c]
+            k = r * 4 + c
+            shown: set[str] = set()
+            for j in range(n_loops):
+                label = legends[j] if legends[j] not in shown else None
+                shown.add(legends[j])
+                ax.semilogx(f, db(response.magnitude[j, :, k]), color=colours[j], lw=1.0, label=label)
+            if reference is not None:
+                ax.semilogx(reference.frequency_hz, db(reference.magnitude[0, :, k]), "k--", lw=1.2,
+                            label="passive")
+            for group, style, colour, name in ((body, ":", "0.45", "body modes"),
+                                               (wheel, "-.", "tab:brown", "wheel-hop modes")):
+                for i, m in enumerate(group):
+                    ax.axvline(m["frequency_hz"], ls=style, color=colour, lw=0.8, label=name if i == 0 else None)
+            ax.set_title(f"{sig.replace('_', ' ')} {corner}", fontsize=9)
+            ax.grid(alpha=0.3, which="both")
+            if c == 0:
+                ax.set_ylabel(f"dB re 1 {UNITS[sig]}")
+    for ax in axes[-1]:
+        ax.set_xlabel("frequency (Hz)")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=8)
+    marks = ", ".join(f"{m['label']} {m['frequency_hz']:.2f} Hz" for m in body)
+    fig.suptitle(f"{title}\nroad displacement at {response.input_corner} only"
+                 + (f"; {marks}" if marks else ""), fontsize=10)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     _save(fig, path)
