@@ -288,7 +288,7 @@ def plot_frequency(response: Any, path: str | Path, reference: Any = None,
                 for i, m in enumerate(group):
                     ax.axvline(m["frequency_hz"], ls=style, color=colour, lw=0.8, label=name if i == 0 else None)
             ax.set_title(f"{sig.replace('_', ' ')} {corner}", fontsize=9)
-            ax.grid(alpha=0.3, which="both")
+            ax.grid(alpha=0.3)
             if c == 0:
                 ax.set_ylabel(f"dB re 1 {UNITS[sig]}")
     for ax in axes[-1]:
@@ -298,5 +298,5 @@ def plot_frequency(response: Any, path: str | Path, reference: Any = None,
     marks = ", ".join(f"{m['label']} {m['frequency_hz']:.2f} Hz" for m in body)
     fig.suptitle(f"{title}\nroad displacement at {response.input_corner} only"
                  + (f"; {marks}" if marks else ""), fontsize=10)
-    fig.tight_layout(rect=(0, 0.06, 1, 1))
-    _save(fig, path)
+    fig.subplots_adjust(left=0.06, right=0.99, top=0.91, bottom=0.13, hspace=0.25, wspace=0.2)  # no tight_layout:
+    _save(fig, path)  # twelve log axes make it draw the figure twice more
