@@ -133,9 +133,16 @@ def test_frequency_command_fuzzy_design_rule_by_rule(tmp_path, tmp_path_factory,
     (["--controller", "backstepping"], "invalid choice: 'backstepping'"),
     (["--preset", "paper"], "--controller passive takes no LMI design"),
     (["--config", "/nonexistent.toml"], "nonexistent"),
+    (["--config", "{latin1}"], "not UTF-8"),
+    (["--controller", "lqr", "--design", "{latin1}"], "--controller lqr takes no LMI design"),
+    (["--controller", "fuzzy-hinf", "--design", "{latin1}", "--preset", "paper"], "give one or the other"),
+    (["--out", "/dev/null/x"], "'/dev/null' is not a folder"),
 ])
 def test_frequency_command_refuses_before_any_work(tmp_path, capsys, extra, match):
     out = tmp_path / "never"
+    latin1 = tmp_path / "latin1.toml"
+    latin1.write_bytes(b'[vehicle]\n# d\xe9faut\n')
+    extra = [a.format(latin1=latin1) for a in extra]
     try:
         code = main(["frequency", "--out", str(out), *extra])
     except SystemExit as exc:  # argparse's own refusals (choices) exit from the parser
