@@ -292,6 +292,11 @@ def pbh_uncontrollable_modes(A: np.ndarray, B: np.ndarray, tol: float = 1e-9) ->
     return bad
 
 
+#: Four-wheel patterns (FR, FL, RR, RL signs) of the mass-weighted wheel motion, orthogonal.
+WHEEL_PATTERNS = {"in phase": np.array([1.0, 1.0, 1.0, 1.0]), "front/rear": np.array([1.0, 1.0, -1.0, -1.0]),
+                  "left/right": np.array([1.0, -1.0, 1.0, -1.0]), "warp": np.array([1.0, -1.0, -1.0, 1.0])}
+
+
 WHEEL_SHARE_FOR_AXLE = 0.75  # an axle (or one wheel) holding this much of the wheel energy names the mode
 
 
@@ -362,11 +367,6 @@ def mode_label(car: FullCar, shape: np.ndarray) -> tuple[str, float]:
     shares = {name: abs(np.dot(p, w_amp)) ** 2 / 4 for name, p in WHEEL_PATTERNS.items()}
     name = max(shares, key=shares.__getitem__)
     return f"wheel hop, {name}", float(shares[name] / total)
-
-
-#: Four-wheel patterns (FR, FL, RR, RL signs) of the mass-weighted wheel motion, orthogonal.
-WHEEL_PATTERNS = {"in phase": np.array([1.0, 1.0, 1.0, 1.0]), "front/rear": np.array([1.0, 1.0, -1.0, -1.0]),
-                  "left/right": np.array([1.0, -1.0, 1.0, -1.0]), "warp": np.array([1.0, -1.0, -1.0, 1.0])}
 
 
 def modes(params: VehicleParams | None = None) -> list[dict[str, float | str]]:
