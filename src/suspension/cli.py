@@ -27,7 +27,18 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _config(path: str | None) -> Config:
-    return load_config(path) if path else Config()
+    """``--config``, every table checked before any work, ``[design]`` against every preset's spec."""
+    if not path:
+        return Config()
+    cfg = load_config(path)
+    if cfg.design:
+        from suspension.design.overrides import check_overrides
+
+        try:
+            check_overrides(cfg)
+        except ParameterError as exc:
+            raise ParameterError(f"config file {str(path)!r}: {exc}") from None
+    return cfg
 
 
 def _note_solve(spec) -> None:
@@ -150,8 +161,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", metavar="FILE", help="TOML file with [vehicle], [actuator], [arc]"
-                   " tables overriding the paper's Table 2/3 defaults (SI units)")
+    p.add_argument("--config", metavar="FILE", help="TOML file with [vehicle], [actuator], [arc],"
+                   " [lqr], [backstepping] and [design] tables overriding the defaults (the paper's"
+                   " Table 2/3; SI units; 'suspension config show' prints them all)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -213,12 +225,12 @@ def cmd_design(args: argparse.Namespace) -> int:
 
     from suspension.design.files import save_design
     from suspension.design.solve import synthesize
-    from suspension.design.spec import preset_spec
     from suspension.outputs import check_out_file
+    from suspension.registry import design_spec
 
     check_out_file(args.out, replaces="suspension-design/")  # a FILE; checked before the solve, not after it
     cfg = _config(args.config)
-    spec = preset_spec(args.preset, cfg.vehicle, cfg.actuator.force_limit_n, actuator=cfg.actuator, arc=cfg.arc)
+    spec = design_spec("fuzzy-hinf", cfg, args.preset)  # the preset, then the config's [design] overrides
     if args.per_rule_lyapunov:
         spec = replace(spec, common_lyapunov=False)
     if args.solver:
@@ -446,7 +458,25 @@ def _add_sweep(sub) -> None:
     p.set_defaults(func=cmd_sweep)
 
 
-_EXTRA_COMMANDS: list = [_add_design, _add_inner_loop, _add_reproduce, _add_sweep]
+def cmd_config(args: argparse.Namespace) -> int:
+    from suspension.design.overrides import config_show_toml
+
+    sys.stdout.write(config_show_toml(_config(args.config)))  # built whole first: a refusal prints nothing
+    return 0
+
+
+def _add_config(sub) -> None:
+    p = sub.add_parser("config", help="show the effective configuration as TOML",
+                       description="show: print the full effective configuration (--config over the"
+                       " defaults) as TOML: every table and field, its value, unit and default, and"
+                       " [design] with the paper preset's spec fields as comments. Saved to a file it"
+                       " is a config that loads back to the same values: a start for your own.")
+    p.add_argument("action", choices=("show",), help="show: print the configuration")
+    _add_common(p)
+    p.set_defaults(func=cmd_config)
+
+
+_EXTRA_COMMANDS: list = [_add_design, _add_inner_loop, _add_reproduce, _add_sweep, _add_config]
 
 
 def main(argv: list[str] | None = None) -> int:

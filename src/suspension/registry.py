@@ -43,7 +43,8 @@ def _check_name(name: str) -> None:
 
 def design_spec(name: str, cfg: Config, preset: str = "paper") -> HinfSpec:
     """The LMI specification of controller ``name`` from ``preset``: 16 rules for ``fuzzy-hinf``,
-    the single-rule (Chen & Guo style) variant for ``hinf``.
+    the single-rule (Chen & Guo style) variant for ``hinf``; then the config's ``[design]``
+    overrides (:func:`suspension.design.overrides.apply_overrides`, named ``<preset>+overrides``).
 
     Parameters
     ----------
@@ -59,22 +60,26 @@ def design_spec(name: str, cfg: Config, preset: str = "paper") -> HinfSpec:
     Raises
     ------
     ParameterError
-        ``name`` is not made from a design, or ``preset`` is unknown.
+        ``name`` is not made from a design, ``preset`` is unknown, or a ``[design]`` override is
+        refused (``design.<field> = value: ...``).
 
     Examples
     --------
     >>> from suspension.model.params import Config
     >>> len(design_spec("hinf", Config()).rules)
     1
+    >>> design_spec("fuzzy-hinf", Config.from_dict({"design": {"delta_m": 0.02}})).delta_m
+    0.02
     """
     from suspension.controllers.statefbk import single_rule_spec
     from suspension.design import preset_spec
+    from suspension.design.overrides import apply_overrides
 
     _check_name(name)
     if name not in DESIGN_RULES:
         raise ParameterError(f"controller = {name!r}: takes no LMI design; only {' and '.join(DESIGN_RULES)} do")
     spec = preset_spec(preset, cfg.vehicle, cfg.actuator.force_limit_n, actuator=cfg.actuator, arc=cfg.arc)
-    return single_rule_spec(spec) if name == "hinf" else spec
+    return apply_overrides(single_rule_spec(spec) if name == "hinf" else spec, cfg.design)
 
 
 def check_design_for(name: str, cfg: Config, design: Design) -> None:
@@ -234,6 +239,8 @@ def make_controller(name: str, cfg: Config, design: Design | None = None) -> Out
 
     ``fuzzy-hinf`` and ``hinf`` take a certified ``design`` (:func:`design_for`); nothing here
     solves, caches or writes. Given with another controller, ``design`` is refused, not ignored.
+    ``lqr`` takes its cost weights from ``cfg.lqr``, ``backstepping`` every field of
+    ``cfg.backstepping`` by name.
 
     Parameters
     ----------
@@ -274,10 +281,11 @@ def make_controller(name: str, cfg: Config, design: Design | None = None) -> Out
     if name == "lqr":
         from suspension.controllers.statefbk import lqr_controller
 
-        return lqr_controller(cfg.vehicle, cfg.actuator.force_limit_n)
+        return lqr_controller(cfg.vehicle, cfg.actuator.force_limit_n, weights=cfg.lqr.weights())
     from suspension.controllers.backstepping import BacksteppingController
 
-    return BacksteppingController(cfg.vehicle, force_limit_n=cfg.actuator.force_limit_n)
+    return BacksteppingController(cfg.vehicle, force_limit_n=cfg.actuator.force_limit_n,
+                                  **cfg.backstepping.to_dict())
 
 
 def make_inner(name: str, cfg: Config) -> InnerLoop:

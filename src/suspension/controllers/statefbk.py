@@ -8,13 +8,15 @@ import numpy as np
 
 from suspension.controllers.pdc import PDCController
 from suspension.design.spec import HinfSpec
-from suspension.model.params import VehicleParams
+from suspension.exceptions import ParameterError
+from suspension.model.params import LqrParams, VehicleParams
 from suspension.model.plant import FullCar
 
 __all__ = ["lqr_gain", "lqr_controller", "LQR_WEIGHTS", "single_rule_spec"]
 
-# Cost: integral of sum_i accel_i^2 + (defl_i / 0.01 m)^2 + (u_i / 1 kN)^2, in (m/s^2)^2 units.
-LQR_WEIGHTS = {"accel": 1.0, "deflection_ref_m": 0.01, "force_ref_n": 1000.0}
+#: Cost: integral of sum_i accel_i^2 + (defl_i / 0.01 m)^2 + (u_i / 1 kN)^2, in (m/s^2)^2 units: the
+#: defaults of the config's ``[lqr]`` table (:class:`~suspension.model.params.LqrParams`).
+LQR_WEIGHTS = LqrParams().weights()
 
 
 def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) -> np.ndarray:
@@ -27,11 +29,17 @@ def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) 
     ----------
     vehicle : VehicleParams, optional
     weights : dict, optional
-        Overrides of :data:`LQR_WEIGHTS`.
+        Overrides of :data:`LQR_WEIGHTS` (``accel``, ``deflection_ref_m``, ``force_ref_n``;
+        :meth:`LqrParams.weights <suspension.model.params.LqrParams.weights>`).
 
     Returns
     -------
     ndarray (4, 14)
+
+    Raises
+    ------
+    ParameterError
+        An unknown weight, or one :class:`~suspension.model.params.LqrParams` refuses.
 
     Examples
     --------
@@ -41,6 +49,10 @@ def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) 
     import control
 
     w = {**LQR_WEIGHTS, **(weights or {})}
+    unknown = sorted(set(w) - set(LQR_WEIGHTS))
+    if unknown:
+        raise ParameterError(f"weights.{unknown[0]}: unknown; allowed: {', '.join(LQR_WEIGHTS)}")
+    LqrParams(accel_weight=w["accel"], deflection_ref_m=w["deflection_ref_m"], force_ref_n=w["force_ref_n"])
     m = FullCar(vehicle).minimal
     C, D, Cd = m.C_accel, m.D_accel, m.C_deflection
     Q = w["accel"] * C.T @ C + Cd.T @ Cd / w["deflection_ref_m"] ** 2
@@ -72,7 +84,7 @@ def single_rule_spec(spec: HinfSpec) -> HinfSpec:
     return replace(spec, name=f"{spec.name}-single", rules=((1, 1, 1, 1),))
 
 
-def lqr_controller(vehicle: VehicleParams, force_limit_n: float) -> PDCController:
+def lqr_controller(vehicle: VehicleParams, force_limit_n: float, weights: dict | None = None) -> PDCController:
     """The LQR gain of :func:`lqr_gain` as a one-rule PDC controller.
 
     Parameters
@@ -80,6 +92,8 @@ def lqr_controller(vehicle: VehicleParams, force_limit_n: float) -> PDCControlle
     vehicle : VehicleParams
     force_limit_n : float
         Forces are saturated here (N).
+    weights : dict, optional
+        The cost weights (:func:`lqr_gain`); default :data:`LQR_WEIGHTS`.
 
     Returns
     -------
@@ -92,4 +106,4 @@ def lqr_controller(vehicle: VehicleParams, force_limit_n: float) -> PDCControlle
     >>> lqr_controller(VehicleParams(), 13350.0).name
     'lqr'
     """
-    return PDCController(lqr_gain(vehicle)[None], None, force_limit_n, rules=np.ones((1, 4)), name="lqr")
+    return PDCController(lqr_gain(vehicle, weights)[None], None, force_limit_n, rules=np.ones((1, 4)), name="lqr")

@@ -2,6 +2,7 @@
 certificate, diagnosis, design files and the design cache. One module a concept:
 
 - :mod:`~suspension.design.spec`: :class:`HinfSpec`, the presets, the road energy of eq. (38);
+- :mod:`~suspension.design.overrides`: a config's ``[design]`` table applied on top of a preset;
 - :mod:`~suspension.design.lmis`: scaling and LMI assembly;
 - :mod:`~suspension.design.solve`: the stages, per-rule Q, bisection on rho, :func:`synthesize`;
 - :mod:`~suspension.design.certificate`: :func:`certify`, :func:`hinf_norm`;

@@ -7,7 +7,12 @@ each field, so an out-of-range, non-finite, mistyped or unknown value is refused
 
 Defaults are the paper's Table 2 (vehicle) and Table 3 / Section 4 (actuator, ARC). Values the
 paper does not give are chosen here and documented in each field's ``doc``:
-rattle limit, bump stops, supply pressure, piston area, spool limit.
+rattle limit, bump stops, supply pressure, piston area, spool limit; and the tool's own controller
+knobs: the LQR weights (``[lqr]``) and the backstepping gains (``[backstepping]``).
+
+``[design]`` holds overrides of the H-infinity design spec (:class:`DesignOverrides`); this layer
+keeps them as given, and :mod:`suspension.design.overrides` checks them against the spec's fields
+and applies them on top of the preset a command chooses (this layer cannot import the design layer).
 """
 
 from __future__ import annotations
@@ -26,9 +31,17 @@ __all__ = [
     "VehicleParams",
     "ActuatorParams",
     "ArcParams",
+    "LqrParams",
+    "BacksteppingParams",
+    "DesignOverrides",
     "Config",
     "load_config",
     "save_config",
+    "config_toml",
+    "design_overrides_toml",
+    "toml_key",
+    "toml_value",
+    "comment_lines",
 ]
 
 CORNERS = ("FR", "FL", "RR", "RL")
@@ -381,6 +394,191 @@ class ArcParams(_Params):
 
 
 @dataclass(frozen=True)
+class LqrParams(_Params):
+    """Cost weights of the ``lqr`` outer controller (:func:`suspension.controllers.statefbk.lqr_gain`).
+
+    The LQR cost is ``integral of sum_i accel_weight * a_i^2 + (d_i / deflection_ref_m)^2 +
+    (u_i / force_ref_n)^2``, in (m/s^2)^2: ``a_i`` the body acceleration over corner i (m/s^2),
+    ``d_i`` its suspension deflection (m), ``u_i`` its actuator force (N).
+
+    Attributes
+    ----------
+    accel_weight : float
+        weight of the squared corner body accelerations (0: deflection and force only), -. Default 1.0.
+    deflection_ref_m : float
+        the deflection that costs as much as 1 m/s^2 of body acceleration, m. Default 0.01.
+    force_ref_n : float
+        the actuator force that costs as much as 1 m/s^2 of body acceleration, N. Default 1000.0.
+
+    Raises
+    ------
+    ParameterError
+        A weight that is not a finite number, ``accel_weight < 0`` or a reference <= 0.
+
+    Examples
+    --------
+    >>> LqrParams().force_ref_n
+    1000.0
+    >>> LqrParams.from_dict({"force_ref_n": 0})
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: lqr.force_ref_n = 0: must be > 0 N
+    """
+
+    _section = "lqr"
+
+    accel_weight: float = _p(1.0, "", "weight of the squared corner body accelerations (0: deflection and"
+                             " force only)", strict=False)
+    deflection_ref_m: float = _p(0.01, "m", "the deflection that costs as much as 1 m/s^2 of body acceleration")
+    force_ref_n: float = _p(1000.0, "N", "the actuator force that costs as much as 1 m/s^2 of body acceleration")
+
+    def weights(self) -> dict[str, float]:
+        """The weights under the keys :func:`~suspension.controllers.statefbk.lqr_gain` takes.
+
+        Returns
+        -------
+        dict
+            ``accel``, ``deflection_ref_m``, ``force_ref_n``.
+
+        Examples
+        --------
+        >>> LqrParams(accel_weight=2.0).weights()["accel"]
+        2.0
+        """
+        return {"accel": self.accel_weight, "deflection_ref_m": self.deflection_ref_m,
+                "force_ref_n": self.force_ref_n}
+
+
+@dataclass(frozen=True)
+class BacksteppingParams(_Params):
+    """Gains of the ``backstepping`` outer controller
+    (:class:`~suspension.controllers.backstepping.BacksteppingController`).
+
+    The body's heave, pitch and roll follow ``q'' = -(1 + c1 c2) q - (c1 + c2) q'``. Every field
+    is passed to the controller by name (:func:`suspension.registry.make_controller`).
+
+    Attributes
+    ----------
+    c1 : float
+        first backstepping gain: the virtual control alpha = -c1 q, 1/s. Default 10.0.
+    c2 : float
+        second backstepping gain, on e2 = q' + c1 q, 1/s. Default 10.0.
+
+    Raises
+    ------
+    ParameterError
+        A gain that is not a finite number > 0.
+
+    Examples
+    --------
+    >>> BacksteppingParams(c1=5).c1
+    5.0
+    """
+
+    _section = "backstepping"
+
+    c1: float = _p(10.0, "1/s", "first backstepping gain: the virtual control alpha = -c1 q")
+    c2: float = _p(10.0, "1/s", "second backstepping gain, on e2 = q' + c1 q")
+
+
+def _freeze(value: Any) -> Any:
+    """A TOML value made hashable (arrays as tuples), so a Config compares and hashes."""
+    if isinstance(value, (list, tuple)):
+        return tuple(_freeze(v) for v in value)
+    return value
+
+
+def _thaw(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_thaw(v) for v in value]
+    return value
+
+
+@dataclass(frozen=True)
+class DesignOverrides:
+    """The ``[design]`` table: overrides of the H-infinity design spec, as given.
+
+    Each key names a field of :class:`~suspension.design.HinfSpec` (``epsilon``, ``kappa``,
+    ``rho``, ``delta_m``, ...); the sub-table ``[design.membership]`` names fields of its
+    :class:`~suspension.model.fuzzy.Membership` (``low_m``, ``high_m``, ``shape``). They are applied
+    on top of the preset a command chooses (``--preset``, default ``paper``). This record checks
+    only the table's shape; :func:`suspension.design.overrides.check_overrides` checks every key
+    and value against the spec (the design layer, which this one may not import) and
+    :func:`suspension.design.overrides.apply_overrides` applies them.
+
+    Attributes
+    ----------
+    values : tuple of (str, value)
+        The spec fields set, sorted by name.
+    membership : tuple of (str, value)
+        The membership fields set, sorted by name.
+
+    Raises
+    ------
+    ParameterError
+        ``[design]`` or ``[design.membership]`` not a table, or another sub-table.
+
+    Examples
+    --------
+    >>> d = DesignOverrides.from_dict({"kappa": 2e-4, "membership": {"high_m": 0.05}})
+    >>> d.to_dict()
+    {'kappa': 0.0002, 'membership': {'high_m': 0.05}}
+    >>> bool(DesignOverrides())
+    False
+    """
+
+    values: tuple[tuple[str, Any], ...] = ()
+    membership: tuple[tuple[str, Any], ...] = ()
+
+    def __bool__(self) -> bool:
+        return bool(self.values or self.membership)
+
+    @classmethod
+    def from_dict(cls, data: Any) -> DesignOverrides:
+        """The overrides of a TOML ``[design]`` table.
+
+        Parameters
+        ----------
+        data : dict
+            Spec fields by name; ``membership`` a table of membership fields.
+
+        Returns
+        -------
+        DesignOverrides
+
+        Raises
+        ------
+        ParameterError
+            Not a table, ``membership`` not a table, or another sub-table.
+        """
+        if not isinstance(data, dict):
+            raise ParameterError(f"[design] must be a table, got {data!r}")
+        mem = data.get("membership", {})
+        if not isinstance(mem, dict):
+            raise ParameterError(f"design.membership = {mem!r}: must be a table [design.membership] with the"
+                                 " keys low_m, high_m, shape")
+        for key, value in [*data.items(), *(("membership." + k, v) for k, v in mem.items())]:
+            if isinstance(value, dict) and key != "membership":
+                raise ParameterError(f"design.{key}: a table; the only sub-table of [design] is"
+                                     " [design.membership]")
+        values = tuple(sorted((k, _freeze(v)) for k, v in data.items() if k != "membership"))
+        return cls(values, tuple(sorted((k, _freeze(v)) for k, v in mem.items())))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The table as TOML holds it (the inverse of :meth:`from_dict`).
+
+        Returns
+        -------
+        dict
+            The spec fields set, and ``membership`` when a membership field is set.
+        """
+        d = {k: _thaw(v) for k, v in self.values}
+        if self.membership:
+            d["membership"] = {k: _thaw(v) for k, v in self.membership}
+        return d
+
+
+@dataclass(frozen=True)
 class Config:
     """All parameter sections of one run.
 
@@ -392,6 +590,12 @@ class Config:
         The ``[actuator]`` table.
     arc : ArcParams
         The ``[arc]`` table (inner-loop gains).
+    lqr : LqrParams
+        The ``[lqr]`` table (the ``lqr`` controller's cost weights).
+    backstepping : BacksteppingParams
+        The ``[backstepping]`` table (the ``backstepping`` controller's gains).
+    design : DesignOverrides
+        The ``[design]`` table: overrides of the design spec of the preset a command chooses.
 
     Examples
     --------
@@ -403,15 +607,19 @@ class Config:
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     actuator: ActuatorParams = field(default_factory=ActuatorParams)
     arc: ArcParams = field(default_factory=ArcParams)
+    lqr: LqrParams = field(default_factory=LqrParams)
+    backstepping: BacksteppingParams = field(default_factory=BacksteppingParams)
+    design: DesignOverrides = field(default_factory=DesignOverrides)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Config:
-        """The config of a dict of ``vehicle``/``actuator``/``arc`` tables (each optional).
+        """The config of a dict of tables (each optional), as :func:`read_toml` returns them.
 
         Parameters
         ----------
         data : dict
-            Tables by section name, as :func:`read_toml` returns them; a missing one keeps its defaults.
+            Tables by section name: ``vehicle``, ``actuator``, ``arc``, ``lqr``, ``backstepping``,
+            ``design``; a missing one keeps its defaults.
 
         Returns
         -------
@@ -422,21 +630,25 @@ class Config:
         ParameterError
             An unknown section, or any refusal of the sections' own :meth:`from_dict`.
         """
-        sections = {"vehicle": VehicleParams, "actuator": ActuatorParams, "arc": ArcParams}
-        unknown = sorted(set(data) - set(sections))
+        unknown = sorted(set(data) - set(SECTIONS))
         if unknown:
-            raise ParameterError(f"[{unknown[0]}]: unknown section; allowed: {', '.join(sections)}")
-        return cls(**{k: sections[k].from_dict(v) for k, v in data.items()})
+            raise ParameterError(f"[{unknown[0]}]: unknown section; allowed: {', '.join(SECTIONS)}")
+        return cls(**{k: SECTIONS[k].from_dict(v) for k, v in data.items()})
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
-        """The three sections as dicts (the inverse of :meth:`from_dict`).
+        """Every section as a dict (the inverse of :meth:`from_dict`).
 
         Returns
         -------
         dict of str to dict
+            ``design`` holds only the overrides set.
         """
-        return {"vehicle": self.vehicle.to_dict(), "actuator": self.actuator.to_dict(),
-                "arc": self.arc.to_dict()}
+        return {name: getattr(self, name).to_dict() for name in SECTIONS}
+
+
+#: The sections of a config file, in the order they are written, and their records.
+SECTIONS: dict[str, Any] = {"vehicle": VehicleParams, "actuator": ActuatorParams, "arc": ArcParams,
+                            "lqr": LqrParams, "backstepping": BacksteppingParams, "design": DesignOverrides}
 
 
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
@@ -483,7 +695,11 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
 
 
 def load_config(path: str | Path) -> Config:
-    """Read a TOML file with optional ``[vehicle]``, ``[actuator]`` and ``[arc]`` tables.
+    """Read a TOML file with optional ``[vehicle]``, ``[actuator]``, ``[arc]``, ``[lqr]``,
+    ``[backstepping]`` and ``[design]`` tables.
+
+    ``[design]``'s keys are checked against the design spec by
+    :func:`suspension.design.overrides.check_overrides` (the CLI calls it right after this).
 
     Parameters
     ----------
@@ -514,12 +730,170 @@ def load_config(path: str | Path) -> Config:
         raise ParameterError(f"config file {str(path)!r}: {exc}") from None
 
 
-def _toml_value(value: Any) -> str:
+_BARE_KEY = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-")
+
+
+def toml_key(key: str) -> str:
+    """``key`` as a TOML key: bare when it can be, else a quoted string.
+
+    Parameters
+    ----------
+    key : str
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> toml_key("c1"), toml_key("a b")
+    ('c1', '"a b"')
+    """
+    import json
+
+    return key if key and set(key) <= _BARE_KEY else json.dumps(key)
+
+
+def toml_value(value: Any) -> str:
+    """One value as TOML (``None``, which TOML lacks, as the string ``"none"``).
+
+    Parameters
+    ----------
+    value : bool, int, float, str, None, or a list/tuple of them
+
+    Returns
+    -------
+    str
+        A float keeps every digit (``repr``), so it reads back equal.
+
+    Raises
+    ------
+    ParameterError
+        A value of another type.
+
+    Examples
+    --------
+    >>> toml_value(True), toml_value(1e-5), toml_value("cosine"), toml_value(None), toml_value((1, 0))
+    ('true', '1e-05', '"cosine"', '"none"', '[1, 0]')
+    """
+    import json
+
     if isinstance(value, bool):
         return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
     if isinstance(value, float):
-        return repr(value)
-    return repr(value)
+        return repr(value)  # 'inf' and 'nan' are TOML too
+    if isinstance(value, str):
+        return json.dumps(value)  # a basic string; JSON's escapes are TOML's
+    if value is None:
+        return '"none"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    raise ParameterError(f"value {value!r}: has no TOML form (a number, true/false, a string or a list)")
+
+
+def comment_lines(text: str, width: int = 100) -> list[str]:
+    """``text`` as TOML comment lines of at most ``width`` characters.
+
+    Parameters
+    ----------
+    text : str
+    width : int
+
+    Returns
+    -------
+    list of str
+        Each line starts with ``# ``; none for an empty text.
+
+    Examples
+    --------
+    >>> comment_lines("sprung mass")
+    ['# sprung mass']
+    """
+    import textwrap
+
+    return textwrap.wrap(text, width=width, initial_indent="# ", subsequent_indent="# ") if text else []
+
+
+def _title(record: type) -> str:
+    """The first paragraph of a record's docstring, without reST markup."""
+    import re
+
+    para = " ".join((record.__doc__ or "").strip().split("\n\n")[0].split())
+    para = re.sub(r":\w+:`~?([^`<]*?)\s*(?:<[^>]*>)?`", r"\1", para)
+    return para.replace("``", "")
+
+
+def _field_comment(unit: str, default: Any) -> str:
+    return f"{unit + '; ' if unit else ''}default {toml_value(default)}"
+
+
+def config_toml(config: Config, design_section: str | None = None) -> str:
+    """``config`` as commented TOML: every table and field, its value, unit, default and meaning.
+
+    :func:`load_config` reads the text back to an equal Config.
+
+    Parameters
+    ----------
+    config : Config
+    design_section : str, optional
+        The text of the ``[design]`` table to write (e.g. with the preset's values as comments,
+        :func:`suspension.design.overrides.design_toml`); default: the overrides set, bare.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> text = config_toml(Config())
+    >>> "sprung_mass_kg = 1300.0  # kg; default 1300.0" in text
+    True
+    >>> Config.from_dict(tomllib.loads(text)) == Config()
+    True
+    """
+    lines: list[str] = []
+    for name, record in SECTIONS.items():
+        if name == "design":
+            continue
+        lines += comment_lines(_title(record))
+        lines.append(f"[{name}]")
+        for fname, default, unit, doc in record.describe():
+            lines += comment_lines(doc)
+            lines.append(f"{toml_key(fname)} = {toml_value(getattr(getattr(config, name), fname))}"
+                         f"  # {_field_comment(unit, default)}")
+        lines.append("")
+    if design_section is None:
+        design_section = design_overrides_toml(config.design)
+    return "\n".join(lines) + "\n" + design_section.rstrip("\n") + "\n"
+
+
+def design_overrides_toml(overrides: DesignOverrides) -> str:
+    """The ``[design]`` table of ``overrides``, bare (no comments).
+
+    Parameters
+    ----------
+    overrides : DesignOverrides
+
+    Returns
+    -------
+    str
+        ``[design]`` with the spec fields set, then ``[design.membership]`` when one is set.
+
+    Examples
+    --------
+    >>> print(design_overrides_toml(DesignOverrides.from_dict({"kappa": 2e-4})))
+    [design]
+    kappa = 0.0002
+    <BLANKLINE>
+    """
+    d = overrides.to_dict()
+    mem = d.pop("membership", {})
+    lines = ["[design]", *(f"{toml_key(k)} = {toml_value(v)}" for k, v in d.items()), ""]
+    if mem:
+        lines += ["[design.membership]", *(f"{toml_key(k)} = {toml_value(v)}" for k, v in mem.items()), ""]
+    return "\n".join(lines)
 
 
 def save_config(config: Config, path: str | Path) -> None:
@@ -528,7 +902,7 @@ def save_config(config: Config, path: str | Path) -> None:
     Parameters
     ----------
     config : Config
-        What to write (every field, defaults included).
+        What to write (every field, defaults included, with units as comments: :func:`config_toml`).
     path : str or Path
         The TOML file, written atomically.
 
@@ -540,11 +914,6 @@ def save_config(config: Config, path: str | Path) -> None:
     >>> load_config(p) == Config()
     True
     """
-    lines: list[str] = []
-    for section, values in config.to_dict().items():
-        lines.append(f"[{section}]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
-        lines.append("")
     from suspension.outputs import atomic_write_text
 
-    atomic_write_text(path, "\n".join(lines))
+    atomic_write_text(path, config_toml(config))
