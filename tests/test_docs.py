@@ -21,7 +21,8 @@ DOCS = Path(__file__).resolve().parents[1] / "docs"
 DOCUMENTED_MODULES = [
     "suspension.studies.study", "suspension.studies.sweep", "suspension.paper.reproduce",
     "suspension.analysis.innerloop", "suspension.analysis.plots",
-    "suspension.design", "suspension.design.spec", "suspension.design.lmis", "suspension.design.solve",
+    "suspension.design", "suspension.design.spec", "suspension.design.overrides", "suspension.design.lmis",
+    "suspension.design.solve",
     "suspension.design.certificate", "suspension.design.cascade", "suspension.design.diagnose",
     "suspension.design.record",
     "suspension.design.files", "suspension.design.cache",

@@ -237,7 +237,7 @@ def cmd_design(args: argparse.Namespace) -> int:
         spec = replace(spec, solver=args.solver)
     if args.fallback:
         spec = replace(spec, fallback=True)
-    sys.stderr.write(f"solving the {args.preset} LMIs ({len(spec.rules)} rules)...\n")
+    sys.stderr.write(f"solving the {spec.name} LMIs ({len(spec.rules)} rules)...\n")
     design = synthesize(cfg.vehicle, spec)
     save_design(design, args.out)
     cert = design.certificate

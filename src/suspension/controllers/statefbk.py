@@ -58,6 +58,8 @@ def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) 
     Q = w["accel"] * C.T @ C + Cd.T @ Cd / w["deflection_ref_m"] ** 2
     R = w["accel"] * D.T @ D + np.eye(4) / w["force_ref_n"] ** 2
     N = w["accel"] * C.T @ D
+    # symmetric to the bit (a matmul's rounding is not; python-control refuses an asymmetric Q or R)
+    Q, R = (Q + Q.T) / 2, (R + R.T) / 2
     K, _, _ = control.lqr(m.A, m.B_u, Q, R, N)
     return -np.asarray(K)
 

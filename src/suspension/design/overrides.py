@@ -197,7 +197,7 @@ def apply_overrides(spec: HinfSpec, overrides: DesignOverrides) -> HinfSpec:
     kinds, mkinds = settable_fields(), membership_fields()
     out = _replace(spec, {k: _normal(v, kinds[k][0]) for k, v in changes.items()},
                    {k: _normal(v, mkinds[k][0]) for k, v in mem.items()})
-    if "road_energy" in changes and out.rho is not None:
+    if changes.get("road_energy") is not None and out.rho is not None:
         raise ParameterError(f"design.road_energy = {changes['road_energy']!r}: unused while rho = {out.rho!r}"
                              f" {on}; set rho = \"{NONE}\" to take rho from the road energy")
     return out
