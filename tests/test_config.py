@@ -239,12 +239,15 @@ def _uncomment_design(text: str) -> str:
     return "\n".join(out)
 
 
-def test_config_show_commented_design_lines_are_the_paper_preset(capsys):
-    """Uncommenting every ``# key = value`` line of [design] gives the paper preset's spec."""
-    cfg = Config.from_dict(tomllib.loads(_uncomment_design(_show(capsys))))
-    spec = design_spec("fuzzy-hinf", cfg)
-    assert spec.name == "paper+overrides"
-    assert dataclasses.replace(spec, name="paper") == preset_spec("paper")
+@pytest.mark.parametrize("preset", ["paper", "physical"])
+def test_config_show_commented_design_lines_are_the_preset(capsys, preset):
+    """Uncommenting every ``# key = value`` line of [design] gives the preset's spec."""
+    cfg = Config.from_dict(tomllib.loads(_uncomment_design(_show(capsys, "--preset", preset))))
+    spec = design_spec("fuzzy-hinf", cfg, preset)
+    assert spec.name == f"{preset}+overrides"
+    d = Config()  # the preset as the registry builds it for the default config, by hand
+    want = preset_spec(preset, d.vehicle, d.actuator.force_limit_n, actuator=d.actuator, arc=d.arc)
+    assert dataclasses.replace(spec, name=preset) == want
     objects = {"name", "actuator", "arc", "rules", "membership"}
     assert set(cfg.design.to_dict()) == {f.name for f in dataclasses.fields(HinfSpec)} - objects | {"membership"}
     assert set(cfg.design.to_dict()["membership"]) == {"low_m", "high_m", "shape"}

@@ -461,7 +461,7 @@ def _add_sweep(sub) -> None:
 def cmd_config(args: argparse.Namespace) -> int:
     from suspension.design.overrides import config_show_toml
 
-    sys.stdout.write(config_show_toml(_config(args.config)))  # built whole first: a refusal prints nothing
+    sys.stdout.write(config_show_toml(_config(args.config), args.preset))  # built whole first: a refusal prints nothing
     return 0
 
 
@@ -469,10 +469,12 @@ def _add_config(sub) -> None:
     p = sub.add_parser("config", help="show the effective configuration as TOML",
                        description="show: print the full effective configuration (--config over the"
                        " defaults) as TOML: every table and field, its value, unit and default, and"
-                       " [design] with the paper preset's spec fields as comments. Saved to a file it"
+                       " [design] with the --preset's spec fields as comments. Saved to a file it"
                        " is a config that loads back to the same values: a start for your own.")
     p.add_argument("action", choices=("show",), help="show: print the configuration")
     _add_common(p)
+    p.add_argument("--preset", choices=("paper", "physical"), default="paper",
+                   help="the preset whose design spec [design] shows as comments (default: paper)")
     p.set_defaults(func=cmd_config)
 
 
