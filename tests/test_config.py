@@ -283,3 +283,38 @@ def test_design_overrides_record_compares_and_hashes():
     b = DesignOverrides.from_dict({"epsilon": 0.9, "kappa": 2e-4, "membership": {"shape": "linear"}})
     assert a == b and hash(a) == hash(b) and hash(Config(design=a)) == hash(Config(design=b))
     assert not DesignOverrides.from_dict({"membership": {}})
+
+
+def test_a_field_added_to_the_spec_is_settable_without_touching_the_overrides(monkeypatch):
+    """[design] is built from HinfSpec's fields: a new number is settable, a new object refused."""
+    import suspension.design.overrides as ov
+
+    @dataclasses.dataclass(frozen=True)
+    class NewSpec(HinfSpec):
+        new_gain_per_s: float = 1.0
+        table: tuple[float, ...] = ()
+
+    monkeypatch.setattr(ov, "HinfSpec", NewSpec)
+    base = NewSpec(**{f.name: getattr(preset_spec("paper"), f.name) for f in dataclasses.fields(HinfSpec)})
+    out = ov.apply_overrides(base, DesignOverrides.from_dict({"new_gain_per_s": 3}))
+    assert out.new_gain_per_s == 3.0 and isinstance(out.new_gain_per_s, float)
+    with pytest.raises(ParameterError, match=r"design.table: not settable in \[design\]: not a number"):
+        ov.apply_overrides(base, DesignOverrides.from_dict({"table": [1.0]}))
+
+
+@pytest.mark.slow
+def test_a_design_with_overrides_is_solved_apart_and_says_so(tmp_path):
+    """One solve (~30 s): the overridden design is cached under its own key, named for it, and its
+    bound moves the way the override says (a looser rattle bound: gamma no larger)."""
+    from suspension.registry import design_for
+
+    cache = DesignCache(tmp_path / "cache")
+    cfg = Config.from_dict({"design": {"delta_m": 0.03}})
+    d = design_for("fuzzy-hinf", cfg, cache=cache)
+    assert d.certified and d.spec.delta_m == 0.03 and d.spec.name == "paper+overrides"
+    files = sorted(p.name for p in cache.path.iterdir())
+    assert files == [cache.path_for(cfg.vehicle, d.spec).name] and files[0].startswith("design-paper+overrides-")
+    assert d.to_json()["preset"]["delta_m"] == 0.03
+    paper = design_for("fuzzy-hinf", Config(), cache=DesignCache.from_environment())
+    assert d.gamma <= paper.gamma * (1 + 1e-6)
+    assert not np.allclose(d.gains, paper.gains)

@@ -263,7 +263,8 @@ def _add_design(sub) -> None:
     _add_common(p)
     p.add_argument("--preset", choices=("paper", "physical"), default="paper",
                    help="paper: Table 3 as printed (gamma from filtered road velocity); physical:"
-                   " rattle limit in m, actuator force limit in N, rho from the mild road's energy")
+                   " rattle limit in m, actuator force limit in N, rho from the mild road's energy;"
+                   " a --config [design] table overrides its fields ('suspension config show' lists them)")
     p.add_argument("--per-rule-lyapunov", action="store_true",
                    help="one Q per rule, as the paper writes (PDC blends are then not certified)")
     p.add_argument("--solver", choices=("CLARABEL", "SCS"), help="SDP solver (default CLARABEL)")

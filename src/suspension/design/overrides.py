@@ -130,11 +130,15 @@ def _normal(value: Any, kind: type) -> Any:
 
 
 def _changes(items: tuple[tuple[str, Any], ...], allowed: dict[str, tuple[type, bool]], where: str,
-             refused: dict[str, str]) -> dict[str, Any]:
+             refused: dict[str, str], cls: type) -> dict[str, Any]:
+    fields_of = {f.name for f in fields(cls)}
     out = {}
     for key, value in items:
         if key in refused:
             raise ParameterError(f"{where}.{key}: not settable in [{where}]: {refused[key]}")
+        if key in fields_of and key not in allowed:  # a field of another kind, e.g. one added later
+            raise ParameterError(f"{where}.{key}: not settable in [{where}]: not a number, true/false or a"
+                                 f" string; settable: {', '.join(sorted(allowed))}")
         if key not in allowed:
             raise ParameterError(f"{where}.{key}: unknown key; allowed: {', '.join(sorted(allowed))}"
                                  + (" and the table [design.membership]" if where == "design" else ""))
@@ -187,8 +191,8 @@ def apply_overrides(spec: HinfSpec, overrides: DesignOverrides) -> HinfSpec:
     """
     if not overrides:
         return spec
-    changes = _changes(overrides.values, settable_fields(), "design", NOT_SETTABLE)
-    mem = _changes(overrides.membership, membership_fields(), "design.membership", {})
+    changes = _changes(overrides.values, settable_fields(), "design", NOT_SETTABLE, HinfSpec)
+    mem = _changes(overrides.membership, membership_fields(), "design.membership", {}, Membership)
     on = f"(with the [design] overrides on the {spec.name!r} preset)"
     try:
         _replace(spec, changes, mem)  # checked as given: a message shows the value the user wrote
