@@ -17,7 +17,8 @@ import pytest
 
 from suspension.cli import main
 from suspension.controllers.base import Observation
-from suspension.design import DesignCache, HinfSpec, preset_spec, spec_hash
+from suspension.design import PRESETS, DesignCache, HinfSpec, preset_spec, spec_hash
+from suspension.design.spec import DEFAULT_PRESET
 from suspension.exceptions import ParameterError
 from suspension.model.batch import CarBatch
 from suspension.model.fuzzy import Membership
@@ -122,7 +123,7 @@ def test_backstepping_gains_reach_the_controller_and_shape_the_body_motion(tmp_p
 def test_a_design_override_reaches_the_spec_and_changes_the_cache_key(tmp_path):
     cfg = load_config(_write(tmp_path, "[design]\nkappa = 2e-4\ndelta_m = 0.02\n"
                                        "[design.membership]\nhigh_m = 0.05\nshape = \"linear\"\n"))
-    for preset in ("paper", "physical"):
+    for preset in PRESETS:
         base = preset_spec(preset, cfg.vehicle, cfg.actuator.force_limit_n, actuator=cfg.actuator, arc=cfg.arc)
         spec = design_spec("fuzzy-hinf", cfg, preset)
         want = dataclasses.replace(base, name=f"{preset}+overrides", kappa=2e-4, delta_m=0.02,
@@ -133,9 +134,11 @@ def test_a_design_override_reaches_the_spec_and_changes_the_cache_key(tmp_path):
         assert cache.path_for(cfg.vehicle, spec) != cache.path_for(cfg.vehicle, base)
         assert cache.path_for(cfg.vehicle, spec).name.startswith(f"design-{preset}+overrides-")
     single = design_spec("hinf", cfg)
-    assert (single.kappa, len(single.rules), single.name) == (2e-4, 1, "paper-single+overrides")
+    assert (single.kappa, len(single.rules), single.name) == (2e-4, 1, f"{DEFAULT_PRESET}-single+overrides")
     # no [design]: the preset itself, same key as before this table existed
-    assert design_spec("fuzzy-hinf", Config()) == preset_spec("paper")
+    d = Config()
+    assert design_spec("fuzzy-hinf", d) == preset_spec(DEFAULT_PRESET, d.vehicle, d.actuator.force_limit_n,
+                                                       actuator=d.actuator, arc=d.arc)
     # the run's provenance records the overrides
     assert provenance(cfg)["config"]["design"] == {"delta_m": 0.02, "kappa": 2e-4,
                                                    "membership": {"high_m": 0.05, "shape": "linear"}}
@@ -148,7 +151,7 @@ def test_an_integer_override_is_the_same_spec_as_its_float(tmp_path):
 
 
 def test_rho_none_takes_rho_from_the_road_energy():
-    spec = design_spec("fuzzy-hinf", Config.from_dict({"design": {"rho": "none", "road_energy": 0.05}}))
+    spec = design_spec("fuzzy-hinf", Config.from_dict({"design": {"rho": "none", "road_energy": 0.05}}), "paper")
     assert spec.rho is None and spec.road_energy == 0.05
     spec = design_spec("fuzzy-hinf", Config.from_dict({"design": {"max_pole_radps": "none"}}))
     assert spec.max_pole_radps is None
@@ -161,19 +164,16 @@ def test_rho_none_takes_rho_from_the_road_energy():
     ("common_lyapunov = 1", "design.common_lyapunov = 1: must be true or false"),
     ("solver = \"MOSEK\"", "design.solver = 'MOSEK': must be CLARABEL or SCS"),
     ("max_pole_radps = -5.0", "design.max_pole_radps = -5.0: must be null (no pole region)"),
-    ("rho = \"none\"", "design.road_energy = None: must be > 0 when rho is taken from the road"
-                       " (with the [design] overrides on the 'paper' preset)"),
-    ("road_energy = 0.05", "design.road_energy = 0.05: unused while rho = 0.0001"),
-    ("gamma = 1.0", "design.gamma: unknown key; allowed: common_lyapunov, deflection_weight_per_s2,"
-                    " delta_m, epsilon, fallback, impose_pole_region, kappa, margin, max_pole_radps, rho,"
-                    " road_energy, road_filter_rad_s, sigma_n, solver and the table [design.membership]"),
+    ("gamma = 1.0", "design.gamma: unknown key; allowed: " + ", ".join(sorted(
+        {f.name for f in dataclasses.fields(HinfSpec)} - {"name", "actuator", "arc", "rules", "membership"}))
+     + " and the table [design.membership]"),
     ("name = \"mine\"", "design.name: not settable in [design]: the preset's name"),
     ("rules = [[1, 1, 1, 1]]", "design.rules: not settable in [design]: the rule table is the controller's"),
     ("actuator = 1", "design.actuator: not settable in [design]: the cascade certificate checks the config's"
                      " own actuator; set it in [actuator]"),
     ("arc = 1", "design.arc: not settable in [design]"),
     ("membership = 0.02", "design.membership = 0.02: must be a table [design.membership]"),
-    ("[design.membership]\nhigh_m = 0.01", "design.membership.high_m = 0.01: must be > low_m = 0.02"),
+    ("[design.membership]\nhigh_m = 0.01", "design.membership.high_m = 0.01: must be > low_m = 0.0"),
     ("[design.membership]\nshape = \"step\"", "design.membership.shape = 'step': must be 'cosine' or 'linear'"),
     ("[design.membership]\nmid_m = 0.01", "design.membership.mid_m: unknown key; allowed: high_m, low_m, shape"),
     ("[design.solver]\nname = \"SCS\"", "design.solver: a table; the only sub-table of [design] is"
@@ -190,6 +190,27 @@ def test_a_bad_design_table_is_one_error_from_the_cli_before_any_work(tmp_path, 
         assert cap.out == "" and cap.err.count("\n") == 1, argv
         assert cap.err.startswith(f"suspension: error: config file {str(p)!r}: ") and needle in cap.err, cap.err
     assert not out.exists() and not (tmp_path / "d.json").exists()
+
+
+@pytest.mark.parametrize("table,preset,needle", [
+    ({"rho": "none"}, "paper", "design.road_energy = None: must be > 0 when rho is taken from the road"
+                               " (with the [design] overrides on the 'paper' preset)"),
+    ({"rho": "none", "road_energy": 0.05}, "clearance", "design.rho = None with rule_form = 'two-gain'"),
+    ({"road_energy": 0.05}, "paper", "design.road_energy = 0.05: unused while rho = 0.0001"),
+])
+def test_a_value_only_some_presets_take_is_refused_on_the_others(tmp_path, capsys, table, preset, needle):
+    cfg = Config.from_dict({"design": table})
+    with pytest.raises(ParameterError) as e:
+        design_spec("fuzzy-hinf", cfg, preset)
+    assert needle in str(e.value)
+    design_spec("fuzzy-hinf", cfg, "physical")  # rho from the mild road's energy: both are its own form
+    text = "[design]\n" + "".join(f"{k} = {v!r}\n".replace("'", '"') for k, v in table.items())
+    p = _write(tmp_path, text)
+    assert main(["config", "show", "--preset", preset, "--config", str(p)]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and needle in cap.err and cap.err.count("\n") == 1
+    assert main(["design", "--preset", preset, "--config", str(p), "--out", str(tmp_path / "d.json")]) == 2
+    assert needle in capsys.readouterr().err and not (tmp_path / "d.json").exists()
 
 
 # --- config show ---------------------------------------------------------------------------------
@@ -239,7 +260,7 @@ def _uncomment_design(text: str) -> str:
     return "\n".join(out)
 
 
-@pytest.mark.parametrize("preset", ["paper", "physical"])
+@pytest.mark.parametrize("preset", PRESETS)
 def test_config_show_commented_design_lines_are_the_preset(capsys, preset):
     """Uncommenting every ``# key = value`` line of [design] gives the preset's spec."""
     cfg = Config.from_dict(tomllib.loads(_uncomment_design(_show(capsys, "--preset", preset))))
@@ -264,7 +285,7 @@ def test_config_show_round_trips_an_edited_config(tmp_path, capsys):
     save_config(cfg, src)
     assert load_config(src) == cfg  # save_config writes the new tables too
     shown = tmp_path / "shown.toml"
-    shown.write_text(_show(capsys, "--config", str(src)), encoding="utf-8")
+    shown.write_text(_show(capsys, "--config", str(src), "--preset", "paper"), encoding="utf-8")
     assert load_config(shown) == cfg
     # an edited value of the shown text survives a load, and a second show
     text = shown.read_text().replace("\nforce_ref_n = 750.0", "\nforce_ref_n = 600.0")
@@ -272,9 +293,9 @@ def test_config_show_round_trips_an_edited_config(tmp_path, capsys):
     shown.write_text(text, encoding="utf-8")
     edited = load_config(shown)
     assert edited.lqr.force_ref_n == 600.0 and edited.arc.force_ref_n == cfg.arc.force_ref_n
-    assert design_spec("fuzzy-hinf", edited).sigma_n == 12000.0
+    assert design_spec("fuzzy-hinf", edited, "paper").sigma_n == 12000.0
     again = tmp_path / "again.toml"
-    again.write_text(_show(capsys, "--config", str(shown)), encoding="utf-8")
+    again.write_text(_show(capsys, "--config", str(shown), "--preset", "paper"), encoding="utf-8")
     assert load_config(again) == edited
 
 

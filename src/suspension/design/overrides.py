@@ -1,8 +1,9 @@
 """The ``[design]`` table of a config: overrides of the H-infinity spec on top of a preset.
 
-A command chooses a preset (``--preset``, default ``paper``; :func:`~suspension.design.preset_spec`);
-the config's ``[design]`` table (:class:`~suspension.model.params.DesignOverrides`) then replaces
-some of its fields, ``dataclasses.replace(spec, **overrides)``. The keys allowed are found from
+A command chooses a preset (``--preset``, default :data:`~suspension.design.spec.DEFAULT_PRESET`;
+:func:`~suspension.design.preset_spec`); the config's ``[design]`` table
+(:class:`~suspension.model.params.DesignOverrides`) then replaces some of its fields,
+``dataclasses.replace(spec, **overrides)``. The keys allowed are found from
 :class:`~suspension.design.HinfSpec` itself: every field whose type is a number, a bool or a
 string (optional or not), but ``name``; and the sub-table ``[design.membership]`` for the fields of
 its :class:`~suspension.model.fuzzy.Membership`. A field that is an object (``actuator``, ``arc``,
@@ -23,7 +24,7 @@ import typing
 from dataclasses import fields, replace
 from typing import Any
 
-from suspension.design.spec import PRESETS, HinfSpec, preset_spec
+from suspension.design.spec import DEFAULT_PRESET, PRESETS, HinfSpec, preset_spec
 from suspension.exceptions import ParameterError
 from suspension.model.fuzzy import Membership
 from suspension.model.params import Config, DesignOverrides, comment_lines, config_toml, toml_key, toml_value
@@ -61,6 +62,10 @@ _DOCS = {
     "max_pole_radps": ("rad/s", "pole region: every rule's closed-loop poles in |s| < max_pole_radps; \"none\":"
                        " no region"),
     "impose_pole_region": ("", "impose the pole region in the LMIs (true) or only certify it (false)"),
+    "rule_form": ("", "\"per-rule\": each rule its own gain; \"two-gain\": a comfort gain and a clearance gain"
+                  " (comfort + strut spring and damper) blended by one Lyapunov matrix"),
+    "clearance_stiffness_n_per_m": ("N/m", "with two-gain: the strut spring the clearance gain adds"),
+    "clearance_damping_ns_per_m": ("N*s/m", "with two-gain: the strut damper the clearance gain adds"),
     "low_m": ("m", "below this |deflection| a corner's rule weights acceleration fully"),
     "high_m": ("m", "above this |deflection| it weights deflection fully"),
     "shape": ("", "\"cosine\" (smooth) or \"linear\" between low_m and high_m"),
@@ -207,15 +212,21 @@ def apply_overrides(spec: HinfSpec, overrides: DesignOverrides) -> HinfSpec:
     return out
 
 
-def check_overrides(cfg: Config) -> None:
-    """Refuse a ``[design]`` table that any preset would refuse, before any work.
+def check_overrides(cfg: Config, preset: str | None = None) -> None:
+    """Refuse a ``[design]`` table before any work: on ``preset``, or one that no preset takes.
 
-    Each preset's spec for ``cfg`` (:func:`~suspension.design.preset_spec` with its vehicle,
-    actuator and ARC) gets the overrides (:func:`apply_overrides`); nothing is solved.
+    The preset's spec for ``cfg`` (:func:`~suspension.design.preset_spec` with its vehicle,
+    actuator and ARC) gets the overrides (:func:`apply_overrides`); nothing is solved. Without
+    ``preset`` (a config read before the command's preset is known) an unknown or unsettable key
+    or a value is refused when every preset refuses it, with the default preset's message; a value
+    only some presets take (``rho = "none"``: not with the two-gain ``clearance``) is refused when
+    the spec of the preset chosen is made (:func:`~suspension.registry.design_spec`).
 
     Parameters
     ----------
     cfg : Config
+    preset : str, optional
+        The preset the overrides are applied to.
 
     Returns
     -------
@@ -233,19 +244,28 @@ def check_overrides(cfg: Config) -> None:
     >>> check_overrides(Config.from_dict({"design": {"gamma": 1.0}}))  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    suspension.exceptions.ParameterError: design.gamma: unknown key; allowed: common_lyapunov, ...
+    suspension.exceptions.ParameterError: design.gamma: unknown key; allowed: clearance_damping_ns_per_m, ...
     """
     if not cfg.design:
         return
-    for preset in PRESETS:
+    if preset is not None:
         apply_overrides(_preset(preset, cfg), cfg.design)
+        return
+    errors = {}
+    for name in PRESETS:
+        try:
+            apply_overrides(_preset(name, cfg), cfg.design)
+            return
+        except ParameterError as exc:
+            errors[name] = exc
+    raise errors.get(DEFAULT_PRESET, next(iter(errors.values())))
 
 
 def _preset(name: str, cfg: Config) -> HinfSpec:
     return preset_spec(name, cfg.vehicle, cfg.actuator.force_limit_n, actuator=cfg.actuator, arc=cfg.arc)
 
 
-def design_toml(cfg: Config, preset: str = "paper") -> str:
+def design_toml(cfg: Config, preset: str = DEFAULT_PRESET) -> str:
     """The ``[design]`` table for ``config show``: the overrides set, as values; every other
     settable field commented out with ``preset``'s value for ``cfg`` (and the other presets' where
     they differ), its unit and meaning.
@@ -256,7 +276,8 @@ def design_toml(cfg: Config, preset: str = "paper") -> str:
     ----------
     cfg : Config
     preset : str
-        The preset whose values are shown (default ``paper``, the commands' default).
+        The preset whose values are shown (default :data:`~suspension.design.spec.DEFAULT_PRESET`,
+        the commands' default).
 
     Returns
     -------
@@ -266,24 +287,25 @@ def design_toml(cfg: Config, preset: str = "paper") -> str:
     Raises
     ------
     ParameterError
-        ``cfg.design`` refused (:func:`check_overrides`) or an unknown ``preset``.
+        ``cfg.design`` refused on ``preset`` (:func:`check_overrides`) or an unknown ``preset``.
 
     Examples
     --------
     >>> from suspension.model.params import Config
-    >>> text = design_toml(Config.from_dict({"design": {"kappa": 2e-4}}))
+    >>> text = design_toml(Config.from_dict({"design": {"kappa": 2e-4}}), "paper")
     >>> "kappa = 0.0002  # override; paper preset: 0.00016" in text, "# epsilon = 0.96" in text
     (True, True)
     """
-    check_overrides(cfg)
+    check_overrides(cfg, preset)
     specs = {p: _preset(p, cfg) for p in (preset, *(q for q in PRESETS if q != preset))}
     set_values, set_mem = dict(cfg.design.values), dict(cfg.design.membership)
-    lines = [
-        "# [design]: overrides of the H-infinity design spec (design.HinfSpec), applied on top of the",
-        f"# preset a command chooses (--preset {' | '.join(PRESETS)}; default paper). A commented line keeps",
-        f"# the preset's value: shown is the {preset} preset's for this config (other presets' where they",
-        "# differ); uncomment a line to override it. An optional value is set to None with \"none\".",
-        f"# Not settable here: {', '.join(k for k in NOT_SETTABLE if k != 'membership')}.",
+    lines = comment_lines(
+        "[design]: overrides of the H-infinity design spec (design.HinfSpec), applied on top of the preset a"
+        f" command chooses (--preset {' | '.join(PRESETS)}; default {DEFAULT_PRESET}). A commented line keeps"
+        f" the preset's value: shown is the {preset} preset's for this config (the other presets' where they"
+        " differ); uncomment a line to override it. An optional value is set to None with \"none\". Not"
+        f" settable here: {', '.join(k for k in NOT_SETTABLE if k != 'membership')}.")
+    lines += [
         "[design]",
     ]
 
@@ -309,7 +331,7 @@ def design_toml(cfg: Config, preset: str = "paper") -> str:
     return "\n".join(lines) + "\n"
 
 
-def config_show_toml(cfg: Config, preset: str = "paper") -> str:
+def config_show_toml(cfg: Config, preset: str = DEFAULT_PRESET) -> str:
     """The full effective configuration as commented TOML (``suspension config show``).
 
     Every table and field with its value, unit and default (:func:`~suspension.model.params.config_toml`),
@@ -320,7 +342,8 @@ def config_show_toml(cfg: Config, preset: str = "paper") -> str:
     ----------
     cfg : Config
     preset : str
-        The preset whose spec ``[design]`` shows (default ``paper``).
+        The preset whose spec ``[design]`` shows (default
+        :data:`~suspension.design.spec.DEFAULT_PRESET`).
 
     Returns
     -------
