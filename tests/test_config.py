@@ -54,6 +54,7 @@ def _write(tmp_path, text: str):
     ("backstepping", "c1", "0.0", "must be > 0 1/s"),
     ("backstepping", "c2", "inf", "finite"),
     ("backstepping", "c2", '"ten"', "must be a number"),
+    ("backstepping", "wheel_damping_factor", "-0.5", "must be >= 0"),
 ])
 def test_new_tables_refuse_a_bad_value_naming_file_field_and_value(tmp_path, section, key, value, needle):
     p = _write(tmp_path, f"[{section}]\n{key} = {value}\n")
@@ -67,7 +68,7 @@ def test_new_tables_refuse_a_bad_value_naming_file_field_and_value(tmp_path, sec
 
 @pytest.mark.parametrize("section,allowed", [
     ("lqr", "accel_weight, deflection_ref_m, force_ref_n"),
-    ("backstepping", "c1, c2"),
+    ("backstepping", "c1, c2, wheel_damping_factor"),
 ])
 def test_new_tables_refuse_an_unknown_key_naming_the_allowed(tmp_path, section, allowed):
     with pytest.raises(ParameterError, match=rf"{section}\.gain: unknown key; allowed keys are {allowed}"):
@@ -103,11 +104,19 @@ def test_lqr_gain_refuses_an_unknown_or_bad_weight():
 
 
 def test_backstepping_gains_reach_the_controller_and_shape_the_body_motion(tmp_path):
-    cfg = load_config(_write(tmp_path, "[backstepping]\nc1 = 4\nc2 = 7.5\n"))
-    assert cfg.backstepping == BacksteppingParams(c1=4.0, c2=7.5)
+    from suspension.controllers.backstepping import WHEEL_DAMPING_FACTOR
+
+    assert BacksteppingParams().wheel_damping_factor == WHEEL_DAMPING_FACTOR  # one default, two places
+    cfg = load_config(_write(tmp_path, "[backstepping]\nc1 = 4\nc2 = 7.5\nwheel_damping_factor = 0.5\n"))
+    assert cfg.backstepping == BacksteppingParams(c1=4.0, c2=7.5, wheel_damping_factor=0.5)
     ctrl = make_controller("backstepping", cfg)
     assert (ctrl.c1, ctrl.c2) == (4.0, 7.5)
-    # On the linear car the forces must give the body q'' = -(1 + c1 c2) q - (c1 + c2) q' exactly.
+    c_s = np.array([cfg.vehicle.damper_front_nspm] * 2 + [cfg.vehicle.damper_rear_nspm] * 2)
+    assert ctrl.wheel_damping_ns_per_m == pytest.approx(0.5 * c_s)
+    # Without the wheel damper, on the linear car the forces must give the body
+    # q'' = -(1 + c1 c2) q - (c1 + c2) q' exactly.
+    cfg = Config.from_dict({"backstepping": {"c1": 4, "c2": 7.5, "wheel_damping_factor": 0}})
+    ctrl = make_controller("backstepping", cfg)
     rng = np.random.default_rng(3)
     x = rng.normal(scale=1e-3, size=(3, 14))
     car = FullCar(cfg.vehicle).minimal

@@ -463,11 +463,14 @@ class BacksteppingParams(_Params):
         first backstepping gain: the virtual control alpha = -c1 q, 1/s. Default 10.0.
     c2 : float
         second backstepping gain, on e2 = q' + c1 q, 1/s. Default 10.0.
+    wheel_damping_factor : float
+        wheel (groundhook) damper c_w = factor x each corner's passive damper coefficient, on the wheel's
+        absolute velocity: keeps the wheel hop damped (0: the paper's law without it), -. Default 1.25.
 
     Raises
     ------
     ParameterError
-        A gain that is not a finite number > 0.
+        A gain that is not a finite number > 0 (``wheel_damping_factor``: >= 0).
 
     Examples
     --------
@@ -479,6 +482,9 @@ class BacksteppingParams(_Params):
 
     c1: float = _p(10.0, "1/s", "first backstepping gain: the virtual control alpha = -c1 q")
     c2: float = _p(10.0, "1/s", "second backstepping gain, on e2 = q' + c1 q")
+    wheel_damping_factor: float = _p(
+        1.25, "", "wheel (groundhook) damper c_w = factor x each corner's passive damper coefficient, on the"
+        " wheel's absolute velocity: keeps the wheel hop damped (0: the paper's law without it)", strict=False)
 
 
 def _freeze(value: Any) -> Any:
