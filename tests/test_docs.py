@@ -18,10 +18,11 @@ from suspension.validation import check_number
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 # The modules whose public entry points must carry numpydoc sections (test_public_entry_points_documented).
 DOCUMENTED_MODULES = [
-    "suspension.studies.study", "suspension.studies.sweep", "suspension.paper.reproduce",
+    "suspension.studies.study", "suspension.studies.sweep", "suspension.paper.reproduce", "suspension.paper.tradeoff",
     "suspension.analysis.innerloop", "suspension.analysis.plots", "suspension.analysis.closedloop",
     "suspension.analysis.frequency",
-    "suspension.design", "suspension.design.spec", "suspension.design.lmis", "suspension.design.solve",
+    "suspension.design", "suspension.design.spec", "suspension.design.overrides", "suspension.design.lmis",
+    "suspension.design.solve",
     "suspension.design.certificate", "suspension.design.cascade", "suspension.design.diagnose",
     "suspension.design.record",
     "suspension.design.files", "suspension.design.cache",
@@ -36,7 +37,7 @@ DOCUMENTED_MODULES = [
     "suspension.controllers.backstepping", "suspension.cli", "suspension.studies.compare",
 ]
 # Where every function in __all__ also needs an Examples section (the main entry points).
-EXAMPLES_REQUIRED = ("suspension.studies.", "suspension.paper.reproduce", "suspension.analysis.",
+EXAMPLES_REQUIRED = ("suspension.studies.", "suspension.paper.", "suspension.analysis.",
                      "suspension.design.", "suspension.registry", "suspension.outputs")
 # Not checked yet: the compiled core and its driver, which the lead documents himself. Move a module to
 # DOCUMENTED_MODULES once its entry points are documented, so the check holds it from then on; every

@@ -388,6 +388,11 @@ def clearance_gain(r: Realization, spec: HinfSpec) -> np.ndarray:
     ndarray (4, n)
         N per unit of each state.
 
+    Raises
+    ------
+    DesignError
+        The realization's deflection reads an input (then its rate is not a state feedback).
+
     Examples
     --------
     >>> from suspension.design import preset_spec

@@ -59,7 +59,7 @@ def _systems(cfg: Config, cache: DesignCache, design_path: str | Path | None, qu
     flim = cfg.actuator.force_limit_n
     out: list[tuple[str, str, str, str, Any]] = [("passive", "passive", "", "-", PassiveController())]
     for ref in LQR_DEFLECTION_REFS_M[::4] if quick else LQR_DEFLECTION_REFS_M:
-        K = lqr_gain(cfg.vehicle, {**cfg_lqr_weights(cfg), "deflection_ref_m": ref})
+        K = lqr_gain(cfg.vehicle, {**cfg.lqr.weights(), "deflection_ref_m": ref})  # the config's weights, swept
         out.append((f"lqr, deflection ref {ref:g} m", "lqr", f"{ref:g} m", "linear gain",
                     PDCController(K[None], None, flim, rules=np.ones((1, 4)), name="lqr")))
     hinf = design_for("hinf", cfg, cache=cache)
@@ -86,27 +86,6 @@ def _systems(cfg: Config, cache: DesignCache, design_path: str | Path | None, qu
             ctrl = PDCController(d.gains, d.spec.membership, flim, rules=d.rules, name="fuzzy-hinf (uncertified)")
         out.append((f"T-S fuzzy H∞ {name}", "T-S fuzzy", name, text, ctrl))
     return out
-
-
-def cfg_lqr_weights(cfg: Config) -> dict[str, float]:
-    """The LQR weights a config sets (none yet: the defaults of :data:`~suspension.controllers.statefbk.LQR_WEIGHTS`).
-
-    Parameters
-    ----------
-    cfg : Config
-
-    Returns
-    -------
-    dict
-
-    Examples
-    --------
-    >>> cfg_lqr_weights(Config())
-    {}
-    """
-    lqr = getattr(cfg, "lqr", None)
-    return {} if lqr is None else {k: getattr(lqr, k) for k in ("accel", "deflection_ref_m", "force_ref_n")
-                                   if hasattr(lqr, k)}
 
 
 def _per_rule_paper(cfg: Config, cache: DesignCache):
