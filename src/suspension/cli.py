@@ -30,8 +30,23 @@ def _config(path: str | None) -> Config:
     return load_config(path) if path else Config()
 
 
-def _note_solve(spec) -> None:
-    sys.stderr.write(f"computing the {spec.name} LMI design once (it is cached afterwards)...\n")
+def _quiet(args: argparse.Namespace) -> bool:
+    return bool(getattr(args, "quiet", False))
+
+
+def _info(args: argparse.Namespace, text: str, err: bool = False) -> None:
+    """An info line (what was written, a summary): stdout, or stderr when ``err``; none with --quiet.
+
+    The results a command is asked for (``modes``' table, ``--json``) are printed, not info.
+    """
+    if not _quiet(args):
+        print(text, file=sys.stderr if err else sys.stdout, flush=True)
+
+
+def _solve_note(args: argparse.Namespace):
+    def note(spec) -> None:
+        _info(args, f"computing the {spec.name} LMI design once (it is cached afterwards)...", err=True)
+    return note
 
 
 def _controller(args: argparse.Namespace, cfg):
@@ -62,19 +77,21 @@ def _controller(args: argparse.Namespace, cfg):
                                  f" --controller {name} needs {want} rule{'s' if want > 1 else ''}{hint}")
     else:
         design = design_for(name, cfg, preset=args.preset, cache=DesignCache.from_environment(),
-                            on_solve=_note_solve)
+                            on_solve=_solve_note(args))
     return make_controller(name, cfg, design=design)
 
 
 LOG_PROGRESS_EVERY_S = 10.0  # a progress line at most this often when stderr is a log
 
 
-def _progress(label: str):
+def _progress(label: str, quiet: bool = False):
     """A progress callback for steps longer than a second (stderr, so --json stays clean).
 
     On a terminal one line is rewritten in place; to a log or a pipe a whole line is written at
-    most every ``LOG_PROGRESS_EVERY_S`` and at the end, never a carriage return.
+    most every ``LOG_PROGRESS_EVERY_S`` and at the end, never a carriage return. ``quiet``: none.
     """
+    if quiet:
+        return lambda done, total: None
     start = time.perf_counter()
     last = [start]
     tty = sys.stderr.isatty()
@@ -112,10 +129,21 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from suspension.registry import make_inner
     from suspension.simulation.engine import simulate
     from suspension.simulation.metrics import check_sample_rate, metrics
+    from suspension.simulation.results import check_timeseries_format
+    from suspension.validation import check_number
 
     # Everything that can be refused is refused before the (possibly long) run.
     check_out_dir(args.out)
     check_sample_rate(args.dt, "--dt")
+    check_timeseries_format(args.format, "--format")
+    check_number("--decimate", args.decimate, lo=1.0, strict=False, integer=True)
+    if args.animate is not None:
+        from suspension.analysis.animation import check_animation_format
+
+        check_animation_format(args.animate, "--animate")
+        check_number("--animate-exaggeration", args.animate_exaggeration, lo=0.0, optional=True)
+    elif args.animate_exaggeration is not None:
+        raise ParameterError(f"--animate-exaggeration = {args.animate_exaggeration}: applies with --animate only")
     cfg = _config(args.config)
     # The road is sized to and checked for this run before the (possibly slow) controller design.
     if args.seed is not None and not str(args.road).strip().startswith("iso8608"):
@@ -127,31 +155,58 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     controller = _controller(args, cfg)
     inner = make_inner(args.inner, cfg)
     res = simulate(cfg.vehicle, road, controller, inner, duration_s=args.duration, dt_s=args.dt,
-                   labels=[args.controller], on_block=_progress("simulate"))
-    m = metrics(res)
+                   labels=[args.controller], on_block=_progress("simulate", _quiet(args)))
+    m = metrics(res)  # on every sample: --decimate thins the written time series only
     prov = provenance(cfg, argv=args.argv, controller=args.controller, inner=args.inner, controller_obj=controller,
                       design_path=args.design, road=road, dt_s=args.dt, duration_s=args.duration,
                       engine=str(res.meta.get("engine", "numpy")),
                       # the path this run used (a Python controller is always sampled, whatever the config asks)
-                      command_path=res.meta.get("command_path"))
+                      command_path=res.meta.get("command_path"),
+                      timeseries={"file": f"timeseries.{args.format}", "format": args.format,
+                                  "decimate": args.decimate, "sample_interval_s": args.dt * args.decimate})
     # Serialized before the folder is created: a NaN metric is an error, not a half-written run.
     metrics_json = to_json({**prov, "metrics": m, "units": res.column_units()}, what="metrics.json")
+    files = [f"timeseries.{args.format}", "metrics.json", "panels.png"]
     with atomic_dir(args.out) as tmp:
-        res.to_csv(tmp / "timeseries.csv")
+        res.decimated(args.decimate).write(tmp / files[0], args.format, provenance=prov)
         (tmp / "metrics.json").write_text(metrics_json, encoding="utf-8")
         plot_panels({args.controller: res}, tmp / "panels.png",
                     title=f"{args.controller} on {args.road}", rattle_limit_m=cfg.vehicle.rattle_limit_m)
-    print(f"wrote {args.out}/timeseries.csv, metrics.json, panels.png")
+        if args.animate is not None:
+            from suspension.analysis.animation import animate
+
+            files.append(f"animation.{args.animate}")
+            animate(res, cfg.vehicle, road, tmp / files[-1], fmt=args.animate, exaggeration=args.animate_exaggeration,
+                    title=f"{args.controller} on {args.road}")
+    if args.json:  # the result on stdout, nothing else there; the info lines go to stderr
+        print(metrics_json)
+    _info(args, f"wrote {args.out.rstrip('/')}/{files[0]}, {', '.join(files[1:])}", err=args.json)
     worst = max(CORNERS, key=lambda c: m[f"peak_deflection_{c}"])
-    print(f"peak deflection {m[f'peak_deflection_{worst}']:.4f} m at {worst} (limit {m['rattle_limit_m']} m),"
+    _info(args, f"peak deflection {m[f'peak_deflection_{worst}']:.4f} m at {worst} (limit {m['rattle_limit_m']} m),"
           f" bump-stop contacts {m['bumpstop_contacts_total']} (all corners),"
-          f" RMS FR body accel {m['rms_body_accel_FR']:.3f} m/s^2")
+          f" RMS FR body accel {m['rms_body_accel_FR']:.3f} m/s^2", err=args.json)
     return 0
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="TOML file with [vehicle], [actuator], [arc]"
-                   " tables overriding the paper's Table 2/3 defaults (SI units)")
+                   " tables overriding the paper's Table 2/3 defaults (SI units; default: no file, the"
+                   " paper's values)")
+
+
+QUIET_HELP = "no progress or info lines on stdout/stderr (errors are still reported; default: off)"
+
+
+def _add_quiet(parser: argparse.ArgumentParser, top: bool = True) -> None:
+    """``--quiet`` on ``parser`` and every (sub)command under it, so it may go before or after the
+    command name; below the top its default is SUPPRESS, so a subcommand never resets it."""
+    if "--quiet" not in parser._option_string_actions:
+        parser.add_argument("--quiet", "-q", action="store_true", default=False if top else argparse.SUPPRESS,
+                            help=QUIET_HELP)
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                _add_quiet(child, top=False)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -166,15 +221,17 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Print the passive car's modes: undamped natural frequency (Hz)"
                        " and damping ratio, as python-control's damp reports them.")
     _add_common(p)
-    p.add_argument("--json", action="store_true", help="print a JSON list of {frequency_hz, damping_ratio}")
+    p.add_argument("--json", action="store_true", help="print a JSON list of {frequency_hz, damping_ratio}"
+                   " instead of the table (default: off)")
     p.set_defaults(func=cmd_modes)
 
     p = sub.add_parser("simulate", help="simulate one controller on one road",
-                       description="Simulate the full car and write timeseries.csv (SI units),"
-                       " metrics.json and panels.png (the six panels of the paper's Fig. 3) to --out.")
+                       description="Simulate the full car and write timeseries.csv (SI units; or .npz,"
+                       " .parquet with --format), metrics.json and panels.png (the six panels of the"
+                       " paper's Fig. 3) to --out, and animation.gif with --animate.")
     _add_common(p)
     p.add_argument("--controller", choices=CONTROLLERS, default="passive",
-                   help="outer controller (default: passive)")
+                   help=f"outer controller, one of {', '.join(CONTROLLERS)} (default: passive)")
     p.add_argument("--inner", choices=INNER, default="ideal",
                    help="inner loop turning desired into actual force: ideal actuator, hydraulic"
                    " actuator under ARC (eq. 46) or under backstepping with nominal theta (default: ideal)."
@@ -184,27 +241,58 @@ def build_parser() -> argparse.ArgumentParser:
                    " file, e.g. [actuator] theta = 5.306e11 (1.4 x theta_nominal); 'suspension"
                    " inner-loop tracking --theta-factor 1.4' compares them directly")
     p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design' (fuzzy-hinf:"
-                   " 16 rules), checked against this vehicle and re-certified on load; without it a design"
-                   " is computed once and cached")
+                   " 16 rules, hinf: 1 rule), checked against this vehicle and re-certified on load (default:"
+                   " none; the --preset design is computed once and cached in $SUSPENSION_CACHE)")
     p.add_argument("--preset", choices=("paper", "physical"), default=None,
                    help="LMI preset of fuzzy-hinf/hinf when no --design is given (default: paper, Table 3)")
-    p.add_argument("--road", required=True, help="mild | malevolent (1-cos bumps 0.03/0.12 m, 5 m long,"
-                   " 10 m/s) | iso8608:A..H[,key=value,...], keys length_m (default: as long as the run),"
-                   " dx_m, ramp_m, n_min, n_max (seed: --seed) | bump:height_m=..[,length_m,start_m,side] |"
-                   " sine:amplitude_m=..[,wavelength_m,side] | step:height_m=..[,start_m,length_m,ramp_m,side]"
-                   " (side: both, left, right; any kind may take speed_mps instead of --speed; each key once)"
-                   " | a UTF-8 CSV file x_m,left_m,right_m that covers the run (0 to speed x duration)")
+    p.add_argument("--road", required=True, metavar="SPEC", help="required, no default."
+                   " mild | malevolent: 1-cos bumps 0.03 / 0.12 m high, 5 m long, starting 1 m ahead of"
+                   " the front axle, 10 m/s."
+                   " iso8608:A..H[,key=value,...]: a random ISO 8608 road (seed: --seed), keys length_m"
+                   " (m, default: as long as the run), dx_m (grid step, m, default 0.02), ramp_m (m over"
+                   " which it fades in from level, default 20), n_min, n_max (band, cycle/m, default"
+                   " 0.011, 10)."
+                   " bump:height_m=H[,length_m=5,start_m=1,side=both]: one 1-cos bump (height_m < 0: a dip)."
+                   " sine:amplitude_m=A[,wavelength_m=10,side=both]: a sine from x = 0."
+                   " step:height_m=H[,start_m=1,length_m=0,ramp_m=0.05,side=both]: a step (height_m < 0: a"
+                   " pothole) whose edges are half-cosine ramps ramp_m long, back to 0 after length_m"
+                   " (0: never)."
+                   " Keys: start_m = where the feature begins, m ahead of the front axle at t = 0;"
+                   " side = the track carrying it, both | left (FL, RL) | right (FR, RR), the other"
+                   " flat; any kind may take speed_mps (m/s) instead of --speed; each key once."
+                   " Or a UTF-8 CSV file with columns x_m,left_m,right_m (m) that covers the run"
+                   " (0 to speed x duration)")
     p.add_argument("--speed", type=float, default=None, metavar="MPS",
                    help="vehicle speed in m/s (default: the road's own, 10 m/s)")
-    p.add_argument("--seed", type=int, default=None, help="seed of a random (ISO 8608) road (default 0);"
-                   " refused with any other road")
+    p.add_argument("--seed", type=int, default=None, help="seed of a random (ISO 8608) road, a whole"
+                   " number >= 0 (default 0); refused with any other road")
     p.add_argument("--duration", type=float, default=3.0, metavar="S", help="simulated time, s (default 3)")
-    p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="RK4 step, s (default 0.001)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="RK4 step, s (default 0.001;"
+                   " at most 0.004 for the ISO 2631-1 weighting)")
+    p.add_argument("--format", choices=("csv", "npz", "parquet"), default="csv",
+                   help="time-series file: timeseries.csv (one column per signal and corner, SI units),"
+                   " .npz (numpy: time_s and one (T, 1, 4) or (T, 1) array per signal, units and provenance"
+                   " in its __header__) or .parquet (pyarrow: units in each field's metadata, provenance in"
+                   " the table's) (default: csv)")
+    p.add_argument("--decimate", type=int, default=1, metavar="N", help="write every N-th sample of the"
+                   " time series, N a whole number >= 1 (default: 1, every sample); the metrics and"
+                   " panels use every sample, metrics.json records N")
+    p.add_argument("--json", action="store_true", help="print metrics.json (provenance, metrics, units) on"
+                   " stdout and nothing else there; the info lines go to stderr (default: off)")
+    p.add_argument("--animate", nargs="?", const="gif", default=None, choices=("gif", "mp4"),
+                   help="also write animation.gif (the default when no value is given) or animation.mp4"
+                   " (needs ffmpeg): side and rear views of body and wheels over the road, 25 frames per"
+                   " simulated second, rattle limits marked (default: no animation)")
+    p.add_argument("--animate-exaggeration", type=float, default=None, metavar="K",
+                   help="factor on every vertical motion in the animation, > 0 (default: chosen from the"
+                   " run, 1 to 100, shown on the figure)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder, required (created; an existing"
+                   " one is added to)")
     p.set_defaults(func=cmd_simulate)
 
     for extra in _EXTRA_COMMANDS:
         extra(sub)
+    _add_quiet(parser)
     return parser
 
 
@@ -225,21 +313,22 @@ def cmd_design(args: argparse.Namespace) -> int:
         spec = replace(spec, solver=args.solver)
     if args.fallback:
         spec = replace(spec, fallback=True)
-    sys.stderr.write(f"solving the {args.preset} LMIs ({len(spec.rules)} rules)...\n")
+    _info(args, f"solving the {args.preset} LMIs ({len(spec.rules)} rules)...", err=True)
     design = synthesize(cfg.vehicle, spec)
     save_design(design, args.out)
     cert = design.certificate
-    print(f"gamma^2 = {design.gamma ** 2:.6g}  status {design.status}  solve {design.solve_time_s:.2f} s"
+    _info(args, f"gamma^2 = {design.gamma ** 2:.6g}  status {design.status}  solve {design.solve_time_s:.2f} s"
           f"  certified: {'yes' if design.certified else 'NO (' + ', '.join(cert['failed']) + ')'}")
     for name, chk in cert["checks"].items():
         fig = chk.get("figure")
         fig = f"{fig:.4g}" if isinstance(fig, float) else fig
-        print(f"  {'pass' if chk['passed'] else 'FAIL'}  {name}: {fig}  {chk.get('where', '')}")
+        _info(args, f"  {'pass' if chk['passed'] else 'FAIL'}  {name}: {fig}  {chk.get('where', '')}")
     if design.certified:
-        print(f"wrote {args.out}")
+        _info(args, f"wrote {args.out}")
         return 0
+    # why the exit code is 1: said even with --quiet (on stderr then)
     print(f"wrote {args.out} for inspection only: it is NOT certified, so simulate, reproduce and sweeps"
-          " refuse it (exit 1)")
+          " refuse it (exit 1)", file=sys.stderr if _quiet(args) else sys.stdout)
     return 1
 
 
@@ -251,13 +340,17 @@ def _add_design(sub) -> None:
     _add_common(p)
     p.add_argument("--preset", choices=("paper", "physical"), default="paper",
                    help="paper: Table 3 as printed (gamma from filtered road velocity); physical:"
-                   " rattle limit in m, actuator force limit in N, rho from the mild road's energy")
+                   " rattle limit in m, actuator force limit in N, rho from the mild road's energy"
+                   " (default: paper)")
     p.add_argument("--per-rule-lyapunov", action="store_true",
-                   help="one Q per rule, as the paper writes (PDC blends are then not certified)")
+                   help="one Q per rule, as the paper writes (PDC blends are then not certified; default:"
+                   " one common Q)")
     p.add_argument("--solver", choices=("CLARABEL", "SCS"), help="SDP solver (default CLARABEL)")
     p.add_argument("--fallback", action="store_true", help="retry with SCS when Clarabel fails"
-                   " (SCS is used anyway when Clarabel is not installed); the result is certified either way")
-    p.add_argument("--out", required=True, metavar="FILE", help="design JSON to write")
+                   " (SCS is used anyway when Clarabel is not installed); the result is certified either way"
+                   " (default: off)")
+    p.add_argument("--out", required=True, metavar="FILE", help="design JSON to write, required (replaces"
+                   " only an earlier design file)")
     p.set_defaults(func=cmd_design)
 
 
@@ -314,7 +407,7 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
                            for law in runs], [f"{law}, theta = {args.theta_factor:g} x nominal (FR)"
                                               for law in runs], "N", tmp / "tracking.png")
         for law, e in out["errors"].items():
-            print(f"{law:>12}: RMS error {e['rms_error_filtered_n']:.2f} N against the command the inner loop"
+            _info(args, f"{law:>12}: RMS error {e['rms_error_filtered_n']:.2f} N against the command the inner loop"
                   f" tracks, {e['rms_error_n']:.2f} N against the desired force")
     else:
         if args.design is not None:
@@ -333,10 +426,10 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
             plot_bode(fr["freq_hz"], fr["curves"], tmp / "bode.png",
                       title=f"desired -> actual force, {args.law}, {fr['command_path']} command path")
         for label, (mag, ph) in fr["curves"].items():
-            print(f"{label}: magnitude {mag.min():+.2f} .. {mag.max():+.2f} dB, phase down to {ph.min():.1f} deg")
+            _info(args, f"{label}: magnitude {mag.min():+.2f} .. {mag.max():+.2f} dB, phase down to {ph.min():.1f} deg")
     files = ("tracking.csv", "tracking.json", "tracking.png") if args.analysis == "tracking" \
         else ("frequency.csv", "bode.png")
-    print(f"wrote {args.out.rstrip('/')}/{files[0]}, {', '.join(files[1:])}")
+    _info(args, f"wrote {args.out.rstrip('/')}/{files[0]}, {', '.join(files[1:])}")
     return 0
 
 
@@ -354,28 +447,48 @@ def _masses(text: str) -> list[float]:
 
 def _add_inner_loop(sub) -> None:
     p = sub.add_parser("inner-loop", help="inner-loop analyses: tracking (Fig. 6), frequency (Fig. 7)",
-                       description="tracking: ARC against backstepping when the plant's theta is"
-                       " --theta-factor times nominal, with the T-S fuzzy outer loop on --road; writes"
-                       " tracking.csv/.json/.png. frequency: desired -> actual force by sine sweep"
-                       " 0.1-10 Hz for each sprung mass; writes frequency.csv and bode.png.")
-    p.add_argument("analysis", choices=("tracking", "frequency"))
-    _add_common(p)
-    p.add_argument("--theta-factor", type=float, default=None,
-                   help="tracking: plant theta / nominal (default 1.4)")
-    p.add_argument("--road", default=None, choices=("mild", "malevolent"),
-                   help="tracking: the road (default malevolent)")
-    p.add_argument("--controller", default=None, choices=CONTROLLERS,
-                   help="tracking: the outer loop (default fuzzy-hinf)")
-    p.add_argument("--preset", default=None, choices=("paper", "physical"),
-                   help="LMI preset of a fuzzy-hinf/hinf outer loop (default: paper)")
-    p.add_argument("--design", metavar="FILE", help="design.json for a fuzzy-hinf/hinf outer loop (tracking)")
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="tracking: the run, s (default 3)")
-    p.add_argument("--masses", default=None, help="frequency: sprung masses in kg (default 1300,1500)")
-    p.add_argument("--law", default=None, choices=("arc", "backstepping"),
-                   help="frequency: the inner law (default arc)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created): tracking.csv/.json/.png"
-                   " or frequency.csv and bode.png")
-    p.set_defaults(func=cmd_inner_loop)
+                       description="Two analyses of the hydraulic inner loop; 'suspension inner-loop"
+                       " tracking --help' and 'suspension inner-loop frequency --help' give each one's options.")
+    analyses = p.add_subparsers(dest="analysis", required=True, parser_class=_Parser, metavar="ANALYSIS")
+    texts = {
+        "tracking": ("ARC against backstepping force tracking under a wrong theta (Fig. 6)",
+                     "ARC against backstepping when the plant's theta is --theta-factor times nominal, with"
+                     " --controller as the outer loop on --road; writes tracking.csv (desired and actual FR"
+                     " force of each law, N), tracking.json (RMS tracking errors, N, and provenance) and"
+                     " tracking.png to --out."),
+        "frequency": ("desired -> actual force frequency response for each sprung mass (Fig. 7)",
+                      "Desired -> actual actuator force by sine sweep, 0.1-10 Hz, for each of --masses, with"
+                      " the valve as configured and with the datasheet servo valve; writes frequency.csv"
+                      " (magnitude, dB, and phase, deg, per curve) and bode.png to --out."),
+    }
+    for analysis, (short, long) in texts.items():
+        q = analyses.add_parser(analysis, help=short, description=long)
+
+        def shown(owner: str, text: str, analysis: str = analysis) -> str:
+            # the other analysis' options are accepted but hidden, so using one says it does not apply
+            return text if owner == analysis else argparse.SUPPRESS
+
+        _add_common(q)
+        q.add_argument("--theta-factor", type=float, default=None,
+                       help=shown("tracking", "plant theta / theta_nominal, a finite number > 0 (default 1.4)"))
+        q.add_argument("--road", default=None, choices=("mild", "malevolent"),
+                       help=shown("tracking", "the road: the 0.03 m or the 0.12 m bump (default malevolent)"))
+        q.add_argument("--controller", default=None, choices=CONTROLLERS,
+                       help=shown("tracking", "the outer loop (default fuzzy-hinf)"))
+        q.add_argument("--preset", default=None, choices=("paper", "physical"),
+                       help=shown("tracking", "LMI preset of a fuzzy-hinf/hinf outer loop (default: paper)"))
+        q.add_argument("--design", metavar="FILE",
+                       help=shown("tracking", "design.json for a fuzzy-hinf/hinf outer loop (default: the"
+                                  " --preset design, cached)"))
+        q.add_argument("--duration", type=float, default=None, metavar="S",
+                       help=shown("tracking", "simulated time, s (default 3)"))
+        q.add_argument("--masses", default=None, metavar="KG,KG",
+                       help=shown("frequency", "comma-separated sprung masses, kg, each > 0 (default 1300,1500)"))
+        q.add_argument("--law", default=None, choices=("arc", "backstepping"),
+                       help=shown("frequency", "the inner law (default arc)"))
+        files = "tracking.csv/.json/.png" if analysis == "tracking" else "frequency.csv and bode.png"
+        q.add_argument("--out", required=True, metavar="DIR", help=f"output folder, required (created): {files}")
+        q.set_defaults(func=cmd_inner_loop)
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -387,9 +500,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from suspension.design import DesignCache
 
     rep = reproduce(cfg, args.out, quick=args.quick, design_path=args.design, cache=DesignCache.from_environment(),
-                    progress=lambda m: print(m, flush=True), argv=args.argv)
+                    progress=lambda m: _info(args, m), argv=args.argv)
     held = sum(c["holds"] for c in rep.claims)
-    print(f"{held} of {len(rep.claims)} of the paper's claims hold here; see {args.out}/report.md")
+    _info(args, f"{held} of {len(rep.claims)} of the paper's claims hold here; see {args.out}/report.md")
     return 0
 
 
@@ -401,8 +514,9 @@ def _add_reproduce(sub) -> None:
                        " metrics.csv/.md, claims.json, report.md and a self-contained report.html.")
     _add_common(p)
     p.add_argument("--out", default="results/paper", metavar="DIR", help="output folder (default results/paper)")
-    p.add_argument("--design", metavar="FILE", help="use this design.json instead of the cached design")
-    p.add_argument("--quick", action="store_true", help="3-point frequency response (for tests)")
+    p.add_argument("--design", metavar="FILE", help="use this design.json instead of the cached design"
+                   " (default: the paper preset's design, solved once and cached in $SUSPENSION_CACHE)")
+    p.add_argument("--quick", action="store_true", help="3-point frequency response (for tests; default: off)")
     p.set_defaults(func=cmd_reproduce)
 
 
@@ -419,15 +533,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.dask is not None:
         check_dask_address(args.dask)
     study = load_study(args.study)  # every scenario validated
-    print(f"{study.name}: {len(study.scenarios)} scenarios in {study.n_chunks} chunks", flush=True)
+    _info(args, f"{study.name}: {len(study.scenarios)} scenarios in {study.n_chunks} chunks")
     try:
         path = run_study(study, args.out, executor="serial" if args.workers == 1 else "process",
-                         workers=args.workers, dask=args.dask, progress=not args.no_progress, argv=args.argv,
-                         log=lambda m: sys.stderr.write(m + "\n"))
+                         workers=args.workers, dask=args.dask, progress=not (args.no_progress or _quiet(args)),
+                         argv=args.argv, log=lambda m: _info(args, m, err=True))
     except ChunkFailed as exc:
         sys.stderr.write(f"suspension: error: {exc}\n")
         return 1
-    print(f"wrote {path}, {path.with_suffix('.parquet')}, {path.parent / 'summary.png'}")
+    _info(args, f"wrote {path}, {path.with_suffix('.parquet')}, {path.parent / 'summary.png'}")
     return 0
 
 
@@ -441,8 +555,9 @@ def _add_sweep(sub) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder: study.json, chunks/, results.csv,"
                    " results.parquet, summary.png (created; rerunning into it resumes the same study)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: one per core; 1: serial)")
-    p.add_argument("--dask", metavar="ADDRESS", help="a Dask scheduler address, or 'local' for a LocalCluster")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--dask", metavar="ADDRESS", help="a Dask scheduler address, or 'local' for a LocalCluster"
+                   " (default: none, a local process pool)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a bar on stderr)")
     p.set_defaults(func=cmd_sweep)
 
 

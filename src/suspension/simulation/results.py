@@ -12,17 +12,21 @@ A scenario whose integration diverged (non-finite or exploding state) has a :cla
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from suspension.exceptions import DivergedError
+from suspension.exceptions import DivergedError, MissingDependencyError, ParameterError
 from suspension.model.params import CORNERS
-from suspension.outputs import table_text, write_table
+from suspension.outputs import file_mode, table_text, to_json, write_table
+from suspension.validation import check_number
 
-__all__ = ["Results", "Failure", "SIGNAL_UNITS", "load_npz"]
+__all__ = ["Results", "Failure", "SIGNAL_UNITS", "TIMESERIES_FORMATS", "check_timeseries_format", "load_npz"]
+
+TIMESERIES_FORMATS: tuple[str, ...] = ("csv", "npz", "parquet")  # what :meth:`Results.write` writes
 
 SIGNAL_UNITS: dict[str, str] = {
     "body_accel": "m/s^2", "deflection": "m", "deflection_rate": "m/s", "tyre_deflection": "m", "road": "m",
@@ -160,6 +164,37 @@ class Results:
         return Results(self.time_s, {k: v[:, i:i + 1] for k, v in self.signals.items()},
                        dict(self.units), [self.labels[i]], meta, [self.failure(i)])
 
+    def decimated(self, step: int) -> Results:
+        """Every ``step``-th sample (the first, then every ``step``-th), for smaller files.
+
+        Parameters
+        ----------
+        step : int
+            Keep one sample in ``step``, a whole number >= 1 (1: all of them).
+
+        Returns
+        -------
+        Results
+            The same signals, units, labels and failures at ``time_s[::step]``; ``meta["decimate"]``
+            records ``step``.
+
+        Raises
+        ------
+        ParameterError
+            ``step`` is not a whole number >= 1.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> res = Results(np.arange(5) * 0.1, {"heave": np.arange(5.0)[:, None]}, {"heave": "m"}, ["a"])
+        >>> d = res.decimated(2)
+        >>> d.time_s.tolist(), d["heave"][:, 0].tolist(), d.meta["decimate"]
+        ([0.0, 0.2, 0.4], [0.0, 2.0, 4.0], 2)
+        """
+        step = int(check_number("decimate", step, lo=1.0, strict=False, integer=True, whole=True))
+        return Results(self.time_s[::step], {k: v[::step] for k, v in self.signals.items()}, dict(self.units),
+                       list(self.labels), {**self.meta, "decimate": step}, list(self.failures))
+
     def columns(self, i: int = 0) -> dict[str, np.ndarray]:
         """Flat columns of scenario ``i``: ``time_s``, ``name_<C>`` per corner, ``name`` per body.
 
@@ -263,21 +298,181 @@ class Results:
         """
         return write_table(path, {k: np.asarray(v, dtype=float) for k, v in self.columns(i).items()})
 
-    def to_npz(self, path: str | Path) -> None:
+    def to_npz(self, path: str | Path, provenance: dict[str, Any] | None = None) -> None:
         """Write the whole batch to a compressed NPZ; :func:`load_npz` reads it back.
+
+        Arrays ``time_s`` and ``sig_<name>`` (the signals' own shapes, ``(T, N, 4)`` or ``(T, N)``);
+        ``__header__`` is a JSON string with ``units``, ``labels``, ``meta``, ``failures`` and
+        ``provenance``.
 
         Parameters
         ----------
         path : str or Path
             The file.
+        provenance : dict, optional
+            How the run was made (:func:`suspension.outputs.provenance`), stored in the header.
         """
         failures = [None if f is None else [f.time_s, f.reason] for f in
                     (self.failure(i) for i in range(self.n_scenarios))]
         header = json.dumps({"units": self.units, "labels": self.labels, "meta": self.meta,
-                             "failures": failures})
+                             "failures": failures, "provenance": provenance})
         with open(path, "wb") as fh:
             np.savez_compressed(fh, time_s=self.time_s, __header__=np.array(header),
                                 **{f"sig_{k}": v for k, v in self.signals.items()})
+
+    def to_parquet(self, path: str | Path, i: int = 0, provenance: dict[str, Any] | None = None) -> Path:
+        """Write scenario ``i`` as a Parquet table (pyarrow): the columns of :meth:`columns` as float64.
+
+        Each field's metadata holds its ``unit`` (:meth:`column_units`); the table's metadata
+        ``suspension_units`` (all units, JSON) and ``suspension_provenance`` (``provenance``, JSON).
+
+        Parameters
+        ----------
+        path : str or Path
+            The file, written through a temporary file and a rename.
+        i : int
+            The scenario.
+        provenance : dict, optional
+            How the run was made (:func:`suspension.outputs.provenance`).
+
+        Returns
+        -------
+        Path
+            ``path``.
+
+        Raises
+        ------
+        DivergedError
+            Scenario ``i`` did not run to the end (nothing is written).
+        MissingDependencyError
+            pyarrow is not installed.
+
+        Examples
+        --------
+        >>> import tempfile, pathlib
+        >>> import numpy as np, pyarrow.parquet as pq
+        >>> res = Results(np.array([0.0, 0.5]), {"heave": np.array([[0.1], [0.2]])}, {"heave": "m"}, ["a"])
+        >>> table = pq.read_table(res.to_parquet(pathlib.Path(tempfile.mkdtemp()) / "t.parquet"))
+        >>> table.column("heave").to_pylist(), table.schema.field("heave").metadata[b"unit"]
+        ([0.1, 0.2], b'm')
+        """
+        check_timeseries_format("parquet")
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        cols = self.columns(i)
+        units = self.column_units()
+        fields = [pa.field(k, pa.float64(), metadata={"unit": units[k]}) for k in cols]
+        schema = pa.schema(fields, metadata={"suspension_units": to_json(units, indent=None),
+                                             "suspension_provenance": to_json(provenance, indent=None)})
+        table = pa.table([pa.array(np.asarray(v, dtype=float)) for v in cols.values()], schema=schema)
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.tmp")
+        try:
+            pq.write_table(table, tmp)
+            os.chmod(tmp, file_mode())
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+        return path
+
+    def write(self, path: str | Path, fmt: str = "csv", i: int = 0,
+              provenance: dict[str, Any] | None = None) -> Path:
+        """Write scenario ``i`` in one of :data:`TIMESERIES_FORMATS`.
+
+        ``csv``: :meth:`to_csv` (units in :meth:`column_units`, which ``metrics.json`` records);
+        ``npz``: :meth:`to_npz` of the scenario alone (units and provenance in its header);
+        ``parquet``: :meth:`to_parquet` (units per field, provenance in the table metadata).
+
+        Parameters
+        ----------
+        path : str or Path
+            The file.
+        fmt : str
+            ``"csv"``, ``"npz"`` or ``"parquet"``.
+        i : int
+            The scenario.
+        provenance : dict, optional
+            How the run was made; stored in the NPZ header and the Parquet metadata (a CSV has no
+            room for it: ``metrics.json`` carries it).
+
+        Returns
+        -------
+        Path
+            ``path``.
+
+        Raises
+        ------
+        ParameterError
+            An unknown ``fmt``.
+        MissingDependencyError
+            ``parquet`` without pyarrow.
+        DivergedError
+            Scenario ``i`` did not run to the end (nothing is written).
+
+        Examples
+        --------
+        >>> import tempfile, pathlib
+        >>> import numpy as np
+        >>> res = Results(np.array([0.0]), {"heave": np.array([[0.1]])}, {"heave": "m"}, ["a"])
+        >>> back = load_npz(res.write(pathlib.Path(tempfile.mkdtemp()) / "t.npz", "npz"))
+        >>> back["heave"].tolist()
+        [[0.1]]
+        """
+        check_timeseries_format(fmt, "fmt")
+        self.check(i)
+        if fmt == "csv":
+            return self.to_csv(path, i)
+        if fmt == "parquet":
+            return self.to_parquet(path, i, provenance)
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.scenario(i).to_npz(path, provenance)
+        return path
+
+
+def check_timeseries_format(fmt: str, option: str = "--format") -> str:
+    """Refuse a time-series format :meth:`Results.write` cannot write here, before any work.
+
+    Parameters
+    ----------
+    fmt : str
+        ``"csv"``, ``"npz"`` or ``"parquet"``.
+    option : str
+        The name the message gives the value (``--format`` on the command line).
+
+    Returns
+    -------
+    str
+        ``fmt``.
+
+    Raises
+    ------
+    ParameterError
+        ``fmt`` is not one of :data:`TIMESERIES_FORMATS`.
+    MissingDependencyError
+        ``parquet`` and pyarrow is not installed (the message says what to install).
+
+    Examples
+    --------
+    >>> check_timeseries_format("npz")
+    'npz'
+    >>> check_timeseries_format("xlsx")
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: --format = 'xlsx': must be one of csv, npz, parquet
+    """
+    if fmt not in TIMESERIES_FORMATS:
+        raise ParameterError(f"{option} = {fmt!r}: must be one of {', '.join(TIMESERIES_FORMATS)}")
+    if fmt == "parquet":
+        import importlib.util
+
+        if importlib.util.find_spec("pyarrow") is None:
+            raise MissingDependencyError(f"{option} = 'parquet' needs pyarrow, which is not installed:"
+                                         " pip install pyarrow (or use --format csv or npz)")
+    return fmt
 
 
 def load_npz(path: str | Path) -> Results:
