@@ -141,7 +141,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from suspension.analysis.animation import check_animation_format
 
         check_animation_format(args.animate, "--animate")
-        check_number("--animate-exaggeration", args.animate_exaggeration, lo=0.0, optional=True)
+        if args.animate_exaggeration is not None:
+            check_number("--animate-exaggeration", args.animate_exaggeration, lo=0.0)
     elif args.animate_exaggeration is not None:
         raise ParameterError(f"--animate-exaggeration = {args.animate_exaggeration}: applies with --animate only")
     cfg = _config(args.config)

@@ -197,7 +197,7 @@ class CarAnimation:
         self._x_end = road.speed_mps * float(t[-1])  # the front axle's last position (m)
         k = self.exaggeration
         plt = pyplot()
-        self.fig, axes = plt.subplots(2, 2, figsize=(8.0, 4.6), gridspec_kw={"width_ratios": [2.2, 1]})
+        self.fig, axes = plt.subplots(2, 2, figsize=(8.0, 4.6), dpi=80, gridspec_kw={"width_ratios": [2.2, 1]})
         self.fig.suptitle(f"{title}  vertical motion x{k:g} (lengths to scale)".strip(), fontsize=9)
         self._time_text = self.fig.text(0.01, 0.97, "", fontsize=9, va="top", family="monospace")
         top = WHEEL_RADIUS_M + BODY_CLEARANCE_M + BODY_HEIGHT_M
@@ -223,7 +223,7 @@ class CarAnimation:
                 wheel, = ax.plot([], [], color="k", lw=1.2)
                 strut, = ax.plot([], [], color="tab:orange", lw=2.0)
                 tick, = ax.plot([], [], color="0.5", lw=1.5)
-                ax.text(p, lo + 0.01, c, fontsize=7, ha="center", va="bottom")
+                ax.text(p, hi - 0.02, c, fontsize=7, ha="center", va="top")
                 view["wheels"].append(wheel)
                 view["struts"].append(strut)
                 view["ticks"].append(tick)
@@ -319,6 +319,38 @@ class CarAnimation:
                 changed += [wheel, strut, tick]
         return changed
 
+    def _dynamic(self) -> list[Any]:
+        """Every artist :meth:`draw` changes."""
+        out: list[Any] = [self._time_text]
+        for view in self._views:
+            out += [view["road"], view["body"], *view["wheels"], *view["struts"], *view["ticks"]]
+        return out
+
+    def frames(self) -> list[Any]:
+        """Every frame as a PIL image: the still parts drawn once, the moving ones blitted on top.
+
+        Returns
+        -------
+        list of PIL.Image.Image
+            One RGB image per entry of :attr:`times_s`.
+        """
+        from PIL import Image
+
+        canvas = self.fig.canvas
+        dynamic = self._dynamic()
+        for art in dynamic:
+            art.set_animated(True)
+        canvas.draw()
+        background = canvas.copy_from_bbox(self.fig.bbox)
+        out = []
+        for j in range(len(self.times_s)):
+            canvas.restore_region(background)
+            self.draw(j)
+            for art in dynamic:
+                self.fig.draw_artist(art)
+            out.append(Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba()).convert("RGB"))
+        return out
+
     def save(self, path: str | Path, fmt: str = "gif") -> Path:
         """Write every frame to ``path`` (GIF through Pillow, MP4 through ffmpeg) and close the figure.
 
@@ -334,14 +366,18 @@ class CarAnimation:
         Path
             ``path``.
         """
-        from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
-
         check_animation_format(fmt, "fmt")
-        fps = max(1.0, 1.0 / float(np.median(np.diff(self.times_s)))) if len(self.times_s) > 1 else 1.0
-        anim = FuncAnimation(self.fig, self.draw, frames=len(self.times_s), blit=False, repeat=False)
-        writer = PillowWriter(fps=round(fps)) if fmt == "gif" else FFMpegWriter(fps=round(fps))
+        step = float(np.median(np.diff(self.times_s))) if len(self.times_s) > 1 else 1.0
         try:
-            anim.save(str(path), writer=writer, dpi=80)
+            if fmt == "gif":
+                images = self.frames()
+                images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
+                               duration=round(1000 * step), loop=0)
+            else:
+                from matplotlib.animation import FFMpegWriter, FuncAnimation
+
+                anim = FuncAnimation(self.fig, self.draw, frames=len(self.times_s), blit=False, repeat=False)
+                anim.save(str(path), writer=FFMpegWriter(fps=round(1.0 / step)))
         finally:
             self.close()
         return Path(path)
