@@ -20,7 +20,7 @@ DOCS = Path(__file__).resolve().parents[1] / "docs"
 # The modules whose public entry points must carry numpydoc sections (test_public_entry_points_documented).
 DOCUMENTED_MODULES = [
     "suspension.studies.study", "suspension.studies.sweep", "suspension.paper.reproduce",
-    "suspension.analysis.innerloop", "suspension.analysis.plots",
+    "suspension.analysis.innerloop", "suspension.analysis.plots", "suspension.analysis.animation",
     "suspension.design", "suspension.design.spec", "suspension.design.lmis", "suspension.design.solve",
     "suspension.design.certificate", "suspension.design.cascade", "suspension.design.diagnose",
     "suspension.design.record",

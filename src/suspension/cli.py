@@ -21,7 +21,23 @@ __all__ = ["main"]
 from suspension.registry import CONTROLLERS, INNER  # noqa: E402  (names only; no heavy imports)
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """argparse's formatter, but a help text's own line breaks are kept and a long word (a road spec)
+    is never broken across lines."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        import textwrap
+
+        return [line for para in text.split("\n")
+                for line in (textwrap.wrap(" ".join(para.split()), width, break_long_words=False,
+                                           break_on_hyphens=False) or [""])]
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str):  # argparse's own errors: one line, exit 2
         self.exit(2, f"suspension: error: {message}\n")
 
@@ -247,21 +263,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", choices=("paper", "physical"), default=None,
                    help="LMI preset of fuzzy-hinf/hinf when no --design is given (default: paper, Table 3)")
     p.add_argument("--road", required=True, metavar="SPEC", help="required, no default."
-                   " mild | malevolent: 1-cos bumps 0.03 / 0.12 m high, 5 m long, starting 1 m ahead of"
+                   "\nmild | malevolent: 1-cos bumps 0.03 / 0.12 m high, 5 m long, starting 1 m ahead of"
                    " the front axle, 10 m/s."
-                   " iso8608:A..H[,key=value,...]: a random ISO 8608 road (seed: --seed), keys length_m"
+                   "\niso8608:A..H[,key=value,...]: a random ISO 8608 road (seed: --seed), keys length_m"
                    " (m, default: as long as the run), dx_m (grid step, m, default 0.02), ramp_m (m over"
                    " which it fades in from level, default 20), n_min, n_max (band, cycle/m, default"
                    " 0.011, 10)."
-                   " bump:height_m=H[,length_m=5,start_m=1,side=both]: one 1-cos bump (height_m < 0: a dip)."
-                   " sine:amplitude_m=A[,wavelength_m=10,side=both]: a sine from x = 0."
-                   " step:height_m=H[,start_m=1,length_m=0,ramp_m=0.05,side=both]: a step (height_m < 0: a"
+                   "\nbump:height_m=H[,length_m=5,start_m=1,side=both]: one 1-cos bump (height_m < 0: a dip)."
+                   "\nsine:amplitude_m=A[,wavelength_m=10,side=both]: a sine from x = 0."
+                   "\nstep:height_m=H[,start_m=1,length_m=0,ramp_m=0.05,side=both]: a step (height_m < 0: a"
                    " pothole) whose edges are half-cosine ramps ramp_m long, back to 0 after length_m"
                    " (0: never)."
-                   " Keys: start_m = where the feature begins, m ahead of the front axle at t = 0;"
+                   "\nKeys: start_m = where the feature begins, m ahead of the front axle at t = 0;"
                    " side = the track carrying it, both | left (FL, RL) | right (FR, RR), the other"
                    " flat; any kind may take speed_mps (m/s) instead of --speed; each key once."
-                   " Or a UTF-8 CSV file with columns x_m,left_m,right_m (m) that covers the run"
+                   "\nOr a UTF-8 CSV file with columns x_m,left_m,right_m (m) that covers the run"
                    " (0 to speed x duration)")
     p.add_argument("--speed", type=float, default=None, metavar="MPS",
                    help="vehicle speed in m/s (default: the road's own, 10 m/s)")

@@ -157,6 +157,13 @@ class CarAnimation:
         The sample index each frame shows.
     exaggeration : float
         The vertical factor used.
+    views : list of dict
+        Per panel (left side, rear axle, right side, front axle): ``kind`` (``"side"`` or
+        ``"axle"``), ``corners`` (the two drawn, the left of the picture first), ``pos`` (their
+        horizontal positions, m), ``ax`` and its artists: ``road``, ``body`` (the box), and per
+        corner ``wheels``, ``struts`` (wheel centre to body corner) and ``ticks`` (the rattle limits).
+    time_text : matplotlib Text
+        The time stamp, followed by ``BUMP STOP <corners>`` while any corner is past its limit.
 
     Raises
     ------
@@ -167,15 +174,7 @@ class CarAnimation:
 
     Examples
     --------
-    >>> from suspension.model.params import VehicleParams
-    >>> from suspension.model.road import BumpRoad
-    >>> from suspension.simulation.engine import simulate
-    >>> road = BumpRoad(0.05, start_m=0.0)
-    >>> anim = CarAnimation(simulate(VehicleParams(), road, duration_s=0.2), VehicleParams(), road)
-    >>> len(anim.times_s), anim.exaggeration
-    (6, 3.0)
-    >>> artists = anim.draw(5)
-    >>> anim.close()
+    See :func:`animate`; ``CarAnimation(...).draw(j)`` updates the figure to frame ``j``.
     """
 
     def __init__(self, res: Results, vehicle: VehicleParams, road: Road, *, fps: float = 25.0,
@@ -199,11 +198,11 @@ class CarAnimation:
         plt = pyplot()
         self.fig, axes = plt.subplots(2, 2, figsize=(8.0, 4.6), dpi=80, gridspec_kw={"width_ratios": [2.2, 1]})
         self.fig.suptitle(f"{title}  vertical motion x{k:g} (lengths to scale)".strip(), fontsize=9)
-        self._time_text = self.fig.text(0.01, 0.97, "", fontsize=9, va="top", family="monospace")
+        self.time_text = self.fig.text(0.01, 0.97, "", fontsize=9, va="top", family="monospace")
         top = WHEEL_RADIUS_M + BODY_CLEARANCE_M + BODY_HEIGHT_M
         lo = min(-0.05, k * float(np.min(np.minimum(self.road_under, self.wheel - 0.0))) - 0.05)
         hi = top + k * max(float(np.max(self.body)), 0.0) + 0.08
-        self._views = []
+        self.views = []
         for ax, (vtitle, corners, kind) in zip(axes.ravel(), _VIEWS, strict=True):
             pos = [self._position(c, kind) for c in corners]
             ax.set_title(vtitle, fontsize=8)
@@ -223,12 +222,12 @@ class CarAnimation:
                 wheel, = ax.plot([], [], color="k", lw=1.2)
                 strut, = ax.plot([], [], color="tab:orange", lw=2.0)
                 tick, = ax.plot([], [], color="0.5", lw=1.5)
-                ax.text(p, hi - 0.02, c, fontsize=7, ha="center", va="top")
+                ax.text(p, 0.45 * WHEEL_RADIUS_M, c, fontsize=6, ha="center", va="center")
                 view["wheels"].append(wheel)
                 view["struts"].append(strut)
                 view["ticks"].append(tick)
-            self._views.append(view)
-        self.fig.tight_layout(rect=(0, 0, 1, 0.93))
+            self.views.append(view)
+        self.fig.subplots_adjust(left=0.06, right=0.99, bottom=0.09, top=0.86, wspace=0.15, hspace=0.55)
 
     def _position(self, corner: str, kind: str) -> float:
         v = self.vehicle
@@ -284,9 +283,9 @@ class CarAnimation:
         g = self.geometry(j)
         k, t = self.exaggeration, float(self.times_s[j])
         hits = [c for c in CORNERS if g[c]["hit"]]
-        self._time_text.set_text(f"t = {t:6.3f} s" + (f"  BUMP STOP {' '.join(hits)}" if hits else ""))
-        changed: list[Any] = [self._time_text]
-        for view in self._views:
+        self.time_text.set_text(f"t = {t:6.3f} s" + (f"  BUMP STOP {' '.join(hits)}" if hits else ""))
+        changed: list[Any] = [self.time_text]
+        for view in self.views:
             a, b = view["corners"]
             pa, pb = view["pos"]
             za, zb = g[a]["body"], g[b]["body"]
@@ -321,8 +320,8 @@ class CarAnimation:
 
     def _dynamic(self) -> list[Any]:
         """Every artist :meth:`draw` changes."""
-        out: list[Any] = [self._time_text]
-        for view in self._views:
+        out: list[Any] = [self.time_text]
+        for view in self.views:
             out += [view["road"], view["body"], *view["wheels"], *view["struts"], *view["ticks"]]
         return out
 
@@ -433,9 +432,11 @@ def animate(res: Results, vehicle: VehicleParams, road: Road, path: str | Path, 
     >>> from suspension.model.road import BumpRoad
     >>> from suspension.simulation.engine import simulate
     >>> road = BumpRoad(0.05, start_m=0.0)
-    >>> res = simulate(VehicleParams(), road, duration_s=0.1)
-    >>> animate(res, VehicleParams(), road, pathlib.Path(tempfile.mkdtemp()) / "a.gif").name
-    'a.gif'
+    >>> res = simulate(VehicleParams(), road, duration_s=0.04)
+    >>> path = animate(res, VehicleParams(), road, pathlib.Path(tempfile.mkdtemp()) / "a.gif", exaggeration=5)
+    >>> from PIL import Image
+    >>> Image.open(path).n_frames  # t = 0 and 0.04 s
+    2
     """
     check_animation_format(fmt, "fmt")
     return CarAnimation(res, vehicle, road, fps=fps, exaggeration=exaggeration, i=i, title=title).save(path, fmt)
