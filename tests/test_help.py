@@ -97,3 +97,20 @@ def test_each_inner_loop_analysis_has_its_own_help(capsys, analysis, own, other)
     assert e.value.code == 0
     text = capsys.readouterr().out
     assert all(o in text for o in own) and not any(o in text for o in other)
+
+
+def test_quiet_is_accepted_by_every_command():
+    leaves = [(name, p) for name, p in _parsers(build_parser())
+              if not any(isinstance(a, argparse._SubParsersAction) for a in p._actions)]
+    assert len(leaves) >= 6
+    for name, p in leaves:
+        assert "--quiet" in p._option_string_actions, name
+
+
+def test_quiet_before_or_after_a_nested_command_name():
+    parser = build_parser()
+    for argv in (["--quiet", "inner-loop", "frequency", "--out", "x"],
+                 ["inner-loop", "--quiet", "frequency", "--out", "x"],
+                 ["inner-loop", "frequency", "--quiet", "--out", "x"]):
+        assert parser.parse_args(argv).quiet is True, argv
+    assert parser.parse_args(["inner-loop", "frequency", "--out", "x"]).quiet is False
