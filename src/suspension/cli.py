@@ -18,6 +18,7 @@ from suspension.model.params import CORNERS, Config, load_config
 
 __all__ = ["main"]
 
+from suspension.design.spec import DEFAULT_PRESET, PRESETS  # noqa: E402
 from suspension.registry import CONTROLLERS, INNER  # noqa: E402  (names only; no heavy imports)
 
 
@@ -260,8 +261,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design' (fuzzy-hinf:"
                    " 16 rules, hinf: 1 rule), checked against this vehicle and re-certified on load (default:"
                    " none; the --preset design is computed once and cached in $SUSPENSION_CACHE)")
-    p.add_argument("--preset", choices=("paper", "physical"), default=None,
-                   help="LMI preset of fuzzy-hinf/hinf when no --design is given (default: paper, Table 3)")
+    p.add_argument("--preset", choices=PRESETS, default=None,
+                   help=f"LMI preset of fuzzy-hinf/hinf when no --design is given (default: {DEFAULT_PRESET}:"
+                   " Table 3's comfort rule, a clearance rule near the stops, the blend certified; paper:"
+                   " Table 3 as printed; physical: bounds from the car, rho from the mild road)")
     p.add_argument("--road", required=True, metavar="SPEC", help="required, no default."
                    "\nmild | malevolent: 1-cos bumps 0.03 / 0.12 m high, 5 m long, starting 1 m ahead of"
                    " the front axle, 10 m/s."
@@ -340,6 +343,11 @@ def cmd_design(args: argparse.Namespace) -> int:
         fig = chk.get("figure")
         fig = f"{fig:.4g}" if isinstance(fig, float) else fig
         _info(args, f"  {'pass' if chk['passed'] else 'FAIL'}  {name}: {fig}  {chk.get('where', '')}")
+    blend = cert.get("blend")
+    if blend and design.n_rules > 1:
+        _info(args, f"blend covered by the certificate: {'yes' if blend['covered'] else 'NO'}."
+              f" Proves: {blend['proves']}."
+              + (f" Does not prove: {blend['does_not_prove']}." if blend["does_not_prove"] else ""))
     if design.certified:
         _info(args, f"wrote {args.out}")
         return 0
@@ -355,10 +363,12 @@ def _add_design(sub) -> None:
                        " independently (certificate) and write the gains, gamma, Lyapunov matrix,"
                        " realization and certificate as JSON. Exit 1 if not certified.")
     _add_common(p)
-    p.add_argument("--preset", choices=("paper", "physical"), default="paper",
-                   help="paper: Table 3 as printed (gamma from filtered road velocity); physical:"
-                   " rattle limit in m, actuator force limit in N, rho from the mild road's energy"
-                   " (default: paper)")
+    p.add_argument("--preset", choices=PRESETS, default=DEFAULT_PRESET,
+                   help=f"(default {DEFAULT_PRESET}) clearance: Table 3's comfort rule for corners far from"
+                   " their stops, the comfort gain plus a strut spring and damper near them, the blend"
+                   " certified by one Lyapunov matrix; paper: Table 3 as printed (gamma from filtered"
+                   " road velocity); physical: rattle limit in m, actuator force limit in N, rho from the"
+                   " mild road's energy")
     p.add_argument("--per-rule-lyapunov", action="store_true",
                    help="one Q per rule, as the paper writes (PDC blends are then not certified; default:"
                    " one common Q)")
@@ -492,8 +502,9 @@ def _add_inner_loop(sub) -> None:
                        help=shown("tracking", "the road: the 0.03 m or the 0.12 m bump (default malevolent)"))
         q.add_argument("--controller", default=None, choices=CONTROLLERS,
                        help=shown("tracking", "the outer loop (default fuzzy-hinf)"))
-        q.add_argument("--preset", default=None, choices=("paper", "physical"),
-                       help=shown("tracking", "LMI preset of a fuzzy-hinf/hinf outer loop (default: paper)"))
+        q.add_argument("--preset", default=None, choices=PRESETS,
+                       help=shown("tracking", "LMI preset of a fuzzy-hinf/hinf outer loop"
+                                  f" (default: {DEFAULT_PRESET})"))
         q.add_argument("--design", metavar="FILE",
                        help=shown("tracking", "design.json for a fuzzy-hinf/hinf outer loop (default: the"
                                   " --preset design, cached)"))
@@ -532,7 +543,7 @@ def _add_reproduce(sub) -> None:
     _add_common(p)
     p.add_argument("--out", default="results/paper", metavar="DIR", help="output folder (default results/paper)")
     p.add_argument("--design", metavar="FILE", help="use this design.json instead of the cached design"
-                   " (default: the paper preset's design, solved once and cached in $SUSPENSION_CACHE)")
+                   " (default: the default preset's design, solved once and cached in $SUSPENSION_CACHE)")
     p.add_argument("--quick", action="store_true", help="3-point frequency response (for tests; default: off)")
     p.set_defaults(func=cmd_reproduce)
 
