@@ -20,7 +20,7 @@ DOCS = Path(__file__).resolve().parents[1] / "docs"
 DOCUMENTED_MODULES = [
     "suspension.studies.study", "suspension.studies.sweep", "suspension.paper.reproduce", "suspension.paper.tradeoff",
     "suspension.analysis.innerloop", "suspension.analysis.plots", "suspension.analysis.closedloop",
-    "suspension.analysis.frequency",
+    "suspension.analysis.frequency", "suspension.analysis.animation",
     "suspension.design", "suspension.design.spec", "suspension.design.overrides", "suspension.design.lmis",
     "suspension.design.solve",
     "suspension.design.certificate", "suspension.design.cascade", "suspension.design.diagnose",

@@ -399,7 +399,7 @@ def clearance_gain(r: Realization, spec: HinfSpec) -> np.ndarray:
     >>> from suspension.model.plant import FullCar
     >>> r = FullCar().design(0.69)
     >>> dK = clearance_gain(r, preset_spec("clearance"))
-    >>> float(dK[0] @ r.C_deflection[0] / (r.C_deflection[0] @ r.C_deflection[0]))  # -k along the deflection
+    >>> round(float(dK[0] @ r.C_deflection[0] / (r.C_deflection[0] @ r.C_deflection[0])), 6)  # -k along the deflection
     -64000.0
     """
     Cd = r.C_deflection
