@@ -227,6 +227,16 @@ def _add_common(p: argparse.ArgumentParser) -> None:
 QUIET_HELP = "no progress or info lines on stdout/stderr (errors are still reported; default: off)"
 
 
+PRESET_HELP = (f"LMI preset of fuzzy-hinf/hinf when no --design is given (default: {DEFAULT_PRESET}: Table 3's comfort"
+               " rule, a clearance rule near the stops, the blend certified; paper: Table 3 as printed; physical:"
+               " bounds from the car, rho from the mild road)")
+
+
+def _add_preset(p: argparse.ArgumentParser, help_text: str = PRESET_HELP) -> None:
+    """``--preset``, the same choices and default wherever a command takes a design."""
+    p.add_argument("--preset", choices=PRESETS, default=None, help=help_text)
+
+
 def _add_quiet(parser: argparse.ArgumentParser, top: bool = True) -> None:
     """``--quiet`` on ``parser`` and every (sub)command under it, so it may go before or after the
     command name; below the top its default is SUPPRESS, so a subcommand never resets it."""
@@ -276,10 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design' (fuzzy-hinf:"
                    " 16 rules, hinf: 1 rule), checked against this vehicle and re-certified on load (default:"
                    " none; the --preset design is computed once and cached in $SUSPENSION_CACHE)")
-    p.add_argument("--preset", choices=PRESETS, default=None,
-                   help=f"LMI preset of fuzzy-hinf/hinf when no --design is given (default: {DEFAULT_PRESET}:"
-                   " Table 3's comfort rule, a clearance rule near the stops, the blend certified; paper:"
-                   " Table 3 as printed; physical: bounds from the car, rho from the mild road)")
+    _add_preset(p)
     p.add_argument("--road", required=True, metavar="SPEC", help="required, no default."
                    "\nmild | malevolent: 1-cos bumps 0.03 / 0.12 m high, 5 m long, starting 1 m ahead of"
                    " the front axle, 10 m/s."
@@ -693,8 +700,8 @@ def _add_compare(sub) -> None:
     p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design': used by the listed"
                    " controller whose rule count it holds (fuzzy-hinf: 16, hinf: 1); without it designs come"
                    " from the cache (computed once)")
-    p.add_argument("--preset", choices=("paper", "physical"), default=None,
-                   help="LMI preset of the listed fuzzy-hinf/hinf without --design (default: paper, Table 3)")
+    _add_preset(p, PRESET_HELP.replace("fuzzy-hinf/hinf when no --design is given",
+                                       "the listed fuzzy-hinf/hinf without --design"))
     p.add_argument("--road", required=True, help="as for 'suspension simulate --road': mild | malevolent |"
                    " iso8608:A..H[,key=value,...] | bump:/sine:/step:key=value,... | a CSV file x_m,left_m,right_m")
     p.add_argument("--speed", type=float, default=None, metavar="MPS",
@@ -788,8 +795,7 @@ def _add_frequency(sub) -> None:
     p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design' (fuzzy-hinf: 16 rules,"
                    " hinf: 1), checked and re-certified on load; without it the preset's design is computed"
                    " once and cached")
-    p.add_argument("--preset", choices=("paper", "physical"), default=None,
-                   help="LMI preset of fuzzy-hinf/hinf when no --design is given (default: paper)")
+    _add_preset(p)
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder (created): frequency.csv, frequency.json, frequency.png")
     p.set_defaults(func=cmd_frequency)

@@ -126,8 +126,8 @@ def build_controllers(cfg: Config, names: Sequence[str], *, design_path: str | P
         Controller names (checked by :func:`parse_controllers`).
     design_path : str or Path, optional
         A design file (``suspension design --out``), checked against ``cfg.vehicle`` and re-certified.
-    preset : {"paper", "physical"}, optional
-        The LMI preset of the design controllers without a file.
+    preset : {"clearance", "paper", "physical"}, optional
+        The LMI preset of the design controllers without a file (default ``clearance``).
     cache : DesignCache, optional
         Holds or solves the preset designs; needed when a design controller has no file.
     on_solve : callable, optional
