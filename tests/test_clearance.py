@@ -136,3 +136,26 @@ def test_an_older_design_file_without_the_form_reads_as_per_rule():
         del d[k]
     assert HinfSpec.from_dict(d) == preset_spec("paper")
     assert replace(preset_spec("clearance"), name="x").rule_form == "two-gain"
+
+
+@pytest.mark.slow
+def test_the_papers_per_rule_form_is_not_certified_as_a_blend(tmp_path_factory):
+    # the paper's own form (one Q per rule): a blend of its rules is unstable; the cache hands it out only
+    # when asked for an uncertified design (the report's trade-off), the registry never
+    from suspension.exceptions import NotCertifiedError
+    from suspension.registry import check_design_for
+
+    cache = _cache(tmp_path_factory)
+    spec = replace(preset_spec("paper"), common_lyapunov=False)
+    d = cache.get_or_solve(Config().vehicle, spec, uncertified_ok=True)
+    assert not d.certified and "random_blends_stable" in d.certificate["failed"]
+    assert d.certificate["blend"]["covered"] is False
+    with pytest.raises(NotCertifiedError):
+        cache.get_or_solve(Config().vehicle, spec)
+    with pytest.raises(NotCertifiedError):
+        check_design_for("fuzzy-hinf", Config(), d)
+    # the blend really is unstable: a random convex blend of its gains, the plant from FullCar
+    r = FullCar().design(spec.road_filter_rad_s)
+    w = np.random.default_rng(0).dirichlet(np.full(16, 0.3), size=200)
+    worst = np.linalg.eigvals(r.A + r.B_u @ np.tensordot(w, d.gains, axes=1)).real.max()
+    assert worst > 0

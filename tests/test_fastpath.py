@@ -37,7 +37,8 @@ def test_streaming_metrics_equal_metrics_of_the_recorded_run():
     from suspension.simulation.metrics import metrics
 
     cfg = Config()
-    design = design_for("fuzzy-hinf", cfg, cache=DesignCache.from_environment())
+    # the paper preset: it hits the stops on the malevolent bump, so the contact count is exercised
+    design = design_for("fuzzy-hinf", cfg, preset="paper", cache=DesignCache.from_environment())
     ctrl, inner = make_controller("fuzzy-hinf", cfg, design=design), make_inner("arc", cfg)
     roads = [preset("mild"), preset("malevolent")]
     out = simulate_fast(VehicleParams(), roads, ctrl, inner, duration_s=2.0, record=False)

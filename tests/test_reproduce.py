@@ -95,6 +95,7 @@ def test_holding_claims_asserted(run):
         assert not holds[cid], cid
 
 
+@pytest.mark.slow
 def test_same_inputs_same_metrics_bit_for_bit(run, tmp_path):
     out, _ = run
     reproduce(Config(), tmp_path / "again", quick=True, progress=lambda m: None)
@@ -153,8 +154,7 @@ def test_tradeoff_points_are_the_simulations(run):
     assert {r["family"] for r in rows} == {"passive", "lqr", "hinf + strut", "backstepping", "T-S fuzzy"}
     default = next(p for p in rep.tradeoff if p["system"].endswith("(default)"))
     assert default["meets_both"] and default["certificate"] == "certified, blend covered"
-    per_rule = next(p for p in rep.tradeoff if "per-rule" in p["system"])
-    assert per_rule["certificate"].startswith("not certified")  # the paper's own form: a blend is unstable
+    assert not any("per-rule" in p["system"] for p in rep.tradeoff)  # quick: not solved (tests/test_clearance.py)
     # a point is the simulation's metric: passive through ARC, run apart
     cfg = Config()
     res = simulate(cfg.vehicle, preset("mild"), PassiveController(), make_inner("arc", cfg), duration_s=3.0)

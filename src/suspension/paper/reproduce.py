@@ -220,7 +220,8 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
     out_dir : str or Path
         Written atomically: all files or none.
     quick : bool
-        A 3-point frequency response and the trade-off families' two ends (for tests).
+        A 3-point frequency response, and the trade-off's families at their two ends without the
+        paper's per-rule-Q design (for tests).
     design_path : str or Path, optional
         The paper design from a file (checked against ``cfg.vehicle``, re-certified, 16 rules)
         instead of the cache.
@@ -291,8 +292,8 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
             last[0] = time.perf_counter()
             step(f"  frequency response: {100 * done // total}% of the sine sweep")
     frequency = _frequency(cfg, quick, blocks)
-    step("the comfort/clearance trade-off: every family on both bumps with ARC (the paper per-rule-Q"
-         " design is solved once, ~1 min)")
+    step("the comfort/clearance trade-off: every family on both bumps with ARC"
+         + ("" if quick else " (the paper per-rule-Q design is solved once, ~1 min)"))
     trade = tradeoff(cfg, cache, design_path=design_path, duration_s=duration_s, quick=quick,
                      on_point=lambda name: step(f"  trade-off: {name}"))
     table = _table(runs)
@@ -534,7 +535,7 @@ def _report_html(md: str, folder: Path) -> str:
     import markdown
 
     body = markdown.markdown(md, extensions=["tables"])
-    for name in sorted(p.name for p in folder.glob("fig*.png")):
+    for name in sorted(p.name for p in folder.glob("*.png")):  # every figure the report shows
         data = base64.b64encode((folder / name).read_bytes()).decode()
         body = body.replace(f'src="{name}"', f'src="data:image/png;base64,{data}"')
     style = ("body{font-family:sans-serif;max-width:1150px;margin:2em auto;line-height:1.4}"

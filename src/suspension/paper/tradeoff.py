@@ -73,10 +73,12 @@ def _systems(cfg: Config, cache: DesignCache, design_path: str | Path | None, qu
                     "certified" if f == 0 else "linear gain",
                     PDCController(K[None], None, flim, rules=np.ones((1, 4)), name="hinf")))
     out.append(("backstepping", "backstepping", "", "-", BacksteppingController(cfg.vehicle, force_limit_n=flim)))
-    for name, d in (("paper", design_for("fuzzy-hinf", cfg, preset="paper", cache=cache)),
-                    ("paper, per-rule Q", _per_rule_paper(cfg, cache)),
-                    ("physical", design_for("fuzzy-hinf", cfg, preset="physical", cache=cache)),
-                    (f"{default.spec.name} (default)", default)):
+    designs = [("paper", design_for("fuzzy-hinf", cfg, preset="paper", cache=cache))]
+    if not quick:  # 16 solves, once per cache
+        designs.append(("paper, per-rule Q", _per_rule_paper(cfg, cache)))
+    designs += [("physical", design_for("fuzzy-hinf", cfg, preset="physical", cache=cache)),
+                (f"{default.spec.name} (default)", default)]
+    for name, d in designs:
         blend = d.certificate.get("blend", {})
         if d.certified:
             text = "certified, blend covered" if blend.get("covered") else "certified, blend not covered"
@@ -111,7 +113,8 @@ def tradeoff(cfg: Config, cache: DesignCache, *, design_path: str | Path | None 
     duration_s : float
         Simulated seconds of each run.
     quick : bool
-        The two ends of the LQR and single-gain families only (for tests).
+        The two ends of the LQR and single-gain families only, and not the paper's per-rule-Q
+        design (its 16 solves), for tests.
     on_point : callable, optional
         Called with each system's name before it runs.
 
