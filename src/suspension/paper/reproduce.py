@@ -293,7 +293,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
             step(f"  frequency response: {100 * done // total}% of the sine sweep")
     frequency = _frequency(cfg, quick, blocks)
     step("the comfort/clearance trade-off: every family on both bumps with ARC"
-         + ("" if quick else " (the paper per-rule-Q design is solved once, ~1 min)"))
+         + ("" if quick else " (the paper per-rule-Q design: 16 solves on a first run, then cached)"))
     trade = tradeoff(cfg, cache, design_path=design_path, duration_s=duration_s, quick=quick,
                      on_point=lambda name: step(f"  trade-off: {name}"))
     table = _table(runs)
