@@ -213,7 +213,8 @@ def plot_tradeoff(points: list[dict[str, Any]], path: str | Path) -> None:
         names = {"hinf + strut": "single-rule H∞ + f × clearance strut (label: f)",
                  "lqr": "LQR (label: deflection reference)"}
         ax.scatter([], [], marker=marker, color=colour, label=names.get(fam, fam))
-    ax.scatter([], [], marker="o", facecolors="none", edgecolors="k", label="open marker: an LMI design that fails its certificate")
+    ax.scatter([], [], marker="o", facecolors="none", edgecolors="k",
+               label="open marker: an LMI design that fails its certificate")
     ax.set_xscale("log")
     xs = [p["rms_accel_mild_FR"] for p in points]
     ys = [p["peak_deflection_ratio_malevolent"] for p in points]
