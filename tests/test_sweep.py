@@ -43,13 +43,14 @@ def test_grid_and_montecarlo_expansion():
 
     s = parse_study(tomllib.loads(STUDY))
     assert len(s.scenarios) == 6 and s.n_chunks == 3 and set(s.swept) == {"controller", "road.height_m"}
-    mc = {"study": {"kind": "montecarlo", "samples": 50, "seed": 3},
+    mc = {"study": {"name": "mass study", "kind": "montecarlo", "samples": 50, "seed": 3},
           "parameters": {"vehicle.sprung_mass_kg": {"uniform": [1200, 1500]}, "road.height_m": 0.05,
                          "controller": ["passive", "lqr"]}}
     a, b = parse_study(mc), parse_study(mc)
     assert a.scenarios == b.scenarios and len(a.scenarios) == 50  # seeded: reproducible
     masses = [x["vehicle.sprung_mass_kg"] for x in a.scenarios]
     assert 1200 <= min(masses) and max(masses) <= 1500 and len(set(masses)) == 50
+    assert a.name == "mass study"  # the file's name, not a drawn parameter's
 
 
 @pytest.mark.parametrize("params,study_head,needle", [

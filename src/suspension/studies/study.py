@@ -284,19 +284,19 @@ def parse_study(data: dict[str, Any]) -> Study:
         seed = _num("study.seed", head.get("seed", 0), int, lo=0.0, strict=False)
         rng = np.random.default_rng(seed)
         cols: dict[str, list] = {}
-        for name in sorted(set(axes) | set(draws)):  # sorted: the draws do not depend on file order
-            if name in axes:
-                idx = rng.integers(0, len(axes[name]), samples)
-                cols[name] = [axes[name][i] for i in idx]
+        for key in sorted(set(axes) | set(draws)):  # sorted: the draws do not depend on file order
+            if key in axes:
+                idx = rng.integers(0, len(axes[key]), samples)
+                cols[key] = [axes[key][i] for i in idx]
             else:
-                dist, args = draws[name]
+                dist, args = draws[key]
                 if dist == "uniform":
-                    cols[name] = rng.uniform(args[0], args[1], samples).tolist()
+                    cols[key] = rng.uniform(args[0], args[1], samples).tolist()
                 elif dist == "normal":
-                    cols[name] = rng.normal(args[0], args[1], samples).tolist()
+                    cols[key] = rng.normal(args[0], args[1], samples).tolist()
                 else:
                     idx = rng.integers(0, len(args), samples)
-                    cols[name] = [args[i] for i in idx]
+                    cols[key] = [args[i] for i in idx]
         for k in range(samples):
             scenarios.append({**fixed, **{n: cols[n][k] for n in cols}})
         swept = tuple(sorted(cols))

@@ -852,7 +852,7 @@ def _write_parquet(rows, keys, path: Path, prov: dict[str, Any]) -> None:
 
 
 def _summary_plot(study: Study, rows, path: Path) -> None:
-    from suspension.analysis.plots import pyplot
+    from suspension.analysis.plots import CONTROLLER_COLOURS, pyplot
     from suspension.outputs import file_mode
 
     plt = pyplot()
@@ -876,7 +876,7 @@ def _summary_plot(study: Study, rows, path: Path) -> None:
                     ys.append(float(np.mean(vals)) if vals else np.nan)
                     if len(vals) < sum(1 for r in sel if r[f"in.{x}"] == v):
                         bad.append(v)
-                line, = ax.plot(xs, ys, "o-", label=c)
+                line, = ax.plot(xs, ys, "o-", label=c, color=CONTROLLER_COLOURS.get(c))  # the tool's colour
                 if bad:
                     ax.plot(bad, [0.0] * len(bad), "x", color=line.get_color(), ms=9, mew=2,
                             label=f"{c}: failed scenarios")
@@ -884,7 +884,7 @@ def _summary_plot(study: Study, rows, path: Path) -> None:
             else:
                 vals = [r[key] for r in sel if is_finite_number(r.get(key))]
                 if vals:
-                    ax.hist(vals, bins=30, alpha=0.6, label=c)
+                    ax.hist(vals, bins=30, alpha=0.6, label=c, color=CONTROLLER_COLOURS.get(c))
                 ax.set_xlabel(label)
         ax.set_ylabel(label if study.kind == "grid" and numeric else "scenarios")
         ax.grid(alpha=0.3)
