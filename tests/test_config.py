@@ -340,11 +340,11 @@ def test_a_design_with_overrides_is_solved_apart_and_says_so(tmp_path):
 
     cache = DesignCache(tmp_path / "cache")
     cfg = Config.from_dict({"design": {"delta_m": 0.03}})
-    d = design_for("fuzzy-hinf", cfg, cache=cache)
+    d = design_for("fuzzy-hinf", cfg, preset="paper", cache=cache)
     assert d.certified and d.spec.delta_m == 0.03 and d.spec.name == "paper+overrides"
     files = sorted(p.name for p in cache.path.iterdir())
     assert files == [cache.path_for(cfg.vehicle, d.spec).name] and files[0].startswith("design-paper+overrides-")
     assert d.to_json()["preset"]["delta_m"] == 0.03
-    paper = design_for("fuzzy-hinf", Config(), cache=DesignCache.from_environment())
+    paper = design_for("fuzzy-hinf", Config(), preset="paper", cache=DesignCache.from_environment())
     assert d.gamma <= paper.gamma * (1 + 1e-6)
     assert not np.allclose(d.gains, paper.gains)
