@@ -12,9 +12,13 @@ import json
 import math
 import sys
 import time
+from typing import TYPE_CHECKING
 
 from suspension.exceptions import MissingDependencyError, ParameterError, SimulationError
 from suspension.model.params import CORNERS, Config, load_config
+
+if TYPE_CHECKING:
+    from suspension.model.road import Road
 
 __all__ = ["main"]
 
@@ -152,7 +156,6 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from suspension.analysis.plots import plot_panels
-    from suspension.model.road import parse_road
     from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
     from suspension.registry import make_inner
     from suspension.simulation.engine import simulate
@@ -175,12 +178,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise ParameterError(f"--animate-exaggeration = {args.animate_exaggeration}: applies with --animate only")
     cfg = _config(args.config)
     # The road is sized to and checked for this run before the (possibly slow) controller design.
-    if args.seed is not None and not str(args.road).strip().startswith("iso8608"):
-        raise ParameterError(f"--seed = {args.seed}: applies to a random road (iso8608:...) only, not"
-                             f" --road {args.road}")
-    road = parse_road(args.road, speed_mps=args.speed, seed=0 if args.seed is None else args.seed,
-                      duration_s=args.duration)
-    road.check_run(args.duration, args.dt, cfg.vehicle.a_m + cfg.vehicle.b_m)
+    road = _run_road(args, cfg)
     controller = _controller(args, cfg)
     inner = make_inner(args.inner, cfg)
     res = simulate(cfg.vehicle, road, controller, inner, duration_s=args.duration, dt_s=args.dt,
@@ -237,6 +235,49 @@ def _add_preset(p: argparse.ArgumentParser, help_text: str = PRESET_HELP) -> Non
     p.add_argument("--preset", choices=PRESETS, default=None, help=help_text)
 
 
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    """``--road``, ``--speed``, ``--seed``, ``--duration`` and ``--dt``: one road and run, for
+    ``simulate`` and ``compare`` alike."""
+    p.add_argument("--road", required=True, metavar="SPEC", help="required, no default."
+                   "\nmild | malevolent: 1-cos bumps 0.03 / 0.12 m high, 5 m long, starting 1 m ahead of"
+                   " the front axle, 10 m/s."
+                   "\niso8608:A..H[,key=value,...]: a random ISO 8608 road (seed: --seed), keys length_m"
+                   " (m, default: as long as the run), dx_m (grid step, m, default 0.02), ramp_m (m over"
+                   " which it fades in from level, default 20), n_min, n_max (band, cycle/m, default"
+                   " 0.011, 10)."
+                   "\nbump:height_m=H[,length_m=5,start_m=1,side=both]: one 1-cos bump (height_m < 0: a dip)."
+                   "\nsine:amplitude_m=A[,wavelength_m=10,side=both]: a sine from x = 0."
+                   "\nstep:height_m=H[,start_m=1,length_m=0,ramp_m=0.05,side=both]: a step (height_m < 0: a"
+                   " pothole) whose edges are half-cosine ramps ramp_m long, back to 0 after length_m"
+                   " (0: never)."
+                   "\nKeys: start_m = where the feature begins, m ahead of the front axle at t = 0;"
+                   " side = the track carrying it, both | left (FL, RL) | right (FR, RR), the other"
+                   " flat; any kind may take speed_mps (m/s) instead of --speed; each key once."
+                   "\nOr a UTF-8 CSV file with columns x_m,left_m,right_m (m) that covers the run"
+                   " (0 to speed x duration)")
+    p.add_argument("--speed", type=float, default=None, metavar="MPS",
+                   help="vehicle speed in m/s (default: the road's own, 10 m/s)")
+    p.add_argument("--seed", type=int, default=None, help="seed of a random (ISO 8608) road, a whole"
+                   " number >= 0 (default 0); refused with any other road")
+    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="simulated time, s (default 3)")
+    p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="RK4 step, s (default 0.001;"
+                   " at most 0.004 for the ISO 2631-1 weighting)")
+
+
+def _run_road(args: argparse.Namespace, cfg: Config) -> Road:
+    """The road of ``--road``/``--speed``/``--seed``, sized to and checked for this run before any
+    (possibly slow) design or run."""
+    from suspension.model.road import parse_road
+
+    if args.seed is not None and not str(args.road).strip().startswith("iso8608"):
+        raise ParameterError(f"--seed = {args.seed}: applies to a random road (iso8608:...) only, not"
+                             f" --road {args.road}")
+    road = parse_road(args.road, speed_mps=args.speed, seed=0 if args.seed is None else args.seed,
+                      duration_s=args.duration)
+    road.check_run(args.duration, args.dt, cfg.vehicle.a_m + cfg.vehicle.b_m)
+    return road
+
+
 def _add_quiet(parser: argparse.ArgumentParser, top: bool = True) -> None:
     """``--quiet`` on ``parser`` and every (sub)command under it, so it may go before or after the
     command name; below the top its default is SUPPRESS, so a subcommand never resets it."""
@@ -287,30 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
                    " 16 rules, hinf: 1 rule), checked against this vehicle and re-certified on load (default:"
                    " none; the --preset design is computed once and cached in $SUSPENSION_CACHE)")
     _add_preset(p)
-    p.add_argument("--road", required=True, metavar="SPEC", help="required, no default."
-                   "\nmild | malevolent: 1-cos bumps 0.03 / 0.12 m high, 5 m long, starting 1 m ahead of"
-                   " the front axle, 10 m/s."
-                   "\niso8608:A..H[,key=value,...]: a random ISO 8608 road (seed: --seed), keys length_m"
-                   " (m, default: as long as the run), dx_m (grid step, m, default 0.02), ramp_m (m over"
-                   " which it fades in from level, default 20), n_min, n_max (band, cycle/m, default"
-                   " 0.011, 10)."
-                   "\nbump:height_m=H[,length_m=5,start_m=1,side=both]: one 1-cos bump (height_m < 0: a dip)."
-                   "\nsine:amplitude_m=A[,wavelength_m=10,side=both]: a sine from x = 0."
-                   "\nstep:height_m=H[,start_m=1,length_m=0,ramp_m=0.05,side=both]: a step (height_m < 0: a"
-                   " pothole) whose edges are half-cosine ramps ramp_m long, back to 0 after length_m"
-                   " (0: never)."
-                   "\nKeys: start_m = where the feature begins, m ahead of the front axle at t = 0;"
-                   " side = the track carrying it, both | left (FL, RL) | right (FR, RR), the other"
-                   " flat; any kind may take speed_mps (m/s) instead of --speed; each key once."
-                   "\nOr a UTF-8 CSV file with columns x_m,left_m,right_m (m) that covers the run"
-                   " (0 to speed x duration)")
-    p.add_argument("--speed", type=float, default=None, metavar="MPS",
-                   help="vehicle speed in m/s (default: the road's own, 10 m/s)")
-    p.add_argument("--seed", type=int, default=None, help="seed of a random (ISO 8608) road, a whole"
-                   " number >= 0 (default 0); refused with any other road")
-    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="simulated time, s (default 3)")
-    p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="RK4 step, s (default 0.001;"
-                   " at most 0.004 for the ISO 2631-1 weighting)")
+    _add_run_options(p)
     p.add_argument("--format", choices=("csv", "npz", "parquet"), default="csv",
                    help="time-series file: timeseries.csv (one column per signal and corner, SI units),"
                    " .npz (numpy: time_s and one (T, 1, 4) or (T, 1) array per signal, units and provenance"
@@ -637,7 +655,6 @@ _COMPARE_OPTIONS = {"controllers": "--controllers", "design_path": "--design", "
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from suspension.model.road import parse_road
     from suspension.outputs import check_out_dir, provenance
     from suspension.simulation.metrics import check_sample_rate
     from suspension.studies.compare import compare, parse_controllers, write_comparison
@@ -647,12 +664,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     names = parse_controllers(args.controllers, "--controllers")
     check_sample_rate(args.dt, "--dt")
     cfg = _config(args.config)
-    if args.seed is not None and not str(args.road).strip().startswith("iso8608"):
-        raise ParameterError(f"--seed = {args.seed}: applies to a random road (iso8608:...) only, not"
-                             f" --road {args.road}")
-    road = parse_road(args.road, speed_mps=args.speed, seed=0 if args.seed is None else args.seed,
-                      duration_s=args.duration)
-    road.check_run(args.duration, args.dt, cfg.vehicle.a_m + cfg.vehicle.b_m)
+    road = _run_road(args, cfg)
     from suspension.design import DesignCache
 
     bars: dict = {}
@@ -702,14 +714,7 @@ def _add_compare(sub) -> None:
                    " from the cache (computed once)")
     _add_preset(p, PRESET_HELP.replace("fuzzy-hinf/hinf when no --design is given",
                                        "the listed fuzzy-hinf/hinf without --design"))
-    p.add_argument("--road", required=True, help="as for 'suspension simulate --road': mild | malevolent |"
-                   " iso8608:A..H[,key=value,...] | bump:/sine:/step:key=value,... | a CSV file x_m,left_m,right_m")
-    p.add_argument("--speed", type=float, default=None, metavar="MPS",
-                   help="vehicle speed in m/s (default: the road's own, 10 m/s)")
-    p.add_argument("--seed", type=int, default=None, help="seed of a random (ISO 8608) road (default 0);"
-                   " refused with any other road")
-    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="simulated time, s (default 3)")
-    p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="RK4 step, s (default 0.001)")
+    _add_run_options(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created): metrics.csv, metrics.md,"
                    " panels.png, compare.json, and psd.png, psd.csv for a random road")
     p.set_defaults(func=cmd_compare)

@@ -44,7 +44,7 @@ from dataclasses import replace
 import numpy as np
 
 from suspension.design.certificate import certify
-from suspension.design.lmis import Scaled, hinf_lmi, performance_rows, region_lmi, scale
+from suspension.design.lmis import Scaled, acceleration_corners, hinf_lmi, performance_rows, region_lmi, scale
 from suspension.design.record import Design
 from suspension.design.spec import RATTLE_SLACK, SOLVER_TOL, HinfSpec
 from suspension.exceptions import DesignError
@@ -472,8 +472,6 @@ def blend_lyapunov(sc: Scaled, spec: HinfSpec, rules: np.ndarray, gains: np.ndar
     'optimal'
     """
     import cvxpy as cp
-
-    from suspension.design.lmis import acceleration_corners
 
     n = sc.A.shape[0]
     m2 = 2 * spec.margin
