@@ -7,7 +7,14 @@ from typing import Any
 import numpy as np
 
 from suspension.design.cascade import cascade_check
-from suspension.design.lmis import NUMPY_BLOCKS, acceleration_corners, lmis_numpy, region_lmi, scale
+from suspension.design.lmis import (
+    NUMPY_BLOCKS,
+    acceleration_corners,
+    lmis_numpy,
+    polytopic_lmis_numpy,
+    region_lmi,
+    scale,
+)
 from suspension.design.record import Design
 from suspension.model.plant import Realization
 
@@ -120,7 +127,9 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
     ts = gammas ** 2 / (4 * sc.t0)
     checks: dict[str, dict[str, Any]] = {}
     worst, where = -np.inf, ""
-    lmis = lmis_numpy(sc, spec, rules, Qs, Ys, ts, design.rho)
+    polytopic = spec.comfort_synthesis == "h2"  # gains not made by the LMIs: the sector's vertices
+    lmis = (polytopic_lmis_numpy(sc, spec, rules, Qs[0], Ys, ts, design.rho) if polytopic
+            else lmis_numpy(sc, spec, rules, Qs, Ys, ts, design.rho))
     for label, L in lmis:
         e = float(np.linalg.eigvalsh(0.5 * (L + L.T)).max())
         if e > worst:
@@ -162,7 +171,7 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
                                      "passed": bool(ev.max() < spec.max_pole_radps)}
     worst_ratio, where = 0.0, ""
     wd = 0.0 if spec.common_lyapunov else spec.deflection_weight_per_s2
-    for j, lam in enumerate(rules):
+    for j, lam in enumerate([] if polytopic else rules):  # polytopic: no rule has rows; comfort_rule_within_own_bound
         acc = acceleration_corners(spec, lam)
         for i in range(4):
             if acc[i]:
@@ -175,21 +184,26 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
             ratio = nrm / (gammas[j] / 2)
             if ratio > worst_ratio:
                 worst_ratio, where = ratio, f"rule {j + 1} corner {i + 1}: {nrm:.5g} vs {gammas[j] / 2:.5g}"
-    checks["hinf_within_bound"] = {"figure": worst_ratio, "where": where,
-                                   "passed": bool(worst_ratio <= 1 + 1e-6)}
-    if spec.rule_form == "two-gain" and design.gamma_joint is not None:
+    if not polytopic:
+        checks["hinf_within_bound"] = {"figure": worst_ratio, "where": where,
+                                       "passed": bool(worst_ratio <= 1 + 1e-6)}
+    if spec.rule_form in ("two-gain", "whole-car") and design.gamma_joint is not None:
         # the comfort rule's own bound (its own Lyapunov matrix, stage 1 and 2 of the single-rule
         # problem): what holds while every corner stays in its comfort region
         comfort = [j for j, lam in enumerate(rules) if np.all(lam == 1)]
         worst_c, where_c = 0.0, ""
         for j in comfort:
-            for i in range(4):
-                C = r.C_accel[i:i + 1] + r.D_accel[i:i + 1] @ design.gains[j]
+            # the H2 comfort rule's bound is on the four accelerations together, the LMI one's per corner
+            outs = [slice(0, 4)] if polytopic else [slice(i, i + 1) for i in range(4)]
+            for i, sl in enumerate(outs):
+                C = r.C_accel[sl] + r.D_accel[sl] @ design.gains[j]
                 ratio = hinf_norm(Acl[j], r.B_w, C) / (design.gamma_joint / 2)
                 if ratio > worst_c:
-                    worst_c, where_c = ratio, f"rule {j + 1} corner {i + 1}"
+                    worst_c, where_c = ratio, f"rule {j + 1} " + ("corners 1-4" if polytopic else f"corner {i + 1}")
         checks["comfort_rule_within_own_bound"] = {"figure": worst_c, "where": where_c,
                                                    "passed": bool(comfort and worst_c <= 1 + 1e-6)}
+    if spec.comfort_synthesis == "h2":
+        checks.update(h2_checks(design))
     checks["gains_finite"] = {"figure": float(np.abs(design.gains).max()),
                               "passed": bool(np.all(np.isfinite(design.gains)))}
     cascade = None
@@ -217,6 +231,100 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
     out["blend"] = blend_statement(design, out["certified"])
     if not spec.common_lyapunov:
         out["note"] = "per-rule Lyapunov matrices: a PDC blend of the gains is not covered by the LMIs"
+    return out
+
+
+def iso_road_ratios(vehicle, gain: np.ndarray, speed_mps: float, points: int = 4000) -> dict[str, np.ndarray]:
+    """RMS dynamic tyre load and travel of ``u = K x`` relative to the passive car's, per corner, on an
+    ISO 8608 road at ``speed_mps`` (both tracks independent, the rear wheels a wheelbase behind):
+    the road's displacement PSD (n^-2 over 0.011-10 cycle/m) times each output's squared frequency
+    response, summed over the tracks, integrated on a uniform grid. The responses are formed from the
+    closed loop's eigen-decomposition, not by solving it at each frequency as the synthesis does
+    (:mod:`suspension.design.h2`), so the two share no code.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    gain : ndarray (4, >= 14)
+    speed_mps : float
+    points : int
+
+    Returns
+    -------
+    dict
+        ``tyre`` and ``travel``, each (4,).
+    """
+    from suspension.model.plant import FullCar
+
+    car = FullCar(vehicle)
+    m = car.minimal
+    static = car.static_tyre_load_n
+    f = np.linspace(0.011 * speed_mps, min(10.0 * speed_mps, 150.0), points)
+    w = 2 * np.pi * f
+    psd = (f / speed_mps / 0.1) ** -2 / speed_mps
+    delay = np.exp(-1j * w * (vehicle.a_m + vehicle.b_m) / speed_mps)
+    var = {}
+    for label, K in (("passive", np.zeros((4, 14))), ("active", np.asarray(gain)[:, :14])):
+        lam, V = np.linalg.eig(m.A + m.B_u @ K)
+        VB = np.linalg.solve(V, m.B_w)  # modal input map
+        outs = {"tyre": (np.diag(car.k_t / static) @ m.C_tyre @ V, -np.diag(car.k_t / static)),
+                "travel": (m.C_deflection @ V, np.zeros((4, 4)))}
+        for name, (CV, Dy) in outs.items():
+            total = np.zeros(4)
+            for track in ((0, 2), (1, 3)):  # (front corner, rear corner) of the right, the left track
+                v = np.zeros((len(w), 4), dtype=complex)
+                v[:, track[0]] = 1.0
+                v[:, track[1]] = delay
+                modal = (VB @ v.T) / (1j * w[None, :] - lam[:, None])  # (n, F)
+                h = CV @ modal + Dy @ v.T  # (4, F)
+                total += np.trapezoid(np.abs(h) ** 2 * psd[None, :], f, axis=1)
+            var[(label, name)] = total
+    return {name: np.sqrt(var[("active", name)] / var[("passive", name)]) for name in ("tyre", "travel")}
+
+
+#: The ISO-road integral's accuracy against the synthesis' own (tests/test_h2.py), to which the H2
+#: bounds are certified.
+H2_CHECK_RTOL = 3e-3
+
+
+def h2_checks(design: Design) -> dict[str, dict[str, Any]]:
+    """The structured H2 synthesis' claims, checked without it: every rule's RMS dynamic tyre load and
+    travel on the ISO roads of every design speed within the bounds its gain was made for (comfort or
+    clearance), by :func:`iso_road_ratios`; and no gain on the road height.
+
+    Parameters
+    ----------
+    design : Design
+
+    Returns
+    -------
+    dict
+        ``h2_bounds_met`` and ``no_road_feedback``, each with ``figure`` and ``passed``.
+    """
+    spec = design.spec
+    speeds = design.synthesis.get("speeds_mps") or [10.0, 20.0, 30.0]
+    rules = np.array(spec.rules, dtype=float)
+    worst, where = 0.0, ""
+    seen: dict[bytes, list[dict[str, np.ndarray]]] = {}
+    for j, lam in enumerate(rules):
+        comfortable = bool(np.all(lam == 1)) or len(rules) == 1
+        if not comfortable and spec.clearance_synthesis != "h2":
+            continue  # a strut clearance gain has no H2 bounds
+        bounds = ({"tyre": spec.tyre_load_ratio, "travel": spec.travel_ratio} if comfortable else
+                  {"tyre": spec.clearance_tyre_load_ratio, "travel": spec.clearance_travel_ratio})
+        key = design.gains[j].tobytes()
+        if key not in seen:
+            seen[key] = [iso_road_ratios(design.vehicle, design.gains[j], v) for v in speeds]
+        for v, got in zip(speeds, seen[key]):
+            for name, b in bounds.items():
+                x = float(got[name].max() / b)
+                if x > worst:
+                    worst, where = x, (f"rule {j + 1} at {v:g} m/s: RMS {name} {got[name].max():.4g} x passive"
+                                       f" against {b:g}")
+    out = {"h2_bounds_met": {"figure": worst, "limit": 1 + H2_CHECK_RTOL, "where": where,
+                             "passed": bool(worst <= 1 + H2_CHECK_RTOL)}}
+    road = float(np.abs(design.gains[:, :, 14:]).max()) if design.gains.shape[2] > 14 else 0.0
+    out["no_road_feedback"] = {"figure": road, "passed": bool(road == 0.0)}
     return out
 
 
@@ -258,7 +366,14 @@ def blend_statement(design: Design, certified: bool) -> dict[str, Any]:
               f" {spec.epsilon:g}; V <= gamma^2/4 * integral |w|^2, so on every road with integral |w|^2 <="
               f" {energy:.4g} m^2/s the deflection stays within {spec.delta_m:g} m and the force within"
               f" {spec.sigma_n:g} N")
-    if spec.rule_form == "two-gain":
+    if spec.comfort_synthesis == "h2":
+        speeds = ", ".join(f"{v:g}" for v in design.synthesis.get("speeds_mps", []))
+        proves += (f"; the comfort rule (rule 1, every corner below low_m = {spec.membership.low_m:g} m) has RMS dynamic"
+                   f" tyre load <= {spec.tyre_load_ratio:g} and RMS travel <= {spec.travel_ratio:g} times the passive"
+                   f" car's at every corner on an ISO 8608 road at {speeds} m/s (linear), and (its own Lyapunov"
+                   f" matrix) H-inf bound gamma/2 = {(design.gamma_joint or 0) / 2:.4g} from w to the four corner"
+                   " accelerations")
+    elif spec.rule_form == "two-gain":
         proves += (f"; the comfort rule alone has H-inf bound gamma/2 = {design.gamma_joint / 2:.4g} from w to each"
                    " corner's acceleration, which holds while every corner stays below the membership's"
                    f" low_m = {spec.membership.low_m:g} m (there the blend is that rule alone)")

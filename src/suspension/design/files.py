@@ -35,6 +35,7 @@ _MATRICES = ("A", "B_u", "B_w", "C_accel", "D_accel", "C_deflection")
 _DESIGN_KEYS = ("states", "disturbance", "corners", *_MATRICES, "rules", "gains", "gamma", "gamma_squared",
                 "gamma_joint", "rule_gammas", "lyapunov", "common_lyapunov", "rho", "solver", "status",
                 "solve_time_s", "scaling", "certificate", "iterations", "preset", "vehicle", "format")
+_OPTIONAL_KEYS = ("synthesis",)  # files written before the structured H2 synthesis have none
 
 
 def _finite_or_none(obj: Any) -> Any:
@@ -144,7 +145,7 @@ def _read_design(data: dict[str, Any], where: str) -> tuple[Design, VehicleParam
     missing = [k for k in _DESIGN_KEYS if k not in data]
     if missing:
         raise f.error(f"missing key {missing[0]!r}")
-    unknown = sorted(set(data) - set(_DESIGN_KEYS))
+    unknown = sorted(set(data) - set(_DESIGN_KEYS) - set(_OPTIONAL_KEYS))
     if unknown:
         raise f.error(f"{unknown[0]!r}: unknown key; a design file has the keys {', '.join(_DESIGN_KEYS)}")
     if data["format"] != DESIGN_FORMAT:
@@ -192,7 +193,10 @@ def _read_design(data: dict[str, Any], where: str) -> tuple[Design, VehicleParam
             raise f.bad("gamma", gamma, f"the largest of rule_gammas ({float(rule_gammas.max())!r})")
     gamma_joint = f.number(data["gamma_joint"], "gamma_joint", optional=True)
     rho = f.number(data["rho"], "rho")
-    if spec.rho is not None and rho != spec.rho:
+    if spec.rho is not None and spec.comfort_synthesis == "h2":
+        if not rho >= spec.rho:  # the analysis raises the level to the largest its Q allows (solve.rho_max)
+            raise f.bad("rho", rho, f">= preset.rho = {spec.rho!r}")
+    elif spec.rho is not None and rho != spec.rho:
         raise f.bad("rho", rho, f"preset.rho = {spec.rho!r}")
     if spec.rho is None and rho < gamma ** 2 / 4 * spec.road_energy * (1 - 1e-9):
         # eq. (38): the ellipsoid level that guarantees the bounds on a road of that energy
@@ -219,8 +223,12 @@ def _read_design(data: dict[str, Any], where: str) -> tuple[Design, VehicleParam
     model = car.design(spec.road_filter_rad_s) if n == 18 else car.minimal
     r = Realization(model.name, mats["A"], mats["B_u"], mats["B_w"], tuple(states), tuple(disturbance),
                     mats["C_accel"], mats["D_accel"], mats["C_deflection"], model.C_tyre, model.D_tyre_w)
+    synthesis = data.get("synthesis", {})
+    if not isinstance(synthesis, dict):
+        raise f.bad("synthesis", synthesis, "an object")
     design = Design(gains, gamma, P, r, spec, rho, data["status"], data["solver"], solve_time, scaling,
-                    vehicle, iterations=data["iterations"], rule_gammas=rule_gammas, gamma_joint=gamma_joint)
+                    vehicle, iterations=data["iterations"], rule_gammas=rule_gammas, gamma_joint=gamma_joint,
+                    synthesis=synthesis)
     return design, vehicle
 
 

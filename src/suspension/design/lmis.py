@@ -10,7 +10,7 @@ import scipy.linalg as sla
 from suspension.design.spec import DISTURBANCE_SCALE, FORCE_SCALE_N, HinfSpec
 from suspension.model.plant import Realization
 
-__all__ = ["Scaled", "scale", "NumpyBlocks", "NUMPY_BLOCKS", "acceleration_corners", "performance_rows",
+__all__ = ["sector_vertices", "polytopic_lmi", "polytopic_lmis_numpy", "Scaled", "scale", "NumpyBlocks", "NUMPY_BLOCKS", "acceleration_corners", "performance_rows",
            "hinf_lmi", "rattle_lmi", "force_lmi", "region_lmi", "congruence_normalized", "lmis_numpy"]
 
 # --------------------------------------------------------------------------------- scaling
@@ -126,7 +126,7 @@ def acceleration_corners(spec: HinfSpec, lam: np.ndarray) -> np.ndarray:
     """
     lam = np.asarray(lam)
     on = lam == 1
-    if spec.rule_form == "two-gain" and not np.all(on):
+    if spec.rule_form in ("two-gain", "whole-car") and not np.all(on):
         return np.zeros(4, dtype=bool)
     return on
 
@@ -211,6 +211,77 @@ def hinf_lmi(xp, sc: Scaled, spec: HinfSpec, AQ, Q, Y, t, psiQ):
         [psiQ, z((1, 4)), -np.eye(1), z((1, 4))],
         [sc.E.T, z((4, 4)), z((4, 1)), -t * np.eye(4)],
     ])
+
+
+def sector_vertices(epsilon: float) -> np.ndarray:
+    """The vertices of the saturation sector: each corner's force scaled by ``theta_i`` in
+    ``{epsilon, 1}``, (16, 4). A saturated force ``sat(u_i) = theta_i u_i`` with ``theta_i`` in
+    ``[epsilon, 1]`` (while ``|u_i| <= F_max / epsilon``) lies in their convex hull.
+
+    Parameters
+    ----------
+    epsilon : float
+        The sector's lower end, in (0, 1).
+
+    Returns
+    -------
+    ndarray (16, 4)
+
+    Examples
+    --------
+    >>> sector_vertices(0.9)[[0, -1]].tolist()
+    [[0.9, 0.9, 0.9, 0.9], [1.0, 1.0, 1.0, 1.0]]
+    """
+    import itertools
+
+    return np.array(list(itertools.product((epsilon, 1.0), repeat=4)))
+
+
+def polytopic_lmi(xp, sc: Scaled, AQ, Q, Y, theta: np.ndarray, t, rows: bool):
+    """The bounded-real LMI of one rule at one sector vertex, with one Lyapunov matrix ``Q``:
+
+    ``[[He(A Q + B Theta Y), E, Q psi'], [E', -t I, 0], [psi Q, 0, -I]] < 0``,
+    ``psi Q = C_acc Q + D_acc Theta Y`` the four corner accelerations (``rows``; none otherwise).
+
+    It holds at every vertex of the sector (:func:`sector_vertices`) for a rule's fixed gain
+    (``Y = K Q``) iff it holds for every saturation in the sector (the matrix is affine in
+    ``Theta``), so ``V = x' Q^-1 x`` then decreases with ``V' <= t0 t |w|^2 - |psi x|^2``: with no
+    Lemma-2 bound in it, less conservative than (26) for a gain that was not made by these LMIs.
+
+    Parameters
+    ----------
+    xp : module or NumpyBlocks
+        ``cvxpy`` (variables) or :data:`NUMPY_BLOCKS` (numbers).
+    sc : Scaled
+    AQ, Q, Y : ndarray or cvxpy expression
+        ``A Q``, the Lyapunov matrix (n, n) and ``Y = K Q`` (4, n).
+    theta : ndarray (4,)
+        The vertex.
+    t : float or cvxpy variable
+        ``gamma^2 / (4 t0)``.
+    rows : bool
+        With the acceleration rows (the comfort rule) or without (stability and the invariant set).
+
+    Returns
+    -------
+    ndarray or cvxpy expression
+        Symmetric, (n + 8) x (n + 8) with rows, (n + 4) without.
+
+    Examples
+    --------
+    >>> from suspension.model.plant import FullCar
+    >>> sc = scale(FullCar().design(0.69))
+    >>> Q = np.eye(18)
+    >>> polytopic_lmi(NUMPY_BLOCKS, sc, sc.A @ Q, Q, np.zeros((4, 18)), np.ones(4), 1.0, True).shape
+    (26, 26)
+    """
+    M = AQ + sc.B @ (np.diag(theta) @ Y)
+    top = M + M.T
+    z = np.zeros
+    if not rows:
+        return xp.bmat([[top, sc.E], [sc.E.T, -t * np.eye(4)]])
+    psiQ = sc.C_acc @ Q + sc.D_acc @ (np.diag(theta) @ Y)
+    return xp.bmat([[top, sc.E, psiQ.T], [sc.E.T, -t * np.eye(4), z((4, 4))], [psiQ, z((4, 4)), -np.eye(4)]])
 
 
 def rattle_lmi(xp, sc: Scaled, spec: HinfSpec, Q, i: int, rho: float):
@@ -346,6 +417,55 @@ def congruence_normalized(L: np.ndarray, Q: np.ndarray) -> np.ndarray:
     T = np.eye(L.shape[0])
     T[1:, 1:] = V @ np.diag(w ** -0.5) @ V.T
     return T.T @ L @ T
+
+
+def polytopic_lmis_numpy(sc: Scaled, spec: HinfSpec, rules: np.ndarray, Q: np.ndarray, Ys: np.ndarray,
+                         ts: np.ndarray, rho: float):
+    """Every LMI of a design certified with the polytopic sector (:func:`polytopic_lmi`): for each
+    rule whose gain differs from an earlier rule's, at every sector vertex (without performance rows:
+    the comfort rule's H-inf bound is its own, ``Design.gamma_joint``), then (27) and (28) for every
+    corner and every distinct gain row.
+
+    Parameters
+    ----------
+    sc : Scaled
+    spec : HinfSpec
+    rules : ndarray (R, 4)
+    Q : ndarray (n, n)
+        The common Lyapunov matrix (scaled).
+    Ys : ndarray (R, 4, n)
+    ts : ndarray (R,)
+    rho : float
+
+    Returns
+    -------
+    list of (str, ndarray)
+        Each must be negative definite.
+    """
+    out = []
+    AQ = sc.A @ Q
+    seen: set[bytes] = set()
+    for j, lam in enumerate(rules):
+        key = np.round(Ys[j], 12).tobytes()
+        if key in seen:
+            continue
+        seen.add(key)
+        rows = False  # as solve.blend_lyapunov_polytopic: stability and the invariant set only
+        for v, theta in enumerate(sector_vertices(spec.epsilon)):
+            out.append((f"(26p) rule {j + 1} vertex {v + 1}",
+                        polytopic_lmi(NUMPY_BLOCKS, sc, AQ, Q, Ys[j], theta, ts[j], rows)))
+    for i in range(4):
+        out.append((f"(27) corner {i + 1}", congruence_normalized(rattle_lmi(NUMPY_BLOCKS, sc, spec, Q, i, rho), Q)))
+    seen.clear()
+    for j in range(len(rules)):
+        for i in range(4):
+            key = np.round(Ys[j][i], 12).tobytes()
+            if key in seen:
+                continue
+            seen.add(key)
+            out.append((f"(28) rule {j + 1} corner {i + 1}",
+                        congruence_normalized(force_lmi(NUMPY_BLOCKS, sc, spec, Q, Ys[j], i, rho), Q)))
+    return out
 
 
 def lmis_numpy(sc: Scaled, spec: HinfSpec, rules: np.ndarray, Qs: list[np.ndarray],

@@ -53,6 +53,9 @@ class Design:
         Each rule's own bound over its performance rows.
     gamma_joint : float or None
         The paper's joint gamma (common Q, acceleration rows).
+    synthesis : dict
+        How the gains were made when not by the LMIs alone (the structured H2 synthesis: each gain's
+        bounds and its ratios to the passive car on the design model); empty for an LMI design.
     source_sha256, source_path : str or None
         The file it was loaded from.
 
@@ -80,6 +83,7 @@ class Design:
     iterations: list[dict[str, float]] = field(default_factory=list)
     rule_gammas: np.ndarray | None = None  # each rule's own bound over its rows
     gamma_joint: float | None = None  # the paper's joint gamma (common Q, acceleration rows)
+    synthesis: dict[str, Any] = field(default_factory=dict)  # how the gains were made, when not by the LMIs alone
     source_sha256: str | None = None  # sha256 of the file's bytes, when loaded from one
     source_path: str | None = None
 
@@ -121,7 +125,7 @@ class Design:
             "lyapunov": self.lyapunov.tolist(), "common_lyapunov": self.spec.common_lyapunov,
             "rho": self.rho, "solver": self.solver, "status": self.status,
             "solve_time_s": self.solve_time_s, "scaling": self.scaling.tolist(),
-            "certificate": self.certificate, "iterations": self.iterations,
+            "certificate": self.certificate, "iterations": self.iterations, "synthesis": self.synthesis,
             "preset": self.spec.to_dict(), "vehicle": self.vehicle.to_dict(),
         }
 

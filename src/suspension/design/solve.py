@@ -486,10 +486,16 @@ def blend_lyapunov(sc: Scaled, spec: HinfSpec, rules: np.ndarray, gains: np.ndar
     AQ = sc.A @ Q
     cons = [Q >> m2 * np.eye(n)]
     with_rows = []
+    seen: set[tuple[bytes, bytes]] = set()
     for j, lam in enumerate(rules):
-        Y = gains[j] @ Q
-        acc = np.flatnonzero(acceleration_corners(spec, lam))
+        acc_on = acceleration_corners(spec, lam)
+        acc = np.flatnonzero(acc_on)
         with_rows.append(len(acc) > 0)
+        key = (np.ascontiguousarray(gains[j]).tobytes(), acc_on.tobytes())
+        if key in seen:  # a rule with the gain and rows of one already posed adds no constraint
+            continue
+        seen.add(key)
+        Y = gains[j] @ Q
         for i in acc if len(acc) else [None]:
             psiQ = (sc.C_acc[i:i + 1] @ Q + sc.D_acc[i:i + 1] @ Y) if i is not None else np.zeros((1, n))
             cons.append(hinf_lmi(cp, sc2, spec, AQ, Q, Y, tc if len(acc) else tb, psiQ) << -m2 * np.eye(n + 9))
@@ -509,6 +515,105 @@ def blend_lyapunov(sc: Scaled, spec: HinfSpec, rules: np.ndarray, gains: np.ndar
         return None, status, wall
     ts = BLEND_SCALE * np.array([float(tc.value) if w else float(tb.value) for w in with_rows])
     return (Q.value, ts), status, wall
+
+
+def blend_lyapunov_polytopic(sc: Scaled, spec: HinfSpec, rules: np.ndarray, gains: np.ndarray, rho: float):
+    """One Q for every rule at every vertex of the saturation sector, the gains given: the analysis
+    problem of a design whose gains were not made by the LMIs (``comfort_synthesis = "h2"``).
+
+    For each distinct rule gain and each vertex of :func:`~suspension.design.lmis.sector_vertices`,
+    :func:`~suspension.design.lmis.polytopic_lmi` (the comfort rule with its four acceleration rows
+    at level ``t_c``, the others without at ``t_b``), then (27) for every corner and (28) for every
+    distinct gain row, as :func:`blend_lyapunov`; minimizes ``t_c + t_b``. The disturbance is scaled
+    as there (``BLEND_SCALE``).
+
+    Parameters
+    ----------
+    sc : Scaled
+    spec : HinfSpec
+    rules : ndarray (R, 4)
+    gains : ndarray (R, 4, n)
+        The rules' gains in the solver's units.
+    rho : float
+
+    Returns
+    -------
+    ((Q, ts) or None, str, float)
+        As :func:`blend_lyapunov`.
+    """
+    import cvxpy as cp
+
+    from suspension.design.lmis import polytopic_lmi, sector_vertices
+
+    n = sc.A.shape[0]
+    m2 = 2 * spec.margin
+    sc2 = replace(sc, E=sc.E / np.sqrt(BLEND_SCALE), t0=sc.t0 * BLEND_SCALE)
+    Q = cp.Variable((n, n), symmetric=True)
+    tc = cp.Variable(nonneg=True)
+    tb = cp.Variable(nonneg=True)
+    AQ = sc.A @ Q
+    cons = [Q >> m2 * np.eye(n)]
+    # no acceleration rows: with the gains given, one Q over 16 sector vertices and a performance
+    # row is beyond Clarabel's accuracy; the comfort rule's H-inf bound is certified on its own
+    # (comfort_bound), as the two-gain form's is
+    with_rows = [False] * len(rules)
+    seen: set[bytes] = set()
+    for j in range(len(rules)):
+        key = np.ascontiguousarray(gains[j]).tobytes()
+        if key in seen:
+            continue
+        seen.add(key)
+        Y = gains[j] @ Q
+        for theta in sector_vertices(spec.epsilon):
+            L = polytopic_lmi(cp, sc2, AQ, Q, Y, theta, tc if with_rows[j] else tb, with_rows[j])
+            cons.append(L << -m2 * np.eye(L.shape[0]))
+    for i in range(4):
+        cons.append(rho * (sc.C_defl[i:i + 1] @ Q @ sc.C_defl[i:i + 1].T) <= (1 - RATTLE_SLACK) * spec.delta_m ** 2)
+    k = np.sqrt(rho) / (spec.sigma_n / sc.su)
+    rows = np.unique(np.round(gains.reshape(-1, n), 12), axis=0)
+    Z = cp.Variable(len(rows), nonneg=True)
+    for q, row in enumerate(rows):
+        a = k * (row[None] @ Q)
+        cons.append(cp.bmat([[cp.reshape(Z[q], (1, 1), order="C"), a], [a.T, Q]]) >> 0)
+    cons.append(Z <= 1 - m2)
+    objective = (tc + tb if any(with_rows) and not all(with_rows) else (tc if all(with_rows) else tb))
+    prob = cp.Problem(cp.Minimize(objective), cons)
+    status, wall = cvx_solve(prob, spec)
+    if status not in SOLVED:
+        return None, status, wall
+    ts = BLEND_SCALE * np.array([float(tc.value) if w else float(tb.value) for w in with_rows])
+    return (Q.value, ts), status, wall
+
+
+def comfort_bound(sc: Scaled, spec: HinfSpec, gain: np.ndarray) -> tuple[float | None, str, float]:
+    """The comfort rule's own H-inf bound: the smallest ``t`` (``gamma^2 / (4 t0)``) of the bounded-real
+    LMI of :func:`~suspension.design.lmis.polytopic_lmi` with its four acceleration rows, unsaturated,
+    with a Lyapunov matrix of its own.
+
+    Parameters
+    ----------
+    sc : Scaled
+    spec : HinfSpec
+    gain : ndarray (4, n)
+        The comfort gain in the solver's units.
+
+    Returns
+    -------
+    (float or None, str, float)
+        ``t``, the status and the wall time (s).
+    """
+    import cvxpy as cp
+
+    from suspension.design.lmis import polytopic_lmi
+
+    n = sc.A.shape[0]
+    m2 = 2 * spec.margin
+    Q = cp.Variable((n, n), symmetric=True)
+    t = cp.Variable(nonneg=True)
+    L = polytopic_lmi(cp, sc, sc.A @ Q, Q, gain @ Q, np.ones(4), t, True)
+    prob = cp.Problem(cp.Minimize(t), [Q >> m2 * np.eye(n), L << -m2 * np.eye(L.shape[0])])
+    status, wall = cvx_solve(prob, spec)
+    return (float(t.value) if status in SOLVED else None), status, wall
 
 
 def bisect_rho(sc: Scaled, spec: HinfSpec, rules: np.ndarray, vehicle: VehicleParams,
@@ -612,6 +717,138 @@ def bisect_rho(sc: Scaled, spec: HinfSpec, rules: np.ndarray, vehicle: VehiclePa
     return best[2], best[1], total
 
 
+def rule_gains(comfort: np.ndarray, clearance: np.ndarray, rules: np.ndarray, rule_form: str) -> np.ndarray:
+    """Each rule's gain (R, 4, n) from a comfort and a clearance gain, by ``rule_form``.
+
+    ``two-gain``: corner i's row from the comfort gain where ``lambda_i = 1`` (:func:`two_gain_rules`);
+    ``whole-car``: the comfort gain for the rule whose every corner is comfortable, the clearance gain
+    for every other rule; one rule: the comfort gain.
+
+    Parameters
+    ----------
+    comfort, clearance : ndarray (4, n)
+    rules : ndarray (R, 4)
+    rule_form : str
+
+    Returns
+    -------
+    ndarray (R, 4, n)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> g = rule_gains(np.zeros((4, 2)), np.ones((4, 2)), np.array([[1, 1, 1, 1], [1, 0, 1, 1]]), "whole-car")
+    >>> g[:, 0, 0].tolist()
+    [0.0, 1.0]
+    """
+    rules = np.asarray(rules, dtype=float)
+    if rule_form == "two-gain":
+        return two_gain_rules(comfort, clearance, rules)
+    comfortable = np.all(rules == 1, axis=1)[:, None, None]
+    return np.where(comfortable, comfort[None], clearance[None])
+
+
+def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple[np.ndarray, dict]:
+    """The rules' gains (R, 4, 18) in SI by the structured H2 synthesis on ISO roads (:mod:`suspension.design.h2`).
+
+    The comfort gain with the spec's tyre-load and travel bounds; with more than one rule the
+    clearance gain with its own bounds (``clearance_synthesis = "h2"``, warm-started from the
+    comfort gain) or the comfort gain plus the strut (``"strut"``). Neither feeds back the road
+    height (the design state's last four entries are zero).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    spec : HinfSpec
+    rules : ndarray (R, 4)
+
+    Returns
+    -------
+    (ndarray, dict)
+        The gains and ``{"cpu_s", "record"}``: the record (for the design file) holds each gain's
+        bounds and its ratios to the passive car per design speed.
+
+    Raises
+    ------
+    DesignError
+        A bound that no gain meets.
+    """
+    from suspension.design import h2
+
+    if spec.actuator is None:
+        raise DesignError("comfort_synthesis = 'h2' needs spec.actuator: the force scale is its force limit")
+    t = time.process_time()
+    from suspension.design.cascade import inner_bandwidth_radps
+
+    # the inner loop's bandwidth with the datasheet valve lag: the design model's actuator
+    lag = inner_bandwidth_radps(spec.actuator, spec.arc, spec.actuator.datasheet_valve_time_constant_s)
+    common = {"force_scale_n": spec.actuator.force_limit_n, "accel_weight": spec.accel_weight,
+              "force_weight": spec.force_weight, "max_pole_radps": spec.max_pole_radps,
+              "lag_radps": float(lag) if np.isfinite(lag) else None}
+    try:
+        comfort, ci = h2.comfort_gain(vehicle, tyre_load_ratio=spec.tyre_load_ratio,
+                                      travel_ratio=spec.travel_ratio, **common)
+    except DesignError as exc:
+        raise DesignError(f"comfort rule: {exc}; a larger design.tyre_load_ratio or design.travel_ratio, or a"
+                          " smaller design.accel_weight, relaxes it") from None
+    record = {"method": "structured H2 on ISO 8608 roads (design.h2.comfort_gain)",
+              "speeds_mps": ci["speeds_mps"], "actuator_bandwidth_radps": common["lag_radps"],
+              "comfort": {"tyre_load_ratio": spec.tyre_load_ratio, "travel_ratio": spec.travel_ratio,
+                          **_h2_summary(ci)}}
+    if len(rules) > 1:
+        if spec.clearance_synthesis == "h2":
+            try:
+                clearance, li = h2.comfort_gain(vehicle, tyre_load_ratio=spec.clearance_tyre_load_ratio,
+                                                travel_ratio=spec.clearance_travel_ratio, **common)
+            except DesignError as exc:
+                raise DesignError(f"clearance rule: {exc}; a larger design.clearance_travel_ratio or"
+                                  " design.clearance_tyre_load_ratio relaxes it") from None
+            record["clearance"] = {"tyre_load_ratio": spec.clearance_tyre_load_ratio,
+                                   "travel_ratio": spec.clearance_travel_ratio, **_h2_summary(li)}
+        else:
+            r = FullCar(vehicle).design(spec.road_filter_rad_s)
+            clearance = comfort + clearance_gain(r, spec)
+            record["clearance"] = {"strut_n_per_m": spec.clearance_stiffness_n_per_m,
+                                   "strut_ns_per_m": spec.clearance_damping_ns_per_m}
+    else:
+        clearance = comfort
+    gains = rule_gains(comfort, clearance, rules, spec.rule_form if len(rules) > 1 else "whole-car")
+    return gains, {"cpu_s": time.process_time() - t, "record": record}
+
+
+def _h2_summary(info: dict) -> dict:
+    return {"ratios": {k: np.asarray(v).tolist() for k, v in info["ratios"].items()},
+            "force_weight": info["force_weight"], "fastest_pole_radps": info["fastest_pole_radps"],
+            "min_damping_ratio": info["min_damping_ratio"]}
+
+
+def rho_max(sc: Scaled, spec: HinfSpec, Q: np.ndarray, gains: np.ndarray, slack: float = 0.99) -> float:
+    """The largest invariant-set level whose rattle (27) and force (28) bounds the found Q still
+    meets, times ``slack``: with the gains given, V = x'Px <= rho holds the deflection within
+    ``delta_m`` and every force within ``sigma_n`` for every rho up to this.
+
+    Parameters
+    ----------
+    sc : Scaled
+    spec : HinfSpec
+    Q : ndarray (n, n)
+        The scaled Lyapunov matrix's inverse.
+    gains : ndarray (R, 4, n)
+        The scaled gains.
+    slack : float
+
+    Returns
+    -------
+    float
+    """
+    defl = np.einsum("ij,jk,ik->i", sc.C_defl, Q, sc.C_defl)
+    r_defl = (1 - RATTLE_SLACK) * spec.delta_m ** 2 / defl.max()
+    rows = gains.reshape(-1, gains.shape[-1])
+    force = np.einsum("ij,jk,ik->i", rows, Q, rows) / (spec.sigma_n / sc.su) ** 2
+    r_force = (1 - 2 * spec.margin) / force.max()
+    return float(slack * min(r_defl, r_force))
+
+
 def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = None,
                realization: Realization | None = None) -> Design:
     """Solve the LMIs and certify the result (the ``info`` record is the returned Design).
@@ -666,7 +903,26 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
     else:
         rho, sol, total = bisect_rho(sc, spec, rules, vehicle, r, iterations)
     status = "optimal"
-    if spec.rule_form == "two-gain":
+    h2_info = None
+    if spec.comfort_synthesis == "h2":
+        Ks_si, h2_info = h2_gains(vehicle, spec, rules)
+        Ks = Ks_si @ sc.S / sc.su
+        got, status, wall = blend_lyapunov_polytopic(sc, spec, rules, Ks, rho)
+        total += wall + h2_info["cpu_s"]
+        if got is None:
+            raise DesignError(f"no single Lyapunov matrix certifies the {'blend of the comfort and clearance gains' if len(rules) > 1 else 'comfort gain'}"
+                              f" (solver status {status!r}); the H2 gains are in the design's info, see"
+                              " certificate.blend; a larger clearance_travel_ratio makes the two gains closer")
+        Qc, ts = got
+        rho = rho_max(sc, spec, Qc, Ks)
+        tcomf, status_c, wall = comfort_bound(sc, spec, Ks[0])
+        total += wall
+        if tcomf is None:
+            raise DesignError(f"the comfort rule's H-inf bound: solver status {status_c!r}")
+        gamma_joint = float(np.sqrt(4 * tcomf * sc.t0) * (1 + 1e-6))
+        Ys = np.array([K @ Qc for K in Ks])
+        Qv = np.array([Qc])
+    elif spec.rule_form == "two-gain":
         one = np.ones((1, 4))
         sol, status, wall = stage1(sc, spec, one, rho)
         total += wall
@@ -719,8 +975,11 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
     gains_si = sc.su * gains @ Si  # u = su K~ S^-1 x
     P_si = np.array([Si @ np.linalg.inv(Q) @ Si for Q in Qv])
     gammas = np.sqrt(4 * ts * sc.t0)
+    if h2_info is not None:  # the gains as the synthesis made them, not round-tripped through Q
+        gains_si = Ks_si
     uncertified = Design(gains_si, float(gammas.max()), P_si[0] if spec.common_lyapunov else P_si, r, spec,
                          rho, status, spec.solver, total, np.diag(S).copy(), vehicle, iterations=iterations,
-                         rule_gammas=gammas, gamma_joint=gamma_joint)
+                         rule_gammas=gammas, gamma_joint=gamma_joint,
+                         **({"synthesis": h2_info["record"]} if h2_info is not None else {}))
     # the record handed out is made once its certificate is known; the uncertified one stays local
     return replace(uncertified, certificate=certify(uncertified))

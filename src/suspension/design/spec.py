@@ -13,7 +13,9 @@ from suspension.model.params import ActuatorParams, ArcParams, VehicleParams
 from suspension.model.plant import FullCar
 from suspension.validation import check_number, is_number, short_repr  # re-exported: the names design.spec always had
 
-__all__ = ["HinfSpec", "PRESETS", "DEFAULT_PRESET", "RULE_FORMS",
+__all__ = ["HinfSpec", "PRESETS", "DEFAULT_PRESET", "RULE_FORMS", "SYNTHESES", "CLEARANCE_FORMS",
+           "BALANCED_MEMBERSHIP", "BALANCED_TYRE_LOAD_RATIO", "BALANCED_CLEARANCE_TRAVEL_RATIO", "BALANCED_KAPPA",
+           "passive_wheel_damping",
            "preset_spec", "check_rules", "road_energy", "short_repr", "is_number",
            "pole_limit_radps", "FORCE_SCALE_N", "DISTURBANCE_SCALE", "RATTLE_SLACK", "SOLVER_TOL",
            "CASCADE_SEPARATION", "CLEARANCE_STRUT_FACTOR", "CLEARANCE_MEMBERSHIP"]
@@ -41,8 +43,39 @@ CLEARANCE_MEMBERSHIP = (0.375, 0.75)
 #: (stage 2, the paper's structure). ``two-gain``: one comfort gain from the single-rule problem for
 #: every corner whose premise weights the acceleration, and a clearance gain, the comfort gain plus
 #: a strut spring and damper, for every corner near its stop; the blend then certified by one
-#: Lyapunov matrix for all 16 vertices.
-RULE_FORMS = ("per-rule", "two-gain")
+#: Lyapunov matrix for all 16 vertices. ``whole-car``: rule 1 (every corner in its comfort region)
+#: has the comfort gain, every rule with a corner near its stop the clearance gain for the whole
+#: car, so the blend is ``h_1 K_comfort + (1 - h_1) K_clearance``; certified by one Lyapunov matrix.
+RULE_FORMS = ("per-rule", "two-gain", "whole-car")
+#: How the comfort gain is made. ``lmi``: the H-inf LMIs (26)-(28) (stage 1 and 2). ``h2``: the
+#: structured H2 synthesis of :mod:`suspension.design.h2` (Wk-weighted ride comfort, the RMS tyre
+#: load and travel bounded relative to the passive car); the LMIs then certify it.
+SYNTHESES = ("lmi", "h2")
+#: How the clearance gain is made: ``strut`` (the comfort gain plus a strut spring and damper) or
+#: ``h2`` (the same synthesis as the comfort gain, with ``clearance_travel_ratio`` and
+#: ``clearance_tyre_load_ratio`` as its bounds).
+CLEARANCE_FORMS = ("strut", "h2")
+#: The ``balanced`` preset's membership breakpoints, as fractions of the rattle limit: the comfort
+#: gain alone over the inner 3/4 of the stroke, where a random road of classes A-D keeps the
+#: suspension (and where the comfort gain is no harsher than the passive car on any bump: the
+#: clearance gain costs comfort, so it is only worth its price where a contact is otherwise near).
+BALANCED_MEMBERSHIP = (0.75, 1.0)
+#: The ``balanced`` comfort rule's bound on RMS dynamic tyre load at every corner, relative to the
+#: passive car's on ISO 8608 roads at 10, 20 and 30 m/s: the passive car's own, so road holding is
+#: never given away for comfort.
+BALANCED_TYRE_LOAD_RATIO = 1.0
+#: The ``balanced`` clearance rule's bound on RMS travel, relative to the passive car's on the same
+#: roads: 15 % less stroke used than the passive car, at the passive car's road holding. A
+#: clearance gain only earns its discomfort where a corner is near its stop; this is the smallest
+#: travel of the family whose blend with the comfort gain stayed no harsher in RMS than the passive
+#: car on every bump, pothole and kerb of the assessment battery (docs/assumptions.md, "The balanced
+#: design").
+BALANCED_CLEARANCE_TRAVEL_RATIO = 0.85
+#: The ``balanced`` certificate's Lemma-2 weight (N^-2, as ``kappa``): with the gains given, the
+#: LMIs (26) are an analysis problem in which kappa only trades the saturation sector's two terms;
+#: Table 3's 1.6e-4 leaves Clarabel short of its tolerance on the H2 gains of every car tried,
+#: 1.6e-3 solves them all (tests/test_balanced.py).
+BALANCED_KAPPA = 1.6e-3
 
 
 def check_rules(rules: Any, key: str) -> None:
@@ -91,7 +124,10 @@ def check_rules(rules: Any, key: str) -> None:
                              " (otherwise the PDC weights do not sum to 1)")
 
 
-_FORM_DEFAULTS = {"rule_form": "per-rule", "clearance_stiffness_n_per_m": 0.0, "clearance_damping_ns_per_m": 0.0}
+_FORM_DEFAULTS = {"rule_form": "per-rule", "clearance_stiffness_n_per_m": 0.0, "clearance_damping_ns_per_m": 0.0,
+                  "comfort_synthesis": "lmi", "clearance_synthesis": "strut", "tyre_load_ratio": 0.95,
+                  "travel_ratio": 1.0, "accel_weight": 1.0, "force_weight": 0.01,
+                  "clearance_tyre_load_ratio": 1.0, "clearance_travel_ratio": 0.85}
 
 
 def _check_spec_values(v: dict[str, Any], section: str) -> None:
@@ -140,6 +176,25 @@ def _check_spec_values(v: dict[str, Any], section: str) -> None:
                                  " (the two-gain form takes rho as given)")
     if v["solver"] not in ("CLARABEL", "SCS"):
         raise ParameterError(f"{section}.solver = {short_repr(v['solver'])}: must be CLARABEL or SCS")
+    if v["comfort_synthesis"] not in SYNTHESES:
+        raise ParameterError(f"{section}.comfort_synthesis = {short_repr(v['comfort_synthesis'])}: must be one of"
+                             f" {', '.join(SYNTHESES)}")
+    if v["clearance_synthesis"] not in CLEARANCE_FORMS:
+        raise ParameterError(f"{section}.clearance_synthesis = {short_repr(v['clearance_synthesis'])}: must be"
+                             f" one of {', '.join(CLEARANCE_FORMS)}")
+    for k in ("tyre_load_ratio", "travel_ratio", "clearance_tyre_load_ratio", "clearance_travel_ratio"):
+        check_number(f"{section}.{k}", v[k], lo=0.0, hi=10.0, whole=True)
+    for k in ("accel_weight", "force_weight"):
+        check_number(f"{section}.{k}", v[k], lo=0.0, hi=1e6, strict=False, whole=True)
+    if v["rule_form"] == "whole-car":
+        if not v["common_lyapunov"]:
+            raise ParameterError(f"{section}.common_lyapunov = false with rule_form = 'whole-car': the blend is"
+                                 " certified by one Lyapunov matrix; must be true")
+        if v["rho"] is None:
+            raise ParameterError(f"{section}.rho = None with rule_form = 'whole-car': must be a number > 0")
+    if v["comfort_synthesis"] == "h2" and v["rule_form"] == "two-gain":
+        raise ParameterError(f"{section}.rule_form = 'two-gain' with comfort_synthesis = 'h2': the two-gain form's"
+                             " comfort gain is the LMI one; use rule_form = 'whole-car'")
 
 
 @dataclass(frozen=True)
@@ -204,6 +259,19 @@ class HinfSpec:
         With ``two-gain``: the strut spring (N/m) and damper (N s/m) the clearance gain adds to
         the comfort gain at a corner whose premise weights the deflection (``lambda_i = 0``):
         ``u_i = K_comfort,i x - k d_i - c d_i'``.
+    comfort_synthesis : {"lmi", "h2"}
+        How the comfort gain is made (:data:`SYNTHESES`).
+    clearance_synthesis : {"strut", "h2"}
+        How the clearance gain is made (:data:`CLEARANCE_FORMS`).
+    tyre_load_ratio, travel_ratio : float
+        With ``h2``: the comfort gain's bounds on RMS dynamic tyre load and RMS travel at every
+        corner on ISO 8608 roads at 10, 20 and 30 m/s, relative to the passive car's
+        (:func:`suspension.design.h2.comfort_gain`).
+    accel_weight, force_weight : float
+        With ``h2``: the weights of the unweighted corner acceleration and of the force over the
+        actuator's limit, beside the Wk-weighted acceleration.
+    clearance_tyre_load_ratio, clearance_travel_ratio : float
+        With ``clearance_synthesis = "h2"``: the clearance gain's bounds, as the comfort gain's.
 
     Every value is checked on construction.
 
@@ -240,6 +308,14 @@ class HinfSpec:
     rule_form: str = "per-rule"
     clearance_stiffness_n_per_m: float = 0.0
     clearance_damping_ns_per_m: float = 0.0
+    comfort_synthesis: str = "lmi"
+    clearance_synthesis: str = "strut"
+    tyre_load_ratio: float = 0.95
+    travel_ratio: float = 1.0
+    accel_weight: float = 1.0
+    force_weight: float = 0.01
+    clearance_tyre_load_ratio: float = 1.0
+    clearance_travel_ratio: float = 0.85
 
     def __post_init__(self) -> None:
         _check_spec_values({f.name: getattr(self, f.name) for f in fields(self)}, "design")
@@ -449,6 +525,19 @@ def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: 
                        clearance_stiffness_n_per_m=CLEARANCE_STRUT_FACTOR * float(np.mean(car.k_s)),
                        clearance_damping_ns_per_m=CLEARANCE_STRUT_FACTOR * float(np.mean(car.c_s)),
                        membership=Membership(lo * lim, hi * lim))
+    if name == "balanced":
+        eps = 0.96
+        lim = vehicle.rattle_limit_m
+        lo, hi = BALANCED_MEMBERSHIP
+        # the certificate's LMIs (26)-(28) take the car's stroke and the actuator's force limit; rho is
+        # only the level the analysis starts from: synthesize() raises it to the largest the found
+        # Lyapunov matrix allows (the road energy the bounds then cover is in the certificate)
+        return HinfSpec(name="balanced", epsilon=eps, kappa=BALANCED_KAPPA, rho=1e-6, delta_m=lim, sigma_n=actuator.force_limit_n / eps,
+                        membership=Membership(lo * lim, hi * lim), max_pole_radps=pole_limit_radps(actuator, arc),
+                        impose_pole_region=False, actuator=actuator, arc=arc, rule_form="whole-car",
+                        comfort_synthesis="h2", clearance_synthesis="h2",
+                        tyre_load_ratio=BALANCED_TYRE_LOAD_RATIO, travel_ratio=1.0,
+                        clearance_tyre_load_ratio=1.0, clearance_travel_ratio=BALANCED_CLEARANCE_TRAVEL_RATIO)
     if name == "physical":
         eps = 0.96
         lim = vehicle.rattle_limit_m
@@ -459,6 +548,29 @@ def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: 
     raise ParameterError(f"preset = {name!r}: unknown; allowed: {', '.join(PRESETS)}")
 
 
-PRESETS = ("clearance", "paper", "physical")
+PRESETS = ("balanced", "clearance", "paper", "physical")
 #: What ``fuzzy-hinf`` (and ``hinf``, its comfort rule alone) use when no preset is named.
-DEFAULT_PRESET = "clearance"
+DEFAULT_PRESET = "balanced"
+
+
+def passive_wheel_damping(vehicle: VehicleParams) -> float:
+    """The smallest damping ratio of the passive car's oscillatory modes (its wheel hop): the
+    ``balanced`` preset's bound, so no mode of the active car rings longer than the passive car's.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> round(passive_wheel_damping(VehicleParams()), 3)
+    0.142
+    """
+    m = FullCar(vehicle).minimal
+    ev = np.linalg.eigvals(m.A)
+    ev = ev[ev.imag > 0]
+    return float((-ev.real / np.abs(ev)).min())

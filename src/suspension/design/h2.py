@@ -1,0 +1,620 @@
+"""The comfort and clearance gains by structured H2 synthesis on the ISO 8608 roads themselves.
+
+The gain ``u = K x`` (4 x 14) is a static state feedback on the car's 14 states; it does not feed
+back the road height under the tyres (a real car does not measure it, and a gain on it turns every
+step of the road, a pothole's edge or a kerb, into a step of force). Its cost and constraints are
+the car's response to an ISO 8608 road at each design speed, computed exactly in the frequency
+domain: each track (left, right) a random profile of displacement PSD ``Gd(n0) (n/n0)^-2`` over
+``n_min``-``n_max`` cycle/m, the rear wheels on the front wheels' road a wheelbase later
+(``exp(-j w (a + b) / V)``), the two tracks independent. Every RMS is relative to the passive car's
+on the same road at the same speed, so the road's class cancels and one rule serves any car:
+
+    var_g,c(V) = sum_tracks int |h_g,c(jw)|^2 Gd(w) dw,   h = (C_g + D_g K) (jw I - A - B K)^-1 B_w v + D_y v,
+
+with the ISO 2631-1 Wk weighting (:mod:`suspension.model.comfort`) on the body acceleration.
+:func:`comfort_gain` minimizes the mean over the speeds of Wk-weighted plus ``accel_weight`` x
+unweighted corner acceleration (each over passive) plus ``force_weight`` x (force / limit)^2, with
+every corner's RMS dynamic tyre load and RMS travel at every speed at most ``tyre_load_ratio`` and
+``travel_ratio`` times the passive car's; by quasi-Newton descent on the exact cost and gradient
+(the gradient of ``|h|^2`` in ``K`` is ``2 Re(conj(h) (D + C_K M^-1 B)' (M^-1 B_w v)')``,
+``M = jw I - A - B K``), the bounds by an exterior penalty, from the passive car (``K = 0``,
+always stable).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import linalg, optimize
+
+from suspension.exceptions import DesignError
+from suspension.model.comfort import wk_polynomials, wk_statespace
+from suspension.model.params import VehicleParams
+from suspension.model.plant import FullCar
+
+__all__ = ["RoadSpectrumModel", "road_spectrum_model", "WhiteRoadModel", "white_road_model", "comfort_gain",
+           "GROUPS", "DESIGN_SPEEDS_MPS", "damping_ratios"]
+
+#: The output groups, each per corner: ISO 2631-1 Wk-weighted and unweighted body acceleration,
+#: dynamic tyre load over static, suspension travel, actuator force.
+GROUPS = ("wk", "accel", "tyre", "travel", "force")
+#: The speeds the default design is made for: the assessment battery's random roads.
+DESIGN_SPEEDS_MPS = (10.0, 20.0, 30.0)
+N_PLANT = 14
+
+
+@dataclass(frozen=True, eq=False)
+class RoadSpectrumModel:
+    """The car on ISO 8608 roads at ``speeds_mps``, sampled in frequency, its forces through the
+    inner loop's lag ``F_a = F_d / (1 + s / lag_radps)``.
+
+    Attributes
+    ----------
+    vehicle : VehicleParams
+    speeds_mps : tuple of float
+    A, B, B_w : ndarray
+        The minimal realization (:attr:`FullCar.minimal`): 14 states, forces, road displacement.
+    rows : dict
+        Per group ``(C, D, D_y)``: ``y = C x + D F_a + D_y y0`` (4 rows each).
+    grid : list of dict
+        Per speed: ``w`` (rad/s), ``g`` (the road PSD times the quadrature weight), ``V`` (F, 4, 2:
+        the road's input vector of each track), ``Y`` (``B_w V``), ``wk`` (the Wk weighting at
+        ``w``), ``lag`` (the inner loop's response at ``w``).
+    passive : ndarray (S, groups, 4)
+        The passive car's variance of each group per speed; the force's is 1 (weighed against the
+        force scale).
+    force_scale_n : float
+    lag_radps : float or None
+        The inner loop's bandwidth (None: an ideal actuator).
+    """
+
+    vehicle: VehicleParams
+    speeds_mps: tuple[float, ...]
+    A: np.ndarray
+    B: np.ndarray
+    B_w: np.ndarray
+    rows: dict
+    grid: list
+    passive: np.ndarray
+    force_scale_n: float
+    lag_radps: float | None = None
+
+    def stable(self, K: np.ndarray) -> bool:
+        """Whether ``u = K x`` through the lag stabilizes the car.
+
+        Parameters
+        ----------
+        K : ndarray (4, 14)
+
+        Returns
+        -------
+        bool
+        """
+        if self.lag_radps is None:
+            return _stable(self.A + self.B @ K)
+        a = self.lag_radps
+        Acl = np.block([[self.A, self.B], [a * K, -a * np.eye(4)]])  # F_a' = a (K x - F_a)
+        return _stable(Acl)
+
+    def _solve(self, K: np.ndarray, s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``M^-1`` (F, 14, 14), the state response ``X`` (F, 14, 2) and the lag (F,) at speed ``s``."""
+        g = self.grid[s]
+        BK = g["lag"][:, None, None] * (self.B @ K)[None]
+        Minv = np.linalg.inv(1j * g["w"][:, None, None] * np.eye(N_PLANT) - self.A[None] - BK)
+        return Minv, Minv @ g["Y"], g["lag"]
+
+    def responses(self, K: np.ndarray, s: int) -> np.ndarray:
+        """Each group's frequency response at speed ``s``: (F, groups x 4, 2 tracks).
+
+        Parameters
+        ----------
+        K : ndarray (4, 14)
+        s : int
+            The speed's index.
+
+        Returns
+        -------
+        ndarray
+        """
+        g = self.grid[s]
+        _, X, lag = self._solve(K, s)
+        out = []
+        for name in GROUPS:
+            C, D, Dy = self.rows[name]
+            h = C @ X + lag[:, None, None] * ((D @ K) @ X) + Dy @ g["V"]
+            if name == "wk":
+                h = g["wk"][:, None, None] * h
+            out.append(h)
+        return np.concatenate(out, axis=1)
+
+    def variances(self, K: np.ndarray) -> np.ndarray | None:
+        """The variance of every group per speed and corner, (S, groups, 4); None if unstable.
+
+        Parameters
+        ----------
+        K : ndarray (4, 14)
+
+        Returns
+        -------
+        ndarray or None
+        """
+        if not self.stable(K):
+            return None
+        out = np.empty((len(self.speeds_mps), len(GROUPS), 4))
+        for s, g in enumerate(self.grid):
+            h = self.responses(K, s)
+            v = np.sum((h.real ** 2 + h.imag ** 2) * g["g"][:, None, None], axis=(0, 2))
+            out[s] = v.reshape(len(GROUPS), 4)
+        return out
+
+    def ratios(self, K: np.ndarray) -> dict[str, np.ndarray] | None:
+        """RMS of each group over the passive car's, per speed and corner (S, 4); the force's over
+        the force scale; None if unstable.
+
+        Parameters
+        ----------
+        K : ndarray (4, 14)
+
+        Returns
+        -------
+        dict or None
+
+        Examples
+        --------
+        >>> m = road_spectrum_model(VehicleParams(), 13350.0)
+        >>> r = m.ratios(np.zeros((4, 14)))
+        >>> float(r["wk"].max()), float(r["tyre"].min())
+        (1.0, 1.0)
+        """
+        v = self.variances(K)
+        if v is None:
+            return None
+        return {name: np.sqrt(v[:, k] / self.passive[:, k]) for k, name in enumerate(GROUPS)}
+
+    def cost_grad(self, K: np.ndarray, weights: np.ndarray) -> tuple[float, np.ndarray | None]:
+        """``J = sum_s,g,c weights[s, g, c] var[s, g, c] / passive[s, g, c]`` and dJ/dK (4, 14).
+
+        With ``h = (C + l D K) X + D_y v`` and ``X = M^-1 Y``, ``M = jw I - A - l B K`` (``l`` the
+        lag), ``dh/dK_ij = l (D + (C + l D K) M^-1 B)_i X_j``.
+
+        Parameters
+        ----------
+        K : ndarray (4, 14)
+        weights : ndarray (S, groups, 4)
+
+        Returns
+        -------
+        (float, ndarray or None)
+            ``(inf, None)`` when the loop is not stable.
+        """
+        if not self.stable(K):
+            return np.inf, None
+        J = 0.0
+        G = np.zeros((4, N_PLANT), dtype=complex)
+        wr = (weights / self.passive).reshape(len(self.speeds_mps), -1)  # (S, R)
+        Call = np.vstack([self.rows[n][0] for n in GROUPS])
+        Dall = np.vstack([self.rows[n][1] for n in GROUPS])
+        Dyall = np.vstack([self.rows[n][2] for n in GROUPS])
+        is_wk = np.repeat(np.array(GROUPS) == "wk", 4)
+        for s, g in enumerate(self.grid):
+            keep = wr[s] != 0
+            if not np.any(keep):
+                continue
+            Minv, X, lag = self._solve(K, s)
+            C, D, Dy, w = Call[keep], Dall[keep], Dyall[keep], wr[s][keep]
+            fw = np.where(is_wk[keep][None, :], g["wk"][:, None], 1.0)  # (F, R)
+            Ck = C[None] + lag[:, None, None] * (D @ K)[None]  # (F, R, 14)
+            h = fw[:, :, None] * (Ck @ X + Dy @ g["V"])  # (F, R, 2)
+            a2 = w[None, :, None] * g["g"][:, None, None]
+            J += float(np.sum(a2 * (h.real ** 2 + h.imag ** 2)))
+            row = lag[:, None, None] * (D[None] + Ck @ (Minv @ self.B))  # (F, R, 4)
+            coef = 2 * a2 * np.conj(h) * fw[:, :, None]  # (F, R, 2)
+            G += np.einsum("fri,frj->ij", row, coef @ np.transpose(X, (0, 2, 1)))
+        return J, G.real
+
+
+def _stable(A: np.ndarray) -> bool:
+    return bool(np.linalg.eigvals(A).real.max() < 0)
+
+
+def _tracks(e: np.ndarray) -> np.ndarray:
+    """(F, 4, 2): the right track drives FR and RR (delayed), the left FL and RL."""
+    z, o = np.zeros_like(e), np.ones_like(e)
+    right = np.stack([o, z, e, z], axis=1)
+    left = np.stack([z, o, z, e], axis=1)
+    return np.stack([right, left], axis=2)
+
+
+def road_spectrum_model(vehicle: VehicleParams, force_scale_n: float,
+                        speeds_mps: tuple[float, ...] = DESIGN_SPEEDS_MPS, points: int = 80,
+                        n_min: float = 0.011, n_max: float = 10.0, f_max_hz: float = 150.0,
+                        lag_radps: float | None = None) -> RoadSpectrumModel:
+    """The design model of :func:`comfort_gain` for ``vehicle``.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    force_scale_n : float
+        The force normalization (N), > 0: the actuator's force limit.
+    speeds_mps : tuple of float
+        The design speeds (m/s).
+    points : int
+        Log-spaced frequencies per speed, over the road's band ``n_min V``-``n_max V`` (Hz) capped at
+        ``f_max_hz`` (the body and wheel respond to nothing above it).
+    n_min, n_max : float
+        The ISO 8608 band (cycle/m), as the ISO road's defaults.
+    f_max_hz : float
+    lag_radps : float, optional
+        The inner loop's bandwidth (rad/s): the forces act through ``1 / (1 + s / lag_radps)``.
+
+    Returns
+    -------
+    RoadSpectrumModel
+
+    Examples
+    --------
+    >>> m = road_spectrum_model(VehicleParams(), 13350.0)
+    >>> m.passive.shape, len(m.grid[0]["w"])
+    ((3, 5, 4), 80)
+    """
+    car = FullCar(vehicle)
+    m = car.minimal
+    static = car.static_tyre_load_n
+    Z = np.zeros((4, 4))
+    rows = {"wk": (m.C_accel, m.D_accel, Z), "accel": (m.C_accel, m.D_accel, Z),
+            "tyre": (np.diag(car.k_t / static) @ m.C_tyre, Z, -np.diag(car.k_t / static)),
+            "travel": (m.C_deflection, Z, Z),
+            "force": (np.zeros((4, N_PLANT)), np.eye(4) / force_scale_n, Z)}
+    num, den = wk_polynomials()
+    wheelbase = vehicle.a_m + vehicle.b_m
+    grid = []
+    for V in speeds_mps:
+        f = np.geomspace(n_min * V, min(n_max * V, f_max_hz), points)
+        w = 2 * np.pi * f
+        # displacement PSD per Hz (the class's Gd(n0) cancels in every ratio), times the log-f
+        # trapezoid weight: int G df = int G f dln f
+        Gd = (f / V / 0.1) ** -2 / V
+        dl = np.gradient(np.log(f))
+        Vt = _tracks(np.exp(-1j * w * wheelbase / V))
+        lag = np.ones_like(w, dtype=complex) if lag_radps is None else 1 / (1 + 1j * w / lag_radps)
+        grid.append({"w": w, "g": Gd * f * dl, "V": Vt, "Y": m.B_w @ Vt,
+                     "wk": np.polyval(num, 1j * w) / np.polyval(den, 1j * w), "lag": lag})
+    model = RoadSpectrumModel(vehicle, tuple(float(v) for v in speeds_mps), m.A, m.B_u, m.B_w, rows, grid,
+                              np.ones((len(speeds_mps), len(GROUPS), 4)), float(force_scale_n),
+                              None if lag_radps is None else float(lag_radps))
+    passive = model.variances(np.zeros((4, N_PLANT)))
+    if passive is None:
+        raise DesignError("the passive car is not stable")
+    passive[:, GROUPS.index("force")] = 1.0  # a passive car uses no force: forces are weighed against the scale
+    object.__setattr__(model, "passive", passive)
+    return model
+
+
+@dataclass(frozen=True, eq=False)
+class WhiteRoadModel:
+    """The car on white road velocity at each corner, as a state space for Lyapunov equations: the
+    14 car states, the road height under each corner (``y0' = -alpha y0 + w``) and the Wk filter's
+    states on each corner's body acceleration. The fast model the descent runs on; its ratios differ
+    from the ISO roads' (:class:`RoadSpectrumModel`) by the front-rear correlation, which
+    :func:`comfort_gain` corrects for.
+
+    Attributes
+    ----------
+    A, B, W : ndarray
+        ``x' = A x + B u + W w``.
+    C : dict
+        Per group ``(C, D)``, 4 rows each.
+    passive : dict
+        The passive car's variance per group (4,); the force's is 1.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    W: np.ndarray
+    C: dict
+    passive: dict
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    def _closed(self, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        Ka = np.zeros((4, self.n))
+        Ka[:, :N_PLANT] = K[:, :N_PLANT]
+        return self.A + self.B @ Ka, Ka
+
+    def variances(self, K: np.ndarray) -> dict[str, np.ndarray] | None:
+        """Each group's variance per corner (4,) for ``u = K x``; None if unstable."""
+        Acl, Ka = self._closed(K)
+        if not _stable(Acl):
+            return None
+        X = linalg.solve_continuous_lyapunov(Acl, -self.W @ self.W.T)
+        out = {}
+        for name, (C, D) in self.C.items():
+            Ck = C + D @ Ka
+            out[name] = np.einsum("ij,jk,ik->i", Ck, X, Ck)
+        return out
+
+    def penalized(self, K: np.ndarray, weights: dict[str, np.ndarray], bounds: dict[str, float], rho: float
+                  ) -> tuple[float, np.ndarray | None]:
+        """The weighted variances over passive plus ``rho sum max(0, var/passive - bound^2)^2`` and the
+        gradient in the 14 car states' gains (one adjoint solve: the penalty's gradient is that of a
+        variance weighted by ``2 rho`` times its excess at this point)."""
+        Acl, Ka = self._closed(K)
+        if not _stable(Acl):
+            return np.inf, None
+        X = linalg.solve_continuous_lyapunov(Acl, -self.W @ self.W.T)
+        rows_C, rows_D = [], []
+        J = 0.0
+        for name, (C, D) in self.C.items():
+            Ck = C + D @ Ka
+            ratio = np.einsum("ij,jk,ik->i", Ck, X, Ck) / self.passive[name]
+            w = np.asarray(weights.get(name, np.zeros(4)), dtype=float)
+            J += float(np.sum(w * ratio))
+            if name in bounds:
+                hinge = np.maximum(ratio - bounds[name] ** 2, 0.0)
+                J += rho * float(np.sum(hinge ** 2))
+                w = w + 2 * rho * hinge
+            w = np.sqrt(w / self.passive[name])[:, None]
+            rows_C.append(w * C)
+            rows_D.append(w * D)
+        Cz, Dz = np.vstack(rows_C), np.vstack(rows_D)
+        Ccl = Cz + Dz @ Ka
+        L = linalg.solve_continuous_lyapunov(Acl.T, -(Ccl.T @ Ccl))
+        G = 2.0 * (Dz.T @ Ccl + self.B.T @ L) @ X
+        return J, G[:, :N_PLANT]
+
+
+def white_road_model(vehicle: VehicleParams, force_scale_n: float, road_filter_rad_s: float = 0.69) -> WhiteRoadModel:
+    """The Lyapunov design model for ``vehicle`` (:class:`WhiteRoadModel`).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    force_scale_n : float
+        The force normalization (N).
+    road_filter_rad_s : float
+        ``alpha`` of the road-height filter (rad/s).
+
+    Returns
+    -------
+    WhiteRoadModel
+
+    Examples
+    --------
+    >>> m = white_road_model(VehicleParams(), 13350.0)
+    >>> m.n, sorted(m.passive)
+    (42, ['accel', 'force', 'travel', 'tyre', 'wk'])
+    """
+    car = FullCar(vehicle)
+    r = car.design(road_filter_rad_s)
+    Af, Bf, Cf, Df = wk_statespace()
+    nf = Af.shape[0]
+    nd = r.A.shape[0]
+    n = nd + 4 * nf
+    A = np.zeros((n, n))
+    B = np.zeros((n, 4))
+    W = np.zeros((n, 4))
+    A[:nd, :nd] = r.A
+    B[:nd] = r.B_u
+    W[:nd] = r.B_w
+    Cacc = np.zeros((4, n))
+    Cacc[:, :nd] = r.C_accel
+    Cwk = np.zeros((4, n))
+    Dwk = np.zeros((4, 4))
+    for c in range(4):
+        sl = slice(nd + c * nf, nd + (c + 1) * nf)
+        A[sl, sl] = Af
+        A[sl, :nd] += Bf @ r.C_accel[c:c + 1]
+        B[sl] += Bf @ r.D_accel[c:c + 1]
+        Cwk[c, sl] = Cf[0]
+        Cwk[c, :nd] += Df[0, 0] * r.C_accel[c]
+        Dwk[c] = Df[0, 0] * r.D_accel[c]
+    static = car.static_tyre_load_n
+    Ctyre = np.zeros((4, n))
+    Ctyre[:, :nd] = np.diag(car.k_t / static) @ r.C_tyre
+    Ctravel = np.zeros((4, n))
+    Ctravel[:, :nd] = r.C_deflection
+    Z = np.zeros((4, 4))
+    C = {"wk": (Cwk, Dwk), "accel": (Cacc, r.D_accel), "tyre": (Ctyre, Z), "travel": (Ctravel, Z),
+         "force": (np.zeros((4, n)), np.eye(4) / force_scale_n)}
+    model = WhiteRoadModel(A, B, W, C, {})
+    passive = model.variances(np.zeros((4, N_PLANT)))
+    if passive is None:
+        raise DesignError("the passive car is not stable")
+    passive["force"] = np.ones(4)
+    object.__setattr__(model, "passive", passive)
+    return model
+
+
+def damping_ratios(vehicle: VehicleParams, K: np.ndarray) -> np.ndarray:
+    """The damping ratio of every oscillatory mode of ``u = K x`` on ``vehicle``, ascending by frequency.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    K : ndarray (4, >= 14)
+
+    Returns
+    -------
+    ndarray
+    """
+    m = FullCar(vehicle).minimal
+    ev = np.linalg.eigvals(m.A + m.B_u @ np.asarray(K)[:, :N_PLANT])
+    ev = ev[ev.imag > 0]
+    ev = ev[np.argsort(np.abs(ev))]
+    return -ev.real / np.abs(ev)
+
+
+def _gain_scale(model: WhiteRoadModel, force_scale_n: float) -> np.ndarray:
+    """Per car state, the force scale over the passive car's RMS of that state: gains in these units
+    are O(1), which keeps the quasi-Newton steps well scaled for any car."""
+    X0 = linalg.solve_continuous_lyapunov(model.A, -model.W @ model.W.T)
+    return force_scale_n / np.sqrt(np.diag(X0)[:N_PLANT])
+
+
+def _descend(model: WhiteRoadModel, sc: np.ndarray, K: np.ndarray, weights: dict, bounds: dict, rho: float,
+             max_iterations: int) -> tuple[np.ndarray, int]:
+    def f(k: np.ndarray) -> tuple[float, np.ndarray]:
+        J, G = model.penalized(k.reshape(4, N_PLANT) * sc, weights, bounds, rho)
+        return (1e300, np.zeros_like(k)) if G is None else (J, (G * sc).ravel())  # unstable: step back
+
+    res = optimize.minimize(f, (K / sc).ravel(), jac=True, method="BFGS",
+                            options={"maxiter": max_iterations, "gtol": 1e-7})
+    return res.x.reshape(4, N_PLANT) * sc, int(res.nit)
+
+
+def _pole_penalty(A: np.ndarray, B: np.ndarray, K: np.ndarray, radius: float) -> tuple[float, np.ndarray]:
+    """``sum_k max(0, |lambda_k| / radius - 1)^2`` over the poles of ``A + B K`` and its gradient in K
+    (first-order eigenvalue perturbation: ``d lambda = w' B dK v`` with ``w' v = 1``)."""
+    lam, V = np.linalg.eig(A + B @ K)
+    P = 0.0
+    G = np.zeros(K.shape)
+    excess = np.abs(lam) / radius - 1.0
+    hit = np.flatnonzero(excess > 0)
+    if len(hit):
+        Wl = np.linalg.inv(V)
+        for k in hit:
+            P += excess[k] ** 2
+            dlam = np.outer(Wl[k] @ B, V[:, k])  # d lambda_k / d K
+            d_abs = (np.conj(lam[k]) * dlam).real / abs(lam[k])  # d |lambda| = Re(conj(lambda) d lambda) / |lambda|
+            G += 2 * excess[k] * d_abs / radius
+    return float(P), G
+
+
+def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_ratio: float = 1.0,
+                 travel_ratio: float = 1.0, accel_weight: float = 1.0, force_weight: float = 1e-2,
+                 max_pole_radps: float | None = None, speeds_mps: tuple[float, ...] = DESIGN_SPEEDS_MPS,
+                 lag_radps: float | None = None, K0: np.ndarray | None = None, points: int = 60,
+                 max_iterations: int = 3000) -> tuple[np.ndarray, dict[str, Any]]:
+    """The most comfortable static gain whose road holding and travel on ISO roads are no worse than asked.
+
+    Minimizes the mean over ``speeds_mps`` of Wk-weighted plus ``accel_weight`` x unweighted corner
+    acceleration (each over the passive car's) plus ``force_weight`` x (force / scale)^2 on the ISO
+    roads (:class:`RoadSpectrumModel`), subject to: at every speed and corner, RMS dynamic tyre load
+    <= ``tyre_load_ratio`` and RMS travel <= ``travel_ratio`` times the passive car's. The bounds
+    are an exterior quadratic penalty on their excess, aimed 0.3 % inside them, its weight raised
+    tenfold until the gain meets them (checked on a grid twice as fine). With ``max_pole_radps``
+    every pole of the loop with an ideal actuator is held in that disk the same way (its excess
+    penalized), so the inner loop can follow and an ideal-actuator run stays within RK4's reach. From the passive car (``K = 0``, always stable), by quasi-Newton descent on the exact
+    cost and gradient; each descent warm-starts from the last.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    force_scale_n : float
+        The force normalization (N): the actuator's force limit.
+    tyre_load_ratio, travel_ratio : float
+        The bounds relative to the passive car, > 0.
+    accel_weight, force_weight : float
+        Weights of the unweighted acceleration and of the force, >= 0.
+    max_pole_radps : float, optional
+        The pole region's radius (rad/s).
+    speeds_mps : tuple of float
+        The design speeds.
+    lag_radps : float, optional
+        The inner loop's bandwidth (rad/s), in the design model: a gain faster than the actuator
+        can follow then does badly there, so the descent does not go there.
+    K0 : ndarray (4, >= 14), optional
+        A stabilizing start (default the passive car, zero).
+    points : int
+        Frequencies per speed in the descent.
+    max_iterations : int
+        Per descent.
+
+    Returns
+    -------
+    (ndarray, dict)
+        The gain (4, 18): the 14 car states, then zeros on the road height (the design
+        realization's width), and an info record: ``ratios`` (per group, (S, 4) on the ISO roads),
+        ``penalty``, ``force_weight`` (as raised), ``descents``, ``iterations``,
+        ``fastest_pole_radps``, ``min_damping_ratio``, ``speeds_mps``, ``cpu_s``.
+
+    Raises
+    ------
+    DesignError
+        The bounds cannot be met.
+
+    Examples
+    --------
+    >>> K, info = comfort_gain(VehicleParams(), force_scale_n=13350.0)  # doctest: +SKIP
+    >>> bool(info["ratios"]["tyre"].max() <= 1.0)  # doctest: +SKIP
+    True
+    """
+    t0 = time.process_time()
+    model = road_spectrum_model(vehicle, force_scale_n, speeds_mps, points, lag_radps=lag_radps)
+    # the bounds are met with an ideal actuator (what the ARC loop on its continuous command path
+    # delivers), checked on a finer grid; the lag only keeps the descent from gains it cannot follow
+    fine = road_spectrum_model(vehicle, force_scale_n, speeds_mps, 2 * points)
+    scale_b = {"tyre": 1.0, "travel": 1.0}
+    sc = _spectrum_scale(model)
+    S = len(model.speeds_mps)
+    i_t, i_d = GROUPS.index("tyre"), GROUPS.index("travel")
+    aim = 1 - 3e-3
+    mu_u = float(force_weight)
+    K = np.zeros((4, N_PLANT)) if K0 is None else np.asarray(K0, dtype=float)[:, :N_PLANT].copy()
+    if not model.stable(K):
+        K = np.zeros((4, N_PLANT))
+    rho = 1e2
+    iterations = descents = 0
+    for descents in range(1, 16):
+        base = np.zeros((S, len(GROUPS), 4))
+        base[:, GROUPS.index("wk")] = 1.0 / S
+        base[:, GROUPS.index("accel")] = accel_weight / S
+        base[:, GROUPS.index("force")] = mu_u / S
+
+        def f(k: np.ndarray, base=base, rho=rho) -> tuple[float, np.ndarray]:
+            Kk = k.reshape(4, N_PLANT) * sc
+            v = model.variances(Kk)
+            if v is None:
+                return 1e300, np.zeros_like(k)  # outside the stable set: the line search steps back
+            excess = np.zeros_like(base)
+            excess[:, i_t] = v[:, i_t] / model.passive[:, i_t] - (tyre_load_ratio * aim * scale_b["tyre"]) ** 2
+            excess[:, i_d] = v[:, i_d] / model.passive[:, i_d] - (travel_ratio * aim * scale_b["travel"]) ** 2
+            hinge = np.maximum(excess, 0.0)
+            # the penalty's gradient is that of a variance weighted by 2 rho hinge at this point
+            _, G = model.cost_grad(Kk, base + 2 * rho * hinge)
+            J = float(np.sum(base * v / model.passive)) + rho * float(np.sum(hinge ** 2))
+            if max_pole_radps is not None:  # the ideal loop's poles in the disk: the same exterior penalty
+                Pp, Gp = _pole_penalty(model.A, model.B, Kk, max_pole_radps * aim)
+                J += rho * Pp
+                G = G + rho * Gp
+            return J, (G * sc).ravel()
+
+        res = optimize.minimize(f, (K / sc).ravel(), jac=True, method="BFGS",
+                                options={"maxiter": max_iterations, "gtol": 1e-7})
+        iterations += int(res.nit)
+        K = res.x.reshape(4, N_PLANT) * sc
+        fastest = float(np.abs(np.linalg.eigvals(model.A + model.B @ K)).max())
+        r = fine.ratios(K)
+        if r is None:
+            raise DesignError("the descent left the stable set")
+        ok_t, ok_d = r["tyre"].max() <= tyre_load_ratio, r["travel"].max() <= travel_ratio
+        if ok_t and ok_d and (max_pole_radps is None or fastest <= max_pole_radps):
+            return np.hstack([K, np.zeros((4, 4))]), {
+                "ratios": r, "penalty": rho, "force_weight": mu_u, "descents": descents, "iterations": iterations,
+                "fastest_pole_radps": fastest, "min_damping_ratio": float(damping_ratios(vehicle, K).min()),
+                "speeds_mps": list(model.speeds_mps), "cpu_s": time.process_time() - t0}
+        # the lagged model met a bound the ideal actuator misses by a little: aim that much inside it
+        lagged = model.ratios(K)
+        for name, ok, b in (("tyre", ok_t, tyre_load_ratio), ("travel", ok_d, travel_ratio)):
+            if not ok and lagged[name].max() <= b * aim * scale_b[name] * (1 + 1e-3):
+                scale_b[name] *= b * aim / float(r[name].max())
+        rho *= 10.0
+    raise DesignError(f"no gain met RMS tyre load <= {tyre_load_ratio:g} x and travel <= {travel_ratio:g} x the"
+                      " passive car's on ISO roads at " + ", ".join(f"{v:g}" for v in speeds_mps) + " m/s"
+                      + ("" if max_pole_radps is None else f" with its poles within {max_pole_radps:.4g} rad/s")
+                      + f" in {descents} descents")
+
+
+def _spectrum_scale(model: RoadSpectrumModel) -> np.ndarray:
+    """Per car state, the force scale over the passive car's RMS of that state on the first design
+    road: gains in these units are O(1), which keeps the quasi-Newton steps well scaled for any car."""
+    g = model.grid[0]
+    Minv = np.linalg.inv(1j * g["w"][:, None, None] * np.eye(N_PLANT) - model.A)
+    X = Minv @ g["Y"]
+    rms = np.sqrt(np.sum((X.real ** 2 + X.imag ** 2) * g["g"][:, None, None], axis=(0, 2)))
+    return model.force_scale_n / rms
