@@ -26,6 +26,7 @@ from suspension.model.params import (
     BacksteppingParams,
     Config,
     DesignOverrides,
+    PLAUSIBLE,
     LqrParams,
     VehicleParams,
     load_config,
@@ -251,10 +252,14 @@ def test_config_show_prints_every_table_and_field_with_units_and_defaults(capsys
         assert data[name] == dataclasses.asdict(record), name  # every field, its value
         for f in dataclasses.fields(record):
             line = next(x for x in _section_lines(text, f"[{name}]") if x.startswith(f"{f.name} = "))
-            m = re.search(r"  # (?:(.+); )?default (.+)$", line)
+            m = re.search(r"  # (?:(.+?); )?default (.+?)(?:; plausible (\S+) to (\S+))?$", line)
             assert m, line
             assert (m.group(1) or "") == f.metadata["unit"], line
             assert tomllib.loads(f"v = {m.group(2)}")["v"] == f.default, line
+            rng = PLAUSIBLE.get(f"{name}.{f.name}")  # every number shows its plausible range
+            assert (rng is None) == (m.group(3) is None) == (f.metadata.get("kind", float) is not float), line
+            if rng is not None:
+                assert (float(m.group(3)), float(m.group(4))) == rng[:2], line
     assert data["design"] == {"membership": {}}  # nothing overridden: the preset's values are comments
     assert Config.from_dict(data) == cfg
 

@@ -229,7 +229,7 @@ def test_iso_road_does_not_depend_on_its_length_and_refuses_a_run_past_it():
 
 
 @pytest.mark.parametrize("make,what", [
-    (lambda: preset("mild", speed_mps=1e6), "length_m = 5 m"),
+    (lambda: preset("mild", speed_mps=1e6, allow_implausible=True), "length_m = 5 m"),  # research: 1e6 m/s
     (lambda: BumpRoad(0.01, length_m=0.005, speed_mps=10.0), "length_m = 0.005 m"),
     (lambda: SineRoad(0.01, wavelength_m=0.04, speed_mps=10.0), "wavelength_m = 0.04 m"),
     (lambda: StepRoad(0.05, ramp_m=0.05, speed_mps=20.0), "ramp_m = 0.05 m"),
@@ -348,7 +348,8 @@ def _cli_cases(tmp_path):
               ([str(latin)], "is not UTF-8 text"), ([str(binary)], "is a binary file"),
               (["iso8608:C,length_m=100", "--duration", "20"],
                "length_m = 100 m long, but this run needs x up to 200 m"),
-              (["mild", "--speed", "1e6"], "length_m = 5 m spans fewer than 5 steps"),
+              (["mild", "--speed", "1e6"], "road.speed_mps = 1000000.0: outside the plausible range 0.1 to 100 m/s"),
+              (["bump:height_m=0.05,length_m=0.01"], "length_m = 0.01 m spans fewer than 5 steps"),
               (["mild", "--duration", "-1"], "duration = -1.0: must be"),
               (["mild", "--dt", "0"], "dt = 0.0: must be")]
     for spec in SPEED_ROADS:

@@ -8,7 +8,7 @@ the CLI reports with exit code 1 and never as numbers.
 
 from __future__ import annotations
 
-__all__ = ["SuspensionError", "ParameterError", "DesignError", "DesignFileError", "NotCertifiedError",
+__all__ = ["SuspensionError", "ParameterError", "ParameterTypeError", "ControllerOutputError", "DesignError", "DesignFileError", "NotCertifiedError",
            "SimulationError", "DivergedError", "MissingDependencyError"]
 
 
@@ -18,6 +18,16 @@ class SuspensionError(Exception):
 
 class ParameterError(SuspensionError, ValueError):
     """A parameter value, key or file was refused; the message names the field."""
+
+
+class ParameterTypeError(ParameterError, TypeError):
+    """An argument of the wrong kind (a Config where a VehicleParams is expected, a string where a
+    number is); also a ``TypeError``, so ``except TypeError`` still catches it."""
+
+
+class ControllerOutputError(ParameterError):
+    """A user-supplied outer controller returned forces of the wrong shape or type, or a force that
+    is not finite; the message names the controller, what it returned and what is allowed."""
 
 
 class DesignError(ParameterError):

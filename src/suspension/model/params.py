@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from suspension.exceptions import ParameterError
-from suspension.validation import check_number
+from suspension.exceptions import ParameterError, ParameterTypeError
+from suspension.validation import check_number, short_repr
 
 __all__ = [
     "ParameterError",
@@ -33,6 +33,7 @@ __all__ = [
     "ArcParams",
     "LqrParams",
     "BacksteppingParams",
+    "ResearchParams",
     "DesignOverrides",
     "Config",
     "load_config",
@@ -42,6 +43,9 @@ __all__ = [
     "toml_key",
     "toml_value",
     "comment_lines",
+    "PLAUSIBLE",
+    "plausible_range",
+    "RESEARCH_SWITCH",
 ]
 
 CORNERS = ("FR", "FL", "RR", "RL")
@@ -63,7 +67,101 @@ def _c(default: str, choices: tuple[str, ...], doc: str) -> Any:
     return field(default=default, metadata={"unit": "", "doc": doc, "kind": str, "choices": choices})
 
 
-def _validate(obj: Any, section: str) -> None:
+#: How a user allows a value outside its plausible range, in every refusal (docs/assumptions.md).
+RESEARCH_SWITCH = ("to use it deliberately (research), set [research] allow_implausible = true in the config or"
+                   " study file (Python: allow_implausible=True)")
+
+#: The plausible range of every number of [vehicle], [actuator], [arc], [lqr] and [backstepping]
+#: for a road vehicle (passenger car to light truck) and its electrohydraulic actuator:
+#: ``"section.field": (lo, hi, why)``, both bounds inclusive. Each is wide, so a real car or light
+#: truck is always inside; a value outside is refused (naming the range) unless the record is made
+#: with ``allow_implausible=True`` (``[research] allow_implausible = true``). The hard limits of
+#: each field (``> 0``, finite, not denormal) apply whatever the switch. ``suspension config show``
+#: prints each range beside its field; docs/assumptions.md lists them with these reasons.
+PLAUSIBLE: dict[str, tuple[float, float, str]] = {
+    "vehicle.sprung_mass_kg": (100.0, 10000.0, "a body: passenger cars 800-3000 kg, light trucks to 5000 kg"),
+    "vehicle.pitch_inertia_kgm2": (10.0, 50000.0, "cars 1000-4000 kg m^2, light trucks to 15000 kg m^2"),
+    "vehicle.roll_inertia_kgm2": (5.0, 20000.0, "cars 300-1000 kg m^2, light trucks to 5000 kg m^2"),
+    "vehicle.a_m": (0.2, 5.0, "CG to an axle: part of a 1.8-4.5 m wheelbase"),
+    "vehicle.b_m": (0.2, 5.0, "CG to an axle: part of a 1.8-4.5 m wheelbase"),
+    "vehicle.c_m": (0.2, 1.5, "CG to a track: about half of a 1.2-2.1 m track"),
+    "vehicle.d_m": (0.2, 1.5, "CG to a track: about half of a 1.2-2.1 m track"),
+    "vehicle.spring_front_npm": (1e3, 5e5, "cars 15-40 kN/m at the wheel, light trucks to 300 kN/m"),
+    "vehicle.spring_rear_npm": (1e3, 5e5, "cars 15-40 kN/m at the wheel, light trucks to 300 kN/m"),
+    "vehicle.damper_front_nspm": (0.0, 5e4, "0 (undamped) to 50 kN s/m; cars 1-5 kN s/m"),
+    "vehicle.damper_rear_nspm": (0.0, 5e4, "0 (undamped) to 50 kN s/m; cars 1-5 kN s/m"),
+    "vehicle.unsprung_front_kg": (10.0, 300.0, "wheel, tyre, hub and brake: cars 25-60 kg, light trucks to 250 kg"),
+    "vehicle.unsprung_rear_kg": (10.0, 300.0, "wheel, tyre, hub and brake: cars 25-60 kg, light trucks to 250 kg"),
+    "vehicle.tyre_front_npm": (3e4, 3e6, "tyre vertical stiffness: cars 150-350 kN/m, truck tyres to 1.5 MN/m"),
+    "vehicle.tyre_rear_npm": (3e4, 3e6, "tyre vertical stiffness: cars 150-350 kN/m, truck tyres to 1.5 MN/m"),
+    "vehicle.rattle_limit_m": (0.01, 0.5, "stroke each way: cars 0.05-0.12 m, off-road vehicles to 0.3 m"),
+    "vehicle.bumpstop_stiffness_npm": (1e3, 1e8, "a rubber or PU stop: 10^4-10^6 N/m; a rigid stop 10^8"),
+    "vehicle.bumpstop_damping_nspm": (0.0, 1e6, "0 to a very lossy stop"),
+    "vehicle.gravity_mps2": (9.7, 9.9, "Earth's surface: 9.78 (equator) to 9.83 m/s^2 (poles)"),
+    "actuator.q1_m4": (1e-8, 1e-4, "A^2 of a 0.1-10 m^2 x 1e-3 piston (11-113 mm bore)"),
+    "actuator.q2": (1e-9, 1e-3, "a lumped valve coefficient: three decades either side of Table 2's 1.86e-6"),
+    "actuator.theta": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over 0.05-20 L of oil"),
+    "actuator.theta_nominal": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over 0.05-20 L of oil"),
+    "actuator.theta_min": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over 0.05-20 L of oil"),
+    "actuator.theta_max": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over 0.05-20 L of oil"),
+    "actuator.kf": (-1000.0, 1000.0, "an equivalent mass (N s^2/m = kg), at most a heavy body's share"),
+    "actuator.supply_pressure_pa": (1e6, 5e7, "10-500 bar: mobile hydraulics run 100-350 bar"),
+    "actuator.piston_area_m2": (1e-4, 1e-2, "bores of 11-113 mm"),
+    "actuator.spool_limit_m": (1e-5, 1e-2, "servo-valve spool strokes: 0.1-2 mm"),
+    "actuator.valve_time_constant_s": (0.0, 0.1, "servo and proportional valves: 1-30 ms"),
+    "actuator.datasheet_valve_time_constant_s": (1e-4, 0.1, "servo and proportional valves: 1-30 ms"),
+    "actuator.command_filter_hz": (1.0, 2000.0, "above the body and wheel modes (1-15 Hz), below the step rate"),
+    "actuator.pressure_margin": (0.5, 1.0, "the share of supply pressure the load may use"),
+    "arc.c1": (1.0, 1e4, "force-error bandwidth 0.16-1600 Hz: below the 1 kHz step rate"),
+    "arc.eta": (0.0, 1e4, "0 (no adaptation) to fast"),
+    "arc.epsilon1": (1.0, 1e12, "a force-error bound sqrt(eps1/c1) of 0.01 N to 1 MN"),
+    "arc.force_ref_n": (10.0, 1e6, "forces of an actuator: 10 N to 1 MN"),
+    "arc.robust_gain_max_per_s": (1.0, 1e5, "below RK4's stability limit at any usable step"),
+    "lqr.accel_weight": (0.0, 1e6, "0 (deflection and force only) to six decades above the default"),
+    "lqr.deflection_ref_m": (1e-4, 1.0, "0.1 mm to 1 m of deflection"),
+    "lqr.force_ref_n": (1.0, 1e6, "1 N to 1 MN of actuator force"),
+    "backstepping.c1": (0.1, 1000.0, "body motion time constants of 1 ms to 10 s"),
+    "backstepping.c2": (0.1, 1000.0, "body motion time constants of 1 ms to 10 s"),
+    "backstepping.wheel_damping_factor": (0.0, 20.0, "0 (the paper's law) to 20 passive dampers"),
+    # roads (suspension.model.road), by kind: "road.<kind>.<field>"
+    **{f"road.{kind}.speed_mps": (0.1, 100.0, "walking pace to 360 km/h")
+       for kind in ("bump", "sine", "step", "iso8608", "csv")},
+    "road.bump.height_m": (-0.5, 0.5, "a kerb is 0.15 m, a deep pothole 0.2 m; no road wheel follows 0.5 m"),
+    "road.bump.length_m": (0.001, 1000.0, "a 1 mm ridge to a 1 km swell"),
+    "road.sine.amplitude_m": (-0.5, 0.5, "a kerb is 0.15 m, a deep pothole 0.2 m; no road wheel follows 0.5 m"),
+    "road.sine.wavelength_m": (0.001, 10000.0, "a 1 mm texture to a 10 km swell"),
+    "road.step.height_m": (-0.5, 0.5, "a kerb is 0.15 m, a deep pothole 0.2 m; no road wheel follows 0.5 m"),
+    "road.step.length_m": (0.0, 1e5, "0 (no return) to 100 km"),
+    "road.step.ramp_m": (0.0, 100.0, "an edge: sharp (a kerb) to a 100 m ramp"),
+    "road.iso8608.length_m": (1.0, 1e7, "1 m to 10000 km of road"),
+    "road.iso8608.dx_m": (1e-4, 1.0, "profile grids of 0.1 mm to 1 m (ISO 8608: 0.05-0.25 m)"),
+    "road.iso8608.n_min": (1e-4, 10.0, "wavelengths up to 10 km"),
+    "road.iso8608.n_max": (0.01, 1000.0, "wavelengths down to 1 mm"),
+    "road.iso8608.ramp_m": (0.0, 10000.0, "the fade-in from level: 0 to 10 km (and at most the road's length)"),
+}
+
+
+def plausible_range(name: str) -> tuple[float, float, str] | None:
+    """The plausible range ``(lo, hi, why)`` of a ``section.field`` (:data:`PLAUSIBLE`), or None.
+
+    Parameters
+    ----------
+    name : str
+        ``vehicle.sprung_mass_kg``, ``arc.c1``, ...
+
+    Returns
+    -------
+    tuple or None
+
+    Examples
+    --------
+    >>> plausible_range("vehicle.gravity_mps2")[:2]
+    (9.7, 9.9)
+    """
+    return PLAUSIBLE.get(name)
+
+
+def _validate(obj: Any, section: str, allow_implausible: bool = False) -> None:
     for f in dataclasses.fields(obj):
         spec = f.metadata
         value = getattr(obj, f.name)
@@ -77,11 +175,15 @@ def _validate(obj: Any, section: str) -> None:
             if value not in spec["choices"]:
                 raise ParameterError(f"{name} = {value!r}: must be one of {', '.join(spec['choices'])}")
             continue
-        check_number(name, value, lo=spec.get("lo"), hi=spec.get("hi"), strict=spec.get("strict", True),
-                     integer=kind is int, unit=spec["unit"])
-        # Store ints given for float fields as floats, so equality and hashing are stable.
-        if kind is float and isinstance(value, int):
-            object.__setattr__(obj, f.name, float(value))
+        x = check_number(name, value, lo=spec.get("lo"), hi=spec.get("hi"), strict=spec.get("strict", True),
+                         integer=kind is int, unit=spec["unit"])
+        rng = PLAUSIBLE.get(name)
+        if rng is not None and not allow_implausible and not rng[0] <= x <= rng[1]:
+            raise ParameterError(f"{name} = {value!r}: outside the plausible range {rng[0]:g} to {rng[1]:g}"
+                                 f" {spec['unit']} for a road vehicle ({rng[2]}); {RESEARCH_SWITCH}")
+        # Store numbers given as ints (or numpy scalars) as floats, so equality and hashing are stable.
+        if kind is float and type(value) is not float:
+            object.__setattr__(obj, f.name, x)
 
 
 class _Params:
@@ -89,16 +191,27 @@ class _Params:
 
     _section = ""
 
-    def __post_init__(self) -> None:
-        _validate(self, self._section)
+    def __post_init__(self, allow_implausible: bool = False) -> None:
+        if not isinstance(allow_implausible, bool):
+            raise ParameterTypeError(f"allow_implausible = {allow_implausible!r}: must be True or False")
+        # kept on the record (not a field: not compared, hashed or written), so replace() keeps it
+        object.__setattr__(self, "allow_implausible", allow_implausible)
+        _validate(self, self._section, allow_implausible)
         self._check()
 
     def _check(self) -> None:  # cross-field rules; overridden where needed
         return None
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Any:
+    def from_dict(cls, data: dict[str, Any], allow_implausible: bool = False) -> Any:
         """The record of a TOML/JSON table; an unknown key is refused, not ignored.
+
+        Parameters
+        ----------
+        data : dict
+            Field values by name.
+        allow_implausible : bool
+            Accept values outside their plausible range (:data:`PLAUSIBLE`), for research.
 
         Raises
         ------
@@ -106,13 +219,15 @@ class _Params:
             Not a table, an unknown key, or a bad value (``section.field = value: must be ...``).
         """
         if not isinstance(data, dict):
-            raise ParameterError(f"[{cls._section}] must be a table, got {data!r}")
+            raise ParameterTypeError(f"[{cls._section}] must be a table (a dict of its fields), got {short_repr(data)}")
         names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
+        unknown = sorted(set(map(str, data)) - names)
         if unknown:
             raise ParameterError(
                 f"{cls._section}.{unknown[0]}: unknown key; allowed keys are {', '.join(sorted(names))}")
-        return cls(**data)
+        if "allow_implausible" in names:  # the [research] table's own field
+            return cls(**data)
+        return cls(**data, allow_implausible=allow_implausible)
 
     def to_dict(self) -> dict[str, Any]:
         """Every field by name (the inverse of :meth:`from_dict`)."""
@@ -228,6 +343,7 @@ class VehicleParams(_Params):
     gravity_mps2: float = _p(9.81, "m/s^2", "gravitational acceleration (sets the static tyre loads)")
     bump_stops: bool = _b(True, "model the bump stops; false: the suspension is linear at any stroke")
     tyre_liftoff: bool = _b(True, "a tyre cannot pull: its load is clipped at zero; false: linear tyre")
+    allow_implausible: InitVar[bool] = False  # not a field: accept values outside PLAUSIBLE (research)
 
     @property
     def linear(self) -> bool:
@@ -327,6 +443,7 @@ class ActuatorParams(_Params):
     pressure_margin: float = _p(
         0.99, "", "largest |F_a|/(P_s*A) the model allows: load pressure stays below supply",
         hi=1.0)
+    allow_implausible: InitVar[bool] = False  # not a field: accept values outside PLAUSIBLE (research)
 
     def _check(self) -> None:
         if self.theta_min >= self.theta_max:
@@ -391,6 +508,7 @@ class ArcParams(_Params):
         1000.0, "1/s", "cap on the robust term's gain on the force error (its worst case, with theta_M):"
         " Lemma 3's gain grows with the square of F_d' and would exceed RK4's stability at 1 kHz"
         " (2.8/dt) in hard bump-stop contact; Lemma 3's bound holds while the cap is not active")
+    allow_implausible: InitVar[bool] = False  # not a field: accept values outside PLAUSIBLE (research)
 
 
 @dataclass(frozen=True)
@@ -431,6 +549,7 @@ class LqrParams(_Params):
                              " force only)", strict=False)
     deflection_ref_m: float = _p(0.01, "m", "the deflection that costs as much as 1 m/s^2 of body acceleration")
     force_ref_n: float = _p(1000.0, "N", "the actuator force that costs as much as 1 m/s^2 of body acceleration")
+    allow_implausible: InitVar[bool] = False  # not a field: accept values outside PLAUSIBLE (research)
 
     def weights(self) -> dict[str, float]:
         """The weights under the keys :func:`~suspension.controllers.statefbk.lqr_gain` takes.
@@ -485,6 +604,35 @@ class BacksteppingParams(_Params):
     wheel_damping_factor: float = _p(
         1.25, "", "wheel (groundhook) damper c_w = factor x each corner's passive damper coefficient, on the"
         " wheel's absolute velocity: keeps the wheel hop damped (0: the paper's law without it)", strict=False)
+    allow_implausible: InitVar[bool] = False  # not a field: accept values outside PLAUSIBLE (research)
+
+
+@dataclass(frozen=True)
+class ResearchParams(_Params):
+    """The ``[research]`` table: switches for deliberate studies outside a road vehicle's range.
+
+    Attributes
+    ----------
+    allow_implausible : bool
+        accept [vehicle], [actuator], [arc], [lqr], [backstepping] values (and road numbers) outside
+        their plausible range for a road vehicle (PLAUSIBLE, shown by 'config show'); the hard limits
+        (finite, > 0 ...) still apply. Default False.
+
+    Examples
+    --------
+    >>> ResearchParams().allow_implausible
+    False
+    """
+
+    _section = "research"
+
+    allow_implausible: bool = _b(
+        False, "accept [vehicle], [actuator], [arc], [lqr], [backstepping] values (and road numbers) outside"
+        " their plausible range for a road vehicle (each field's 'plausible' range above); the hard limits"
+        " (finite, > 0 ...) still apply")
+
+    def __post_init__(self, allow_implausible: bool = False) -> None:  # noqa: ARG002 - its own field
+        _validate(self, self._section)
 
 
 def _freeze(value: Any) -> Any:
@@ -602,12 +750,26 @@ class Config:
         The ``[backstepping]`` table (the ``backstepping`` controller's gains).
     design : DesignOverrides
         The ``[design]`` table: overrides of the design spec of the preset a command chooses.
+    research : ResearchParams
+        The ``[research]`` table: ``allow_implausible = true`` lets values outside their plausible
+        range (:data:`PLAUSIBLE`) through, for a deliberate study.
+
+    Raises
+    ------
+    ParameterTypeError
+        A section that is not its record (``Config(vehicle="car")``).
 
     Examples
     --------
     >>> cfg = Config.from_dict({"vehicle": {"sprung_mass_kg": 1400.0}})
     >>> cfg.vehicle.sprung_mass_kg, cfg.arc == ArcParams()
     (1400.0, True)
+    >>> Config.from_dict({"vehicle": {"sprung_mass_kg": 1e5}})
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: vehicle.sprung_mass_kg = 100000.0: outside the plausible range 100 to 10000 kg ...
+    >>> Config.from_dict({"vehicle": {"sprung_mass_kg": 1e5}, "research": {"allow_implausible": True}}).vehicle.sprung_mass_kg
+    100000.0
     """
 
     vehicle: VehicleParams = field(default_factory=VehicleParams)
@@ -616,6 +778,14 @@ class Config:
     lqr: LqrParams = field(default_factory=LqrParams)
     backstepping: BacksteppingParams = field(default_factory=BacksteppingParams)
     design: DesignOverrides = field(default_factory=DesignOverrides)
+    research: ResearchParams = field(default_factory=ResearchParams)
+
+    def __post_init__(self) -> None:
+        for name, record in SECTIONS.items():
+            value = getattr(self, name)
+            if not isinstance(value, record):
+                raise ParameterTypeError(f"Config.{name} = {short_repr(value)}: must be a"
+                                         f" {record.__module__}.{record.__name__} (the [{name}] table)")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Config:
@@ -625,7 +795,8 @@ class Config:
         ----------
         data : dict
             Tables by section name: ``vehicle``, ``actuator``, ``arc``, ``lqr``, ``backstepping``,
-            ``design``; a missing one keeps its defaults.
+            ``design``, ``research``; a missing one keeps its defaults. ``research.allow_implausible``
+            applies to every other table.
 
         Returns
         -------
@@ -634,12 +805,22 @@ class Config:
         Raises
         ------
         ParameterError
-            An unknown section, or any refusal of the sections' own :meth:`from_dict`.
+            Not a dict, an unknown section, or any refusal of the sections' own :meth:`from_dict`.
         """
-        unknown = sorted(set(data) - set(SECTIONS))
+        if not isinstance(data, dict):
+            raise ParameterTypeError(f"config = {short_repr(data)}: must be a dict of tables ({', '.join(SECTIONS)})")
+        unknown = sorted(set(map(str, data)) - set(SECTIONS))
         if unknown:
             raise ParameterError(f"[{unknown[0]}]: unknown section; allowed: {', '.join(SECTIONS)}")
-        return cls(**{k: SECTIONS[k].from_dict(v) for k, v in data.items()})
+        research = ResearchParams.from_dict(data.get("research", {}))
+        tables: dict[str, Any] = {"research": research}
+        for k, v in data.items():
+            if k == "research":
+                continue
+            record = SECTIONS[k]
+            tables[k] = record.from_dict(v) if record is DesignOverrides else \
+                record.from_dict(v, allow_implausible=research.allow_implausible)
+        return cls(**tables)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Every section as a dict (the inverse of :meth:`from_dict`).
@@ -654,7 +835,8 @@ class Config:
 
 #: The sections of a config file, in the order they are written, and their records.
 SECTIONS: dict[str, Any] = {"vehicle": VehicleParams, "actuator": ActuatorParams, "arc": ArcParams,
-                            "lqr": LqrParams, "backstepping": BacksteppingParams, "design": DesignOverrides}
+                            "lqr": LqrParams, "backstepping": BacksteppingParams, "research": ResearchParams,
+                            "design": DesignOverrides}
 
 
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
@@ -831,8 +1013,9 @@ def _title(record: type) -> str:
     return para.replace("``", "")
 
 
-def _field_comment(unit: str, default: Any) -> str:
-    return f"{unit + '; ' if unit else ''}default {toml_value(default)}"
+def _field_comment(unit: str, default: Any, plausible: tuple[float, float, str] | None = None) -> str:
+    rng = f"; plausible {plausible[0]:g} to {plausible[1]:g}" if plausible else ""
+    return f"{unit + '; ' if unit else ''}default {toml_value(default)}{rng}"
 
 
 def config_toml(config: Config, design_section: str | None = None) -> str:
@@ -868,7 +1051,7 @@ def config_toml(config: Config, design_section: str | None = None) -> str:
         for fname, default, unit, doc in record.describe():
             lines += comment_lines(doc)
             lines.append(f"{toml_key(fname)} = {toml_value(getattr(getattr(config, name), fname))}"
-                         f"  # {_field_comment(unit, default)}")
+                         f"  # {_field_comment(unit, default, PLAUSIBLE.get(f'{name}.{fname}'))}")
         lines.append("")
     if design_section is None:
         design_section = design_overrides_toml(config.design)

@@ -26,14 +26,15 @@ import hashlib
 import io
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import InitVar, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from suspension.exceptions import ParameterError
-from suspension.validation import check_number
+from suspension.model.params import PLAUSIBLE, RESEARCH_SWITCH
+from suspension.validation import DECIMAL_TEXT, NUMBER_RULE, check_number, parse_number
 
 __all__ = ["Road", "BumpRoad", "SineRoad", "StepRoad", "ISO8608Road", "ProfileRoad", "preset",
            "parse_road", "PRESETS", "ISO_CLASSES", "SPEC_KEYS", "MIN_STEPS", "ISO_MARGIN_M",
@@ -79,6 +80,26 @@ def _side(value: str) -> str:
 def _seconds(name: str, value: float) -> float:
     # the one validator, as the engines' own check: a bad --duration / --dt reads the same wherever caught
     return check_number(name, value, lo=0.0, unit="s", whole=True)
+
+
+def _plausible(road: Any, kind: str, allow: Any) -> None:
+    """Refuse a field of ``road`` outside its plausible range (``PLAUSIBLE["road.<kind>.<field>"]``)
+    unless ``allow`` (the road's ``allow_implausible``); keep the switch on the road."""
+    if not isinstance(allow, bool):
+        raise ParameterError(f"allow_implausible = {allow!r}: must be True or False")
+    object.__setattr__(road, "allow_implausible", allow)
+    if allow:
+        return
+    prefix = f"road.{kind}."
+    for key, (lo, hi, why) in PLAUSIBLE.items():
+        if key.startswith(prefix):
+            name = key[len(prefix):]
+            value = getattr(road, name)
+            if value is not None and not lo <= value <= hi:
+                unit = "cycle/m" if name.startswith("n_") else "m/s" if name.endswith("_mps") else "m"
+                article = "an" if kind[0] in "aeiou" else "a"
+                raise ParameterError(f"road.{name} = {value!r}: outside the plausible range {lo:g} to {hi:g} {unit}"
+                                     f" for {article} {kind} road ({why}); {RESEARCH_SWITCH}")
 
 
 def _down(value: float) -> str:
@@ -272,13 +293,15 @@ class BumpRoad(Road):
     speed_mps: float = 10.0
     start_m: float = 1.0
     side: str = "both"
+    allow_implausible: InitVar[bool] = False  # not a field: accept values outside PLAUSIBLE (research)
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, allow_implausible: bool = False) -> None:
         self.height_m = check_number("road.height_m", self.height_m, whole=True)
         self.length_m = check_number("road.length_m", self.length_m, lo=0.0, whole=True)
         self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
         self.start_m = check_number("road.start_m", self.start_m, whole=True)
         self.side = _side(self.side)
+        _plausible(self, "bump", allow_implausible)
 
     def _phase(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         s = (np.asarray(x) - self.start_m) / self.length_m
@@ -342,12 +365,14 @@ class SineRoad(Road):
     wavelength_m: float = 10.0
     speed_mps: float = 10.0
     side: str = "both"
+    allow_implausible: InitVar[bool] = False  # not a field: accept values outside PLAUSIBLE (research)
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, allow_implausible: bool = False) -> None:
         self.amplitude_m = check_number("road.amplitude_m", self.amplitude_m, whole=True)
         self.wavelength_m = check_number("road.wavelength_m", self.wavelength_m, lo=0.0, whole=True)
         self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
         self.side = _side(self.side)
+        _plausible(self, "sine", allow_implausible)
 
     def profile(self, x):
         x = np.asarray(x)
@@ -416,8 +441,9 @@ class StepRoad(Road):
     ramp_m: float = 0.05
     speed_mps: float = 10.0
     side: str = "both"
+    allow_implausible: InitVar[bool] = False  # not a field: accept values outside PLAUSIBLE (research)
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, allow_implausible: bool = False) -> None:
         self.height_m = check_number("road.height_m", self.height_m, whole=True)
         self.start_m = check_number("road.start_m", self.start_m, whole=True)
         self.length_m = check_number("road.length_m", self.length_m, whole=True)
@@ -426,6 +452,7 @@ class StepRoad(Road):
         self.ramp_m = check_number("road.ramp_m", self.ramp_m, lo=0.0, whole=True)
         self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
         self.side = _side(self.side)
+        _plausible(self, "step", allow_implausible)
 
     def _edge(self, x, x0):
         s = np.clip((np.asarray(x) - x0) / self.ramp_m, 0.0, 1.0)
@@ -518,9 +545,11 @@ class ProfileRoad(Road):
     speed_mps: float = 10.0
     path: str | None = None  # the CSV it was read from (from_csv), for messages and provenance
     sha256: str | None = None  # of that file's bytes
+    allow_implausible: InitVar[bool] = False  # not a field: accept values outside PLAUSIBLE (research)
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, allow_implausible: bool = False) -> None:
         self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
+        _plausible(self, "csv", allow_implausible)
         x, left, right = (np.asarray(v, dtype=float) for v in (self.x_m, self.left_m, self.right_m))
         if x.ndim != 1 or x.size < 2 or left.shape != x.shape or right.shape != x.shape:
             raise ParameterError(f"{self._name()}: needs at least 2 rows of x_m, left_m, right_m of"
@@ -634,7 +663,7 @@ class ProfileRoad(Road):
         return worst, where
 
     @classmethod
-    def from_csv(cls, path: str | Path, speed_mps: float = 10.0) -> ProfileRoad:
+    def from_csv(cls, path: str | Path, speed_mps: float = 10.0, *, allow_implausible: bool = False) -> ProfileRoad:
         """Read a UTF-8 CSV with columns ``x_m,left_m,right_m`` (a header row is required).
 
         Parameters
@@ -643,6 +672,8 @@ class ProfileRoad(Road):
             The file; its sha256 is kept for :meth:`describe`.
         speed_mps : float
             Vehicle speed (m/s).
+        allow_implausible : bool
+            Accept a speed outside its plausible range (research).
 
         Returns
         -------
@@ -686,17 +717,19 @@ class ProfileRoad(Road):
                 continue
             if len(row) != 3:
                 raise ParameterError(f"{where}: line {i} has {len(row)} fields, needs 3")
-            try:
-                data.append([float(c) for c in row])
-            except ValueError:
-                shown = ",".join(row)
-                shown = shown if len(shown) <= 60 else shown[:57] + "..."
-                raise ParameterError(f"{where}: line {i} is {shown!r}; each field must be a number") from None
+            try:  # the one number reader: no '1_0' (Python's float reads it as 10), nothing beyond a float
+                data.append([parse_number(f"{where}: line {i}: {col}", c) for col, c in zip(need, row, strict=True)])
+            except ParameterError as exc:
+                if not all(DECIMAL_TEXT.fullmatch(c.strip()) for c in row):
+                    shown = ",".join(row)
+                    shown = shown if len(shown) <= 60 else shown[:57] + "..."
+                    raise ParameterError(f"{where}: line {i} is {shown!r}; each field must be {NUMBER_RULE}") from None
+                raise exc from None
         if len(data) < 2:
             raise ParameterError(f"{where}: needs at least 2 data rows")
         arr = np.array(data)
         return cls(arr[:, 0], arr[:, 1], arr[:, 2], speed_mps=speed_mps, path=name,
-                   sha256=hashlib.sha256(raw).hexdigest())
+                   sha256=hashlib.sha256(raw).hexdigest(), allow_implausible=allow_implausible)
 
 
 # The road's grid depends only on (class, seed, dx, band): memoized per process, so a worker that
@@ -850,9 +883,10 @@ class ISO8608Road(Road):
     n_min: float = 0.011
     n_max: float = 10.0
     ramp_m: float = 20.0
+    allow_implausible: InitVar[bool] = False  # not a field: accept values outside PLAUSIBLE (research)
     _MAX_HALF = 1 << 20  # largest filter half-length, points
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, allow_implausible: bool = False) -> None:
         if not isinstance(self.road_class, str) or self.road_class not in ISO_CLASSES:
             raise ParameterError(f"road.road_class = {self.road_class!r}: must be one of"
                                  f" {', '.join(ISO_CLASSES)}")
@@ -866,8 +900,12 @@ class ISO8608Road(Road):
         self.n_min = check_number("road.n_min", self.n_min, lo=0.0, whole=True)
         self.n_max = check_number("road.n_max", self.n_max, lo=0.0, whole=True)
         self.ramp_m = check_number("road.ramp_m", self.ramp_m, lo=0.0, whole=True)
+        _plausible(self, "iso8608", allow_implausible)
         if self.n_min >= self.n_max:
             raise ParameterError(f"road.n_min = {self.n_min!r}: must be < n_max = {self.n_max!r}")
+        if self.length_m is not None and self.ramp_m > self.length_m:
+            raise ParameterError(f"road.ramp_m = {self.ramp_m!r}: longer than the road (length_m = {self.length_m:g} m);"
+                                 " the road fades in from level over ramp_m, so it must be <= length_m")
         nyquist = 0.5 / self.dx_m
         if self.n_max > nyquist * (1 + _TOL):
             raise ParameterError(f"road.n_max = {self.n_max!r}: must be <= 1/(2 dx_m) = {nyquist:g} cycle/m,"
@@ -964,7 +1002,7 @@ class ISO8608Road(Road):
         _resolved(f"road iso8608:{self.road_class}: shortest wavelength 1/n_max", 1.0 / self.n_max, v, dt_s, 2)
 
 
-def preset(name: str, speed_mps: float | None = None) -> BumpRoad:
+def preset(name: str, speed_mps: float | None = None, *, allow_implausible: bool = False) -> BumpRoad:
     """The paper's bumps: ``mild`` (0.03 m) and ``malevolent`` (0.12 m), 5 m long, at 10 m/s.
 
     Parameters
@@ -973,6 +1011,8 @@ def preset(name: str, speed_mps: float | None = None) -> BumpRoad:
         ``mild`` or ``malevolent`` (:data:`PRESETS`).
     speed_mps : float, optional
         Another speed (m/s).
+    allow_implausible : bool
+        Accept a speed outside its plausible range (research).
 
     Returns
     -------
@@ -988,12 +1028,12 @@ def preset(name: str, speed_mps: float | None = None) -> BumpRoad:
     >>> preset("malevolent").height_m
     0.12
     """
-    if name not in PRESETS:
+    if not isinstance(name, str) or name not in PRESETS:
         raise ParameterError(f"road = {name!r}: unknown preset; allowed: {', '.join(PRESETS)}")
     kw = dict(PRESETS[name])
     if speed_mps is not None:
         kw["speed_mps"] = speed_mps
-    return BumpRoad(**kw)
+    return BumpRoad(**kw, allow_implausible=allow_implausible)
 
 
 _CLASSES = {"bump": BumpRoad, "sine": SineRoad, "step": StepRoad, "iso8608": ISO8608Road}
@@ -1019,15 +1059,17 @@ def _spec_items(spec: str, kind: str, items: list[str]) -> dict[str, Any]:
         if key == "side":
             kw[key] = _side(val)
         else:
+            if not DECIMAL_TEXT.fullmatch(val):
+                raise ParameterError(f"road = {spec!r}: {key} = {val!r} must be {NUMBER_RULE}")
             try:
-                kw[key] = float(val)
-            except ValueError:
-                raise ParameterError(f"road = {spec!r}: {key} = {val!r} must be a number") from None
+                kw[key] = parse_number(f"road.{key}", val)
+            except ParameterError as exc:
+                raise ParameterError(f"road = {spec!r}: {exc}") from None
     return kw
 
 
 def parse_road(spec: str, speed_mps: float | None = None, seed: int = 0,
-               duration_s: float | None = None) -> Road:
+               duration_s: float | None = None, *, allow_implausible: bool = False) -> Road:
     """Turn a command-line road spec into a :class:`Road`.
 
     Parameters
@@ -1045,6 +1087,9 @@ def parse_road(spec: str, speed_mps: float | None = None, seed: int = 0,
     duration_s : float, optional
         The run's duration (s): an ISO road without ``length_m`` is then made
         ``speed * duration_s + ISO_MARGIN_M`` long (without it: as long as any run needs).
+    allow_implausible : bool
+        Accept numbers outside their plausible range (``PLAUSIBLE["road.<kind>.<field>"]`` of
+        :mod:`suspension.model.params`), for research; the config's ``[research]`` table.
 
     Returns
     -------
@@ -1075,7 +1120,7 @@ def parse_road(spec: str, speed_mps: float | None = None, seed: int = 0,
         raise ParameterError(f"road = {spec!r}: must be a string naming {_FORMS}")
     spec = spec.strip()
     if spec in PRESETS:
-        return preset(spec, speed_mps)
+        return preset(spec, speed_mps, allow_implausible=allow_implausible)
     kind, colon, rest = spec.partition(":")
     if kind in PRESETS and colon:  # mild:speed_mps=20
         key, eq, val = rest.partition("=")
@@ -1085,10 +1130,11 @@ def parse_road(spec: str, speed_mps: float | None = None, seed: int = 0,
             raise ParameterError(f"road = {spec!r}: speed_mps is given in the spec and as the speed"
                                  f" argument ({speed_mps:g}); give it once")
         try:
-            value = float(val)
-        except ValueError:
-            raise ParameterError(f"road = {spec!r}: speed_mps = {val.strip()!r}: must be a number (m/s)") from None
-        return preset(kind, check_number("road.speed_mps", value, lo=0.0, whole=True))
+            value = parse_number("road.speed_mps", val)
+        except ParameterError as exc:
+            raise ParameterError(f"road = {spec!r}: {exc}") from None
+        return preset(kind, check_number("road.speed_mps", value, lo=0.0, whole=True),
+                      allow_implausible=allow_implausible)
     if kind in _CLASSES:
         items = rest.split(",") if rest.strip() else []
         if kind == "iso8608":
@@ -1110,11 +1156,12 @@ def parse_road(spec: str, speed_mps: float | None = None, seed: int = 0,
                                      f" argument ({speed_mps:g}); give it once")
             kw["speed_mps"] = speed_mps
         if kind == "iso8608":
-            road: Road = ISO8608Road(road_class=cls_letter, seed=seed, **kw)
+            road: Road = ISO8608Road(road_class=cls_letter, seed=seed, **kw, allow_implausible=allow_implausible)
             if duration_s is not None and road.length_m is None:
                 road = dataclasses.replace(road, length_m=road.speed_mps * duration_s + ISO_MARGIN_M)
             return road
-        return _CLASSES[kind](**kw)
+        return _CLASSES[kind](**kw, allow_implausible=allow_implausible)
     if spec.lower().endswith(".csv") or (spec and Path(spec).exists()):
-        return ProfileRoad.from_csv(spec, speed_mps=speed_mps if speed_mps is not None else 10.0)
+        return ProfileRoad.from_csv(spec, speed_mps=speed_mps if speed_mps is not None else 10.0,
+                                    allow_implausible=allow_implausible)
     raise ParameterError(f"road = {spec!r}: not {_FORMS}")

@@ -40,11 +40,11 @@ from typing import Any
 
 import numpy as np
 
-from suspension.exceptions import ParameterError
-from suspension.model.params import ActuatorParams, ArcParams, Config, VehicleParams, read_toml
+from suspension.exceptions import ParameterError, ParameterTypeError
+from suspension.model.params import ActuatorParams, ArcParams, Config, ResearchParams, VehicleParams, read_toml
 from suspension.registry import CONTROLLERS  # the names are defined once, in the registry
 from suspension.registry import INNER as INNERS
-from suspension.validation import check_number
+from suspension.validation import check_number, check_whole_steps, short_repr
 
 __all__ = ["Study", "load_study", "parse_study", "make_road", "split_config", "scenario_config", "MAX_SCENARIOS",
            "MAX_STEPS"]
@@ -55,6 +55,9 @@ ROAD_KINDS = {"bump": ("height_m", "length_m", "speed_mps", "start_m", "side"),
               "iso8608": ("road_class", "speed_mps", "seed", "length_m", "dx_m", "n_min", "n_max", "ramp_m"),
               "mild": ("speed_mps",), "malevolent": ("speed_mps",)}
 _SECTIONS = {"vehicle": VehicleParams, "actuator": ActuatorParams, "arc": ArcParams}
+#: A scenario of a study with ``[research] allow_implausible = true`` carries this key (True): its
+#: records accept values outside their plausible range, and its results row says so.
+RESEARCH_KEY = "research.allow_implausible"
 MAX_SCENARIOS = 1_000_000  # a study's scenarios are expanded in memory, one dict each
 MAX_STEPS = 10 ** 8  # steps per scenario: 28 simulated hours at 1 kHz
 _BYTES_PER_ENTRY = 100  # a dict entry with its key and a boxed value, roughly
@@ -149,8 +152,17 @@ def load_study(path: str | Path) -> Study:
     return parse_study(read_toml(path, "study"))
 
 
-def _num(entry: str, v: Any, kind: type = float, lo: float | None = None, strict: bool = True) -> Any:
-    return kind(check_number(f"study: {entry}", v, lo=lo, strict=strict, integer=kind is int, whole=True))
+def _num(entry: str, v: Any, kind: type = float, lo: float | None = None, strict: bool = True,
+         hi: float | None = None) -> Any:
+    x = check_number(f"study: {entry}", v, lo=lo, strict=strict, hi=hi, integer=kind is int, whole=True)
+    if kind is int:  # an int as written (a float would round a large seed), 3.0 as 3
+        return int(v) if isinstance(v, int) else int(x)
+    return x
+
+
+#: The largest seed a study takes: numpy's generators take any, but a seed is written, read back and
+#: compared, and 2^63 - 1 is the largest every JSON and parquet reader keeps exactly.
+MAX_SEED = 2 ** 63 - 1
 
 
 def parse_study(data: dict[str, Any]) -> Study:
@@ -191,9 +203,13 @@ def parse_study(data: dict[str, Any]) -> Study:
 
     if not isinstance(data, dict):
         raise ParameterError(f"study: must be a TOML table with [study] and [parameters], got {data!r}")
-    unknown = sorted(set(data) - {"study", "parameters"})
+    unknown = sorted(set(map(str, data)) - {"study", "parameters", "research"})
     if unknown:
-        raise ParameterError(f"study: [{unknown[0]}]: unknown table; allowed: [study], [parameters]")
+        raise ParameterError(f"study: [{unknown[0]}]: unknown table; allowed: [study], [parameters], [research]")
+    try:
+        research = ResearchParams.from_dict(data.get("research", {}))
+    except ParameterError as exc:
+        raise ParameterError(f"study: {exc}") from None
     head = data.get("study", {})
     if not isinstance(head, dict):
         raise ParameterError(f"study: study = {head!r}: must be a table ([study] with name, kind, ...)")
@@ -208,11 +224,16 @@ def parse_study(data: dict[str, Any]) -> Study:
         raise ParameterError(f"study: study.name = {name!r}: must be a string")
     duration = _num("study.duration_s", head.get("duration_s", 3.0), lo=0.0)
     dt = _num("study.dt_s", head.get("dt_s", 1e-3), lo=0.0)
-    chunk = _num("study.chunk_size", head.get("chunk_size", 64), int, lo=0.0)
+    chunk = _num("study.chunk_size", head.get("chunk_size", 64), int, lo=1.0, strict=False, hi=MAX_SCENARIOS)
     check_sample_rate(dt, "study: study.dt_s")
     if dt > duration:
         raise ParameterError(f"study: study.dt_s = {dt!r}: must not exceed study.duration_s = {duration!r}")
     steps = duration / dt
+    if steps <= MAX_STEPS:  # the run must end at the time asked (beyond the limit: the message below)
+        try:
+            check_whole_steps(duration, dt, duration_name="study.duration_s", dt_name="study.dt_s")
+        except ParameterError as exc:
+            raise ParameterError(f"study: {exc}") from None
     if steps > MAX_STEPS:
         raise ParameterError(
             f"study: study.duration_s / study.dt_s = {duration!r} / {dt!r} = {steps:.3g} steps per scenario:"
@@ -253,6 +274,12 @@ def parse_study(data: dict[str, Any]) -> Study:
                     raise ParameterError(f"study: {name_}.uniform = {args!r}: an empty range (needs lo < hi)")
                 if dist == "normal" and not b > 0:
                     raise ParameterError(f"study: {name_}.normal = {args!r}: the sd must be > 0")
+                # a draw is lo + (hi - lo) u, or mean + sd z with |z| up to ~10: each must stay a float
+                reach = (b - a) if dist == "uniform" else abs(a) + 10.0 * b
+                if not math.isfinite(reach):
+                    raise ParameterError(f"study: {name_}.{dist} = {short_repr(args)}: its draws would overflow a"
+                                         f" float ({'hi - lo' if dist == 'uniform' else '|mean| + 10 sd'} is beyond"
+                                         " 1.8e308); give a range of the parameter's plausible values")
             else:
                 for x in args:
                     _scalar(f"{name_}.choice", x)
@@ -281,7 +308,7 @@ def parse_study(data: dict[str, Any]) -> Study:
         swept = tuple(names)
     else:
         samples = _num("study.samples", head.get("samples", 0), int, lo=0.0)
-        seed = _num("study.seed", head.get("seed", 0), int, lo=0.0, strict=False)
+        seed = _num("study.seed", head.get("seed", 0), int, lo=0.0, strict=False, hi=MAX_SEED)
         rng = np.random.default_rng(seed)
         cols: dict[str, list] = {}
         for key in sorted(set(axes) | set(draws)):  # sorted: the draws do not depend on file order
@@ -300,6 +327,8 @@ def parse_study(data: dict[str, Any]) -> Study:
         for k in range(samples):
             scenarios.append({**fixed, **{n: cols[n][k] for n in cols}})
         swept = tuple(sorted(cols))
+    if research.allow_implausible:  # every scenario carries the switch (and its results row says so)
+        scenarios = [{**s, RESEARCH_KEY: True} for s in scenarios]
     scenarios = [_defaults(s) for s in scenarios]
     for i, s in enumerate(scenarios):
         _validate(i, s, duration, dt)
@@ -369,15 +398,22 @@ def split_config(s: dict[str, Any]) -> tuple[Config, dict[str, Any]]:
     >>> cfg.vehicle.sprung_mass_kg, road
     (1400.0, {'height_m': 0.05})
     """
+    if not isinstance(s, dict):
+        raise ParameterTypeError(f"scenario = {short_repr(s)}: must be a dict of parameters (a Study's scenario)")
     parts: dict[str, dict[str, Any]] = {"vehicle": {}, "actuator": {}, "arc": {}}
     road: dict[str, Any] = {}
+    allow = s.get(RESEARCH_KEY, False) is True
     for k, v in s.items():
-        sec, _, f = k.partition(".")
+        sec, _, f = str(k).partition(".")
         if sec in parts:
             parts[sec][f] = v
         elif sec == "road":
             road[f] = v
-    cfg = Config(VehicleParams(**parts["vehicle"]), ActuatorParams(**parts["actuator"]), ArcParams(**parts["arc"]))
+    try:
+        cfg = Config(*(_SECTIONS[sec].from_dict(parts[sec], allow_implausible=allow) for sec in parts),
+                     research=ResearchParams(allow))
+    except TypeError as exc:  # an unknown field name
+        raise ParameterError(f"scenario: {exc}") from None
     return cfg, road
 
 
