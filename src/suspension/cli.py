@@ -47,6 +47,22 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"suspension: error: {message}\n")
 
 
+def _number(option: str, integer: bool = False):
+    """The argparse ``type`` of a numeric option: the one number reader
+    (:func:`suspension.validation.parse_number`: no ``1_0``, nothing beyond a float, no denormal),
+    refusing in argparse's one line ``argument --dt: '1_0': must be ...``."""
+    from suspension.validation import parse_number
+
+    def parse(text: str):
+        try:
+            return parse_number(option, text, integer=integer)
+        except ParameterError as exc:
+            msg = str(exc)
+            raise argparse.ArgumentTypeError(msg[len(option) + 3:] if msg.startswith(option + " = ") else msg) from None
+    parse.__name__ = "whole number" if integer else "number"
+    return parse
+
+
 def _config(path: str | None) -> Config:
     """``--config``, every table checked before any work, ``[design]`` against every preset's spec."""
     if not path:
@@ -144,9 +160,11 @@ def _progress(label: str, quiet: bool = False):
 def cmd_modes(args: argparse.Namespace) -> int:
     from suspension.model.plant import modes
 
+    from suspension.outputs import to_json
+
     rows = modes(_config(args.config).vehicle)
-    if args.json:
-        print(json.dumps(rows, indent=2))
+    if args.json:  # strict JSON: a NaN is an error (exit 1), never printed
+        sys.stdout.write(to_json(rows, what="modes --json"))
     else:
         print(f"{'mode':>4} {'frequency (Hz)':>15} {'damping ratio':>14}  {'dominant motion (energy share)'}")
         for i, r in enumerate(rows, 1):
@@ -161,13 +179,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from suspension.simulation.engine import simulate
     from suspension.simulation.metrics import check_sample_rate, metrics
     from suspension.simulation.results import check_timeseries_format
-    from suspension.validation import check_number
+    from suspension.validation import check_number, check_whole_steps
 
     # Everything that can be refused is refused before the (possibly long) run.
     check_out_dir(args.out)
     check_sample_rate(args.dt, "--dt")
+    n_steps = check_whole_steps(args.duration, args.dt, duration_name="--duration", dt_name="--dt")
     check_timeseries_format(args.format, "--format")
     check_number("--decimate", args.decimate, lo=1.0, strict=False, integer=True)
+    if args.decimate > n_steps:
+        raise ParameterError(f"--decimate = {args.decimate}: above the run's {n_steps} steps (--duration {args.duration:g}"
+                             f" s at --dt {args.dt:g} s), so the time series would keep only t = 0; must be <= {n_steps}")
     if args.animate is not None:
         from suspension.analysis.animation import check_animation_format
 
@@ -255,12 +277,12 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    " flat; any kind may take speed_mps (m/s) instead of --speed; each key once."
                    "\nOr a UTF-8 CSV file with columns x_m,left_m,right_m (m) that covers the run"
                    " (0 to speed x duration)")
-    p.add_argument("--speed", type=float, default=None, metavar="MPS",
+    p.add_argument("--speed", type=_number("--speed"), default=None, metavar="MPS",
                    help="vehicle speed in m/s (default: the road's own, 10 m/s)")
-    p.add_argument("--seed", type=int, default=None, help="seed of a random (ISO 8608) road, a whole"
+    p.add_argument("--seed", type=_number("--seed", integer=True), default=None, help="seed of a random (ISO 8608) road, a whole"
                    " number >= 0 (default 0); refused with any other road")
-    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="simulated time, s (default 3)")
-    p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="RK4 step, s (default 0.001;"
+    p.add_argument("--duration", type=_number("--duration"), default=3.0, metavar="S", help="simulated time, s (default 3)")
+    p.add_argument("--dt", type=_number("--dt"), default=1e-3, metavar="S", help="RK4 step, s (default 0.001;"
                    " at most 0.004 for the ISO 2631-1 weighting)")
 
 
@@ -268,12 +290,14 @@ def _run_road(args: argparse.Namespace, cfg: Config) -> Road:
     """The road of ``--road``/``--speed``/``--seed``, sized to and checked for this run before any
     (possibly slow) design or run."""
     from suspension.model.road import parse_road
+    from suspension.validation import check_whole_steps
 
+    check_whole_steps(args.duration, args.dt, duration_name="--duration", dt_name="--dt")
     if args.seed is not None and not str(args.road).strip().startswith("iso8608"):
         raise ParameterError(f"--seed = {args.seed}: applies to a random road (iso8608:...) only, not"
                              f" --road {args.road}")
     road = parse_road(args.road, speed_mps=args.speed, seed=0 if args.seed is None else args.seed,
-                      duration_s=args.duration)
+                      duration_s=args.duration, allow_implausible=cfg.research.allow_implausible)
     road.check_run(args.duration, args.dt, cfg.vehicle.a_m + cfg.vehicle.b_m)
     return road
 
@@ -334,7 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
                    " .npz (numpy: time_s and one (T, 1, 4) or (T, 1) array per signal, units and provenance"
                    " in its __header__) or .parquet (pyarrow: units in each field's metadata, provenance in"
                    " the table's) (default: csv)")
-    p.add_argument("--decimate", type=int, default=1, metavar="N", help="write every N-th sample of the"
+    p.add_argument("--decimate", type=_number("--decimate", integer=True), default=1, metavar="N", help="write every N-th sample of the"
                    " time series, N a whole number >= 1 (default: 1, every sample); the metrics and"
                    " panels use every sample, metrics.json records N")
     p.add_argument("--json", action="store_true", help="print metrics.json (provenance, metrics, units) on"
@@ -343,7 +367,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write animation.gif (the default when no value is given) or animation.mp4"
                    " (needs ffmpeg): side and rear views of body and wheels over the road, 25 frames per"
                    " simulated second, rattle limits marked (default: no animation)")
-    p.add_argument("--animate-exaggeration", type=float, default=None, metavar="K",
+    p.add_argument("--animate-exaggeration", type=_number("--animate-exaggeration"), default=None, metavar="K",
                    help="factor on every vertical motion in the animation, > 0 (default: chosen from the"
                    " run, 1 to 100, shown on the figure)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder, required (created; an existing"
@@ -503,11 +527,13 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
 
 def _masses(text: str) -> list[float]:
     """``--masses``: comma-separated finite sprung masses > 0 kg."""
+    from suspension.validation import parse_number
+
     rule = "must be comma-separated sprung masses in kg, each a finite number > 0, e.g. 1300,1500"
     try:
-        masses = [float(m) for m in text.split(",")]
-    except ValueError:
-        raise ParameterError(f"--masses = {text!r}: {rule}") from None
+        masses = [parse_number("--masses", m) for m in text.split(",")]
+    except ParameterError:
+        raise ParameterError(f"--masses = {text!r}: {rule} (each written in decimal)") from None
     if not masses or any(not (math.isfinite(m) and m > 0) for m in masses):
         raise ParameterError(f"--masses = {text!r}: {rule}")
     return masses
@@ -537,7 +563,7 @@ def _add_inner_loop(sub) -> None:
             return text if owner == analysis else argparse.SUPPRESS
 
         _add_common(q)
-        q.add_argument("--theta-factor", type=float, default=None,
+        q.add_argument("--theta-factor", type=_number("--theta-factor"), default=None,
                        help=shown("tracking", "plant theta / theta_nominal, a finite number > 0 (default 1.4)"))
         q.add_argument("--road", default=None, choices=("mild", "malevolent"),
                        help=shown("tracking", "the road: the 0.03 m or the 0.12 m bump (default malevolent)"))
@@ -549,7 +575,7 @@ def _add_inner_loop(sub) -> None:
         q.add_argument("--design", metavar="FILE",
                        help=shown("tracking", "design.json for a fuzzy-hinf/hinf outer loop (default: the"
                                   " --preset design, cached)"))
-        q.add_argument("--duration", type=float, default=None, metavar="S",
+        q.add_argument("--duration", type=_number("--duration"), default=None, metavar="S",
                        help=shown("tracking", "simulated time, s (default 3)"))
         q.add_argument("--masses", default=None, metavar="KG,KG",
                        help=shown("frequency", "comma-separated sprung masses, kg, each > 0 (default 1300,1500)"))
@@ -623,7 +649,7 @@ def _add_sweep(sub) -> None:
     p.add_argument("study", help="study TOML file")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder: study.json, chunks/, results.csv,"
                    " results.parquet, summary.png (created; rerunning into it resumes the same study)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: one per core; 1: serial)")
+    p.add_argument("--workers", type=_number("--workers", integer=True), default=None, help="processes (default: one per core; 1: serial)")
     p.add_argument("--dask", metavar="ADDRESS", help="a Dask scheduler address, or 'local' for a LocalCluster"
                    " (default: none, a local process pool)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a bar on stderr)")
@@ -793,9 +819,9 @@ def _add_frequency(sub) -> None:
                    help="state-feedback outer controller (default: passive); fuzzy-hinf is drawn rule by rule")
     p.add_argument("--input", choices=CORNERS, default="FR",
                    help="the corner whose road moves; the other three are held at zero (default: FR)")
-    p.add_argument("--fmin-hz", type=float, default=0.1, metavar="HZ", help="lowest frequency, Hz (default 0.1)")
-    p.add_argument("--fmax-hz", type=float, default=30.0, metavar="HZ", help="highest frequency, Hz (default 30)")
-    p.add_argument("--points", type=int, default=400, metavar="N",
+    p.add_argument("--fmin-hz", type=_number("--fmin-hz"), default=0.1, metavar="HZ", help="lowest frequency, Hz (default 0.1)")
+    p.add_argument("--fmax-hz", type=_number("--fmax-hz"), default=30.0, metavar="HZ", help="highest frequency, Hz (default 30)")
+    p.add_argument("--points", type=_number("--points", integer=True), default=400, metavar="N",
                    help="log-spaced frequencies, 2 to 100000 (default 400)")
     p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design' (fuzzy-hinf: 16 rules,"
                    " hinf: 1), checked and re-certified on load; without it the preset's design is computed"

@@ -28,7 +28,11 @@ from suspension.simulation.results import Results
 from suspension.validation import check_number
 
 __all__ = ["ANIMATION_FORMATS", "WHEEL_RADIUS_M", "BODY_CLEARANCE_M", "BODY_HEIGHT_M", "CarAnimation",
-           "auto_exaggeration", "check_animation_format", "animate"]
+           "auto_exaggeration", "check_animation_format", "animate", "MAX_EXAGGERATION"]
+
+#: The largest exaggeration a user may ask for: 1 mm of motion then draws as 1 m, beyond any
+#: figure's height (the automatic choice is 1 to 100).
+MAX_EXAGGERATION = 1000.0
 
 ANIMATION_FORMATS: tuple[str, ...] = ("gif", "mp4")  # gif: Pillow (always there); mp4: needs ffmpeg
 WHEEL_RADIUS_M = 0.3  # drawn wheel radius (a picture's size, not a model parameter)
@@ -142,7 +146,8 @@ class CarAnimation:
         Frames per second of simulated time, > 0 (default 25): frame ``j`` shows the sample
         nearest ``t = j / fps``.
     exaggeration : float, optional
-        Factor on every vertical motion, > 0; default :func:`auto_exaggeration`.
+        Factor on every vertical motion, > 0 and <= :data:`MAX_EXAGGERATION`; default
+        :func:`auto_exaggeration`.
     i : int
         The scenario.
     title : str
@@ -183,7 +188,7 @@ class CarAnimation:
 
         fps = check_number("fps", fps, lo=0.0, whole=True)
         self.exaggeration = auto_exaggeration(res, vehicle, i) if exaggeration is None else \
-            check_number("exaggeration", exaggeration, lo=0.0, whole=True)
+            check_number("exaggeration", exaggeration, lo=0.0, hi=MAX_EXAGGERATION, whole=True)
         self.wheel, self.body, self.road_under, self.deflection = _corner_motion(res, i)
         t = np.asarray(res.time_s, dtype=float)
         n = int(np.floor((t[-1] - t[0]) * fps + 1e-9)) + 1

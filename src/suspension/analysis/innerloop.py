@@ -3,6 +3,8 @@ desired -> actual force frequency response by sine-sweep simulation (Fig. 7)."""
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import replace
 from typing import Any
 
@@ -233,7 +235,8 @@ def frequency_response(cfg: Config, masses_kg=(1300.0, 1500.0), freqs_hz=None, l
         return out
     vehicles = [replace(cfg.vehicle, sprung_mass_kg=float(m)) for m in masses_kg for _ in freqs]
     f_all = np.tile(freqs, len(masses_kg))
-    duration = settle_s + periods / freqs.min()
+    # a whole number of steps (the engine refuses a run that would end between two), at least this long
+    duration = dt_s * math.ceil((settle_s + periods / freqs.min()) / dt_s - 1e-6)
     flat = BumpRoad(0.0)
     res = simulate(vehicles, flat, SineForce(f_all, amplitude_n), HydraulicInnerLoop(cfg.actuator, cfg.arc, law),
                    duration_s=duration, dt_s=dt_s, on_block=on_block)

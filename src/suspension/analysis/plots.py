@@ -19,7 +19,7 @@ from suspension.exceptions import ParameterError
 from suspension.model.params import CORNERS
 from suspension.simulation.results import Results
 
-__all__ = ["PANELS", "CONTROLLER_COLOURS", "colour_of", "pyplot", "plot_panels", "plot_forces", "plot_lines",
+__all__ = ["PANELS", "CONTROLLER_COLOURS", "USER_COLOURS", "colour_of", "controller_colours", "pyplot", "plot_panels", "plot_forces", "plot_lines",
            "plot_bode", "plot_psd", "plot_frequency"]
 
 # (title, signal, corner index or None, unit label)
@@ -44,13 +44,30 @@ CONTROLLER_COLOURS = {
 }
 
 
+#: The colours of controllers of the user's own (a label not in :data:`CONTROLLER_COLOURS`):
+#: tab10's and tab20b's other hues, none close to a built-in controller's.
+USER_COLOURS = ("#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf", "#393b79", "#843c39", "#7b4173",
+                "#637939", "#e7ba52")
+
+
+def _user_slot(name: str) -> int:
+    """A label's place in :data:`USER_COLOURS`: from its SHA-256, so the same in every process and run."""
+    import hashlib
+
+    return int.from_bytes(hashlib.sha256(name.encode("utf-8")).digest()[:8], "big") % len(USER_COLOURS)
+
+
 def colour_of(name: str) -> str:
     """The colour controller ``name`` is drawn in, in every figure of the tool.
+
+    A built-in controller has its own (:data:`CONTROLLER_COLOURS`); any other label (a controller
+    of your own, ``compare(cfg, {"mine": ctrl}, ...)``) gets one of :data:`USER_COLOURS`, chosen
+    by the label's hash: deterministic, and never a built-in controller's colour.
 
     Parameters
     ----------
     name : str
-        A controller name of :data:`CONTROLLER_COLOURS` (those of :data:`suspension.registry.CONTROLLERS`).
+        A controller name or label (non-empty).
 
     Returns
     -------
@@ -60,17 +77,54 @@ def colour_of(name: str) -> str:
     Raises
     ------
     ParameterError
-        A name with no colour.
+        A name that is not a non-empty string.
 
     Examples
     --------
     >>> colour_of("passive"), colour_of("fuzzy-hinf")
     ('#4d4d4d', '#d62728')
+    >>> colour_of("skyhook") == colour_of("skyhook") and colour_of("skyhook") not in CONTROLLER_COLOURS.values()
+    True
     """
-    try:
+    if not isinstance(name, str) or not name:
+        raise ParameterError(f"controller = {name!r}: has no colour; a controller's label is a non-empty string")
+    if name in CONTROLLER_COLOURS:
         return CONTROLLER_COLOURS[name]
-    except (KeyError, TypeError):
-        raise ParameterError(f"controller = {name!r}: has no colour; known: {', '.join(CONTROLLER_COLOURS)}") from None
+    return USER_COLOURS[_user_slot(name)]
+
+
+def controller_colours(names: Sequence[str]) -> dict[str, str]:
+    """The colour of each of ``names`` drawn together: :func:`colour_of`, except that two labels of
+    your own whose hashes share a colour get different ones (the later label in sorted order moves to
+    the next free colour of :data:`USER_COLOURS`), so every line of a figure is told apart.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The labels of one figure (every figure of a comparison draws the same set).
+
+    Returns
+    -------
+    dict of str to str
+
+    Examples
+    --------
+    >>> c = controller_colours(["passive", "mine", "yours"])
+    >>> c["passive"], len(set(c.values()))
+    ('#4d4d4d', 3)
+    """
+    out = {n: CONTROLLER_COLOURS[n] for n in names if n in CONTROLLER_COLOURS}
+    taken: set[int] = set()
+    for n in sorted({n for n in names if n not in CONTROLLER_COLOURS}):
+        colour_of(n)  # a bad label is refused
+        slot = _user_slot(n)
+        for k in range(len(USER_COLOURS)):
+            if (slot + k) % len(USER_COLOURS) not in taken:
+                slot = (slot + k) % len(USER_COLOURS)
+                break
+        taken.add(slot)
+        out[n] = USER_COLOURS[slot]
+    return {n: out[n] for n in names}
 
 
 def _line_colour(label: str, colours: Mapping[str, str] | None) -> str | None:
@@ -122,7 +176,7 @@ def plot_panels(runs: Mapping[str, Results], path: str | Path, title: str = "",
     rattle_limit_m : float, optional
         Draws the rattle limit on the deflection panel.
     colours : mapping of str to str, optional
-        Label -> colour; a label without one that is a controller's name gets :func:`colour_of`.
+        Label -> colour; a label without one gets its controller's (:func:`controller_colours`).
 
     Examples
     --------
@@ -134,6 +188,7 @@ def plot_panels(runs: Mapping[str, Results], path: str | Path, title: str = "",
     >>> plot_panels({"passive": res}, pathlib.Path(tempfile.mkdtemp()) / "panels.png")
     """
     plt = pyplot()
+    colours = {**controller_colours(list(runs)), **(colours or {})}  # every run is a controller's: its colour
     fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
     for ax, (ptitle, sig, corner, unit) in zip(axes.ravel(), PANELS, strict=True):
         for label, res in runs.items():

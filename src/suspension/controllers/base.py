@@ -1,4 +1,5 @@
-"""Observation, OuterController, PassiveController (moved from suspension.simulation.engine)."""
+"""Observation, OuterController, PassiveController (moved from suspension.simulation.engine), and
+the boundary check of a user's controller output (:func:`check_forces`)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,12 @@ from typing import Protocol
 
 import numpy as np
 
+from suspension.exceptions import ControllerOutputError, ParameterTypeError
 from suspension.model.batch import CarBatch
+from suspension.validation import short_repr
 
-__all__ = ['Observation', 'OuterController', 'PassiveController']
+__all__ = ['Observation', 'OuterController', 'PassiveController', 'check_forces', 'check_outer_controller',
+           'controller_label']
 
 
 @dataclass(frozen=True)
@@ -121,3 +125,122 @@ class PassiveController:
         return np.zeros((obs.x.shape[0], 4))
 
 
+
+
+def controller_label(controller: object) -> str:
+    """How messages name a controller: its ``name``, else its class (or function) name, quoted.
+
+    Parameters
+    ----------
+    controller : object
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> controller_label(PassiveController()), controller_label(lambda obs, car: None)
+    ("'passive' (PassiveController)", "'<lambda>' (a function)")
+    """
+    name = getattr(controller, "name", None)
+    kind = type(controller).__name__
+    if not isinstance(name, str) or not name:
+        name = getattr(controller, "__qualname__", None) or getattr(controller, "__name__", None) or kind
+    what = "a function" if kind in ("function", "builtin_function_or_method", "method") else kind
+    return f"{name!r} ({what})"
+
+
+def check_outer_controller(controller: object, name: str = "controller") -> object:
+    """Refuse what is not an outer controller: ``None`` (the passive car is named:
+    :class:`PassiveController`, ``make_controller("passive", cfg)``) or a value that cannot be called.
+
+    Parameters
+    ----------
+    controller : object
+    name : str
+        The parameter, for the message.
+
+    Returns
+    -------
+    object
+        ``controller``.
+
+    Raises
+    ------
+    ParameterTypeError
+
+    Examples
+    --------
+    >>> check_outer_controller(None)
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterTypeError: controller = None: must be an outer controller, a callable (obs, car) -> (N, 4) forces; for the passive car give PassiveController() (or the name 'passive' to simulate)
+    """
+    if controller is None or not callable(controller):
+        raise ParameterTypeError(f"{name} = {short_repr(controller)}: must be an outer controller, a callable (obs, car)"
+                                 " -> (N, 4) forces; for the passive car give PassiveController() (or the name"
+                                 " 'passive' to simulate)")
+    return controller
+
+
+def check_forces(controller: object, forces: object, n: int, what: str = "returned") -> np.ndarray:
+    """The desired forces an outer controller returned, checked at the boundary: exactly ``(n, 4)``
+    (one row per scenario, one force in N per corner FR, FL, RR, RL), real numbers, every one finite.
+
+    A user's controller is Python: nothing it returns reaches the compiled loop before this check,
+    so a wrong shape is never read as memory beyond the array, nor a NaN integrated.
+
+    Parameters
+    ----------
+    controller : object
+        The controller (its ``name`` or class names it in the message).
+    forces : array_like
+        What it returned.
+    n : int
+        The number of scenarios it was given.
+    what : str
+        What the value is, for the message (``returned``, ``rate returned``).
+
+    Returns
+    -------
+    ndarray
+        ``(n, 4)`` float64, C-contiguous (a copy when the input was another type).
+
+    Raises
+    ------
+    ControllerOutputError
+        Naming the controller, what it returned (shape, dtype or the first bad value) and what is allowed.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> check_forces(PassiveController(), np.zeros((2, 4)), 2).shape
+    (2, 4)
+    >>> check_forces(PassiveController(), np.zeros((1, 3)), 1)
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ControllerOutputError: controller 'passive' (PassiveController) returned forces of shape (1, 3); must be (1, 4): one row per scenario (1) and one force (N) per corner FR, FL, RR, RL
+    """
+    who = f"controller {controller_label(controller)} {what}"
+    rule = f"must be ({n}, 4): one row per scenario ({n}) and one force (N) per corner FR, FL, RR, RL"
+    if isinstance(forces, np.ndarray):
+        arr = forces
+    else:
+        try:
+            arr = np.asarray(forces)
+        except (ValueError, TypeError):
+            raise ControllerOutputError(f"{who} {short_repr(forces)}, which is not an array; {rule}") from None
+    if arr.shape != (n, 4):
+        shown = f"forces of shape {arr.shape}" if arr.dtype != object or arr.ndim else short_repr(forces)
+        raise ControllerOutputError(f"{who} {shown}; {rule}")
+    if arr.dtype.kind not in "fiu":
+        raise ControllerOutputError(f"{who} forces of dtype {arr.dtype} ({short_repr(forces)}); must be real numbers"
+                                    " (float or int), N")
+    arr = np.ascontiguousarray(arr, dtype=float)
+    ok = np.isfinite(arr)
+    if not ok.all():
+        i, c = (int(k) for k in np.argwhere(~ok)[0])
+        raise ControllerOutputError(f"{who} a force that is not finite: {float(arr[i, c])!r} N at scenario {i}, corner"
+                                    f" {('FR', 'FL', 'RR', 'RL')[c]}; every force must be a finite number (N)")
+    return arr

@@ -26,7 +26,9 @@ from functools import cached_property
 
 import numpy as np
 
+from suspension.exceptions import SimulationError
 from suspension.model.params import CORNERS, VehicleParams
+from suspension.validation import check_type
 
 __all__ = ["CORNERS", "FullCar", "Realization", "pbh_uncontrollable_modes", "modes", "mode_label",
            "WHEEL_PATTERNS", "WHEEL_SHARE_FOR_AXLE"]
@@ -108,7 +110,7 @@ class FullCar:
     """
 
     def __init__(self, params: VehicleParams | None = None) -> None:
-        self.params = params or VehicleParams()
+        self.params = VehicleParams() if params is None else check_type("params", params, VehicleParams)
         p = self.params
         self.l_a = np.array([p.a_m, p.a_m, -p.b_m, -p.b_m])
         self.l_c = np.array([-p.c_m, p.d_m, -p.c_m, p.d_m])
@@ -385,6 +387,11 @@ def modes(params: VehicleParams | None = None) -> list[dict[str, float | str]]:
         fraction of the mode's kinetic energy in that motion), by frequency. A real pole (an
         overdamped motion) is a row of its own, as ``damp`` lists it.
 
+    Raises
+    ------
+    SimulationError
+        A mode that is not a finite number (parameters far outside the plausible range).
+
     Examples
     --------
     >>> rows = modes()
@@ -394,13 +401,25 @@ def modes(params: VehicleParams | None = None) -> list[dict[str, float | str]]:
     ['heave', 'pitch', 'roll']
     """
     car = FullCar(params)
-    poles, vectors = np.linalg.eig(car.minimal.A)
-    out = []
-    for p, v in zip(poles, vectors.T, strict=True):
-        if p.imag < 0:  # one row per complex pair
-            continue
-        wn = abs(p)
-        label, share = mode_label(car, v)
-        out.append({"frequency_hz": float(wn / (2 * np.pi)), "damping_ratio": float(-p.real / wn),
-                    "label": label, "share": share})
+    A = car.minimal.A
+    bad = "its state matrix is not finite" if not np.isfinite(A).all() else ""
+    if not bad:
+        poles, vectors = np.linalg.eig(A)
+        out = []
+        for p, v in zip(poles, vectors.T, strict=True):
+            if p.imag < 0:  # one row per complex pair
+                continue
+            wn = abs(p)
+            try:
+                label, share = mode_label(car, v)
+            except ValueError:  # a shape of no motion: the eigenproblem failed (parameters out of range)
+                label, share = "none", float("nan")
+            out.append({"frequency_hz": float(wn / (2 * np.pi)),
+                        "damping_ratio": float(-p.real / wn) if wn > 0 else float("nan"),
+                        "label": label, "share": float(share)})
+        bad = next((f"mode {i}: {k} = {r[k]}" for i, r in enumerate(out, 1) for k in ("frequency_hz", "damping_ratio",
+                    "share") if not np.isfinite(r[k])), "")
+    if bad:  # a result that is not a number is an error, never a row (nor invalid JSON)
+        raise SimulationError(f"the car's modes are not numbers ({bad}); its parameters leave the range where"
+                              " the linear model has modes (see PLAUSIBLE in suspension.model.params)")
     return sorted(out, key=lambda r: r["frequency_hz"])

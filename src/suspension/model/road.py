@@ -34,7 +34,7 @@ import numpy as np
 
 from suspension.exceptions import ParameterError
 from suspension.model.params import PLAUSIBLE, RESEARCH_SWITCH
-from suspension.validation import DECIMAL_TEXT, NUMBER_RULE, check_number, parse_number
+from suspension.validation import DECIMAL_TEXT, NUMBER_RULE, check_number, check_whole_steps, parse_number
 
 __all__ = ["Road", "BumpRoad", "SineRoad", "StepRoad", "ISO8608Road", "ProfileRoad", "preset",
            "parse_road", "PRESETS", "ISO_CLASSES", "SPEC_KEYS", "MIN_STEPS", "ISO_MARGIN_M",
@@ -251,6 +251,7 @@ class Road(ABC):
         """
         _seconds("duration", duration_s)
         _seconds("dt", dt_s)
+        check_whole_steps(duration_s, dt_s)  # the run ends at duration_s: the road must cover that, no more
         check_number("wheelbase_m", wheelbase_m, lo=0.0, strict=False, unit="m", whole=True)
 
 

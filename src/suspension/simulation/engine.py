@@ -29,16 +29,22 @@ import numpy as np
 from suspension import core as K
 from suspension.actuators.base import IdealActuator, InnerLoop, actuator_row
 from suspension.actuators.hydraulic import HydraulicInnerLoop
-from suspension.controllers.base import Observation, OuterController, PassiveController
+from suspension.controllers.base import (
+    Observation,
+    OuterController,
+    PassiveController,
+    check_forces,
+    check_outer_controller,
+)
 from suspension.controllers.pdc import PDCController
-from suspension.exceptions import ParameterError
+from suspension.exceptions import ParameterError, ParameterTypeError
 from suspension.model.batch import CarBatch
 from suspension.model.params import CORNERS, ActuatorParams, ArcParams, VehicleParams
 from suspension.model.road import Road
 from suspension.model.stability import check_step
 from suspension.simulation.results import SIGNAL_UNITS, Failure, Results
 from suspension.simulation.run import sample_roads, simulate_fused, simulate_stepped
-from suspension.validation import check_number
+from suspension.validation import check_callable, check_number, check_whole_steps, short_repr
 
 __all__ = ["command_path",
            "simulate", "Batch", "validate_batch", "divergence_bounds", "kernel_failures", "MAX_STEPS",
@@ -61,11 +67,10 @@ MEMORY_FRACTION = 0.8  # recorded signals may use this share of the memory avail
 
 
 def _check_time(dt: float, duration: float) -> int:
-    for name, v in (("dt", dt), ("duration", duration)):
-        check_number(name, v, lo=0.0, unit="s", whole=True)
-    if dt > duration:
-        raise ParameterError(f"dt = {dt!r}: must not exceed duration = {duration!r}")
-    return int(round(duration / dt))
+    """The steps of a run: finite numbers > 0, ``dt <= duration``, and a whole number of steps (a
+    run ends at the duration asked, never a fraction of a step past it)."""
+    check_number("dt", dt, lo=0.0, unit="s", whole=True)
+    return check_whole_steps(duration, dt)
 
 
 def divergence_bounds() -> dict[str, float]:
@@ -381,9 +386,27 @@ def _meta(controller: object, inner: object, dt_s: float, duration_s: float, car
             "command_path": command_path(inner, engine == "kernels-fused")}
 
 
+_INNER_METHODS = ("initial_state", "force", "derivative", "signals")
+
+
+def _check_inner(inner: object) -> InnerLoop:
+    """The inner loop of a run: ``None`` is the ideal actuator (the documented default), anything
+    else must be an InnerLoop (a ``name``, ``n_states`` and its methods)."""
+    if inner is None:
+        return IdealActuator()
+    missing = [m for m in _INNER_METHODS if not callable(getattr(inner, m, None))]
+    if missing or not isinstance(getattr(inner, "name", None), str) or \
+            not isinstance(getattr(inner, "n_states", None), (int, np.integer)):
+        raise ParameterTypeError(
+            f"inner = {short_repr(inner)}: must be an inner loop (suspension.actuators.base.InnerLoop: a name,"
+            f" n_states and {', '.join(_INNER_METHODS)}), e.g. suspension.registry.make_inner('arc', cfg), or None"
+            " for the ideal actuator")
+    return inner  # type: ignore[return-value]
+
+
 def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
              road: Road | Sequence[Road],
-             controller: OuterController | None = None,
+             controller: OuterController | str = "passive",
              inner: InnerLoop | None = None,
              *, duration_s: float = 3.0, dt_s: float = 1e-3,
              labels: Sequence[str] | None = None,
@@ -398,8 +421,10 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
         One set for all scenarios, or one per scenario.
     road : Road or sequence of Road
         One road for all, or one per scenario (1 or N of each).
-    controller : outer controller; default :class:`PassiveController`.
-    inner : inner loop; default :class:`IdealActuator`.
+    controller : outer controller, or ``"passive"`` (the default: :class:`PassiveController`); ``None``
+        is refused. A controller written in Python is sampled once per step and its forces checked
+        each time (:func:`~suspension.controllers.base.check_forces`: exactly (N, 4), real, finite).
+    inner : inner loop; default (``None``) :class:`IdealActuator`.
     duration_s, dt_s : simulated time and RK4 step (s).
     labels : one name per scenario.
     block_steps : steps per block of road sampling (and per ``on_block`` call).
@@ -415,7 +440,10 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     Raises
     ------
     ParameterError
-        A bad batch (:func:`validate_batch`), before any work.
+        A bad batch (:func:`validate_batch`) or argument (``ParameterTypeError``: a Config where a
+        VehicleParams is expected, ``None`` as the controller), before any work.
+    ControllerOutputError
+        A Python controller returned forces of another shape than (N, 4), not real, or not finite.
 
     Examples
     --------
@@ -424,8 +452,17 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     >>> res.signals["deflection"].shape, res.meta["engine"], res.failures
     ((501, 1, 4), 'kernels-fused', [None])
     """
-    controller = controller or PassiveController()
-    inner = inner or IdealActuator()
+    if isinstance(controller, str):
+        if controller != "passive":
+            raise ParameterError(f"controller = {controller!r}: the one name simulate takes is 'passive'; make"
+                                 " another with suspension.registry.make_controller(name, cfg)")
+        controller = PassiveController()
+    check_outer_controller(controller)
+    inner = _check_inner(inner)
+    if on_block is not None:
+        check_callable("on_block", on_block, "a callable (samples done, samples in all)")
+    if not isinstance(check_stability, bool):
+        raise ParameterTypeError(f"check_stability = {short_repr(check_stability)}: must be True or False")
     batch = validate_batch(vehicle, road, inner, duration_s=duration_s, dt_s=dt_s, labels=labels,
                            block_steps=block_steps, bytes_per_sample=_engine_bytes_per_sample(inner),
                            check_stability=check_stability)
@@ -471,7 +508,7 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
             y0, y0h, y01 = disp[j, 0], disp[j, 1], disp[j, 2]
             force_now = np.clip(u_prev, -limit, limit) if ideal else inner.force(s)
             obs = Observation(float(time[k]), x, y0, vel[j, 0], force_now)
-            u_des = np.asarray(controller(obs, car), dtype=float)
+            u_des = check_forces(controller, controller(obs, car), n)
             if not alive.all():  # a stopped scenario's command is never used: keep it finite
                 u_des = np.where(alive[:, None], u_des, 0.0)
             k1x, k1s, f, u = rhs(x, s, u_des, y0)

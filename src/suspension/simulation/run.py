@@ -21,6 +21,7 @@ from suspension.exceptions import ParameterError
 from suspension.model.batch import CarBatch
 from suspension.model.params import VehicleParams
 from suspension.model.road import Road
+from suspension.validation import check_whole_steps
 
 __all__ = ["Batch", "make_batch", "road_block", "road_groups", "sample_roads", "simulate_stepped", "simulate_fused"]
 
@@ -159,11 +160,12 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     Returns ``x``, ``s``, ``fail_step``, ``fail_code``, ``bad``, and ``results`` (when ``record``,
     signals as engine.simulate names them) and ``metrics`` (streamed, when ``metrics``).
     """
-    from suspension.controllers.base import Observation
+    from suspension.controllers.base import Observation, check_forces, check_outer_controller
     from suspension.simulation.metrics import wk_sos as design_wk
 
+    check_outer_controller(controller)
     batch = make_batch(vehicle, road, inner, car=car)
-    n_steps = int(round(duration_s / dt_s))
+    n_steps = check_whole_steps(duration_s, dt_s, duration_name="duration_s", dt_name="dt_s")
     total = n_steps + 1
     carb = batch.carbatch  # what a Python controller is handed
     x, s = K.initial_state(batch.n)
@@ -183,12 +185,13 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
         for j, k in enumerate(range(b0, b1)):
             force_now = K.actuator_force_batch(s, u_prev, batch.act)
             obs = Observation(float(time[k]), x, disp[j, 0], vel[j, 0], force_now)
-            u_des = np.array(controller(obs, carb), dtype=float, order="C")
+            # a user's controller: checked before the compiled step reads it (shape, type, finite)
+            u_des = check_forces(controller, controller(obs, carb), batch.n)
             if rate is not None:  # the signal and its rate at the step's three stage times
                 for q, tq in enumerate((time[k], time[k] + 0.5 * dt_s, time[k] + dt_s)):
                     oq = obs if q == 0 else Observation(float(tq), x, disp[j, 0], vel[j, 0], force_now)
-                    signal[q, 0] = u_des if q == 0 else controller(oq, carb)
-                    signal[q, 1] = rate(oq, carb)
+                    signal[q, 0] = u_des if q == 0 else check_forces(controller, controller(oq, carb), batch.n)
+                    signal[q, 1] = check_forces(controller, rate(oq, carb), batch.n, "rate returned")
             K.step_batch(x, s, u_des, np.ascontiguousarray(disp[j]), k, total, dt_s, batch.car, batch.act,
                          record, rec_c, rec_b, 0, channels, metrics, acc, wk, sos, fail_step, fail_code, bad, signal,
                          rate is not None)
@@ -226,7 +229,7 @@ def simulate_fused(vehicle: Any, road: Any, controller: Any, inner: Any, *, dura
 
     batch = make_batch(vehicle, road, inner, controller, fused=True, car=car)
     metrics = (not record) if metrics is None else metrics
-    n_steps = int(round(duration_s / dt_s))
+    n_steps = check_whole_steps(duration_s, dt_s, duration_name="duration_s", dt_name="dt_s")
     total = n_steps + 1
     x, s = K.initial_state(batch.n)
     names = K.CORNER_SIGNALS if channels is None else tuple(channels)

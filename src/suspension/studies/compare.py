@@ -508,7 +508,7 @@ def write_comparison(comparison: Comparison, out: str | Path, *, provenance: Map
 
     ``metrics.csv`` (``controller``, then every metric), ``metrics.md`` (:func:`metrics_markdown`),
     ``panels.png`` (the six panels of :data:`suspension.analysis.plots.PANELS`, one line per
-    controller in its :func:`~suspension.analysis.plots.colour_of` colour), ``compare.json``
+    controller in its :func:`~suspension.analysis.plots.controller_colours` colour), ``compare.json``
     (``provenance``'s entries, the metrics per controller and their units, and the PSD settings)
     and, for a random road, ``psd.png`` (each controller's body-acceleration PSD with the Wk
     weighting's gain) and ``psd.csv`` (``frequency_hz``, then ``psd_body_accel_<C>_<controller>`` in
@@ -545,7 +545,7 @@ def write_comparison(comparison: Comparison, out: str | Path, *, provenance: Map
     >>> write_comparison(c, pathlib.Path(tempfile.mkdtemp()) / "cmp")
     ['metrics.csv', 'metrics.md', 'panels.png', 'compare.json']
     """
-    from suspension.analysis.plots import colour_of, plot_panels, plot_psd
+    from suspension.analysis.plots import controller_colours, plot_panels, plot_psd
 
     c = comparison
     road_text = road_label or _road_text(c.road)
@@ -562,15 +562,16 @@ def write_comparison(comparison: Comparison, out: str | Path, *, provenance: Map
     with atomic_dir(out) as tmp:
         write_table(tmp / "metrics.csv", c.table, columns=["controller", *c.units])
         (tmp / "metrics.md").write_text(metrics_markdown(c, road_text), encoding="utf-8")
+        colour = controller_colours(c.controllers)  # your own controllers' too, the same in both figures
         plot_panels(c.runs, tmp / "panels.png", title=f"{', '.join(c.controllers)} on {road_text}, inner loop"
-                    f" {c.inner}", rattle_limit_m=rattle_limit_m)
+                    f" {c.inner}", rattle_limit_m=rattle_limit_m, colours=colour)
         (tmp / "compare.json").write_text(text, encoding="utf-8")
         if c.psd is not None:
             f = c.psd["frequency_hz"]
             label = {n: f"{n} (Wk RMS {data['metrics'][n]['wk_rms_body_accel_' + PSD_CORNER]:.3g} m/s²)"
                      for n in c.controllers}
             plot_psd(f, {label[n]: c.psd["psd"][n] for n in c.controllers}, tmp / "psd.png",
-                     weighting=wk_gain(f), colours={label[n]: colour_of(n) for n in c.controllers},
+                     weighting=wk_gain(f), colours={label[n]: colour[n] for n in c.controllers},
                      title=f"{PSD_CORNER} body acceleration PSD on {road_text}, inner loop {c.inner}")
             write_table(tmp / "psd.csv", {"frequency_hz": f, **{f"psd_body_accel_{PSD_CORNER}_{n}": c.psd["psd"][n]
                                                                 for n in c.controllers}})
