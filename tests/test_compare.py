@@ -194,7 +194,8 @@ def test_bad_input_one_line_exit2_nothing_written(tmp_path, capsys, no_work, mon
     (tmp_path / "file.txt").write_text("x")
     (tmp_path / "latin1.toml").write_bytes(b"[vehicle]\n# d\xe9faut\n")
     (tmp_path / "bad.toml").write_text("[vehicle]\nsprung_mass_kg = -1\n")
-    (tmp_path / "stiff.toml").write_text("[vehicle]\ntyre_front_npm = 1.9e9\ntyre_rear_npm = 1.9e9\n")
+    (tmp_path / "stiff.toml").write_text("[research]\nallow_implausible = true\n"  # a 1.9 GN/m tyre: research
+                                         "[vehicle]\ntyre_front_npm = 1.9e9\ntyre_rear_npm = 1.9e9\n")
     before = sorted(tmp_path.iterdir())
     given = dict(zip(args[::2], args[1::2], strict=True))
     options = {"--road": "mild", "--out": "out", **given}
@@ -249,8 +250,8 @@ def test_cli_of_a_diverging_controller_exits_1_and_writes_nothing(tmp_path, monk
     rc = main(["compare", "--controllers", "passive,lqr", "--road", "mild", "--duration", "0.3", "--out", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1 and not out.exists() and list(tmp_path.iterdir()) == []
-    assert err[-1] == "suspension: error: scenario 0 (lqr) diverged at t = 0.101 s: non-finite state" \
-        " (deflection FR and 16 more)"
+    assert err[-1] == "suspension: error: scenario 0 (lqr) diverged at t = 0.101 s: controller 'broken'" \
+        " (_NaNAfter) returned a force that is not finite (nan N at FR)"
 
 
 # ------------------------------------------------------------------------------------ colours
@@ -268,8 +269,10 @@ def test_every_controller_has_its_own_colour():
 
     assert set(CONTROLLER_COLOURS) == set(CONTROLLERS)
     assert len({colour_of(n) for n in CONTROLLERS}) == len(CONTROLLERS)
-    with pytest.raises(ParameterError, match="'skyhook': has no colour"):
-        colour_of("skyhook")
+    # a label of the user's own has a colour too (issue 20.12), never a built-in one's
+    assert colour_of("skyhook") not in CONTROLLER_COLOURS.values() and colour_of("skyhook") == colour_of("skyhook")
+    with pytest.raises(ParameterError, match="has no colour"):
+        colour_of("")
 
 
 def test_figures_draw_each_controller_in_its_colour(tmp_path):

@@ -19,7 +19,7 @@ from suspension.simulation.fastpath import simulate_fast
 from suspension.simulation.metrics import metrics
 
 needs_numba = pytest.mark.numba  # numba is a core dependency: a label only
-STIFF = {"tyre_front_npm": 1.9e9, "tyre_rear_npm": 1.9e9}
+STIFF = {"tyre_front_npm": 1.9e9, "tyre_rear_npm": 1.9e9, "allow_implausible": True}  # research: 10^4 x a tyre
 
 
 def _zero_pdc() -> PDCController:
@@ -118,7 +118,7 @@ def test_stiff_tyre_refused_and_default_car_passes(engine):
     assert "dt = 0.001 s is above RK4's stability limit for the wheel-hop mode" in msg
     assert "5629 rad/s (tyre 1.9e+09 N/m" in msg and "use dt <= 4.5e-4 s" in msg
     engine(VehicleParams(), MILD, duration_s=0.05, dt_s=1e-3)  # the default car at 1 ms runs
-    engine(VehicleParams(**STIFF), MILD, duration_s=0.05, dt_s=4.5e-4)  # the step it offers runs
+    engine(VehicleParams(**STIFF), MILD, duration_s=0.045, dt_s=4.5e-4)  # the step it offers runs (100 steps)
 
 
 def test_the_rk4_limit_holds_when_run():
@@ -128,12 +128,17 @@ def test_the_rk4_limit_holds_when_run():
     dt, mode = max_stable_dt(CarBatch(car))
     assert mode.name.startswith("wheel-hop") and 5600 < mode.rate_per_s < 5650
     bump = BumpRoad(0.05)  # starts at 0.1 s
-    ok = simulate(car, bump, duration_s=0.3, dt_s=0.9 * dt, check_stability=False)
+    ok = simulate(car, bump, duration_s=_steps(0.3, 0.9 * dt), dt_s=0.9 * dt, check_stability=False)
     assert ok.status == ["ok"] and np.abs(ok["deflection"]).max() < 0.1
-    bad = simulate(car, bump, duration_s=0.3, dt_s=1.3 * dt, check_stability=False)
+    bad = simulate(car, bump, duration_s=_steps(0.3, 1.3 * dt), dt_s=1.3 * dt, check_stability=False)
     assert bad.status[0].startswith("diverged at t = ") and 0.1 < bad.failures[0].time_s < 0.3
     with pytest.raises(ParameterError, match="stability limit"):
-        simulate(car, bump, duration_s=0.3, dt_s=1.3 * dt)
+        simulate(car, bump, duration_s=_steps(0.3, 1.3 * dt), dt_s=1.3 * dt)
+
+
+def _steps(duration_s: float, dt_s: float) -> float:
+    """About ``duration_s``, a whole number of steps ``dt_s`` (a run ends at the time asked)."""
+    return round(duration_s / dt_s) * dt_s
 
 
 class _NaNAfter:
@@ -158,7 +163,9 @@ def test_nan_controller_stops_its_scenario_only(tmp_path):
     res = simulate(VehicleParams(), roads, _NaNAfter(1, 0.05), duration_s=0.3, labels=["a", "b", "c"])
     ref = simulate(VehicleParams(), roads, _NaNAfter(1, 1e9), duration_s=0.3)
     assert res.status[0] == res.status[2] == "ok"
-    assert res.status[1] == "diverged at t = 0.051 s: non-finite state (deflection FR and 16 more)"
+    # the scenario stops at the controller's first non-finite force, and the reason names the controller
+    assert res.status[1] == ("diverged at t = 0.051 s: controller 'nan-after' (_NaNAfter) returned a force that is"
+                             " not finite (nan N at FR)")
     for k in ("deflection", "body_accel", "force", "tyre_load"):
         np.testing.assert_array_equal(res[k][:, [0, 2]], ref[k][:, [0, 2]])  # no NaN leaked into them
         np.testing.assert_array_equal(res[k][:50, 1], ref[k][:50, 1])  # good up to the broken command
@@ -167,7 +174,7 @@ def test_nan_controller_stops_its_scenario_only(tmp_path):
         metrics(res, 1)
     e = exc.value
     assert (e.scenario, e.label, e.time_s) == (1, "b", pytest.approx(0.051))
-    assert str(e).startswith("scenario 1 (b) diverged at t = 0.051 s: non-finite state")
+    assert str(e).startswith("scenario 1 (b) diverged at t = 0.051 s: controller 'nan-after'")
     assert metrics(res, 0)["rms_body_accel_FR"] > 0
     with pytest.raises(DivergedError):
         res.to_csv(tmp_path / "b.csv", 1)
@@ -202,7 +209,7 @@ def test_compiled_path_stops_a_diverging_scenario_like_the_numpy_engine():
     stiff = VehicleParams(bump_stops=False, tyre_liftoff=False, **STIFF)
     dt, _ = max_stable_dt(CarBatch(stiff), HydraulicInnerLoop())
     vehicles, road = [VehicleParams(), stiff], BumpRoad(0.05)
-    kw = {"duration_s": 0.3, "dt_s": 1.3 * dt, "check_stability": False}
+    kw = {"duration_s": _steps(0.3, 1.3 * dt), "dt_s": 1.3 * dt, "check_stability": False}
     out = simulate_fast(vehicles, road, _zero_pdc(), HydraulicInnerLoop(), record=False, **kw)
     assert out["status"][0] == "ok" and out["status"][1].startswith("diverged at t = ")
     assert out["metrics"][1] is None and np.isfinite(out["x"]).all()  # frozen at the last good step
@@ -241,12 +248,12 @@ def test_cli_simulate_of_a_diverging_run_exits_1_and_writes_nothing(tmp_path, mo
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1 and not out.exists()
     assert err[-1] == ("suspension: error: scenario 0 (passive) diverged at t = 0.101 s:"
-                       " non-finite state (deflection FR and 16 more)")
+                       " controller 'nan-after' (_NaNAfter) returned a force that is not finite (nan N at FR)")
 
 
 def test_cli_simulate_refuses_a_step_too_large_for_the_tyres(tmp_path, capsys):
     cfg = tmp_path / "stiff.toml"
-    cfg.write_text("[vehicle]\ntyre_front_npm = 1.9e9\ntyre_rear_npm = 1.9e9\n")
+    cfg.write_text("[research]\nallow_implausible = true\n[vehicle]\ntyre_front_npm = 1.9e9\ntyre_rear_npm = 1.9e9\n")
     out = tmp_path / "out"
     rc = cli.main(["simulate", "--config", str(cfg), "--road", "mild", "--duration", "0.1", "--out", str(out)])
     err = capsys.readouterr().err.strip().splitlines()

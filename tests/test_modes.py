@@ -20,7 +20,8 @@ def test_decoupled_body_modes_are_labelled_at_their_closed_form_frequencies():
     a, b, c = 1.2, 1.4, 0.75
     kf, kr, cf, cr = 14000.0, 12000.0, 1400.0, 1200.0
     v = VehicleParams(a_m=a, b_m=b, c_m=c, d_m=c, spring_front_npm=kf, spring_rear_npm=kr,
-                      damper_front_nspm=cf, damper_rear_nspm=cr, tyre_front_npm=1e9, tyre_rear_npm=1e9)
+                      damper_front_nspm=cf, damper_rear_nspm=cr, tyre_front_npm=1e9, tyre_rear_npm=1e9,
+                      allow_implausible=True)  # near-rigid tyres: beyond a road vehicle's, deliberately
     rows = _by_label(modes(v))
     k_heave = 2 * (kf + kr)
     k_pitch = 2 * (kf * a ** 2 + kr * b ** 2)
@@ -35,7 +36,7 @@ def test_decoupled_body_modes_are_labelled_at_their_closed_form_frequencies():
 def test_wheel_modes_under_a_near_fixed_body_are_named_by_their_axle():
     # A body 10^4 times heavier barely moves: each wheel hops at sqrt((k_s + k_t) / m_u) on its own.
     v = VehicleParams(sprung_mass_kg=1.3e7, pitch_inertia_kgm2=1.842e7, roll_inertia_kgm2=5.5e6,
-                      unsprung_front_kg=40.0, unsprung_rear_kg=80.0)
+                      unsprung_front_kg=40.0, unsprung_rear_kg=80.0, allow_implausible=True)
     f_front = math.sqrt((v.spring_front_npm + v.tyre_front_npm) / 40.0) / (2 * math.pi)
     f_rear = math.sqrt((v.spring_rear_npm + v.tyre_rear_npm) / 80.0) / (2 * math.pi)
     wheel = [r for r in modes(v) if r["frequency_hz"] > 3.0]

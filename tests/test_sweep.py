@@ -358,7 +358,7 @@ def test_sweep_cli_files_modes_provenance_and_log_progress(tmp_path):
     ("road.length_m", [100.0, 20.0], "length_m = 20 m long"),  # the road ends before the run does
 ])
 def test_a_scenario_the_engine_would_refuse_is_refused_at_load(tmp_path, param, values, needle):
-    src = {"study": {"duration_s": 5.0},
+    src = {"study": {"duration_s": 5.0}, "research": {"allow_implausible": True},  # a 1.9 GN/m tyre
            "parameters": {"controller": "passive", "road.kind": "iso8608" if param.startswith("road") else "mild",
                           param: values}}
     with pytest.raises(ParameterError, match=f"scenario 1: .*{re.escape(needle)}"):

@@ -13,7 +13,7 @@ from suspension.model.batch import CarBatch
 from suspension.validation import short_repr
 
 __all__ = ['Observation', 'OuterController', 'PassiveController', 'check_forces', 'check_outer_controller',
-           'controller_label']
+           'controller_label', 'nonfinite_force']
 
 
 @dataclass(frozen=True)
@@ -184,12 +184,15 @@ def check_outer_controller(controller: object, name: str = "controller") -> obje
     return controller
 
 
-def check_forces(controller: object, forces: object, n: int, what: str = "returned") -> np.ndarray:
+def check_forces(controller: object, forces: object, n: int, what: str = "returned", *,
+                 finite: bool = True) -> np.ndarray:
     """The desired forces an outer controller returned, checked at the boundary: exactly ``(n, 4)``
     (one row per scenario, one force in N per corner FR, FL, RR, RL), real numbers, every one finite.
 
     A user's controller is Python: nothing it returns reaches the compiled loop before this check,
-    so a wrong shape is never read as memory beyond the array, nor a NaN integrated.
+    so a wrong shape is never read as memory beyond the array. The engines pass ``finite=False``
+    and stop a scenario whose force is not finite themselves (:func:`nonfinite_force`): it
+    diverged, and the others run on.
 
     Parameters
     ----------
@@ -201,6 +204,8 @@ def check_forces(controller: object, forces: object, n: int, what: str = "return
         The number of scenarios it was given.
     what : str
         What the value is, for the message (``returned``, ``rate returned``).
+    finite : bool
+        Refuse a force that is not finite (False: leave that to the caller).
 
     Returns
     -------
@@ -238,9 +243,33 @@ def check_forces(controller: object, forces: object, n: int, what: str = "return
         raise ControllerOutputError(f"{who} forces of dtype {arr.dtype} ({short_repr(forces)}); must be real numbers"
                                     " (float or int), N")
     arr = np.ascontiguousarray(arr, dtype=float)
-    ok = np.isfinite(arr)
-    if not ok.all():
-        i, c = (int(k) for k in np.argwhere(~ok)[0])
-        raise ControllerOutputError(f"{who} a force that is not finite: {float(arr[i, c])!r} N at scenario {i}, corner"
-                                    f" {('FR', 'FL', 'RR', 'RL')[c]}; every force must be a finite number (N)")
+    if finite and not np.isfinite(arr).all():
+        i = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
+        raise ControllerOutputError(f"{who} {nonfinite_force(controller, arr[i])} at scenario {i}; every force must"
+                                    " be a finite number (N)")
     return arr
+
+
+def nonfinite_force(controller: object, row: np.ndarray) -> str:
+    """Why a scenario stopped when ``controller`` gave it the forces ``row`` (4,), one not finite.
+
+    Parameters
+    ----------
+    controller : object
+    row : ndarray
+        The scenario's four forces (N).
+
+    Returns
+    -------
+    str
+        ``controller 'x' (X) returned a force that is not finite (nan N at FR)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> nonfinite_force(PassiveController(), np.array([0.0, np.inf, 0.0, 0.0]))
+    "controller 'passive' (PassiveController) returned a force that is not finite (inf N at FL)"
+    """
+    c = int(np.flatnonzero(~np.isfinite(row))[0])
+    return (f"controller {controller_label(controller)} returned a force that is not finite"
+            f" ({float(row[c])!r} N at {('FR', 'FL', 'RR', 'RL')[c]})")

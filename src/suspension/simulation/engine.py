@@ -35,6 +35,7 @@ from suspension.controllers.base import (
     PassiveController,
     check_forces,
     check_outer_controller,
+    nonfinite_force,
 )
 from suspension.controllers.pdc import PDCController
 from suspension.exceptions import ParameterError, ParameterTypeError
@@ -508,7 +509,12 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
             y0, y0h, y01 = disp[j, 0], disp[j, 1], disp[j, 2]
             force_now = np.clip(u_prev, -limit, limit) if ideal else inner.force(s)
             obs = Observation(float(time[k]), x, y0, vel[j, 0], force_now)
-            u_des = check_forces(controller, controller(obs, car), n)
+            u_des = check_forces(controller, controller(obs, car), n, finite=False)
+            broken = alive & ~np.isfinite(u_des).all(axis=1)
+            for i in np.flatnonzero(broken):  # its scenario stops, dated as the kernels date it; the others run on
+                failures[i] = Failure(float(time[min(k + 1, n_steps)]), nonfinite_force(controller, u_des[i]))
+                fail_sample[i] = min(k + 1, n_steps)
+            alive &= ~broken
             if not alive.all():  # a stopped scenario's command is never used: keep it finite
                 u_des = np.where(alive[:, None], u_des, 0.0)
             k1x, k1s, f, u = rhs(x, s, u_des, y0)
@@ -570,6 +576,9 @@ def _simulate_kernels(batch: Batch, controller: OuterController, inner: InnerLoo
                            block_steps=block_steps, record=True, labels=batch.labels, car=car, on_block=on_block)
     cap = None if isinstance(inner, IdealActuator) else float(inner.force_limit_n)
     failures = kernel_failures(out["fail_step"], out["bad"], dt_s, car, [cap] * batch.n)
+    for i, reason in out["controller_failures"].items():  # it stopped on the controller's force: say so
+        f = failures[i]
+        failures[i] = Failure(f.time_s if f is not None else float(duration_s), reason)
     res: Results = out["results"]
     return Results(res.time_s, res.signals, res.units, batch.labels,
                    meta=_meta(controller, inner, dt_s, duration_s, car, "kernels-stepped"), failures=failures)

@@ -157,10 +157,13 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     ``car`` is the vehicles' CarBatch when built already (it is what the controller is handed);
     ``on_block(done, total)`` is called after each block of samples; ``meta`` goes into the
     Results; ``wk_sos`` is the Wk filter at ``dt_s`` when designed already (``metrics.wk_sos``).
-    Returns ``x``, ``s``, ``fail_step``, ``fail_code``, ``bad``, and ``results`` (when ``record``,
-    signals as engine.simulate names them) and ``metrics`` (streamed, when ``metrics``).
+    Returns ``x``, ``s``, ``fail_step``, ``fail_code``, ``bad``, ``controller_failures`` (scenario ->
+    why the controller's force stopped it: :func:`~suspension.controllers.base.nonfinite_force`),
+    and ``results`` (when ``record``, signals as engine.simulate names them) and ``metrics``
+    (streamed, when ``metrics``). The controller's forces are checked at every call
+    (:func:`~suspension.controllers.base.check_forces`): a wrong shape or type is refused.
     """
-    from suspension.controllers.base import Observation, check_forces, check_outer_controller
+    from suspension.controllers.base import Observation, check_forces, check_outer_controller, nonfinite_force
     from suspension.simulation.metrics import wk_sos as design_wk
 
     check_outer_controller(controller)
@@ -179,6 +182,7 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     # is followed at each stage's time on the continuous command path; others are held and filtered
     rate = getattr(controller, "rate", None)
     signal = np.zeros((3, 2, batch.n, 4))
+    broken: dict[int, str] = {}  # scenario -> why its controller's force stopped it
     for b0 in range(0, total, block_steps):
         b1 = min(b0 + block_steps, total)
         disp, vel = road_block(batch, time[b0:b1], dt_s)
@@ -186,12 +190,17 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
             force_now = K.actuator_force_batch(s, u_prev, batch.act)
             obs = Observation(float(time[k]), x, disp[j, 0], vel[j, 0], force_now)
             # a user's controller: checked before the compiled step reads it (shape, type, finite)
-            u_des = check_forces(controller, controller(obs, carb), batch.n)
+            u_des = check_forces(controller, controller(obs, carb), batch.n, finite=False)
             if rate is not None:  # the signal and its rate at the step's three stage times
                 for q, tq in enumerate((time[k], time[k] + 0.5 * dt_s, time[k] + dt_s)):
                     oq = obs if q == 0 else Observation(float(tq), x, disp[j, 0], vel[j, 0], force_now)
-                    signal[q, 0] = u_des if q == 0 else check_forces(controller, controller(oq, carb), batch.n)
-                    signal[q, 1] = check_forces(controller, rate(oq, carb), batch.n, "rate returned")
+                    signal[q, 0] = u_des if q == 0 else check_forces(controller, controller(oq, carb), batch.n,
+                                                                     finite=False)
+                    signal[q, 1] = check_forces(controller, rate(oq, carb), batch.n, "rate returned", finite=False)
+            if not np.isfinite(u_des).all():  # the kernel stops these scenarios at this sample; note why
+                for i in np.flatnonzero(~np.isfinite(u_des).all(axis=1)):
+                    if fail_step[i] < 0:
+                        broken.setdefault(int(i), nonfinite_force(controller, u_des[i]))
             K.step_batch(x, s, u_des, np.ascontiguousarray(disp[j]), k, total, dt_s, batch.car, batch.act,
                          record, rec_c, rec_b, 0, channels, metrics, acc, wk, sos, fail_step, fail_code, bad, signal,
                          rate is not None)
@@ -201,8 +210,10 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
             on_block(b1, total)
     meta = meta if meta is not None else {"controller": getattr(controller, "name", type(controller).__name__),
                                           "engine": "kernels-stepped"}
-    return _finish(batch, time, dt_s, rec_c, rec_b, channels, record, acc, metrics, x, s, fail_step, fail_code,
-                   bad, labels, meta)
+    out = _finish(batch, time, dt_s, rec_c, rec_b, channels, record, acc, metrics, x, s, fail_step, fail_code,
+                  bad, labels, meta)
+    out["controller_failures"] = broken
+    return out
 
 
 def _run_state(n: int, metrics: bool, sos: np.ndarray) -> tuple[np.ndarray, ...]:
