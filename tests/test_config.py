@@ -23,10 +23,10 @@ from suspension.exceptions import ParameterError
 from suspension.model.batch import CarBatch
 from suspension.model.fuzzy import Membership
 from suspension.model.params import (
+    PLAUSIBLE,
     BacksteppingParams,
     Config,
     DesignOverrides,
-    PLAUSIBLE,
     LqrParams,
     VehicleParams,
     load_config,

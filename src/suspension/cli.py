@@ -8,7 +8,6 @@ inputs before any work, and writes through :func:`suspension.outputs.atomic_dir`
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -159,7 +158,6 @@ def _progress(label: str, quiet: bool = False):
 
 def cmd_modes(args: argparse.Namespace) -> int:
     from suspension.model.plant import modes
-
     from suspension.outputs import to_json
 
     rows = modes(_config(args.config).vehicle)
@@ -188,8 +186,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     check_timeseries_format(args.format, "--format")
     check_number("--decimate", args.decimate, lo=1.0, strict=False, integer=True)
     if args.decimate > n_steps:
-        raise ParameterError(f"--decimate = {args.decimate}: above the run's {n_steps} steps (--duration {args.duration:g}"
-                             f" s at --dt {args.dt:g} s), so the time series would keep only t = 0; must be <= {n_steps}")
+        raise ParameterError(f"--decimate = {args.decimate}: above the run's {n_steps} steps (--duration"
+                             f" {args.duration:g} s at --dt {args.dt:g} s), so the time series would keep only"
+                             f" t = 0; must be <= {n_steps}")
     if args.animate is not None:
         from suspension.analysis.animation import check_animation_format
 
@@ -279,9 +278,11 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    " (0 to speed x duration)")
     p.add_argument("--speed", type=_number("--speed"), default=None, metavar="MPS",
                    help="vehicle speed in m/s (default: the road's own, 10 m/s)")
-    p.add_argument("--seed", type=_number("--seed", integer=True), default=None, help="seed of a random (ISO 8608) road, a whole"
+    p.add_argument("--seed", type=_number("--seed", integer=True), default=None,
+                   help="seed of a random (ISO 8608) road, a whole"
                    " number >= 0 (default 0); refused with any other road")
-    p.add_argument("--duration", type=_number("--duration"), default=3.0, metavar="S", help="simulated time, s (default 3)")
+    p.add_argument("--duration", type=_number("--duration"), default=3.0, metavar="S",
+                   help="simulated time, s, a whole number of --dt steps (default 3)")
     p.add_argument("--dt", type=_number("--dt"), default=1e-3, metavar="S", help="RK4 step, s (default 0.001;"
                    " at most 0.004 for the ISO 2631-1 weighting)")
 
@@ -358,7 +359,8 @@ def build_parser() -> argparse.ArgumentParser:
                    " .npz (numpy: time_s and one (T, 1, 4) or (T, 1) array per signal, units and provenance"
                    " in its __header__) or .parquet (pyarrow: units in each field's metadata, provenance in"
                    " the table's) (default: csv)")
-    p.add_argument("--decimate", type=_number("--decimate", integer=True), default=1, metavar="N", help="write every N-th sample of the"
+    p.add_argument("--decimate", type=_number("--decimate", integer=True), default=1, metavar="N",
+                   help="write every N-th sample of the"
                    " time series, N a whole number >= 1 (default: 1, every sample); the metrics and"
                    " panels use every sample, metrics.json records N")
     p.add_argument("--json", action="store_true", help="print metrics.json (provenance, metrics, units) on"
@@ -649,7 +651,8 @@ def _add_sweep(sub) -> None:
     p.add_argument("study", help="study TOML file")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder: study.json, chunks/, results.csv,"
                    " results.parquet, summary.png (created; rerunning into it resumes the same study)")
-    p.add_argument("--workers", type=_number("--workers", integer=True), default=None, help="processes (default: one per core; 1: serial)")
+    p.add_argument("--workers", type=_number("--workers", integer=True), default=None,
+                   help="processes (default: one per core; 1: serial)")
     p.add_argument("--dask", metavar="ADDRESS", help="a Dask scheduler address, or 'local' for a LocalCluster"
                    " (default: none, a local process pool)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a bar on stderr)")
@@ -819,8 +822,10 @@ def _add_frequency(sub) -> None:
                    help="state-feedback outer controller (default: passive); fuzzy-hinf is drawn rule by rule")
     p.add_argument("--input", choices=CORNERS, default="FR",
                    help="the corner whose road moves; the other three are held at zero (default: FR)")
-    p.add_argument("--fmin-hz", type=_number("--fmin-hz"), default=0.1, metavar="HZ", help="lowest frequency, Hz (default 0.1)")
-    p.add_argument("--fmax-hz", type=_number("--fmax-hz"), default=30.0, metavar="HZ", help="highest frequency, Hz (default 30)")
+    p.add_argument("--fmin-hz", type=_number("--fmin-hz"), default=0.1, metavar="HZ",
+                   help="lowest frequency, Hz (default 0.1)")
+    p.add_argument("--fmax-hz", type=_number("--fmax-hz"), default=30.0, metavar="HZ",
+                   help="highest frequency, Hz (default 30)")
     p.add_argument("--points", type=_number("--points", integer=True), default=400, metavar="N",
                    help="log-spaced frequencies, 2 to 100000 (default 400)")
     p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design' (fuzzy-hinf: 16 rules,"

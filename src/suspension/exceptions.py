@@ -8,7 +8,8 @@ the CLI reports with exit code 1 and never as numbers.
 
 from __future__ import annotations
 
-__all__ = ["SuspensionError", "ParameterError", "ParameterTypeError", "ControllerOutputError", "DesignError", "DesignFileError", "NotCertifiedError",
+__all__ = ["SuspensionError", "ParameterError", "ParameterTypeError", "ParameterKeyError", "ControllerOutputError",
+           "DesignError", "DesignFileError", "NotCertifiedError",
            "SimulationError", "DivergedError", "MissingDependencyError"]
 
 
@@ -23,6 +24,14 @@ class ParameterError(SuspensionError, ValueError):
 class ParameterTypeError(ParameterError, TypeError):
     """An argument of the wrong kind (a Config where a VehicleParams is expected, a string where a
     number is); also a ``TypeError``, so ``except TypeError`` still catches it."""
+
+
+class ParameterKeyError(ParameterError, KeyError):
+    """A name that is not there (a signal a run did not record); also a ``KeyError``, so a mapping's
+    ``except KeyError`` still catches it. Its text is the message itself (a KeyError's is quoted)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
 
 
 class ControllerOutputError(ParameterError):

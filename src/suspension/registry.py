@@ -17,6 +17,7 @@ from suspension.actuators.base import IdealActuator, InnerLoop
 from suspension.controllers.base import OuterController, PassiveController
 from suspension.exceptions import NotCertifiedError, ParameterError
 from suspension.model.params import Config
+from suspension.validation import check_callable, check_path, check_type, short_repr
 
 if TYPE_CHECKING:  # annotations only: the design layer is imported when a design is needed
     from suspension.design import Design, DesignCache, HinfSpec
@@ -37,8 +38,12 @@ def _rules_text(n: int) -> str:
 
 
 def _check_name(name: str) -> None:
-    if name not in CONTROLLERS:
-        raise ParameterError(f"controller = {name!r}: unknown; allowed: {', '.join(CONTROLLERS)}")
+    if not isinstance(name, str) or name not in CONTROLLERS:
+        raise ParameterError(f"controller = {short_repr(name)}: unknown; allowed: {', '.join(CONTROLLERS)}")
+
+
+def _check_cfg(cfg: object) -> Config:
+    return check_type("cfg", cfg, Config, "a suspension.model.params.Config (e.g. Config() or load_config(path))")
 
 
 def design_spec(name: str, cfg: Config, preset: str | None = None) -> HinfSpec:
@@ -78,6 +83,7 @@ def design_spec(name: str, cfg: Config, preset: str | None = None) -> HinfSpec:
     from suspension.design.spec import DEFAULT_PRESET
 
     _check_name(name)
+    _check_cfg(cfg)
     if name not in DESIGN_RULES:
         raise ParameterError(f"controller = {name!r}: takes no LMI design; only {' and '.join(DESIGN_RULES)} do")
     spec = preset_spec(preset or DEFAULT_PRESET, cfg.vehicle, cfg.actuator.force_limit_n, actuator=cfg.actuator,
@@ -113,6 +119,10 @@ def check_design_for(name: str, cfg: Config, design: Design) -> None:
     """
     from suspension.design import Design, check_design_vehicle
 
+    _check_name(name)
+    if name not in DESIGN_RULES:
+        raise ParameterError(f"controller = {name!r}: takes no LMI design; only {' and '.join(DESIGN_RULES)} do")
+    _check_cfg(cfg)
     if not isinstance(design, Design):
         raise ParameterError(f"design = {design!r}: controller {name!r} needs a certified Design (from"
                              " suspension.design.load_design or DesignCache.get_or_solve)")
@@ -176,9 +186,16 @@ def design_for(name: str, cfg: Config, *, design_path: str | Path | None = None,
     ...
     suspension.exceptions.ParameterError: controller = 'lqr': takes no LMI design; only ... do
     """
-    from suspension.design import load_design
+    from suspension.design import DesignCache, load_design
 
     _check_name(name)
+    _check_cfg(cfg)
+    if design_path is not None:
+        check_path("design_path", design_path)
+    if cache is not None:
+        check_type("cache", cache, DesignCache, "a suspension.design.DesignCache (DesignCache.from_environment())")
+    if on_solve is not None:
+        check_callable("on_solve", on_solve, "a callable (spec) -> None")
     if name not in DESIGN_RULES:
         for option, value in (("design_path", design_path), ("preset", preset)):
             if value is not None:
@@ -231,6 +248,7 @@ def controller_from_design(cfg: Config, design: Design) -> OuterController:
     from suspension.controllers.pdc import PDCController
     from suspension.design import Design
 
+    _check_cfg(cfg)
     n = design.n_rules if isinstance(design, Design) else 16
     name = {v: k for k, v in DESIGN_RULES.items()}.get(n, "fuzzy-hinf")
     check_design_for(name, cfg, design)
@@ -273,6 +291,7 @@ def make_controller(name: str, cfg: Config, design: Design | None = None) -> Out
     (1, 4, 14)
     """
     _check_name(name)
+    _check_cfg(cfg)
     if name not in DESIGN_RULES:
         if design is not None:
             raise ParameterError(f"design = {getattr(design, 'source_path', None) or design!r}: controller"
@@ -316,10 +335,11 @@ def make_inner(name: str, cfg: Config) -> InnerLoop:
     >>> make_inner("ideal", Config()).__class__.__name__
     'IdealActuator'
     """
+    _check_cfg(cfg)
     if name == "ideal":
         return IdealActuator(cfg.actuator.force_limit_n)
     if name in ("arc", "backstepping"):
         from suspension.actuators.hydraulic import HydraulicInnerLoop
 
         return HydraulicInnerLoop(cfg.actuator, cfg.arc, law=name)
-    raise ParameterError(f"inner = {name!r}: unknown; allowed: {', '.join(INNER)}")
+    raise ParameterError(f"inner = {short_repr(name)}: unknown; allowed: {', '.join(INNER)}")

@@ -32,7 +32,7 @@ from suspension.exceptions import ParameterError, ParameterTypeError
 
 __all__ = ["check_number", "is_number", "is_finite_number", "short_repr", "parse_number", "check_whole_steps",
            "check_type", "check_index", "check_path", "check_callable", "check_count", "FLOAT_MAX", "FLOAT_TINY",
-           "MAX_INT_DIGITS", "DECIMAL_TEXT", "NUMBER_RULE", "STEP_RTOL"]
+           "MAX_INT_DIGITS", "DECIMAL_TEXT", "NUMBER_RULE", "STEP_RTOL", "checked_init", "check_array"]
 
 #: The largest finite float (about 1.8e308).
 FLOAT_MAX = sys.float_info.max
@@ -226,11 +226,11 @@ def check_number(name: str, value: Any, *, lo: float | None = None, hi: float | 
     >>> check_number("vehicle.a_m", 10 ** 400, lo=0.0)
     Traceback (most recent call last):
     ...
-    suspension.exceptions.ParameterError: vehicle.a_m = an integer of 401 digits: must be a finite number (this one is beyond the range of a float, |x| <= 1.8e+308)
+    suspension.exceptions.ParameterError: vehicle.a_m = an integer of 401 digits: must be a finite number ...
     >>> check_number("vehicle.damper_front_nspm", 1e-320, lo=0.0, strict=False)
     Traceback (most recent call last):
     ...
-    suspension.exceptions.ParameterError: vehicle.damper_front_nspm = 1e-320: must be 0 or of magnitude >= 2.2e-308 (a denormal float is no physical value)
+    suspension.exceptions.ParameterError: vehicle.damper_front_nspm = 1e-320: must be 0 or of magnitude >= 2.2e-308 ...
     """
     if optional and value is None:
         return None
@@ -307,11 +307,11 @@ def parse_number(name: str, text: Any, *, integer: bool = False) -> float | int:
     >>> parse_number("road.height_m", "1_0")
     Traceback (most recent call last):
     ...
-    suspension.exceptions.ParameterError: road.height_m = '1_0': must be a number written in decimal (digits, an optional sign, point and exponent, e.g. 0.05 or 1e3), finite (no inf or nan), with no '_'
+    suspension.exceptions.ParameterError: road.height_m = '1_0': must be a number written in decimal (digits, ...
     >>> parse_number("x_m", "1e400")
     Traceback (most recent call last):
     ...
-    suspension.exceptions.ParameterError: x_m = '1e400': must be a finite number (this one is beyond the range of a float, |x| <= 1.8e+308)
+    suspension.exceptions.ParameterError: x_m = '1e400': must be a finite number (this one is beyond the range ...
     """
     shown = short_repr(text)
     if not isinstance(text, str):
@@ -365,7 +365,12 @@ def check_whole_steps(duration_s: Any, dt_s: Any, *, duration_name: str = "durat
     >>> check_whole_steps(0.3, 0.0007)
     Traceback (most recent call last):
     ...
-    suspension.exceptions.ParameterError: duration = 0.3 s is not a whole number of steps of dt = 0.0007 s (428.571 steps); the nearest durations that are: 0.2996 s (428 steps) or 0.3003 s (429 steps)
+    suspension.exceptions.ParameterError: duration = 0.3 s is not a whole number of steps of dt = 0.0007 s ...
+    >>> try:
+    ...     check_whole_steps(0.3, 0.0007)
+    ... except ParameterError as exc:
+    ...     print(str(exc).split("; ")[1])
+    the nearest durations that are: 0.2996 s (428 steps) or 0.3003 s (429 steps)
     """
     for name, v in ((duration_name, duration_s), (dt_name, dt_s)):
         check_number(name, v, lo=0.0, unit="s", whole=True)
@@ -582,3 +587,124 @@ def check_callable(name: str, value: Any, what: str = "a callable") -> Callable[
     if not callable(value):
         raise ParameterTypeError(f"{name} = {short_repr(value)} ({_article(type(value).__name__)}): must be {what}")
     return value
+
+
+def checked_init(cls: type) -> type:
+    """Class decorator (above ``@dataclass``): the record's constructor refuses an unknown keyword, a
+    missing field or too many arguments with :class:`~suspension.exceptions.ParameterTypeError`
+    naming them and the fields it has, instead of Python's bare ``TypeError``.
+
+    Parameters
+    ----------
+    cls : type
+        A class whose ``__init__`` is the one to check (a dataclass's generated one).
+
+    Returns
+    -------
+    type
+        ``cls``, its ``__init__`` wrapped (nothing is done on the normal path).
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @checked_init
+    ... @dataclass
+    ... class Rec:
+    ...     a: float = 1.0
+    >>> Rec(b=2)
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterTypeError: Rec: got an unexpected keyword argument 'b'; its fields are a
+    """
+    import functools
+    import inspect
+
+    from suspension.exceptions import SuspensionError
+
+    init = cls.__init__
+    signature = inspect.signature(init)
+
+    @functools.wraps(init)
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        try:
+            init(self, *args, **kwargs)
+        except TypeError as exc:
+            if isinstance(exc, SuspensionError):
+                raise
+            try:
+                signature.bind(self, *args, **kwargs)
+            except TypeError as bad:
+                names = [p for p in list(signature.parameters)[1:]]
+                raise ParameterTypeError(f"{cls.__name__}: {bad}; its fields are {', '.join(names)}") from None
+            raise
+
+    cls.__init__ = __init__  # type: ignore[misc]
+    return cls
+
+
+def check_array(name: str, value: Any, *, ndim: int | tuple[int, ...] | None = None,
+                shape: tuple[int | None, ...] | None = None, finite: bool = True, min_size: int = 0) -> Any:
+    """``value`` as a float ndarray, refused unless it is an array of real numbers of the right
+    rank, shape and (``finite``) finite values.
+
+    Parameters
+    ----------
+    name : str
+        The parameter.
+    value : array_like
+    ndim : int or tuple of int, optional
+        The allowed rank(s).
+    shape : tuple, optional
+        The shape, ``None`` for an axis of any length.
+    finite : bool
+        Refuse NaN and infinite values.
+    min_size : int
+        The fewest elements allowed.
+
+    Returns
+    -------
+    ndarray
+        float64.
+
+    Raises
+    ------
+    ParameterTypeError
+        Not an array of real numbers (a string, a ragged list, complex values).
+    ParameterError
+        Wrong rank or shape, too few elements, a value that is not finite.
+
+    Examples
+    --------
+    >>> check_array("K", [[1, 2]], shape=(1, 2)).dtype
+    dtype('float64')
+    >>> check_array("K", "abc", ndim=2)
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterTypeError: K = 'abc': must be an array of real numbers
+    >>> check_array("K", [[1, 2]], shape=(4, None))
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: K of shape (1, 2): must have shape (4, any)
+    """
+    import numpy as np
+
+    try:
+        arr = np.asarray(value)
+    except (ValueError, TypeError):
+        arr = None
+    if arr is None or arr.dtype.kind not in "fiu" or isinstance(value, (str, bytes)):
+        raise ParameterTypeError(f"{name} = {short_repr(value)}: must be an array of real numbers")
+    arr = arr.astype(float)
+    if ndim is not None and arr.ndim not in ((ndim,) if isinstance(ndim, int) else ndim):
+        raise ParameterError(f"{name} of shape {arr.shape}: must have {ndim if isinstance(ndim, int) else ndim}"
+                             " dimension(s)")
+    if shape is not None and (arr.ndim != len(shape) or any(s is not None and a != s
+                                                            for a, s in zip(arr.shape, shape, strict=True))):
+        want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+        raise ParameterError(f"{name} of shape {arr.shape}: must have shape {want}")
+    if arr.size < min_size:
+        raise ParameterError(f"{name} of shape {arr.shape}: must hold at least {min_size} value(s)")
+    if finite and not np.isfinite(arr).all():
+        raise ParameterError(f"{name}: holds a value that is not finite ({float(arr[~np.isfinite(arr)].flat[0])!r});"
+                             " every value must be a finite number")
+    return arr

@@ -25,15 +25,16 @@ from typing import Any
 
 import numpy as np
 
-from suspension.exceptions import ParameterError
+from suspension.exceptions import ParameterError, ParameterTypeError
 from suspension.model.params import CORNERS, VehicleParams
 from suspension.model.plant import FullCar
+from suspension.validation import check_array, check_type, short_repr
 
 __all__ = ["closed_loop", "rule_closed_loop", "closed_loop_poles"]
 
 
 def _check_gain(gain: Any, what: str) -> np.ndarray:
-    K = np.asarray(gain, dtype=float)
+    K = check_array(what, gain, finite=False)
     if K.ndim == 3 and K.shape[0] == 1:
         K = K[0]
     if K.ndim != 2 or K.shape[0] != 4 or K.shape[1] not in (14, 18):
@@ -88,6 +89,9 @@ def closed_loop(vehicle: VehicleParams | None = None, gain: np.ndarray | None = 
     """
     import control  # interop dependency, imported only here
 
+    if vehicle is not None:
+        check_type("vehicle", vehicle, VehicleParams)
+    check_type("name", name, str)
     car = FullCar(vehicle)
     plant = car.to_statespace()
     n = plant.nstates
@@ -137,9 +141,11 @@ def rule_closed_loop(vehicle: VehicleParams | None, gains: np.ndarray, rule: int
     >>> sys.name, sys.nstates
     ('rule_16', 14)
     """
-    G = np.asarray(gains, dtype=float)
+    G = check_array("gains", gains, finite=False)
     if G.ndim != 3 or G.shape[1] != 4 or G.shape[2] not in (14, 18):
         raise ParameterError(f"gains: shape {G.shape}; must be (rules, 4, 14 or 18)")
+    if name is not None:
+        check_type("name", name, str)
     R = G.shape[0]
     if isinstance(rule, bool) or not isinstance(rule, int | np.integer) or not 1 <= rule <= R:
         raise ParameterError(f"rule = {rule!r}: must be a whole number from 1 to {R} (the design's rules)")
@@ -169,7 +175,10 @@ def closed_loop_poles(sys: Any) -> np.ndarray:
     >>> float(closed_loop_poles(closed_loop()).real.max()) < 0
     True
     """
-    poles = np.linalg.eigvals(np.asarray(sys.A))
+    A = getattr(sys, "A", None)
+    if A is None or not hasattr(sys, "name"):
+        raise ParameterTypeError(f"sys = {short_repr(sys)}: must be a control.StateSpace (closed_loop makes one)")
+    poles = np.linalg.eigvals(check_array("sys.A", A, ndim=2))
     worst = poles[np.argmax(poles.real)]
     if not worst.real < 0:
         raise ParameterError(f"closed loop {sys.name!r}: pole {complex(worst):.4g} 1/s is not stable (real part >= 0);"

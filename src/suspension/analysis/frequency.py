@@ -20,7 +20,7 @@ import numpy as np
 from suspension.analysis.closedloop import closed_loop_poles, rule_closed_loop
 from suspension.exceptions import ParameterError, SimulationError
 from suspension.model.params import CORNERS, VehicleParams
-from suspension.validation import check_number
+from suspension.validation import check_array, check_index, check_number, check_type
 
 __all__ = ["SIGNALS", "UNITS", "OUTPUTS", "MAX_POINTS", "FrequencyResponse", "check_frequency_options",
            "frequency_grid", "frequency_response"]
@@ -70,7 +70,7 @@ def check_frequency_options(fmin_hz: Any, fmax_hz: Any, points: Any, input_corne
     if not fmax > fmin:
         raise ParameterError(f"--fmax-hz = {fmax_hz!r}: must be > --fmin-hz = {fmin_hz!r} Hz")
     n = check_number("--points", points, lo=2.0, hi=float(MAX_POINTS), strict=False, integer=True, whole=True)
-    if input_corner not in CORNERS:
+    if not isinstance(input_corner, str) or input_corner not in CORNERS:
         raise ParameterError(f"--input = {input_corner!r}: must be one of {', '.join(CORNERS)}")
     return fmin, fmax, int(n)
 
@@ -180,6 +180,7 @@ class FrequencyResponse:
         >>> 9.0 < fr.peaks()["tyre_deflection_FR"]["at_hz"] < 10.0  # the wheel hop
         True
         """
+        loop = check_index("loop", loop, len(self.loops), "loop")
         out = {}
         for k, name in enumerate(OUTPUTS):
             i = int(np.argmax(self.magnitude[loop, :, k]))
@@ -233,8 +234,10 @@ def frequency_response(vehicle: VehicleParams | None = None, gains: np.ndarray |
     >>> round(float(fr.magnitude[0, 0, 0] / (2 * np.pi * 0.01) ** 2), 3)
     0.75
     """
+    if vehicle is not None:
+        check_type("vehicle", vehicle, VehicleParams)
     fmin, fmax, n = check_frequency_options(fmin_hz, fmax_hz, points, input_corner)
-    G = np.zeros((1, 4, 14)) if gains is None else np.asarray(gains, dtype=float)
+    G = np.zeros((1, 4, 14)) if gains is None else check_array("gains", gains, finite=False)
     if G.ndim != 3:
         raise ParameterError(f"gains: shape {G.shape}; must be (rules, 4, 14 or 18)")
     n_loops = G.shape[0]

@@ -4,7 +4,6 @@ desired -> actual force frequency response by sine-sweep simulation (Fig. 7)."""
 from __future__ import annotations
 
 import math
-
 from dataclasses import replace
 from typing import Any
 

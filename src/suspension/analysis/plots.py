@@ -19,7 +19,8 @@ from suspension.exceptions import ParameterError
 from suspension.model.params import CORNERS
 from suspension.simulation.results import Results
 
-__all__ = ["PANELS", "CONTROLLER_COLOURS", "USER_COLOURS", "colour_of", "controller_colours", "pyplot", "plot_panels", "plot_forces", "plot_lines",
+__all__ = ["PANELS", "CONTROLLER_COLOURS", "USER_COLOURS", "colour_of", "controller_colours", "pyplot", "plot_panels",
+           "plot_forces", "plot_lines",
            "plot_bode", "plot_psd", "plot_frequency"]
 
 # (title, signal, corner index or None, unit label)

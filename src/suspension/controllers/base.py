@@ -175,12 +175,12 @@ def check_outer_controller(controller: object, name: str = "controller") -> obje
     >>> check_outer_controller(None)
     Traceback (most recent call last):
     ...
-    suspension.exceptions.ParameterTypeError: controller = None: must be an outer controller, a callable (obs, car) -> (N, 4) forces; for the passive car give PassiveController() (or the name 'passive' to simulate)
+    suspension.exceptions.ParameterTypeError: controller = None: must be an outer controller, a callable ...
     """
     if controller is None or not callable(controller):
-        raise ParameterTypeError(f"{name} = {short_repr(controller)}: must be an outer controller, a callable (obs, car)"
-                                 " -> (N, 4) forces; for the passive car give PassiveController() (or the name"
-                                 " 'passive' to simulate)")
+        raise ParameterTypeError(f"{name} = {short_repr(controller)}: must be an outer controller, a callable"
+                                 " (obs, car) -> (N, 4) forces; for the passive car give PassiveController() (or"
+                                 " the name 'passive' to simulate)")
     return controller
 
 
@@ -225,7 +225,7 @@ def check_forces(controller: object, forces: object, n: int, what: str = "return
     >>> check_forces(PassiveController(), np.zeros((1, 3)), 1)
     Traceback (most recent call last):
     ...
-    suspension.exceptions.ControllerOutputError: controller 'passive' (PassiveController) returned forces of shape (1, 3); must be (1, 4): one row per scenario (1) and one force (N) per corner FR, FL, RR, RL
+    suspension.exceptions.ControllerOutputError: controller 'passive' (PassiveController) returned ... (1, 3); must ...
     """
     who = f"controller {controller_label(controller)} {what}"
     rule = f"must be ({n}, 4): one row per scenario ({n}) and one force (N) per corner FR, FL, RR, RL"

@@ -16,8 +16,9 @@ from suspension.design.certificate import failed_checks
 from suspension.design.files import load_design, save_design
 from suspension.design.record import Design, spec_hash
 from suspension.design.spec import HinfSpec
-from suspension.exceptions import DesignError, NotCertifiedError
+from suspension.exceptions import DesignError, NotCertifiedError, ParameterTypeError
 from suspension.model.params import VehicleParams
+from suspension.validation import check_callable, check_path
 
 __all__ = ["DesignCache", "CACHE_ENV"]
 
@@ -45,7 +46,7 @@ class DesignCache:
     """
 
     def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
+        self.path = Path(check_path("path", path))
 
     def __repr__(self) -> str:
         return f"DesignCache({str(self.path)!r})"
@@ -77,7 +78,8 @@ class DesignCache:
         -------
         Path
         """
-        return self.path / f"design-{spec.name}-{spec_hash(vehicle, spec)}.json"
+        key = spec_hash(vehicle, spec)  # checks both arguments first
+        return self.path / f"design-{spec.name}-{key}.json"
 
     def get_or_solve(self, vehicle: VehicleParams, spec: HinfSpec,
                      on_solve: Callable[[HinfSpec], None] | None = None, *,
@@ -112,6 +114,10 @@ class DesignCache:
             The solved design fails its certificate; it is not stored.
         """
         path = self.path_for(vehicle, spec)
+        if on_solve is not None:
+            check_callable("on_solve", on_solve, "a callable (spec) -> None")
+        if not isinstance(uncertified_ok, bool):
+            raise ParameterTypeError(f"uncertified_ok = {uncertified_ok!r}: must be True or False")
         if path.exists():
             try:
                 return load_design(path, vehicle, uncertified_ok=uncertified_ok)

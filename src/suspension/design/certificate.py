@@ -9,7 +9,9 @@ import numpy as np
 from suspension.design.cascade import cascade_check
 from suspension.design.lmis import NUMPY_BLOCKS, acceleration_corners, lmis_numpy, region_lmi, scale
 from suspension.design.record import Design
+from suspension.exceptions import ParameterError
 from suspension.model.plant import Realization
+from suspension.validation import check_array, check_count, check_number, check_type
 
 __all__ = ["blend_statement", "certify", "hinf_norm", "failed_checks"]
 
@@ -38,8 +40,14 @@ def hinf_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None 
     >>> round(hinf_norm(np.array([[-2.0]]), np.array([[1.0]]), np.array([[1.0]])), 4)
     0.5
     """
-    if D is None:
-        D = np.zeros((C.shape[0], B.shape[1]))
+    A = check_array("A", A, ndim=2)
+    n = A.shape[0]
+    if A.shape != (n, n) or n == 0:
+        raise ParameterError(f"A of shape {A.shape}: must be square (n, n), n >= 1")
+    B = check_array("B", B, shape=(n, None))
+    C = check_array("C", C, shape=(None, n))
+    D = np.zeros((C.shape[0], B.shape[1])) if D is None else check_array("D", D, shape=(C.shape[0], B.shape[1]))
+    rtol = check_number("rtol", rtol, lo=0.0, hi=1.0, whole=True)
     if np.max(np.linalg.eigvals(A).real) >= 0:
         return np.inf
     w = np.r_[0.0, np.logspace(-2, 4, 400)]
@@ -107,6 +115,9 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
     >>> cert["certified"], cert["failed"]
     (True, [])
     """
+    check_type("design", design, Design, "a suspension.design.Design (synthesize, load_design)")
+    n_blends = check_count("n_blends", n_blends, lo=0)
+    seed = check_count("seed", seed, lo=0)
     spec = design.spec
     r = design.realization
     rules = np.array(spec.rules, dtype=float)

@@ -79,7 +79,12 @@ def diagnose(vehicle: VehicleParams | None, spec: HinfSpec, realization: Realiza
     >>> diagnose(None, preset_spec("paper"))["summary"]  # doctest: +SKIP
     'Diagnosis: feasible as asked; ...'
     """
-    vehicle = vehicle or VehicleParams()
+    from suspension.validation import check_type
+
+    vehicle = VehicleParams() if vehicle is None else check_type("vehicle", vehicle, VehicleParams)
+    check_type("spec", spec, HinfSpec, "a suspension.design.HinfSpec (preset_spec(name))")
+    if realization is not None:
+        check_type("realization", realization, Realization)
     r = realization or FullCar(vehicle).design(spec.road_filter_rad_s)
     rules = np.array(spec.rules, dtype=float)
     sc = scale(r)

@@ -14,10 +14,10 @@ import numpy as np
 from suspension.design.certificate import certify, failed_checks
 from suspension.design.record import Design
 from suspension.design.spec import HinfSpec, check_rules
-from suspension.exceptions import DesignFileError, NotCertifiedError, ParameterError
+from suspension.exceptions import DesignFileError, NotCertifiedError, ParameterError, ParameterTypeError
 from suspension.model.params import CORNERS, VehicleParams
 from suspension.model.plant import FullCar, Realization
-from suspension.validation import check_number, short_repr
+from suspension.validation import check_number, check_path, check_type, parse_number, short_repr
 
 __all__ = ["save_design", "load_design", "check_design_vehicle", "DESIGN_FORMAT", "MATCH_RTOL",
            "SIMULATION_ONLY_FIELDS"]
@@ -78,6 +78,8 @@ def save_design(design: Design, path: str | Path) -> None:
     """
     from suspension.outputs import atomic_write_text
 
+    check_type("design", design, Design, "a suspension.design.Design (synthesize, load_design)")
+    check_path("path", path)
     data = _finite_or_none(design.to_json())
     atomic_write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
 
@@ -132,6 +134,12 @@ class _File:
 
 def _no_constant(name: str) -> None:
     raise ValueError(f"{name} is not a JSON number")
+
+
+def _json_int(text: str) -> int:
+    """A JSON integer, at most MAX_INT_DIGITS digits (a 5000-digit one would hit Python's limit)."""
+    return parse_number("an integer", text, integer=True)  # refusals end in 'not valid JSON (...)'
+
 
 
 def _read_design(data: dict[str, Any], where: str) -> tuple[Design, VehicleParams]:
@@ -270,6 +278,10 @@ def check_design_vehicle(design: Design, vehicle: VehicleParams, recorded: Vehic
     ...
     suspension.exceptions.DesignFileError: design: A[7, 0] = ...: must be this vehicle's ... (within ...
     """
+    check_type("design", design, Design, "a suspension.design.Design (synthesize, load_design)")
+    check_type("vehicle", vehicle, VehicleParams)
+    if recorded is not None:
+        check_type("recorded", recorded, VehicleParams)
     if recorded is not None:
         diff = [x.name for x in fields(VehicleParams) if x.name not in SIMULATION_ONLY_FIELDS
                 and not _same(getattr(recorded, x.name), getattr(vehicle, x.name))]
@@ -345,7 +357,11 @@ def load_design(path: str | Path, vehicle: VehicleParams | None = None, *, uncer
     >>> d.certified, d.n_rules, d.source_path == str(path)
     (True, 16, True)
     """
-    path = Path(path)
+    path = Path(check_path("path", path))
+    if vehicle is not None:
+        check_type("vehicle", vehicle, VehicleParams)
+    if not isinstance(uncertified_ok, bool):
+        raise ParameterTypeError(f"uncertified_ok = {uncertified_ok!r}: must be True or False")
     f = _File(str(path))
     try:
         raw = path.read_bytes()
@@ -357,7 +373,7 @@ def load_design(path: str | Path, vehicle: VehicleParams | None = None, *, uncer
         raise f.error(f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); must be the"
                       " JSON that 'suspension design' writes") from None
     try:
-        data = json.loads(text, parse_constant=_no_constant)
+        data = json.loads(text, parse_constant=_no_constant, parse_int=_json_int)
     except json.JSONDecodeError as exc:
         raise f.error(f"not valid JSON ({exc.msg}, line {exc.lineno})") from None
     except ValueError as exc:  # NaN, Infinity: not JSON numbers

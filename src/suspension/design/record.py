@@ -12,6 +12,7 @@ import numpy as np
 from suspension.design.spec import HinfSpec
 from suspension.model.params import VehicleParams
 from suspension.model.plant import Realization
+from suspension.validation import check_type
 
 __all__ = ["Design", "spec_hash"]
 
@@ -146,5 +147,7 @@ def spec_hash(vehicle: VehicleParams, spec: HinfSpec) -> str:
     str
         16 hex digits.
     """
+    check_type("vehicle", vehicle, VehicleParams)
+    check_type("spec", spec, HinfSpec, "a suspension.design.HinfSpec (preset_spec(name))")
     blob = json.dumps({"v": vehicle.to_dict(), "s": spec.to_dict(), "fmt": 1}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

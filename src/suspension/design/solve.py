@@ -48,8 +48,10 @@ from suspension.design.lmis import Scaled, acceleration_corners, hinf_lmi, perfo
 from suspension.design.record import Design
 from suspension.design.spec import RATTLE_SLACK, SOLVER_TOL, HinfSpec
 from suspension.exceptions import DesignError
+from suspension.model.fuzzy import check_membership_for
 from suspension.model.params import VehicleParams
 from suspension.model.plant import FullCar, Realization, pbh_uncontrollable_modes
+from suspension.validation import check_type
 
 __all__ = ["synthesize", "cvx_solve", "stage1", "stage2", "per_rule", "bisect_rho", "clearance_gain",
            "two_gain_rules", "blend_lyapunov", "SOLVED", "REGION_SLACK",
@@ -636,6 +638,9 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
 
     Raises
     ------
+    ParameterError
+        An argument of the wrong type (``ParameterTypeError``), or membership breakpoints beyond
+        the vehicle's rattle limit (:func:`~suspension.model.fuzzy.check_membership_for`).
     DesignError
         Infeasible LMIs (with a diagnosis) or a realization that is not stabilizable.
 
@@ -648,8 +653,12 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
     """
     from suspension.design.diagnose import diagnose  # diagnose builds on stage1: imported here, not at the top
 
-    vehicle = vehicle or VehicleParams()
-    spec = spec or HinfSpec()
+    vehicle = VehicleParams() if vehicle is None else check_type("vehicle", vehicle, VehicleParams)
+    spec = HinfSpec() if spec is None else check_type("spec", spec, HinfSpec, "a suspension.design.HinfSpec"
+                                                      " (preset_spec(name))")
+    if realization is not None:
+        check_type("realization", realization, Realization)
+    check_membership_for(spec.membership, vehicle, f"spec {spec.name!r}: membership")
     r = realization or FullCar(vehicle).design(spec.road_filter_rad_s)
     bad = pbh_uncontrollable_modes(r.A, r.B_u)
     if bad:

@@ -11,7 +11,9 @@ from suspension.exceptions import ParameterError
 from suspension.model.fuzzy import RULES, Membership
 from suspension.model.params import ActuatorParams, ArcParams, VehicleParams
 from suspension.model.plant import FullCar
-from suspension.validation import check_number, is_number, short_repr  # re-exported: the names design.spec always had
+
+# check_number, is_number, short_repr are re-exported: the names design.spec always had
+from suspension.validation import check_number, check_type, is_number, short_repr
 
 __all__ = ["HinfSpec", "PRESETS", "DEFAULT_PRESET", "RULE_FORMS",
            "preset_spec", "check_rules", "road_energy", "short_repr", "is_number",
@@ -432,6 +434,11 @@ def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: 
     >>> s.rule_form, s.clearance_stiffness_n_per_m, s.clearance_damping_ns_per_m, s.membership.low_m
     ('two-gain', 64000.0, 4000.0, 0.03)
     """
+    for arg, value, kind in (("vehicle", vehicle, VehicleParams), ("actuator", actuator, ActuatorParams),
+                             ("arc", arc, ArcParams)):
+        if value is not None:
+            check_type(arg, value, kind)
+    force_limit_n = check_number("force_limit_n", force_limit_n, lo=0.0, unit="N", whole=True)
     vehicle = vehicle or VehicleParams()
     actuator = actuator or ActuatorParams()
     arc = arc or ArcParams()

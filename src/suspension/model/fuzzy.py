@@ -17,9 +17,10 @@ import numpy as np
 
 from suspension import core
 from suspension.exceptions import ParameterError
+from suspension.model.params import VehicleParams
 from suspension.validation import check_number
 
-__all__ = ["RULES", "Membership", "rule_weights"]
+__all__ = ["RULES", "Membership", "rule_weights", "check_membership_for"]
 
 # Table 1, rules 1..16, premise lambda per corner FR FL RR RL.
 RULES = np.array([
@@ -120,3 +121,41 @@ def rule_weights(deflection: np.ndarray, membership: Membership, rules: np.ndarr
     return w.reshape(h.shape[:-1] + (lam.shape[0],))
 
 
+
+
+def check_membership_for(membership: Membership, vehicle: VehicleParams, where: str = "membership") -> None:
+    """Refuse breakpoints beyond ``vehicle``'s rattle limit: the rule that weights the deflection
+    would take over only after the bump stop is hit, where the suspension has no stroke left. A
+    vehicle made with ``allow_implausible=True`` (``[research]``) lets them through.
+
+    Parameters
+    ----------
+    membership : Membership
+    vehicle : VehicleParams
+    where : str
+        How the message names the breakpoints (``design.membership``, ``design file 'd.json'``).
+
+    Raises
+    ------
+    ParameterError
+        ``membership.high_m`` above ``vehicle.rattle_limit_m``.
+
+    Examples
+    --------
+    >>> from suspension.model.params import VehicleParams
+    >>> check_membership_for(Membership(0.02, 0.06), VehicleParams(rattle_limit_m=0.05))
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: membership.high_m = 0.06 m: beyond the rattle limit ... = 0.05 m, ...
+    """
+    from suspension.model.params import RESEARCH_SWITCH
+    from suspension.validation import check_type
+
+    check_type("membership", membership, Membership)
+    check_type("vehicle", vehicle, VehicleParams)
+    if membership.high_m > vehicle.rattle_limit_m and not getattr(vehicle, "allow_implausible", False):
+        raise ParameterError(
+            f"{where}.high_m = {membership.high_m:g} m: beyond the rattle limit vehicle.rattle_limit_m ="
+            f" {vehicle.rattle_limit_m:g} m, so the clearance rule would take over only past the bump stop;"
+            f" must be <= the rattle limit (set [design.membership] low_m and high_m, or choose the clearance"
+            f" preset, whose breakpoints are fractions of the limit); {RESEARCH_SWITCH}")

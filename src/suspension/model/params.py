@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from suspension.exceptions import ParameterError, ParameterTypeError
-from suspension.validation import check_number, short_repr
+from suspension.validation import check_number, check_path, checked_init, short_repr
 
 __all__ = [
     "ParameterError",
@@ -243,6 +243,7 @@ class _Params:
         return [(f.name, f.default, f.metadata["unit"], f.metadata["doc"]) for f in dataclasses.fields(cls)]
 
 
+@checked_init
 @dataclass(frozen=True)
 class VehicleParams(_Params):
     """The 7-DoF full car. Defaults: the paper's Table 2, front and rear settable apart.
@@ -351,6 +352,7 @@ class VehicleParams(_Params):
         return not (self.bump_stops or self.tyre_liftoff)
 
 
+@checked_init
 @dataclass(frozen=True)
 class ActuatorParams(_Params):
     """Electrohydraulic actuator of eq. (42), one per corner (paper Table 2 where given).
@@ -460,6 +462,7 @@ class ActuatorParams(_Params):
         return self.pressure_margin * self.supply_pressure_pa * self.piston_area_m2
 
 
+@checked_init
 @dataclass(frozen=True)
 class ArcParams(_Params):
     """Inner-loop gains of eq. (46) (ARC) and of backstepping force tracking.
@@ -511,6 +514,7 @@ class ArcParams(_Params):
     allow_implausible: InitVar[bool] = False  # not a field: accept values outside PLAUSIBLE (research)
 
 
+@checked_init
 @dataclass(frozen=True)
 class LqrParams(_Params):
     """Cost weights of the ``lqr`` outer controller (:func:`suspension.controllers.statefbk.lqr_gain`).
@@ -568,6 +572,7 @@ class LqrParams(_Params):
                 "force_ref_n": self.force_ref_n}
 
 
+@checked_init
 @dataclass(frozen=True)
 class BacksteppingParams(_Params):
     """Gains of the ``backstepping`` outer controller
@@ -607,6 +612,7 @@ class BacksteppingParams(_Params):
     allow_implausible: InitVar[bool] = False  # not a field: accept values outside PLAUSIBLE (research)
 
 
+@checked_init
 @dataclass(frozen=True)
 class ResearchParams(_Params):
     """The ``[research]`` table: switches for deliberate studies outside a road vehicle's range.
@@ -648,6 +654,7 @@ def _thaw(value: Any) -> Any:
     return value
 
 
+@checked_init
 @dataclass(frozen=True)
 class DesignOverrides:
     """The ``[design]`` table: overrides of the H-infinity design spec, as given.
@@ -732,6 +739,7 @@ class DesignOverrides:
         return d
 
 
+@checked_init
 @dataclass(frozen=True)
 class Config:
     """All parameter sections of one run.
@@ -767,8 +775,9 @@ class Config:
     >>> Config.from_dict({"vehicle": {"sprung_mass_kg": 1e5}})
     Traceback (most recent call last):
     ...
-    suspension.exceptions.ParameterError: vehicle.sprung_mass_kg = 100000.0: outside the plausible range 100 to 10000 kg ...
-    >>> Config.from_dict({"vehicle": {"sprung_mass_kg": 1e5}, "research": {"allow_implausible": True}}).vehicle.sprung_mass_kg
+    suspension.exceptions.ParameterError: vehicle.sprung_mass_kg = 100000.0: outside the plausible range 100 to ...
+    >>> research = {"vehicle": {"sprung_mass_kg": 1e5}, "research": {"allow_implausible": True}}
+    >>> Config.from_dict(research).vehicle.sprung_mass_kg
     100000.0
     """
 
@@ -865,7 +874,7 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     ...
     suspension.exceptions.ParameterError: config file '/nonexistent.toml': cannot be read (No such file or directory)
     """
-    path = Path(path)
+    path = Path(check_path("path", path))
     try:
         raw = path.read_bytes()
     except OSError as exc:
@@ -939,6 +948,8 @@ def toml_key(key: str) -> str:
     """
     import json
 
+    if not isinstance(key, str):
+        raise ParameterTypeError(f"key = {short_repr(key)}: must be a str")
     return key if key and set(key) <= _BARE_KEY else json.dumps(key)
 
 
@@ -1042,6 +1053,8 @@ def config_toml(config: Config, design_section: str | None = None) -> str:
     >>> Config.from_dict(tomllib.loads(text)) == Config()
     True
     """
+    if not isinstance(config, Config):
+        raise ParameterTypeError(f"config = {short_repr(config)}: must be a Config")
     lines: list[str] = []
     for name, record in SECTIONS.items():
         if name == "design":
@@ -1105,4 +1118,5 @@ def save_config(config: Config, path: str | Path) -> None:
     """
     from suspension.outputs import atomic_write_text
 
+    check_path("path", path)
     atomic_write_text(path, config_toml(config))

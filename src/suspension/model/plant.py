@@ -26,9 +26,9 @@ from functools import cached_property
 
 import numpy as np
 
-from suspension.exceptions import SimulationError
+from suspension.exceptions import ParameterError, SimulationError
 from suspension.model.params import CORNERS, VehicleParams
-from suspension.validation import check_type
+from suspension.validation import check_array, check_number, check_type
 
 __all__ = ["CORNERS", "FullCar", "Realization", "pbh_uncontrollable_modes", "modes", "mode_label",
            "WHEEL_PATTERNS", "WHEEL_SHARE_FOR_AXLE"]
@@ -206,11 +206,10 @@ class FullCar:
 
         Raises
         ------
-        ValueError
-            ``road_filter_rad_s`` not > 0.
+        ParameterError
+            ``road_filter_rad_s`` not a finite number > 0 (a ``ValueError``).
         """
-        if not road_filter_rad_s > 0:
-            raise ValueError(f"road_filter_rad_s = {road_filter_rad_s!r}: must be > 0")
+        road_filter_rad_s = check_number("road_filter_rad_s", road_filter_rad_s, lo=0.0, unit="rad/s")
         m = self.minimal
         alpha = road_filter_rad_s
         A = np.block([[m.A, m.B_w], [np.zeros((4, 14)), -alpha * np.eye(4)]])
@@ -281,7 +280,11 @@ def pbh_uncontrollable_modes(A: np.ndarray, B: np.ndarray, tol: float = 1e-9) ->
     >>> len(pbh_uncontrollable_modes(FullCar().corner.A, FullCar().corner.B_u))  # the paper's form
     2
     """
+    A = check_array("A", A, ndim=2)
     n = A.shape[0]
+    if A.shape != (n, n) or n == 0:
+        raise ParameterError(f"A of shape {A.shape}: must be square (n, n), n >= 1")
+    B = check_array("B", B, shape=(n, None))
     bad: list[complex] = []
     scale = max(1.0, float(np.abs(A).max()))
     for lam in np.linalg.eigvals(A):
@@ -332,8 +335,9 @@ def mode_label(car: FullCar, shape: np.ndarray) -> tuple[str, float]:
 
     Raises
     ------
-    ValueError
-        ``shape`` not of length 7 or 14, or all zero.
+    ParameterError
+        ``car`` not a FullCar (``ParameterTypeError``), ``shape`` not of length 7 or 14, or all zero
+        (a ``ValueError``).
 
     Examples
     --------
@@ -344,13 +348,14 @@ def mode_label(car: FullCar, shape: np.ndarray) -> tuple[str, float]:
     >>> mode_label(car, np.array([0, 0, 0, 1.0, -1.0, -1.0, 1.0]))
     ('wheel hop, warp', 1.0)
     """
+    check_type("car", car, FullCar)
     q = np.asarray(shape)
-    if q.ndim != 1 or q.shape[0] not in (7, 14):
-        raise ValueError(f"shape: length {q.shape}; must be a (7,) or (14,) mode shape")
+    if q.ndim != 1 or q.shape[0] not in (7, 14) or q.dtype.kind not in "fiuc":
+        raise ParameterError(f"shape of shape {q.shape}: must be a (7,) or (14,) mode shape of numbers")
     amp = np.sqrt(np.diag(car.M)) * q[:7]  # mass-weighted: |amp|^2 is the kinetic energy
     total = float(np.sum(np.abs(amp) ** 2))
     if not total > 0:
-        raise ValueError("shape: all zero; a mode shape has a non-zero displacement")
+        raise ParameterError("shape: all zero; a mode shape has a non-zero displacement")
     energy = np.abs(amp) ** 2 / total
     body, wheels = energy[:3], energy[3:]
     if body.sum() >= wheels.sum():
@@ -412,7 +417,7 @@ def modes(params: VehicleParams | None = None) -> list[dict[str, float | str]]:
             wn = abs(p)
             try:
                 label, share = mode_label(car, v)
-            except ValueError:  # a shape of no motion: the eigenproblem failed (parameters out of range)
+            except ParameterError:  # a shape of no motion: the eigenproblem failed (parameters out of range)
                 label, share = "none", float("nan")
             out.append({"frequency_hz": float(wn / (2 * np.pi)),
                         "damping_ratio": float(-p.real / wn) if wn > 0 else float("nan"),

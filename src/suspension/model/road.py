@@ -34,7 +34,16 @@ import numpy as np
 
 from suspension.exceptions import ParameterError
 from suspension.model.params import PLAUSIBLE, RESEARCH_SWITCH
-from suspension.validation import DECIMAL_TEXT, NUMBER_RULE, check_number, check_whole_steps, parse_number
+from suspension.validation import (
+    DECIMAL_TEXT,
+    NUMBER_RULE,
+    check_array,
+    check_number,
+    check_path,
+    check_whole_steps,
+    checked_init,
+    parse_number,
+)
 
 __all__ = ["Road", "BumpRoad", "SineRoad", "StepRoad", "ISO8608Road", "ProfileRoad", "preset",
            "parse_road", "PRESETS", "ISO_CLASSES", "SPEC_KEYS", "MIN_STEPS", "ISO_MARGIN_M",
@@ -197,7 +206,8 @@ class Road(ABC):
         disp, vel : ndarray
             ``(len(t), 4)`` road height (m) and its rate (m/s) under each corner.
         """
-        t = np.asarray(t, dtype=float)
+        t = check_array("t", t, finite=False)
+        wheelbase_m = check_number("wheelbase_m", wheelbase_m, lo=0.0, strict=False, unit="m", whole=True)
         xf = self.speed_mps * t
         xr = xf - wheelbase_m
         lf, rf = self.profile(xf)
@@ -260,6 +270,7 @@ def _by_side(side: str, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return (h if side in ("both", "left") else zero, h if side in ("both", "right") else zero)
 
 
+@checked_init
 @dataclass
 class BumpRoad(Road):
     """A 1 - cos bump ``h/2 (1 - cos(2 pi (x - start)/length))`` on ``start <= x <= start+length``.
@@ -335,6 +346,7 @@ class BumpRoad(Road):
         _resolved("road bump: length_m", self.length_m, self.speed_mps, dt_s, MIN_STEPS)
 
 
+@checked_init
 @dataclass
 class SineRoad(Road):
     """``amplitude sin(2 pi x / wavelength)`` for ``x >= 0``, flat before.
@@ -402,6 +414,7 @@ class SineRoad(Road):
         _resolved("road sine: wavelength_m", self.wavelength_m, self.speed_mps, dt_s, MIN_STEPS)
 
 
+@checked_init
 @dataclass
 class StepRoad(Road):
     """A step of ``height_m`` (negative: a pothole) at ``start_m``, back to zero after ``length_m``
@@ -503,6 +516,7 @@ def _profile_integral(x: np.ndarray, h: np.ndarray, slope: np.ndarray, cum: np.n
     return np.where(below, (q - x[0]) * h[0], np.where(above, cum[-1] + (q - x[-1]) * h[-1], inside))
 
 
+@checked_init
 @dataclass
 class ProfileRoad(Road):
     """Tracks given at points ``x_m`` (strictly increasing), linear between them.
@@ -551,7 +565,8 @@ class ProfileRoad(Road):
     def __post_init__(self, allow_implausible: bool = False) -> None:
         self.speed_mps = check_number("road.speed_mps", self.speed_mps, lo=0.0, whole=True)
         _plausible(self, "csv", allow_implausible)
-        x, left, right = (np.asarray(v, dtype=float) for v in (self.x_m, self.left_m, self.right_m))
+        x, left, right = (check_array(n, v, finite=False) for n, v in (("x_m", self.x_m), ("left_m", self.left_m),
+                                                                         ("right_m", self.right_m)))
         if x.ndim != 1 or x.size < 2 or left.shape != x.shape or right.shape != x.shape:
             raise ParameterError(f"{self._name()}: needs at least 2 rows of x_m, left_m, right_m of"
                                  f" equal length")
@@ -688,7 +703,7 @@ class ProfileRoad(Road):
             numbers, or values :class:`ProfileRoad` refuses.
         """
         speed_mps = check_number("road.speed_mps", speed_mps, lo=0.0, whole=True)  # before reading anything
-        name = str(path)
+        name = str(check_path("path", path))
         where = f"road file {name!r}"
         try:
             raw = Path(path).read_bytes()
@@ -814,6 +829,7 @@ def _iso_block(road_class: str, seed: int, dx_m: float, n_min: float, n_max: flo
     return out
 
 
+@checked_init
 @dataclass
 class ISO8608Road(Road):
     """A random road of an ISO 8608 class (A-H): displacement PSD ``Gd(n0) (n/n0)^-2``,
@@ -905,7 +921,8 @@ class ISO8608Road(Road):
         if self.n_min >= self.n_max:
             raise ParameterError(f"road.n_min = {self.n_min!r}: must be < n_max = {self.n_max!r}")
         if self.length_m is not None and self.ramp_m > self.length_m:
-            raise ParameterError(f"road.ramp_m = {self.ramp_m!r}: longer than the road (length_m = {self.length_m:g} m);"
+            raise ParameterError(f"road.ramp_m = {self.ramp_m!r}: longer than the road (length_m ="
+                                 f" {self.length_m:g} m);"
                                  " the road fades in from level over ramp_m, so it must be <= length_m")
         nyquist = 0.5 / self.dx_m
         if self.n_max > nyquist * (1 + _TOL):
@@ -1062,10 +1079,7 @@ def _spec_items(spec: str, kind: str, items: list[str]) -> dict[str, Any]:
         else:
             if not DECIMAL_TEXT.fullmatch(val):
                 raise ParameterError(f"road = {spec!r}: {key} = {val!r} must be {NUMBER_RULE}")
-            try:
-                kw[key] = parse_number(f"road.{key}", val)
-            except ParameterError as exc:
-                raise ParameterError(f"road = {spec!r}: {exc}") from None
+            kw[key] = parse_number(f"road.{key}", val)  # names road.<key>: nan, inf, beyond a float, denormal
     return kw
 
 

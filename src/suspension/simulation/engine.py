@@ -45,7 +45,14 @@ from suspension.model.road import Road
 from suspension.model.stability import check_step
 from suspension.simulation.results import SIGNAL_UNITS, Failure, Results
 from suspension.simulation.run import sample_roads, simulate_fused, simulate_stepped
-from suspension.validation import check_callable, check_number, check_whole_steps, short_repr
+from suspension.validation import (
+    check_array,
+    check_callable,
+    check_number,
+    check_type,
+    check_whole_steps,
+    short_repr,
+)
 
 __all__ = ["command_path",
            "simulate", "Batch", "validate_batch", "divergence_bounds", "kernel_failures", "MAX_STEPS",
@@ -166,6 +173,12 @@ def kernel_failures(fail_step: np.ndarray, bad: np.ndarray, dt_s: float, car: Ca
     -------
     list of Failure or None
     """
+    dt_s = check_number("dt_s", dt_s, lo=0.0, unit="s", whole=True)
+    check_type("car", car, CarBatch)
+    fail_step = check_array("fail_step", fail_step, ndim=1).astype(np.int64)
+    bad = check_array("bad", bad, shape=(fail_step.size, None), finite=False)
+    if len(caps) != fail_step.size:
+        raise ParameterError(f"caps: {len(caps)} given for {fail_step.size} scenario(s); give one per scenario")
     out: list[Failure | None] = []
     n_x, n_s = K.N_PLANT, K.N_INNER
     for b, k in enumerate(np.asarray(fail_step).tolist()):
@@ -205,6 +218,19 @@ class Batch:
     labels: list[str]
     n: int
     n_steps: int
+
+
+def _items(name: str, value: object, kind: type) -> list:
+    """One ``kind`` for all scenarios, or a list of them: anything else refused naming ``name``."""
+    if isinstance(value, kind):
+        return [value]
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            if not isinstance(v, kind):
+                raise ParameterTypeError(f"{name}[{i}] = {short_repr(v)}: must be a {kind.__module__}.{kind.__name__}")
+        return list(value)
+    raise ParameterTypeError(f"{name} = {short_repr(value)}: must be a {kind.__module__}.{kind.__name__} or a list of"
+                             " them (one per scenario)")
 
 
 def _available_memory_bytes() -> int | None:
@@ -280,24 +306,26 @@ def validate_batch(vehicle: VehicleParams | Sequence[VehicleParams], road: Road 
     ...
     suspension.exceptions.ParameterError: dt = 2.0: must not exceed duration = 1.0
     """
-    roads = [road] if isinstance(road, Road) else list(road)
-    vehicles = [vehicle] if isinstance(vehicle, VehicleParams) else list(vehicle)
-    for name, seq, kind in (("vehicle", vehicles, VehicleParams), ("road", roads, Road)):
-        for i, v in enumerate(seq):
-            if not isinstance(v, kind):
-                raise ParameterError(f"{name}[{i}] = {v!r}: must be a {kind.__module__}.{kind.__name__}")
+    roads = _items("road", road, Road)
+    vehicles = _items("vehicle", vehicle, VehicleParams)
     nv, nr = len(vehicles), len(roads)
     if nv == 0 or nr == 0 or (nv != nr and 1 not in (nv, nr)):
         raise ParameterError(f"{nr} road(s) for {nv} vehicle(s): give 1 or N of each (N scenarios),"
                              " e.g. one road for all vehicles or one road per vehicle")
     n = max(nv, nr)
     if labels is not None:
+        if isinstance(labels, (str, bytes)) or not isinstance(labels, Sequence):
+            raise ParameterTypeError(f"labels = {short_repr(labels)}: must be a list of names, one per scenario")
         labels = [str(x) for x in labels]
         if len(labels) != n:
             raise ParameterError(f"labels: {len(labels)} given for {n} scenario(s); give one per scenario")
     if isinstance(block_steps, bool) or not isinstance(block_steps, (int, np.integer)) or block_steps < 1:
         raise ParameterError(f"block_steps = {block_steps!r}: must be a whole number >= 1")
     n_steps = _check_time(dt_s, duration_s)
+    if memory_limit_bytes is not None:
+        check_number("memory_limit_bytes", memory_limit_bytes, lo=0.0, whole=True)
+    bytes_per_sample = int(check_number("bytes_per_sample", bytes_per_sample, lo=0.0, strict=False, integer=True,
+                                        whole=True))
     need = float(n_steps + 1) * (n * bytes_per_sample + 8)  # + the time axis
     if bytes_per_sample:
         if memory_limit_bytes is None:
@@ -306,7 +334,8 @@ def validate_batch(vehicle: VehicleParams | Sequence[VehicleParams], road: Road 
             source = (f"{MEMORY_FRACTION:.0%} of the {_bytes(avail)} available" if avail is not None
                       else "a fixed 4 GB (available memory unknown)")
         else:
-            limit, source = float(memory_limit_bytes), "the limit given"
+            limit = check_number("memory_limit_bytes", memory_limit_bytes, lo=0.0, whole=True)
+            source = "the limit given"
         if need > limit:
             raise ParameterError(
                 f"duration = {duration_s!r} s at dt = {dt_s!r} s: recording {n_steps + 1:.3g} samples of {n}"
@@ -374,6 +403,8 @@ def command_path(inner: object, fused: bool) -> str:
     >>> command_path(IdealActuator(), fused=True), command_path(IdealActuator(), fused=False)
     ('continuous', 'sampled')
     """
+    if not isinstance(fused, bool):
+        raise ParameterTypeError(f"fused = {short_repr(fused)}: must be True or False")
     own = getattr(getattr(inner, "actuator", None), "command_path", None) or getattr(inner, "command_path", None)
     return "continuous" if fused and own == "continuous" else "sampled"
 

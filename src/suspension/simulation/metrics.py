@@ -11,10 +11,10 @@ from typing import Any
 import numpy as np
 
 from suspension import core as K
-from suspension.exceptions import ParameterError
+from suspension.exceptions import ParameterError, ParameterTypeError
 from suspension.model.params import CORNERS
 from suspension.simulation.results import Results
-from suspension.validation import check_number
+from suspension.validation import check_array, check_index, check_number, check_type, short_repr
 
 __all__ = ["wk_filter", "wk_sos", "wk_weighted", "metrics", "rms", "peak", "ride_metrics", "check_sample_rate",
            "MIN_SAMPLE_RATE_HZ", "metric_dicts", "metrics_from_signals", "metrics_of_results"]
@@ -62,7 +62,8 @@ def rms(x: np.ndarray, axis: int = 0) -> np.ndarray:
     >>> float(rms(np.array([3.0, 4.0])))  # sqrt((9 + 16) / 2)
     3.5355339059327378
     """
-    return np.sqrt(np.mean(np.square(x), axis=axis))
+    x = check_array("x", x, finite=False, min_size=1)
+    return np.sqrt(np.mean(np.square(x), axis=_axis(axis, x)))
 
 
 def peak(x: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -86,7 +87,15 @@ def peak(x: np.ndarray, axis: int = 0) -> np.ndarray:
     >>> float(peak(np.array([-2.0, 1.0])))
     2.0
     """
-    return np.max(np.abs(x), axis=axis)
+    x = check_array("x", x, finite=False, min_size=1)
+    return np.max(np.abs(x), axis=_axis(axis, x))
+
+
+def _axis(axis: object, x: np.ndarray) -> int:
+    """A time axis of ``x``: a whole number in -ndim .. ndim - 1."""
+    if isinstance(axis, bool) or not isinstance(axis, (int, np.integer)) or not -x.ndim <= axis < x.ndim:
+        raise ParameterError(f"axis = {axis!r}: must be an axis of x, a whole number from {-x.ndim} to {x.ndim - 1}")
+    return int(axis)
 
 
 def wk_filter():
@@ -147,7 +156,7 @@ def wk_sos(dt_s: float) -> np.ndarray:
     >>> wk_sos(1e-3).shape[1]
     6
     """
-    check_sample_rate(dt_s)
+    check_sample_rate(dt_s, "dt_s")
     return _wk_sos(float(dt_s)).copy()
 
 
@@ -188,6 +197,7 @@ def wk_weighted(accel: np.ndarray, dt_s: float) -> np.ndarray:
     """
     from scipy import signal as sps
 
+    accel = check_array("accel", accel, finite=False, min_size=1)
     return sps.sosfilt(wk_sos(dt_s), accel, axis=0)
 
 
@@ -226,7 +236,7 @@ def ride_metrics(accel: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
     return {"wk_rms": rms(aw), "vdv": (np.sum(aw ** 4, axis=0) * dt_s) ** 0.25}
 
 
-def metrics(res: Results, i: int = 0) -> dict[str, Any]:
+def metrics(res: Results, i: int | None = None) -> dict[str, Any]:
     """All metrics of scenario ``i`` as a flat dict of floats (SI units, corner-suffixed names).
 
     ``rms_<signal>``/``peak_<signal>`` for every signal (the actuator force: ``rms_force_<C>``,
@@ -244,7 +254,8 @@ def metrics(res: Results, i: int = 0) -> dict[str, Any]:
     Parameters
     ----------
     res : a recorded run.
-    i : the scenario.
+    i : the scenario, ``0 <= i < res.n_scenarios``; may be left out when ``res`` holds one, and must
+        be given for a batch (a batch's metrics are one dict per scenario: ``metrics(res, i)``).
 
     Returns
     -------
@@ -252,6 +263,9 @@ def metrics(res: Results, i: int = 0) -> dict[str, Any]:
 
     Raises
     ------
+    ParameterError
+        ``res`` not a Results (``ParameterTypeError``), ``i`` out of range or not a whole number, or
+        ``i`` left out for a batch of several scenarios.
     DivergedError
         For a scenario that diverged: its samples are no result, so it has no metrics.
 
@@ -265,6 +279,15 @@ def metrics(res: Results, i: int = 0) -> dict[str, Any]:
     """
     from suspension import core as K
 
+    check_type("res", res, Results)
+    if i is None:
+        if res.n_scenarios != 1:
+            raise ParameterError(f"i = None: res holds {res.n_scenarios} scenarios; give i, 0 to {res.n_scenarios - 1}"
+                                 " (metrics are per scenario)")
+        i = 0
+    i = check_index("i", i, res.n_scenarios)
+    if res.time_s.size < 2:
+        raise ParameterError(f"res: {res.time_s.size} sample(s); metrics need at least 2")
     res.check(i)
     dt = float(res.time_s[1] - res.time_s[0])
     limit = np.asarray(res.meta["rattle_limit_m"], dtype=float).reshape(-1)[i:i + 1]
@@ -317,6 +340,11 @@ def metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, stat
     list of dict
         One per scenario, names as :func:`metrics`; a scenario with nothing accumulated has NaN.
     """
+    check_number("dt", dt, lo=0.0, unit="s", whole=True)
+    acc_flat = check_array("acc_flat", acc_flat, ndim=2, finite=False)
+    if len(present) != acc_flat.shape[0]:
+        raise ParameterError(f"present: {len(present)} given for {acc_flat.shape[0]} scenario(s); give one per"
+                             " scenario")
     # a scenario that failed at its first sample has nothing accumulated: NaN, not a warning
     with np.errstate(invalid="ignore", divide="ignore"):
         return _metric_dicts(acc_flat, dt, rattle_limit, static_tyre_load, present)
@@ -406,8 +434,8 @@ def metrics_from_signals(signals: Mapping[str, np.ndarray], dt: float, rattle_li
 
     Raises
     ------
-    ValueError
-        A signal name this module does not know.
+    ParameterError
+        A signal name this module does not know (a ``ValueError``), a required signal missing, a bad ``dt``.
 
     Examples
     --------
@@ -421,12 +449,19 @@ def metrics_from_signals(signals: Mapping[str, np.ndarray], dt: float, rattle_li
     >>> m["peak_deflection_ratio_FR"], m["dynamic_tyre_load_ratio_FR"], m["bumpstop_contacts_total"]
     (0.125, 0.0, 0)
     """
+    if not isinstance(signals, Mapping):
+        raise ParameterTypeError(f"signals = {short_repr(signals)}: must be a mapping of signal name to array")
+    check_number("dt", dt, lo=0.0, unit="s", whole=True)
     unknown = sorted(set(signals) - set(K.CORNER_SIGNALS) - set(K.BODY_SIGNALS))
     if unknown:
-        raise ValueError(f"metrics_from_signals: unknown signal(s) {', '.join(unknown)}")
+        raise ParameterError(f"signals: unknown signal(s) {', '.join(map(str, unknown))}; known:"
+                             f" {', '.join(K.CORNER_SIGNALS + K.BODY_SIGNALS)}")
+    missing = [k for k in ("body_accel", "deflection", "force", "tyre_load", "heave_accel") if k not in signals]
+    if missing:
+        raise ParameterError(f"signals: missing {', '.join(missing)} (each needed for the metrics)")
     if sos is None:
         sos = wk_sos(dt)
-    defl = np.asarray(signals["deflection"], dtype=float)
+    defl = check_array("signals['deflection']", signals["deflection"], ndim=3, finite=False)
     t_len, n = defl.shape[:2]
     corner = np.zeros((t_len, n, K.N_CS, 4))
     body = np.zeros((t_len, n, K.N_BS))
@@ -466,6 +501,7 @@ def metrics_of_results(res: Any) -> list[dict[str, Any]]:
     >>> len(m), m[0]["peak_deflection_ratio_FR"] == metrics(res)["peak_deflection_ratio_FR"]
     (1, True)
     """
+    check_type("res", res, Results)
     dt = float(res.time_s[1] - res.time_s[0])
     return metrics_from_signals(res.signals, dt, np.asarray(res.meta["rattle_limit_m"], dtype=float),
                                 np.asarray(res.meta["static_tyre_load_n"], dtype=float))

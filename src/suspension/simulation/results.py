@@ -19,10 +19,16 @@ from typing import Any
 
 import numpy as np
 
-from suspension.exceptions import DivergedError, MissingDependencyError, ParameterError
+from suspension.exceptions import (
+    DivergedError,
+    MissingDependencyError,
+    ParameterError,
+    ParameterKeyError,
+    ParameterTypeError,
+)
 from suspension.model.params import CORNERS
 from suspension.outputs import file_mode, table_text, to_json, write_table
-from suspension.validation import check_number
+from suspension.validation import check_array, check_index, check_number, check_path, short_repr
 
 __all__ = ["Results", "Failure", "SIGNAL_UNITS", "TIMESERIES_FORMATS", "check_timeseries_format", "load_npz"]
 
@@ -57,6 +63,12 @@ class Failure:
 
     time_s: float
     reason: str
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "time_s", check_number("time_s", self.time_s, lo=0.0, strict=False, unit="s",
+                                                        whole=True))
+        if not isinstance(self.reason, str):
+            raise ParameterTypeError(f"reason = {short_repr(self.reason)}: must be a str")
 
     def __str__(self) -> str:
         return f"diverged at t = {self.time_s:.4g} s: {self.reason}"
@@ -101,6 +113,27 @@ class Results:
     meta: dict[str, Any] = field(default_factory=dict)
     failures: list[Failure | None] = field(default_factory=list)
 
+    def __post_init__(self) -> None:
+        self.time_s = check_array("time_s", self.time_s, ndim=1, finite=False)
+        if isinstance(self.labels, (str, bytes)) or not isinstance(self.labels, (list, tuple)) \
+                or not all(isinstance(x, str) for x in self.labels):
+            raise ParameterTypeError(f"labels = {short_repr(self.labels)}: must be a list of str, one per scenario")
+        self.labels = list(self.labels)
+        for name, kind in (("signals", dict), ("units", dict), ("meta", dict), ("failures", list)):
+            if not isinstance(getattr(self, name), kind):
+                raise ParameterTypeError(f"{name} = {short_repr(getattr(self, name))}: must be a {kind.__name__}")
+        t, n = self.time_s.size, len(self.labels)
+        for name, v in self.signals.items():
+            if not isinstance(v, np.ndarray) or v.ndim not in (2, 3) or v.shape[:2] != (t, n) or \
+                    (v.ndim == 3 and v.shape[2] != 4):
+                raise ParameterError(f"signals[{name!r}] of shape {np.shape(v)}: must be ({t}, {n}, 4) per corner or"
+                                     f" ({t}, {n}) (samples, scenarios)")
+            if name not in self.units:
+                raise ParameterError(f"units: no unit for signal {name!r}")
+        if self.failures and (len(self.failures) != n or
+                              not all(f is None or isinstance(f, Failure) for f in self.failures)):
+            raise ParameterError(f"failures: must be empty or one Failure or None per scenario ({n})")
+
     @property
     def n_scenarios(self) -> int:
         return len(self.labels)
@@ -117,6 +150,7 @@ class Results:
         -------
         Failure or None
         """
+        i = check_index("i", i, self.n_scenarios)
         return self.failures[i] if self.failures else None
 
     @property
@@ -138,12 +172,15 @@ class Results:
         DivergedError
             The scenario stopped early (its index, time, reason and label in the message).
         """
-        for j in range(self.n_scenarios) if i is None else (i,):
+        for j in range(self.n_scenarios) if i is None else (check_index("i", i, self.n_scenarios),):
             f = self.failure(j)
             if f is not None:
                 raise DivergedError(j, f.time_s, f.reason, self.labels[j])
 
     def __getitem__(self, name: str) -> np.ndarray:
+        if not isinstance(name, str) or name not in self.signals:
+            raise ParameterKeyError(f"signal {short_repr(name)}: not recorded in this run; it has"
+                                    f" {', '.join(self.signals) or 'no signals'}")
         return self.signals[name]
 
     def scenario(self, i: int) -> Results:
@@ -159,6 +196,7 @@ class Results:
         Results
             Its signals ``(T, 1, ...)``, label, failure and per-scenario meta entries.
         """
+        i = check_index("i", i, self.n_scenarios)
         meta = {k: ([v[i]] if isinstance(v, list) and len(v) == self.n_scenarios else v)
                 for k, v in self.meta.items()}
         return Results(self.time_s, {k: v[:, i:i + 1] for k, v in self.signals.items()},
@@ -212,6 +250,7 @@ class Results:
         DivergedError
             Scenario ``i`` did not run to the end.
         """
+        i = check_index("i", i, self.n_scenarios)
         self.check(i)
         cols = {"time_s": self.time_s}
         for name, v in self.signals.items():
@@ -296,6 +335,7 @@ class Results:
         >>> res.to_csv(pathlib.Path(tempfile.mkdtemp()) / "t.csv").read_text()
         'time_s,heave\\n0.0,0.1\\n'
         """
+        check_path("path", path)
         return write_table(path, {k: np.asarray(v, dtype=float) for k, v in self.columns(i).items()})
 
     def to_npz(self, path: str | Path, provenance: dict[str, Any] | None = None) -> None:
@@ -312,6 +352,7 @@ class Results:
         provenance : dict, optional
             How the run was made (:func:`suspension.outputs.provenance`), stored in the header.
         """
+        check_path("path", path)
         failures = [None if f is None else [f.time_s, f.reason] for f in
                     (self.failure(i) for i in range(self.n_scenarios))]
         header = json.dumps({"units": self.units, "labels": self.labels, "meta": self.meta,
@@ -357,6 +398,7 @@ class Results:
         ([0.1, 0.2], b'm')
         """
         check_timeseries_format("parquet")
+        check_path("path", path)
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -422,6 +464,7 @@ class Results:
         [[0.1]]
         """
         check_timeseries_format(fmt, "fmt")
+        check_path("path", path)
         self.check(i)
         if fmt == "csv":
             return self.to_csv(path, i)
@@ -464,7 +507,7 @@ def check_timeseries_format(fmt: str, option: str = "--format") -> str:
     ...
     suspension.exceptions.ParameterError: --format = 'xlsx': must be one of csv, npz, parquet
     """
-    if fmt not in TIMESERIES_FORMATS:
+    if not isinstance(fmt, str) or fmt not in TIMESERIES_FORMATS:
         raise ParameterError(f"{option} = {fmt!r}: must be one of {', '.join(TIMESERIES_FORMATS)}")
     if fmt == "parquet":
         import importlib.util
@@ -487,6 +530,12 @@ def load_npz(path: str | Path) -> Results:
     -------
     Results
 
+    Raises
+    ------
+    ParameterError
+        ``path`` not a path (``ParameterTypeError``), a file that cannot be read, is not an NPZ
+        or not one :meth:`Results.to_npz` wrote (another program's arrays), naming the file.
+
     Examples
     --------
     >>> import tempfile, pathlib
@@ -499,8 +548,24 @@ def load_npz(path: str | Path) -> Results:
     >>> back.labels, back.status, back["heave"].tolist()
     (['a'], ['diverged at t = 0 s: non-finite state'], [[0.1]])
     """
-    with np.load(path, allow_pickle=False) as z:
-        header = json.loads(str(z["__header__"]))
-        sig = {k[4:]: z[k] for k in z.files if k.startswith("sig_")}
-        failures = [None if f is None else Failure(float(f[0]), str(f[1])) for f in header.get("failures", [])]
-        return Results(z["time_s"], sig, header["units"], header["labels"], header["meta"], failures)
+    import zipfile
+
+    check_path("path", path)
+    where = f"results file {str(path)!r}"
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if not hasattr(z, "files") or "__header__" not in z.files or "time_s" not in z.files:
+                raise ParameterError(f"{where}: not a results file written by Results.to_npz (no __header__ and"
+                                     " time_s arrays)")
+            header = json.loads(str(z["__header__"]))
+            if not isinstance(header, dict) or not {"units", "labels", "meta"} <= set(header):
+                raise ParameterError(f"{where}: its __header__ is not the one Results.to_npz writes")
+            sig = {k[4:]: z[k] for k in z.files if k.startswith("sig_")}
+            failures = [None if f is None else Failure(float(f[0]), str(f[1])) for f in header.get("failures", [])]
+            return Results(z["time_s"], sig, header["units"], header["labels"], header["meta"], failures)
+    except ParameterError as exc:  # a header or array that Results refuses: said with the file
+        raise (exc if str(exc).startswith(where) else ParameterError(f"{where}: {exc}")) from None
+    except OSError as exc:
+        raise ParameterError(f"{where}: cannot be read ({exc.strerror or exc})") from None
+    except (zipfile.BadZipFile, ValueError, EOFError, KeyError, TypeError, IndexError) as exc:
+        raise ParameterError(f"{where}: not an NPZ file written by Results.to_npz ({exc})") from None

@@ -17,11 +17,11 @@ import numpy as np
 from suspension import core as K
 from suspension.actuators.records import actuator_record
 from suspension.controllers.pdc import controller_record
-from suspension.exceptions import ParameterError
+from suspension.exceptions import ParameterError, ParameterTypeError
 from suspension.model.batch import CarBatch
 from suspension.model.params import VehicleParams
 from suspension.model.road import Road
-from suspension.validation import check_whole_steps
+from suspension.validation import check_array, check_number, check_whole_steps, short_repr
 
 __all__ = ["Batch", "make_batch", "road_block", "road_groups", "sample_roads", "simulate_stepped", "simulate_fused"]
 
@@ -59,6 +59,10 @@ def make_batch(vehicle: Any, road: Any, inner: Any, controller: Any = None, *, f
     (``car``: the vehicles' CarBatch, when built already)."""
     vehicles = _per_scenario("vehicle", vehicle, VehicleParams, None)
     roads = _per_scenario("road", road, Road, None)
+    for name, seq, kind in (("vehicle", vehicles, VehicleParams), ("road", roads, Road)):
+        for i, v in enumerate(seq):
+            if not isinstance(v, kind):
+                raise ParameterTypeError(f"{name}[{i}] = {short_repr(v)}: must be a {kind.__module__}.{kind.__name__}")
     # an inner loop is an engine object or an (ActuatorParams, ArcParams, law[, cap]) tuple
     spec = isinstance(inner, tuple) and len(inner) in (3, 4) and isinstance(inner[2], str)
     inners = [inner] if spec or not isinstance(inner, list | tuple) else list(inner)
@@ -94,6 +98,12 @@ def sample_roads(roads: Sequence[Road], wheelbase: np.ndarray, t: np.ndarray, dt
     RK4 step's three road samples) of one road and wheelbase per scenario; one evaluation and one
     broadcast assignment per distinct (road, wheelbase) (``groups``: :func:`road_groups`, when
     known)."""
+    t = check_array("t", t, ndim=1)
+    dt = check_number("dt", dt, lo=0.0, unit="s", whole=True)
+    for i, r in enumerate(roads):
+        if not isinstance(r, Road):
+            raise ParameterTypeError(f"roads[{i}] = {short_repr(r)}: must be a suspension.model.road.Road")
+    wheelbase = check_array("wheelbase", wheelbase, shape=(len(roads),))
     grid = np.concatenate([t[:, None], t[:, None] + 0.5 * dt, t[:, None] + dt], axis=1).ravel()
     groups = groups if groups is not None else road_groups(roads, wheelbase)
     n = len(roads)
@@ -244,6 +254,10 @@ def simulate_fused(vehicle: Any, road: Any, controller: Any, inner: Any, *, dura
     total = n_steps + 1
     x, s = K.initial_state(batch.n)
     names = K.CORNER_SIGNALS if channels is None else tuple(channels)
+    unknown = [c for c in names if c not in K.CORNER_SIGNALS]
+    if unknown or isinstance(channels, str):
+        raise ParameterError(f"channels = {short_repr(channels)}: a list of corner signals, each of"
+                             f" {', '.join(K.CORNER_SIGNALS)}")
     ch = np.array([K.CORNER_SIGNALS.index(c) for c in names], dtype=np.int64)
     rec_c, rec_b = _buffers(batch, total, record, ch)
     sos = design_wk(dt_s) if wk_sos is None else np.ascontiguousarray(wk_sos, dtype=float)

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from suspension.exceptions import ParameterError
+from suspension.exceptions import ParameterError, ParameterTypeError
 from suspension.model.params import CORNERS, Config
 from suspension.model.road import ISO8608Road, Road
 from suspension.outputs import atomic_dir, to_json, write_table
@@ -30,7 +30,7 @@ from suspension.registry import CONTROLLERS, DESIGN_RULES, INNER, design_for, ma
 from suspension.simulation.engine import simulate, validate_batch
 from suspension.simulation.metrics import check_sample_rate, metrics, wk_filter
 from suspension.simulation.results import Results
-from suspension.validation import check_number
+from suspension.validation import check_array, check_callable, check_number, check_path, check_type, short_repr
 
 if TYPE_CHECKING:  # annotations only
     from suspension.design import Design, DesignCache, HinfSpec
@@ -158,7 +158,10 @@ def build_controllers(cfg: Config, names: Sequence[str], *, design_path: str | P
     suspension.exceptions.ParameterError: preset = 'paper': controllers passive take no LMI design; ...
     """
     o_ctrl, o_design, o_preset = (_opt(option_names, k) for k in ("controllers", "design_path", "preset"))
+    check_type("cfg", cfg, Config, "a suspension.model.params.Config")
     names = parse_controllers(names, o_ctrl)
+    if design_path is not None:
+        check_path(o_design, design_path)
     with_design = [n for n in names if n in DESIGN_RULES]
     only = f"only {' and '.join(DESIGN_RULES)} do"
     if design_path is not None and preset is not None:
@@ -228,7 +231,7 @@ def body_accel_psd(accel: np.ndarray, dt_s: float, segment_s: float = PSD_SEGMEN
 
     dt_s = check_number("dt_s", dt_s, lo=0.0, unit="s", whole=True)
     segment_s = check_number("segment_s", segment_s, lo=0.0, unit="s", whole=True)
-    x = np.asarray(accel, dtype=float)
+    x = check_array("accel", accel, finite=False)
     if x.ndim != 1 or x.size < 8:
         raise ParameterError(f"accel of shape {x.shape}: must be one record of at least 8 samples")
     if not np.all(np.isfinite(x)):
@@ -258,7 +261,7 @@ def wk_gain(frequency_hz: np.ndarray) -> np.ndarray:
     [0.482, 0.967, 1.036]
     """
     num, den = wk_filter()
-    s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
+    s = 2j * np.pi * check_array("frequency_hz", frequency_hz)
     return np.abs(np.polyval(num, s) / np.polyval(den, s))
 
 
@@ -282,6 +285,9 @@ def metric_unit(name: str, signal_units: Mapping[str, str]) -> str:
     >>> metric_unit("rms_deflection_FR", {"deflection": "m"}), metric_unit("vdv_body_accel_RL", {})
     ('m', 'm/s^1.75')
     """
+    check_type("name", name, str)
+    if not isinstance(signal_units, Mapping):
+        raise ParameterTypeError(f"signal_units = {short_repr(signal_units)}: must be a mapping of signal name to unit")
     stem = name
     for c in ("_total", *(f"_{c}" for c in CORNERS)):
         if stem.endswith(c):
@@ -399,13 +405,20 @@ def compare(cfg: Config, controllers: Sequence[str] | Mapping[str, Any], road: R
     (0.0, True)
     """
     o_ctrl = _opt(option_names, "controllers")
+    check_type("cfg", cfg, Config, "a suspension.model.params.Config")
+    if on_block is not None:
+        check_callable("on_block", on_block, "a callable (label, samples done, samples in all)")
+    if on_solve is not None:
+        check_callable("on_solve", on_solve, "a callable (spec) -> None")
+    if design_path is not None:
+        check_path(_opt(option_names, "design_path"), design_path)
     own = isinstance(controllers, Mapping)
     if own:
         if not controllers:
             raise ParameterError(f"{o_ctrl} = {{}}: names no controller; give one or more")
         for label, obj in controllers.items():
             if not isinstance(label, str) or not label.strip() or not callable(obj):
-                raise ParameterError(f"{o_ctrl}[{label!r}] = {obj!r}: must map a non-empty label to an outer"
+                raise ParameterError(f"{o_ctrl}[{label!r}] = {short_repr(obj)}: must map a non-empty label to an outer"
                                      " controller (a callable (obs, car) -> forces)")
         for option, value in (("design_path", design_path), ("preset", preset)):
             if value is not None:
@@ -481,7 +494,7 @@ def metrics_markdown(comparison: Comparison, road_label: str | None = None) -> s
     >>> md.splitlines()[2].startswith("| metric | unit | passive |")
     True
     """
-    c = comparison
+    c = check_type("comparison", comparison, Comparison, "a Comparison (what compare returns)")
     keys = list(dict.fromkeys(k for row in c.table for k in row if k != "controller"))
     lines = [f"Controllers on road {road_label or _road_text(c.road)}, inner loop {c.inner}, {c.duration_s:g} s at dt ="
              f" {c.dt_s:g} s.", "",
@@ -547,7 +560,14 @@ def write_comparison(comparison: Comparison, out: str | Path, *, provenance: Map
     """
     from suspension.analysis.plots import controller_colours, plot_panels, plot_psd
 
-    c = comparison
+    c = check_type("comparison", comparison, Comparison, "a Comparison (what compare returns)")
+    check_path("out", out)
+    if provenance is not None and not isinstance(provenance, Mapping):
+        raise ParameterTypeError(f"provenance = {short_repr(provenance)}: must be a mapping (outputs.provenance)")
+    if rattle_limit_m is not None:
+        check_number("rattle_limit_m", rattle_limit_m, lo=0.0, unit="m", whole=True)
+    if road_label is not None:
+        check_type("road_label", road_label, str)
     road_text = road_label or _road_text(c.road)
     data = {**(provenance or {}), "controllers": list(c.controllers),
             "engines": {n: r.meta.get("engine") for n, r in c.runs.items()},

@@ -409,11 +409,10 @@ def split_config(s: dict[str, Any]) -> tuple[Config, dict[str, Any]]:
             parts[sec][f] = v
         elif sec == "road":
             road[f] = v
-    try:
-        cfg = Config(*(_SECTIONS[sec].from_dict(parts[sec], allow_implausible=allow) for sec in parts),
-                     research=ResearchParams(allow))
-    except TypeError as exc:  # an unknown field name
-        raise ParameterError(f"scenario: {exc}") from None
+    cfg = Config(*(_SECTIONS[sec].from_dict(parts[sec], allow_implausible=allow) for sec in parts),
+                 research=ResearchParams(allow))
+    if allow:  # the road's numbers too
+        road["allow_implausible"] = True
     return cfg, road
 
 
@@ -494,6 +493,10 @@ def make_road(spec: dict[str, Any]) -> Any:
     """
     from suspension.model.road import BumpRoad, ISO8608Road, SineRoad, StepRoad, preset
 
+    if not isinstance(spec, dict):
+        raise ParameterTypeError(f"road = {short_repr(spec)}: must be a dict of road fields (kind and that kind's)")
+    spec = dict(spec)
+    allow = spec.pop("allow_implausible", False)
     kind = spec.get("kind", "bump")
     if kind not in ROAD_KINDS:
         raise ParameterError(f"road.kind = {kind!r}: allowed {', '.join(ROAD_KINDS)}")
@@ -502,12 +505,12 @@ def make_road(spec: dict[str, Any]) -> Any:
     if extra:
         raise ParameterError(f"road.{extra[0]}: not a parameter of a {kind} road ({', '.join(ROAD_KINDS[kind])})")
     if kind in ("mild", "malevolent"):
-        return preset(kind, kw.get("speed_mps"))
+        return preset(kind, kw.get("speed_mps"), allow_implausible=allow)
     if kind == "iso8608":
         seed = kw.get("seed")
         if isinstance(seed, float) and seed.is_integer():  # TOML or a draw may give 3.0 for 3
             kw["seed"] = int(seed)
-        return ISO8608Road(**kw)
+        return ISO8608Road(**kw, allow_implausible=allow)
     if kind == "bump" and "height_m" not in kw:
         raise ParameterError("road.height_m: a bump road needs a height")
     cls = {"bump": BumpRoad, "sine": SineRoad, "step": StepRoad}[kind]
@@ -515,4 +518,4 @@ def make_road(spec: dict[str, Any]) -> Any:
         raise ParameterError("road.amplitude_m: a sine road needs an amplitude")
     if kind == "step" and "height_m" not in kw:
         raise ParameterError("road.height_m: a step road needs a height")
-    return cls(**kw)
+    return cls(**kw, allow_implausible=allow)

@@ -39,12 +39,21 @@ from typing import Any
 
 import numpy as np
 
-from suspension.exceptions import MissingDependencyError, ParameterError
+from suspension.exceptions import MissingDependencyError, ParameterError, ParameterTypeError
 from suspension.model.params import CORNERS, Config
 from suspension.model.road import Road
 from suspension.outputs import atomic_write_text, check_out_dir, provenance, to_json, write_table
 from suspension.studies.study import Study, make_road, parse_study, split_config
-from suspension.validation import is_finite_number
+from suspension.validation import (
+    check_callable,
+    check_count,
+    check_index,
+    check_number,
+    check_path,
+    check_type,
+    is_finite_number,
+    short_repr,
+)
 
 __all__ = ["run_chunk", "ChunkTask", "chunk_task", "build_controllers", "run_study", "ChunkFailed",
            "SweepInterrupted", "check_dask_address", "read_chunk", "ChunkInvalid"]
@@ -145,6 +154,7 @@ def chunk_task(study: Study, k: int, controllers: dict[str, Any] | None = None, 
     >>> [i for i, _ in chunk_task(s, 0).items]
     [0, 1]
     """
+    check_type("study", study, Study, "a parsed Study (load_study, parse_study)")
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= k < study.n_chunks:
         raise ParameterError(f"chunk k = {k!r}: must be a whole number in 0..{study.n_chunks - 1}")
     items = tuple(study.chunk(int(k)))
@@ -186,6 +196,7 @@ def build_controllers(study: Study, names: set[str] | None = None) -> dict[str, 
     """
     from suspension.design import DesignCache
 
+    check_type("study", study, Study, "a parsed Study (load_study, parse_study)")
     base = _base_config(study)
     wanted = sorted(names if names is not None else {s["controller"] for s in study.scenarios})
     cache = DesignCache.from_environment()  # the parent (an application) solves and caches a design once
@@ -194,7 +205,7 @@ def build_controllers(study: Study, names: set[str] | None = None) -> dict[str, 
 
 def _base_fixed(study: Study) -> dict[str, Any]:
     return {k: v for k, v in study.scenarios[0].items()
-            if k not in study.swept and k.partition(".")[0] in ("vehicle", "actuator", "arc")}
+            if k not in study.swept and k.partition(".")[0] in ("vehicle", "actuator", "arc", "research")}
 
 
 def run_chunk(source: dict[str, Any] | Study | ChunkTask, k: int | None = None, *,
@@ -235,6 +246,8 @@ def run_chunk(source: dict[str, Any] | Study | ChunkTask, k: int | None = None, 
     >>> [(r["scenario"], r["status"]) for r in run_chunk(src, 0)]
     [(0, 'ok'), (1, 'ok')]
     """
+    if not isinstance(source, (dict, Study, ChunkTask)):
+        raise ParameterTypeError(f"source = {short_repr(source)}: must be a study's dict, a Study or a ChunkTask")
     if isinstance(source, ChunkTask):
         if k is not None and k != source.k:
             raise ParameterError(f"chunk k = {k!r}: the task is chunk {source.k}")
@@ -435,6 +448,10 @@ def read_chunk(study: Study, k: int, text: str) -> list[dict[str, Any]]:
     ...
     suspension.studies.sweep.ChunkInvalid: holds 0 rows; the chunk has 2 scenarios
     """
+    check_type("study", study, Study, "a parsed Study (load_study, parse_study)")
+    check_index("k", k, study.n_chunks, "chunk")
+    check_type("text", text, str)
+
     def no_nan(c: str) -> Any:
         raise ChunkInvalid(f"holds {c}, not strict JSON")
 
@@ -561,6 +578,7 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
     >>> [r["in.road.height_m"] for r in rows], sorted(p.name for p in path.parent.iterdir())
     (['0.02', '0.05'], ['chunks', 'results.csv', 'results.parquet', 'study.json', 'summary.png'])
     """
+    _check_run_args(study, out, executor, workers, log, dask_timeout_s)
     out = check_out_dir(out)
     if log is None:  # the library never prints: messages go to logging unless the caller takes them
         log = logging.getLogger(__name__).warning
@@ -591,6 +609,22 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
     finally:
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
+
+
+EXECUTORS = ("process", "serial")
+
+
+def _check_run_args(study: Any, out: Any, executor: Any, workers: Any, log: Any, dask_timeout_s: Any) -> None:
+    """run_study's arguments, each refused naming it (before anything is written)."""
+    check_type("study", study, Study, "a parsed Study (load_study, parse_study)")
+    check_path("out", out)
+    if executor not in EXECUTORS:
+        raise ParameterError(f"executor = {short_repr(executor)}: must be one of {', '.join(EXECUTORS)}")
+    if workers is not None:
+        check_count("workers", workers, lo=1, what="processes; None: one per core")
+    if log is not None:
+        check_callable("log", log, "a callable (message) -> None")
+    check_number("dask_timeout_s", dask_timeout_s, lo=0.0, unit="s", whole=True)
 
 
 def _run_study(study: Study, out: Path, pool: Any, *, executor: str, workers: int | None, dask: str | None,
