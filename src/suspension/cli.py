@@ -190,11 +190,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                              f" {args.duration:g} s at --dt {args.dt:g} s), so the time series would keep only"
                              f" t = 0; must be <= {n_steps}")
     if args.animate is not None:
-        from suspension.analysis.animation import check_animation_format
+        from suspension.analysis.animation import MAX_EXAGGERATION, check_animation_format
 
         check_animation_format(args.animate, "--animate")
         if args.animate_exaggeration is not None:
-            check_number("--animate-exaggeration", args.animate_exaggeration, lo=0.0)
+            check_number("--animate-exaggeration", args.animate_exaggeration, lo=0.0, hi=MAX_EXAGGERATION)
     elif args.animate_exaggeration is not None:
         raise ParameterError(f"--animate-exaggeration = {args.animate_exaggeration}: applies with --animate only")
     cfg = _config(args.config)
@@ -370,8 +370,8 @@ def build_parser() -> argparse.ArgumentParser:
                    " (needs ffmpeg): side and rear views of body and wheels over the road, 25 frames per"
                    " simulated second, rattle limits marked (default: no animation)")
     p.add_argument("--animate-exaggeration", type=_number("--animate-exaggeration"), default=None, metavar="K",
-                   help="factor on every vertical motion in the animation, > 0 (default: chosen from the"
-                   " run, 1 to 100, shown on the figure)")
+                   help="factor on every vertical motion in the animation, > 0 and <= 1000 (default: chosen"
+                   " from the run, 1 to 100, shown on the figure)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder, required (created; an existing"
                    " one is added to)")
     p.set_defaults(func=cmd_simulate)

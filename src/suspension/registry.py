@@ -81,6 +81,7 @@ def design_spec(name: str, cfg: Config, preset: str | None = None) -> HinfSpec:
     from suspension.design import preset_spec
     from suspension.design.overrides import apply_overrides
     from suspension.design.spec import DEFAULT_PRESET
+    from suspension.model.fuzzy import check_membership_for
 
     _check_name(name)
     _check_cfg(cfg)
@@ -88,7 +89,11 @@ def design_spec(name: str, cfg: Config, preset: str | None = None) -> HinfSpec:
         raise ParameterError(f"controller = {name!r}: takes no LMI design; only {' and '.join(DESIGN_RULES)} do")
     spec = preset_spec(preset or DEFAULT_PRESET, cfg.vehicle, cfg.actuator.force_limit_n, actuator=cfg.actuator,
                        arc=cfg.arc)
-    return apply_overrides(single_rule_spec(spec) if name == "hinf" else spec, cfg.design)
+    spec = apply_overrides(single_rule_spec(spec) if name == "hinf" else spec, cfg.design)
+    # before any solve: breakpoints beyond the stops (the paper's absolute 0.06 m on a short-stroke car)
+    where = "design.membership" if dict(cfg.design.membership) else f"preset {spec.name!r}: membership"
+    check_membership_for(spec.membership, cfg.vehicle, where)
+    return spec
 
 
 def check_design_for(name: str, cfg: Config, design: Design) -> None:

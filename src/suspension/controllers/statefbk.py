@@ -52,16 +52,34 @@ def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) 
     unknown = sorted(set(w) - set(LQR_WEIGHTS))
     if unknown:
         raise ParameterError(f"weights.{unknown[0]}: unknown; allowed: {', '.join(LQR_WEIGHTS)}")
-    LqrParams(accel_weight=w["accel"], deflection_ref_m=w["deflection_ref_m"], force_ref_n=w["force_ref_n"])
+    # the hard limits (the plausible ranges are the [lqr] record's, which made these weights)
+    LqrParams(accel_weight=w["accel"], deflection_ref_m=w["deflection_ref_m"], force_ref_n=w["force_ref_n"],
+              allow_implausible=True)
     m = FullCar(vehicle).minimal
     C, D, Cd = m.C_accel, m.D_accel, m.C_deflection
-    Q = w["accel"] * C.T @ C + Cd.T @ Cd / w["deflection_ref_m"] ** 2
-    R = w["accel"] * D.T @ D + np.eye(4) / w["force_ref_n"] ** 2
-    N = w["accel"] * C.T @ D
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        Q = w["accel"] * C.T @ C + Cd.T @ Cd / w["deflection_ref_m"] ** 2
+        R = w["accel"] * D.T @ D + np.eye(4) / w["force_ref_n"] ** 2
+        N = w["accel"] * C.T @ D
+    shown = (f"lqr weights accel_weight = {w['accel']:g}, deflection_ref_m = {w['deflection_ref_m']:g},"
+             f" force_ref_n = {w['force_ref_n']:g}")
+    if not (np.isfinite(Q).all() and np.isfinite(R).all() and np.isfinite(N).all()):
+        raise ParameterError(f"{shown}: the cost matrices are not finite (1/deflection_ref_m^2 or 1/force_ref_n^2"
+                             " overflows a float); give references of a physical size (see PLAUSIBLE)")
     # symmetric to the bit (a matmul's rounding is not; python-control refuses an asymmetric Q or R)
     Q, R = (Q + Q.T) / 2, (R + R.T) / 2
-    K, _, _ = control.lqr(m.A, m.B_u, Q, R, N)
-    return -np.asarray(K)
+    eig = np.linalg.eigvalsh(R)
+    if not eig.min() > 1e-12 * eig.max():
+        raise ParameterError(f"{shown}: the force weight R is not positive definite to working precision"
+                             f" (eigenvalues {eig.min():.3g} to {eig.max():.3g}); give references of a physical size")
+    try:
+        K, _, _ = control.lqr(m.A, m.B_u, Q, R, N)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError, control.ControlArgument) as exc:
+        raise ParameterError(f"{shown}: python-control cannot solve this LQR problem ({exc})") from None
+    K = -np.asarray(K)
+    if not np.isfinite(K).all():
+        raise ParameterError(f"{shown}: the LQR gain is not finite")
+    return K
 
 
 def single_rule_spec(spec: HinfSpec) -> HinfSpec:

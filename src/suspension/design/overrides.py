@@ -249,16 +249,26 @@ def check_overrides(cfg: Config, preset: str | None = None) -> None:
     if not cfg.design:
         return
     if preset is not None:
-        apply_overrides(_preset(preset, cfg), cfg.design)
+        _check_membership(apply_overrides(_preset(preset, cfg), cfg.design), cfg)
         return
     errors = {}
     for name in PRESETS:
         try:
-            apply_overrides(_preset(name, cfg), cfg.design)
-            return
+            spec = apply_overrides(_preset(name, cfg), cfg.design)
         except ParameterError as exc:
             errors[name] = exc
+            continue
+        _check_membership(spec, cfg)
+        return
     raise errors.get(DEFAULT_PRESET, next(iter(errors.values())))
+
+
+def _check_membership(spec: HinfSpec, cfg: Config) -> None:
+    """Breakpoints given in [design.membership] must lie within the vehicle's rattle limit."""
+    from suspension.model.fuzzy import check_membership_for
+
+    if dict(cfg.design.membership):
+        check_membership_for(spec.membership, cfg.vehicle, "design.membership")
 
 
 def _preset(name: str, cfg: Config) -> HinfSpec:

@@ -98,7 +98,7 @@ PLAUSIBLE: dict[str, tuple[float, float, str]] = {
     "vehicle.bumpstop_stiffness_npm": (1e3, 1e8, "a rubber or PU stop: 10^4-10^6 N/m; a rigid stop 10^8"),
     "vehicle.bumpstop_damping_nspm": (0.0, 1e6, "0 to a very lossy stop"),
     "vehicle.gravity_mps2": (9.7, 9.9, "Earth's surface: 9.78 (equator) to 9.83 m/s^2 (poles)"),
-    "actuator.q1_m4": (1e-8, 1e-4, "A^2 of a 0.1-10 m^2 x 1e-3 piston (11-113 mm bore)"),
+    "actuator.q1_m4": (1e-8, 1e-4, "A^2 of a piston of 1e-4 to 1e-2 m^2 (11-113 mm bore)"),
     "actuator.q2": (1e-9, 1e-3, "a lumped valve coefficient: three decades either side of Table 2's 1.86e-6"),
     "actuator.theta": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over 0.05-20 L of oil"),
     "actuator.theta_nominal": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over 0.05-20 L of oil"),
@@ -889,6 +889,9 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{what} file {str(path)!r}: not valid TOML ({exc})") from None
+    except ValueError as exc:  # an integer of more than 4300 digits: Python's int-from-text limit
+        raise ParameterError(f"{what} file {str(path)!r}: holds a number beyond any float ({exc})"
+                             .replace("; use sys.set_int_max_str_digits() to increase the limit", "")) from None
 
 
 def load_config(path: str | Path) -> Config:
