@@ -138,9 +138,11 @@ def _study(tmp_path, text):
     (f'[study]\nchunk_size = {BIG400}\n[parameters]\n"road.height_m" = 0.02\n',
      "study.chunk_size = an integer of 400 digits"),
     (f'[study]\nchunk_size = {BIG5000}\n[parameters]\n"road.height_m" = 0.02\n', "holds a number beyond any float"),
-    ('[study]\nchunk_size = 1e15\n[parameters]\n"road.height_m" = 0.02\n', "study.chunk_size = 1000000000000000.0: must be a finite whole number >= 1 and <= 1e+06"),
+    ('[study]\nchunk_size = 1e15\n[parameters]\n"road.height_m" = 0.02\n',
+     "study.chunk_size = 1000000000000000.0: must be a finite whole number >= 1 and <= 1e+06"),
     (f'[study]\nkind = "montecarlo"\nsamples = {BIG400}\n[parameters]\n"road.height_m" = 0.02\n', "study.samples"),
-    ('[study]\nkind = "montecarlo"\nsamples = 3\n[parameters]\n"vehicle.sprung_mass_kg" = {uniform = [-1e308, 1e308]}\n',
+    ('[study]\nkind = "montecarlo"\nsamples = 3\n[parameters]\n'
+     '"vehicle.sprung_mass_kg" = {uniform = [-1e308, 1e308]}\n',
      "vehicle.sprung_mass_kg.uniform = [-1e+308, 1e+308]: its draws would overflow a float"),
     ('[study]\nkind = "montecarlo"\nsamples = 3\n[parameters]\n"vehicle.sprung_mass_kg" = {normal = [1300, 1e308]}\n',
      "its draws would overflow a float"),
