@@ -468,7 +468,7 @@ H = {"road.height_m": 0.05}
     (_study, ({"kind": "montecarlo", "samples": 2.5}, H),
      "study: study.samples = 2.5: must be a finite whole number > 0"),
     (_study, ({"kind": "montecarlo", "samples": 3, "seed": -1}, H),
-     "study: study.seed = -1: must be a finite whole number >= 0"),
+     "study: study.seed = -1: must be a finite whole number >= 0 and <= 9.22337e+18"),
     (_study, ({}, {"road.height_m": math.inf}), "study: road.height_m = inf: must be a finite number"),
     (_sample_rate, (math.nan,), "dt = nan: must be a finite number > 0 (s)"),
     (_spec, (), "design.kappa = -2.0: must be a finite number > 0"),

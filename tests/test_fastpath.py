@@ -65,7 +65,7 @@ def test_fused_path_takes_per_scenario_controllers_and_every_inner_loop():
     design = design_for("fuzzy-hinf", cfg, cache=DesignCache.from_environment())
     ctrl = make_controller("fuzzy-hinf", cfg, design=design)
     lag = HydraulicInnerLoop(replace(cfg.actuator, valve_time_constant_s=2e-3), cfg.arc, "arc")
-    ctrls = [ctrl, None, ctrl]
+    ctrls = [ctrl, None, ctrl]  # None: passive in the fused driver (engine.simulate takes the name)
     inners = [lag, make_inner("backstepping", cfg), IdealActuator(cfg.actuator.force_limit_n)]
     vehicles = [VehicleParams(), VehicleParams(sprung_mass_kg=1500.0), VehicleParams()]
     roads = [preset("malevolent"), preset("mild"), preset("malevolent")]
@@ -73,7 +73,7 @@ def test_fused_path_takes_per_scenario_controllers_and_every_inner_loop():
     streamed = simulate_fast(vehicles, roads, ctrls, inners, duration_s=0.5, record=False)
     assert fast.status == streamed["status"] == ["ok"] * 3
     for i in range(3):
-        ref = simulate(vehicles[i], roads[i], ctrls[i], inners[i], duration_s=0.5)
+        ref = simulate(vehicles[i], roads[i], ctrls[i] or "passive", inners[i], duration_s=0.5)
         for name in ref.signals:
             np.testing.assert_allclose(fast[name][:, i], ref[name][:, 0], rtol=1e-9, atol=1e-9, err_msg=name)
         want = metrics(ref, 0)

@@ -346,7 +346,7 @@ def test_mixed_batch_equals_separate_runs():
     for i in (2, 3):
         a, g, law = inners[i]
         inner = IdealActuator(a.force_limit_n) if law == "ideal" else HydraulicInnerLoop(a, g, law)
-        ref = simulate(vehicles[i], roads[i], ctrls[i], inner, duration_s=1.0)
+        ref = simulate(vehicles[i], roads[i], ctrls[i] or "passive", inner, duration_s=1.0)
         for name in ref.signals:
             assert _rel(res[name][:, i], ref[name][:, 0]) < 1e-12, name
         want = metrics(ref, 0)

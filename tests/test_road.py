@@ -247,7 +247,7 @@ def test_features_shorter_than_the_road_step_are_refused(make, what):
     assert what in msg and f"= {step:g} m" in msg, msg
     # the limits it quotes are safe to use
     dt_ok = float(re.search(r"use dt <= ([0-9.e+-]+) s", msg).group(1))
-    road.check_run(1.0, dt_ok, 2.6)
+    road.check_run(round(1.0 / dt_ok) * dt_ok, dt_ok, 2.6)  # about 1 s, a whole number of those steps
     v_ok = float(re.search(r"speed_mps <= ([0-9.e+-]+) m/s", msg).group(1))
     dataclasses.replace(road, speed_mps=v_ok).check_run(1.0, dt, 2.6)
 

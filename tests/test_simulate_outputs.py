@@ -155,7 +155,7 @@ def test_animate_writes_a_gif_with_one_frame_per_25th_second(tmp_path, capsys):
 @pytest.mark.parametrize("args,needle", [
     (["--decimate", "0"], "--decimate = 0: must be >= 1"),
     (["--decimate", "-3"], "--decimate = -3: must be >= 1"),
-    (["--decimate", "2.5"], "--decimate: invalid int value: '2.5'"),
+    (["--decimate", "2.5"], "--decimate: '2.5': must be a whole number"),
     (["--format", "xlsx"], "--format: invalid choice: 'xlsx'"),
     (["--animate", "avi"], "--animate: invalid choice: 'avi'"),
     (["--animate-exaggeration", "3"], "--animate-exaggeration = 3.0: applies with --animate only"),

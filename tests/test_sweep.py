@@ -364,7 +364,8 @@ def test_a_scenario_the_engine_would_refuse_is_refused_at_load(tmp_path, param, 
     with pytest.raises(ParameterError, match=f"scenario 1: .*{re.escape(needle)}"):
         parse_study(src)
     study = tmp_path / "s.toml"
-    study.write_text("[study]\nduration_s = 5.0\n[parameters]\ncontroller = 'passive'\n"
+    study.write_text("[study]\nduration_s = 5.0\n[research]\nallow_implausible = true\n"
+                     "[parameters]\ncontroller = 'passive'\n"
                      f"'road.kind' = '{src['parameters']['road.kind']}'\n'{param}' = {values}\n")
     out = tmp_path / "out"
     r = subprocess.run([sys.executable, "-m", "suspension.cli", "sweep", str(study), "--out", str(out)],

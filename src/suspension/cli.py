@@ -53,6 +53,8 @@ def _number(option: str, integer: bool = False):
     from suspension.validation import parse_number
 
     def parse(text: str):
+        if not integer and text.strip().lower().lstrip("+-") in ("nan", "inf", "infinity"):
+            return float(text)  # the command's own check refuses it, naming the option (--dt = nan: ...)
         try:
             return parse_number(option, text, integer=integer)
         except ParameterError as exc:
@@ -282,7 +284,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    help="seed of a random (ISO 8608) road, a whole"
                    " number >= 0 (default 0); refused with any other road")
     p.add_argument("--duration", type=_number("--duration"), default=3.0, metavar="S",
-                   help="simulated time, s, a whole number of --dt steps (default 3)")
+                   help="simulated time, s (default 3), a whole number of --dt steps")
     p.add_argument("--dt", type=_number("--dt"), default=1e-3, metavar="S", help="RK4 step, s (default 0.001;"
                    " at most 0.004 for the ISO 2631-1 weighting)")
 

@@ -34,6 +34,11 @@ def hinf_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None 
     float
         ``inf`` when ``A`` is not stable.
 
+    Raises
+    ------
+    ParameterError
+        A, B, C or D not real arrays of matching shapes (A square), or ``rtol`` not in (0, 1].
+
     Examples
     --------
     >>> import numpy as np

@@ -78,7 +78,8 @@ def save_design(design: Design, path: str | Path) -> None:
     """
     from suspension.outputs import atomic_write_text
 
-    check_type("design", design, Design, "a suspension.design.Design (synthesize, load_design)")
+    if not callable(getattr(design, "to_json", None)):  # a Design (or a stand-in with its to_json)
+        check_type("design", design, Design, "a suspension.design.Design (synthesize, load_design)")
     check_path("path", path)
     data = _finite_or_none(design.to_json())
     atomic_write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")

@@ -944,6 +944,11 @@ def toml_key(key: str) -> str:
     -------
     str
 
+    Raises
+    ------
+    ParameterTypeError
+        ``key`` is not a str.
+
     Examples
     --------
     >>> toml_key("c1"), toml_key("a b")
@@ -1047,6 +1052,11 @@ def config_toml(config: Config, design_section: str | None = None) -> str:
     Returns
     -------
     str
+
+    Raises
+    ------
+    ParameterTypeError
+        ``config`` is not a Config.
 
     Examples
     --------

@@ -273,6 +273,11 @@ def pbh_uncontrollable_modes(A: np.ndarray, B: np.ndarray, tol: float = 1e-9) ->
     -------
     list of complex
 
+    Raises
+    ------
+    ParameterError
+        ``A`` not a square real array, or ``B`` without one row per state.
+
     Examples
     --------
     >>> pbh_uncontrollable_modes(FullCar().minimal.A, FullCar().minimal.B_u)

@@ -172,6 +172,11 @@ def kernel_failures(fail_step: np.ndarray, bad: np.ndarray, dt_s: float, car: Ca
     Returns
     -------
     list of Failure or None
+
+    Raises
+    ------
+    ParameterError
+        A bad ``dt_s``, ``car`` not a CarBatch, arrays of the wrong shape or ``caps`` of another length.
     """
     dt_s = check_number("dt_s", dt_s, lo=0.0, unit="s", whole=True)
     check_type("car", car, CarBatch)
@@ -397,6 +402,11 @@ def command_path(inner: object, fused: bool) -> str:
     -------
     str
         ``"continuous"`` or ``"sampled"``, as :attr:`Results.meta` records it.
+
+    Raises
+    ------
+    ParameterTypeError
+        ``fused`` is not a bool.
 
     Examples
     --------

@@ -339,6 +339,11 @@ def metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, stat
     -------
     list of dict
         One per scenario, names as :func:`metrics`; a scenario with nothing accumulated has NaN.
+
+    Raises
+    ------
+    ParameterError
+        A bad ``dt``, ``acc_flat`` not a 2-D array, or ``present`` not one entry per scenario.
     """
     check_number("dt", dt, lo=0.0, unit="s", whole=True)
     acc_flat = check_array("acc_flat", acc_flat, ndim=2, finite=False)

@@ -280,6 +280,11 @@ def metric_unit(name: str, signal_units: Mapping[str, str]) -> str:
     str
         The unit; ``-`` for a ratio, ``count`` for a count, ``""`` when the name is not known.
 
+    Raises
+    ------
+    ParameterTypeError
+        ``name`` not a str or ``signal_units`` not a mapping.
+
     Examples
     --------
     >>> metric_unit("rms_deflection_FR", {"deflection": "m"}), metric_unit("vdv_body_accel_RL", {})
