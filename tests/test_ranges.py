@@ -173,9 +173,11 @@ def test_absurd_road_numbers_are_refused(spec, needle):
 
 
 def test_a_ramp_longer_than_the_road_sized_to_the_run_is_refused_even_for_research():
-    with pytest.raises(ParameterError, match="longer than the road"):
+    with pytest.raises(ParameterError, match=r"ramp_m = 1000000000.0: longer than the road this run covers \(30 m"):
         parse_road("iso8608:C,ramp_m=1e9", duration_s=2.0, allow_implausible=True)
     assert parse_road("bump:height_m=5", allow_implausible=True).height_m == 5.0
+    # the default 20 m fade-in is no reason to refuse a short run: the road is made at least that long
+    assert parse_road("iso8608:C", duration_s=0.5).length_m == 20.0
 
 
 def test_the_cli_road_takes_the_configs_research_switch(tmp_path, capsys):

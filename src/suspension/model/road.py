@@ -1173,7 +1173,15 @@ def parse_road(spec: str, speed_mps: float | None = None, seed: int = 0,
         if kind == "iso8608":
             road: Road = ISO8608Road(road_class=cls_letter, seed=seed, **kw, allow_implausible=allow_implausible)
             if duration_s is not None and road.length_m is None:
-                road = dataclasses.replace(road, length_m=road.speed_mps * duration_s + ISO_MARGIN_M)
+                length = road.speed_mps * duration_s + ISO_MARGIN_M
+                if "ramp_m" not in kw:  # the default fade-in is part of any road, however short the run
+                    length = max(length, road.ramp_m)
+                elif road.ramp_m > length:
+                    raise ParameterError(
+                        f"road.ramp_m = {road.ramp_m!r}: longer than the road this run covers ({length:g} m: speed"
+                        f" x duration + {ISO_MARGIN_M:g} m), so the run would see only the fade-in from level;"
+                        f" give ramp_m <= {length:g} m")
+                road = dataclasses.replace(road, length_m=length)
             return road
         return _CLASSES[kind](**kw, allow_implausible=allow_implausible)
     if spec.lower().endswith(".csv") or (spec and Path(spec).exists()):

@@ -25,6 +25,10 @@ A study is TOML::
 
 Names are ``controller``, ``inner``, ``road.<field>`` (``kind`` and the fields of that road kind,
 ``seed`` for ISO 8608) and ``vehicle.``/``actuator.``/``arc.<field>`` of :mod:`suspension.model.params`.
+Every value must lie in its plausible range (``PLAUSIBLE`` of :mod:`suspension.model.params`); a
+study of values beyond it says so deliberately with a ``[research]`` table,
+``allow_implausible = true``, and every row of its results then carries
+``in.research.allow_implausible``. ``duration_s`` is a whole number of steps ``dt_s``.
 Controllers are designed once for the base vehicle (the study's fixed vehicle values): a swept
 vehicle parameter changes the plant, not the controller, as a real car's would.
 """
