@@ -215,3 +215,31 @@ def test_user_colours_are_deterministic_and_apart_from_each_other():
     other = subprocess.run([sys.executable, "-c", "from suspension.analysis.plots import colour_of;"
                             " print(colour_of('skyhook'))"], capture_output=True, text=True, check=True)
     assert other.stdout.strip() == colour_of("skyhook")  # the same in another process (no hash seed)
+
+
+def test_an_inner_loop_of_the_users_own_is_checked_too():
+    """The numpy engine runs an inner loop of the user's own; a wrong shape would broadcast silently."""
+
+    class OneState(IdealActuator):
+        name = "one-state"
+        n_states = 1
+
+        def __init__(self, force_cols=4, state_cols=1):
+            super().__init__()
+            self.force_cols, self.state_cols = force_cols, state_cols
+
+        def initial_state(self, n):
+            return np.zeros((n, self.state_cols))
+
+        def force(self, s):
+            return np.zeros((s.shape[0], self.force_cols))
+
+        def derivative(self, s, f_desired, rel_vel, rel_acc):
+            return np.zeros_like(s)
+
+    simulate(VehicleParams(), MILD, PassiveController(), OneState(), duration_s=0.05)  # the right shapes run
+    with pytest.raises(ControllerOutputError, match=r"inner loop 'one-state' \(OneState\).force returned an array of"
+                                                    r" shape \(1, 3\); must be real numbers of shape \(1, 4\)"):
+        simulate(VehicleParams(), MILD, PassiveController(), OneState(force_cols=3), duration_s=0.05)
+    with pytest.raises(ControllerOutputError, match=r"initial_state returned an array of shape \(1, 2\)"):
+        simulate(VehicleParams(), MILD, PassiveController(), OneState(state_cols=2), duration_s=0.05)

@@ -38,7 +38,7 @@ from suspension.controllers.base import (
     nonfinite_force,
 )
 from suspension.controllers.pdc import PDCController
-from suspension.exceptions import ParameterError, ParameterTypeError
+from suspension.exceptions import ControllerOutputError, ParameterError, ParameterTypeError
 from suspension.model.batch import CarBatch
 from suspension.model.params import CORNERS, ActuatorParams, ArcParams, VehicleParams
 from suspension.model.road import Road
@@ -373,6 +373,18 @@ def validate_batch(vehicle: VehicleParams | Sequence[VehicleParams], road: Road 
     return Batch(car, roads, labels, n, n_steps)
 
 
+def _inner_array(inner: object, method: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
+    """What an inner loop of the user's own returned from ``method``, refused unless a real array of
+    ``shape`` (the numpy engine would broadcast a wrong one silently)."""
+    arr = value if isinstance(value, np.ndarray) else np.asarray(value)
+    if arr.shape != shape or arr.dtype.kind not in "fiu":
+        raise ControllerOutputError(
+            f"inner loop {getattr(inner, 'name', type(inner).__name__)!r} ({type(inner).__name__}).{method} returned"
+            f" {'an array of shape ' + str(arr.shape) if arr.dtype.kind in 'fiu' else short_repr(value)};"
+            f" must be real numbers of shape {shape}")
+    return arr.astype(float, copy=False)
+
+
 def _engine_bytes_per_sample(inner: InnerLoop) -> int:
     """What :func:`simulate` records per scenario and sample: 10 corner and 6 body signals and
     the inner loop's own."""
@@ -524,7 +536,7 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     div_act = _divergence_record(n, cap)
 
     x = np.zeros((n, 14))
-    s = inner.initial_state(n)
+    s = _inner_array(inner, "initial_state", inner.initial_state(n), (n, int(inner.n_states)))
     project = getattr(inner, "project", None)  # e.g. keep an adapted parameter in its bounds
     rec: dict[str, np.ndarray] = {}
     alive = np.ones(n, dtype=bool)
@@ -532,13 +544,13 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     failures: list[Failure | None] = [None] * n
 
     def rhs(x: np.ndarray, s: np.ndarray, u_des: np.ndarray, y0: np.ndarray):
-        u = np.clip(u_des, -limit, limit) if ideal else inner.force(s)
+        u = np.clip(u_des, -limit, limit) if ideal else _inner_array(inner, "force", inner.force(s), (n, 4))
         f = car.forces(x, u, y0)
         dx = np.concatenate([x[:, 7:14], f["qbdd"], f["zudd"]], axis=1)
         if ideal:
             return dx, s, f, u
         rel_acc = f["ysdd"] - f["zudd"]
-        ds = inner.derivative(s, u_des, f["deflection_rate"], rel_acc)
+        ds = _inner_array(inner, "derivative", inner.derivative(s, u_des, f["deflection_rate"], rel_acc), s.shape)
         return dx, ds, f, u
 
     time = dt_s * np.arange(n_steps + 1)
@@ -548,7 +560,8 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
         disp, vel = sample_roads(batch.roads, car.wheelbase, time[b0:b1], dt_s)
         for j, k in enumerate(range(b0, b1)):
             y0, y0h, y01 = disp[j, 0], disp[j, 1], disp[j, 2]
-            force_now = np.clip(u_prev, -limit, limit) if ideal else inner.force(s)
+            force_now = (np.clip(u_prev, -limit, limit) if ideal
+                         else _inner_array(inner, "force", inner.force(s), (n, 4)))
             obs = Observation(float(time[k]), x, y0, vel[j, 0], force_now)
             u_des = check_forces(controller, controller(obs, car), n, finite=False)
             broken = alive & ~np.isfinite(u_des).all(axis=1)
