@@ -227,6 +227,9 @@ def check_forces(controller: object, forces: object, n: int, what: str = "return
     ...
     suspension.exceptions.ControllerOutputError: controller 'passive' (PassiveController) returned ... (1, 3); must ...
     """
+    if type(forces) is np.ndarray and forces.shape == (n, 4) and forces.dtype == np.float64 \
+            and forces.flags.c_contiguous and (not finite or np.isfinite(forces).all()):
+        return forces  # the common case, at every step: nothing to convert or say
     who = f"controller {controller_label(controller)} {what}"
     rule = f"must be ({n}, 4): one row per scenario ({n}) and one force (N) per corner FR, FL, RR, RL"
     if isinstance(forces, np.ndarray):

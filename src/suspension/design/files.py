@@ -170,7 +170,9 @@ def _read_design(data: dict[str, Any], where: str) -> tuple[Design, VehicleParam
     try:
         spec = HinfSpec.from_dict(data["preset"], "preset")
         check_rules(data["rules"], "rules")
-        vehicle = VehicleParams.from_dict(data["vehicle"])
+        # as recorded, research values too: check_design_vehicle compares it with the run's own vehicle,
+        # which passed its plausible ranges (or was made for research) when it was made
+        vehicle = VehicleParams.from_dict(data["vehicle"], allow_implausible=True)
     except ParameterError as exc:  # the spec's, the rules' and the vehicle's own checks, named
         raise f.error(str(exc)) from None
     rules = [tuple(int(v) for v in r) for r in data["rules"]]

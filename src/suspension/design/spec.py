@@ -298,7 +298,8 @@ class HinfSpec:
                     raise ParameterError(f"{section}.{key} = {short_repr(values[key])}: must be null or an"
                                          " object of its parameters")
                 try:
-                    values[key] = cls_.from_dict(values[key])
+                    # as recorded (a design made for research keeps its values); the hard limits apply
+                    values[key] = cls_.from_dict(values[key], allow_implausible=True)
                 except ParameterError as exc:  # the record names its fields "<key>.<field>"
                     raise ParameterError(f"{section}.{exc}") from None
         rules = values["rules"]

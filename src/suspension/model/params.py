@@ -10,6 +10,12 @@ paper does not give are chosen here and documented in each field's ``doc``:
 rattle limit, bump stops, supply pressure, piston area, spool limit; and the tool's own controller
 knobs: the LQR weights (``[lqr]``) and the backstepping gains (``[backstepping]``).
 
+Every number also has a plausible range for a road vehicle and its actuator (:data:`PLAUSIBLE`,
+shown by ``suspension config show``): a record refuses a value outside it unless made with the
+keyword ``allow_implausible=True`` (not a field: it is kept by :meth:`_Params.replace` and not
+compared), which a config's ``[research] allow_implausible = true`` (:class:`ResearchParams`) gives
+every table.
+
 ``[design]`` holds overrides of the H-infinity design spec (:class:`DesignOverrides`); this layer
 keeps them as given, and :mod:`suspension.design.overrides` checks them against the spec's fields
 and applies them on top of the preset a command chooses (this layer cannot import the design layer).
@@ -100,10 +106,10 @@ PLAUSIBLE: dict[str, tuple[float, float, str]] = {
     "vehicle.gravity_mps2": (9.7, 9.9, "Earth's surface: 9.78 (equator) to 9.83 m/s^2 (poles)"),
     "actuator.q1_m4": (1e-8, 1e-4, "A^2 of a piston of 1e-4 to 1e-2 m^2 (11-113 mm bore)"),
     "actuator.q2": (1e-9, 1e-3, "a lumped valve coefficient: three decades either side of Table 2's 1.86e-6"),
-    "actuator.theta": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over 0.05-20 L of oil"),
-    "actuator.theta_nominal": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over 0.05-20 L of oil"),
-    "actuator.theta_min": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over 0.05-20 L of oil"),
-    "actuator.theta_max": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over 0.05-20 L of oil"),
+    "actuator.theta": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over about 0.05-20 L of oil"),
+    "actuator.theta_nominal": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over about 0.05-20 L of oil"),
+    "actuator.theta_min": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over about 0.05-20 L of oil"),
+    "actuator.theta_max": (1e9, 1e14, "4 beta_e / V_t: bulk modulus 0.2-1.8 GPa over about 0.05-20 L of oil"),
     "actuator.kf": (-1000.0, 1000.0, "an equivalent mass (N s^2/m = kg), at most a heavy body's share"),
     "actuator.supply_pressure_pa": (1e6, 5e7, "10-500 bar: mobile hydraulics run 100-350 bar"),
     "actuator.piston_area_m2": (1e-4, 1e-2, "bores of 11-113 mm"),
@@ -114,7 +120,7 @@ PLAUSIBLE: dict[str, tuple[float, float, str]] = {
     "actuator.pressure_margin": (0.5, 1.0, "the share of supply pressure the load may use"),
     "arc.c1": (1.0, 1e4, "force-error bandwidth 0.16-1600 Hz: below the 1 kHz step rate"),
     "arc.eta": (0.0, 1e4, "0 (no adaptation) to fast"),
-    "arc.epsilon1": (1.0, 1e12, "a force-error bound sqrt(eps1/c1) of 0.01 N to 1 MN"),
+    "arc.epsilon1": (1.0, 1e12, "a force-error bound sqrt(eps1/c1) of 0.1 N to 100 kN at c1 = 100/s"),
     "arc.force_ref_n": (10.0, 1e6, "forces of an actuator: 10 N to 1 MN"),
     "arc.robust_gain_max_per_s": (1.0, 1e5, "below RK4's stability limit at any usable step"),
     "lqr.accel_weight": (0.0, 1e6, "0 (deflection and force only) to six decades above the default"),
