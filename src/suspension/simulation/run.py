@@ -17,10 +17,11 @@ import numpy as np
 from suspension import core as K
 from suspension.actuators.records import actuator_record
 from suspension.controllers.pdc import controller_record
-from suspension.exceptions import ParameterError
+from suspension.exceptions import ParameterError, ParameterTypeError
 from suspension.model.batch import CarBatch
 from suspension.model.params import VehicleParams
 from suspension.model.road import Road
+from suspension.validation import check_array, check_number, check_whole_steps, short_repr
 
 __all__ = ["Batch", "make_batch", "road_block", "road_groups", "sample_roads", "simulate_stepped", "simulate_fused"]
 
@@ -58,6 +59,10 @@ def make_batch(vehicle: Any, road: Any, inner: Any, controller: Any = None, *, f
     (``car``: the vehicles' CarBatch, when built already)."""
     vehicles = _per_scenario("vehicle", vehicle, VehicleParams, None)
     roads = _per_scenario("road", road, Road, None)
+    for name, seq, kind in (("vehicle", vehicles, VehicleParams), ("road", roads, Road)):
+        for i, v in enumerate(seq):
+            if not isinstance(v, kind):
+                raise ParameterTypeError(f"{name}[{i}] = {short_repr(v)}: must be a {kind.__module__}.{kind.__name__}")
     # an inner loop is an engine object or an (ActuatorParams, ArcParams, law[, cap]) tuple
     spec = isinstance(inner, tuple) and len(inner) in (3, 4) and isinstance(inner[2], str)
     inners = [inner] if spec or not isinstance(inner, list | tuple) else list(inner)
@@ -93,6 +98,12 @@ def sample_roads(roads: Sequence[Road], wheelbase: np.ndarray, t: np.ndarray, dt
     RK4 step's three road samples) of one road and wheelbase per scenario; one evaluation and one
     broadcast assignment per distinct (road, wheelbase) (``groups``: :func:`road_groups`, when
     known)."""
+    t = check_array("t", t, ndim=1)
+    dt = check_number("dt", dt, lo=0.0, unit="s", whole=True)
+    for i, r in enumerate(roads):
+        if not isinstance(r, Road):
+            raise ParameterTypeError(f"roads[{i}] = {short_repr(r)}: must be a suspension.model.road.Road")
+    wheelbase = check_array("wheelbase", wheelbase, shape=(len(roads),))
     grid = np.concatenate([t[:, None], t[:, None] + 0.5 * dt, t[:, None] + dt], axis=1).ravel()
     groups = groups if groups is not None else road_groups(roads, wheelbase)
     n = len(roads)
@@ -156,14 +167,18 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     ``car`` is the vehicles' CarBatch when built already (it is what the controller is handed);
     ``on_block(done, total)`` is called after each block of samples; ``meta`` goes into the
     Results; ``wk_sos`` is the Wk filter at ``dt_s`` when designed already (``metrics.wk_sos``).
-    Returns ``x``, ``s``, ``fail_step``, ``fail_code``, ``bad``, and ``results`` (when ``record``,
-    signals as engine.simulate names them) and ``metrics`` (streamed, when ``metrics``).
+    Returns ``x``, ``s``, ``fail_step``, ``fail_code``, ``bad``, ``controller_failures`` (scenario ->
+    why the controller's force stopped it: :func:`~suspension.controllers.base.nonfinite_force`),
+    and ``results`` (when ``record``, signals as engine.simulate names them) and ``metrics``
+    (streamed, when ``metrics``). The controller's forces are checked at every call
+    (:func:`~suspension.controllers.base.check_forces`): a wrong shape or type is refused.
     """
-    from suspension.controllers.base import Observation
+    from suspension.controllers.base import Observation, check_forces, check_outer_controller, nonfinite_force
     from suspension.simulation.metrics import wk_sos as design_wk
 
+    check_outer_controller(controller)
     batch = make_batch(vehicle, road, inner, car=car)
-    n_steps = int(round(duration_s / dt_s))
+    n_steps = check_whole_steps(duration_s, dt_s, duration_name="duration_s", dt_name="dt_s")
     total = n_steps + 1
     carb = batch.carbatch  # what a Python controller is handed
     x, s = K.initial_state(batch.n)
@@ -177,18 +192,25 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     # is followed at each stage's time on the continuous command path; others are held and filtered
     rate = getattr(controller, "rate", None)
     signal = np.zeros((3, 2, batch.n, 4))
+    broken: dict[int, str] = {}  # scenario -> why its controller's force stopped it
     for b0 in range(0, total, block_steps):
         b1 = min(b0 + block_steps, total)
         disp, vel = road_block(batch, time[b0:b1], dt_s)
         for j, k in enumerate(range(b0, b1)):
             force_now = K.actuator_force_batch(s, u_prev, batch.act)
             obs = Observation(float(time[k]), x, disp[j, 0], vel[j, 0], force_now)
-            u_des = np.array(controller(obs, carb), dtype=float, order="C")
+            # a user's controller: checked before the compiled step reads it (shape, type, finite)
+            u_des = check_forces(controller, controller(obs, carb), batch.n, finite=False)
             if rate is not None:  # the signal and its rate at the step's three stage times
                 for q, tq in enumerate((time[k], time[k] + 0.5 * dt_s, time[k] + dt_s)):
                     oq = obs if q == 0 else Observation(float(tq), x, disp[j, 0], vel[j, 0], force_now)
-                    signal[q, 0] = u_des if q == 0 else controller(oq, carb)
-                    signal[q, 1] = rate(oq, carb)
+                    signal[q, 0] = u_des if q == 0 else check_forces(controller, controller(oq, carb), batch.n,
+                                                                     finite=False)
+                    signal[q, 1] = check_forces(controller, rate(oq, carb), batch.n, "rate returned", finite=False)
+            if not np.isfinite(u_des).all():  # the kernel stops these scenarios at this sample; note why
+                for i in np.flatnonzero(~np.isfinite(u_des).all(axis=1)):
+                    if fail_step[i] < 0:
+                        broken.setdefault(int(i), nonfinite_force(controller, u_des[i]))
             K.step_batch(x, s, u_des, np.ascontiguousarray(disp[j]), k, total, dt_s, batch.car, batch.act,
                          record, rec_c, rec_b, 0, channels, metrics, acc, wk, sos, fail_step, fail_code, bad, signal,
                          rate is not None)
@@ -198,8 +220,10 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
             on_block(b1, total)
     meta = meta if meta is not None else {"controller": getattr(controller, "name", type(controller).__name__),
                                           "engine": "kernels-stepped"}
-    return _finish(batch, time, dt_s, rec_c, rec_b, channels, record, acc, metrics, x, s, fail_step, fail_code,
-                   bad, labels, meta)
+    out = _finish(batch, time, dt_s, rec_c, rec_b, channels, record, acc, metrics, x, s, fail_step, fail_code,
+                  bad, labels, meta)
+    out["controller_failures"] = broken
+    return out
 
 
 def _run_state(n: int, metrics: bool, sos: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -226,10 +250,14 @@ def simulate_fused(vehicle: Any, road: Any, controller: Any, inner: Any, *, dura
 
     batch = make_batch(vehicle, road, inner, controller, fused=True, car=car)
     metrics = (not record) if metrics is None else metrics
-    n_steps = int(round(duration_s / dt_s))
+    n_steps = check_whole_steps(duration_s, dt_s, duration_name="duration_s", dt_name="dt_s")
     total = n_steps + 1
     x, s = K.initial_state(batch.n)
     names = K.CORNER_SIGNALS if channels is None else tuple(channels)
+    unknown = [c for c in names if c not in K.CORNER_SIGNALS]
+    if unknown or isinstance(channels, str):
+        raise ParameterError(f"channels = {short_repr(channels)}: a list of corner signals, each of"
+                             f" {', '.join(K.CORNER_SIGNALS)}")
     ch = np.array([K.CORNER_SIGNALS.index(c) for c in names], dtype=np.int64)
     rec_c, rec_b = _buffers(batch, total, record, ch)
     sos = design_wk(dt_s) if wk_sos is None else np.ascontiguousarray(wk_sos, dtype=float)
