@@ -35,7 +35,7 @@ def test_simulate_writes_outputs(tmp_path):
         assert main(argv) == 0
     finally:
         os.umask(old)
-    assert {p.name: stat.S_IMODE(p.stat().st_mode) for p in out.iterdir()} == {
+    assert {p.name: stat.S_IMODE(p.stat().st_mode) for p in out.iterdir() if p.name[0] != "."} == {
         "timeseries.csv": 0o640, "metrics.json": 0o640, "panels.png": 0o640}
     assert stat.S_IMODE(out.stat().st_mode) == 0o750
     m = json.loads((out / "metrics.json").read_text())
@@ -105,7 +105,7 @@ def test_inner_loop_tracking_cli(tmp_path, cache_env, capsys):
     out = tmp_path / "tr"
     assert main(["inner-loop", "tracking", "--controller", "backstepping", "--road", "mild", "--duration", "1",
                  "--out", str(out)]) == 0
-    assert {p.name for p in out.iterdir()} == {"tracking.csv", "tracking.json", "tracking.png"}
+    assert {p.name for p in out.iterdir() if p.name[0] != "."} == {"tracking.csv", "tracking.json", "tracking.png"}
     data = json.loads((out / "tracking.json").read_text())
     assert set(data["errors"]) == {"arc", "backstepping"}
 

@@ -58,7 +58,8 @@ def test_cli_rows_equal_simulate_metrics_json(tmp_path, capsys):
     assert main(argv) == 0
     printed = capsys.readouterr().out
     assert "wrote" in printed and "lqr: RMS FR body accel" in printed
-    assert {p.name for p in out.iterdir()} == {"metrics.csv", "metrics.md", "panels.png", "compare.json"}
+    assert {p.name for p in out.iterdir() if p.name[0] != "."} == {"metrics.csv", "metrics.md", "panels.png",
+                                                                   "compare.json"}
     m = json.loads((sim / "metrics.json").read_text())["metrics"]
     rows = _csv_rows(out / "metrics.csv")
     assert rows[0] == ["controller", *m]  # the controller column first, then metrics.json's names

@@ -87,7 +87,8 @@ def test_frequency_command_writes_csv_png_json(tmp_path, capsys):
     argv = ["frequency", "--controller", "lqr", "--input", "RR", "--fmin-hz", "0.5", "--fmax-hz", "20",
             "--points", "7", "--out", str(out)]
     assert main(argv) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["frequency.csv", "frequency.json", "frequency.png"]
+    assert sorted(p.name for p in out.iterdir() if p.name[0] != ".") == ["frequency.csv", "frequency.json",
+                                                                          "frequency.png"]
     cols = _read_csv(out / "frequency.csv")
     assert list(cols) == ["frequency_hz"] + [n for name in OUTPUTS for n in (name, f"{name}_phase_deg")]
     ref = frequency_response(VehicleParams(), lqr_gain()[None], input_corner="RR", fmin_hz=0.5, fmax_hz=20.0,

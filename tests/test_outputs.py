@@ -52,7 +52,7 @@ def test_atomic_dir_gets_the_umask_modes(tmp_path, umask027):
         os.close(fd)
         os.replace(name, tmp / "tempfile.bin")
     assert mode(out) == 0o750
-    assert {p.name: mode(p) for p in out.iterdir()} == {"plain.txt": 0o640, "tempfile.bin": 0o640}
+    assert {p.name: mode(p) for p in out.iterdir() if p.name[0] != "."} == {"plain.txt": 0o640, "tempfile.bin": 0o640}
     assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no temporary folder left
 
 

@@ -44,7 +44,7 @@ def _png_size(path):
 
 def test_every_file_written(run):
     out, _ = run
-    assert {p.name for p in out.iterdir()} == FILES
+    assert {p.name for p in out.iterdir() if p.name[0] != "."} == FILES
     for name in FILES:
         assert (out / name).stat().st_size > 500, name
     prov = json.loads((out / "claims.json").read_text())["provenance"]  # how the result was made

@@ -44,7 +44,7 @@ def _expected_columns(res, step):
 def test_each_format_reads_back_with_an_independent_reader(tmp_path, capsys, reference, fmt, step):
     out = tmp_path / "run"
     assert main([*ARGV, "--format", fmt, "--decimate", str(step), "--out", str(out)]) == 0
-    assert {p.name for p in out.iterdir()} == {f"timeseries.{fmt}", "metrics.json", "panels.png"}
+    assert {p.name for p in out.iterdir() if p.name[0] != "."} == {f"timeseries.{fmt}", "metrics.json", "panels.png"}
     meta = json.loads((out / "metrics.json").read_text())
     assert meta["timeseries"] == {"file": f"timeseries.{fmt}", "format": fmt, "decimate": step,
                                   "sample_interval_s": 1e-3 * step}
@@ -106,7 +106,7 @@ def test_quiet_says_nothing_but_writes_the_same(tmp_path, capsys, where):
     assert main(argv) == 0
     cap = capsys.readouterr()
     assert (cap.out, cap.err) == ("", "")
-    assert {p.name for p in out.iterdir()} == {"timeseries.csv", "metrics.json", "panels.png"}
+    assert {p.name for p in out.iterdir() if p.name[0] != "."} == {"timeseries.csv", "metrics.json", "panels.png"}
     assert main([*ARGV, "--quiet", "--json", "--out", str(tmp_path / "j")]) == 0  # asked for: still printed
     cap = capsys.readouterr()
     assert json.loads(cap.out)["metrics"] and cap.err == ""

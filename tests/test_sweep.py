@@ -339,7 +339,8 @@ def test_sweep_cli_files_modes_provenance_and_log_progress(tmp_path):
                         "1"], capture_output=True, text=True, umask=0o027)  # stderr is a pipe, not a terminal
     assert r.returncode == 0, r.stderr
     assert "\r" not in r.stderr and "sweep: 2/2 chunks (100%)" in r.stderr
-    modes = {str(f.relative_to(out)): stat.S_IMODE(f.stat().st_mode) for f in [out, *out.rglob("*")]}
+    modes = {str(f.relative_to(out)): stat.S_IMODE(f.stat().st_mode) for f in [out, *out.rglob("*")]
+             if f.name[0] != "."}  # the run's record .suspension-run.json aside
     assert modes == {".": 0o750, "chunks": 0o750, "chunks/chunk-00000.json": 0o640,
                      "chunks/chunk-00001.json": 0o640, "study.json": 0o640, "results.csv": 0o640,
                      "results.parquet": 0o640, "summary.png": 0o640}
@@ -493,7 +494,7 @@ def test_results_csv_is_the_one_table_writer_and_reads_back(tmp_path, monkeypatc
     study = load_study(_toml(tmp_path, TINY))
     out = tmp_path / "out"
     text = run_study(study, out, executor="serial", progress=False).read_text()
-    rows = [r for p in sorted((out / "chunks").glob("chunk-*.json")) for r in json.loads(p.read_text())]
+    rows = [r for p in sorted((out / "chunks").glob("chunk-*.json")) for r in json.loads(p.read_text())["rows"]]
     assert text == table_text(rows)
     read = list(csv.DictReader(text.splitlines()))
     assert len(read) == 4 and read[0]["status"] == read[2]["status"] == awkward and read[1]["status"] == "ok"

@@ -10,11 +10,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shlex
+import signal
 import sys
 import time
+from contextlib import contextmanager
 from typing import TYPE_CHECKING
 
-from suspension.exceptions import MissingDependencyError, ParameterError, SimulationError
+from suspension.exceptions import MissingDependencyError, OutputError, ParameterError, SimulationError
 from suspension.model.params import CORNERS, Config, load_config
 
 if TYPE_CHECKING:
@@ -359,12 +362,13 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_design(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from suspension.design.files import save_design
+    from suspension.design.files import design_text, is_design_file, save_design
     from suspension.design.solve import synthesize
     from suspension.outputs import check_out_file
     from suspension.registry import design_spec
 
-    check_out_file(args.out, replaces="suspension-design/")  # a FILE; checked before the solve, not after it
+    # a FILE; checked before the solve, not after it (main holds it, with room reserved for it)
+    check_out_file(args.out, replaces=is_design_file, replaces_what="design")
     cfg = _config(args.config)
     spec = design_spec("fuzzy-hinf", cfg, args.preset)  # the preset, then the config's [design] overrides
     if args.per_rule_lyapunov:
@@ -375,7 +379,10 @@ def cmd_design(args: argparse.Namespace) -> int:
         spec = replace(spec, fallback=True)
     _info(args, f"solving the {spec.name} LMIs ({len(spec.rules)} rules)...", err=True)
     design = synthesize(cfg.vehicle, spec)
-    save_design(design, args.out)
+    if getattr(args, "claim", None) is not None:
+        args.claim.write_text(design_text(design))
+    else:
+        save_design(design, args.out)
     cert = design.certificate
     _info(args, f"gamma^2 = {design.gamma ** 2:.6g}  status {design.status}  solve {design.solve_time_s:.2f} s"
           f"  certified: {'yes' if design.certified else 'NO (' + ', '.join(cert['failed']) + ')'}")
@@ -592,16 +599,16 @@ def _add_reproduce(sub) -> None:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from suspension.outputs import check_out_dir
     from suspension.studies.study import load_study
-    from suspension.studies.sweep import ChunkFailed, check_dask_address, run_study
+    from suspension.studies.sweep import ChunkFailed, check_dask_address, check_workers, run_study
 
     # Everything is checked before study.json or chunks/ is written (run_study checks again and
     # reaches the Dask scheduler first).
-    if args.workers is not None and args.workers < 1:
-        raise ParameterError(f"--workers = {args.workers}: must be >= 1")
+    check_workers(args.workers, "--workers")  # bounded by this machine's cores
     check_out_dir(args.out)
     if args.dask is not None:
         check_dask_address(args.dask)
-    study = load_study(args.study)  # every scenario validated
+    # every scenario validated, with progress: a study of 10^6 scenarios takes minutes to check
+    study = load_study(args.study, progress=_progress("checking the study's scenarios", _quiet(args)))
     _info(args, f"{study.name}: {len(study.scenarios)} scenarios in {study.n_chunks} chunks")
     try:
         path = run_study(study, args.out, executor="serial" if args.workers == 1 else "process",
@@ -623,7 +630,8 @@ def _add_sweep(sub) -> None:
     p.add_argument("study", help="study TOML file")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder: study.json, chunks/, results.csv,"
                    " results.parquet, summary.png (created; rerunning into it resumes the same study)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: one per core; 1: serial)")
+    p.add_argument("--workers", type=int, default=None, help="processes, 1 to twice the usable cores (default:"
+                   " one per core; 1: serial)")
     p.add_argument("--dask", metavar="ADDRESS", help="a Dask scheduler address, or 'local' for a LocalCluster"
                    " (default: none, a local process pool)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a bar on stderr)")
@@ -822,7 +830,9 @@ def main(argv: list[str] | None = None) -> int:
     -------
     int
         The exit code: 0 done, 2 a bad input (one line ``suspension: error: ...`` on stderr, no
-        output written), 1 a run with no true result (it diverged), 130 interrupted.
+        output written; also an output folder held by another run), 1 a run with no true result
+        (it diverged) or an output that could not be written (a full disk: one line naming the
+        file, nothing written), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM), 129 hung up.
 
     Examples
     --------
@@ -838,17 +848,103 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     args.argv = argv  # recorded in every output's provenance
+    got: list[int] = []  # the signal that stopped the run, if one did
+    old = _catch_termination(got)
     try:
-        return args.func(args)
+        with _claim(args) as claim:  # the output is this run's from before any work to the end
+            args.claim = claim
+            code = args.func(args)
+            if code == 0 and claim is not None and claim.note():
+                _info(args, claim.note(), err=bool(getattr(args, "json", False)))
+            return code
     except (ParameterError, MissingDependencyError) as exc:
         sys.stderr.write(f"suspension: error: {_one_line(exc)}\n")
         return 2
-    except SimulationError as exc:  # a run with no true result: reported, never written as numbers
+    except (SimulationError, OutputError) as exc:  # no true result, or it could not be written
         sys.stderr.write(f"suspension: error: {_one_line(exc)}\n")
         return 1
     except KeyboardInterrupt as exc:  # a sweep says what it kept; everything else writes atomically
-        sys.stderr.write(f"suspension: {_one_line(exc) or 'interrupted; nothing was written'}\n")
-        return 130
+        name = {signal.SIGTERM: "terminated (SIGTERM)", signal.SIGHUP: "hung up (SIGHUP)"}.get(got[0]) \
+            if got else "interrupted"
+        text = _one_line(exc) if not isinstance(exc, _Terminated) else ""
+        if text and got:
+            text = text.replace("interrupted", name, 1)
+        sys.stderr.write(f"suspension: {text or name + '; nothing was written'}\n")
+        return 128 + got[0] if got else 130
+    except OSError as exc:  # any other OS error (reading the design cache, a full disk): one line
+        what = f"{exc.filename}: " if exc.filename else ""
+        sys.stderr.write(f"suspension: error: {what}{exc.strerror or _one_line(exc) or type(exc).__name__}\n")
+        return 1
+    finally:
+        for signum, handler in old.items():
+            signal.signal(signum, handler)
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised where the program is, as Ctrl-C would be: the same clean-up runs."""
+
+
+def _catch_termination(got: list[int]) -> dict:
+    """Handle SIGTERM and SIGHUP as SIGINT (a clean stop); the old handlers, to restore."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+
+    def stop(signum, frame):
+        if not got:
+            got.append(signum)
+            raise _Terminated()
+
+    old = {}
+    for signum in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+        if signum is not None:
+            old[signum] = signal.signal(signum, stop)
+    return old
+
+
+#: What each command writes into its --out folder (checked before any work: no folder in their place).
+def _out_files(args: argparse.Namespace) -> list[str]:
+    cmd = args.command
+    if cmd == "simulate":
+        return [f"timeseries.{args.format}", "metrics.json", "panels.png"] + (
+            [f"animation.{args.animate}"] if args.animate is not None else [])
+    if cmd == "compare":
+        psd = ["psd.png", "psd.csv"] if str(args.road).strip().startswith("iso8608") else []
+        return ["metrics.csv", "metrics.md", "panels.png", "compare.json", *psd]
+    if cmd == "frequency":
+        return ["frequency.csv", "frequency.json", "frequency.png"]
+    if cmd == "inner-loop":
+        return ["tracking.csv", "tracking.json", "tracking.png"] if args.analysis == "tracking" \
+            else ["frequency.csv", "bode.png"]
+    if cmd == "sweep":
+        return ["results.csv", "results.parquet", "summary.png", "study.json", "chunks"]
+    return []
+
+
+DESIGN_RESERVE_BYTES = 1 << 20  # a design file is about 0.2 MB: room for it is taken before the solve
+
+
+@contextmanager
+def _claim(args: argparse.Namespace):
+    """Hold the command's --out (a folder, or design's file) for the whole run; None for a
+    command that writes nothing."""
+    from suspension.outputs import claim_output
+
+    out = getattr(args, "out", None)
+    if out is None:
+        yield None
+        return
+    command = shlex.join(["suspension", *args.argv])
+    if args.command == "design":
+        from suspension.design.files import is_design_file
+
+        with claim_output(out, kind="file", command=command, replaces=is_design_file, replaces_what="design",
+                          reserve_bytes=DESIGN_RESERVE_BYTES) as claim:
+            yield claim
+        return
+    with claim_output(out, command=command, files=_out_files(args), sweep=args.command == "sweep") as claim:
+        yield claim
 
 
 def _one_line(exc: BaseException) -> str:

@@ -3,13 +3,14 @@ field or file, the value and what is allowed (or what happened, and where).
 
 ``ParameterError`` and its subclasses are bad input (the CLI exits 2 and writes nothing);
 ``SimulationError`` is a run that produced no true result (a NaN, a diverged integration), which
-the CLI reports with exit code 1 and never as numbers.
+the CLI reports with exit code 1 and never as numbers; ``OutputError`` an output that could not be
+written (a full disk, a folder in the way), also exit code 1, with nothing half-written.
 """
 
 from __future__ import annotations
 
 __all__ = ["SuspensionError", "ParameterError", "DesignError", "DesignFileError", "NotCertifiedError",
-           "SimulationError", "DivergedError", "MissingDependencyError"]
+           "SimulationError", "DivergedError", "MissingDependencyError", "OutputError"]
 
 
 class SuspensionError(Exception):
@@ -51,3 +52,8 @@ class DivergedError(SimulationError):
 
 class MissingDependencyError(SuspensionError, ImportError):
     """An optional dependency needed for this call is not installed; the message names it."""
+
+
+class OutputError(SuspensionError):
+    """An output that could not be written (a full disk, a folder in the way, an I/O error); the
+    message names the file, and nothing of the output set was committed."""

@@ -3,10 +3,14 @@
 - :func:`check_out_dir` / :func:`check_out_file`: refuse an output path that cannot be written
   (empty, a file where a folder is wanted, a path under a file, an unwritable place) *before* any
   work, with one :class:`~suspension.exceptions.ParameterError`.
-- :func:`atomic_dir` / :func:`atomic_write_text`: a run writes into a hidden temporary folder or
-  file beside the target and moves it into place only when everything succeeded, so a failed or
-  interrupted run leaves nothing half-written. Files get the user's normal permissions
-  (``0666 & ~umask``), not the 0600 of a temporary file.
+- :func:`claim_output`: a run holds its output folder (or file) from before any work to the end: a
+  lock refuses a second run into it, and its outputs are committed as one set from a temporary
+  folder inside it (:meth:`OutputClaim.writing`; :func:`atomic_dir` for short), so a failed or
+  interrupted run leaves nothing half-written, the folder's files all come from one run (the
+  previous run's other outputs are removed, and the claim says what it replaced), and every OS
+  error is one :class:`~suspension.exceptions.OutputError` naming the file.
+  :func:`atomic_write_text` writes one file through a temporary beside it. Files get the user's
+  normal permissions (``0666 & ~umask``), not the 0600 of a temporary file.
 - :func:`to_json` / :func:`write_json`: strict JSON; a NaN or infinity is an error, never a number.
 - :func:`write_table` / :func:`table_text`: the one CSV writer (columns or rows; floats as their
   shortest exact repr, a missing or non-finite value as an empty cell).
@@ -17,6 +21,7 @@
 from __future__ import annotations
 
 import csv
+import errno
 import hashlib
 import io
 import json
@@ -24,16 +29,19 @@ import math
 import os
 import shlex
 import shutil
+import sys
 import tempfile
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from suspension.exceptions import ParameterError, SimulationError
+from suspension.exceptions import OutputError, ParameterError, SimulationError
 
 __all__ = ["atomic_dir", "atomic_write_text", "write_json", "to_json", "check_out_dir", "check_out_file",
-           "write_table", "table_text", "provenance", "version", "file_sha256", "file_mode", "dir_mode"]
+           "write_table", "table_text", "provenance", "version", "file_sha256", "file_mode", "dir_mode",
+           "claim_output", "OutputClaim", "read_manifest", "LOCK_NAME", "MANIFEST_NAME", "SWEEP_FILES",
+           "design_record"]
 
 _NAME_MAX = 255  # longest file name on the usual file systems (ext4, xfs, btrfs, tmpfs, APFS)
 
@@ -181,7 +189,8 @@ def check_out_dir(path: str | os.PathLike, option: str = "--out") -> Path:
     return p
 
 
-def check_out_file(path: str | os.PathLike, option: str = "--out", replaces: str | None = None) -> Path:
+def check_out_file(path: str | os.PathLike, option: str = "--out", replaces: Callable[[Path], bool] | None = None,
+                   replaces_what: str = "") -> Path:
     """Refuse an output file that cannot be written, before any work is done.
 
     Parameters
@@ -190,9 +199,12 @@ def check_out_file(path: str | os.PathLike, option: str = "--out", replaces: str
         The file a command will write.
     option : str
         The option's name, for the message.
-    replaces : str, optional
-        The ``"format"`` prefix of the JSON files this output may overwrite (e.g.
-        ``"suspension-design/"``): an existing file without it is refused rather than replaced.
+    replaces : callable, optional
+        ``replaces(path)`` is true for an existing file this output may overwrite (e.g.
+        :func:`suspension.design.files.is_design_file`); any other existing file is refused rather
+        than replaced.
+    replaces_what : str
+        What such a file is, for the message (``"design"``).
 
     Returns
     -------
@@ -224,9 +236,9 @@ def check_out_file(path: str | os.PathLike, option: str = "--out", replaces: str
     if len(os.fsencode(p.name)) > _NAME_MAX:
         raise ParameterError(f"{option} = {shown!r}: the file name is longer than {_NAME_MAX} bytes")
     _check_not_special(option, shown, p)
-    if replaces is not None and p.is_file() and not _holds_format(p, replaces):
-        raise ParameterError(f"{option} = {shown!r}: exists and is not a {replaces.rstrip('/')} file;"
-                             " it is not replaced: remove it or give another name")
+    if replaces is not None and p.is_file() and not replaces(p):
+        raise ParameterError(f"{option} = {shown!r}: exists and is not a {replaces_what or 'file of this kind'}"
+                             " file; it is not replaced: remove it or give another name")
     _check_writable_place(option, shown, Path(os.path.abspath(p)).parent)
     return p
 
@@ -239,35 +251,550 @@ def _check_not_special(option: str, shown: str, p: Path) -> None:
                              " a socket); give a file to write")
 
 
-def _holds_format(p: Path, prefix: str) -> bool:
-    try:
-        head = p.read_bytes()[:4096].decode("utf-8", errors="replace")
-    except OSError:
-        return False
-    return f'"format": "{prefix}' in head
-
-
 # ------------------------------------------------------------------------------------ writing
-@contextmanager
-def atomic_dir(out: str | Path) -> Iterator[Path]:
-    """Yield a temporary folder; on success move its files into ``out`` (created if needed).
+#: The lock file a run holds in its output folder while it works (``fcntl.flock``, advisory).
+LOCK_NAME = ".suspension.lock"
+#: The record of which run wrote a folder's outputs and which files they are.
+MANIFEST_NAME = ".suspension-run.json"
+_TMP_PREFIX = ".suspension-tmp-"  # a run's temporaries, inside the folder they go to
+_OLD_PREFIX = ".suspension-old-"  # the previous outputs, moved aside while a new set is committed
+#: What marks a sweep's folder: a folder holding them is written only by that study's sweep.
+SWEEP_FILES = ("study.json", "chunks")
+_MANIFEST_FORMAT = "suspension-outputs/1"
+_NO_LOCKS = {errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EINVAL, errno.ENOSYS}
 
-    On an exception nothing reaches ``out`` and the temporary folder is removed.
+
+def _same_file(a: os.stat_result, b: os.stat_result) -> bool:
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
+def _holder_text(command: str | None) -> str:
+    return f"pid {os.getpid()}: {command or shlex.join(sys.argv)}"
+
+
+def _lock(lock_path: Path, refuse: Callable[[str], Exception], command: str | None) -> int | None:
+    """An exclusive ``flock`` on ``lock_path`` (created), or ``None`` where the file system has no
+    locks. A lock held by another process is refused at once, naming it."""
+    try:
+        import fcntl
+    except ImportError:  # no POSIX locks (Windows): the folder is not guarded
+        return None
+    for _ in range(20):
+        try:
+            fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), file_mode())
+        except OSError as exc:
+            raise refuse(f"cannot create its lock file {str(lock_path)!r} ({exc.strerror})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 4096, 0).decode("utf-8", "replace").strip() or "another process"
+            os.close(fd)
+            raise refuse(f"in use by another run ({' '.join(holder.split())}); wait for it to end or use"
+                         " another folder") from None
+        except OSError as exc:
+            if exc.errno in _NO_LOCKS:  # e.g. some network file systems: go on unguarded
+                return fd
+            os.close(fd)
+            raise refuse(f"cannot lock {str(lock_path)!r} ({exc.strerror})") from None
+        try:  # the file a releasing run unlinked is not the lock any more: take the new one
+            if _same_file(os.stat(lock_path), os.fstat(fd)):
+                text = _holder_text(command).encode("utf-8", "replace")
+                try:
+                    os.ftruncate(fd, 0)
+                    os.pwrite(fd, text + b"\n", 0)
+                except OSError:  # a full disk: the lock holds, only its note is missing
+                    pass
+                return fd
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+    raise refuse(f"cannot take its lock {str(lock_path)!r} (it keeps changing)")
+
+
+def _unlock(fd: int | None, lock_path: Path) -> None:
+    if fd is None:
+        return
+    try:
+        if _same_file(os.stat(lock_path), os.fstat(fd)):
+            os.unlink(lock_path)  # before the close: a run that opened it meanwhile retries on a new file
+    except OSError:
+        pass
+    os.close(fd)
+
+
+def _remove(p: Path) -> None:
+    if p.is_dir() and not p.is_symlink():
+        shutil.rmtree(p, ignore_errors=True)
+    else:
+        try:
+            p.unlink()
+        except FileNotFoundError:
+            pass
+
+
+def _in_the_way(dest: Path, new_is_dir: bool) -> str | None:
+    """Why ``dest`` cannot be replaced by a new output (``None``: it can)."""
+    if not os.path.lexists(dest):
+        return None
+    if dest.is_symlink():
+        return None  # the link itself is replaced
+    if dest.is_dir() and not new_is_dir:
+        return "a folder is in its place"
+    if not dest.is_dir() and not dest.is_file():
+        return "a device, a pipe or a socket is in its place"
+    return None
+
+
+def read_manifest(folder: str | Path) -> dict[str, Any] | None:
+    """The record of the run that wrote ``folder``'s outputs (``command``, ``files``), or ``None``.
 
     Parameters
     ----------
-    out : str or Path
-        The output folder.
+    folder : str or Path
+
+    Returns
+    -------
+    dict or None
+        ``None`` when the folder has no record or an unreadable one.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> read_manifest(tempfile.mkdtemp()) is None
+    True
+    """
+    p = Path(folder) / MANIFEST_NAME
+    try:
+        if not p.is_file() or p.stat().st_size > 1 << 20:
+            return None
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not (isinstance(data, dict) and isinstance(data.get("files"), list)
+            and all(isinstance(f, str) and f and "/" not in f and f not in (".", "..") for f in data["files"])):
+        return None
+    return data
+
+
+class OutputClaim:
+    """A run's hold on its output folder (or file) from before any work to the end.
+
+    Made by :func:`claim_output`. While it is held, another run into the same place is refused
+    (an advisory ``flock`` on :data:`LOCK_NAME`); outputs are written into a temporary folder
+    inside the output folder (:meth:`writing`), so on the same file system whatever the folder is
+    (a mount point, a symlink to another disk), and committed as one set: the previous run's
+    outputs this run does not write are removed (its record, :data:`MANIFEST_NAME`, says which
+    they are) and :attr:`replaced` / :attr:`removed` say what changed.
+
+    Attributes
+    ----------
+    path : Path
+        The output folder or file, as given.
+    kind : str
+        ``"dir"`` or ``"file"``.
+    replaced, removed : list of str
+        Names replaced by this run's outputs and the previous run's outputs it removed.
+    previous : str or None
+        The command of the run whose outputs were replaced or removed.
+    """
+
+    def __init__(self, path: Path, kind: str, option: str, command: str | None) -> None:
+        self.path, self.kind, self.option, self.command = path, kind, option, command
+        self.folder = path if kind == "dir" else (path.parent if str(path.parent) else Path("."))
+        self.lock_path = self.folder / (LOCK_NAME if kind == "dir" else f".{path.name}.suspension.lock")
+        self.fd: int | None = None
+        self.created: list[Path] = []  # folders made by this claim, outermost first
+        self.depth = 0
+        self.committed = False
+        self.replaced: list[str] = []
+        self.removed: list[str] = []
+        self.previous: str | None = None
+        self.reserve: Path | None = None
+
+    # ---------------------------------------------------------------- messages
+    def note(self) -> str | None:
+        """What this run replaced in its folder, for one info line (``None``: nothing)."""
+        if not (self.replaced or self.removed):
+            return None
+        parts = []
+        if self.replaced:
+            parts.append(f"replaced {', '.join(self.replaced)}")
+        if self.removed:
+            parts.append(f"removed {', '.join(self.removed)}")
+        who = f" of the earlier run ({self.previous})" if self.previous else ""
+        return f"{str(self.folder).rstrip('/') if self.kind == 'dir' else str(self.path)}: {' and '.join(parts)}{who}"
+
+    def _error(self, what: str, exc: OSError | None = None, tail: str = "nothing was written") -> OutputError:
+        why = f": {exc.strerror or type(exc).__name__}" if exc is not None else ""
+        return OutputError(f"cannot write {what}{why}; {tail}")
+
+    # ---------------------------------------------------------------- a folder's output set
+    @contextmanager
+    def writing(self, keep: Sequence[str] = ()) -> Iterator[Path]:
+        """Yield a temporary folder inside the output folder; on success commit what it holds.
+
+        The set is committed whole or not at all: an error anywhere (an OS error writing a file,
+        a file of the set whose place is taken by a folder) leaves the output folder as it was,
+        and every OS error becomes one :class:`~suspension.exceptions.OutputError` naming the file.
+
+        Parameters
+        ----------
+        keep : sequence of str
+            Outputs of this run already in the folder that are not in the set (a sweep's
+            ``study.json`` and ``chunks``): kept, and recorded as this run's.
+
+        Yields
+        ------
+        Path
+        """
+        if self.kind != "dir":
+            raise TypeError("writing() is for a folder claim")
+        try:
+            tmp = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX, dir=self.folder))
+        except OSError as exc:
+            raise self._error(f"in {str(self.folder)!r}", exc) from None
+        try:
+            try:
+                yield tmp
+                self.commit(tmp, keep)
+            except OSError as exc:
+                raise self._error(repr(self._shown(exc, tmp)), exc) from None
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+    def _shown(self, exc: OSError, tmp: Path) -> str:
+        """The output an OS error was about: its file in the output folder, not in the temporary one."""
+        name = exc.filename
+        if name is None:  # a write() or close() error names no file: the one being written is the newest
+            files = [p for p in tmp.rglob("*") if p.is_file()]
+            name = max(files, key=lambda p: p.stat().st_mtime_ns) if files else None
+        if name is None:
+            return str(self.folder)
+        name, t = str(name), str(tmp)
+        if not name.startswith(t + os.sep):
+            return name
+        rel = Path(name[len(t) + 1:])
+        return str(self.folder / rel.parent / _output_name(rel.name))
+
+    def commit(self, tmp: Path, keep: Sequence[str] = ()) -> None:
+        """Move every file of ``tmp`` into the folder as one set (see :meth:`writing`)."""
+        out = self.folder
+        items = sorted(tmp.iterdir(), key=lambda p: p.name)
+        names = [p.name for p in items]
+        for p in items:
+            why = _in_the_way(out / p.name, p.is_dir())
+            if why:
+                raise self._error(repr(str(out / p.name)), tail=f"{why}; nothing was written (remove it or use"
+                                  f" another {self.option})")
+        manifest = read_manifest(out)
+        previous = set(manifest["files"]) if manifest else set()
+        stale = sorted(n for n in previous - set(names) - set(keep) if os.path.lexists(out / n))
+        existing = [n for n in names if os.path.lexists(out / n)]
+        old = Path(tempfile.mkdtemp(prefix=_OLD_PREFIX, dir=out))
+        moved: list[str] = []
+        placed: list[str] = []
+        try:
+            for n in existing + stale:
+                os.rename(out / n, old / n)
+                moved.append(n)
+            mode = file_mode()
+            for p in items:
+                if p.is_file():
+                    os.chmod(p, mode)  # whatever wrote it (a temp file, a library): the user's mode
+                os.rename(p, out / p.name)
+                placed.append(p.name)
+            self._write_manifest(sorted({*names, *keep}))
+        except BaseException:
+            for n in placed:
+                _remove(out / n)
+            for n in moved:
+                os.rename(old / n, out / n)
+            raise
+        finally:
+            shutil.rmtree(old, ignore_errors=True)
+        self.committed = True
+        self.replaced = sorted(set(self.replaced) | set(existing))
+        self.removed = sorted(set(self.removed) | set(stale))
+        if manifest and (existing or stale):
+            self.previous = self.previous or manifest.get("command")
+
+    def adopt(self, names: Sequence[str]) -> None:
+        """Make the folder this run's before it writes into it piece by piece (a sweep): the
+        previous run's outputs not in ``names`` are removed and the record names ``names``."""
+        manifest = read_manifest(self.folder)
+        previous = set(manifest["files"]) if manifest else set()
+        stale = sorted(n for n in previous - set(names) if os.path.lexists(self.folder / n))
+        for n in stale:
+            _remove(self.folder / n)
+        if manifest and stale:
+            self.removed = sorted(set(self.removed) | set(stale))
+            self.previous = manifest.get("command")
+        self._write_manifest(sorted(names))
+        self.committed = True
+
+    def _write_manifest(self, files: list[str]) -> None:
+        atomic_write_text(self.folder / MANIFEST_NAME, json.dumps(
+            {"format": _MANIFEST_FORMAT, "command": self.command or shlex.join(sys.argv), "files": files},
+            indent=1) + "\n")
+
+    # ---------------------------------------------------------------- a file output
+    def write_text(self, text: str) -> None:
+        """Write the claimed file (UTF-8) through a temporary beside it and a rename, into the
+        space reserved when it was claimed."""
+        if self.kind != "file":
+            raise TypeError("write_text() is for a file claim")
+        data = text.encode("utf-8")
+        existed = os.path.lexists(self.path)
+        if self.reserve is not None and len(data) <= self.reserve.stat().st_size:
+            tmp, self.reserve = self.reserve, None
+            try:
+                fd = os.open(tmp, os.O_WRONLY | getattr(os, "O_CLOEXEC", 0))
+                try:
+                    os.ftruncate(fd, len(data))  # within the blocks already allocated
+                    view = memoryview(data)
+                    while view:
+                        view = view[os.write(fd, view):]
+                    os.fchmod(fd, file_mode())
+                finally:
+                    os.close(fd)
+                os.replace(tmp, self.path)
+            except OSError as exc:
+                tmp.unlink(missing_ok=True)
+                raise self._error(repr(str(self.path)), exc) from None
+        else:
+            self._release_reserve()
+            try:
+                atomic_write_text(self.path, text)
+            except OSError as exc:
+                raise self._error(repr(str(self.path)), exc) from None
+        self.committed = True
+        if existed:
+            self.replaced = [self.path.name]
+
+    def _release_reserve(self) -> None:
+        if self.reserve is not None:
+            self.reserve.unlink(missing_ok=True)
+            self.reserve = None
+
+
+def _output_name(name: str) -> str:
+    """The output a writer's temporary file stands for (``.suspension-tmp-a.csv.x1y2`` -> ``a.csv``,
+    ``.a.parquet.tmp`` -> ``a.parquet``)."""
+    if name.startswith(_TMP_PREFIX):
+        return name[len(_TMP_PREFIX):].rpartition(".")[0] or name
+    if name.startswith("."):
+        for tail in (".tmp", ".tmp.png"):
+            if name.endswith(tail):
+                return name[1:-len(tail)]
+    return name
+
+
+def _held() -> dict[str, OutputClaim]:
+    # This process's claims by lock file: a flock belongs to one open file, so a claim nested in
+    # another on the same place (the CLI's around a library call's) must reuse it, not lock again.
+    return _CLAIMS
+
+
+_CLAIMS: dict[str, OutputClaim] = {}
+
+
+def _make_dirs(folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; the ones made, outermost first."""
+    made = []
+    p = Path(os.path.abspath(folder))
+    missing = []
+    while not os.path.lexists(p):
+        missing.append(p)
+        if p.parent == p:
+            break
+        p = p.parent
+    for d in reversed(missing):
+        try:
+            os.mkdir(d)
+        except FileExistsError:
+            continue
+        made.append(d)
+    return made
+
+
+def _remove_created(claim: OutputClaim) -> None:
+    """Remove the folders a claim made, if they hold nothing but its own files (a refused or
+    failed run leaves nothing)."""
+    for d in reversed(claim.created):
+        try:
+            for p in d.iterdir():
+                if p.name.startswith((_TMP_PREFIX, _OLD_PREFIX)) or p.name == MANIFEST_NAME:
+                    _remove(p)
+            os.rmdir(d)
+        except OSError:
+            return
+
+
+def _clean_stale(folder: Path) -> None:
+    """Temporaries of a run that was killed (SIGKILL, a power cut): nobody holds them any more."""
+    try:
+        items = list(folder.iterdir())
+    except OSError:
+        return
+    for p in items:
+        if p.name.startswith((_TMP_PREFIX, _OLD_PREFIX)):
+            _remove(p)
+
+
+@contextmanager
+def claim_output(path: str | os.PathLike, *, kind: str = "dir", option: str = "--out", command: str | None = None,
+                 files: Sequence[str] = (), sweep: bool = False, replaces: Callable[[Path], bool] | None = None,
+                 replaces_what: str = "", reserve_bytes: int = 0) -> Iterator[OutputClaim]:
+    """Hold an output folder (or file) for one run, from before any work to the end.
+
+    Checks the place (:func:`check_out_dir` / :func:`check_out_file`), creates the folder, takes
+    its lock (a second run into a held place is refused at once, naming the holder's pid and
+    command), removes temporaries a killed run left there, and refuses before any work a
+    ``files`` entry whose place is taken by a folder or a device, and a sweep's folder
+    (``study.json``, ``chunks/``) unless ``sweep``. On the way out the lock is released; the
+    folders the claim made are removed again if nothing was committed into them. A claim of a
+    place this process holds already is the same claim.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The output folder (``kind="dir"``) or file (``kind="file"``).
+    kind : {"dir", "file"}
+    option : str
+        The option's name, for messages.
+    command : str, optional
+        The holder's command line, shown to a run that is refused (default ``sys.argv``).
+    files : sequence of str
+        The names the run will write into the folder, checked now.
+    sweep : bool
+        The run is a sweep: it may write into a sweep's folder.
+    replaces, replaces_what : callable and str
+        For a file: an existing file is replaced only if ``replaces(path)`` (what it must be).
+    reserve_bytes : int
+        For a file: room reserved now (beside it) for :meth:`OutputClaim.write_text`, so a full
+        disk is refused before a long computation, not after it.
 
     Yields
     ------
-    Path
-        A hidden temporary folder beside ``out`` to write into.
+    OutputClaim
 
     Raises
     ------
     ParameterError
-        Before yielding, when ``out`` cannot be written; see :func:`check_out_dir`.
+        The place cannot be written, is held by another run, holds a sweep, a name of ``files`` is
+        taken by a folder, or there is no room for ``reserve_bytes``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"
+    >>> with claim_output(out) as claim, claim.writing() as tmp:
+    ...     _ = (tmp / "a.txt").write_text("done")
+    >>> sorted(p.name for p in out.iterdir())
+    ['.suspension-run.json', 'a.txt']
+    """
+    shown = os.fspath(path)
+    if kind == "dir":
+        p = check_out_dir(path, option)
+    elif kind == "file":
+        p = check_out_file(path, option, replaces=replaces, replaces_what=replaces_what)
+    else:
+        raise ParameterError(f"kind = {kind!r}: must be 'dir' or 'file'")
+    claim = OutputClaim(p, kind, option, command)
+    try:
+        key = os.path.realpath(claim.lock_path)
+    except OSError:
+        key = os.path.abspath(claim.lock_path)
+    held = _held()
+    if key in held:
+        yield held[key]
+        return
+
+    def refuse(text: str) -> ParameterError:
+        return ParameterError(f"{option} = {shown!r}: {text}")
+
+    try:
+        claim.created = _make_dirs(claim.folder)
+    except OSError as exc:
+        raise refuse(f"cannot be created ({exc.strerror})") from None
+    try:
+        claim.fd = _lock(claim.lock_path, refuse, command)
+        held[key] = claim
+        try:
+            if kind == "dir":
+                _clean_stale(claim.folder)
+                _check_folder(claim, files, sweep, refuse)
+            elif reserve_bytes:
+                claim.reserve = _reserve(claim, reserve_bytes, refuse)
+            yield claim
+        finally:
+            held.pop(key, None)
+            claim._release_reserve()
+            _unlock(claim.fd, claim.lock_path)
+    finally:
+        if not claim.committed:
+            _remove_created(claim)
+
+
+def _check_folder(claim: OutputClaim, files: Sequence[str], sweep: bool, refuse: Callable[[str], Exception]) -> None:
+    out = claim.folder
+    if not sweep:
+        marks = [n for n in SWEEP_FILES if os.path.lexists(out / n)]
+        if marks:
+            raise refuse(f"holds a sweep ({', '.join(marks)}); it is not replaced by another command: use another"
+                         " folder, or remove it")
+    for name in files:
+        why = _in_the_way(out / name, name == "chunks")
+        if why:
+            raise refuse(f"{str(out / name)!r}: {why}, where this run writes a file; remove it or use another"
+                         " folder")
+
+
+def _reserve(claim: OutputClaim, n: int, refuse: Callable[[str], Exception]) -> Path:
+    fd, tmp = tempfile.mkstemp(prefix=f"{_TMP_PREFIX}{claim.path.name}.", dir=claim.folder)
+    try:
+        try:
+            if hasattr(os, "posix_fallocate"):
+                os.posix_fallocate(fd, 0, n)
+            else:
+                os.write(fd, b"\0" * n)
+        except OSError as exc:
+            if exc.errno not in (errno.EOPNOTSUPP, errno.ENOTSUP, errno.EINVAL):
+                raise
+            os.write(fd, b"\0" * n)  # no fallocate here: reserve by writing
+    except OSError as exc:
+        os.close(fd)
+        Path(tmp).unlink(missing_ok=True)
+        raise refuse(f"no room for it ({n // 1024} kB) in {str(claim.folder)!r}: {exc.strerror}; free some"
+                     " space or write elsewhere") from None
+    os.close(fd)
+    return Path(tmp)
+
+
+@contextmanager
+def atomic_dir(out: str | Path) -> Iterator[Path]:
+    """Yield a temporary folder inside ``out``; on success move its files into ``out`` as one set.
+
+    ``out`` is claimed (:func:`claim_output`) unless this process holds it already; on an
+    exception nothing reaches ``out`` and the temporary folder is removed.
+
+    Parameters
+    ----------
+    out : str or Path
+        The output folder (created).
+
+    Yields
+    ------
+    Path
+        A hidden temporary folder inside ``out`` to write into.
+
+    Raises
+    ------
+    ParameterError
+        Before yielding, when ``out`` cannot be written or is held by another run; see
+        :func:`claim_output`.
+    OutputError
+        An OS error while writing or committing (nothing is committed).
 
     Examples
     --------
@@ -275,27 +802,15 @@ def atomic_dir(out: str | Path) -> Iterator[Path]:
     >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"
     >>> with atomic_dir(out) as tmp:
     ...     _ = (tmp / "a.txt").write_text("done")
-    >>> sorted(p.name for p in out.iterdir())
+    >>> sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
     ['a.txt']
     """
-    out = check_out_dir(out)
-    parent = out.parent if str(out.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=parent))
-    try:
+    with claim_output(out) as claim, claim.writing() as tmp:
         yield tmp
-        out.mkdir(exist_ok=True)
-        mode = file_mode()
-        for item in sorted(tmp.iterdir()):
-            if item.is_file():
-                os.chmod(item, mode)  # whatever wrote it (a temp file, a library) the user's mode
-            os.replace(item, out / item.name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` through a temporary file and a rename.
+    """Write ``text`` (UTF-8) to ``path`` through a temporary file beside it and a rename.
 
     The file gets the mode a plain ``open(path, 'w')`` would give it (``0o666 & ~umask``);
     a missing parent folder is created. A failed write leaves the old file (if any) untouched.
@@ -326,7 +841,7 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     path = Path(path)
     _check_not_special("path", str(path), path)  # a rename onto /dev/null would replace the device
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f"{_TMP_PREFIX}{path.name}.", dir=path.parent)
     try:
         os.fchmod(fd, file_mode())  # mkstemp makes 0600: give the user's normal permissions
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
@@ -563,6 +1078,32 @@ def file_sha256(path: str | Path) -> str:
 
 
 # ------------------------------------------------------------------------------------ provenance
+def design_record(controller: Any) -> dict[str, Any] | None:
+    """The design a controller flies: its preset's name, the membership it blends its rules by and
+    its design hash (``None`` for a controller without a design).
+
+    Parameters
+    ----------
+    controller : object
+        A controller (a PDC controller made from a design has ``design_preset`` and ``membership``).
+
+    Returns
+    -------
+    dict or None
+
+    Examples
+    --------
+    >>> design_record(object()) is None
+    True
+    """
+    preset = getattr(controller, "design_preset", None)
+    if preset is None:
+        return None
+    mem = getattr(controller, "membership", None)
+    membership = None if mem is None else {k: getattr(mem, k) for k in ("low_m", "high_m", "shape") if hasattr(mem, k)}
+    return {"preset": preset, "membership": membership, "sha256": getattr(controller, "design_sha256", None)}
+
+
 def provenance(config: Any = None, *, argv: Sequence[str] | None = None, controller: str | None = None,
                inner: str | None = None, controller_obj: Any = None, design_path: str | Path | None = None,
                design_sha256: str | None = None, road: Any = None, dt_s: float | None = None,
@@ -588,7 +1129,8 @@ def provenance(config: Any = None, *, argv: Sequence[str] | None = None, control
     dict
         ``suspension_version``, ``python``, ``numpy``, ``command``, ``argv``, ``config``,
         ``controller``, ``inner``, ``design_sha256``, ``road``, ``dt_s``, ``duration_s``,
-        ``engine`` and ``extra``'s keys.
+        ``engine``, ``design`` (the preset and membership flown, :func:`design_record`, when the
+        controller has a design) and ``extra``'s keys.
 
     Examples
     --------
@@ -611,6 +1153,9 @@ def provenance(config: Any = None, *, argv: Sequence[str] | None = None, control
             sha = None
     if road is not None and hasattr(road, "describe"):
         road = road.describe()
+    flown = design_record(controller_obj) if controller_obj is not None else None
+    if flown is not None and "design" not in extra:
+        extra = {"design": flown, **extra}
     return {
         "suspension_version": version(), "python": platform.python_version(), "numpy": np.__version__,
         "command": None if argv is None else shlex.join(["suspension", *argv]),

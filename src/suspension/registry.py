@@ -235,7 +235,8 @@ def controller_from_design(cfg: Config, design: Design) -> OuterController:
     name = {v: k for k, v in DESIGN_RULES.items()}.get(n, "fuzzy-hinf")
     check_design_for(name, cfg, design)
     return PDCController(design.gains, design.spec.membership, cfg.actuator.force_limit_n,
-                         rules=design.rules, name=name, design_sha256=design.source_sha256)
+                         rules=design.rules, name=name, design_sha256=design.source_sha256,
+                         design_preset=design.spec.name)
 
 
 def make_controller(name: str, cfg: Config, design: Design | None = None) -> OuterController:

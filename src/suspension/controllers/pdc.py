@@ -34,6 +34,7 @@ class PDCController:
     rules : (R, 4) premises (default the paper's Table 1).
     name : the controller's name in outputs.
     design_sha256 : the design file the gains came from (provenance).
+    design_preset : the name of the design's preset (provenance: what was flown).
 
     Raises
     ------
@@ -51,9 +52,11 @@ class PDCController:
     """
 
     def __init__(self, gains: np.ndarray, membership: Membership | None, force_limit_n: float,
-                 rules: np.ndarray = RULES, name: str = "fuzzy-hinf", design_sha256: str | None = None) -> None:
+                 rules: np.ndarray = RULES, name: str = "fuzzy-hinf", design_sha256: str | None = None,
+                 design_preset: str | None = None) -> None:
         self.gains = np.asarray(gains, dtype=float)  # (R,4,n)
         self.design_sha256 = design_sha256  # the design file these gains came from (provenance)
+        self.design_preset = design_preset
         self.rules = rules
         self.membership = membership
         self.force_limit_n = force_limit_n

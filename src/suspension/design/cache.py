@@ -13,7 +13,7 @@ from pathlib import Path
 
 from suspension.design import solve
 from suspension.design.certificate import failed_checks
-from suspension.design.files import load_design, save_design
+from suspension.design.files import design_text, load_design, save_design
 from suspension.design.record import Design, spec_hash
 from suspension.design.spec import HinfSpec
 from suspension.exceptions import DesignError, NotCertifiedError
@@ -123,5 +123,14 @@ class DesignCache:
         if not design.certified and not uncertified_ok:
             raise NotCertifiedError(f"the {spec.name} design is not certified (failed:"
                                     f" {failed_checks(design.certificate)}); it is not used")
-        save_design(design, path)
+        try:
+            save_design(design, path)
+        except OSError as exc:  # a full or read-only cache: the solve is not lost, it is used from memory
+            import hashlib
+            import logging
+            from dataclasses import replace
+
+            logging.getLogger(__name__).warning("design cache %s: the design cannot be stored (%s); it is used"
+                                                " without being cached", path, exc.strerror or exc)
+            return replace(design, source_sha256=hashlib.sha256(design_text(design).encode()).hexdigest())
         return load_design(path, vehicle, uncertified_ok=uncertified_ok)

@@ -11,7 +11,15 @@ from suspension.design.lmis import NUMPY_BLOCKS, acceleration_corners, lmis_nump
 from suspension.design.record import Design
 from suspension.model.plant import Realization
 
-__all__ = ["blend_statement", "certify", "hinf_norm", "failed_checks"]
+__all__ = ["blend_statement", "certify", "hinf_norm", "failed_checks", "covered_fields", "certificate_mismatch",
+           "CERTIFICATE_RTOL"]
+
+#: A number of a stored certificate may differ from the recomputed one by this fraction (another
+#: machine's BLAS and the H-infinity bisection's own tolerance, 1e-6, stay well within it).
+CERTIFICATE_RTOL = 1e-5
+#: Keys of a certificate that say where a worst case lies: ties between rules may fall either way
+#: on another machine, so they are not compared.
+_DESCRIPTIVE = ("where", "message")
 
 # --------------------------------------------------------------------------------- certificate
 def hinf_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None,
@@ -96,7 +104,10 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
     dict
         ``certified`` (bool), ``failed`` (names) and ``checks`` (each with ``figure`` and ``passed``);
         with an inner loop also ``cascade``: the outer loop's fastest pole, the inner loop's
-        bandwidth and the cascade's worst real part with and without the lag (Hz, 1/s).
+        bandwidth and the cascade's worst real part with and without the lag (Hz, 1/s); and
+        ``covers`` (:func:`covered_fields`): every field of the design the certificate was made
+        for, the spec (``preset``, the membership among it) included, so a field changed after the
+        certificate was made is found on load (:func:`certificate_mismatch`).
 
     Examples
     --------
@@ -217,7 +228,108 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
     out["blend"] = blend_statement(design, out["certified"])
     if not spec.common_lyapunov:
         out["note"] = "per-rule Lyapunov matrices: a PDC blend of the gains is not covered by the LMIs"
+    out["covers"] = covered_fields(design)
     return out
+
+
+def covered_fields(design: Design) -> dict[str, Any]:
+    """The fields of a design that its certificate covers besides the matrices its checks test.
+
+    The gains, Lyapunov matrix and realization are what the checks are computed from; these are
+    the rest: the spec (``preset``: bounds, membership, rules, solver ...), the bounds and levels
+    the checks hold the design to (``gamma``, ``rule_gammas``, ``gamma_joint``, ``rho``), the
+    vehicle it was made for, and the solver's record (``status``, ``solver``, ``solve_time_s``,
+    ``iterations``). Stored in the certificate, they make a design file whose fields were changed
+    after it was certified detectable, naming the field.
+
+    Parameters
+    ----------
+    design : Design
+
+    Returns
+    -------
+    dict
+        JSON-ready.
+    """
+    return {"preset": design.spec.to_dict(), "gamma": float(design.gamma), "gamma_joint": design.gamma_joint,
+            "rule_gammas": None if design.rule_gammas is None else [float(g) for g in design.rule_gammas],
+            "rho": float(design.rho), "vehicle": design.vehicle.to_dict(), "status": design.status,
+            "solver": design.solver, "solve_time_s": float(design.solve_time_s),
+            "iterations": [dict(it) for it in design.iterations]}
+
+
+def _same_number(a: Any, b: Any, rtol: float) -> bool:
+    if a is None or b is None:  # a non-finite figure is stored as null
+        return (a is None or not np.isfinite(a)) and (b is None or not np.isfinite(b))
+    if not (np.isfinite(a) and np.isfinite(b)):
+        return bool(a == b)
+    return abs(a - b) <= rtol * max(abs(a), abs(b)) + 1e-300
+
+
+def _is_num(x: Any) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_))
+
+
+def certificate_mismatch(stored: Any, fresh: Any, path: str = "", rtol: float = CERTIFICATE_RTOL,
+                         exact: bool = False) -> tuple[str, Any, Any] | None:
+    """The first place where a stored certificate differs from the recomputed one.
+
+    Numbers agree within ``rtol`` (exactly, below ``covers``: a field is the file's own number);
+    keys, booleans and texts must be equal, except the descriptive ``where``/``message``.
+
+    Parameters
+    ----------
+    stored, fresh : dict
+        The certificate as a file holds it, and :func:`certify`'s on that file's design.
+    path : str
+        Where ``stored`` sits (for the recursion).
+    rtol : float
+    exact : bool
+        Compare numbers exactly.
+
+    Returns
+    -------
+    (path, stored value, recomputed value) or None
+        ``path`` like ``checks.hinf_within_bound.figure`` or ``covers.preset.membership.low_m``.
+
+    Examples
+    --------
+    >>> certificate_mismatch({"checks": {"a": {"figure": 1.0}}}, {"checks": {"a": {"figure": 1.0 + 1e-9}}}) is None
+    True
+    >>> certificate_mismatch({"covers": {"preset": {"delta_m": 0.012}}}, {"covers": {"preset": {"delta_m": 0.02}}})
+    ('covers.preset.delta_m', 0.012, 0.02)
+    """
+    exact = exact or path == "covers"
+    if isinstance(fresh, dict):
+        if not isinstance(stored, dict):
+            return path, stored, fresh
+        for k in sorted(set(stored) | set(fresh), key=str):
+            where = f"{path}.{k}" if path else str(k)
+            if k in _DESCRIPTIVE and not exact and not path.startswith("covers"):
+                continue
+            if k not in stored or k not in fresh:
+                return where, stored.get(k, "(missing)"), fresh.get(k, "(missing)")
+            hit = certificate_mismatch(stored[k], fresh[k], where, rtol, exact)
+            if hit:
+                return hit
+        return None
+    if isinstance(fresh, (list, tuple)):
+        if not isinstance(stored, (list, tuple)) or len(stored) != len(fresh):
+            return path, stored, list(fresh)
+        for i, (a, b) in enumerate(zip(stored, fresh, strict=True)):
+            hit = certificate_mismatch(a, b, f"{path}[{i}]", rtol, exact)
+            if hit:
+                return hit
+        return None
+    if _is_num(fresh) or (fresh is None and _is_num(stored)):
+        if stored is not None and not _is_num(stored):
+            return path, stored, fresh
+        both = stored is not None and fresh is not None
+        ok = (stored == fresh) if exact and both else _same_number(stored, fresh, rtol)
+        return None if ok else (path, stored, fresh)
+    if isinstance(fresh, (bool, np.bool_)):
+        return None if (isinstance(stored, bool) and stored is bool(fresh)) else (path, stored, fresh)
+    return None if stored == fresh else (path, stored, fresh)
 
 
 def blend_statement(design: Design, certified: bool) -> dict[str, Any]:

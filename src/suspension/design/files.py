@@ -5,22 +5,25 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from suspension.design.certificate import certify, failed_checks
+from suspension.design.certificate import CERTIFICATE_RTOL, certificate_mismatch, certify, failed_checks
+from suspension.design.lmis import scale
 from suspension.design.record import Design
 from suspension.design.spec import HinfSpec, check_rules
 from suspension.exceptions import DesignFileError, NotCertifiedError, ParameterError
+from suspension.inputs import read_input
 from suspension.model.params import CORNERS, VehicleParams
 from suspension.model.plant import FullCar, Realization
 from suspension.validation import check_number, short_repr
 
 __all__ = ["save_design", "load_design", "check_design_vehicle", "DESIGN_FORMAT", "MATCH_RTOL",
-           "SIMULATION_ONLY_FIELDS"]
+           "SIMULATION_ONLY_FIELDS", "design_text", "is_design_file"]
 
 # --------------------------------------------------------------------------------- files
 DESIGN_FORMAT = "suspension-design/1"
@@ -78,8 +81,50 @@ def save_design(design: Design, path: str | Path) -> None:
     """
     from suspension.outputs import atomic_write_text
 
-    data = _finite_or_none(design.to_json())
-    atomic_write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
+    atomic_write_text(path, design_text(design))
+
+
+def design_text(design: Design) -> str:
+    """The text of ``design``'s file, as :func:`save_design` writes it (strict JSON).
+
+    Parameters
+    ----------
+    design : Design
+
+    Returns
+    -------
+    str
+    """
+    return json.dumps(_finite_or_none(design.to_json()), indent=1, allow_nan=False) + "\n"
+
+
+def is_design_file(path: str | Path) -> bool:
+    """Whether ``path`` parses as a design file: a regular file of strict JSON holding an object
+    with a ``suspension-design/N`` format and exactly a design file's keys (what ``design --out``
+    may replace; its numbers are not checked here).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "notes.txt"
+    >>> _ = p.write_text('my notes: "format": "suspension-design/1"')
+    >>> is_design_file(p)
+    False
+    """
+    try:
+        data = json.loads(read_input(path, "design").decode("utf-8"), parse_constant=_no_constant)
+    except (ParameterError, UnicodeDecodeError, ValueError):
+        return False
+    return (isinstance(data, dict) and isinstance(data.get("format"), str)
+            and re.fullmatch(r"suspension-design/\d+", data["format"]) is not None and set(data) == set(_DESIGN_KEYS))
 
 
 class _File:
@@ -201,7 +246,7 @@ def _read_design(data: dict[str, Any], where: str) -> tuple[Design, VehicleParam
         if not isinstance(data[k], str):
             raise f.bad(k, data[k], "a string")
     solve_time = f.number(data["solve_time_s"], "solve_time_s", strict=False)
-    scaling = f.array(data["scaling"], "scaling", (n,), "states")
+    scaling = f.array(data["scaling"], "scaling", (n,), "states")  # compared with its re-derivation below
     if not isinstance(data["iterations"], list) or not all(isinstance(x, dict) for x in data["iterations"]):
         raise f.bad("iterations", data["iterations"], "a list of objects")
     cert = data["certificate"]
@@ -215,13 +260,46 @@ def _read_design(data: dict[str, Any], where: str) -> tuple[Design, VehicleParam
         raise f.bad("certificate.failed", cert.get("failed"), "a list of check names")
     if not isinstance(cert.get("checks"), dict):
         raise f.bad("certificate.checks", cert.get("checks"), "an object")
+    if "covers" in cert and not isinstance(cert["covers"], dict):
+        raise f.bad("certificate.covers", cert["covers"], "an object (the fields the certificate was made for)")
     car = FullCar(vehicle)
     model = car.design(spec.road_filter_rad_s) if n == 18 else car.minimal
     r = Realization(model.name, mats["A"], mats["B_u"], mats["B_w"], tuple(states), tuple(disturbance),
                     mats["C_accel"], mats["D_accel"], mats["C_deflection"], model.C_tyre, model.D_tyre_w)
+    if data["solver"] != spec.solver:  # synthesize records the spec's solver (a fallback shows in the status)
+        raise f.bad("solver", data["solver"], f"preset.solver = {spec.solver!r}")
+    want = np.diag(scale(r).S)  # the scaling is the realization's, re-derived
+    bad = np.abs(scaling - want) > MATCH_RTOL * np.abs(want).max()
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise f.bad(f"scaling[{i}]", float(scaling[i]), f"the realization's own scaling, {float(want[i])!r}")
     design = Design(gains, gamma, P, r, spec, rho, data["status"], data["solver"], solve_time, scaling,
                     vehicle, iterations=data["iterations"], rule_gammas=rule_gammas, gamma_joint=gamma_joint)
     return design, vehicle
+
+
+_AGAIN = "make the design again with 'suspension design' (a --config [design] table sets other spec values)"
+
+
+def _check_stored_certificate(f: _File, stored: dict[str, Any], fresh: dict[str, Any]) -> None:
+    """Every field of the file is the one its certificate was made for, and every number of the
+    stored certificate is the recomputed one's (within :data:`CERTIFICATE_RTOL`)."""
+    if "covers" not in stored:
+        raise f.error("certificate.covers: missing: the file was written by an earlier version, whose certificate"
+                      f" does not cover every field (the membership, the spec, the solver's record); {_AGAIN}")
+    hit = certificate_mismatch(stored["covers"], fresh["covers"], "covers")
+    if hit:
+        where, was, now = hit
+        field = where.removeprefix("covers.")
+        raise f.error(f"{field} = {short_repr(now)}: the certificate was made for {short_repr(was)}"
+                      f" (certificate.{where}); the file was changed after it was certified, and a field the"
+                      f" certificate does not cover is never flown: {_AGAIN}")
+    hit = certificate_mismatch({k: v for k, v in stored.items() if k != "covers"},
+                               {k: v for k, v in fresh.items() if k != "covers"})
+    if hit:
+        where, was, now = hit
+        raise f.error(f"certificate.{where} = {short_repr(was)}: the certificate re-run on load gives {short_repr(now)}"
+                      f" (within {CERTIFICATE_RTOL:g}); the stored certificate is not this design's: {_AGAIN}")
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -348,9 +426,9 @@ def load_design(path: str | Path, vehicle: VehicleParams | None = None, *, uncer
     path = Path(path)
     f = _File(str(path))
     try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise f.error(f"cannot be read ({exc.strerror})") from None
+        raw = read_input(path, "design")  # a regular file of bounded size: never /dev/zero, never a FIFO
+    except ParameterError as exc:
+        raise DesignFileError(str(exc)) from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -374,4 +452,5 @@ def load_design(path: str | Path, vehicle: VehicleParams | None = None, *, uncer
         raise f.error(f"certificate.certified = {data['certificate']['certified']}, but the certificate re-run on"
                       f" load {'passes' if cert['certified'] else 'fails'}: the file"
                       " contradicts itself; write it again with 'suspension design'")
+    _check_stored_certificate(f, data["certificate"], cert)
     return replace(design, certificate=cert, source_sha256=hashlib.sha256(raw).hexdigest(), source_path=f.where)

@@ -683,11 +683,10 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     ...
     suspension.exceptions.ParameterError: config file '/nonexistent.toml': cannot be read (No such file or directory)
     """
+    from suspension.inputs import read_input
+
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ParameterError(f"{what} file {str(path)!r}: cannot be read ({exc.strerror})") from None
+    raw = read_input(path, what)  # a regular file of bounded size: never /dev/zero, never a FIFO
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:  # TOML is UTF-8 by definition

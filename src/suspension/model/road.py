@@ -658,10 +658,9 @@ class ProfileRoad(Road):
         speed_mps = check_number("road.speed_mps", speed_mps, lo=0.0, whole=True)  # before reading anything
         name = str(path)
         where = f"road file {name!r}"
-        try:
-            raw = Path(path).read_bytes()
-        except OSError as exc:
-            raise ParameterError(f"{where}: cannot be read ({exc.strerror or exc})") from None
+        from suspension.inputs import read_input
+
+        raw = read_input(path, "road")  # a regular file of bounded size: never /dev/zero, never a FIFO
         if b"\0" in raw:
             raise ParameterError(f"{where}: is a binary file (it has NUL bytes); a road file is a text CSV"
                                  f" x_m,left_m,right_m")

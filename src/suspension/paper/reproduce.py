@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import base64
 import logging
+import shlex
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -26,7 +27,7 @@ from suspension.controllers.base import PassiveController
 from suspension.design import Design, DesignCache
 from suspension.model.params import CORNERS, Config
 from suspension.model.road import preset
-from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json, write_table
+from suspension.outputs import atomic_dir, claim_output, provenance, to_json, write_table
 from suspension.paper.tradeoff import CLEARANCE_MAX, COMFORT_MAX_MPS2, plot_tradeoff, tradeoff
 from suspension.registry import controller_from_design, design_for, make_inner
 from suspension.simulation.engine import simulate
@@ -211,7 +212,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
               duration_s: float = 3.0, argv: Sequence[str] | None = None) -> Reproduction:
     """Run the comparison and write figures, metrics and report to ``out_dir`` atomically.
 
-    ``out_dir`` is checked before any work (:func:`suspension.outputs.check_out_dir`); ``argv``
+    ``out_dir`` is checked and held before any work (:func:`suspension.outputs.claim_output`); ``argv``
     (the command line, if any) is recorded in the provenance block of ``claims.json``.
 
     Parameters
@@ -250,7 +251,15 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
     >>> rep = reproduce(Config(), "out/paper", quick=True)  # doctest: +SKIP
     >>> sum(c["holds"] for c in rep.claims)  # doctest: +SKIP
     """
-    check_out_dir(out_dir)
+    # the folder is this run's from before any work to the end (a second run into it is refused)
+    with claim_output(out_dir, command=None if argv is None else shlex.join(["suspension", *argv])):
+        return _reproduce(cfg, out_dir, quick=quick, design_path=design_path, cache=cache, progress=progress,
+                          duration_s=duration_s, argv=argv)
+
+
+def _reproduce(cfg: Config, out_dir: str | Path, *, quick: bool, design_path: str | Path | None,
+               cache: DesignCache | None, progress: Callable[[str], None] | None, duration_s: float,
+               argv: Sequence[str] | None) -> Reproduction:
     if progress is None:
         progress = logging.getLogger(__name__).info
     if cache is None:

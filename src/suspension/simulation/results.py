@@ -499,6 +499,9 @@ def load_npz(path: str | Path) -> Results:
     >>> back.labels, back.status, back["heave"].tolist()
     (['a'], ['diverged at t = 0 s: non-finite state'], [[0.1]])
     """
+    from suspension.inputs import check_input_file
+
+    check_input_file(path, "npz", 0)  # a regular file (np.load would wait forever on a FIFO)
     with np.load(path, allow_pickle=False) as z:
         header = json.loads(str(z["__header__"]))
         sig = {k[4:]: z[k] for k in z.files if k.startswith("sig_")}

@@ -171,7 +171,9 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     rec_c, rec_b = _buffers(batch, total, record, channels)
     sos = design_wk(dt_s) if wk_sos is None else np.ascontiguousarray(wk_sos, dtype=float)
     acc, wk, fail_step, fail_code, bad = _run_state(batch.n, metrics, sos)
-    time = dt_s * np.arange(total)
+    # the sample times block by block (the same numbers as dt * arange(total)): a run that
+    # records nothing keeps nothing of its length
+    time = dt_s * np.arange(total) if record else None
     u_prev = np.zeros((batch.n, 4))
     # a command signal of time that gives its rate (``rate(obs, car)``, e.g. analysis.SineForce)
     # is followed at each stage's time on the continuous command path; others are held and filtered
@@ -179,13 +181,14 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     signal = np.zeros((3, 2, batch.n, 4))
     for b0 in range(0, total, block_steps):
         b1 = min(b0 + block_steps, total)
-        disp, vel = road_block(batch, time[b0:b1], dt_s)
+        tb = dt_s * np.arange(b0, b1)
+        disp, vel = road_block(batch, tb, dt_s)
         for j, k in enumerate(range(b0, b1)):
             force_now = K.actuator_force_batch(s, u_prev, batch.act)
-            obs = Observation(float(time[k]), x, disp[j, 0], vel[j, 0], force_now)
+            obs = Observation(float(tb[j]), x, disp[j, 0], vel[j, 0], force_now)
             u_des = np.array(controller(obs, carb), dtype=float, order="C")
             if rate is not None:  # the signal and its rate at the step's three stage times
-                for q, tq in enumerate((time[k], time[k] + 0.5 * dt_s, time[k] + dt_s)):
+                for q, tq in enumerate((tb[j], tb[j] + 0.5 * dt_s, tb[j] + dt_s)):
                     oq = obs if q == 0 else Observation(float(tq), x, disp[j, 0], vel[j, 0], force_now)
                     signal[q, 0] = u_des if q == 0 else controller(oq, carb)
                     signal[q, 1] = rate(oq, carb)
@@ -234,13 +237,13 @@ def simulate_fused(vehicle: Any, road: Any, controller: Any, inner: Any, *, dura
     rec_c, rec_b = _buffers(batch, total, record, ch)
     sos = design_wk(dt_s) if wk_sos is None else np.ascontiguousarray(wk_sos, dtype=float)
     acc, wk, fail_step, fail_code, bad = _run_state(batch.n, metrics, sos)
-    time = dt_s * np.arange(total)
+    time = dt_s * np.arange(total) if record else None  # block by block otherwise (see simulate_stepped)
     # the road's velocity enters only a continuous outer law (its derivative)
     continuous = bool(batch.act.continuous.any())
     no_vel = np.zeros((1, 3, batch.n, 4))
     for b0 in range(0, total, block_steps):
         b1 = min(b0 + block_steps, total)
-        disp, vel = road_block(batch, time[b0:b1], dt_s, velocity=continuous)
+        disp, vel = road_block(batch, dt_s * np.arange(b0, b1), dt_s, velocity=continuous)
         K.run_fused(x, s, b0, b1 - b0, total, dt_s, disp, vel if vel is not None else no_vel, batch.car, batch.act,
                     batch.ctrl, record, rec_c, rec_b, 0, ch, metrics, acc, wk, sos, fail_step, fail_code, bad)
         if on_block is not None:

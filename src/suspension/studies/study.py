@@ -34,6 +34,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -58,6 +59,8 @@ _SECTIONS = {"vehicle": VehicleParams, "actuator": ActuatorParams, "arc": ArcPar
 MAX_SCENARIOS = 1_000_000  # a study's scenarios are expanded in memory, one dict each
 MAX_STEPS = 10 ** 8  # steps per scenario: 28 simulated hours at 1 kHz
 _BYTES_PER_ENTRY = 100  # a dict entry with its key and a boxed value, roughly
+PROGRESS_EVERY = 1000  # scenarios checked between progress calls
+_SEEN_MAX = 100_000  # distinct scenarios remembered to check each once
 _BYTES_PER_STEP = 60 * 8  # the numpy engine records about 60 float64 signals per step and scenario
 _STUDY_KEYS = {"name": str, "kind": str, "samples": int, "seed": int, "duration_s": float, "dt_s": float,
                "chunk_size": int}
@@ -120,13 +123,15 @@ class Study:
         return list(enumerate(self.scenarios[lo:lo + self.chunk_size], start=lo))
 
 
-def load_study(path: str | Path) -> Study:
+def load_study(path: str | Path, progress: Callable[[int, int], None] | None = None) -> Study:
     """Read, expand and validate a study file (TOML; see the module docstring).
 
     Parameters
     ----------
     path : str or Path
         The study file.
+    progress : callable, optional
+        ``progress(done, total)`` while the scenarios are checked (see :func:`parse_study`).
 
     Returns
     -------
@@ -146,14 +151,14 @@ def load_study(path: str | Path) -> Study:
     >>> s.kind, len(s.scenarios), sorted(s.swept)
     ('grid', 4, ['controller', 'road.height_m'])
     """
-    return parse_study(read_toml(path, "study"))
+    return parse_study(read_toml(path, "study"), progress=progress)
 
 
 def _num(entry: str, v: Any, kind: type = float, lo: float | None = None, strict: bool = True) -> Any:
     return kind(check_number(f"study: {entry}", v, lo=lo, strict=strict, integer=kind is int, whole=True))
 
 
-def parse_study(data: dict[str, Any]) -> Study:
+def parse_study(data: dict[str, Any], progress: Callable[[int, int], None] | None = None) -> Study:
     """Expand and validate a study (the dict of a study file); see the module docstring.
 
     Everything that can be refused is refused here, before any scenario runs or any file is
@@ -165,6 +170,9 @@ def parse_study(data: dict[str, Any]) -> Study:
     ----------
     data : dict
         The tables ``study`` (optional) and ``parameters`` of a study file.
+    progress : callable, optional
+        Called as ``progress(done, total)`` every :data:`PROGRESS_EVERY` scenarios checked and at
+        the end (about 1 ms a scenario: a study of 10^6 takes minutes).
 
     Returns
     -------
@@ -301,8 +309,16 @@ def parse_study(data: dict[str, Any]) -> Study:
             scenarios.append({**fixed, **{n: cols[n][k] for n in cols}})
         swept = tuple(sorted(cols))
     scenarios = [_defaults(s) for s in scenarios]
+    seen: set[str] = set()  # scenarios that differ only in the controller are checked once
+    n = len(scenarios)
     for i, s in enumerate(scenarios):
-        _validate(i, s, duration, dt)
+        key = repr(sorted((k, repr(v)) for k, v in s.items() if k != "controller"))
+        if s["controller"] not in CONTROLLERS or key not in seen:
+            _validate(i, s, duration, dt)
+            if len(seen) < _SEEN_MAX:
+                seen.add(key)
+        if progress is not None and ((i + 1) % PROGRESS_EVERY == 0 or i + 1 == n):
+            progress(i + 1, n)
     return Study(name, kind, duration, dt, chunk, tuple(scenarios), swept, data)
 
 

@@ -29,6 +29,7 @@ import logging
 import math
 import os
 import re
+import shlex
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -39,20 +40,32 @@ from typing import Any
 
 import numpy as np
 
-from suspension.exceptions import MissingDependencyError, ParameterError
+from suspension.exceptions import MissingDependencyError, OutputError, ParameterError
+from suspension.inputs import read_input
 from suspension.model.params import CORNERS, Config
 from suspension.model.road import Road
-from suspension.outputs import atomic_write_text, check_out_dir, provenance, to_json, write_table
+from suspension.outputs import atomic_write_text, check_out_dir, claim_output, provenance, to_json, version, write_table
 from suspension.studies.study import Study, make_road, parse_study, split_config
 from suspension.validation import is_finite_number
 
 __all__ = ["run_chunk", "ChunkTask", "chunk_task", "build_controllers", "run_study", "ChunkFailed",
-           "SweepInterrupted", "check_dask_address", "read_chunk", "ChunkInvalid"]
+           "SweepInterrupted", "check_dask_address", "read_chunk", "ChunkInvalid", "chunk_key", "chunk_text",
+           "check_workers", "max_workers", "CHUNK_FORMAT", "ROAD_TABLE_BYTES"]
 
 RETRIES = 2
 KILL_ENV = "SUSPENSION_FAULT_KILL_CHUNK"  # fault injection for tests: "<chunk>:<marker file>"
 DASK_TIMEOUT_S = 5.0  # how long to try reaching a Dask scheduler before refusing the sweep
 PROGRESS_EVERY_S = 10.0  # a progress line at most this often when stderr is a log, not a terminal
+#: A chunk file's format: its rows and the key of everything that decides their numbers.
+CHUNK_FORMAT = "suspension-chunk/2"
+#: Room for the road tables of one chunk (:class:`_TabulatedRoad`): beyond it a road is evaluated
+#: block by block, as the drivers do, so a chunk's memory does not grow with the run's length.
+ROAD_TABLE_BYTES = 64 << 20
+#: Workers per usable core a sweep may ask for: more only add memory (each spawned worker holds
+#: numpy and the compiled kernels, about 0.2 GB) and contention.
+WORKERS_PER_CORE = 2
+#: What a sweep writes into its folder.
+SWEEP_OUTPUTS = ("results.csv", "results.parquet", "summary.png")
 _DASK_ADDRESS = re.compile(r"^[a-z][a-z0-9+.-]*://(\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+):(\d{1,5})$")
 
 
@@ -254,12 +267,13 @@ def _run_task(task: ChunkTask) -> list[dict[str, Any]]:
     _fault_injection(task.k)
     total = int(round(task.duration_s / task.dt_s)) + 1
     roads: dict[str, Any] = {}  # one object per distinct road: built once, sampled once per run
+    budget = [ROAD_TABLE_BYTES]  # the chunk's room for road tables, shared by its roads
     vehicles, road_of, inners, ctrl_of = [], [], [], []
     for _, s in task.items:
         cfg, spec = split_config(s)
         key = json.dumps(spec, sort_keys=True)
         if key not in roads:
-            roads[key] = _TabulatedRoad(make_road(spec), task.dt_s, total)
+            roads[key] = _TabulatedRoad(make_road(spec), task.dt_s, total, budget)
         vehicles.append(cfg.vehicle)
         road_of.append(roads[key])
         inners.append(make_inner(s["inner"], cfg))
@@ -310,12 +324,16 @@ class _TabulatedRoad(Road):
     Why: an ISO 8608 road costs far more per call than the compiled step; a chunk's scenarios share
     a handful of roads. The road is pointwise in time, so a table row is the very number a direct
     evaluation gives (a grid the table does not hold is passed to the road itself).
+
+    A table takes ``total`` x 3 samples x 4 corners x 2 (height, velocity) x 8 bytes (about 0.2 kB a
+    step) per wheelbase: only while the chunk's ``budget`` (bytes, shared by its roads) has room;
+    past it the road is evaluated block by block, so a long run's memory stays flat.
     """
 
-    def __init__(self, road: Road, dt_s: float, total: int) -> None:
-        self.road, self.speed_mps, self.dt_s = road, road.speed_mps, dt_s
-        t = dt_s * np.arange(total)  # built as the drivers build their sample times
-        self.grid = np.concatenate([t[:, None], t[:, None] + 0.5 * dt_s, t[:, None] + dt_s], axis=1).ravel()
+    def __init__(self, road: Road, dt_s: float, total: int, budget: list[int] | None = None) -> None:
+        self.road, self.speed_mps, self.dt_s, self.total = road, road.speed_mps, dt_s, total
+        self.budget = budget if budget is not None else [ROAD_TABLE_BYTES]
+        self.grid: np.ndarray | None = None  # built with the first table
         self.tables: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
     def profile(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -332,13 +350,21 @@ class _TabulatedRoad(Road):
 
     def corner_inputs(self, t: np.ndarray, wheelbase_m: float) -> tuple[np.ndarray, np.ndarray]:
         t = np.asarray(t, dtype=float)
+        key = float(wheelbase_m)
+        if key not in self.tables:
+            need = 3 * self.total * (4 * 2 * 8 + (8 if self.grid is None else 0))
+            if need > self.budget[0]:  # no room: evaluated as the drivers would, block by block
+                return self.road.corner_inputs(t, wheelbase_m)
+            self.budget[0] -= need
+            if self.grid is None:
+                g = self.dt_s * np.arange(self.total)  # built as the drivers build their sample times
+                self.grid = np.concatenate([g[:, None], g[:, None] + 0.5 * self.dt_s, g[:, None] + self.dt_s],
+                                           axis=1).ravel()
+            self.tables[key] = self.road.corner_inputs(self.grid, wheelbase_m)
         lo = 3 * int(round(t[0] / self.dt_s)) if t.size else 0
         hi = lo + t.size
         if t.size % 3 or hi > self.grid.size or not np.array_equal(t, self.grid[lo:hi]):
             return self.road.corner_inputs(t, wheelbase_m)
-        key = float(wheelbase_m)
-        if key not in self.tables:
-            self.tables[key] = self.road.corner_inputs(self.grid, wheelbase_m)
         disp, vel = self.tables[key]
         return disp[lo:hi], vel[lo:hi]
 
@@ -397,12 +423,98 @@ def _required_columns(study: Study, k: int) -> tuple[set[str], list[tuple[int, d
     return {"scenario", "engine", "peak_deflection_ratio_max", *METRIC_KEYS, *names}, items
 
 
-def read_chunk(study: Study, k: int, text: str) -> list[dict[str, Any]]:
+def chunk_key(study: Study, k: int, designs: dict[str, str | None] | None = None) -> dict[str, Any]:
+    """Everything that decides the numbers of chunk ``k``: what its file carries and is checked against.
+
+    Parameters
+    ----------
+    study : Study
+    k : int
+        The chunk's index.
+    designs : dict, optional
+        The design hash of each controller that has one (:func:`build_controllers`' designs);
+        default none.
+
+    Returns
+    -------
+    dict
+        ``study_hash`` (of the study as written), ``chunk``, ``chunk_size``, ``duration_s``,
+        ``dt_s``, ``scenarios`` (the chunk's scenarios in full), ``controllers`` (name -> design
+        hash or None) and ``suspension_version``.
+
+    Examples
+    --------
+    >>> from suspension.studies.study import parse_study
+    >>> s = parse_study({"study": {"duration_s": 0.05}, "parameters": {"road.height_m": [0.02, 0.05]}})
+    >>> key = chunk_key(s, 0)
+    >>> key["duration_s"], key["controllers"], key["scenarios"][1]["road.height_m"]
+    (0.05, {'passive': None}, 0.05)
+    """
+    items = study.chunk(k)
+    names = sorted({sc["controller"] for _, sc in items})
+    return {"study_hash": _study_hash(study.source), "chunk": int(k), "chunk_size": study.chunk_size,
+            "duration_s": study.duration_s, "dt_s": study.dt_s, "scenarios": [sc for _, sc in items],
+            "controllers": {n: (designs or {}).get(n) for n in names}, "suspension_version": version()}
+
+
+def chunk_text(study: Study, k: int, rows: list[dict[str, Any]], designs: dict[str, str | None] | None = None) -> str:
+    """The text of chunk ``k``'s file: its :func:`chunk_key` and its rows, strict JSON.
+
+    Parameters
+    ----------
+    study : Study
+    k : int
+    rows : list of dict
+        The chunk's rows (:func:`run_chunk`).
+    designs : dict, optional
+        As for :func:`chunk_key`.
+
+    Returns
+    -------
+    str
+    """
+    return to_json({"format": CHUNK_FORMAT, "key": chunk_key(study, k, designs), "rows": rows},
+                   what=f"chunk {k}", indent=None)
+
+
+def _key_mismatch(have: Any, want: dict[str, Any]) -> str | None:
+    """Why a chunk's key is not this chunk's (``None``: it is)."""
+    if not isinstance(have, dict):
+        return f"its key is a {type(have).__name__}, not an object"
+    for name in ("study_hash", "chunk", "chunk_size", "duration_s", "dt_s", "suspension_version"):
+        if have.get(name) != want[name]:
+            return f"made with {name} = {have.get(name)!r}; this study's is {want[name]!r}"
+    scen = have.get("scenarios")
+    if not isinstance(scen, list) or len(scen) != len(want["scenarios"]):
+        return "made for other scenarios"
+    for i, (a, b) in enumerate(zip(scen, want["scenarios"], strict=True)):
+        if a != b:
+            diff = sorted(n for n in set(a) | set(b) if a.get(n, "(none)") != b.get(n, "(none)")) \
+                if isinstance(a, dict) else ["(not an object)"]
+            n = diff[0]
+            got = a.get(n, "(none)") if isinstance(a, dict) else a
+            return (f"made for another scenario {i} of the chunk: {n} = {got!r}, this study has"
+                    f" {b.get(n, '(none)')!r}")
+    ctl = have.get("controllers")
+    if ctl != want["controllers"]:
+        if not isinstance(ctl, dict):
+            return "made with other controllers"
+        n = next((n for n in sorted(set(ctl) | set(want["controllers"])) if ctl.get(n) != want["controllers"].get(n)),
+                 "?")
+        return (f"made with controller {n}'s design {ctl.get(n)!r}; this study's is"
+                f" {want['controllers'].get(n)!r}")
+    return None
+
+
+def read_chunk(study: Study, k: int, text: str, designs: dict[str, str | None] | None = None) -> list[dict[str, Any]]:
     """The rows of chunk ``k`` of ``study`` from a chunk file's text, validated.
 
-    A valid chunk is strict JSON: a list of one row (an object) per scenario of the chunk, in
-    order, each with ``scenario`` equal to the scenario's index, the scenario's inputs
-    (``in.<name>``) equal to the study's, every metric column, and numbers or null for metrics.
+    A valid chunk is strict JSON: an object with ``format`` :data:`CHUNK_FORMAT`, a ``key`` equal
+    to :func:`chunk_key` of this study and chunk (study hash, duration, step, the chunk's scenarios
+    in full, the controllers' design hashes, the package version: what decides its numbers), and
+    ``rows``: one row (an object) per scenario of the chunk, in order, each with ``scenario`` equal
+    to the scenario's index, the scenario's inputs (``in.<name>``) equal to the study's, every
+    metric column, and numbers or null for metrics.
 
     Parameters
     ----------
@@ -412,6 +524,8 @@ def read_chunk(study: Study, k: int, text: str) -> list[dict[str, Any]]:
         The chunk's index.
     text : str
         The chunk file's text.
+    designs : dict, optional
+        The design hash of each controller with one (as for :func:`chunk_key`).
 
     Returns
     -------
@@ -427,24 +541,32 @@ def read_chunk(study: Study, k: int, text: str) -> list[dict[str, Any]]:
     --------
     >>> from suspension.studies.study import parse_study
     >>> s = parse_study({"study": {"duration_s": 0.05}, "parameters": {"road.height_m": [0.02, 0.05]}})
-    >>> text = to_json(run_chunk(s, 0), indent=None)
+    >>> text = chunk_text(s, 0, run_chunk(s, 0))
     >>> [r["in.road.height_m"] for r in read_chunk(s, 0, text)]
     [0.02, 0.05]
-    >>> read_chunk(s, 0, "[]")
+    >>> longer = parse_study({"study": {"duration_s": 0.1}, "parameters": {"road.height_m": [0.02, 0.05]}})
+    >>> read_chunk(longer, 0, text)
     Traceback (most recent call last):
     ...
-    suspension.studies.sweep.ChunkInvalid: holds 0 rows; the chunk has 2 scenarios
+    suspension.studies.sweep.ChunkInvalid: made with study_hash = '...'; this study's is '...'
     """
     def no_nan(c: str) -> Any:
         raise ChunkInvalid(f"holds {c}, not strict JSON")
 
     try:
-        rows = json.loads(text, parse_constant=no_nan)
+        data = json.loads(text, parse_constant=no_nan)
     except json.JSONDecodeError as exc:
         raise ChunkInvalid(f"not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    if not isinstance(data, dict) or data.get("format") != CHUNK_FORMAT:
+        what = f"format {data.get('format')!r}" if isinstance(data, dict) else f"a {type(data).__name__}"
+        raise ChunkInvalid(f"holds {what}, not a {CHUNK_FORMAT} chunk (written by another version, or not a chunk)")
+    why = _key_mismatch(data.get("key"), chunk_key(study, k, designs))
+    if why:
+        raise ChunkInvalid(why)
+    rows = data.get("rows")
     required, items = _required_columns(study, k)
     if not isinstance(rows, list):
-        raise ChunkInvalid(f"holds a {type(rows).__name__}, not a list of rows")
+        raise ChunkInvalid(f"its rows are a {type(rows).__name__}, not a list")
     if len(rows) != len(items):
         raise ChunkInvalid(f"holds {len(rows)} rows; the chunk has {len(items)} scenarios")
     keys = None
@@ -509,6 +631,13 @@ def _designs(controllers: dict[str, Any]) -> dict[str, str | None]:
     return {n: getattr(c, "design_sha256", None) for n, c in controllers.items() if n != "passive"}
 
 
+def _design_records(controllers: dict[str, Any]) -> dict[str, Any]:
+    """The preset and membership each design controller flies, for the provenance."""
+    from suspension.outputs import design_record
+
+    return {n: rec for n, c in controllers.items() if (rec := design_record(c)) is not None}
+
+
 def _controller(name: str, base: Config, cache: Any):
     """Controller ``name`` through the registry; a design controller's design from ``cache``."""
     from suspension.registry import DESIGN_RULES, design_for, make_controller
@@ -558,44 +687,49 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
     >>> s = parse_study({"study": {"duration_s": 0.05}, "parameters": {"road.height_m": [0.02, 0.05]}})
     >>> path = run_study(s, pathlib.Path(tempfile.mkdtemp()) / "run", executor="serial", progress=False)
     >>> rows = list(csv.DictReader(path.read_text().splitlines()))
-    >>> [r["in.road.height_m"] for r in rows], sorted(p.name for p in path.parent.iterdir())
+    >>> [r["in.road.height_m"] for r in rows], sorted(p.name for p in path.parent.iterdir() if p.name[0] != ".")
     (['0.02', '0.05'], ['chunks', 'results.csv', 'results.parquet', 'study.json', 'summary.png'])
     """
     out = check_out_dir(out)
     if log is None:  # the library never prints: messages go to logging unless the caller takes them
         log = logging.getLogger(__name__).warning
+    if dask is None and executor != "serial":
+        workers = check_workers(workers)
     if dask is not None:
         check_dask_address(dask)
-    src = study.source
-    h = _study_hash(src)
-    meta_path = out / "study.json"
-    if meta_path.exists():
+    command = None if argv is None else shlex.join(["suspension", *argv])
+    # the folder is this sweep's from before the study's hash is compared to the end: a second
+    # sweep (or any run) into it meanwhile is refused at once
+    with claim_output(out, command=command, files=(*SWEEP_OUTPUTS, "study.json", "chunks"), sweep=True) as claim:
+        h = _study_hash(study.source)
+        meta_path = out / "study.json"
+        if os.path.lexists(meta_path):
+            try:
+                old = json.loads(read_input(meta_path, "study metadata").decode("utf-8")).get("hash")
+            except (ParameterError, ValueError, AttributeError):
+                old = None  # unreadable: the chunks are checked against this study one by one, by their keys
+                log(f"{meta_path} is not readable study metadata; rewriting it")
+            if old is not None and old != h:
+                raise ParameterError(f"--out {str(out)!r}: holds the chunks of another study (hash {old});"
+                                     " use a new folder")
+        base = _base_config(study)
+        pool = None
+        if dask is None and executor != "serial" and (workers or 2) > 1:
+            # start the workers now: their imports and kernel loading overlap the parent's design
+            # loading and chunk preparation below, instead of following them
+            pool = _start_pool(min(workers or max_workers(), study.n_chunks))
         try:
-            old = json.loads(meta_path.read_text(encoding="utf-8")).get("hash")
-        except (OSError, ValueError, AttributeError):
-            old = None  # unreadable: the chunks are validated against this study one by one
-            log(f"{meta_path} is not readable study metadata; rewriting it")
-        if old is not None and old != h:
-            raise ParameterError(f"--out {str(out)!r}: holds the chunks of another study (hash {old});"
-                                 " use a new folder")
-    base = _base_config(study)
-    pool = None
-    if dask is None and executor != "serial" and (workers or 2) > 1:
-        # start the workers now: their imports and kernel loading overlap the parent's design
-        # loading and chunk preparation below, instead of following them
-        pool = _start_pool(workers)
-    try:
-        return _run_study(study, out, pool, executor=executor, workers=workers, dask=dask, progress=progress,
-                          log=log, argv=argv, dask_timeout_s=dask_timeout_s, batched=batched, base=base, h=h,
-                          meta_path=meta_path)
-    finally:
-        if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
+            return _run_study(study, out, pool, executor=executor, workers=workers, dask=dask, progress=progress,
+                              log=log, argv=argv, dask_timeout_s=dask_timeout_s, batched=batched, base=base, h=h,
+                              meta_path=meta_path, claim=claim)
+        finally:
+            if pool is not None:
+                _stop_pool(pool)
 
 
 def _run_study(study: Study, out: Path, pool: Any, *, executor: str, workers: int | None, dask: str | None,
                progress: bool, log: Callable[[str], None], argv: Sequence[str] | None, dask_timeout_s: float,
-               batched: bool, base: Config, h: str, meta_path: Path) -> Path:
+               batched: bool, base: Config, h: str, meta_path: Path, claim: Any) -> Path:
     # each controller built once, here: a design that is missing or not certified is refused
     # before anything is written, and the workers get the built controllers with their chunks
     controllers = build_controllers(study)
@@ -605,14 +739,29 @@ def _run_study(study: Study, out: Path, pool: Any, *, executor: str, workers: in
                       road="per row: the in.road.* columns", dt_s=study.dt_s, duration_s=study.duration_s,
                       engine="per row: the engine column (kernels-fused: PDC-form controllers in the compiled loop,"
                       " kernels-stepped: a Python outer controller on the compiled kernels)",
-                      study_hash=h)
+                      study_hash=h, design_by_controller=_design_records(controllers))
     meta = to_json({"hash": h, "name": study.name, "scenarios": len(study.scenarios), "chunks": study.n_chunks,
                     "provenance": prov, "study": study.source}, what="study.json", indent=1)
     with _executor(dask, dask_timeout_s) as client:  # a scheduler is reached before anything is written
-        created = not out.exists()
-        (out / "chunks").mkdir(parents=True, exist_ok=True)
-        atomic_write_text(meta_path, meta)
-        rows = _done_chunks(study, out, log)
+        created = bool(claim.created)
+        rows: dict[int, list[dict[str, Any]]] = {}
+
+        def write_error(path: Path, exc: OSError) -> OutputError:
+            if not rows and not any(_chunk_path(out, k).exists() for k in range(study.n_chunks)):
+                _remove_run(out, created)  # nothing computed yet: leave nothing behind
+                kept = "nothing was kept"
+            else:
+                kept = (f"the finished chunks are kept in {str(out / 'chunks')!r}: free some space and run the same"
+                        " command again to resume")
+            return OutputError(f"cannot write {str(path)!r}: {exc.strerror or type(exc).__name__}; {kept}")
+
+        try:
+            (out / "chunks").mkdir(parents=True, exist_ok=True)
+            _clean_stale_chunks(out)
+            atomic_write_text(meta_path, meta)
+        except OSError as exc:
+            raise write_error(meta_path, exc) from None
+        rows.update(_done_chunks(study, out, log, designs))
         todo = [k for k in range(study.n_chunks) if k not in rows]
         if len(todo) < study.n_chunks:
             log(f"{study.n_chunks - len(todo)} of {study.n_chunks} chunks already done; running {len(todo)}")
@@ -623,7 +772,11 @@ def _run_study(study: Study, out: Path, pool: Any, *, executor: str, workers: in
 
         def done(k: int, chunk_rows: list[dict[str, Any]]) -> None:
             chunk_rows = _clean_rows(chunk_rows)
-            atomic_write_text(_chunk_path(out, k), to_json(chunk_rows, what=f"chunk {k}", indent=None))
+            path = _chunk_path(out, k)
+            try:
+                atomic_write_text(path, chunk_text(study, k, chunk_rows, designs))
+            except OSError as exc:
+                raise write_error(path, exc) from None
             rows[k] = chunk_rows
             new[0] += 1
             bar.update(1)
@@ -652,7 +805,73 @@ def _run_study(study: Study, out: Path, pool: Any, *, executor: str, workers: in
         raise ChunkFailed(f"{len(failed)} chunk(s) failed on every try: "
                           + "; ".join(f"chunk {k}: {why}" for k, why in sorted(failed.items()))
                           + f". The {study.n_chunks - len(failed)} finished chunks are kept; rerun to retry.")
-    return _assemble(study, out, [r for k in range(study.n_chunks) for r in rows[k]], prov, log)
+    return _assemble(study, out, [r for k in range(study.n_chunks) for r in rows[k]], prov, log, claim)
+
+
+def _clean_stale_chunks(out: Path) -> None:
+    """Temporary chunk files a killed run left (this run holds the folder: nobody else writes them)."""
+    from suspension.outputs import _TMP_PREFIX
+
+    for p in (out / "chunks").glob(f"{_TMP_PREFIX}*"):
+        p.unlink(missing_ok=True)
+
+
+def max_workers() -> int:
+    """The most worker processes a sweep may ask for here: :data:`WORKERS_PER_CORE` per usable core.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> max_workers() >= WORKERS_PER_CORE
+    True
+    """
+    try:
+        cores = len(os.sched_getaffinity(0))  # the cores this process may run on (a container's share)
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return WORKERS_PER_CORE * max(cores, 1)
+
+
+def check_workers(workers: Any, option: str = "workers") -> int | None:
+    """Refuse a number of workers that is not a whole number in 1 .. :func:`max_workers`.
+
+    Parameters
+    ----------
+    workers : int or None
+        ``None``: one per usable core.
+    option : str
+        Its name in the message (``--workers`` from the CLI).
+
+    Returns
+    -------
+    int or None
+        ``workers``.
+
+    Raises
+    ------
+    ParameterError
+        Naming the value and the limit of this machine.
+
+    Examples
+    --------
+    >>> check_workers(1)
+    1
+    >>> check_workers(10 ** 6)
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: workers = 1000000: at most ... on this machine (...
+    """
+    if workers is None:
+        return None
+    top = max_workers()
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or not 1 <= workers <= top:
+        raise ParameterError(f"{option} = {workers!r}: at most {top} on this machine ({top // WORKERS_PER_CORE}"
+                             f" usable core(s) x {WORKERS_PER_CORE}; a worker is a process of about 0.2 GB),"
+                             " and at least 1; a whole number")
+    return int(workers)
 
 
 @contextmanager
@@ -675,16 +894,18 @@ def _remove_run(out: Path, created: bool) -> None:
         shutil.rmtree(out, ignore_errors=True)
 
 
-def _done_chunks(study: Study, out: Path, log: Callable[[str], None]) -> dict[int, list[dict[str, Any]]]:
-    """The chunks already on disk that validate; the others are logged and will be redone."""
+def _done_chunks(study: Study, out: Path, log: Callable[[str], None],
+                 designs: dict[str, str | None] | None = None) -> dict[int, list[dict[str, Any]]]:
+    """The chunks already on disk that are this study's and validate; the others are logged and
+    will be redone (each is checked against its :func:`chunk_key`, with or without ``study.json``)."""
     rows: dict[int, list[dict[str, Any]]] = {}
     for k in range(study.n_chunks):
         path = _chunk_path(out, k)
-        if not path.exists():
+        if not os.path.lexists(path):
             continue
         try:
-            rows[k] = read_chunk(study, k, path.read_text(encoding="utf-8"))
-        except (ChunkInvalid, OSError, UnicodeDecodeError) as exc:
+            rows[k] = read_chunk(study, k, read_input(path, "chunk").decode("utf-8"), designs)
+        except (ChunkInvalid, ParameterError, UnicodeDecodeError) as exc:
             log(f"{path}: {exc}; redoing chunk {k}")
     return rows
 
@@ -726,10 +947,32 @@ def _bar(total: int, initial: int, enabled: bool, log: Callable[[str], None]):
     return tqdm(total=total, initial=initial, unit="chunk", file=sys.stderr, desc="sweep", dynamic_ncols=True)
 
 
-def _ignore_sigint() -> None:
+def _init_worker(parent: int | None = None) -> None:
+    """A pool worker's start: Ctrl-C is the parent's to handle, once; and the worker dies with its
+    parent (a killed sweep takes its workers with it instead of leaving them computing)."""
     import signal
+    import threading
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle, once
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if parent is None:
+        return
+    try:  # Linux: the kernel sends SIGKILL when the parent dies
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # the parent died before that took hold
+        os._exit(1)
+
+    def watch() -> None:  # elsewhere, and as a second line: poll the parent
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="parent-watch").start()
 
 
 def _warm_worker() -> None:
@@ -747,9 +990,9 @@ def _start_pool(workers: int | None) -> Any:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    n = workers or os.cpu_count() or 1
+    n = workers or max_workers() // WORKERS_PER_CORE
     ctx = mp.get_context("spawn")  # no forked copies of solver or BLAS state
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_ignore_sigint)
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),))
     for _ in range(n):
         pool.submit(_warm_worker)
     return pool
@@ -772,20 +1015,21 @@ def _run_pool(tasks, workers, done, log, pool=None) -> dict[int, str]:
             for fut in as_completed(futs):
                 k = futs[fut]
                 try:
-                    done(k, fut.result())
+                    chunk_rows = fut.result()
                 except BrokenProcessPool:
                     broken.append(k)
                     failed[k] = "a worker died"
+                    continue
                 except ParameterError:
                     raise  # a bad study is the user's to fix, not a chunk to retry
                 except Exception as exc:  # noqa: BLE001 - reported with the chunk, never silently
                     broken.append(k)
                     failed[k] = f"{type(exc).__name__}: {exc}"
+                    continue
+                done(k, chunk_rows)  # a chunk that cannot be written stops the sweep: it is not retried
         except BaseException:
             # Interrupted or refused: stop the workers now rather than wait for their chunks.
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                proc.terminate()
-            pool.shutdown(wait=False, cancel_futures=True)
+            _stop_pool(pool)
             raise
         pool.shutdown(wait=True)
         pool = None  # a retry starts a fresh pool
@@ -797,6 +1041,19 @@ def _run_pool(tasks, workers, done, log, pool=None) -> dict[int, str]:
     return {k: failed[k] for k in pending}
 
 
+def _stop_pool(pool: Any) -> None:
+    """Stop a pool's workers now (terminate, then reap them) rather than wait for their chunks."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        proc.join(timeout=5.0)
+        if proc.is_alive():
+            proc.kill()
+
+
 def _run_dask(client, tasks, done) -> dict[int, str]:
     from distributed import as_completed
 
@@ -805,26 +1062,36 @@ def _run_dask(client, tasks, done) -> dict[int, str]:
     for fut in as_completed(list(futs)):
         k = futs[fut]
         try:
-            done(k, fut.result())
+            chunk_rows = fut.result()
         except ParameterError:
             raise
         except Exception as exc:  # noqa: BLE001
             failed[k] = f"{type(exc).__name__}: {exc}"
+            continue
+        done(k, chunk_rows)
     return failed
 
 
 def _assemble(study: Study, out: Path, rows: list[dict[str, Any]], prov: dict[str, Any],
-              log: Callable[[str], None] | None = None) -> Path:
+              log: Callable[[str], None] | None = None, claim: Any = None) -> Path:
     failed = [r for r in rows if r.get("status", "ok") != "ok"]
     if failed and log is not None:  # kept as rows with a status and no numbers; the sweep goes on
         log(f"note: {len(failed)} of {len(rows)} scenarios did not finish (status column, empty metrics);"
             f" first: scenario {failed[0]['scenario']}: {failed[0]['status']}")
     keys = list(dict.fromkeys(k for r in rows for k in r))  # every column any row has, first-seen order
-    # a failed scenario's metric (None or NaN) is an empty cell, never 'nan'
-    csv_path = write_table(out / "results.csv", rows, columns=keys)
-    _write_parquet(rows, keys, out / "results.parquet", prov)
-    _summary_plot(study, rows, out / "summary.png")
-    return csv_path
+    # the table, its parquet twin and the plot are one set: all of them reach the folder or none
+    with (claim_output(out, sweep=True) if claim is None else _same(claim)) as held, \
+            held.writing(keep=("study.json", "chunks")) as tmp:
+        # a failed scenario's metric (None or NaN) is an empty cell, never 'nan'
+        write_table(tmp / "results.csv", rows, columns=keys)
+        _write_parquet(rows, keys, tmp / "results.parquet", prov)
+        _summary_plot(study, rows, tmp / "summary.png")
+    return out / "results.csv"
+
+
+@contextmanager
+def _same(claim: Any) -> Iterator[Any]:
+    yield claim
 
 
 def _write_parquet(rows, keys, path: Path, prov: dict[str, Any]) -> None:
