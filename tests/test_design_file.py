@@ -47,7 +47,11 @@ def _write(tmp_path: Path, data, name: str = "design.json") -> Path:
 
 
 def _single_rule(raw: dict) -> dict:
-    """Rule 1 of the 16-rule design alone: with the same common Q its LMIs still hold."""
+    """Rule 1 of the 16-rule design alone: with the same common Q its LMIs still hold. Its
+    certificate is made again for it (the stored one covers every field of the file)."""
+    from suspension.design.certificate import certify
+    from suspension.design.files import _read_design
+
     d = copy.deepcopy(raw)
     d["rules"] = [[1, 1, 1, 1]]
     d["preset"]["rules"] = [[1, 1, 1, 1]]
@@ -56,6 +60,7 @@ def _single_rule(raw: dict) -> dict:
     d["rule_gammas"] = d["rule_gammas"][:1]
     d["gamma"] = d["rule_gammas"][0]
     d["gamma_squared"] = d["gamma"] ** 2
+    d["certificate"] = json.loads(json.dumps(certify(_read_design(d, "single")[0])))
     return d
 
 

@@ -368,7 +368,7 @@ def cmd_design(args: argparse.Namespace) -> int:
     from suspension.registry import design_spec
 
     # a FILE; checked before the solve, not after it (main holds it, with room reserved for it)
-    check_out_file(args.out, replaces=is_design_file, replaces_what="design")
+    check_out_file(args.out, replaces=is_design_file, replaces_what="suspension-design")
     cfg = _config(args.config)
     spec = design_spec("fuzzy-hinf", cfg, args.preset)  # the preset, then the config's [design] overrides
     if args.per_rule_lyapunov:
@@ -663,7 +663,7 @@ _COMPARE_OPTIONS = {"controllers": "--controllers", "design_path": "--design", "
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from suspension.outputs import check_out_dir, provenance
+    from suspension.outputs import check_out_dir, design_record, provenance
     from suspension.simulation.metrics import check_sample_rate
     from suspension.studies.compare import compare, parse_controllers, write_comparison
 
@@ -689,7 +689,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
                       design_sha256=next(iter(used.values())) if len(used) == 1 else None, road=road,
                       dt_s=args.dt, duration_s=args.duration,
                       engine=",".join(dict.fromkeys(str(r.meta.get("engine")) for r in cmp.runs.values())),
-                      design_sha256_by_controller=used)
+                      design_sha256_by_controller=used,
+                      design_by_controller={n: r for n, c in cmp.controller_objects.items()
+                                            if (r := design_record(c)) is not None})
     written = write_comparison(cmp, args.out, provenance=prov, rattle_limit_m=cfg.vehicle.rattle_limit_m,
                                road_label=args.road)
     _info(args, f"wrote {args.out.rstrip('/')}/{written[0]}, {', '.join(written[1:])}")
@@ -939,8 +941,8 @@ def _claim(args: argparse.Namespace):
     if args.command == "design":
         from suspension.design.files import is_design_file
 
-        with claim_output(out, kind="file", command=command, replaces=is_design_file, replaces_what="design",
-                          reserve_bytes=DESIGN_RESERVE_BYTES) as claim:
+        with claim_output(out, kind="file", command=command, replaces=is_design_file,
+                          replaces_what="suspension-design", reserve_bytes=DESIGN_RESERVE_BYTES) as claim:
             yield claim
         return
     with claim_output(out, command=command, files=_out_files(args), sweep=args.command == "sweep") as claim:

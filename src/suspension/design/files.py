@@ -268,11 +268,6 @@ def _read_design(data: dict[str, Any], where: str) -> tuple[Design, VehicleParam
                     mats["C_accel"], mats["D_accel"], mats["C_deflection"], model.C_tyre, model.D_tyre_w)
     if data["solver"] != spec.solver:  # synthesize records the spec's solver (a fallback shows in the status)
         raise f.bad("solver", data["solver"], f"preset.solver = {spec.solver!r}")
-    want = np.diag(scale(r).S)  # the scaling is the realization's, re-derived
-    bad = np.abs(scaling - want) > MATCH_RTOL * np.abs(want).max()
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise f.bad(f"scaling[{i}]", float(scaling[i]), f"the realization's own scaling, {float(want[i])!r}")
     design = Design(gains, gamma, P, r, spec, rho, data["status"], data["solver"], solve_time, scaling,
                     vehicle, iterations=data["iterations"], rule_gammas=rule_gammas, gamma_joint=gamma_joint)
     return design, vehicle
@@ -292,8 +287,8 @@ def _check_stored_certificate(f: _File, stored: dict[str, Any], fresh: dict[str,
         where, was, now = hit
         field = where.removeprefix("covers.")
         raise f.error(f"{field} = {short_repr(now)}: the certificate was made for {short_repr(was)}"
-                      f" (certificate.{where}); the file was changed after it was certified, and a field the"
-                      f" certificate does not cover is never flown: {_AGAIN}")
+                      f" (certificate.{where}): the file was changed after it was certified, and is not flown:"
+                      f" {_AGAIN}")
     hit = certificate_mismatch({k: v for k, v in stored.items() if k != "covers"},
                                {k: v for k, v in fresh.items() if k != "covers"})
     if hit:
@@ -444,6 +439,11 @@ def load_design(path: str | Path, vehicle: VehicleParams | None = None, *, uncer
         raise f.error(f"must hold a JSON object, not {type(data).__name__}")
     design, recorded = _read_design(data, f.where)
     check_design_vehicle(design, vehicle or VehicleParams(), recorded, where=f"design file {f.where!r}")
+    want = np.diag(scale(design.realization).S)  # the scaling is the realization's, re-derived
+    bad = np.abs(design.scaling - want) > MATCH_RTOL * np.abs(want).max()
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise f.bad(f"scaling[{i}]", float(design.scaling[i]), f"the realization's own scaling, {float(want[i])!r}")
     cert = certify(design)
     if not cert["certified"] and not uncertified_ok:
         raise NotCertifiedError(f"design file {f.where!r}: the certificate re-run on load fails:"
