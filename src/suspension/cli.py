@@ -126,12 +126,13 @@ def _progress(label: str, quiet: bool = False):
     most every ``LOG_PROGRESS_EVERY_S`` and at the end, never a carriage return. ``quiet``: none.
     """
     if quiet:
-        return lambda done, total: None
+        return lambda done, total: _check_signals()
     start = time.perf_counter()
     last = [start]
     tty = sys.stderr.isatty()
 
     def cb(done: int, total: int) -> None:
+        _check_signals()  # a safe point: a swallowed SIGTERM stops the run here
         now = time.perf_counter()
         text = f"{label}: {100 * done // total:3d}% ({now - start:.1f} s)"
         if tty:
@@ -850,12 +851,16 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     args.argv = argv  # recorded in every output's provenance
-    got: list[int] = []  # the signal that stopped the run, if one did
-    old = _catch_termination(got)
+    got = _SIGNALS  # the signal that stopped the run, if one did
+    got.clear()
+    held: dict = {}
+    old = _catch_termination(got, held)
     try:
         with _claim(args) as claim:  # the output is this run's from before any work to the end
-            args.claim = claim
+            args.claim = held["claim"] = claim
             code = args.func(args)
+            if got:  # a signal whose exception was swallowed (raised inside a library's callback)
+                raise _Terminated()
             if code == 0 and claim is not None and claim.note():
                 _info(args, claim.note(), err=bool(getattr(args, "json", False)))
             return code
@@ -880,13 +885,26 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for signum, handler in old.items():
             signal.signal(signum, handler)
+        got.clear()
 
 
 class _Terminated(KeyboardInterrupt):
     """SIGTERM or SIGHUP, raised where the program is, as Ctrl-C would be: the same clean-up runs."""
 
 
-def _catch_termination(got: list[int]) -> dict:
+#: The termination signals this process received (the CLI is the application; signals are the
+#: process's): an exception raised in a signal handler can be swallowed by a library's callback
+#: (numba's compiler calls back through ctypes), so progress callbacks, a sweep's chunks and every
+#: commit of outputs look here too, and a signalled run never writes its outputs.
+_SIGNALS: list[int] = []
+
+
+def _check_signals() -> None:
+    if _SIGNALS:
+        raise _Terminated()
+
+
+def _catch_termination(got: list[int], held: dict) -> dict:
     """Handle SIGTERM and SIGHUP as SIGINT (a clean stop); the old handlers, to restore."""
     import threading
 
@@ -894,9 +912,10 @@ def _catch_termination(got: list[int]) -> dict:
         return {}
 
     def stop(signum, frame):
-        if not got:
-            got.append(signum)
-            raise _Terminated()
+        got.append(signum)
+        if held.get("claim") is not None:
+            held["claim"].stopped = signum  # its commit refuses, even if this exception is swallowed
+        raise _Terminated()
 
     old = {}
     for signum in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
@@ -924,7 +943,7 @@ def _out_files(args: argparse.Namespace) -> list[str]:
     return []
 
 
-DESIGN_RESERVE_BYTES = 1 << 20  # a design file is about 0.2 MB: room for it is taken before the solve
+DESIGN_RESERVE_BYTES = 512 << 10  # a design file is 0.05-0.2 MB: room for it is taken before the solve
 
 
 @contextmanager

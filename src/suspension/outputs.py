@@ -410,6 +410,7 @@ class OutputClaim:
         self.removed: list[str] = []
         self.previous: str | None = None
         self.reserve: Path | None = None
+        self.stopped: int | None = None  # a signal the application received: nothing is committed then
 
     # ---------------------------------------------------------------- messages
     def note(self) -> str | None:
@@ -430,7 +431,7 @@ class OutputClaim:
 
     # ---------------------------------------------------------------- a folder's output set
     @contextmanager
-    def writing(self, keep: Sequence[str] = ()) -> Iterator[Path]:
+    def writing(self, keep: Sequence[str] = (), tail: str = "nothing was written") -> Iterator[Path]:
         """Yield a temporary folder inside the output folder; on success commit what it holds.
 
         The set is committed whole or not at all: an error anywhere (an OS error writing a file,
@@ -442,6 +443,8 @@ class OutputClaim:
         keep : sequence of str
             Outputs of this run already in the folder that are not in the set (a sweep's
             ``study.json`` and ``chunks``): kept, and recorded as this run's.
+        tail : str
+            What an error message says was kept.
 
         Yields
         ------
@@ -452,13 +455,13 @@ class OutputClaim:
         try:
             tmp = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX, dir=self.folder))
         except OSError as exc:
-            raise self._error(f"in {str(self.folder)!r}", exc) from None
+            raise self._error(f"in {str(self.folder)!r}", exc, tail) from None
         try:
             try:
                 yield tmp
-                self.commit(tmp, keep)
+                self.commit(tmp, keep, tail)
             except OSError as exc:
-                raise self._error(repr(self._shown(exc, tmp)), exc) from None
+                raise self._error(repr(self._shown(exc, tmp)), exc, tail) from None
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
 
@@ -476,16 +479,17 @@ class OutputClaim:
         rel = Path(name[len(t) + 1:])
         return str(self.folder / rel.parent / _output_name(rel.name))
 
-    def commit(self, tmp: Path, keep: Sequence[str] = ()) -> None:
+    def commit(self, tmp: Path, keep: Sequence[str] = (), tail: str = "nothing was written") -> None:
         """Move every file of ``tmp`` into the folder as one set (see :meth:`writing`)."""
+        self._check_stopped()
         out = self.folder
         items = sorted(tmp.iterdir(), key=lambda p: p.name)
         names = [p.name for p in items]
         for p in items:
             why = _in_the_way(out / p.name, p.is_dir())
             if why:
-                raise self._error(repr(str(out / p.name)), tail=f"{why}; nothing was written (remove it or use"
-                                  f" another {self.option})")
+                raise self._error(repr(str(out / p.name)), tail=f"{why}; {tail} (remove it or use another"
+                                  f" {self.option})")
         manifest = read_manifest(out)
         previous = set(manifest["files"]) if manifest else set()
         stale = sorted(n for n in previous - set(names) - set(keep) if os.path.lexists(out / n))
@@ -518,19 +522,9 @@ class OutputClaim:
         if manifest and (existing or stale):
             self.previous = self.previous or manifest.get("command")
 
-    def adopt(self, names: Sequence[str]) -> None:
-        """Make the folder this run's before it writes into it piece by piece (a sweep): the
-        previous run's outputs not in ``names`` are removed and the record names ``names``."""
-        manifest = read_manifest(self.folder)
-        previous = set(manifest["files"]) if manifest else set()
-        stale = sorted(n for n in previous - set(names) if os.path.lexists(self.folder / n))
-        for n in stale:
-            _remove(self.folder / n)
-        if manifest and stale:
-            self.removed = sorted(set(self.removed) | set(stale))
-            self.previous = manifest.get("command")
-        self._write_manifest(sorted(names))
-        self.committed = True
+    def _check_stopped(self) -> None:
+        if self.stopped is not None:
+            raise KeyboardInterrupt(f"stopped by signal {self.stopped}; nothing was written")
 
     def _write_manifest(self, files: list[str]) -> None:
         atomic_write_text(self.folder / MANIFEST_NAME, json.dumps(
@@ -543,6 +537,7 @@ class OutputClaim:
         space reserved when it was claimed."""
         if self.kind != "file":
             raise TypeError("write_text() is for a file claim")
+        self._check_stopped()
         data = text.encode("utf-8")
         existed = os.path.lexists(self.path)
         if self.reserve is not None and len(data) <= self.reserve.stat().st_size:
@@ -847,8 +842,10 @@ def atomic_write_text(path: str | Path, text: str) -> None:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename is None:
+            exc.filename = str(path)  # a failed write() names no file: this is the one
         raise
 
 

@@ -373,8 +373,10 @@ class Results:
             pq.write_table(table, tmp)
             os.chmod(tmp, file_mode())
             os.replace(tmp, path)
-        except BaseException:
+        except BaseException as exc:
             tmp.unlink(missing_ok=True)
+            if isinstance(exc, OSError) and exc.filename is None:
+                exc.filename = str(path)  # pyarrow's write errors name no file: this is the one
             raise
         return path
 

@@ -771,6 +771,8 @@ def _run_study(study: Study, out: Path, pool: Any, *, executor: str, workers: in
         new = [0]
 
         def done(k: int, chunk_rows: list[dict[str, Any]]) -> None:
+            if getattr(claim, "stopped", None) is not None:  # a signal whose exception was swallowed
+                raise KeyboardInterrupt
             chunk_rows = _clean_rows(chunk_rows)
             path = _chunk_path(out, k)
             try:
@@ -1081,7 +1083,8 @@ def _assemble(study: Study, out: Path, rows: list[dict[str, Any]], prov: dict[st
     keys = list(dict.fromkeys(k for r in rows for k in r))  # every column any row has, first-seen order
     # the table, its parquet twin and the plot are one set: all of them reach the folder or none
     with (claim_output(out, sweep=True) if claim is None else _same(claim)) as held, \
-            held.writing(keep=("study.json", "chunks")) as tmp:
+            held.writing(keep=("study.json", "chunks"), tail="the table was not written; the chunks are kept:"
+                         " free some space and run the same command again") as tmp:
         # a failed scenario's metric (None or NaN) is an empty cell, never 'nan'
         write_table(tmp / "results.csv", rows, columns=keys)
         _write_parquet(rows, keys, tmp / "results.parquet", prov)
@@ -1113,9 +1116,14 @@ def _write_parquet(rows, keys, path: Path, prov: dict[str, Any]) -> None:
             cols[k] = pa.array([None if v is None else str(v) for v in vals], type=pa.string())
     table = pa.table(cols).replace_schema_metadata({"suspension_provenance": to_json(prov, indent=None)})
     tmp = path.with_name(f".{path.name}.tmp")
-    pq.write_table(table, tmp)
-    os.chmod(tmp, file_mode())
-    os.replace(tmp, path)
+    try:
+        pq.write_table(table, tmp)
+        os.chmod(tmp, file_mode())
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        exc.filename = exc.filename or str(path)  # pyarrow's write errors name no file: this is the one
+        raise
 
 
 def _summary_plot(study: Study, rows, path: Path) -> None:
@@ -1161,7 +1169,13 @@ def _summary_plot(study: Study, rows, path: Path) -> None:
                  + (f" ({n_failed} failed: marked x / left out)" if n_failed else ""))
     fig.tight_layout()
     tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    os.chmod(tmp, file_mode())
-    os.replace(tmp, path)
+    try:
+        fig.savefig(tmp, dpi=100)
+        os.chmod(tmp, file_mode())
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        exc.filename = exc.filename or str(path)
+        raise
+    finally:
+        plt.close(fig)
