@@ -350,8 +350,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--animate-exaggeration", type=float, default=None, metavar="K",
                    help="factor on every vertical motion in the animation, > 0 (default: chosen from the"
                    " run, 1 to 100, shown on the figure)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder, required (created; an existing"
-                   " one is added to)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder, required (created; an earlier"
+                   " run's outputs in it are replaced, its other outputs removed, files no run wrote kept)")
     p.set_defaults(func=cmd_simulate)
 
     for extra in _EXTRA_COMMANDS:
@@ -609,7 +609,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.dask is not None:
         check_dask_address(args.dask)
     # every scenario validated, with progress: a study of 10^6 scenarios takes minutes to check
-    study = load_study(args.study, progress=_progress("checking the study's scenarios", _quiet(args)))
+    study = load_study(args.study, progress=_progress("checking the study's scenarios",
+                                                      _quiet(args) or args.no_progress))
     _info(args, f"{study.name}: {len(study.scenarios)} scenarios in {study.n_chunks} chunks")
     try:
         path = run_study(study, args.out, executor="serial" if args.workers == 1 else "process",

@@ -363,12 +363,14 @@ def read_manifest(folder: str | Path) -> dict[str, Any] | None:
     >>> read_manifest(tempfile.mkdtemp()) is None
     True
     """
+    from suspension.inputs import read_input
+
     p = Path(folder) / MANIFEST_NAME
+    if not os.path.lexists(p):
+        return None
     try:
-        if not p.is_file() or p.stat().st_size > 1 << 20:
-            return None
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        data = json.loads(read_input(p, "run record", 1 << 20).decode("utf-8"))
+    except (ParameterError, ValueError):
         return None
     if not (isinstance(data, dict) and isinstance(data.get("files"), list)
             and all(isinstance(f, str) and f and "/" not in f and f not in (".", "..") for f in data["files"])):
@@ -497,6 +499,7 @@ class OutputClaim:
         old = Path(tempfile.mkdtemp(prefix=_OLD_PREFIX, dir=out))
         moved: list[str] = []
         placed: list[str] = []
+        lost: list[str] = []
         try:
             for n in existing + stale:
                 os.rename(out / n, old / n)
@@ -508,14 +511,21 @@ class OutputClaim:
                 os.rename(p, out / p.name)
                 placed.append(p.name)
             self._write_manifest(sorted({*names, *keep}))
-        except BaseException:
+        except BaseException as exc:
             for n in placed:
                 _remove(out / n)
-            for n in moved:
-                os.rename(old / n, out / n)
+            for n in moved:  # the folder as it was
+                try:
+                    os.rename(old / n, out / n)
+                except OSError:
+                    lost.append(n)
+            if lost and isinstance(exc, OSError):  # said, and kept where they are, never deleted
+                raise self._error(repr(self._shown(exc, tmp)), exc, f"{tail}; the earlier {', '.join(lost)} could"
+                                  f" not be put back and are kept in {str(old)!r}") from None
             raise
         finally:
-            shutil.rmtree(old, ignore_errors=True)
+            if not lost:
+                shutil.rmtree(old, ignore_errors=True)
         self.committed = True
         self.replaced = sorted(set(self.replaced) | set(existing))
         self.removed = sorted(set(self.removed) | set(stale))

@@ -722,6 +722,15 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
             return _run_study(study, out, pool, executor=executor, workers=workers, dask=dask, progress=progress,
                               log=log, argv=argv, dask_timeout_s=dask_timeout_s, batched=batched, base=base, h=h,
                               meta_path=meta_path, claim=claim)
+        except SweepInterrupted:
+            raise
+        except KeyboardInterrupt:  # before the chunks were under way (designs, the scheduler) or after them
+            if not meta_path.exists():
+                raise KeyboardInterrupt("interrupted; nothing was written") from None
+            n = sum(1 for k in range(study.n_chunks) if _chunk_path(out, k).exists())
+            raise SweepInterrupted(
+                f"interrupted: {n} of {study.n_chunks} chunks are written in {out / 'chunks'}; run the same"
+                " command again to resume (only the missing chunks are computed)") from None
         finally:
             if pool is not None:
                 _stop_pool(pool)
