@@ -322,6 +322,36 @@ def test_design_out_replaces_only_a_file_that_parses_as_a_design(good_file, tmp_
     assert not is_design_file(lookalike) and is_design_file(good_file)
 
 
+def test_a_solve_the_cache_cannot_store_is_kept(good_file, tmp_path, monkeypatch, caplog):
+    import hashlib
+
+    from suspension.design import DesignCache, load_design, preset_spec
+    from suspension.design.files import design_text
+    from suspension.model.params import VehicleParams
+
+    solved = load_design(good_file)
+    monkeypatch.setattr("suspension.design.solve.synthesize", lambda *a, **k: solved)
+
+    def full(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr("suspension.design.cache.save_design", full)
+    got = DesignCache(tmp_path / "cache").get_or_solve(VehicleParams(), preset_spec("paper"))
+    assert got.certified and got.source_sha256 == hashlib.sha256(design_text(solved).encode()).hexdigest()
+    assert "cannot be stored (No space left on device)" in caplog.text
+
+
+def test_any_other_os_error_is_one_line(monkeypatch, capsys):
+    import suspension.cli as cli
+
+    def broken(args):
+        raise OSError(5, "Input/output error", "/some/disk/file")
+
+    monkeypatch.setattr(cli, "cmd_modes", broken)
+    assert main(["modes"]) == 1
+    assert _one_error_line(capsys.readouterr().err) == "suspension: error: /some/disk/file: Input/output error"
+
+
 # =============================================================================== 5. memory flat in the length
 def test_a_sweeps_memory_does_not_grow_with_the_run(monkeypatch):
     import tracemalloc

@@ -860,8 +860,7 @@ def main(argv: list[str] | None = None) -> int:
         with _claim(args) as claim:  # the output is this run's from before any work to the end
             args.claim = held["claim"] = claim
             code = args.func(args)
-            if got:  # a signal whose exception was swallowed (raised inside a library's callback)
-                raise _Terminated()
+            _check_signals()  # a signal whose exception was swallowed (raised inside a library's callback)
             if code == 0 and claim is not None and claim.note():
                 _info(args, claim.note(), err=bool(getattr(args, "json", False)))
             return code

@@ -416,7 +416,13 @@ class OutputClaim:
 
     # ---------------------------------------------------------------- messages
     def note(self) -> str | None:
-        """What this run replaced in its folder, for one info line (``None``: nothing)."""
+        """What this run replaced in its folder, for one info line.
+
+        Returns
+        -------
+        str or None
+            ``None``: nothing was replaced.
+        """
         if not (self.replaced or self.removed):
             return None
         parts = []
@@ -451,6 +457,11 @@ class OutputClaim:
         Yields
         ------
         Path
+
+        Raises
+        ------
+        OutputError
+            An OS error writing or committing the set, or a file of the set whose place is taken.
         """
         if self.kind != "dir":
             raise TypeError("writing() is for a folder claim")
@@ -482,7 +493,24 @@ class OutputClaim:
         return str(self.folder / rel.parent / _output_name(rel.name))
 
     def commit(self, tmp: Path, keep: Sequence[str] = (), tail: str = "nothing was written") -> None:
-        """Move every file of ``tmp`` into the folder as one set (see :meth:`writing`)."""
+        """Move every file of ``tmp`` into the folder as one set (see :meth:`writing`).
+
+        Parameters
+        ----------
+        tmp : Path
+            The temporary folder holding the set.
+        keep, tail
+            As for :meth:`writing`.
+
+        Raises
+        ------
+        OutputError
+            A file of the set whose place is taken by a folder or a device (nothing is moved).
+        OSError
+            A rename that failed (the folder is put back as it was).
+        KeyboardInterrupt
+            The application was signalled to stop (:attr:`stopped`): nothing is committed.
+        """
         self._check_stopped()
         out = self.folder
         items = sorted(tmp.iterdir(), key=lambda p: p.name)
@@ -544,7 +572,18 @@ class OutputClaim:
     # ---------------------------------------------------------------- a file output
     def write_text(self, text: str) -> None:
         """Write the claimed file (UTF-8) through a temporary beside it and a rename, into the
-        space reserved when it was claimed."""
+        space reserved when it was claimed.
+
+        Parameters
+        ----------
+        text : str
+            The file's whole content.
+
+        Raises
+        ------
+        OutputError
+            An OS error; the old file, if any, is kept.
+        """
         if self.kind != "file":
             raise TypeError("write_text() is for a file claim")
         self._check_stopped()

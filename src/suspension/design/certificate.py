@@ -250,6 +250,15 @@ def covered_fields(design: Design) -> dict[str, Any]:
     -------
     dict
         JSON-ready.
+
+    Examples
+    --------
+    >>> from suspension.design import DesignCache, preset_spec
+    >>> from suspension.model.params import VehicleParams
+    >>> d = DesignCache.from_environment().get_or_solve(VehicleParams(), preset_spec("paper"))  # once: ~20 s
+    >>> covers = covered_fields(d)
+    >>> covers["preset"]["membership"], covers["status"]
+    ({'low_m': 0.02, 'high_m': 0.06, 'shape': 'cosine'}, 'optimal')
     """
     return {"preset": design.spec.to_dict(), "gamma": float(design.gamma), "gamma_joint": design.gamma_joint,
             "rule_gammas": None if design.rule_gammas is None else [float(g) for g in design.rule_gammas],

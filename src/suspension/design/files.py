@@ -94,6 +94,14 @@ def design_text(design: Design) -> str:
     Returns
     -------
     str
+
+    Examples
+    --------
+    >>> from suspension.design import DesignCache, preset_spec
+    >>> from suspension.model.params import VehicleParams
+    >>> design = DesignCache.from_environment().get_or_solve(VehicleParams(), preset_spec("paper"))  # once: ~20 s
+    >>> json.loads(design_text(design))["preset"]["name"]
+    'paper'
     """
     return json.dumps(_finite_or_none(design.to_json()), indent=1, allow_nan=False) + "\n"
 

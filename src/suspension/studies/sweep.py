@@ -472,6 +472,13 @@ def chunk_text(study: Study, k: int, rows: list[dict[str, Any]], designs: dict[s
     Returns
     -------
     str
+
+    Examples
+    --------
+    >>> from suspension.studies.study import parse_study
+    >>> s = parse_study({"study": {"duration_s": 0.05}, "parameters": {"road.height_m": [0.02, 0.05]}})
+    >>> sorted(json.loads(chunk_text(s, 0, run_chunk(s, 0))))
+    ['format', 'key', 'rows']
     """
     return to_json({"format": CHUNK_FORMAT, "key": chunk_key(study, k, designs), "rows": rows},
                    what=f"chunk {k}", indent=None)
@@ -717,7 +724,7 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
         if dask is None and executor != "serial" and (workers or 2) > 1:
             # start the workers now: their imports and kernel loading overlap the parent's design
             # loading and chunk preparation below, instead of following them
-            pool = _start_pool(min(workers or max_workers(), study.n_chunks))
+            pool = _start_pool(min(workers or max_workers() // WORKERS_PER_CORE, study.n_chunks))
         try:
             return _run_study(study, out, pool, executor=executor, workers=workers, dask=dask, progress=progress,
                               log=log, argv=argv, dask_timeout_s=dask_timeout_s, batched=batched, base=base, h=h,
