@@ -425,6 +425,8 @@ class OutputClaim:
         """
         if not (self.replaced or self.removed):
             return None
+        if self.kind == "file":
+            return f"replaced the earlier {self.path}"
         parts = []
         if self.replaced:
             parts.append(f"replaced {', '.join(self.replaced)}")
@@ -768,8 +770,11 @@ def claim_output(path: str | os.PathLike, *, kind: str = "dir", option: str = "-
             if kind == "dir":
                 _clean_stale(claim.folder)
                 _check_folder(claim, files, sweep, refuse)
-            elif reserve_bytes:
-                claim.reserve = _reserve(claim, reserve_bytes, refuse)
+            else:
+                for p in claim.folder.glob(f"{_TMP_PREFIX}{claim.path.name}.*"):  # a killed run's, for this file
+                    p.unlink(missing_ok=True)
+                if reserve_bytes:
+                    claim.reserve = _reserve(claim, reserve_bytes, refuse)
             yield claim
         finally:
             held.pop(key, None)
