@@ -406,7 +406,6 @@ class OutputClaim:
         self.lock_path = self.folder / (LOCK_NAME if kind == "dir" else f".{path.name}.suspension.lock")
         self.fd: int | None = None
         self.created: list[Path] = []  # folders made by this claim, outermost first
-        self.depth = 0
         self.committed = False
         self.replaced: list[str] = []
         self.removed: list[str] = []
@@ -433,7 +432,7 @@ class OutputClaim:
         if self.removed:
             parts.append(f"removed {', '.join(self.removed)}")
         who = f" of the earlier run ({self.previous})" if self.previous else ""
-        return f"{str(self.folder).rstrip('/') if self.kind == 'dir' else str(self.path)}: {' and '.join(parts)}{who}"
+        return f"{str(self.folder).rstrip('/')}: {' and '.join(parts)}{who}"
 
     def _error(self, what: str, exc: OSError | None = None, tail: str = "nothing was written") -> OutputError:
         why = f": {exc.strerror or type(exc).__name__}" if exc is not None else ""
@@ -635,12 +634,9 @@ def _output_name(name: str) -> str:
     return name
 
 
-def _held() -> dict[str, OutputClaim]:
-    # This process's claims by lock file: a flock belongs to one open file, so a claim nested in
-    # another on the same place (the CLI's around a library call's) must reuse it, not lock again.
-    return _CLAIMS
-
-
+#: This process's claims by lock file: a flock belongs to one open file, so a claim nested in
+#: another on the same place (the CLI's around a library call's) must be that claim, not a second
+#: lock (which would refuse its own process). Process state, as the locks themselves are.
 _CLAIMS: dict[str, OutputClaim] = {}
 
 
@@ -751,7 +747,7 @@ def claim_output(path: str | os.PathLike, *, kind: str = "dir", option: str = "-
         key = os.path.realpath(claim.lock_path)
     except OSError:
         key = os.path.abspath(claim.lock_path)
-    held = _held()
+    held = _CLAIMS
     if key in held:
         yield held[key]
         return
