@@ -657,6 +657,19 @@ def test_workers_are_bounded_by_the_machine(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+def test_runaway_requests_are_refused_before_the_run(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("suspension.simulation.engine.simulate", lambda *a, **k: pytest.fail("ran"))
+    out = tmp_path / "o"
+    assert main(["simulate", "--road", "mild", "--duration", "200", "--animate", "--out", str(out)]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert "--animate with a 200 s run: 5001 frames" in line and "at most 3000 frames, a run of 119.96 s" in line
+    monkeypatch.setattr("suspension.analysis.innerloop.frequency_response", lambda *a, **k: pytest.fail("ran"))
+    masses = ",".join(str(1000 + 10 * i) for i in range(25))
+    assert main(["inner-loop", "frequency", "--masses", masses, "--out", str(out)]) == 2
+    assert "--masses: 25 masses; at most 20" in _one_error_line(capsys.readouterr().err)
+    assert not out.exists()
+
+
 def test_a_long_validation_shows_progress(tmp_path, capsys, monkeypatch):
     import suspension.cli as cli
     from suspension.studies.study import parse_study

@@ -173,9 +173,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     check_timeseries_format(args.format, "--format")
     check_number("--decimate", args.decimate, lo=1.0, strict=False, integer=True)
     if args.animate is not None:
-        from suspension.analysis.animation import check_animation_format
+        from suspension.analysis.animation import check_animation_format, check_animation_length
 
         check_animation_format(args.animate, "--animate")
+        check_animation_length(args.duration)  # a request of hours of drawing is refused, not started
         if args.animate_exaggeration is not None:
             check_number("--animate-exaggeration", args.animate_exaggeration, lo=0.0)
     elif args.animate_exaggeration is not None:
@@ -512,6 +513,8 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
 def _masses(text: str) -> list[float]:
     """``--masses``: comma-separated finite sprung masses > 0 kg."""
     rule = "must be comma-separated sprung masses in kg, each a finite number > 0, e.g. 1300,1500"
+    if text.count(",") >= MAX_MASSES:  # each mass is a sine sweep of minutes: a long list is refused unread
+        raise ParameterError(f"--masses: {text.count(',') + 1} masses; at most {MAX_MASSES} (each is a sine sweep)")
     try:
         masses = [float(m) for m in text.split(",")]
     except ValueError:
@@ -519,6 +522,9 @@ def _masses(text: str) -> list[float]:
     if not masses or any(not (math.isfinite(m) and m > 0) for m in masses):
         raise ParameterError(f"--masses = {text!r}: {rule}")
     return masses
+
+
+MAX_MASSES = 20  # --masses: each is a sine sweep of about half a minute of CPU
 
 
 def _add_inner_loop(sub) -> None:

@@ -15,6 +15,7 @@ Four panels: the left side (FL, RL) and the right side (FR, RR), front to the ri
 
 from __future__ import annotations
 
+import math
 import shutil
 from pathlib import Path
 from typing import Any
@@ -28,9 +29,12 @@ from suspension.simulation.results import Results
 from suspension.validation import check_number
 
 __all__ = ["ANIMATION_FORMATS", "WHEEL_RADIUS_M", "BODY_CLEARANCE_M", "BODY_HEIGHT_M", "CarAnimation",
-           "auto_exaggeration", "check_animation_format", "animate"]
+           "auto_exaggeration", "check_animation_format", "check_animation_length", "animate", "MAX_FRAMES"]
 
 ANIMATION_FORMATS: tuple[str, ...] = ("gif", "mp4")  # gif: Pillow (always there); mp4: needs ffmpeg
+#: The longest animation drawn: 3000 frames, 2 min at 25 frames/s (about 5 min of CPU and 40 MB of
+#: GIF at 0.1 s and 14 kB a frame); a longer run's animation is refused before the run.
+MAX_FRAMES = 3000
 WHEEL_RADIUS_M = 0.3  # drawn wheel radius (a picture's size, not a model parameter)
 BODY_CLEARANCE_M = 0.35  # drawn static distance wheel centre -> body corner
 BODY_HEIGHT_M = 0.45  # drawn height of the body box
@@ -89,6 +93,45 @@ def _corner_motion(res: Results, i: int) -> tuple[np.ndarray, np.ndarray, np.nda
     defl = np.asarray(res["deflection"][:, i], dtype=float)
     wheel = np.asarray(res["tyre_deflection"][:, i], dtype=float) + road
     return wheel, wheel + defl, road, defl
+
+
+def check_animation_length(duration_s: float, fps: float = 25.0, option: str = "--animate") -> int:
+    """Refuse an animation of more than :data:`MAX_FRAMES` frames, before the run.
+
+    Parameters
+    ----------
+    duration_s : float
+        The simulated time (s).
+    fps : float
+        Frames per simulated second.
+    option : str
+        The name the message gives the request.
+
+    Returns
+    -------
+    int
+        The number of frames.
+
+    Raises
+    ------
+    ParameterError
+        Naming the frames, what they would cost and the longest run that may be animated.
+
+    Examples
+    --------
+    >>> check_animation_length(3.0)
+    76
+    >>> check_animation_length(1000.0)
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: --animate with a 1000 s run: 25001 frames (about 42 min of CPU, ...
+    """
+    n = int(math.floor(duration_s * fps + 1e-9)) + 1
+    if n > MAX_FRAMES:
+        raise ParameterError(f"{option} with a {duration_s:g} s run: {n} frames (about {n * 0.1 / 60:.0f} min of CPU,"
+                             f" {n * 14e3 / 1e6:.0f} MB of GIF); at most {MAX_FRAMES} frames, a run of"
+                             f" {(MAX_FRAMES - 1) / fps:g} s: animate a shorter --duration")
+    return n
 
 
 def check_animation_format(fmt: str, option: str = "--animate") -> str:
