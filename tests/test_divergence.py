@@ -289,7 +289,7 @@ def test_sweep_keeps_going_past_a_diverged_scenario(tmp_path, monkeypatch, capsy
     assert rc == 0 and "note: 2 of 4 scenarios did not finish" in err
     rows = {}
     for k in range(1):
-        for r in json.loads((tmp_path / "o" / "chunks" / f"chunk-{k:05d}.json").read_text()):
+        for r in json.loads((tmp_path / "o" / "chunks" / f"chunk-{k:05d}.json").read_text())["rows"]:
             rows[(r["in.inner"], r["in.road.height_m"])] = r
     assert {r["engine"] for r in rows.values()} == {"kernels-fused"}  # one compiled call for the chunk
     for (_, h), r in rows.items():
