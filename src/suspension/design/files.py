@@ -385,7 +385,11 @@ def load_design(path: str | Path, vehicle: VehicleParams | None = None, *, uncer
     from ``preset`` through :meth:`HinfSpec.from_dict`, realization from the stored matrices);
     :func:`check_design_vehicle` compares it with ``vehicle`` (default: the paper's Table 2 car);
     :func:`certify` is run on it again. The stored certificate is never trusted: the recomputed
-    one decides, and a file whose stored verdict disagrees with it is refused as well.
+    one decides, and the stored one must equal it (numbers within
+    :data:`~suspension.design.certificate.CERTIFICATE_RTOL`), its ``covers`` record included: every
+    field the checks do not test (the spec with its membership, the bounds, the vehicle, the
+    solver's record) must be the one the certificate was made for. ``scaling`` is re-derived from
+    the realization and ``solver`` must be the spec's.
 
     Parameters
     ----------
