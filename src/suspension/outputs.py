@@ -40,7 +40,7 @@ from suspension.exceptions import OutputError, ParameterError, SimulationError
 
 __all__ = ["atomic_dir", "atomic_write_text", "write_json", "to_json", "check_out_dir", "check_out_file",
            "write_table", "table_text", "provenance", "version", "file_sha256", "file_mode", "dir_mode",
-           "claim_output", "OutputClaim", "read_manifest", "LOCK_NAME", "MANIFEST_NAME", "SWEEP_FILES",
+           "claim_output", "OutputClaim", "read_manifest", "LOCK_NAME", "MANIFEST_NAME", "SWEEP_FILES", "TMP_PREFIX",
            "design_record"]
 
 _NAME_MAX = 255  # longest file name on the usual file systems (ext4, xfs, btrfs, tmpfs, APFS)
@@ -256,7 +256,8 @@ def _check_not_special(option: str, shown: str, p: Path) -> None:
 LOCK_NAME = ".suspension.lock"
 #: The record of which run wrote a folder's outputs and which files they are.
 MANIFEST_NAME = ".suspension-run.json"
-_TMP_PREFIX = ".suspension-tmp-"  # a run's temporaries, inside the folder they go to
+#: A run's temporaries (folders and files) start so, inside the folder they go to.
+TMP_PREFIX = ".suspension-tmp-"
 _OLD_PREFIX = ".suspension-old-"  # the previous outputs, moved aside while a new set is committed
 #: What marks a sweep's folder: a folder holding them is written only by that study's sweep.
 SWEEP_FILES = ("study.json", "chunks")
@@ -467,7 +468,7 @@ class OutputClaim:
         if self.kind != "dir":
             raise TypeError("writing() is for a folder claim")
         try:
-            tmp = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX, dir=self.folder))
+            tmp = Path(tempfile.mkdtemp(prefix=TMP_PREFIX, dir=self.folder))
         except OSError as exc:
             raise self._error(f"in {str(self.folder)!r}", exc, tail) from None
         try:
@@ -625,8 +626,8 @@ class OutputClaim:
 def _output_name(name: str) -> str:
     """The output a writer's temporary file stands for (``.suspension-tmp-a.csv.x1y2`` -> ``a.csv``,
     ``.a.parquet.tmp`` -> ``a.parquet``)."""
-    if name.startswith(_TMP_PREFIX):
-        return name[len(_TMP_PREFIX):].rpartition(".")[0] or name
+    if name.startswith(TMP_PREFIX):
+        return name[len(TMP_PREFIX):].rpartition(".")[0] or name
     if name.startswith("."):
         for tail in (".tmp", ".tmp.png"):
             if name.endswith(tail):
@@ -665,7 +666,7 @@ def _remove_created(claim: OutputClaim) -> None:
     for d in reversed(claim.created):
         try:
             for p in d.iterdir():
-                if p.name.startswith((_TMP_PREFIX, _OLD_PREFIX)) or p.name == MANIFEST_NAME:
+                if p.name.startswith((TMP_PREFIX, _OLD_PREFIX)) or p.name == MANIFEST_NAME:
                     _remove(p)
             os.rmdir(d)
         except OSError:
@@ -679,7 +680,7 @@ def _clean_stale(folder: Path) -> None:
     except OSError:
         return
     for p in items:
-        if p.name.startswith((_TMP_PREFIX, _OLD_PREFIX)):
+        if p.name.startswith((TMP_PREFIX, _OLD_PREFIX)):
             _remove(p)
 
 
@@ -767,7 +768,7 @@ def claim_output(path: str | os.PathLike, *, kind: str = "dir", option: str = "-
                 _clean_stale(claim.folder)
                 _check_folder(claim, files, sweep, refuse)
             else:
-                for p in claim.folder.glob(f"{_TMP_PREFIX}{claim.path.name}.*"):  # a killed run's, for this file
+                for p in claim.folder.glob(f"{TMP_PREFIX}{claim.path.name}.*"):  # a killed run's, for this file
                     p.unlink(missing_ok=True)
                 if reserve_bytes:
                     claim.reserve = _reserve(claim, reserve_bytes, refuse)
@@ -796,7 +797,7 @@ def _check_folder(claim: OutputClaim, files: Sequence[str], sweep: bool, refuse:
 
 
 def _reserve(claim: OutputClaim, n: int, refuse: Callable[[str], Exception]) -> Path:
-    fd, tmp = tempfile.mkstemp(prefix=f"{_TMP_PREFIX}{claim.path.name}.", dir=claim.folder)
+    fd, tmp = tempfile.mkstemp(prefix=f"{TMP_PREFIX}{claim.path.name}.", dir=claim.folder)
     try:
         try:
             if hasattr(os, "posix_fallocate"):
@@ -886,7 +887,7 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     path = Path(path)
     _check_not_special("path", str(path), path)  # a rename onto /dev/null would replace the device
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f"{_TMP_PREFIX}{path.name}.", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f"{TMP_PREFIX}{path.name}.", dir=path.parent)
     try:
         os.fchmod(fd, file_mode())  # mkstemp makes 0600: give the user's normal permissions
         with os.fdopen(fd, "w", encoding="utf-8") as fh:

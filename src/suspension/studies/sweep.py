@@ -828,9 +828,9 @@ def _run_study(study: Study, out: Path, pool: Any, *, executor: str, workers: in
 
 def _clean_stale_chunks(out: Path) -> None:
     """Temporary chunk files a killed run left (this run holds the folder: nobody else writes them)."""
-    from suspension.outputs import _TMP_PREFIX
+    from suspension.outputs import TMP_PREFIX
 
-    for p in (out / "chunks").glob(f"{_TMP_PREFIX}*"):
+    for p in (out / "chunks").glob(f"{TMP_PREFIX}*"):
         p.unlink(missing_ok=True)
 
 
