@@ -103,7 +103,8 @@ def test_a_folder_held_by_another_run_is_refused_at_once_naming_the_holder(comma
                                                                           monkeypatch):
     folder, _, pid = holder
     before = sorted(p.name for p in folder.iterdir())
-    monkeypatch.setattr("suspension.simulation.engine.simulate", lambda *a, **k: pytest.fail("ran"))
+    # refused before any work: a command's first step (its config, its road) is never reached
+    monkeypatch.setattr("suspension.cli._config", lambda *a, **k: pytest.fail("started"))
     t0 = time.process_time()
     assert main(_commands(tmp_path, folder)[command]) == 2
     line = _one_error_line(capsys.readouterr().err)
@@ -658,7 +659,7 @@ def test_workers_are_bounded_by_the_machine(tmp_path, capsys):
 
 
 def test_runaway_requests_are_refused_before_the_run(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("suspension.simulation.engine.simulate", lambda *a, **k: pytest.fail("ran"))
+    monkeypatch.setattr("suspension.cli._run_road", lambda *a, **k: pytest.fail("ran"))  # the road comes first
     out = tmp_path / "o"
     assert main(["simulate", "--road", "mild", "--duration", "200", "--animate", "--out", str(out)]) == 2
     line = _one_error_line(capsys.readouterr().err)
