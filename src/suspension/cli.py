@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import shlex
+import signal
 import sys
 import time
+from contextlib import contextmanager
 from typing import TYPE_CHECKING
 
-from suspension.exceptions import MissingDependencyError, ParameterError, SimulationError
+from suspension.exceptions import MissingDependencyError, OutputError, ParameterError, SimulationError
 from suspension.model.params import CORNERS, Config, load_config
 
 if TYPE_CHECKING:
@@ -140,12 +143,13 @@ def _progress(label: str, quiet: bool = False):
     most every ``LOG_PROGRESS_EVERY_S`` and at the end, never a carriage return. ``quiet``: none.
     """
     if quiet:
-        return lambda done, total: None
+        return lambda done, total: _check_signals()
     start = time.perf_counter()
     last = [start]
     tty = sys.stderr.isatty()
 
     def cb(done: int, total: int) -> None:
+        _check_signals()  # a safe point: a swallowed SIGTERM stops the run here
         now = time.perf_counter()
         text = f"{label}: {100 * done // total:3d}% ({now - start:.1f} s)"
         if tty:
@@ -192,9 +196,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                              f" {args.duration:g} s at --dt {args.dt:g} s), so the time series would keep only"
                              f" t = 0; must be <= {n_steps}")
     if args.animate is not None:
-        from suspension.analysis.animation import MAX_EXAGGERATION, check_animation_format
+        from suspension.analysis.animation import MAX_EXAGGERATION, check_animation_format, check_animation_length
 
         check_animation_format(args.animate, "--animate")
+        check_animation_length(args.duration)  # a request of hours of drawing is refused, not started
         if args.animate_exaggeration is not None:
             check_number("--animate-exaggeration", args.animate_exaggeration, lo=0.0, hi=MAX_EXAGGERATION)
     elif args.animate_exaggeration is not None:
@@ -374,8 +379,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--animate-exaggeration", type=_number("--animate-exaggeration"), default=None, metavar="K",
                    help="factor on every vertical motion in the animation, > 0 and <= 1000 (default: chosen"
                    " from the run, 1 to 100, shown on the figure)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder, required (created; an existing"
-                   " one is added to)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder, required (created; an earlier"
+                   " run's outputs in it are replaced, its other outputs removed, files no run wrote kept)")
     p.set_defaults(func=cmd_simulate)
 
     for extra in _EXTRA_COMMANDS:
@@ -387,12 +392,13 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_design(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from suspension.design.files import save_design
+    from suspension.design.files import design_text, is_design_file, save_design
     from suspension.design.solve import synthesize
     from suspension.outputs import check_out_file
     from suspension.registry import design_spec
 
-    check_out_file(args.out, replaces="suspension-design/")  # a FILE; checked before the solve, not after it
+    # a FILE; checked before the solve, not after it (main holds it, with room reserved for it)
+    check_out_file(args.out, replaces=is_design_file, replaces_what="suspension-design")
     cfg = _config(args.config)
     spec = design_spec("fuzzy-hinf", cfg, args.preset)  # the preset, then the config's [design] overrides
     if args.per_rule_lyapunov:
@@ -403,7 +409,10 @@ def cmd_design(args: argparse.Namespace) -> int:
         spec = replace(spec, fallback=True)
     _info(args, f"solving the {spec.name} LMIs ({len(spec.rules)} rules)...", err=True)
     design = synthesize(cfg.vehicle, spec)
-    save_design(design, args.out)
+    if getattr(args, "claim", None) is not None:
+        args.claim.write_text(design_text(design))
+    else:
+        save_design(design, args.out)
     cert = design.certificate
     _info(args, f"gamma^2 = {design.gamma ** 2:.6g}  status {design.status}  solve {design.solve_time_s:.2f} s"
           f"  certified: {'yes' if design.certified else 'NO (' + ', '.join(cert['failed']) + ')'}")
@@ -534,6 +543,8 @@ def _masses(text: str) -> list[float]:
     from suspension.validation import parse_number
 
     rule = "must be comma-separated sprung masses in kg, each a finite number > 0, e.g. 1300,1500"
+    if text.count(",") >= MAX_MASSES:  # each mass is a sine sweep of minutes: a long list is refused unread
+        raise ParameterError(f"--masses: {text.count(',') + 1} masses; at most {MAX_MASSES} (each is a sine sweep)")
     try:
         masses = [parse_number("--masses", m) for m in text.split(",")]
     except ParameterError:
@@ -541,6 +552,9 @@ def _masses(text: str) -> list[float]:
     if not masses or any(not (math.isfinite(m) and m > 0) for m in masses):
         raise ParameterError(f"--masses = {text!r}: {rule}")
     return masses
+
+
+MAX_MASSES = 20  # --masses: each is a sine sweep of about half a minute of CPU
 
 
 def _add_inner_loop(sub) -> None:
@@ -622,16 +636,17 @@ def _add_reproduce(sub) -> None:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from suspension.outputs import check_out_dir
     from suspension.studies.study import load_study
-    from suspension.studies.sweep import ChunkFailed, check_dask_address, run_study
+    from suspension.studies.sweep import ChunkFailed, check_dask_address, check_workers, run_study
 
     # Everything is checked before study.json or chunks/ is written (run_study checks again and
     # reaches the Dask scheduler first).
-    if args.workers is not None and args.workers < 1:
-        raise ParameterError(f"--workers = {args.workers}: must be >= 1")
+    check_workers(args.workers, "--workers")  # bounded by this machine's cores
     check_out_dir(args.out)
     if args.dask is not None:
         check_dask_address(args.dask)
-    study = load_study(args.study)  # every scenario validated
+    # every scenario validated, with progress: a study of 10^6 scenarios takes minutes to check
+    study = load_study(args.study, progress=_progress("checking the study's scenarios",
+                                                      _quiet(args) or args.no_progress))
     _info(args, f"{study.name}: {len(study.scenarios)} scenarios in {study.n_chunks} chunks")
     try:
         path = run_study(study, args.out, executor="serial" if args.workers == 1 else "process",
@@ -654,7 +669,7 @@ def _add_sweep(sub) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder: study.json, chunks/, results.csv,"
                    " results.parquet, summary.png (created; rerunning into it resumes the same study)")
     p.add_argument("--workers", type=_number("--workers", integer=True), default=None,
-                   help="processes (default: one per core; 1: serial)")
+                   help="processes, 1 to twice the usable cores (default: one per core; 1: serial)")
     p.add_argument("--dask", metavar="ADDRESS", help="a Dask scheduler address, or 'local' for a LocalCluster"
                    " (default: none, a local process pool)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a bar on stderr)")
@@ -686,7 +701,7 @@ _COMPARE_OPTIONS = {"controllers": "--controllers", "design_path": "--design", "
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from suspension.outputs import check_out_dir, provenance
+    from suspension.outputs import check_out_dir, design_record, provenance
     from suspension.simulation.metrics import check_sample_rate
     from suspension.studies.compare import compare, parse_controllers, write_comparison
 
@@ -712,7 +727,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
                       design_sha256=next(iter(used.values())) if len(used) == 1 else None, road=road,
                       dt_s=args.dt, duration_s=args.duration,
                       engine=",".join(dict.fromkeys(str(r.meta.get("engine")) for r in cmp.runs.values())),
-                      design_sha256_by_controller=used)
+                      design_sha256_by_controller=used,
+                      design_by_controller={n: r for n, c in cmp.controller_objects.items()
+                                            if (r := design_record(c)) is not None})
     written = write_comparison(cmp, args.out, provenance=prov, rattle_limit_m=cfg.vehicle.rattle_limit_m,
                                road_label=args.road)
     _info(args, f"wrote {args.out.rstrip('/')}/{written[0]}, {', '.join(written[1:])}")
@@ -855,7 +872,9 @@ def main(argv: list[str] | None = None) -> int:
     -------
     int
         The exit code: 0 done, 2 a bad input (one line ``suspension: error: ...`` on stderr, no
-        output written), 1 a run with no true result (it diverged), 130 interrupted.
+        output written; also an output folder held by another run), 1 a run with no true result
+        (it diverged) or an output that could not be written (a full disk: one line naming the
+        file, nothing written), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM), 129 hung up.
 
     Examples
     --------
@@ -871,17 +890,120 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     args.argv = argv  # recorded in every output's provenance
+    got = _SIGNALS  # the signal that stopped the run, if one did
+    got.clear()
+    held: dict = {}
+    old = _catch_termination(got, held)
     try:
-        return args.func(args)
+        with _claim(args) as claim:  # the output is this run's from before any work to the end
+            args.claim = held["claim"] = claim
+            code = args.func(args)
+            _check_signals()  # a signal whose exception was swallowed (raised inside a library's callback)
+            if code == 0 and claim is not None and claim.note():
+                _info(args, claim.note(), err=bool(getattr(args, "json", False)))
+            return code
     except (ParameterError, MissingDependencyError) as exc:
         sys.stderr.write(f"suspension: error: {_one_line(exc)}\n")
         return 2
-    except SimulationError as exc:  # a run with no true result: reported, never written as numbers
+    except (SimulationError, OutputError) as exc:  # no true result, or it could not be written
         sys.stderr.write(f"suspension: error: {_one_line(exc)}\n")
         return 1
     except KeyboardInterrupt as exc:  # a sweep says what it kept; everything else writes atomically
-        sys.stderr.write(f"suspension: {_one_line(exc) or 'interrupted; nothing was written'}\n")
-        return 130
+        name = {signal.SIGTERM: "terminated (SIGTERM)", signal.SIGHUP: "hung up (SIGHUP)"}.get(got[0]) \
+            if got else "interrupted"
+        text = _one_line(exc) if not isinstance(exc, _Terminated) else ""
+        if text and got:
+            text = text.replace("interrupted", name, 1)
+        sys.stderr.write(f"suspension: {text or name + '; nothing was written'}\n")
+        return 128 + got[0] if got else 130
+    except OSError as exc:  # any other OS error (reading the design cache, a full disk): one line
+        what = f"{exc.filename}: " if exc.filename else ""
+        sys.stderr.write(f"suspension: error: {what}{exc.strerror or _one_line(exc) or type(exc).__name__}\n")
+        return 1
+    finally:
+        for signum, handler in old.items():
+            signal.signal(signum, handler)
+        got.clear()
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised where the program is, as Ctrl-C would be: the same clean-up runs."""
+
+
+#: The termination signals this process received (the CLI is the application; signals are the
+#: process's): an exception raised in a signal handler can be swallowed by a library's callback
+#: (numba's compiler calls back through ctypes), so progress callbacks, a sweep's chunks and every
+#: commit of outputs look here too, and a signalled run never writes its outputs.
+_SIGNALS: list[int] = []
+
+
+def _check_signals() -> None:
+    if _SIGNALS:
+        raise _Terminated()
+
+
+def _catch_termination(got: list[int], held: dict) -> dict:
+    """Handle SIGTERM and SIGHUP as SIGINT (a clean stop); the old handlers, to restore."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+
+    def stop(signum, frame):
+        got.append(signum)
+        if held.get("claim") is not None:
+            held["claim"].stopped = signum  # its commit refuses, even if this exception is swallowed
+        raise _Terminated()
+
+    old = {}
+    for signum in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+        if signum is not None:
+            old[signum] = signal.signal(signum, stop)
+    return old
+
+
+#: What each command writes into its --out folder (checked before any work: no folder in their place).
+def _out_files(args: argparse.Namespace) -> list[str]:
+    cmd = args.command
+    if cmd == "simulate":
+        return [f"timeseries.{args.format}", "metrics.json", "panels.png"] + (
+            [f"animation.{args.animate}"] if args.animate is not None else [])
+    if cmd == "compare":
+        psd = ["psd.png", "psd.csv"] if str(args.road).strip().startswith("iso8608") else []
+        return ["metrics.csv", "metrics.md", "panels.png", "compare.json", *psd]
+    if cmd == "frequency":
+        return ["frequency.csv", "frequency.json", "frequency.png"]
+    if cmd == "inner-loop":
+        return ["tracking.csv", "tracking.json", "tracking.png"] if args.analysis == "tracking" \
+            else ["frequency.csv", "bode.png"]
+    if cmd == "sweep":
+        return ["results.csv", "results.parquet", "summary.png", "study.json", "chunks"]
+    return []
+
+
+DESIGN_RESERVE_BYTES = 512 << 10  # a design file is 0.05-0.2 MB: room for it is taken before the solve
+
+
+@contextmanager
+def _claim(args: argparse.Namespace):
+    """Hold the command's --out (a folder, or design's file) for the whole run; None for a
+    command that writes nothing."""
+    from suspension.outputs import claim_output
+
+    out = getattr(args, "out", None)
+    if out is None:
+        yield None
+        return
+    command = shlex.join(["suspension", *args.argv])
+    if args.command == "design":
+        from suspension.design.files import is_design_file
+
+        with claim_output(out, kind="file", command=command, replaces=is_design_file,
+                          replaces_what="suspension-design", reserve_bytes=DESIGN_RESERVE_BYTES) as claim:
+            yield claim
+        return
+    with claim_output(out, command=command, files=_out_files(args), sweep=args.command == "sweep") as claim:
+        yield claim
 
 
 def _one_line(exc: BaseException) -> str:

@@ -415,8 +415,10 @@ class Results:
             pq.write_table(table, tmp)
             os.chmod(tmp, file_mode())
             os.replace(tmp, path)
-        except BaseException:
+        except BaseException as exc:
             tmp.unlink(missing_ok=True)
+            if isinstance(exc, OSError) and exc.filename is None:
+                exc.filename = str(path)  # pyarrow's write errors name no file: this is the one
             raise
         return path
 
@@ -550,8 +552,11 @@ def load_npz(path: str | Path) -> Results:
     """
     import zipfile
 
+    from suspension.inputs import check_input_file
+
     check_path("path", path)
     where = f"results file {str(path)!r}"
+    check_input_file(path, "results", 0)  # a regular file (np.load would wait forever on a FIFO)
     try:
         with np.load(path, allow_pickle=False) as z:
             if not hasattr(z, "files") or "__header__" not in z.files or "time_s" not in z.files:

@@ -38,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,7 +49,7 @@ from suspension.exceptions import ParameterError, ParameterTypeError
 from suspension.model.params import ActuatorParams, ArcParams, Config, ResearchParams, VehicleParams, read_toml
 from suspension.registry import CONTROLLERS  # the names are defined once, in the registry
 from suspension.registry import INNER as INNERS
-from suspension.validation import check_number, check_whole_steps, short_repr
+from suspension.validation import check_callable, check_number, check_whole_steps, short_repr
 
 __all__ = ["Study", "load_study", "parse_study", "make_road", "split_config", "scenario_config", "MAX_SCENARIOS",
            "MAX_STEPS"]
@@ -65,6 +66,8 @@ RESEARCH_KEY = "research.allow_implausible"
 MAX_SCENARIOS = 1_000_000  # a study's scenarios are expanded in memory, one dict each
 MAX_STEPS = 10 ** 8  # steps per scenario: 28 simulated hours at 1 kHz
 _BYTES_PER_ENTRY = 100  # a dict entry with its key and a boxed value, roughly
+PROGRESS_EVERY = 1000  # scenarios checked between progress calls
+_SEEN_MAX = 100_000  # distinct scenarios remembered to check each once
 _BYTES_PER_STEP = 60 * 8  # the numpy engine records about 60 float64 signals per step and scenario
 _STUDY_KEYS = {"name": str, "kind": str, "samples": int, "seed": int, "duration_s": float, "dt_s": float,
                "chunk_size": int}
@@ -127,13 +130,15 @@ class Study:
         return list(enumerate(self.scenarios[lo:lo + self.chunk_size], start=lo))
 
 
-def load_study(path: str | Path) -> Study:
+def load_study(path: str | Path, progress: Callable[[int, int], None] | None = None) -> Study:
     """Read, expand and validate a study file (TOML; see the module docstring).
 
     Parameters
     ----------
     path : str or Path
         The study file.
+    progress : callable, optional
+        ``progress(done, total)`` while the scenarios are checked (see :func:`parse_study`).
 
     Returns
     -------
@@ -153,7 +158,7 @@ def load_study(path: str | Path) -> Study:
     >>> s.kind, len(s.scenarios), sorted(s.swept)
     ('grid', 4, ['controller', 'road.height_m'])
     """
-    return parse_study(read_toml(path, "study"))
+    return parse_study(read_toml(path, "study"), progress=progress)
 
 
 def _num(entry: str, v: Any, kind: type = float, lo: float | None = None, strict: bool = True,
@@ -169,7 +174,7 @@ def _num(entry: str, v: Any, kind: type = float, lo: float | None = None, strict
 MAX_SEED = 2 ** 63 - 1
 
 
-def parse_study(data: dict[str, Any]) -> Study:
+def parse_study(data: dict[str, Any], progress: Callable[[int, int], None] | None = None) -> Study:
     """Expand and validate a study (the dict of a study file); see the module docstring.
 
     Everything that can be refused is refused here, before any scenario runs or any file is
@@ -181,6 +186,9 @@ def parse_study(data: dict[str, Any]) -> Study:
     ----------
     data : dict
         The tables ``study`` (optional) and ``parameters`` of a study file.
+    progress : callable, optional
+        Called as ``progress(done, total)`` every :data:`PROGRESS_EVERY` scenarios checked and at
+        the end (about 1 ms a scenario: a study of 10^6 takes minutes).
 
     Returns
     -------
@@ -207,6 +215,8 @@ def parse_study(data: dict[str, Any]) -> Study:
 
     if not isinstance(data, dict):
         raise ParameterError(f"study: must be a TOML table with [study] and [parameters], got {data!r}")
+    if progress is not None:
+        check_callable("progress", progress, "a callable (done, total) -> None")
     unknown = sorted(set(map(str, data)) - {"study", "parameters", "research"})
     if unknown:
         raise ParameterError(f"study: [{unknown[0]}]: unknown table; allowed: [study], [parameters], [research]")
@@ -334,8 +344,16 @@ def parse_study(data: dict[str, Any]) -> Study:
     if research.allow_implausible:  # every scenario carries the switch (and its results row says so)
         scenarios = [{**s, RESEARCH_KEY: True} for s in scenarios]
     scenarios = [_defaults(s) for s in scenarios]
+    seen: set[str] = set()  # scenarios that differ only in the controller are checked once
+    n = len(scenarios)
     for i, s in enumerate(scenarios):
-        _validate(i, s, duration, dt)
+        key = repr(sorted((k, repr(v)) for k, v in s.items() if k != "controller"))
+        if s["controller"] not in CONTROLLERS or key not in seen:
+            _validate(i, s, duration, dt)
+            if len(seen) < _SEEN_MAX:
+                seen.add(key)
+        if progress is not None and ((i + 1) % PROGRESS_EVERY == 0 or i + 1 == n):
+            progress(i + 1, n)
     return Study(name, kind, duration, dt, chunk, tuple(scenarios), swept, data)
 
 
