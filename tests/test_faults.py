@@ -539,6 +539,36 @@ def test_a_commit_that_fails_half_way_restores_the_folder(tmp_path, monkeypatch)
     assert not _temporaries(out)
 
 
+def test_a_signal_swallowed_by_a_callback_prints_no_traceback():
+    """A SIGTERM landing inside a callback Python cannot raise from (an import's module-lock
+    weakref) is 'unraisable': the run stops through the recorded signal, so that exception is not
+    printed; any other unraisable exception still is, and the hook is restored after the run."""
+    from types import SimpleNamespace
+
+    from suspension import cli
+
+    seen: list = []
+    before, sys.unraisablehook = sys.unraisablehook, seen.append  # stands for Python's printer
+    got: list[int] = []
+    old = cli._catch_termination(got, {})
+    try:
+        sys.unraisablehook(SimpleNamespace(exc_type=cli._Terminated, exc_value=cli._Terminated(),
+                                           exc_traceback=None, err_msg=None, object=None))
+        assert seen == []
+        other = SimpleNamespace(exc_type=ValueError, exc_value=ValueError("other"), exc_traceback=None,
+                                err_msg=None, object=None)
+        sys.unraisablehook(other)
+        assert seen == [other]
+    finally:
+        for signum, handler in old.items():
+            if signum == "unraisablehook":
+                sys.unraisablehook = handler
+            else:
+                signal.signal(signum, handler)
+        assert sys.unraisablehook == seen.append
+        sys.unraisablehook = before
+
+
 def test_sigterm_is_handled_like_sigint(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.Popen([PY, "-m", "suspension.cli", "simulate", "--road", "mild", "--duration", "30", "--out",

@@ -922,7 +922,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     finally:
         for signum, handler in old.items():
-            signal.signal(signum, handler)
+            if signum == "unraisablehook":
+                sys.unraisablehook = handler
+            else:
+                signal.signal(signum, handler)
         got.clear()
 
 
@@ -959,6 +962,17 @@ def _catch_termination(got: list[int], held: dict) -> dict:
     for signum in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
         if signum is not None:
             old[signum] = signal.signal(signum, stop)
+    # A signal landing inside a callback Python cannot raise from (an import's module-lock
+    # weakref, a ctypes callback) is "unraisable": the run still stops through ``got`` (checked
+    # at every progress step and commit), so that one exception is not printed as a traceback.
+    default_hook = sys.unraisablehook
+
+    def hook(unraisable):
+        if not isinstance(unraisable.exc_value, _Terminated):
+            default_hook(unraisable)
+
+    old["unraisablehook"] = default_hook
+    sys.unraisablehook = hook
     return old
 
 
