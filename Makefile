@@ -3,6 +3,9 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# the tests on every core (pytest-xdist); a group (tests/test_readme.py's commands, one reproduction's
+# tests) stays on one worker, in order
+XDIST ?= -n auto --dist loadgroup
 
 .PHONY: demo test test-slow lint bench clean
 
@@ -21,10 +24,10 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/lint-imports
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q $(XDIST)
 
 test-slow: $(STAMP)  # the long checks, every README command among them (CI runs them after make test)
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/python -m pytest -q -m slow $(XDIST)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/synthesis.py

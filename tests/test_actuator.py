@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from shared import design_cache_dir
 from suspension import Config, preset
 from suspension.actuators.hydraulic import HydraulicInnerLoop
 from suspension.analysis.innerloop import SineForce, fit_sine, frequency_response, tracking_study
@@ -20,7 +21,7 @@ from suspension.simulation.engine import simulate
 
 @pytest.fixture(autouse=True)
 def _cache(tmp_path_factory, monkeypatch):
-    monkeypatch.setenv("SUSPENSION_CACHE", str(tmp_path_factory.getbasetemp() / "design-cache"))
+    monkeypatch.setenv("SUSPENSION_CACHE", str(design_cache_dir(tmp_path_factory)))
 
 
 def test_open_valve_matches_merritt_closed_form():

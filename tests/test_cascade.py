@@ -5,6 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from shared import design_cache_dir
 from suspension.actuators.records import actuator_record
 from suspension.core import O_DEFL_RATE, O_RELACC, actuator_rhs_batch, actuator_rhs_command_batch, plant_rhs_batch
 from suspension.design import certify, load_design, preset_spec, save_design, synthesize
@@ -24,7 +25,7 @@ def _shared_design(tmp_path_factory, preset: str):
     from suspension.registry import design_for
 
     return design_for("fuzzy-hinf", Config(), preset=preset,
-                      cache=DesignCache(tmp_path_factory.getbasetemp() / "design-cache"))
+                      cache=DesignCache(design_cache_dir(tmp_path_factory)))
 
 
 @pytest.fixture(scope="module")

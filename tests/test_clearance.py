@@ -6,6 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from shared import design_cache_dir
 from suspension import Config
 from suspension.design import DesignCache, load_design, preset_spec, save_design
 from suspension.design.spec import CLEARANCE_STRUT_FACTOR, DEFAULT_PRESET, HinfSpec
@@ -20,7 +21,7 @@ from suspension.simulation.metrics import metrics
 
 
 def _cache(tmp_path_factory):
-    return DesignCache(tmp_path_factory.getbasetemp() / "design-cache")  # shared with the other modules
+    return DesignCache(design_cache_dir(tmp_path_factory))  # shared with the other modules
 
 
 @pytest.fixture(scope="module")

@@ -4,6 +4,7 @@ import sys
 
 import pytest
 
+from shared import design_cache_dir
 from suspension.cli import main
 from suspension.exceptions import ParameterError
 
@@ -86,7 +87,7 @@ def test_bad_input_one_line_exit2_no_files(tmp_path, setup, args, needle):
 
 @pytest.fixture
 def cache_env(tmp_path_factory, monkeypatch):
-    path = tmp_path_factory.getbasetemp() / "design-cache"
+    path = design_cache_dir(tmp_path_factory)
     monkeypatch.setenv("SUSPENSION_CACHE", str(path))
     return path
 
@@ -234,7 +235,7 @@ def test_design_checks_out_before_the_solve_and_writes_the_umask_mode(tmp_path, 
     monkeypatch.setattr(syn, "synthesize", lambda vehicle, spec: Fake())
     old = os.umask(0o027)
     try:
-        assert main(["design", "--out", str(tmp_path / "sub" / "design.json")]) == 0
+        assert main(["design", "--no-cache", "--out", str(tmp_path / "sub" / "design.json")]) == 0
     finally:
         os.umask(old)
     assert stat.S_IMODE((tmp_path / "sub" / "design.json").stat().st_mode) == 0o640  # not mkstemp's 0600

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import reference as ref
+from shared import design_cache_dir
 from suspension import Config, VehicleParams
 from suspension import core as K
 from suspension.actuators.base import IdealActuator
@@ -108,7 +109,7 @@ def _design_controller(preset_name, tmp_path_factory):
     from suspension.design import DesignCache
     from suspension.registry import design_for, make_controller
 
-    cache = DesignCache(tmp_path_factory.getbasetemp() / "design-cache")  # shared with the other modules
+    cache = DesignCache(design_cache_dir(tmp_path_factory))  # shared with the other modules
     return make_controller("fuzzy-hinf", CFG, design=design_for("fuzzy-hinf", CFG, preset=preset_name, cache=cache))
 
 

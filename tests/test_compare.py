@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from shared import design_cache_dir
 from suspension.cli import main
 from suspension.model.params import Config
 from suspension.model.road import parse_road, preset
@@ -299,7 +300,7 @@ def test_design_controllers_get_their_design_as_simulate_does(tmp_path, tmp_path
     from suspension.exceptions import ParameterError
     from suspension.registry import design_for
 
-    cache = DesignCache(tmp_path_factory.getbasetemp() / "design-cache")
+    cache = DesignCache(design_cache_dir(tmp_path_factory))
     cfg = Config()
     design = design_for("fuzzy-hinf", cfg, cache=cache)
     ctrl = make_controller("fuzzy-hinf", cfg, design=design)

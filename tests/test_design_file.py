@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from shared import design_cache_dir
 from suspension.cli import main
 from suspension.design import DesignCache, load_design, preset_spec, save_design, spec_hash
 from suspension.exceptions import DesignFileError, NotCertifiedError, ParameterError
@@ -27,9 +28,11 @@ DESIGN_FORMAT = "suspension-design/1"
 
 @pytest.fixture(scope="session")
 def good_file(tmp_path_factory) -> Path:
-    cache = tmp_path_factory.getbasetemp() / "design-cache"
-    DesignCache(cache).get_or_solve(VehicleParams(), preset_spec("paper"))
-    return cache / f"design-paper-{spec_hash(VehicleParams(), preset_spec('paper'))}.json"
+    cache = design_cache_dir(tmp_path_factory)
+    path = cache / f"design-paper-{spec_hash(VehicleParams(), preset_spec('paper'))}.json"
+    if not path.exists():  # the shipped design, as a cache file of the run's own
+        save_design(DesignCache(cache).get_or_solve(VehicleParams(), preset_spec("paper")), path)
+    return path
 
 
 @pytest.fixture
@@ -136,7 +139,7 @@ def test_a_cached_design_is_recertified_and_a_bad_one_never_used(good_file, tmp_
 
     monkeypatch.setattr("suspension.design.solve.synthesize", fake_synthesize)
     with pytest.raises(Resolved):  # the tampered entry is refused, so it is solved again
-        DesignCache.from_environment().get_or_solve(VehicleParams(), preset_spec("paper"))
+        DesignCache.from_environment(shipped=False).get_or_solve(VehicleParams(), preset_spec("paper"))
 
 
 def test_save_design_writes_strict_json(good_file, tmp_path):

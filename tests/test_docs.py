@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from shared import design_cache_dir
 from suspension.exceptions import ParameterError
 from suspension.outputs import table_text, write_table
 from suspension.validation import check_number
@@ -25,7 +26,7 @@ DOCUMENTED_MODULES = [
     "suspension.design.solve",
     "suspension.design.certificate", "suspension.design.cascade", "suspension.design.diagnose",
     "suspension.design.record",
-    "suspension.design.files", "suspension.design.cache",
+    "suspension.design.files", "suspension.design.cache", "suspension.design.shipped", "suspension.design.presets",
     "suspension.outputs", "suspension.validation", "suspension.registry", "suspension.exceptions",
     "suspension.simulation.results", "suspension.simulation.engine", "suspension.simulation.fastpath",
     "suspension.simulation.metrics",
@@ -57,7 +58,7 @@ def paper_design_cache(tmp_path_factory):
     from suspension.design import DesignCache, preset_spec
     from suspension.model.params import VehicleParams
 
-    path = tmp_path_factory.getbasetemp() / "design-cache"
+    path = design_cache_dir(tmp_path_factory)
     old = os.environ.get("SUSPENSION_CACHE")
     os.environ["SUSPENSION_CACHE"] = str(path)
     DesignCache(path).get_or_solve(VehicleParams(), preset_spec("paper"))

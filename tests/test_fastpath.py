@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from shared import design_cache_dir
 from suspension import Config, VehicleParams, preset
 from suspension.design import DesignCache
 from suspension.exceptions import ParameterError
@@ -14,7 +15,7 @@ from suspension.simulation.fastpath import RECORDED, simulate_fast
 
 @pytest.fixture(autouse=True)
 def _cache(tmp_path_factory, monkeypatch):
-    monkeypatch.setenv("SUSPENSION_CACHE", str(tmp_path_factory.getbasetemp() / "design-cache"))
+    monkeypatch.setenv("SUSPENSION_CACHE", str(design_cache_dir(tmp_path_factory)))
 
 
 @pytest.mark.parametrize("law", ["arc", "backstepping"])

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from shared import design_cache_dir
 from suspension.analysis.closedloop import closed_loop
 from suspension.analysis.frequency import OUTPUTS, frequency_grid, frequency_response
 from suspension.cli import main
@@ -109,7 +110,7 @@ def test_frequency_command_fuzzy_design_rule_by_rule(tmp_path, tmp_path_factory,
     from suspension.design import DesignCache
     from suspension.registry import design_for
 
-    cache = tmp_path_factory.getbasetemp() / "design-cache"  # shared with the other test modules
+    cache = design_cache_dir(tmp_path_factory)  # shared with the other test modules
     monkeypatch.setenv("SUSPENSION_CACHE", str(cache))
     design = design_for("fuzzy-hinf", Config(), cache=DesignCache(cache))
     out = tmp_path / "fuzzy"

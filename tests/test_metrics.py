@@ -5,7 +5,7 @@ from scipy import signal as sps
 from suspension.model.params import VehicleParams
 from suspension.model.road import preset
 from suspension.simulation.engine import simulate
-from suspension.simulation.metrics import metrics, ride_metrics, wk_filter
+from suspension.simulation.metrics import metrics, ride_metrics, wk_filter, wk_sos
 
 # ISO 2631-1:1997 Table 3, Wk weighting factors (x1000)
 ISO_WK = {0.5: 418, 1.0: 482, 2.0: 531, 4.0: 967, 5.0: 1039, 6.3: 1054, 8.0: 1036, 10.0: 988,
@@ -17,6 +17,22 @@ def test_wk_matches_iso_table():
     f = np.array(list(ISO_WK))
     _, h = sps.freqs(num, den, 2 * np.pi * f)
     np.testing.assert_allclose(np.abs(h) * 1000, list(ISO_WK.values()), rtol=0.01)
+
+
+@pytest.mark.parametrize("dt", [1e-4, 5e-4, 1e-3, 4e-3])
+def test_closed_form_wk_sections_are_scipys_bilinear_design(dt):
+    # the closed-form bilinear transform of each biquad against scipy.signal designing the whole
+    # filter (zeros, poles, gain of the degree-8 polynomial, bilinear_zpk, zpk2sos)
+    z, p, k = sps.tf2zpk(*wk_filter())
+    ref = sps.zpk2sos(*sps.bilinear_zpk(z, p, k, 1.0 / dt))
+    sos = wk_sos(dt)
+    assert sos.shape == (4, 6) and np.all(sos[:, 3] == 1.0)
+    w = np.linspace(1e-4, 0.999 * np.pi, 2000)
+    _, h_ref = sps.sosfreqz(ref, worN=w)
+    _, h = sps.sosfreqz(sos, worN=w)
+    np.testing.assert_allclose(h, h_ref, rtol=0, atol=1e-9 * np.abs(h_ref).max())
+    x = np.random.default_rng(3).standard_normal(5000)
+    np.testing.assert_allclose(sps.sosfilt(sos, x), sps.sosfilt(ref, x), rtol=0, atol=1e-9)
 
 
 def test_weighted_rms_of_a_sine():

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from shared import design_cache_dir
 from suspension import Config, preset
 from suspension.design import DesignCache
 from suspension.registry import DESIGN_RULES, design_for, make_controller
@@ -14,7 +15,7 @@ CORNERS = ("FR", "FL", "RR", "RL")
 
 @pytest.fixture(autouse=True)
 def _cache(tmp_path_factory, monkeypatch):
-    monkeypatch.setenv("SUSPENSION_CACHE", str(tmp_path_factory.getbasetemp() / "design-cache"))
+    monkeypatch.setenv("SUSPENSION_CACHE", str(design_cache_dir(tmp_path_factory)))
 
 
 def _controller(name, cfg, preset_name=None):  # None: the default preset (a preset is refused for passive)

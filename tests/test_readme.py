@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from shared import design_cache_dir
+
 ROOT = Path(__file__).resolve().parents[1]
 FENCE = re.compile(r"^```(\w*)\s*$")
 
@@ -62,11 +64,12 @@ def workdir(tmp_path_factory):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("readme")  # one worker, in order: a command may use a file an earlier one wrote
 @pytest.mark.parametrize("kind,cmd", COMMANDS, ids=[c.split("#")[0].strip()[:60] for _, c in COMMANDS])
 def test_readme_command_runs_as_written(kind, cmd, workdir, tmp_path_factory):
     env = dict(os.environ)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
-    env.setdefault("SUSPENSION_CACHE", str(tmp_path_factory.getbasetemp() / "design-cache"))
+    env.setdefault("SUSPENSION_CACHE", str(design_cache_dir(tmp_path_factory)))
     if kind == "python":
         r = subprocess.run([sys.executable, "-c", cmd], cwd=workdir, env=env, capture_output=True, text=True)
     else:

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from shared import design_cache_dir
 from suspension.controllers.base import Observation
 from suspension.design import DesignCache, preset_spec
 from suspension.exceptions import ParameterError
@@ -24,7 +25,7 @@ def test_the_studies_use_the_registrys_names():
 
 
 def test_every_controller_satisfies_the_outer_controller_protocol(tmp_path_factory, monkeypatch):
-    monkeypatch.setenv("SUSPENSION_CACHE", str(tmp_path_factory.getbasetemp() / "design-cache"))
+    monkeypatch.setenv("SUSPENSION_CACHE", str(design_cache_dir(tmp_path_factory)))
     cfg = Config()
     car = CarBatch([cfg.vehicle, cfg.vehicle])
     rng = np.random.default_rng(0)

@@ -8,8 +8,12 @@ import sys
 
 import pytest
 
+from shared import design_cache_dir
 from suspension.model.params import Config, VehicleParams
 from suspension.paper.reproduce import reproduce
+
+# one worker runs this module: its tests share one reproduction (the module fixture `run`)
+pytestmark = pytest.mark.xdist_group("reproduce")
 
 FILES = {"fig3.png", "fig4.png", "fig5.png", "fig6.png", "fig7.png", "metrics.csv", "metrics.md",
          "claims.json", "figures.json", "report.md", "report.html", "tradeoff.png", "tradeoff.csv"}
@@ -19,7 +23,7 @@ FILES = {"fig3.png", "fig4.png", "fig5.png", "fig6.png", "fig7.png", "metrics.cs
 def cache(tmp_path_factory):
     import os
 
-    path = tmp_path_factory.getbasetemp() / "design-cache"  # shared with the other modules' designs
+    path = design_cache_dir(tmp_path_factory)  # shared with the other modules' designs
     old = os.environ.get("SUSPENSION_CACHE")
     os.environ["SUSPENSION_CACHE"] = str(path)
     yield path

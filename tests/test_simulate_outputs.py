@@ -129,15 +129,15 @@ def test_quiet_on_design(tmp_path, monkeypatch, capsys):
             return {"gamma": self.gamma}
 
     monkeypatch.setattr(syn, "synthesize", lambda vehicle, spec: Fake())
-    assert main(["design", "--out", str(tmp_path / "d.json")]) == 0
+    assert main(["design", "--no-cache", "--out", str(tmp_path / "d.json")]) == 0
     cap = capsys.readouterr()
     assert "gamma^2" in cap.out and "solving" in cap.err
-    assert main(["design", "--quiet", "--out", str(tmp_path / "d2.json")]) == 0
+    assert main(["design", "--no-cache", "--quiet", "--out", str(tmp_path / "d2.json")]) == 0
     cap = capsys.readouterr()
     assert (cap.out, cap.err) == ("", "")
     Fake.certified = False
     Fake.certificate = {"checks": {"lmi": {"passed": False, "figure": 1.0}}, "failed": ["lmi"]}
-    assert main(["design", "--quiet", "--out", str(tmp_path / "d3.json")]) == 1
+    assert main(["design", "--no-cache", "--quiet", "--out", str(tmp_path / "d3.json")]) == 1
     cap = capsys.readouterr()  # why the exit code is 1 is still said
     assert cap.out == "" and "NOT certified" in cap.err
 

@@ -6,6 +6,7 @@ import sys
 
 import pytest
 
+from shared import design_cache_dir
 from suspension.exceptions import ParameterError
 from suspension.studies.study import load_study, parse_study
 from suspension.studies.sweep import KILL_ENV, run_study
@@ -28,7 +29,7 @@ inner = "arc"
 
 @pytest.fixture(autouse=True)
 def _cache(tmp_path_factory, monkeypatch):
-    monkeypatch.setenv("SUSPENSION_CACHE", str(tmp_path_factory.getbasetemp() / "design-cache"))
+    monkeypatch.setenv("SUSPENSION_CACHE", str(design_cache_dir(tmp_path_factory)))
 
 
 @pytest.fixture

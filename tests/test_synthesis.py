@@ -6,6 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from shared import design_cache_dir
 from suspension.design import certify, hinf_norm, load_design, preset_spec, save_design, synthesize
 from suspension.exceptions import DesignError
 from suspension.model.fuzzy import RULES, Membership, rule_weights
@@ -21,7 +22,7 @@ def _shared_design(tmp_path_factory, preset: str):
     from suspension.registry import design_for
 
     return design_for("fuzzy-hinf", Config(), preset=preset,
-                      cache=DesignCache(tmp_path_factory.getbasetemp() / "design-cache"))
+                      cache=DesignCache(design_cache_dir(tmp_path_factory)))
 
 
 @pytest.fixture(scope="module")

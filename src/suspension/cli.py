@@ -22,7 +22,7 @@ if TYPE_CHECKING:
 
 __all__ = ["main"]
 
-from suspension.design.spec import DEFAULT_PRESET, PRESETS  # noqa: E402
+from suspension.design.presets import DEFAULT_PRESET, PRESETS  # noqa: E402  (names only)
 from suspension.registry import CONTROLLERS, INNER  # noqa: E402  (names only; no heavy imports)
 
 
@@ -86,7 +86,6 @@ def _controller(args: argparse.Namespace, cfg):
     file or get the preset from the cache". The option checks name the CLI's flags; the design
     itself comes from the registry, the cache from ``$SUSPENSION_CACHE`` (or ~/.cache/suspension).
     """
-    from suspension.design import DesignCache, load_design
     from suspension.registry import DESIGN_RULES, design_for, make_controller
 
     name = args.controller
@@ -96,6 +95,7 @@ def _controller(args: argparse.Namespace, cfg):
                 raise ParameterError(f"{option} = {str(value)!r}: --controller {name} takes no LMI design;"
                                      f" only {' and '.join(DESIGN_RULES)} do")
         return make_controller(name, cfg)
+    from suspension.design import DesignCache, load_design  # only a design controller loads the design layer
     if args.design is not None and args.preset is not None:
         raise ParameterError(f"--preset = {args.preset!r} with --design = {str(args.design)!r}: a design file"
                              " carries its own preset; give one or the other")
@@ -290,12 +290,24 @@ def _add_quiet(parser: argparse.ArgumentParser, top: bool = True) -> None:
                 _add_quiet(child, top=False)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from suspension.outputs import version
+class _VersionAction(argparse.Action):
+    """``--version``: the installed version, looked up only when asked for (importlib.metadata is a
+    tenth of a second of every start-up otherwise)."""
 
+    def __init__(self, option_strings, dest, **kwargs) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="show program's version number and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from suspension.outputs import version
+
+        sys.stdout.write(f"suspension {version()}\n")
+        parser.exit()
+
+
+def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="suspension", description="Design, simulate and compare active-suspension"
                      " controllers on a 7-DoF full car. All quantities are SI: m, s, N, kg, rad.")
-    parser.add_argument("--version", action="version", version=f"suspension {version()}")
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("modes", help="natural frequencies, damping and dominant motion of the passive car",
@@ -359,6 +371,7 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_design(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
+    from suspension.design import DesignCache
     from suspension.design.files import save_design
     from suspension.design.solve import synthesize
     from suspension.outputs import check_out_file
@@ -373,11 +386,24 @@ def cmd_design(args: argparse.Namespace) -> int:
         spec = replace(spec, solver=args.solver)
     if args.fallback:
         spec = replace(spec, fallback=True)
-    _info(args, f"solving the {spec.name} LMIs ({len(spec.rules)} rules)...", err=True)
-    design = synthesize(cfg.vehicle, spec)
+    # the same design cached or shipped: checked against the vehicle, re-certified and written, not solved
+    cache = DesignCache.from_environment()
+    design = None if args.no_cache else cache.lookup(cfg.vehicle, spec, uncertified_ok=True)
+    solved = design is None
+    if not solved:
+        shipped = cache.shipped_path_for(cfg.vehicle, spec)
+        where = "shipped with the package" if shipped and design.source_path == str(shipped) else "from the cache"
+        _info(args, f"the {spec.name} design {where} ({design.source_path}), checked against the vehicle and"
+              " re-certified; not solved again (--no-cache solves it)", err=True)
+    else:
+        _info(args, f"solving the {spec.name} LMIs ({len(spec.rules)} rules)...", err=True)
+        design = synthesize(cfg.vehicle, spec)
     save_design(design, args.out)
+    if solved and design.certified and not args.no_cache:
+        cache.store(design)  # the next run of any command finds it
     cert = design.certificate
     _info(args, f"gamma^2 = {design.gamma ** 2:.6g}  status {design.status}  solve {design.solve_time_s:.2f} s"
+          f"{'' if solved else ' (when it was solved)'}"
           f"  certified: {'yes' if design.certified else 'NO (' + ', '.join(cert['failed']) + ')'}")
     for name, chk in cert["checks"].items():
         fig = chk.get("figure")
@@ -417,6 +443,10 @@ def _add_design(sub) -> None:
     p.add_argument("--fallback", action="store_true", help="retry with SCS when Clarabel fails"
                    " (SCS is used anyway when Clarabel is not installed); the result is certified either way"
                    " (default: off)")
+    p.add_argument("--no-cache", action="store_true",
+                   help="solve even when the same design (this vehicle and spec) is in $SUSPENSION_CACHE or"
+                   " shipped with the package (default: such a design is checked, re-certified and written,"
+                   " not solved; a solved certified design is added to the cache)")
     p.add_argument("--out", required=True, metavar="FILE", help="design JSON to write, required (replaces"
                    " only an earlier design file)")
     p.set_defaults(func=cmd_design)

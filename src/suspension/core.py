@@ -29,10 +29,13 @@ vehicles, actuator laws, plant thetas and controllers, and a whole chunk is one 
 
 Two drivers use them: :func:`step_batch` (one step of every scenario for desired forces computed
 by any Python outer controller: the general engine) and :func:`run_fused` (a block of steps with
-the PDC inside, parallel over scenarios: the fast loop). Both record the same quantities, detect
-divergence per scenario (:data:`FAIL_NONFINITE`, :data:`FAIL_BOUND`) and feed the one streaming
-metric accumulator (:func:`accumulate`), which ``simulation.metrics.metrics_from_signals`` also
-runs over recorded arrays, so a recorded and a streamed run share one definition of every metric.
+the PDC inside, parallel over scenarios: the fast loop; :func:`run_fused_serial` is the same on one
+thread, for one scenario, and :func:`fused_driver` picks one). Each driver is compiled on its first
+call, for what that run needs: a run of one scenario never compiles the parallel driver. Both
+record the same quantities, detect divergence per scenario (:data:`FAIL_NONFINITE`,
+:data:`FAIL_BOUND`) and feed the one streaming metric accumulator (:func:`accumulate`), which
+``simulation.metrics.metrics_from_signals`` also runs over recorded arrays, so a recorded and a
+streamed run share one definition of every metric.
 
 State layout per scenario: plant ``x`` (14) ``[heave, pitch, roll, z_u (4), their rates]``;
 inner loop ``s`` (20) ``[F_a (4), F_c (4), F_c' (4), r = theta_hat/theta_nominal (4), x_s (4)]``,
@@ -72,7 +75,7 @@ __all__ = [
     "desired_rate", "stage", "rk4_step",
     "sample", "state_code", "accumulate",
     # drivers
-    "step_batch", "run_fused", "accumulate_signals",
+    "step_batch", "run_fused", "run_fused_serial", "fused_driver", "accumulate_signals",
     # batch wrappers (tests, and numpy callers that want one component)
     "plant_rhs_batch", "actuator_rhs_batch", "actuator_force_batch", "project_batch", "pdc_force_batch",
     "membership_batch", "rule_weights_batch", "state_code_batch", "pdc_rate_batch", "actuator_rhs_command_batch",
@@ -134,14 +137,24 @@ NO_FLOOR = -1e300
 
 # numpy error model: a blow-up gives inf/nan, not an exception (and no zero-division checks)
 _jit = nb.njit(cache=True, error_model="numpy")
+_jit_inner = nb.njit(cache=True, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True)  # not for Python
 # The components allocate nothing, so they are compiled without numba's reference counting: with
 # it, every array argument of every call costs an atomic increment and decrement, which took more
 # time than the physics. Their callers (drivers, batch wrappers) own all arrays.
-_kernel = nb.njit(cache=True, error_model="numpy", _nrt=False)
-# The three models and the stage that composes them are also inlined (numba IR level) into
-# rk4_step, their one hot caller: as calls they pass ~100 scalars (arrays are exploded structs) each,
-# four times per step.
-_leaf = nb.njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+# Every kernel is compiled once, as itself (numba's default ``inline="never"``): LLVM still inlines
+# the small ones into their callers. Inlining at numba's IR level (``inline="always"``) made every
+# caller type and lower a private copy of each callee, and the parallel driver run its parfor passes
+# over all of it: twice the compile time of a first run for the same numbers.
+# A kernel is called with non-literal flags only (``np.bool_(True)``, not ``True``): numba compiles
+# a separate copy of a callee for each literal argument value. Kernels are called from compiled
+# code only, so they get no Python wrapper (whose argument unboxing was a fifth of the code).
+_kernel = nb.njit(cache=True, error_model="numpy", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+# The models, the stage and the RK4 step are inlined by LLVM into their one hot caller
+# (``forceinline``: LLVM's alwaysinline; numba still types and lowers each once): as calls they
+# passed ~100 scalars each (the scenario records by value), four times per step. Each is called at
+# one place in the drivers' step (stage, rk4_step), so inlining copies nothing.
+_leaf = nb.njit(cache=True, error_model="numpy", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True,
+                forceinline=True)
 
 
 # ======================================================================================= records
@@ -362,7 +375,7 @@ class ControllerScenario(NamedTuple):
     force_limit: float
 
 
-@_kernel
+@_leaf
 def _row4(a, b):
     return (a[b, 0], a[b, 1], a[b, 2], a[b, 3])
 
@@ -402,7 +415,7 @@ def controller_scenario(ctrl, g):
 # quantities through documented rows of one ``out`` (N_OUT,4) array, and derivatives go to a row
 # of a caller's 2-D array.
 
-@_kernel
+@_leaf
 def _sign(v: float) -> float:
     # np.sign: 0 at 0, nan at nan
     if v > 0.0:
@@ -412,7 +425,7 @@ def _sign(v: float) -> float:
     return v * 0.0
 
 
-@_kernel
+@_leaf
 def _clip(v: float, lo: float, hi: float) -> float:
     # np.clip = minimum(maximum(v, lo), hi), nan passes
     if v < lo:
@@ -592,7 +605,7 @@ def project(s, ap):
         s[i] = _clip(s[i], -cap, cap)
 
 
-@_kernel
+@_leaf
 def _membership(h, low, high, shape):
     sc = _clip((abs(h) - low) / (high - low), 0.0, 1.0)
     if shape == SHAPE_LINEAR:
@@ -693,7 +706,7 @@ CB_U, CB_KB, CB_KD, CB_Q, CB_YD, CB_HELD = 0, 3, 7, 11, 12, 16
 N_CB = 22
 
 
-@_kernel
+@_leaf
 def _membership_slope(h, low, high, shape):
     # dM1/dh: zero outside the transition band (where M1 is flat at 1 or 0)
     raw = (abs(h) - low) / (high - low)
@@ -854,27 +867,25 @@ def stage(x, s, u_des, y0, cp, ap, kx, ks, row, out, cmd):
     at the stage's time are used as they are. With ``CMD_FILTERED`` the desired
     force ``u_des`` is held over the step and reaches the inner loop through the command filter.
     """
+    # Each model is called at one place (every call site is a copy of the callee in the compiled
+    # code), with a flag, not a literal, for the command path (see _kernel).
+    cont = cmd.mode != CMD_FILTERED  # the inner loop follows F_d and its rate (rows CB_U, CB_U + 1)
     if cmd.mode == CMD_SIGNAL:
         j = 0 if row == 0 else (2 if row == 3 else 1)  # the stage's time: t, t + dt/2, t + dt
         for c in range(4):
             cmd.buf[CB_U, c] = cmd.buf[CB_HELD + 2 * j, c]
             cmd.buf[CB_U + 1, c] = cmd.buf[CB_HELD + 2 * j + 1, c]
-        actuator_force(s, cmd.buf[CB_U], ap, out)
-        plant_rhs(x, y0, cp, kx, row, out)
-        actuator_rhs(s, cmd.buf[CB_U], ap, ks, row, out, True, cmd.buf)
     elif cmd.mode == CMD_PDC:
         desired_force(x, y0, cmd)
-        actuator_force(s, cmd.buf[CB_U], ap, out)
-        plant_rhs(x, y0, cp, kx, row, out)
+    u = cmd.buf[CB_U] if cont else u_des
+    actuator_force(s, u, ap, out)
+    plant_rhs(x, y0, cp, kx, row, out)
+    if cmd.mode == CMD_PDC:
         desired_rate(kx, row, cmd, cmd.buf[CB_YD + row])
-        actuator_rhs(s, cmd.buf[CB_U], ap, ks, row, out, True, cmd.buf)
-    else:
-        actuator_force(s, u_des, ap, out)
-        plant_rhs(x, y0, cp, kx, row, out)
-        actuator_rhs(s, u_des, ap, ks, row, out, False, cmd.buf)
+    actuator_rhs(s, u, ap, ks, row, out, cont, cmd.buf)
 
 
-@_kernel
+@_leaf
 def rk4_step(x, s, u_des, y0, y0h, y01, dt, cp, ap, kx, ks, xt, st, out1, out, x_new, s_new, advance, cmd):
     """One RK4 step of one scenario with ``u_des`` held (zero-order hold) over it.
 
@@ -886,21 +897,26 @@ def rk4_step(x, s, u_des, y0, y0h, y01, dt, cp, ap, kx, ks, xt, st, out1, out, x
     (continuous outer law, see :func:`stage`), its ``yd`` the road velocity at t, t + dt/2 (twice),
     t + dt, one row per stage.
     """
-    stage(x, s, u_des, y0, cp, ap, kx, ks, 0, out1, cmd)
-    if not advance:
-        return
     # the inner states that move: none (ideal), 16, or 20 with the valve lag; the rest stay put
     ns = 0 if ap.law == LAW_IDEAL else (N_INNER if ap.valve_tau > 0.0 else N_INNER - 4)
+    for k in range(N_PLANT):
+        xt[k] = x[k]
     for k in range(N_INNER):
         st[k] = s[k]
+    # one call site of stage for the four stages (each site is a copy of it in the compiled code)
+    for j in range(4 if advance else 1):
+        if j > 0:
+            h = dt if j == 3 else 0.5 * dt
+            for k in range(N_PLANT):
+                xt[k] = x[k] + h * kx[j - 1, k]
+            for k in range(ns):
+                st[k] = s[k] + h * ks[j - 1, k]
+        stage(xt, st, u_des, y0 if j == 0 else (y01 if j == 3 else y0h), cp, ap, kx, ks, j, out1 if j == 0 else out,
+              cmd)
+    if not advance:
+        return
+    for k in range(N_INNER):
         s_new[k] = s[k]
-    for j in range(1, 4):
-        h = dt if j == 3 else 0.5 * dt
-        for k in range(N_PLANT):
-            xt[k] = x[k] + h * kx[j - 1, k]
-        for k in range(ns):
-            st[k] = s[k] + h * ks[j - 1, k]
-        stage(xt, st, u_des, y01 if j == 3 else y0h, cp, ap, kx, ks, j, out, cmd)
     w = dt / 6.0
     for k in range(N_PLANT):
         x_new[k] = x[k] + w * (kx[0, k] + 2 * kx[1, k] + 2 * kx[2, k] + kx[3, k])
@@ -932,7 +948,7 @@ def sample(x, s, u_des, y0, kx, out1, cp, samp_c, samp_b):
         samp_b[3 + k] = x[k]
 
 
-@_kernel
+@_leaf
 def _finite4(v):
     for i in range(4):
         if not math.isfinite(v[i]):
@@ -1012,7 +1028,7 @@ def accumulate(acc, wk, samp_c, samp_b, limit, static, sos):
         aw = _sos_step(sos, wk, i, samp_c[C_BODY_ACCEL, i])
         acc[A_WK_SQ + i] += aw * aw
         acc[A_WK_4 + i] += aw ** 4
-    aw = _sos_step(sos, wk, 4, samp_b[0])
+    aw = _sos_step(sos, wk, np.int64(4), samp_b[0])
     acc[A_WK_SQ + 4] += aw * aw
     acc[A_WK_4 + 4] += aw ** 4
     acc[A_COUNT] += 1.0
@@ -1045,15 +1061,17 @@ def _one_step(xb, sb, u_des, y0, y0h, y01, k, total, dt, cp, ap, b, kx, ks, xt, 
     """Sample k of scenario b and the step to k + 1, shared by both drivers. False: it failed.
 
     ``acc``, ``wk`` are scenario b's rows of the accumulators (only used with ``do_metrics``)."""
-    if not (_finite4(y0) and _finite4(u_des)):
+    bad_input = not (_finite4(y0) and _finite4(u_des))
+    advance = k < total - 1  # the last sample is recorded, not integrated past
+    # a bad input is integrated too (cold path): the state it would have led to, for the caller's
+    # failure message (one call site: one compiled rk4_step)
+    rk4_step(xb, sb, u_des, y0, y0h, y01, dt, cp, ap, kx, ks, xt, st, out1, out, x_new, s_new, advance or bad_input,
+             cmd)
+    if bad_input:
         fail_step[b] = k
         fail_code[b] = FAIL_NONFINITE
-        # cold path: the state this input would have led to, for the caller's failure message
-        rk4_step(xb, sb, u_des, y0, y0h, y01, dt, cp, ap, kx, ks, xt, st, out1, out, x_new, s_new, True, cmd)
         _keep_bad(bad, b, x_new, s_new, y01, 1.0)
         return False
-    advance = k < total - 1  # the last sample is recorded, not integrated past
-    rk4_step(xb, sb, u_des, y0, y0h, y01, dt, cp, ap, kx, ks, xt, st, out1, out, x_new, s_new, advance, cmd)
     if record or do_metrics:
         sample(xb, sb, u_des, y0, kx, out1, cp, samp_c, samp_b)
         if record:
@@ -1164,6 +1182,31 @@ def _fused_block(xb, sb, k0, nsteps, total, dt, disp, vel, b, cp, ap, cs, gains,
             return
 
 
+@_jit_inner
+def _fused_scenario(b, x, s, k0, nsteps, total, dt, disp, vel, car, act, ctrl, record, rec_c, rec_b, rec_start,
+                    channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad):
+    # one scenario of run_fused / run_fused_serial: its scratch arrays (allocated here, with reference
+    # counting) and its block of steps (_fused_block, without)
+    if fail_step[b] >= 0:
+        return
+    xb = x[b].copy()
+    sb = s[b].copy()
+    g = ctrl.index[b]
+    cs = controller_scenario(ctrl, g)
+    cmd = Command(CMD_PDC if act.continuous[b] else CMD_FILTERED, N_PLANT + 4 if cs.road_in_state else N_PLANT,
+                  cs.force_limit, dt, np.zeros((N_CB, N_PLANT + 4)))
+    _fused_block(xb, sb, k0, nsteps, total, dt, disp, vel, b, car_scenario(car, b), actuator_scenario(act, b),
+                 cs, ctrl.gains[g].copy(), ctrl.rules[g].copy(), np.empty(4),
+                 np.empty(4), np.empty(4), np.empty(4), np.empty((4, N_PLANT)), np.empty((4, N_INNER)),
+                 np.empty(N_PLANT), np.empty(N_INNER), np.empty((N_OUT, 4)), np.empty((N_OUT, 4)),
+                 np.empty(N_PLANT), np.empty(N_INNER), np.empty((N_CS, 4)), np.empty(N_BS), record, rec_c, rec_b,
+                 rec_start, channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad, cmd)
+    for q in range(N_PLANT):  # element by element: a slice assignment compiles numba's shape-error message
+        x[b, q] = xb[q]
+    for q in range(N_INNER):
+        s[b, q] = sb[q]
+
+
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def run_fused(x, s, k0, nsteps, total, dt, disp, vel, car, act, ctrl, record, rec_c, rec_b, rec_start, channels,
               do_metrics, acc, wk, sos, fail_step, fail_code, bad):
@@ -1174,36 +1217,43 @@ def run_fused(x, s, k0, nsteps, total, dt, disp, vel, car, act, ctrl, record, re
     t + dt of each step. A scenario whose inner loop has ``act.continuous`` evaluates the outer law
     at every RK4 stage with its exact derivative (:func:`pdc_blend`, :func:`stage`); the others
     hold :func:`pdc_force` of the sample over the step. Parallel over scenarios, one parallel
-    region per call.
+    region per call; :func:`run_fused_serial` is the same loop on one thread (the same numbers,
+    bit for bit: the scenarios are independent), for a batch too small to share out, and a
+    fraction of the compile time.
     """
-    n = x.shape[0]
-    for b in nb.prange(n):
-        if fail_step[b] >= 0:
-            continue
-        xb = x[b].copy()
-        sb = s[b].copy()
-        g = ctrl.index[b]
-        cs = controller_scenario(ctrl, g)
-        cmd = Command(CMD_PDC if act.continuous[b] else CMD_FILTERED, N_PLANT + 4 if cs.road_in_state else N_PLANT,
-                      cs.force_limit, dt, np.zeros((N_CB, N_PLANT + 4)))
-        _fused_block(xb, sb, k0, nsteps, total, dt, disp, vel, b, car_scenario(car, b), actuator_scenario(act, b),
-                     cs, ctrl.gains[g].copy(), ctrl.rules[g].copy(), np.empty(4),
-                     np.empty(4), np.empty(4), np.empty(4), np.empty((4, N_PLANT)), np.empty((4, N_INNER)),
-                     np.empty(N_PLANT), np.empty(N_INNER), np.empty((N_OUT, 4)), np.empty((N_OUT, 4)),
-                     np.empty(N_PLANT), np.empty(N_INNER), np.empty((N_CS, 4)), np.empty(N_BS), record, rec_c, rec_b,
-                     rec_start, channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad, cmd)
-        x[b] = xb
-        s[b] = sb
+    for b in nb.prange(x.shape[0]):
+        # np.int64: the parfor's index is unsigned, and a second type would compile a second copy
+        _fused_scenario(np.int64(b), x, s, k0, nsteps, total, dt, disp, vel, car, act, ctrl, record, rec_c, rec_b,
+                        rec_start, channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad)
 
 
-@nb.njit(cache=True, error_model="numpy", parallel=True)
+@_jit
+def run_fused_serial(x, s, k0, nsteps, total, dt, disp, vel, car, act, ctrl, record, rec_c, rec_b, rec_start,
+                     channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad):
+    """:func:`run_fused` on one thread (same arguments, same numbers)."""
+    for b in range(x.shape[0]):
+        _fused_scenario(b, x, s, k0, nsteps, total, dt, disp, vel, car, act, ctrl, record, rec_c, rec_b, rec_start,
+                        channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad)
+
+
+def fused_driver(n: int):
+    """The driver a batch of ``n`` scenarios runs on: :func:`run_fused` (parallel) when there are
+    at least two scenarios and two numba threads to share them, else :func:`run_fused_serial`
+    (a one-scenario run never compiles the parallel driver)."""
+    return run_fused if n >= 2 and nb.get_num_threads() >= 2 else run_fused_serial
+
+
+@_jit
 def accumulate_signals(corner, body, limit, static, sos, acc, wk):
     """Run :func:`accumulate` over recorded samples: ``corner`` (T,N,13,4), ``body`` (T,N,6);
-    ``limit`` (N,), ``static`` (N,4)."""
+    ``limit`` (N,), ``static`` (N,4). Serial: metrics are taken one scenario at a time
+    (``metrics.metrics``), and a parallel loop would cost more to compile than it saves."""
     n = corner.shape[1]
-    for b in nb.prange(n):
+    for b in range(n):
+        # the static loads as the drivers pass them (a CarScenario's tuple): one compiled accumulate
+        st = (static[b, 0], static[b, 1], static[b, 2], static[b, 3])
         for t in range(corner.shape[0]):
-            accumulate(acc[b], wk[b], corner[t, b], body[t, b], limit[b], static[b], sos)
+            accumulate(acc[b], wk[b], corner[t, b], body[t, b], limit[b], st, sos)
 
 
 # ==================================================================================== batch wrappers
@@ -1240,7 +1290,7 @@ def actuator_rhs_batch(s, u_des, rel_vel, rel_acc, act):
         for i in range(4):
             out[b, O_DEFL_RATE, i] = rel_vel[b, i]
             out[b, O_RELACC, i] = rel_acc[b, i]
-        actuator_rhs(s[b], u_des[b], actuator_scenario(act, b), ds, b, out[b], False, np.zeros((3, 4)))
+        actuator_rhs(s[b], u_des[b], actuator_scenario(act, b), ds, b, out[b], np.bool_(False), np.zeros((3, 4)))
     return ds, out[:, O_SPOOL].copy(), out[:, O_THETA].copy()
 
 
@@ -1311,7 +1361,7 @@ def pdc_rate_batch(x, xdot, y0, y0dot, car, ctrl):
         pdc_blend(x[b], y0[b], car_scenario(car, b), cs, ctrl.gains[g], ctrl.rules[g], cmd, u)
         for k in range(N_PLANT):
             kx[0, k] = xdot[b, k]
-        desired_rate(kx, 0, cmd, y0dot[b])
+        desired_rate(kx, np.int64(0), cmd, y0dot[b])
         for c in range(4):
             f[b, c] = cmd.buf[CB_U, c]
             fd[b, c] = cmd.buf[CB_U + 1, c]
@@ -1332,5 +1382,5 @@ def actuator_rhs_command_batch(s, f_d, f_d_rate, rel_vel, rel_acc, act):
             out[b, O_RELACC, i] = rel_acc[b, i]
             ucmd[0, i] = f_d[b, i]
             ucmd[1, i] = f_d_rate[b, i]
-        actuator_rhs(s[b], f_d[b], actuator_scenario(act, b), ds, b, out[b], True, ucmd)
+        actuator_rhs(s[b], f_d[b], actuator_scenario(act, b), ds, b, out[b], np.bool_(True), ucmd)
     return ds, out[:, O_SPOOL].copy()

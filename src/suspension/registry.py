@@ -13,12 +13,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from suspension.actuators.base import IdealActuator, InnerLoop
-from suspension.controllers.base import OuterController, PassiveController
 from suspension.exceptions import NotCertifiedError, ParameterError
 from suspension.model.params import Config
 
-if TYPE_CHECKING:  # annotations only: the design layer is imported when a design is needed
+if TYPE_CHECKING:  # annotations only: each layer is imported when it is needed (the CLI's start-up reads
+    # the names below, and only a run imports numpy and the compiled core)
+    from suspension.actuators.base import InnerLoop
+    from suspension.controllers.base import OuterController
     from suspension.design import Design, DesignCache, HinfSpec
 
 __all__ = ["make_controller", "make_inner", "design_for", "design_spec", "check_design_for",
@@ -278,6 +279,8 @@ def make_controller(name: str, cfg: Config, design: Design | None = None) -> Out
             raise ParameterError(f"design = {getattr(design, 'source_path', None) or design!r}: controller"
                                  f" {name!r} takes no LMI design; only {' and '.join(DESIGN_RULES)} do")
     if name == "passive":
+        from suspension.controllers.base import PassiveController
+
         return PassiveController()
     if name in DESIGN_RULES:
         check_design_for(name, cfg, design)
@@ -317,6 +320,8 @@ def make_inner(name: str, cfg: Config) -> InnerLoop:
     'IdealActuator'
     """
     if name == "ideal":
+        from suspension.actuators.base import IdealActuator
+
         return IdealActuator(cfg.actuator.force_limit_n)
     if name in ("arc", "backstepping"):
         from suspension.actuators.hydraulic import HydraulicInnerLoop

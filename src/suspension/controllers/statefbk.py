@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from suspension.controllers.pdc import PDCController
-from suspension.design.spec import HinfSpec
+from suspension.design.spec import single_rule_spec  # noqa: F401  (its home was here; re-exported)
 from suspension.exceptions import ParameterError
 from suspension.model.params import LqrParams, VehicleParams
 from suspension.model.plant import FullCar
@@ -62,31 +60,6 @@ def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) 
     Q, R = (Q + Q.T) / 2, (R + R.T) / 2
     K, _, _ = control.lqr(m.A, m.B_u, Q, R, N)
     return -np.asarray(K)
-
-
-def single_rule_spec(spec: HinfSpec) -> HinfSpec:
-    """One rule weighting every corner's acceleration, with every rattle and force bound: the
-    constrained H-infinity design in the style of Chen & Guo (2005). Of a two-gain spec
-    (``clearance``) it is the comfort rule alone.
-
-    Parameters
-    ----------
-    spec : HinfSpec
-
-    Returns
-    -------
-    HinfSpec
-        Named ``<name>-single``, with the one rule (1, 1, 1, 1).
-
-    Examples
-    --------
-    >>> from suspension.design import preset_spec
-    >>> single_rule_spec(preset_spec("paper")).rules
-    ((1, 1, 1, 1),)
-    """
-    # the two-gain form's single rule is its comfort rule: the per-rule problem on one rule
-    return replace(spec, name=f"{spec.name}-single", rules=((1, 1, 1, 1),), rule_form="per-rule",
-                   clearance_stiffness_n_per_m=0.0, clearance_damping_ns_per_m=0.0)
 
 
 def lqr_controller(vehicle: VehicleParams, force_limit_n: float, weights: dict | None = None) -> PDCController:

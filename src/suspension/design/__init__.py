@@ -10,26 +10,37 @@ certificate, diagnosis, design files and the design cache. One module a concept:
 - :mod:`~suspension.design.diagnose`: why the LMIs are infeasible;
 - :mod:`~suspension.design.record`: the frozen :class:`Design` (gains, certificate, vehicle);
 - :mod:`~suspension.design.files`: :func:`save_design` / :func:`load_design`, the same type;
-- :mod:`~suspension.design.cache`: :class:`DesignCache`, which only applications create.
-"""
+- :mod:`~suspension.design.cache`: :class:`DesignCache`, which only applications create;
+- :mod:`~suspension.design.shipped`: the presets' designs for the default car, shipped as package data.
 
-from suspension.design.cache import DesignCache
-from suspension.design.certificate import certify, hinf_norm
-from suspension.design.diagnose import diagnose
-from suspension.design.files import (
-    DESIGN_FORMAT,
-    MATCH_RTOL,
-    SIMULATION_ONLY_FIELDS,
-    check_design_vehicle,
-    load_design,
-    save_design,
-)
-from suspension.design.record import Design, spec_hash
-from suspension.design.solve import synthesize
-from suspension.design.spec import PRESETS, HinfSpec, check_rules, preset_spec
-from suspension.exceptions import DesignError, DesignFileError, NotCertifiedError
+The names below are imported on first use (PEP 562): loading a design file does not import the
+solver, and the command line's start-up imports none of it.
+"""
 
 __all__ = ["HinfSpec", "PRESETS", "preset_spec", "check_rules", "Design", "synthesize", "certify", "hinf_norm",
            "diagnose", "save_design", "load_design", "check_design_vehicle", "DesignCache", "spec_hash",
            "DESIGN_FORMAT", "MATCH_RTOL", "SIMULATION_ONLY_FIELDS", "DesignError", "DesignFileError",
            "NotCertifiedError"]
+
+# name -> the module that defines it
+_LAZY = {"DesignCache": "cache", "certify": "certificate", "hinf_norm": "certificate", "diagnose": "diagnose",
+         **dict.fromkeys(("DESIGN_FORMAT", "MATCH_RTOL", "SIMULATION_ONLY_FIELDS", "check_design_vehicle",
+                          "load_design", "save_design"), "files"),
+         "Design": "record", "spec_hash": "record", "synthesize": "solve",
+         **dict.fromkeys(("PRESETS", "HinfSpec", "check_rules", "preset_spec"), "spec")}
+
+
+def __getattr__(name: str):
+    if name in ("DesignError", "DesignFileError", "NotCertifiedError"):
+        from suspension import exceptions
+
+        return getattr(exceptions, name)
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f"suspension.design.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'suspension.design' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from suspension.design.presets import DEFAULT_PRESET, PRESETS  # the names, apart: the CLI reads them at start-up
 from suspension.exceptions import ParameterError
 from suspension.model.fuzzy import RULES, Membership
 from suspension.model.params import ActuatorParams, ArcParams, VehicleParams
@@ -16,7 +17,7 @@ from suspension.validation import check_number, is_number, short_repr  # re-expo
 __all__ = ["HinfSpec", "PRESETS", "DEFAULT_PRESET", "RULE_FORMS",
            "preset_spec", "check_rules", "road_energy", "short_repr", "is_number",
            "pole_limit_radps", "FORCE_SCALE_N", "DISTURBANCE_SCALE", "RATTLE_SLACK", "SOLVER_TOL",
-           "CASCADE_SEPARATION", "CLEARANCE_STRUT_FACTOR", "CLEARANCE_MEMBERSHIP"]
+           "CASCADE_SEPARATION", "CLEARANCE_STRUT_FACTOR", "CLEARANCE_MEMBERSHIP", "single_rule_spec"]
 
 FORCE_SCALE_N = 1000.0  # the solver sees forces in kN
 DISTURBANCE_SCALE = 100.0  # gamma^2/4 is of this order: the solver sees it near 1
@@ -459,6 +460,26 @@ def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: 
     raise ParameterError(f"preset = {name!r}: unknown; allowed: {', '.join(PRESETS)}")
 
 
-PRESETS = ("clearance", "paper", "physical")
-#: What ``fuzzy-hinf`` (and ``hinf``, its comfort rule alone) use when no preset is named.
-DEFAULT_PRESET = "clearance"
+def single_rule_spec(spec: HinfSpec) -> HinfSpec:
+    """One rule weighting every corner's acceleration, with every rattle and force bound: the
+    constrained H-infinity design in the style of Chen & Guo (2005). Of a two-gain spec
+    (``clearance``) it is the comfort rule alone.
+
+    Parameters
+    ----------
+    spec : HinfSpec
+
+    Returns
+    -------
+    HinfSpec
+        Named ``<name>-single``, with the one rule (1, 1, 1, 1).
+
+    Examples
+    --------
+    >>> from suspension.design import preset_spec
+    >>> single_rule_spec(preset_spec("paper")).rules
+    ((1, 1, 1, 1),)
+    """
+    # the two-gain form's single rule is its comfort rule: the per-rule problem on one rule
+    return replace(spec, name=f"{spec.name}-single", rules=((1, 1, 1, 1),), rule_form="per-rule",
+                   clearance_stiffness_n_per_m=0.0, clearance_damping_ns_per_m=0.0)

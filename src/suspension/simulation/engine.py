@@ -336,6 +336,10 @@ def validate_batch(vehicle: VehicleParams | Sequence[VehicleParams], road: Road 
 def _engine_bytes_per_sample(inner: InnerLoop) -> int:
     """What :func:`simulate` records per scenario and sample: 10 corner and 6 body signals and
     the inner loop's own."""
+    if type(inner) in (HydraulicInnerLoop, IdealActuator):  # the kernels' names (calling signals compiles them)
+        law = K.LAWS[inner.law] if isinstance(inner, HydraulicInnerLoop) else K.LAW_IDEAL
+        own = 4 * sum(name in ("spool", "force_filtered", "theta_hat") for name in K.signal_names(law))
+        return 8 * (10 * 4 + 6 + own)
     s0 = inner.initial_state(1)
     z = np.zeros((1, 4))
     extra = inner.signals(s0, z, z, z)

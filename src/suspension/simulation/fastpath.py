@@ -29,7 +29,7 @@ from suspension.model.params import CORNERS, VehicleParams
 from suspension.model.road import Road
 from suspension.simulation.engine import kernel_failures, validate_batch
 from suspension.simulation.results import Results
-from suspension.simulation.run import simulate_fused
+from suspension.simulation.run import block_steps_for, simulate_fused
 
 __all__ = ["simulate_fast", "RECORDED", "METRIC_KEYS"]
 
@@ -48,7 +48,7 @@ def _as_list(value: Any) -> list[Any]:
 def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road | Sequence[Road],
                   controller: PDCController | PassiveController | None | Sequence[Any] = None,
                   inner: HydraulicInnerLoop | IdealActuator | Sequence[Any] | None = None, *,
-                  duration_s: float = 3.0, dt_s: float = 1e-3, block_steps: int = 50, record: bool = True,
+                  duration_s: float = 3.0, dt_s: float = 1e-3, block_steps: int | None = None, record: bool = True,
                   labels: Sequence[str] | None = None,
                   check_stability: bool = True) -> Results | dict[str, object]:
     """The closed loop of PDC-form ``controller`` and ``inner`` on a batch, fused and compiled.
@@ -61,7 +61,10 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
     inner : a :class:`HydraulicInnerLoop` or :class:`IdealActuator` (default ideal), or a list of
         them, one per scenario.
     duration_s, dt_s : simulated time and RK4 step (s).
-    block_steps : steps per compiled call (roads are sampled per block).
+    block_steps : steps per compiled call (roads are sampled per block); default
+        :func:`~suspension.simulation.run.block_steps_for`: the whole run for a few scenarios, blocks
+        of road samples of a few MB for many (each compiled call and road sampling costs some
+        fixed time; the numbers do not depend on the blocks).
     record : return every signal the engine records; otherwise metrics on the fly.
     labels : one name per scenario.
     check_stability : refuse a ``dt_s`` above RK4's limit (:mod:`suspension.model.stability`).
@@ -99,14 +102,15 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
             raise ParameterError(f"inner[{i}] = {type(il).__name__}: the fused path takes a HydraulicInnerLoop"
                                  " or an IdealActuator")
     batch = validate_batch(vehicle, road, inners[0] if len(inners) == 1 else inners, duration_s=duration_s,
-                           dt_s=dt_s, labels=labels, block_steps=block_steps,
+                           dt_s=dt_s, labels=labels, block_steps=1 if block_steps is None else block_steps,
                            bytes_per_sample=_BYTES_PER_SAMPLE if record else 0, check_stability=check_stability)
     for name, seq in (("controller", ctrls), ("inner", inners)):
         if len(seq) not in (1, batch.n):
             raise ParameterError(f"{name}: {len(seq)} given for a batch of {batch.n}; give 1 or {batch.n}")
     out = simulate_fused(batch.car.params, batch.roads, ctrls if len(ctrls) > 1 else ctrls[0],
                          inners if len(inners) > 1 else inners[0], duration_s=duration_s, dt_s=dt_s,
-                         block_steps=block_steps, record=record, labels=batch.labels, car=batch.car)
+                         block_steps=block_steps or block_steps_for(batch.n, batch.n_steps + 1), record=record,
+                         labels=batch.labels, car=batch.car)
     caps = [None if isinstance(il, IdealActuator) else float(il.force_limit_n)
             for il in (inners * batch.n if len(inners) == 1 else inners)]
     failures = kernel_failures(out["fail_step"], out["bad"], dt_s, batch.car, caps)

@@ -4,7 +4,7 @@ space, road holding, actuator effort.
 
 from __future__ import annotations
 
-import functools
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -89,6 +89,24 @@ def peak(x: np.ndarray, axis: int = 0) -> np.ndarray:
     return np.max(np.abs(x), axis=axis)
 
 
+# ISO 2631-1 (1997) Annex A, Wk: the band limits f1 = 0.4 Hz, f2 = 100 Hz (Q = 1/sqrt 2), the
+# acceleration-velocity transition f3 = f4 = 12.5 Hz (Q4 = 0.63) and the upward step f5 = 2.37 Hz,
+# f6 = 3.35 Hz (Q5 = Q6 = 0.91).
+_WK_F1_HZ, _WK_F2_HZ, _WK_F3_HZ, _WK_F4_HZ, _WK_F5_HZ, _WK_F6_HZ = 0.4, 100.0, 12.5, 12.5, 2.37, 3.35
+_WK_Q1, _WK_Q4, _WK_Q5, _WK_Q6 = 1 / math.sqrt(2), 0.63, 0.91, 0.91
+
+
+def _wk_sections() -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+    """Wk as four analog biquads ``(b0, b1, b2), (a0, a1, a2)`` of ``(b0 s^2 + b1 s + b2) / (a0 s^2 + a1 s + a2)``
+    (s in rad/s): low-pass, transition, step, high-pass (the order of :func:`wk_sos`' sections)."""
+    w = lambda f: 2 * math.pi * f  # noqa: E731
+    w1, w2, w3, w4, w5, w6 = (w(f) for f in (_WK_F1_HZ, _WK_F2_HZ, _WK_F3_HZ, _WK_F4_HZ, _WK_F5_HZ, _WK_F6_HZ))
+    return [((0.0, 0.0, w2 ** 2), (1.0, w2 / _WK_Q1, w2 ** 2)),  # band limit, low-pass
+            ((0.0, w4 ** 2 / w3, w4 ** 2), (1.0, w4 / _WK_Q4, w4 ** 2)),  # acceleration-velocity transition
+            ((1.0, w5 / _WK_Q5, w5 ** 2), (1.0, w6 / _WK_Q6, w6 ** 2)),  # upward step
+            ((1.0, 0.0, 0.0), (1.0, w1 / _WK_Q1, w1 ** 2))]  # band limit, high-pass
+
+
 def wk_filter():
     """ISO 2631-1 (1997) Annex A frequency weighting Wk (vertical, seated) as ``(num, den)`` in s.
 
@@ -110,22 +128,20 @@ def wk_filter():
     >>> [round(float(abs(np.polyval(num, 2j * np.pi * f) / np.polyval(den, 2j * np.pi * f))), 3) for f in (1, 4, 8)]
     [0.482, 0.967, 1.036]
     """
-    w = lambda f: 2 * np.pi * f  # noqa: E731
-    q1 = 1 / np.sqrt(2)
-    w1, w2, w3, w4, w5, w6 = w(0.4), w(100.0), w(12.5), w(12.5), w(2.37), w(3.35)
-    q4, q5, q6 = 0.63, 0.91, 0.91
-    hh = ([1, 0, 0], [1, w1 / q1, w1 ** 2])
-    hl = ([w2 ** 2], [1, w2 / q1, w2 ** 2])
-    ht = ([w4 ** 2 / w3, w4 ** 2], [1, w4 / q4, w4 ** 2])
-    hs = ([1, w5 / q5, w5 ** 2], [1, w6 / q6, w6 ** 2])
     num, den = np.array([1.0]), np.array([1.0])
-    for b, a in (hh, hl, ht, hs):
-        num, den = np.polymul(num, b), np.polymul(den, a)
+    for b, a in _wk_sections():
+        num, den = np.polymul(num, np.trim_zeros(b, "f")), np.polymul(den, a)
     return num, den
 
 
 def wk_sos(dt_s: float) -> np.ndarray:
     """Second-order sections of Wk at sample time ``dt_s`` (bilinear transform), (S, 6).
+
+    Each of Wk's four analog biquads (:func:`wk_filter`'s factors) maps in closed form: with
+    ``s = K (1 - 1/z) / (1 + 1/z)``, ``K = 2 / dt_s``, ``b0 s^2 + b1 s + b2`` becomes
+    ``(b0 K^2 + b1 K + b2) + 2 (b2 - b0 K^2) / z + (b0 K^2 - b1 K + b2) / z^2`` (likewise the
+    denominator, by whose first coefficient the section is divided): the filter of
+    ``scipy.signal.bilinear_zpk`` without designing it (tests/test_metrics.py checks the two agree).
 
     Parameters
     ----------
@@ -135,7 +151,7 @@ def wk_sos(dt_s: float) -> np.ndarray:
     Returns
     -------
     ndarray
-        (S, 6) sections in ``scipy.signal.sosfilt``'s layout (a fresh copy; the design is cached).
+        (4, 6) sections ``[b0, b1, b2, 1, a1, a2]`` in ``scipy.signal.sosfilt``'s layout (a fresh array).
 
     Raises
     ------
@@ -144,20 +160,17 @@ def wk_sos(dt_s: float) -> np.ndarray:
 
     Examples
     --------
-    >>> wk_sos(1e-3).shape[1]
-    6
+    >>> wk_sos(1e-3).shape
+    (4, 6)
     """
     check_sample_rate(dt_s)
-    return _wk_sos(float(dt_s)).copy()
-
-
-@functools.lru_cache(maxsize=8)
-def _wk_sos(dt_s: float) -> np.ndarray:
-    # scipy.signal costs ~1 s to import: only where a filter is designed or applied
-    from scipy import signal as sps
-
-    z, p, k = sps.tf2zpk(*wk_filter())
-    return sps.zpk2sos(*sps.bilinear_zpk(z, p, k, 1.0 / dt_s))
+    k = 2.0 / float(dt_s)
+    rows = []
+    for b, a in _wk_sections():
+        nb = (b[0] * k * k + b[1] * k + b[2], 2.0 * (b[2] - b[0] * k * k), b[0] * k * k - b[1] * k + b[2])
+        da = (a[0] * k * k + a[1] * k + a[2], 2.0 * (a[2] - a[0] * k * k), a[0] * k * k - a[1] * k + a[2])
+        rows.append([nb[0] / da[0], nb[1] / da[0], nb[2] / da[0], 1.0, da[1] / da[0], da[2] / da[0]])
+    return np.array(rows)
 
 
 def wk_weighted(accel: np.ndarray, dt_s: float) -> np.ndarray:

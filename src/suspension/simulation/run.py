@@ -22,7 +22,12 @@ from suspension.model.batch import CarBatch
 from suspension.model.params import VehicleParams
 from suspension.model.road import Road
 
-__all__ = ["Batch", "make_batch", "road_block", "road_groups", "sample_roads", "simulate_stepped", "simulate_fused"]
+__all__ = ["Batch", "make_batch", "road_block", "road_groups", "sample_roads", "simulate_stepped", "simulate_fused",
+           "block_steps_for", "ROAD_BLOCK_BYTES"]
+
+#: What one block's road samples (displacement and velocity at three stage times, four corners,
+#: float64) may take: the default block of :func:`block_steps_for`.
+ROAD_BLOCK_BYTES = 8 * 2 ** 20
 
 
 class Batch:
@@ -68,6 +73,29 @@ def make_batch(vehicle: Any, road: Any, inner: Any, controller: Any = None, *, f
             raise ParameterError(f"{name}: {len(seq)} given for a batch of {n}; give 1 or {n}")
     ext = lambda seq: seq * n if len(seq) == 1 else seq  # noqa: E731
     return Batch(ext(vehicles), ext(roads), ext(inners), ext(ctrls) if fused else None, car)
+
+
+def block_steps_for(n: int, total: int) -> int:
+    """Steps per block for ``n`` scenarios of ``total`` samples: as many as keep a block's road
+    samples within :data:`ROAD_BLOCK_BYTES` (the whole run for a few scenarios), at least 50.
+
+    Parameters
+    ----------
+    n : int
+        Scenarios.
+    total : int
+        Samples per scenario.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> block_steps_for(1, 2001), block_steps_for(10000, 2001)
+    (2001, 50)
+    """
+    return int(min(total, max(50, ROAD_BLOCK_BYTES // (max(n, 1) * 2 * 3 * 4 * 8))))
 
 
 def road_block(batch: Batch, t: np.ndarray, dt: float, velocity: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
@@ -238,11 +266,12 @@ def simulate_fused(vehicle: Any, road: Any, controller: Any, inner: Any, *, dura
     # the road's velocity enters only a continuous outer law (its derivative)
     continuous = bool(batch.act.continuous.any())
     no_vel = np.zeros((1, 3, batch.n, 4))
+    run = K.fused_driver(batch.n)  # one scenario: the serial driver (the parallel one is not compiled)
     for b0 in range(0, total, block_steps):
         b1 = min(b0 + block_steps, total)
         disp, vel = road_block(batch, time[b0:b1], dt_s, velocity=continuous)
-        K.run_fused(x, s, b0, b1 - b0, total, dt_s, disp, vel if vel is not None else no_vel, batch.car, batch.act,
-                    batch.ctrl, record, rec_c, rec_b, 0, ch, metrics, acc, wk, sos, fail_step, fail_code, bad)
+        run(x, s, b0, b1 - b0, total, dt_s, disp, vel if vel is not None else no_vel, batch.car, batch.act,
+            batch.ctrl, record, rec_c, rec_b, 0, ch, metrics, acc, wk, sos, fail_step, fail_code, bad)
         if on_block is not None:
             on_block(b1, total)
     meta = {"controller": [getattr(c, "name", "passive") for c in batch.controllers], "engine": "kernels-fused"}
