@@ -22,7 +22,7 @@ demo: $(STAMP)
 	@echo "Results are in results/paper (report.html, report.md, fig3-7.png, metrics.csv)"
 
 test: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks examples
+	$(BIN)/ruff check src tests benchmarks examples scripts
 	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q $(XDIST)
 

@@ -98,10 +98,26 @@ class _CarriedStates(HydraulicInnerLoop):
         return out
 
 
-@settings(max_examples=12, deadline=None)
-@given(amp=st.floats(500, 12000), freq=st.floats(0.3, 12.0), theta=st.floats(0.5, 1.6),
-       r0=st.floats(0.6, 1.39), f0=st.floats(-3000, 3000))
+_THETA_CASES = dict(amp=st.floats(500, 12000), freq=st.floats(0.3, 12.0), theta=st.floats(0.5, 1.6),
+                    r0=st.floats(0.6, 1.39), f0=st.floats(-3000, 3000))
+
+
+# each example is a 1 s run on the numpy engine (a Python inner loop): a few in the default suite,
+# the full dozen in the slow one
+@settings(max_examples=3, deadline=None)
+@given(**_THETA_CASES)
 def test_theta_hat_stays_in_bounds(amp, freq, theta, r0, f0):
+    _check_theta_hat_in_bounds(amp, freq, theta, r0, f0)
+
+
+@pytest.mark.slow
+@settings(max_examples=12, deadline=None)
+@given(**_THETA_CASES)
+def test_theta_hat_stays_in_bounds_many_cases(amp, freq, theta, r0, f0):
+    _check_theta_hat_in_bounds(amp, freq, theta, r0, f0)
+
+
+def _check_theta_hat_in_bounds(amp, freq, theta, r0, f0):
     p = ActuatorParams(theta=3.79e11 * theta)
     inner = _CarriedStates(p, ArcParams(eta=1e4), "arc")  # fast adaptation: hit the bounds
     orig = inner.initial_state

@@ -149,6 +149,7 @@ def test_cascade_refuses_the_paper_design_behind_a_2hz_filter(paper_design, tmp_
         load_design(tmp_path / "d.json")
 
 
+@pytest.mark.slow  # a 16-rule solve (a minute or two)
 def test_physical_without_its_pole_region_is_refused(physical_design):
     # the case: the stiff design without the region behind the sampled path's 50 Hz filter
     # (a ~17 Hz limit cycle in simulation)

@@ -69,6 +69,24 @@ def test_lqr_gain_is_the_riccati_solution_and_stabilizes():
     assert np.linalg.eigvals(m.A + m.B_u @ K).real.max() < -0.5  # closed-loop poles, 1/s
 
 
+@pytest.mark.parametrize("weights", [None, {"deflection_ref_m": 0.002, "force_ref_n": 500.0, "accel": 2.0}])
+def test_lqr_gain_is_python_controls_to_the_bit(weights):
+    # lqr_gain solves the Riccati equation as control.lqr does without slycot (a second of
+    # import saved); the numbers must stay those of control.lqr, bit for bit
+    import control
+
+    from suspension.controllers.statefbk import LQR_WEIGHTS, lqr_gain
+    from suspension.model.plant import FullCar
+
+    m = FullCar(Config().vehicle).minimal
+    w = {**LQR_WEIGHTS, **(weights or {})}
+    Q = w["accel"] * m.C_accel.T @ m.C_accel + m.C_deflection.T @ m.C_deflection / w["deflection_ref_m"] ** 2
+    R = w["accel"] * m.D_accel.T @ m.D_accel + np.eye(4) / w["force_ref_n"] ** 2
+    Q, R = (Q + Q.T) / 2, (R + R.T) / 2
+    K, _, _ = control.lqr(m.A, m.B_u, Q, R, w["accel"] * m.C_accel.T @ m.D_accel, method="scipy")
+    assert np.array_equal(lqr_gain(Config().vehicle, weights), -np.asarray(K))
+
+
 def test_hinf_closed_loop_poles_are_stable_and_the_run_settles():
     cfg = Config()
     ctrl = _controller("hinf", cfg)

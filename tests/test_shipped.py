@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -28,13 +30,10 @@ def _no_solve(monkeypatch):
 
 def test_every_shipped_spec_has_its_file_and_no_file_is_stale():
     missing, stale = missing_and_stale()
-    assert (missing, stale) == ([], []), ("regenerate with: python -m suspension.design.shipped --write", missing,
-                                          stale)
-    assert main_check() == 0
-
-
-def main_check() -> int:
-    return shipped_mod.main(["--check"])
+    assert (missing, stale) == ([], []), ("regenerate with: python scripts/ship_designs.py --write", missing, stale)
+    script = Path(__file__).resolve().parents[1] / "scripts" / "ship_designs.py"
+    proc = subprocess.run([sys.executable, str(script), "--check"], capture_output=True, text=True)
+    assert proc.returncode == 0 and "every shipped design is in" in proc.stdout, proc.stdout + proc.stderr
 
 
 def test_the_shipped_keys_are_the_ones_the_registry_and_the_tradeoff_ask_for():

@@ -105,6 +105,7 @@ def test_corner_form_is_refused_not_solved():
         synthesize(realization=FullCar().corner)
 
 
+@pytest.mark.slow  # the diagnosis solves a sequence of relaxed problems (a minute or more)
 def test_infeasible_force_bound_is_diagnosed_paper_preset():
     spec = replace(preset_spec("paper"), sigma_n=0.02)  # Table 3's rho makes even 1 N feasible
     with pytest.raises(DesignError) as e:

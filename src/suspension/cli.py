@@ -158,7 +158,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from suspension.analysis.plots import plot_panels
     from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
     from suspension.registry import make_inner
-    from suspension.simulation.engine import simulate
     from suspension.simulation.metrics import check_sample_rate, metrics
     from suspension.simulation.results import check_timeseries_format
     from suspension.validation import check_number
@@ -181,6 +180,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     road = _run_road(args, cfg)
     controller = _controller(args, cfg)
     inner = make_inner(args.inner, cfg)
+    from suspension.simulation.engine import simulate  # numba and the kernels: only once nothing was refused
+
     res = simulate(cfg.vehicle, road, controller, inner, duration_s=args.duration, dt_s=args.dt,
                    labels=[args.controller], on_block=_progress("simulate", _quiet(args)))
     m = metrics(res)  # on every sample: --decimate thins the written time series only

@@ -18,7 +18,12 @@ LQR_WEIGHTS = LqrParams().weights()
 
 
 def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) -> np.ndarray:
-    """LQR gain ``u = K x`` (4 x 14) on the minimal realization, via python-control.
+    """LQR gain ``u = K x`` (4 x 14) on the minimal realization.
+
+    The Riccati equation is solved as ``control.lqr`` solves it without slycot (scipy's
+    ``solve_continuous_are`` with the cross term and ``e = I``, then ``K = R^-1 (B' X + N')``):
+    the same numbers to the bit (tests/test_outer_loop.py), without importing python-control
+    (a second or more of every start-up that makes an LQR gain).
 
     The cost weights the corner accelerations (``C x + D u``, so with cross terms), the
     deflections against ``deflection_ref_m`` and the forces against ``force_ref_n``.
@@ -44,7 +49,7 @@ def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) 
     >>> lqr_gain().shape
     (4, 14)
     """
-    import control
+    from scipy.linalg import solve_continuous_are
 
     w = {**LQR_WEIGHTS, **(weights or {})}
     unknown = sorted(set(w) - set(LQR_WEIGHTS))
@@ -58,7 +63,10 @@ def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) 
     N = w["accel"] * C.T @ D
     # symmetric to the bit (a matmul's rounding is not; python-control refuses an asymmetric Q or R)
     Q, R = (Q + Q.T) / 2, (R + R.T) / 2
-    K, _, _ = control.lqr(m.A, m.B_u, Q, R, N)
+    A, B = np.array(m.A, ndmin=2, dtype=float), np.array(m.B_u, ndmin=2, dtype=float)
+    E = np.eye(A.shape[0])
+    X = solve_continuous_are(A, B, Q, R, s=N, e=E)
+    K = np.linalg.solve(R, B.T @ X @ E + N.T)
     return -np.asarray(K)
 
 

@@ -16,15 +16,13 @@ where an uncertified design is asked for).
 When the default car, a preset or the design code changes, the shipped files no longer match (a
 fast test says which are missing); regenerate them, solving each afresh, with::
 
-    .venv/bin/python -m suspension.design.shipped --write
+    .venv/bin/python scripts/ship_designs.py --write
 
-``--check`` lists what is missing or stale without solving (exit 1 if anything is).
+(``--check`` lists what is missing or stale without solving, exit 1 if anything is).
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -33,8 +31,7 @@ from suspension.design.record import spec_hash
 from suspension.design.spec import HinfSpec, preset_spec, single_rule_spec
 from suspension.model.params import Config, VehicleParams
 
-__all__ = ["SHIPPED_DIR", "shipped_specs", "shipped_path", "shipped_name", "missing_and_stale", "write_shipped",
-           "main"]
+__all__ = ["SHIPPED_DIR", "shipped_specs", "shipped_path", "shipped_name", "missing_and_stale", "write_shipped"]
 
 #: The directory of the shipped design files (package data).
 SHIPPED_DIR = Path(__file__).resolve().parents[1] / "data" / "designs"
@@ -191,45 +188,3 @@ def write_shipped(directory: str | Path | None = None, cfg: Config | None = None
     for name in missing_and_stale(directory, cfg)[1]:
         (directory / name).unlink()
     return written
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m suspension.design.shipped --write | --check``.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        The arguments; default ``sys.argv[1:]``.
-
-    Returns
-    -------
-    int
-        0 done (``--check``: nothing missing or stale), 1 otherwise.
-
-    Examples
-    --------
-    >>> main(["--check"])
-    0
-    """
-    ap = argparse.ArgumentParser(prog="python -m suspension.design.shipped",
-                                 description="Regenerate (--write) or check (--check) the designs shipped as"
-                                 " package data for the default config.")
-    what = ap.add_mutually_exclusive_group(required=True)
-    what.add_argument("--write", action="store_true", help="solve every shipped spec afresh and write it")
-    what.add_argument("--check", action="store_true", help="list the missing and stale files; exit 1 if any")
-    ap.add_argument("--dir", default=None, help=f"directory (default {SHIPPED_DIR})")
-    args = ap.parse_args(argv)
-    if args.write:
-        for path in write_shipped(args.dir, progress=lambda text: print(text, flush=True)):
-            print(f"wrote {path}")
-        return 0
-    missing, stale = missing_and_stale(args.dir)
-    for name in missing:
-        print(f"missing: {name}")
-    for name in stale:
-        print(f"stale: {name}")
-    return 1 if missing or stale else 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

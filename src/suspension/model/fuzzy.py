@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from suspension import core
 from suspension.exceptions import ParameterError
 from suspension.validation import check_number
 
@@ -81,11 +80,15 @@ class Membership:
             low_m``, 0 for ``|h| >= high_m``.
         """
         h = np.asarray(h, dtype=float)
+        from suspension import core  # the compiled core only where it runs (a spec needs none)
+
         return core.membership_batch(np.ascontiguousarray(h), self.low_m, self.high_m, self.shape_code)
 
     @property
     def shape_code(self) -> int:
         """The shape as the compiled core codes it (``core.SHAPE_COSINE`` / ``core.SHAPE_LINEAR``)."""
+        from suspension import core
+
         return core.SHAPE_LINEAR if self.shape == "linear" else core.SHAPE_COSINE
 
 
@@ -115,6 +118,8 @@ def rule_weights(deflection: np.ndarray, membership: Membership, rules: np.ndarr
     """
     h = np.asarray(deflection, dtype=float)
     lam = np.ascontiguousarray(rules, dtype=float).reshape(-1, 4)
+    from suspension import core
+
     w = core.rule_weights_batch(np.ascontiguousarray(h.reshape(-1, 4)), membership.low_m, membership.high_m,
                                 membership.shape_code, lam)
     return w.reshape(h.shape[:-1] + (lam.shape[0],))

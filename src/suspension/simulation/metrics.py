@@ -10,7 +10,6 @@ from typing import Any
 
 import numpy as np
 
-from suspension import core as K
 from suspension.exceptions import ParameterError
 from suspension.model.params import CORNERS
 from suspension.simulation.results import Results
@@ -337,6 +336,8 @@ def metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, stat
 
 def _metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, static_tyre_load: np.ndarray,
                   present: Sequence[Sequence[str]]) -> list[dict[str, Any]]:
+    from suspension import core as K  # the compiled core where it is used, not at import (a refusal needs none)
+
     acc = K.accumulator_view(acc_flat, np.empty((acc_flat.shape[0], 0)))
     # whole-batch arithmetic first, then plain Python floats per scenario (the dicts are the cost)
     cnt = acc.count[:, None]
@@ -434,6 +435,8 @@ def metrics_from_signals(signals: Mapping[str, np.ndarray], dt: float, rattle_li
     >>> m["peak_deflection_ratio_FR"], m["dynamic_tyre_load_ratio_FR"], m["bumpstop_contacts_total"]
     (0.125, 0.0, 0)
     """
+    from suspension import core as K
+
     unknown = sorted(set(signals) - set(K.CORNER_SIGNALS) - set(K.BODY_SIGNALS))
     if unknown:
         raise ValueError(f"metrics_from_signals: unknown signal(s) {', '.join(unknown)}")
