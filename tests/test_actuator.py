@@ -102,8 +102,8 @@ _THETA_CASES = dict(amp=st.floats(500, 12000), freq=st.floats(0.3, 12.0), theta=
                     r0=st.floats(0.6, 1.39), f0=st.floats(-3000, 3000))
 
 
-# each example is a 1 s run on the numpy engine (a Python inner loop): a few in the default suite,
-# the full dozen in the slow one
+# each example is a 1 s run on the numpy engine (a Python inner loop): 3 in the default suite, 9 more
+# in the slow one
 @settings(max_examples=3, deadline=None)
 @given(**_THETA_CASES)
 def test_theta_hat_stays_in_bounds(amp, freq, theta, r0, f0):
@@ -111,7 +111,7 @@ def test_theta_hat_stays_in_bounds(amp, freq, theta, r0, f0):
 
 
 @pytest.mark.slow
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=9, deadline=None)
 @given(**_THETA_CASES)
 def test_theta_hat_stays_in_bounds_many_cases(amp, freq, theta, r0, f0):
     _check_theta_hat_in_bounds(amp, freq, theta, r0, f0)

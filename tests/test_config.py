@@ -342,7 +342,7 @@ def test_a_design_with_overrides_is_solved_apart_and_says_so(tmp_path):
     cfg = Config.from_dict({"design": {"delta_m": 0.03}})
     d = design_for("fuzzy-hinf", cfg, preset="paper", cache=cache)
     assert d.certified and d.spec.delta_m == 0.03 and d.spec.name == "paper+overrides"
-    files = sorted(p.name for p in cache.path.iterdir())
+    files = sorted(p.name for p in cache.path.glob("*.json"))  # (and the .lock the solve was taken under)
     assert files == [cache.path_for(cfg.vehicle, d.spec).name] and files[0].startswith("design-paper+overrides-")
     assert d.to_json()["preset"]["delta_m"] == 0.03
     paper = design_for("fuzzy-hinf", Config(), preset="paper", cache=DesignCache.from_environment())

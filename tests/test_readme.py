@@ -1,7 +1,8 @@
 """Every command the README shows runs, as written (but the two set-up commands, ``make demo`` and
 ``make test``, which CI itself runs). Marked slow (a few minutes: a reproduction and two sweeps);
-``.ci/run`` runs the slow tests after ``make test``. Shell blocks run line by line with bash in one scratch folder
-(so a command may use a file an earlier one wrote); Python blocks run as scripts there."""
+``.ci/run`` runs the slow tests after ``make test``. Shell blocks run line by line with bash in a scratch folder
+(one per test worker; a command that uses a file an earlier one wrote runs after it, on its worker); Python
+blocks run as scripts there."""
 
 from __future__ import annotations
 
@@ -51,6 +52,30 @@ def readme_commands() -> list[tuple[str, str]]:
 COMMANDS = readme_commands()
 
 
+def _writes(cmd: str) -> set[str]:
+    """The paths a shell command writes: its ``--out`` and a ``>`` redirection."""
+    words = cmd.split("#")[0].split()
+    return {words[i + 1] for i, w in enumerate(words[:-1]) if w in ("--out", ">")}
+
+
+def _groups(commands: list[tuple[str, str]]) -> list[str | None]:
+    """One xdist group per file a command writes and a later command reads (that pair runs on one
+    worker, in order); None for a command that needs nothing another one wrote (any worker)."""
+    groups: list[str | None] = [None] * len(commands)
+    written: dict[str, int] = {}
+    for i, (kind, cmd) in enumerate(commands):
+        if kind == "sh":
+            for word in cmd.split("#")[0].split():
+                if word in written and word not in _writes(cmd):
+                    groups[i] = groups[written[word]] = f"readme:{word}"
+            for path in _writes(cmd):
+                written[path] = i
+    return groups
+
+
+GROUPS = _groups(COMMANDS)
+
+
 def test_readme_shows_commands():
     kinds = {k for k, _ in COMMANDS}
     assert kinds == {"sh", "python"} and len(COMMANDS) >= 10
@@ -63,13 +88,25 @@ def workdir(tmp_path_factory):
     return d
 
 
+def test_a_command_that_reads_another_ones_file_runs_after_it_on_its_worker():
+    cmds = [("sh", "suspension design --out design.json"), ("sh", "suspension modes"),
+            ("sh", "suspension simulate --design design.json --out runs/x")]
+    assert _groups(cmds) == ["readme:design.json", None, "readme:design.json"]
+    by_cmd = dict(zip((c for _, c in COMMANDS), GROUPS, strict=True))
+    assert by_cmd["suspension design --out design.json                 # the default design, certified"
+                  " independently"] == "readme:design.json"
+
+
+# A command that needs a file an earlier one wrote runs on that one's worker, after it (its group);
+# the others run on any worker, each worker in its own copy of the scratch folder.
 @pytest.mark.slow
-@pytest.mark.xdist_group("readme")  # one worker, in order: a command may use a file an earlier one wrote
-@pytest.mark.parametrize("kind,cmd", COMMANDS, ids=[c.split("#")[0].strip()[:60] for _, c in COMMANDS])
+@pytest.mark.parametrize("kind,cmd", [pytest.param(k, c, marks=[pytest.mark.xdist_group(g)] if g else [])
+                                      for (k, c), g in zip(COMMANDS, GROUPS, strict=True)],
+                         ids=[c.split("#")[0].strip()[:60] for _, c in COMMANDS])
 def test_readme_command_runs_as_written(kind, cmd, workdir, tmp_path_factory):
     env = dict(os.environ)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
-    env.setdefault("SUSPENSION_CACHE", str(design_cache_dir(tmp_path_factory)))
+    env["SUSPENSION_CACHE"] = str(design_cache_dir(tmp_path_factory))
     if kind == "python":
         r = subprocess.run([sys.executable, "-c", cmd], cwd=workdir, env=env, capture_output=True, text=True)
     else:

@@ -260,7 +260,8 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
     def step(msg: str):
         progress(f"[{time.perf_counter() - t_start:6.1f} s] {msg}")
 
-    step("T-S fuzzy H-infinity designs (the default, paper and physical presets; cached after the first solve)")
+    step("T-S fuzzy H-infinity designs (the default, paper and physical presets: shipped for the default car,"
+         " else solved once and cached)")
     # a file: checked against cfg.vehicle, re-certified, 16 rules; else the cached default design
     design = design_for("fuzzy-hinf", cfg, design_path=design_path, cache=cache)
     paper_design = design_for("fuzzy-hinf", cfg, preset="paper", cache=cache)
@@ -293,7 +294,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
             step(f"  frequency response: {100 * done // total}% of the sine sweep")
     frequency = _frequency(cfg, quick, blocks)
     step("the comfort/clearance trade-off: every family on both bumps with ARC"
-         + ("" if quick else " (the paper per-rule-Q design: 16 solves on a first run, then cached)"))
+         + ("" if quick else " (the paper per-rule-Q design: shipped for the default car, else 16 solves once)"))
     trade = tradeoff(cfg, cache, design_path=design_path, duration_s=duration_s, quick=quick,
                      on_point=lambda name: step(f"  trade-off: {name}"))
     table = _table(runs)
