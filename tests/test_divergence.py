@@ -315,3 +315,11 @@ def test_inner_loop_studies_refuse_a_diverged_run(monkeypatch):
     monkeypatch.setattr(SineForce, "__call__", lambda self, obs, car: np.full((obs.x.shape[0], 4), np.nan))
     with pytest.raises(DivergedError, match="diverged at t = 0.001 s"):
         frequency_response(Config(), masses_kg=(1300.0,), freqs_hz=[5.0], settle_s=0.1, periods=1)
+
+
+def test_the_radius_table_is_rk4_radius_direction_by_direction():
+    # the table is computed for all directions at once; each entry must be rk4_radius's own
+    from suspension.model import stability
+
+    phi, table = stability._radius_table()
+    assert phi.size == 361 and np.array_equal(table, [stability.rk4_radius(np.exp(1j * p)) for p in phi])

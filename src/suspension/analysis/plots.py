@@ -149,7 +149,10 @@ def plot_panels(runs: Mapping[str, Results], path: str | Path, title: str = "",
         ax.set_xlabel("time (s)")
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(title)
-    fig.tight_layout()
+    # the margins tight_layout finds for this grid (with room for wider tick labels), set directly:
+    # tight_layout measured every text of the figure, a third of the figure's time
+    fig.subplots_adjust(left=0.095, right=0.985, bottom=0.065, top=0.925 if title else 0.945, wspace=0.24,
+                        hspace=0.2)
     _save(fig, path)
 
 

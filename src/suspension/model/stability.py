@@ -174,9 +174,21 @@ def _name_plant_mode(car, i: int, A: np.ndarray, eig: complex, k: np.ndarray) ->
 
 @functools.cache
 def _radius_table() -> tuple[np.ndarray, np.ndarray]:
-    """:func:`rk4_radius` on angles 90..180 deg in 0.5 deg steps (computed once, read-only)."""
+    """:func:`rk4_radius` on angles 90..180 deg in 0.5 deg steps (computed once, read-only): the
+    same arithmetic on all 361 directions at once (a loop over them was a third of a second of every
+    run's start; tests/test_divergence.py holds the two equal to the bit)."""
     phi = np.linspace(np.pi / 2, np.pi, 361)
-    return phi, np.array([rk4_radius(np.exp(1j * p)) for p in phi])
+    d = np.exp(1j * np.angle(np.exp(1j * phi)))[:, None]  # as rk4_radius takes each direction
+    r = np.linspace(1e-3, 3.2, 3201)
+    past = _rk4_gain(r[None, :] * d) > 1.0 + 1e-12
+    hi = np.where(past.any(axis=1), r[np.argmax(past, axis=1)], 3.2)
+    lo = hi - (r[1] - r[0])
+    d = d[:, 0]
+    for _ in range(40):  # bisect every boundary to ~1e-12
+        mid = 0.5 * (lo + hi)
+        inside = _rk4_gain(mid * d) <= 1.0 + 1e-12
+        lo, hi = np.where(inside, mid, lo), np.where(inside, hi, mid)
+    return phi, lo
 
 
 def _radius_of(eigs: np.ndarray) -> np.ndarray:
