@@ -29,7 +29,9 @@ def main() -> None:
     cfg = Config()  # the paper's Table 2/3 car, actuator and ARC gains
     road = parse_road(args.road)
     inner = make_inner("arc", cfg)  # electrohydraulic actuator under ARC force tracking
-    cache = DesignCache(args.out / "design-cache")  # an H-inf design is solved once and kept here
+    # an H-inf design is solved once and kept here (the default car's designs ship with the package:
+    # checked and re-certified, not solved)
+    cache = DesignCache(args.out / "design-cache")
     runs = {}
     for name in ("passive", args.controller):
         design = design_for(name, cfg, cache=cache) if name in DESIGN_RULES else None  # LMIs, certified
