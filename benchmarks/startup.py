@@ -67,7 +67,7 @@ def stepped():
     return lambda: simulate_stepped(cfg.vehicle, road, ctrl, arc, duration_s=0.002)
 def metrics():
     from suspension.simulation.metrics import metrics_from_signals
-    sig = {"body_accel": np.zeros((20, 1, 4)), "heave_accel": np.zeros((20, 1))}
+    sig = {"body_accel": np.zeros((20, 1, 4)), "deflection": np.zeros((20, 1, 4)), "heave_accel": np.zeros((20, 1))}
     return lambda: metrics_from_signals(sig, 1e-3, np.array([0.08]), np.full((1, 4), 3000.0))
 def forces():
     from suspension.model.batch import CarBatch

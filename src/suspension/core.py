@@ -1183,30 +1183,30 @@ def _fused_block(xb, sb, k0, nsteps, total, dt, disp, vel, b, cp, ap, cs, gains,
 
 
 @_jit_inner
-def _fused_scenario(b, x, s, k0, nsteps, total, dt, disp, vel, car, act, ctrl, record, rec_c, rec_b, rec_start,
-                    channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad):
-    # one scenario of run_fused / run_fused_serial: its scratch arrays (allocated here, with reference
-    # counting) and its block of steps (_fused_block, without)
-    if fail_step[b] >= 0:
-        return
-    xb = x[b].copy()
-    sb = s[b].copy()
+def _fused_scratch(b, x, s, dt, act, ctrl):
+    # scenario b's copies of its state and gain set and _fused_block's scratch arrays, allocated
+    # here (with reference counting) for a block that runs without
     g = ctrl.index[b]
     cs = controller_scenario(ctrl, g)
     cmd = Command(CMD_PDC if act.continuous[b] else CMD_FILTERED, N_PLANT + 4 if cs.road_in_state else N_PLANT,
                   cs.force_limit, dt, np.zeros((N_CB, N_PLANT + 4)))
-    _fused_block(xb, sb, k0, nsteps, total, dt, disp, vel, b, car_scenario(car, b), actuator_scenario(act, b),
-                 cs, ctrl.gains[g].copy(), ctrl.rules[g].copy(), np.empty(4),
-                 np.empty(4), np.empty(4), np.empty(4), np.empty((4, N_PLANT)), np.empty((4, N_INNER)),
-                 np.empty(N_PLANT), np.empty(N_INNER), np.empty((N_OUT, 4)), np.empty((N_OUT, 4)),
-                 np.empty(N_PLANT), np.empty(N_INNER), np.empty((N_CS, 4)), np.empty(N_BS), record, rec_c, rec_b,
-                 rec_start, channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad, cmd)
+    return (x[b].copy(), s[b].copy(), cs, ctrl.gains[g].copy(), ctrl.rules[g].copy(), cmd, np.empty(4), np.empty(4),
+            np.empty(4), np.empty(4), np.empty((4, N_PLANT)), np.empty((4, N_INNER)), np.empty(N_PLANT),
+            np.empty(N_INNER), np.empty((N_OUT, 4)), np.empty((N_OUT, 4)), np.empty(N_PLANT), np.empty(N_INNER),
+            np.empty((N_CS, 4)), np.empty(N_BS))
+
+
+@_kernel
+def _fused_store(x, s, b, xb, sb):
     for q in range(N_PLANT):  # element by element: a slice assignment compiles numba's shape-error message
         x[b, q] = xb[q]
     for q in range(N_INNER):
         s[b, q] = sb[q]
 
 
+# The two fused drivers run the same three calls per scenario (scratch, block, store), written out in
+# each: a shared function around them would be one more level of compiled code that LLVM optimizes
+# again with everything below it (a second or more of a first run).
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def run_fused(x, s, k0, nsteps, total, dt, disp, vel, car, act, ctrl, record, rec_c, rec_b, rec_start, channels,
               do_metrics, acc, wk, sos, fail_step, fail_code, bad):
@@ -1221,10 +1221,16 @@ def run_fused(x, s, k0, nsteps, total, dt, disp, vel, car, act, ctrl, record, re
     bit for bit: the scenarios are independent), for a batch too small to share out, and a
     fraction of the compile time.
     """
-    for b in nb.prange(x.shape[0]):
-        # np.int64: the parfor's index is unsigned, and a second type would compile a second copy
-        _fused_scenario(np.int64(b), x, s, k0, nsteps, total, dt, disp, vel, car, act, ctrl, record, rec_c, rec_b,
-                        rec_start, channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad)
+    for b0 in nb.prange(x.shape[0]):
+        b = np.int64(b0)  # the parfor's index is unsigned; a second type would compile second copies
+        if fail_step[b] >= 0:
+            continue
+        xb, sb, cs, gains, rules, cmd, u, y0, y0h, y01, kx, ks, xt, st, out1, out, x_new, s_new, samp_c, samp_b = \
+            _fused_scratch(b, x, s, dt, act, ctrl)
+        _fused_block(xb, sb, k0, nsteps, total, dt, disp, vel, b, car_scenario(car, b), actuator_scenario(act, b), cs,
+                     gains, rules, u, y0, y0h, y01, kx, ks, xt, st, out1, out, x_new, s_new, samp_c, samp_b, record,
+                     rec_c, rec_b, rec_start, channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad, cmd)
+        _fused_store(x, s, b, xb, sb)
 
 
 @_jit
@@ -1232,8 +1238,14 @@ def run_fused_serial(x, s, k0, nsteps, total, dt, disp, vel, car, act, ctrl, rec
                      channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad):
     """:func:`run_fused` on one thread (same arguments, same numbers)."""
     for b in range(x.shape[0]):
-        _fused_scenario(b, x, s, k0, nsteps, total, dt, disp, vel, car, act, ctrl, record, rec_c, rec_b, rec_start,
-                        channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad)
+        if fail_step[b] >= 0:
+            continue
+        xb, sb, cs, gains, rules, cmd, u, y0, y0h, y01, kx, ks, xt, st, out1, out, x_new, s_new, samp_c, samp_b = \
+            _fused_scratch(b, x, s, dt, act, ctrl)
+        _fused_block(xb, sb, k0, nsteps, total, dt, disp, vel, b, car_scenario(car, b), actuator_scenario(act, b), cs,
+                     gains, rules, u, y0, y0h, y01, kx, ks, xt, st, out1, out, x_new, s_new, samp_c, samp_b, record,
+                     rec_c, rec_b, rec_start, channels, do_metrics, acc, wk, sos, fail_step, fail_code, bad, cmd)
+        _fused_store(x, s, b, xb, sb)
 
 
 def fused_driver(n: int):
