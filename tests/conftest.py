@@ -33,8 +33,9 @@ def _locked(path):
 def _warm_kernels(where) -> None:
     """Compile (or load from numba's cache) the drivers most tests run, each under a lock of the
     run, so two workers never compile the same one at once: the first compiles it, the other loads
-    it from the cache. The workers go through them in opposite orders, so they compile different
-    drivers side by side."""
+    it from the cache. The one-scenario fused driver goes first (the others share most of its
+    kernels, which a later compile loads from the cache instead of compiling them again); then the
+    workers take the others in opposite orders, so they compile different drivers side by side."""
     from suspension import Config, preset
     from suspension.controllers.backstepping import BacksteppingController
     from suspension.registry import make_inner
@@ -45,8 +46,8 @@ def _warm_kernels(where) -> None:
     cfg = Config()
     arc = make_inner("arc", cfg)
     road = preset("mild")
+    first = ("fused-serial", lambda: simulate_fast(cfg.vehicle, road, None, arc, duration_s=0.01, record=False))
     steps = [
-        ("fused-serial", lambda: simulate_fast(cfg.vehicle, road, None, arc, duration_s=0.01, record=False)),
         ("fused-parallel", lambda: simulate_fast([cfg.vehicle] * 2, road, None, arc, duration_s=0.01, record=False)),
         ("stepped", lambda: simulate(cfg.vehicle, road, BacksteppingController(cfg.vehicle), arc, duration_s=0.01)),
         ("metrics", lambda: metrics(simulate(cfg.vehicle, road, None, arc, duration_s=0.01))),
@@ -54,7 +55,7 @@ def _warm_kernels(where) -> None:
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
     if int(worker.removeprefix("gw") or 0) % 2:
         steps.reverse()
-    for name, run in steps:
+    for name, run in [first, *steps]:
         with _locked(where / f"numba-{name}.lock"):
             run()
 

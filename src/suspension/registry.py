@@ -73,10 +73,9 @@ def design_spec(name: str, cfg: Config, preset: str | None = None) -> HinfSpec:
     >>> design_spec("fuzzy-hinf", Config.from_dict({"design": {"delta_m": 0.02}})).delta_m
     0.02
     """
-    from suspension.controllers.statefbk import single_rule_spec
     from suspension.design import preset_spec
     from suspension.design.overrides import apply_overrides
-    from suspension.design.spec import DEFAULT_PRESET
+    from suspension.design.spec import DEFAULT_PRESET, single_rule_spec
 
     _check_name(name)
     if name not in DESIGN_RULES:
