@@ -3,6 +3,9 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# the tests on every core (pytest-xdist); a group (tests/test_readme.py's commands, one reproduction's
+# tests) stays on one worker, in order
+XDIST ?= -n auto --dist loadgroup
 
 .PHONY: demo test test-slow lint bench clean
 
@@ -19,12 +22,12 @@ demo: $(STAMP)
 	@echo "Results are in results/paper (report.html, report.md, fig3-7.png, metrics.csv)"
 
 test: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks examples
+	$(BIN)/ruff check src tests benchmarks examples scripts
 	$(BIN)/lint-imports
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q $(XDIST)
 
 test-slow: $(STAMP)  # the long checks, every README command among them (CI runs them after make test)
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/python -m pytest -q -m slow $(XDIST)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/synthesis.py

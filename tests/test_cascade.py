@@ -5,6 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from shared import design_cache_dir
 from suspension.actuators.records import actuator_record
 from suspension.core import O_DEFL_RATE, O_RELACC, actuator_rhs_batch, actuator_rhs_command_batch, plant_rhs_batch
 from suspension.design import certify, load_design, preset_spec, save_design, synthesize
@@ -24,7 +25,7 @@ def _shared_design(tmp_path_factory, preset: str):
     from suspension.registry import design_for
 
     return design_for("fuzzy-hinf", Config(), preset=preset,
-                      cache=DesignCache(tmp_path_factory.getbasetemp() / "design-cache"))
+                      cache=DesignCache(design_cache_dir(tmp_path_factory)))
 
 
 @pytest.fixture(scope="module")
@@ -148,6 +149,7 @@ def test_cascade_refuses_the_paper_design_behind_a_2hz_filter(paper_design, tmp_
         load_design(tmp_path / "d.json")
 
 
+@pytest.mark.slow  # a 16-rule solve (a minute or two)
 def test_physical_without_its_pole_region_is_refused(physical_design):
     # the case: the stiff design without the region behind the sampled path's 50 Hz filter
     # (a ~17 Hz limit cycle in simulation)

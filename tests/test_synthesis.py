@@ -6,6 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from shared import design_cache_dir
 from suspension.design import certify, hinf_norm, load_design, preset_spec, save_design, synthesize
 from suspension.exceptions import DesignError
 from suspension.model.fuzzy import RULES, Membership, rule_weights
@@ -21,7 +22,7 @@ def _shared_design(tmp_path_factory, preset: str):
     from suspension.registry import design_for
 
     return design_for("fuzzy-hinf", Config(), preset=preset,
-                      cache=DesignCache(tmp_path_factory.getbasetemp() / "design-cache"))
+                      cache=DesignCache(design_cache_dir(tmp_path_factory)))
 
 
 @pytest.fixture(scope="module")
@@ -104,6 +105,7 @@ def test_corner_form_is_refused_not_solved():
         synthesize(realization=FullCar().corner)
 
 
+@pytest.mark.slow  # the diagnosis solves a sequence of relaxed problems (a minute or more)
 def test_infeasible_force_bound_is_diagnosed_paper_preset():
     spec = replace(preset_spec("paper"), sigma_n=0.02)  # Table 3's rho makes even 1 N feasible
     with pytest.raises(DesignError) as e:
