@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from shared import design_cache_dir
 from suspension import Config, preset
 from suspension.actuators.hydraulic import HydraulicInnerLoop
 from suspension.analysis.innerloop import SineForce, fit_sine, frequency_response, tracking_study
@@ -20,7 +21,7 @@ from suspension.simulation.engine import simulate
 
 @pytest.fixture(autouse=True)
 def _cache(tmp_path_factory, monkeypatch):
-    monkeypatch.setenv("SUSPENSION_CACHE", str(tmp_path_factory.getbasetemp() / "design-cache"))
+    monkeypatch.setenv("SUSPENSION_CACHE", str(design_cache_dir(tmp_path_factory)))
 
 
 def test_open_valve_matches_merritt_closed_form():
@@ -97,10 +98,26 @@ class _CarriedStates(HydraulicInnerLoop):
         return out
 
 
-@settings(max_examples=12, deadline=None)
-@given(amp=st.floats(500, 12000), freq=st.floats(0.3, 12.0), theta=st.floats(0.5, 1.6),
-       r0=st.floats(0.6, 1.39), f0=st.floats(-3000, 3000))
+_THETA_CASES = dict(amp=st.floats(500, 12000), freq=st.floats(0.3, 12.0), theta=st.floats(0.5, 1.6),
+                    r0=st.floats(0.6, 1.39), f0=st.floats(-3000, 3000))
+
+
+# each example is a 1 s run on the numpy engine (a Python inner loop): 3 in the default suite, 9 more
+# in the slow one
+@settings(max_examples=3, deadline=None)
+@given(**_THETA_CASES)
 def test_theta_hat_stays_in_bounds(amp, freq, theta, r0, f0):
+    _check_theta_hat_in_bounds(amp, freq, theta, r0, f0)
+
+
+@pytest.mark.slow
+@settings(max_examples=9, deadline=None)
+@given(**_THETA_CASES)
+def test_theta_hat_stays_in_bounds_many_cases(amp, freq, theta, r0, f0):
+    _check_theta_hat_in_bounds(amp, freq, theta, r0, f0)
+
+
+def _check_theta_hat_in_bounds(amp, freq, theta, r0, f0):
     p = ActuatorParams(theta=3.79e11 * theta)
     inner = _CarriedStates(p, ArcParams(eta=1e4), "arc")  # fast adaptation: hit the bounds
     orig = inner.initial_state

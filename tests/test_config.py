@@ -23,6 +23,7 @@ from suspension.exceptions import ParameterError
 from suspension.model.batch import CarBatch
 from suspension.model.fuzzy import Membership
 from suspension.model.params import (
+    PLAUSIBLE,
     BacksteppingParams,
     Config,
     DesignOverrides,
@@ -251,10 +252,14 @@ def test_config_show_prints_every_table_and_field_with_units_and_defaults(capsys
         assert data[name] == dataclasses.asdict(record), name  # every field, its value
         for f in dataclasses.fields(record):
             line = next(x for x in _section_lines(text, f"[{name}]") if x.startswith(f"{f.name} = "))
-            m = re.search(r"  # (?:(.+); )?default (.+)$", line)
+            m = re.search(r"  # (?:(.+?); )?default (.+?)(?:; plausible (\S+) to (\S+))?$", line)
             assert m, line
             assert (m.group(1) or "") == f.metadata["unit"], line
             assert tomllib.loads(f"v = {m.group(2)}")["v"] == f.default, line
+            rng = PLAUSIBLE.get(f"{name}.{f.name}")  # every number shows its plausible range
+            assert (rng is None) == (m.group(3) is None) == (f.metadata.get("kind", float) is not float), line
+            if rng is not None:
+                assert (float(m.group(3)), float(m.group(4))) == rng[:2], line
     assert data["design"] == {"membership": {}}  # nothing overridden: the preset's values are comments
     assert Config.from_dict(data) == cfg
 
@@ -342,7 +347,7 @@ def test_a_design_with_overrides_is_solved_apart_and_says_so(tmp_path):
     cfg = Config.from_dict({"design": {"delta_m": 0.03}})
     d = design_for("fuzzy-hinf", cfg, preset="paper", cache=cache)
     assert d.certified and d.spec.delta_m == 0.03 and d.spec.name == "paper+overrides"
-    files = sorted(p.name for p in cache.path.iterdir())
+    files = sorted(p.name for p in cache.path.glob("*.json"))  # (and the .lock the solve was taken under)
     assert files == [cache.path_for(cfg.vehicle, d.spec).name] and files[0].startswith("design-paper+overrides-")
     assert d.to_json()["preset"]["delta_m"] == 0.03
     paper = design_for("fuzzy-hinf", Config(), preset="paper", cache=DesignCache.from_environment())

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from shared import design_cache_dir
 from suspension.cli import main
 from suspension.design import DesignCache, load_design, preset_spec, save_design, spec_hash
 from suspension.exceptions import DesignFileError, NotCertifiedError, ParameterError
@@ -27,9 +28,11 @@ DESIGN_FORMAT = "suspension-design/1"
 
 @pytest.fixture(scope="session")
 def good_file(tmp_path_factory) -> Path:
-    cache = tmp_path_factory.getbasetemp() / "design-cache"
-    DesignCache(cache).get_or_solve(VehicleParams(), preset_spec("paper"))
-    return cache / f"design-paper-{spec_hash(VehicleParams(), preset_spec('paper'))}.json"
+    cache = design_cache_dir(tmp_path_factory)
+    path = cache / f"design-paper-{spec_hash(VehicleParams(), preset_spec('paper'))}.json"
+    if not path.exists():  # the shipped design, as a cache file of the run's own
+        save_design(DesignCache(cache).get_or_solve(VehicleParams(), preset_spec("paper")), path)
+    return path
 
 
 @pytest.fixture
@@ -47,7 +50,11 @@ def _write(tmp_path: Path, data, name: str = "design.json") -> Path:
 
 
 def _single_rule(raw: dict) -> dict:
-    """Rule 1 of the 16-rule design alone: with the same common Q its LMIs still hold."""
+    """Rule 1 of the 16-rule design alone: with the same common Q its LMIs still hold. Its
+    certificate is made again for it (the stored one covers every field of the file)."""
+    from suspension.design.certificate import certify
+    from suspension.design.files import _read_design
+
     d = copy.deepcopy(raw)
     d["rules"] = [[1, 1, 1, 1]]
     d["preset"]["rules"] = [[1, 1, 1, 1]]
@@ -56,6 +63,7 @@ def _single_rule(raw: dict) -> dict:
     d["rule_gammas"] = d["rule_gammas"][:1]
     d["gamma"] = d["rule_gammas"][0]
     d["gamma_squared"] = d["gamma"] ** 2
+    d["certificate"] = json.loads(json.dumps(certify(_read_design(d, "single")[0])))
     return d
 
 
@@ -136,7 +144,7 @@ def test_a_cached_design_is_recertified_and_a_bad_one_never_used(good_file, tmp_
 
     monkeypatch.setattr("suspension.design.solve.synthesize", fake_synthesize)
     with pytest.raises(Resolved):  # the tampered entry is refused, so it is solved again
-        DesignCache.from_environment().get_or_solve(VehicleParams(), preset_spec("paper"))
+        DesignCache.from_environment(shipped=False).get_or_solve(VehicleParams(), preset_spec("paper"))
 
 
 def test_save_design_writes_strict_json(good_file, tmp_path):

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from shared import design_cache_dir
 from suspension.exceptions import ParameterError
 from suspension.outputs import table_text, write_table
 from suspension.validation import check_number
@@ -25,8 +26,9 @@ DOCUMENTED_MODULES = [
     "suspension.design.solve",
     "suspension.design.certificate", "suspension.design.cascade", "suspension.design.diagnose",
     "suspension.design.record",
-    "suspension.design.files", "suspension.design.cache",
-    "suspension.outputs", "suspension.validation", "suspension.registry", "suspension.exceptions",
+    "suspension.design.files", "suspension.design.cache", "suspension.design.shipped", "suspension.design.presets",
+    "suspension.outputs", "suspension.inputs", "suspension.validation", "suspension.registry",
+    "suspension.exceptions",
     "suspension.simulation.results", "suspension.simulation.engine", "suspension.simulation.fastpath",
     "suspension.simulation.metrics",
     "suspension.model.params", "suspension.model.plant", "suspension.model.road", "suspension.model.fuzzy",
@@ -57,7 +59,7 @@ def paper_design_cache(tmp_path_factory):
     from suspension.design import DesignCache, preset_spec
     from suspension.model.params import VehicleParams
 
-    path = tmp_path_factory.getbasetemp() / "design-cache"
+    path = design_cache_dir(tmp_path_factory)
     old = os.environ.get("SUSPENSION_CACHE")
     os.environ["SUSPENSION_CACHE"] = str(path)
     DesignCache(path).get_or_solve(VehicleParams(), preset_spec("paper"))
@@ -468,7 +470,7 @@ H = {"road.height_m": 0.05}
     (_study, ({"kind": "montecarlo", "samples": 2.5}, H),
      "study: study.samples = 2.5: must be a finite whole number > 0"),
     (_study, ({"kind": "montecarlo", "samples": 3, "seed": -1}, H),
-     "study: study.seed = -1: must be a finite whole number >= 0"),
+     "study: study.seed = -1: must be a finite whole number >= 0 and <= 9.22337e+18"),
     (_study, ({}, {"road.height_m": math.inf}), "study: road.height_m = inf: must be a finite number"),
     (_sample_rate, (math.nan,), "dt = nan: must be a finite number > 0 (s)"),
     (_spec, (), "design.kappa = -2.0: must be a finite number > 0"),

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from shared import design_cache_dir
 from suspension.analysis.closedloop import closed_loop
 from suspension.analysis.frequency import OUTPUTS, frequency_grid, frequency_response
 from suspension.cli import main
@@ -87,7 +88,8 @@ def test_frequency_command_writes_csv_png_json(tmp_path, capsys):
     argv = ["frequency", "--controller", "lqr", "--input", "RR", "--fmin-hz", "0.5", "--fmax-hz", "20",
             "--points", "7", "--out", str(out)]
     assert main(argv) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["frequency.csv", "frequency.json", "frequency.png"]
+    assert sorted(p.name for p in out.iterdir() if p.name[0] != ".") == ["frequency.csv", "frequency.json",
+                                                                          "frequency.png"]
     cols = _read_csv(out / "frequency.csv")
     assert list(cols) == ["frequency_hz"] + [n for name in OUTPUTS for n in (name, f"{name}_phase_deg")]
     ref = frequency_response(VehicleParams(), lqr_gain()[None], input_corner="RR", fmin_hz=0.5, fmax_hz=20.0,
@@ -109,7 +111,7 @@ def test_frequency_command_fuzzy_design_rule_by_rule(tmp_path, tmp_path_factory,
     from suspension.design import DesignCache
     from suspension.registry import design_for
 
-    cache = tmp_path_factory.getbasetemp() / "design-cache"  # shared with the other test modules
+    cache = design_cache_dir(tmp_path_factory)  # shared with the other test modules
     monkeypatch.setenv("SUSPENSION_CACHE", str(cache))
     design = design_for("fuzzy-hinf", Config(), cache=DesignCache(cache))
     out = tmp_path / "fuzzy"

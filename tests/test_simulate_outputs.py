@@ -44,7 +44,7 @@ def _expected_columns(res, step):
 def test_each_format_reads_back_with_an_independent_reader(tmp_path, capsys, reference, fmt, step):
     out = tmp_path / "run"
     assert main([*ARGV, "--format", fmt, "--decimate", str(step), "--out", str(out)]) == 0
-    assert {p.name for p in out.iterdir()} == {f"timeseries.{fmt}", "metrics.json", "panels.png"}
+    assert {p.name for p in out.iterdir() if p.name[0] != "."} == {f"timeseries.{fmt}", "metrics.json", "panels.png"}
     meta = json.loads((out / "metrics.json").read_text())
     assert meta["timeseries"] == {"file": f"timeseries.{fmt}", "format": fmt, "decimate": step,
                                   "sample_interval_s": 1e-3 * step}
@@ -106,7 +106,7 @@ def test_quiet_says_nothing_but_writes_the_same(tmp_path, capsys, where):
     assert main(argv) == 0
     cap = capsys.readouterr()
     assert (cap.out, cap.err) == ("", "")
-    assert {p.name for p in out.iterdir()} == {"timeseries.csv", "metrics.json", "panels.png"}
+    assert {p.name for p in out.iterdir() if p.name[0] != "."} == {"timeseries.csv", "metrics.json", "panels.png"}
     assert main([*ARGV, "--quiet", "--json", "--out", str(tmp_path / "j")]) == 0  # asked for: still printed
     cap = capsys.readouterr()
     assert json.loads(cap.out)["metrics"] and cap.err == ""
@@ -129,15 +129,15 @@ def test_quiet_on_design(tmp_path, monkeypatch, capsys):
             return {"gamma": self.gamma}
 
     monkeypatch.setattr(syn, "synthesize", lambda vehicle, spec: Fake())
-    assert main(["design", "--out", str(tmp_path / "d.json")]) == 0
+    assert main(["design", "--no-cache", "--out", str(tmp_path / "d.json")]) == 0
     cap = capsys.readouterr()
     assert "gamma^2" in cap.out and "solving" in cap.err
-    assert main(["design", "--quiet", "--out", str(tmp_path / "d2.json")]) == 0
+    assert main(["design", "--no-cache", "--quiet", "--out", str(tmp_path / "d2.json")]) == 0
     cap = capsys.readouterr()
     assert (cap.out, cap.err) == ("", "")
     Fake.certified = False
     Fake.certificate = {"checks": {"lmi": {"passed": False, "figure": 1.0}}, "failed": ["lmi"]}
-    assert main(["design", "--quiet", "--out", str(tmp_path / "d3.json")]) == 1
+    assert main(["design", "--no-cache", "--quiet", "--out", str(tmp_path / "d3.json")]) == 1
     cap = capsys.readouterr()  # why the exit code is 1 is still said
     assert cap.out == "" and "NOT certified" in cap.err
 
@@ -155,7 +155,7 @@ def test_animate_writes_a_gif_with_one_frame_per_25th_second(tmp_path, capsys):
 @pytest.mark.parametrize("args,needle", [
     (["--decimate", "0"], "--decimate = 0: must be >= 1"),
     (["--decimate", "-3"], "--decimate = -3: must be >= 1"),
-    (["--decimate", "2.5"], "--decimate: invalid int value: '2.5'"),
+    (["--decimate", "2.5"], "--decimate: '2.5': must be a whole number"),
     (["--format", "xlsx"], "--format: invalid choice: 'xlsx'"),
     (["--animate", "avi"], "--animate: invalid choice: 'avi'"),
     (["--animate-exaggeration", "3"], "--animate-exaggeration = 3.0: applies with --animate only"),

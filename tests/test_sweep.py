@@ -6,6 +6,7 @@ import sys
 
 import pytest
 
+from shared import design_cache_dir
 from suspension.exceptions import ParameterError
 from suspension.studies.study import load_study, parse_study
 from suspension.studies.sweep import KILL_ENV, run_study
@@ -28,7 +29,7 @@ inner = "arc"
 
 @pytest.fixture(autouse=True)
 def _cache(tmp_path_factory, monkeypatch):
-    monkeypatch.setenv("SUSPENSION_CACHE", str(tmp_path_factory.getbasetemp() / "design-cache"))
+    monkeypatch.setenv("SUSPENSION_CACHE", str(design_cache_dir(tmp_path_factory)))
 
 
 @pytest.fixture
@@ -339,7 +340,8 @@ def test_sweep_cli_files_modes_provenance_and_log_progress(tmp_path):
                         "1"], capture_output=True, text=True, umask=0o027)  # stderr is a pipe, not a terminal
     assert r.returncode == 0, r.stderr
     assert "\r" not in r.stderr and "sweep: 2/2 chunks (100%)" in r.stderr
-    modes = {str(f.relative_to(out)): stat.S_IMODE(f.stat().st_mode) for f in [out, *out.rglob("*")]}
+    modes = {str(f.relative_to(out)): stat.S_IMODE(f.stat().st_mode) for f in [out, *out.rglob("*")]
+             if f.name[0] != "."}  # the run's record .suspension-run.json aside
     assert modes == {".": 0o750, "chunks": 0o750, "chunks/chunk-00000.json": 0o640,
                      "chunks/chunk-00001.json": 0o640, "study.json": 0o640, "results.csv": 0o640,
                      "results.parquet": 0o640, "summary.png": 0o640}
@@ -358,13 +360,14 @@ def test_sweep_cli_files_modes_provenance_and_log_progress(tmp_path):
     ("road.length_m", [100.0, 20.0], "length_m = 20 m long"),  # the road ends before the run does
 ])
 def test_a_scenario_the_engine_would_refuse_is_refused_at_load(tmp_path, param, values, needle):
-    src = {"study": {"duration_s": 5.0},
+    src = {"study": {"duration_s": 5.0}, "research": {"allow_implausible": True},  # a 1.9 GN/m tyre
            "parameters": {"controller": "passive", "road.kind": "iso8608" if param.startswith("road") else "mild",
                           param: values}}
     with pytest.raises(ParameterError, match=f"scenario 1: .*{re.escape(needle)}"):
         parse_study(src)
     study = tmp_path / "s.toml"
-    study.write_text("[study]\nduration_s = 5.0\n[parameters]\ncontroller = 'passive'\n"
+    study.write_text("[study]\nduration_s = 5.0\n[research]\nallow_implausible = true\n"
+                     "[parameters]\ncontroller = 'passive'\n"
                      f"'road.kind' = '{src['parameters']['road.kind']}'\n'{param}' = {values}\n")
     out = tmp_path / "out"
     r = subprocess.run([sys.executable, "-m", "suspension.cli", "sweep", str(study), "--out", str(out)],
@@ -493,7 +496,7 @@ def test_results_csv_is_the_one_table_writer_and_reads_back(tmp_path, monkeypatc
     study = load_study(_toml(tmp_path, TINY))
     out = tmp_path / "out"
     text = run_study(study, out, executor="serial", progress=False).read_text()
-    rows = [r for p in sorted((out / "chunks").glob("chunk-*.json")) for r in json.loads(p.read_text())]
+    rows = [r for p in sorted((out / "chunks").glob("chunk-*.json")) for r in json.loads(p.read_text())["rows"]]
     assert text == table_text(rows)
     read = list(csv.DictReader(text.splitlines()))
     assert len(read) == 4 and read[0]["status"] == read[2]["status"] == awkward and read[1]["status"] == "ok"

@@ -8,13 +8,15 @@ inputs before any work, and writes through :func:`suspension.outputs.atomic_dir`
 from __future__ import annotations
 
 import argparse
-import json
 import math
+import shlex
+import signal
 import sys
 import time
+from contextlib import contextmanager
 from typing import TYPE_CHECKING
 
-from suspension.exceptions import MissingDependencyError, ParameterError, SimulationError
+from suspension.exceptions import MissingDependencyError, OutputError, ParameterError, SimulationError
 from suspension.model.params import CORNERS, Config, load_config
 
 if TYPE_CHECKING:
@@ -22,7 +24,7 @@ if TYPE_CHECKING:
 
 __all__ = ["main"]
 
-from suspension.design.spec import DEFAULT_PRESET, PRESETS  # noqa: E402
+from suspension.design.presets import DEFAULT_PRESET, PRESETS  # noqa: E402  (names only)
 from suspension.registry import CONTROLLERS, INNER  # noqa: E402  (names only; no heavy imports)
 
 
@@ -45,6 +47,24 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):  # argparse's own errors: one line, exit 2
         self.exit(2, f"suspension: error: {message}\n")
+
+
+def _number(option: str, integer: bool = False):
+    """The argparse ``type`` of a numeric option: the one number reader
+    (:func:`suspension.validation.parse_number`: no ``1_0``, nothing beyond a float, no denormal),
+    refusing in argparse's one line ``argument --dt: '1_0': must be ...``."""
+    from suspension.validation import parse_number
+
+    def parse(text: str):
+        if not integer and text.strip().lower().lstrip("+-") in ("nan", "inf", "infinity"):
+            return float(text)  # the command's own check refuses it, naming the option (--dt = nan: ...)
+        try:
+            return parse_number(option, text, integer=integer)
+        except ParameterError as exc:
+            msg = str(exc)
+            raise argparse.ArgumentTypeError(msg[len(option) + 3:] if msg.startswith(option + " = ") else msg) from None
+    parse.__name__ = "whole number" if integer else "number"
+    return parse
 
 
 def _config(path: str | None) -> Config:
@@ -86,7 +106,6 @@ def _controller(args: argparse.Namespace, cfg):
     file or get the preset from the cache". The option checks name the CLI's flags; the design
     itself comes from the registry, the cache from ``$SUSPENSION_CACHE`` (or ~/.cache/suspension).
     """
-    from suspension.design import DesignCache, load_design
     from suspension.registry import DESIGN_RULES, design_for, make_controller
 
     name = args.controller
@@ -96,6 +115,7 @@ def _controller(args: argparse.Namespace, cfg):
                 raise ParameterError(f"{option} = {str(value)!r}: --controller {name} takes no LMI design;"
                                      f" only {' and '.join(DESIGN_RULES)} do")
         return make_controller(name, cfg)
+    from suspension.design import DesignCache, load_design  # only a design controller loads the design layer
     if args.design is not None and args.preset is not None:
         raise ParameterError(f"--preset = {args.preset!r} with --design = {str(args.design)!r}: a design file"
                              " carries its own preset; give one or the other")
@@ -123,12 +143,13 @@ def _progress(label: str, quiet: bool = False):
     most every ``LOG_PROGRESS_EVERY_S`` and at the end, never a carriage return. ``quiet``: none.
     """
     if quiet:
-        return lambda done, total: None
+        return lambda done, total: _check_signals()
     start = time.perf_counter()
     last = [start]
     tty = sys.stderr.isatty()
 
     def cb(done: int, total: int) -> None:
+        _check_signals()  # a safe point: a swallowed SIGTERM stops the run here
         now = time.perf_counter()
         text = f"{label}: {100 * done // total:3d}% ({now - start:.1f} s)"
         if tty:
@@ -143,10 +164,11 @@ def _progress(label: str, quiet: bool = False):
 
 def cmd_modes(args: argparse.Namespace) -> int:
     from suspension.model.plant import modes
+    from suspension.outputs import to_json
 
     rows = modes(_config(args.config).vehicle)
-    if args.json:
-        print(json.dumps(rows, indent=2))
+    if args.json:  # strict JSON: a NaN is an error (exit 1), never printed
+        sys.stdout.write(to_json(rows, what="modes --json"))
     else:
         print(f"{'mode':>4} {'frequency (Hz)':>15} {'damping ratio':>14}  {'dominant motion (energy share)'}")
         for i, r in enumerate(rows, 1):
@@ -158,22 +180,27 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from suspension.analysis.plots import plot_panels
     from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
     from suspension.registry import make_inner
-    from suspension.simulation.engine import simulate
     from suspension.simulation.metrics import check_sample_rate, metrics
     from suspension.simulation.results import check_timeseries_format
-    from suspension.validation import check_number
+    from suspension.validation import check_number, check_whole_steps
 
     # Everything that can be refused is refused before the (possibly long) run.
     check_out_dir(args.out)
     check_sample_rate(args.dt, "--dt")
+    n_steps = check_whole_steps(args.duration, args.dt, duration_name="--duration", dt_name="--dt")
     check_timeseries_format(args.format, "--format")
     check_number("--decimate", args.decimate, lo=1.0, strict=False, integer=True)
+    if args.decimate > n_steps:
+        raise ParameterError(f"--decimate = {args.decimate}: above the run's {n_steps} steps (--duration"
+                             f" {args.duration:g} s at --dt {args.dt:g} s), so the time series would keep only"
+                             f" t = 0; must be <= {n_steps}")
     if args.animate is not None:
-        from suspension.analysis.animation import check_animation_format
+        from suspension.analysis.animation import MAX_EXAGGERATION, check_animation_format, check_animation_length
 
         check_animation_format(args.animate, "--animate")
+        check_animation_length(args.duration)  # a request of hours of drawing is refused, not started
         if args.animate_exaggeration is not None:
-            check_number("--animate-exaggeration", args.animate_exaggeration, lo=0.0)
+            check_number("--animate-exaggeration", args.animate_exaggeration, lo=0.0, hi=MAX_EXAGGERATION)
     elif args.animate_exaggeration is not None:
         raise ParameterError(f"--animate-exaggeration = {args.animate_exaggeration}: applies with --animate only")
     cfg = _config(args.config)
@@ -181,6 +208,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     road = _run_road(args, cfg)
     controller = _controller(args, cfg)
     inner = make_inner(args.inner, cfg)
+    from suspension.simulation.engine import simulate  # numba and the kernels: only once nothing was refused
+
     res = simulate(cfg.vehicle, road, controller, inner, duration_s=args.duration, dt_s=args.dt,
                    labels=[args.controller], on_block=_progress("simulate", _quiet(args)))
     m = metrics(res)  # on every sample: --decimate thins the written time series only
@@ -255,12 +284,14 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    " flat; any kind may take speed_mps (m/s) instead of --speed; each key once."
                    "\nOr a UTF-8 CSV file with columns x_m,left_m,right_m (m) that covers the run"
                    " (0 to speed x duration)")
-    p.add_argument("--speed", type=float, default=None, metavar="MPS",
+    p.add_argument("--speed", type=_number("--speed"), default=None, metavar="MPS",
                    help="vehicle speed in m/s (default: the road's own, 10 m/s)")
-    p.add_argument("--seed", type=int, default=None, help="seed of a random (ISO 8608) road, a whole"
+    p.add_argument("--seed", type=_number("--seed", integer=True), default=None,
+                   help="seed of a random (ISO 8608) road, a whole"
                    " number >= 0 (default 0); refused with any other road")
-    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="simulated time, s (default 3)")
-    p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="RK4 step, s (default 0.001;"
+    p.add_argument("--duration", type=_number("--duration"), default=3.0, metavar="S",
+                   help="simulated time, s (default 3), a whole number of --dt steps")
+    p.add_argument("--dt", type=_number("--dt"), default=1e-3, metavar="S", help="RK4 step, s (default 0.001;"
                    " at most 0.004 for the ISO 2631-1 weighting)")
 
 
@@ -268,12 +299,14 @@ def _run_road(args: argparse.Namespace, cfg: Config) -> Road:
     """The road of ``--road``/``--speed``/``--seed``, sized to and checked for this run before any
     (possibly slow) design or run."""
     from suspension.model.road import parse_road
+    from suspension.validation import check_whole_steps
 
+    check_whole_steps(args.duration, args.dt, duration_name="--duration", dt_name="--dt")
     if args.seed is not None and not str(args.road).strip().startswith("iso8608"):
         raise ParameterError(f"--seed = {args.seed}: applies to a random road (iso8608:...) only, not"
                              f" --road {args.road}")
     road = parse_road(args.road, speed_mps=args.speed, seed=0 if args.seed is None else args.seed,
-                      duration_s=args.duration)
+                      duration_s=args.duration, allow_implausible=cfg.research.allow_implausible)
     road.check_run(args.duration, args.dt, cfg.vehicle.a_m + cfg.vehicle.b_m)
     return road
 
@@ -290,12 +323,24 @@ def _add_quiet(parser: argparse.ArgumentParser, top: bool = True) -> None:
                 _add_quiet(child, top=False)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from suspension.outputs import version
+class _VersionAction(argparse.Action):
+    """``--version``: the installed version, looked up only when asked for (importlib.metadata is a
+    tenth of a second of every start-up otherwise)."""
 
+    def __init__(self, option_strings, dest, **kwargs) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="show program's version number and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from suspension.outputs import version
+
+        sys.stdout.write(f"suspension {version()}\n")
+        parser.exit()
+
+
+def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="suspension", description="Design, simulate and compare active-suspension"
                      " controllers on a 7-DoF full car. All quantities are SI: m, s, N, kg, rad.")
-    parser.add_argument("--version", action="version", version=f"suspension {version()}")
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("modes", help="natural frequencies, damping and dominant motion of the passive car",
@@ -334,7 +379,8 @@ def build_parser() -> argparse.ArgumentParser:
                    " .npz (numpy: time_s and one (T, 1, 4) or (T, 1) array per signal, units and provenance"
                    " in its __header__) or .parquet (pyarrow: units in each field's metadata, provenance in"
                    " the table's) (default: csv)")
-    p.add_argument("--decimate", type=int, default=1, metavar="N", help="write every N-th sample of the"
+    p.add_argument("--decimate", type=_number("--decimate", integer=True), default=1, metavar="N",
+                   help="write every N-th sample of the"
                    " time series, N a whole number >= 1 (default: 1, every sample); the metrics and"
                    " panels use every sample, metrics.json records N")
     p.add_argument("--json", action="store_true", help="print metrics.json (provenance, metrics, units) on"
@@ -343,11 +389,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write animation.gif (the default when no value is given) or animation.mp4"
                    " (needs ffmpeg): side and rear views of body and wheels over the road, 25 frames per"
                    " simulated second, rattle limits marked (default: no animation)")
-    p.add_argument("--animate-exaggeration", type=float, default=None, metavar="K",
-                   help="factor on every vertical motion in the animation, > 0 (default: chosen from the"
-                   " run, 1 to 100, shown on the figure)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder, required (created; an existing"
-                   " one is added to)")
+    p.add_argument("--animate-exaggeration", type=_number("--animate-exaggeration"), default=None, metavar="K",
+                   help="factor on every vertical motion in the animation, > 0 and <= 1000 (default: chosen"
+                   " from the run, 1 to 100, shown on the figure)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder, required (created; an earlier"
+                   " run's outputs in it are replaced, its other outputs removed, files no run wrote kept)")
     p.set_defaults(func=cmd_simulate)
 
     for extra in _EXTRA_COMMANDS:
@@ -359,12 +405,14 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_design(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from suspension.design.files import save_design
+    from suspension.design import DesignCache
+    from suspension.design.files import design_text, is_design_file, save_design
     from suspension.design.solve import synthesize
     from suspension.outputs import check_out_file
     from suspension.registry import design_spec
 
-    check_out_file(args.out, replaces="suspension-design/")  # a FILE; checked before the solve, not after it
+    # a FILE; checked before the solve, not after it (main holds it, with room reserved for it)
+    check_out_file(args.out, replaces=is_design_file, replaces_what="suspension-design")
     cfg = _config(args.config)
     spec = design_spec("fuzzy-hinf", cfg, args.preset)  # the preset, then the config's [design] overrides
     if args.per_rule_lyapunov:
@@ -373,11 +421,27 @@ def cmd_design(args: argparse.Namespace) -> int:
         spec = replace(spec, solver=args.solver)
     if args.fallback:
         spec = replace(spec, fallback=True)
-    _info(args, f"solving the {spec.name} LMIs ({len(spec.rules)} rules)...", err=True)
-    design = synthesize(cfg.vehicle, spec)
-    save_design(design, args.out)
+    # the same design cached or shipped: checked against the vehicle, re-certified and written, not solved
+    cache = DesignCache.from_environment()
+    design = None if args.no_cache else cache.lookup(cfg.vehicle, spec, uncertified_ok=True)
+    solved = design is None
+    if not solved:
+        shipped = cache.shipped_path_for(cfg.vehicle, spec)
+        where = "shipped with the package" if shipped and design.source_path == str(shipped) else "from the cache"
+        _info(args, f"the {spec.name} design {where} ({design.source_path}), checked against the vehicle and"
+              " re-certified; not solved again (--no-cache solves it)", err=True)
+    else:
+        _info(args, f"solving the {spec.name} LMIs ({len(spec.rules)} rules)...", err=True)
+        design = synthesize(cfg.vehicle, spec)
+    if getattr(args, "claim", None) is not None:
+        args.claim.write_text(design_text(design))
+    else:
+        save_design(design, args.out)
+    if solved and design.certified and not args.no_cache:
+        cache.store(design)  # the next run of any command finds it
     cert = design.certificate
     _info(args, f"gamma^2 = {design.gamma ** 2:.6g}  status {design.status}  solve {design.solve_time_s:.2f} s"
+          f"{'' if solved else ' (when it was solved)'}"
           f"  certified: {'yes' if design.certified else 'NO (' + ', '.join(cert['failed']) + ')'}")
     for name, chk in cert["checks"].items():
         fig = chk.get("figure")
@@ -417,6 +481,10 @@ def _add_design(sub) -> None:
     p.add_argument("--fallback", action="store_true", help="retry with SCS when Clarabel fails"
                    " (SCS is used anyway when Clarabel is not installed); the result is certified either way"
                    " (default: off)")
+    p.add_argument("--no-cache", action="store_true",
+                   help="solve even when the same design (this vehicle and spec) is in $SUSPENSION_CACHE or"
+                   " shipped with the package (default: such a design is checked, re-certified and written,"
+                   " not solved; a solved certified design is added to the cache)")
     p.add_argument("--out", required=True, metavar="FILE", help="design JSON to write, required (replaces"
                    " only an earlier design file)")
     p.set_defaults(func=cmd_design)
@@ -503,14 +571,21 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
 
 def _masses(text: str) -> list[float]:
     """``--masses``: comma-separated finite sprung masses > 0 kg."""
+    from suspension.validation import parse_number
+
     rule = "must be comma-separated sprung masses in kg, each a finite number > 0, e.g. 1300,1500"
+    if text.count(",") >= MAX_MASSES:  # each mass is a sine sweep of minutes: a long list is refused unread
+        raise ParameterError(f"--masses: {text.count(',') + 1} masses; at most {MAX_MASSES} (each is a sine sweep)")
     try:
-        masses = [float(m) for m in text.split(",")]
-    except ValueError:
-        raise ParameterError(f"--masses = {text!r}: {rule}") from None
+        masses = [parse_number("--masses", m) for m in text.split(",")]
+    except ParameterError:
+        raise ParameterError(f"--masses = {text!r}: {rule} (each written in decimal)") from None
     if not masses or any(not (math.isfinite(m) and m > 0) for m in masses):
         raise ParameterError(f"--masses = {text!r}: {rule}")
     return masses
+
+
+MAX_MASSES = 20  # --masses: each is a sine sweep of about half a minute of CPU
 
 
 def _add_inner_loop(sub) -> None:
@@ -537,7 +612,7 @@ def _add_inner_loop(sub) -> None:
             return text if owner == analysis else argparse.SUPPRESS
 
         _add_common(q)
-        q.add_argument("--theta-factor", type=float, default=None,
+        q.add_argument("--theta-factor", type=_number("--theta-factor"), default=None,
                        help=shown("tracking", "plant theta / theta_nominal, a finite number > 0 (default 1.4)"))
         q.add_argument("--road", default=None, choices=("mild", "malevolent"),
                        help=shown("tracking", "the road: the 0.03 m or the 0.12 m bump (default malevolent)"))
@@ -549,7 +624,7 @@ def _add_inner_loop(sub) -> None:
         q.add_argument("--design", metavar="FILE",
                        help=shown("tracking", "design.json for a fuzzy-hinf/hinf outer loop (default: the"
                                   " --preset design, cached)"))
-        q.add_argument("--duration", type=float, default=None, metavar="S",
+        q.add_argument("--duration", type=_number("--duration"), default=None, metavar="S",
                        help=shown("tracking", "simulated time, s (default 3)"))
         q.add_argument("--masses", default=None, metavar="KG,KG",
                        help=shown("frequency", "comma-separated sprung masses, kg, each > 0 (default 1300,1500)"))
@@ -592,16 +667,17 @@ def _add_reproduce(sub) -> None:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from suspension.outputs import check_out_dir
     from suspension.studies.study import load_study
-    from suspension.studies.sweep import ChunkFailed, check_dask_address, run_study
+    from suspension.studies.sweep import ChunkFailed, check_dask_address, check_workers, run_study
 
     # Everything is checked before study.json or chunks/ is written (run_study checks again and
     # reaches the Dask scheduler first).
-    if args.workers is not None and args.workers < 1:
-        raise ParameterError(f"--workers = {args.workers}: must be >= 1")
+    check_workers(args.workers, "--workers")  # bounded by this machine's cores
     check_out_dir(args.out)
     if args.dask is not None:
         check_dask_address(args.dask)
-    study = load_study(args.study)  # every scenario validated
+    # every scenario validated, with progress: a study of 10^6 scenarios takes minutes to check
+    study = load_study(args.study, progress=_progress("checking the study's scenarios",
+                                                      _quiet(args) or args.no_progress))
     _info(args, f"{study.name}: {len(study.scenarios)} scenarios in {study.n_chunks} chunks")
     try:
         path = run_study(study, args.out, executor="serial" if args.workers == 1 else "process",
@@ -623,7 +699,8 @@ def _add_sweep(sub) -> None:
     p.add_argument("study", help="study TOML file")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder: study.json, chunks/, results.csv,"
                    " results.parquet, summary.png (created; rerunning into it resumes the same study)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: one per core; 1: serial)")
+    p.add_argument("--workers", type=_number("--workers", integer=True), default=None,
+                   help="processes, 1 to twice the usable cores (default: one per core; 1: serial)")
     p.add_argument("--dask", metavar="ADDRESS", help="a Dask scheduler address, or 'local' for a LocalCluster"
                    " (default: none, a local process pool)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a bar on stderr)")
@@ -655,7 +732,7 @@ _COMPARE_OPTIONS = {"controllers": "--controllers", "design_path": "--design", "
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from suspension.outputs import check_out_dir, provenance
+    from suspension.outputs import check_out_dir, design_record, provenance
     from suspension.simulation.metrics import check_sample_rate
     from suspension.studies.compare import compare, parse_controllers, write_comparison
 
@@ -681,7 +758,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
                       design_sha256=next(iter(used.values())) if len(used) == 1 else None, road=road,
                       dt_s=args.dt, duration_s=args.duration,
                       engine=",".join(dict.fromkeys(str(r.meta.get("engine")) for r in cmp.runs.values())),
-                      design_sha256_by_controller=used)
+                      design_sha256_by_controller=used,
+                      design_by_controller={n: r for n, c in cmp.controller_objects.items()
+                                            if (r := design_record(c)) is not None})
     written = write_comparison(cmp, args.out, provenance=prov, rattle_limit_m=cfg.vehicle.rattle_limit_m,
                                road_label=args.road)
     _info(args, f"wrote {args.out.rstrip('/')}/{written[0]}, {', '.join(written[1:])}")
@@ -793,9 +872,11 @@ def _add_frequency(sub) -> None:
                    help="state-feedback outer controller (default: passive); fuzzy-hinf is drawn rule by rule")
     p.add_argument("--input", choices=CORNERS, default="FR",
                    help="the corner whose road moves; the other three are held at zero (default: FR)")
-    p.add_argument("--fmin-hz", type=float, default=0.1, metavar="HZ", help="lowest frequency, Hz (default 0.1)")
-    p.add_argument("--fmax-hz", type=float, default=30.0, metavar="HZ", help="highest frequency, Hz (default 30)")
-    p.add_argument("--points", type=int, default=400, metavar="N",
+    p.add_argument("--fmin-hz", type=_number("--fmin-hz"), default=0.1, metavar="HZ",
+                   help="lowest frequency, Hz (default 0.1)")
+    p.add_argument("--fmax-hz", type=_number("--fmax-hz"), default=30.0, metavar="HZ",
+                   help="highest frequency, Hz (default 30)")
+    p.add_argument("--points", type=_number("--points", integer=True), default=400, metavar="N",
                    help="log-spaced frequencies, 2 to 100000 (default 400)")
     p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design' (fuzzy-hinf: 16 rules,"
                    " hinf: 1), checked and re-certified on load; without it the preset's design is computed"
@@ -822,7 +903,9 @@ def main(argv: list[str] | None = None) -> int:
     -------
     int
         The exit code: 0 done, 2 a bad input (one line ``suspension: error: ...`` on stderr, no
-        output written), 1 a run with no true result (it diverged), 130 interrupted.
+        output written; also an output folder held by another run), 1 a run with no true result
+        (it diverged) or an output that could not be written (a full disk: one line naming the
+        file, nothing written), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM), 129 hung up.
 
     Examples
     --------
@@ -838,17 +921,134 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     args.argv = argv  # recorded in every output's provenance
+    got = _SIGNALS  # the signal that stopped the run, if one did
+    got.clear()
+    held: dict = {}
+    old = _catch_termination(got, held)
     try:
-        return args.func(args)
+        with _claim(args) as claim:  # the output is this run's from before any work to the end
+            args.claim = held["claim"] = claim
+            code = args.func(args)
+            _check_signals()  # a signal whose exception was swallowed (raised inside a library's callback)
+            if code == 0 and claim is not None and claim.note():
+                _info(args, claim.note(), err=bool(getattr(args, "json", False)))
+            return code
     except (ParameterError, MissingDependencyError) as exc:
         sys.stderr.write(f"suspension: error: {_one_line(exc)}\n")
         return 2
-    except SimulationError as exc:  # a run with no true result: reported, never written as numbers
+    except (SimulationError, OutputError) as exc:  # no true result, or it could not be written
         sys.stderr.write(f"suspension: error: {_one_line(exc)}\n")
         return 1
     except KeyboardInterrupt as exc:  # a sweep says what it kept; everything else writes atomically
-        sys.stderr.write(f"suspension: {_one_line(exc) or 'interrupted; nothing was written'}\n")
-        return 130
+        name = {signal.SIGTERM: "terminated (SIGTERM)", signal.SIGHUP: "hung up (SIGHUP)"}.get(got[0]) \
+            if got else "interrupted"
+        text = _one_line(exc) if not isinstance(exc, _Terminated) else ""
+        if text and got:
+            text = text.replace("interrupted", name, 1)
+        sys.stderr.write(f"suspension: {text or name + '; nothing was written'}\n")
+        return 128 + got[0] if got else 130
+    except OSError as exc:  # any other OS error (reading the design cache, a full disk): one line
+        what = f"{exc.filename}: " if exc.filename else ""
+        sys.stderr.write(f"suspension: error: {what}{exc.strerror or _one_line(exc) or type(exc).__name__}\n")
+        return 1
+    finally:
+        for signum, handler in old.items():
+            if signum == "unraisablehook":
+                sys.unraisablehook = handler
+            else:
+                signal.signal(signum, handler)
+        got.clear()
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised where the program is, as Ctrl-C would be: the same clean-up runs."""
+
+
+#: The termination signals this process received (the CLI is the application; signals are the
+#: process's): an exception raised in a signal handler can be swallowed by a library's callback
+#: (numba's compiler calls back through ctypes), so progress callbacks, a sweep's chunks and every
+#: commit of outputs look here too, and a signalled run never writes its outputs.
+_SIGNALS: list[int] = []
+
+
+def _check_signals() -> None:
+    if _SIGNALS:
+        raise _Terminated()
+
+
+def _catch_termination(got: list[int], held: dict) -> dict:
+    """Handle SIGTERM and SIGHUP as SIGINT (a clean stop); the old handlers, to restore."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+
+    def stop(signum, frame):
+        got.append(signum)
+        if held.get("claim") is not None:
+            held["claim"].stopped = signum  # its commit refuses, even if this exception is swallowed
+        raise _Terminated()
+
+    old = {}
+    for signum in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+        if signum is not None:
+            old[signum] = signal.signal(signum, stop)
+    # A signal landing inside a callback Python cannot raise from (an import's module-lock
+    # weakref, a ctypes callback) is "unraisable": the run still stops through ``got`` (checked
+    # at every progress step and commit), so that one exception is not printed as a traceback.
+    default_hook = sys.unraisablehook
+
+    def hook(unraisable):
+        if not isinstance(unraisable.exc_value, _Terminated):
+            default_hook(unraisable)
+
+    old["unraisablehook"] = default_hook
+    sys.unraisablehook = hook
+    return old
+
+
+#: What each command writes into its --out folder (checked before any work: no folder in their place).
+def _out_files(args: argparse.Namespace) -> list[str]:
+    cmd = args.command
+    if cmd == "simulate":
+        return [f"timeseries.{args.format}", "metrics.json", "panels.png"] + (
+            [f"animation.{args.animate}"] if args.animate is not None else [])
+    if cmd == "compare":
+        psd = ["psd.png", "psd.csv"] if str(args.road).strip().startswith("iso8608") else []
+        return ["metrics.csv", "metrics.md", "panels.png", "compare.json", *psd]
+    if cmd == "frequency":
+        return ["frequency.csv", "frequency.json", "frequency.png"]
+    if cmd == "inner-loop":
+        return ["tracking.csv", "tracking.json", "tracking.png"] if args.analysis == "tracking" \
+            else ["frequency.csv", "bode.png"]
+    if cmd == "sweep":
+        return ["results.csv", "results.parquet", "summary.png", "study.json", "chunks"]
+    return []
+
+
+DESIGN_RESERVE_BYTES = 512 << 10  # a design file is 0.05-0.2 MB: room for it is taken before the solve
+
+
+@contextmanager
+def _claim(args: argparse.Namespace):
+    """Hold the command's --out (a folder, or design's file) for the whole run; None for a
+    command that writes nothing."""
+    from suspension.outputs import claim_output
+
+    out = getattr(args, "out", None)
+    if out is None:
+        yield None
+        return
+    command = shlex.join(["suspension", *args.argv])
+    if args.command == "design":
+        from suspension.design.files import is_design_file
+
+        with claim_output(out, kind="file", command=command, replaces=is_design_file,
+                          replaces_what="suspension-design", reserve_bytes=DESIGN_RESERVE_BYTES) as claim:
+            yield claim
+        return
+    with claim_output(out, command=command, files=_out_files(args), sweep=args.command == "sweep") as claim:
+        yield claim
 
 
 def _one_line(exc: BaseException) -> str:

@@ -3,13 +3,15 @@ field or file, the value and what is allowed (or what happened, and where).
 
 ``ParameterError`` and its subclasses are bad input (the CLI exits 2 and writes nothing);
 ``SimulationError`` is a run that produced no true result (a NaN, a diverged integration), which
-the CLI reports with exit code 1 and never as numbers.
+the CLI reports with exit code 1 and never as numbers; ``OutputError`` an output that could not be
+written (a full disk, a folder in the way), also exit code 1, with nothing half-written.
 """
 
 from __future__ import annotations
 
-__all__ = ["SuspensionError", "ParameterError", "DesignError", "DesignFileError", "NotCertifiedError",
-           "SimulationError", "DivergedError", "MissingDependencyError"]
+__all__ = ["SuspensionError", "ParameterError", "ParameterTypeError", "ParameterKeyError", "ControllerOutputError",
+           "DesignError", "DesignFileError", "NotCertifiedError",
+           "SimulationError", "DivergedError", "MissingDependencyError", "OutputError"]
 
 
 class SuspensionError(Exception):
@@ -18,6 +20,24 @@ class SuspensionError(Exception):
 
 class ParameterError(SuspensionError, ValueError):
     """A parameter value, key or file was refused; the message names the field."""
+
+
+class ParameterTypeError(ParameterError, TypeError):
+    """An argument of the wrong kind (a Config where a VehicleParams is expected, a string where a
+    number is); also a ``TypeError``, so ``except TypeError`` still catches it."""
+
+
+class ParameterKeyError(ParameterError, KeyError):
+    """A name that is not there (a signal a run did not record); also a ``KeyError``, so a mapping's
+    ``except KeyError`` still catches it. Its text is the message itself (a KeyError's is quoted)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+class ControllerOutputError(ParameterError):
+    """A user-supplied outer controller returned forces of the wrong shape or type, or a force that
+    is not finite; the message names the controller, what it returned and what is allowed."""
 
 
 class DesignError(ParameterError):
@@ -51,3 +71,8 @@ class DivergedError(SimulationError):
 
 class MissingDependencyError(SuspensionError, ImportError):
     """An optional dependency needed for this call is not installed; the message names it."""
+
+
+class OutputError(SuspensionError):
+    """An output that could not be written (a full disk, a folder in the way, an I/O error); the
+    message names the file, and nothing of the output set was committed."""

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from suspension.controllers.pdc import PDCController
-from suspension.design.spec import HinfSpec
+from suspension.design.spec import single_rule_spec  # noqa: F401  (its home was here; re-exported)
 from suspension.exceptions import ParameterError
 from suspension.model.params import LqrParams, VehicleParams
 from suspension.model.plant import FullCar
@@ -20,7 +18,12 @@ LQR_WEIGHTS = LqrParams().weights()
 
 
 def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) -> np.ndarray:
-    """LQR gain ``u = K x`` (4 x 14) on the minimal realization, via python-control.
+    """LQR gain ``u = K x`` (4 x 14) on the minimal realization.
+
+    The Riccati equation is solved as ``control.lqr`` solves it without slycot (scipy's
+    ``solve_continuous_are`` with the cross term and ``e = I``, then ``K = R^-1 (B' X + N')``):
+    the same numbers to the bit (tests/test_outer_loop.py), without importing python-control
+    (a second or more of every start-up that makes an LQR gain).
 
     The cost weights the corner accelerations (``C x + D u``, so with cross terms), the
     deflections against ``deflection_ref_m`` and the forces against ``force_ref_n``.
@@ -46,47 +49,43 @@ def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) 
     >>> lqr_gain().shape
     (4, 14)
     """
-    import control
+    from scipy.linalg import solve_continuous_are
 
     w = {**LQR_WEIGHTS, **(weights or {})}
     unknown = sorted(set(w) - set(LQR_WEIGHTS))
     if unknown:
         raise ParameterError(f"weights.{unknown[0]}: unknown; allowed: {', '.join(LQR_WEIGHTS)}")
-    LqrParams(accel_weight=w["accel"], deflection_ref_m=w["deflection_ref_m"], force_ref_n=w["force_ref_n"])
+    # the hard limits (the plausible ranges are the [lqr] record's, which made these weights)
+    LqrParams(accel_weight=w["accel"], deflection_ref_m=w["deflection_ref_m"], force_ref_n=w["force_ref_n"],
+              allow_implausible=True)
     m = FullCar(vehicle).minimal
     C, D, Cd = m.C_accel, m.D_accel, m.C_deflection
-    Q = w["accel"] * C.T @ C + Cd.T @ Cd / w["deflection_ref_m"] ** 2
-    R = w["accel"] * D.T @ D + np.eye(4) / w["force_ref_n"] ** 2
-    N = w["accel"] * C.T @ D
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        Q = w["accel"] * C.T @ C + Cd.T @ Cd / w["deflection_ref_m"] ** 2
+        R = w["accel"] * D.T @ D + np.eye(4) / w["force_ref_n"] ** 2
+        N = w["accel"] * C.T @ D
+    shown = (f"lqr weights accel_weight = {w['accel']:g}, deflection_ref_m = {w['deflection_ref_m']:g},"
+             f" force_ref_n = {w['force_ref_n']:g}")
+    if not (np.isfinite(Q).all() and np.isfinite(R).all() and np.isfinite(N).all()):
+        raise ParameterError(f"{shown}: the cost matrices are not finite (1/deflection_ref_m^2 or 1/force_ref_n^2"
+                             " overflows a float); give references of a physical size (see PLAUSIBLE)")
     # symmetric to the bit (a matmul's rounding is not; python-control refuses an asymmetric Q or R)
     Q, R = (Q + Q.T) / 2, (R + R.T) / 2
-    K, _, _ = control.lqr(m.A, m.B_u, Q, R, N)
-    return -np.asarray(K)
-
-
-def single_rule_spec(spec: HinfSpec) -> HinfSpec:
-    """One rule weighting every corner's acceleration, with every rattle and force bound: the
-    constrained H-infinity design in the style of Chen & Guo (2005). Of a two-gain spec
-    (``clearance``) it is the comfort rule alone.
-
-    Parameters
-    ----------
-    spec : HinfSpec
-
-    Returns
-    -------
-    HinfSpec
-        Named ``<name>-single``, with the one rule (1, 1, 1, 1).
-
-    Examples
-    --------
-    >>> from suspension.design import preset_spec
-    >>> single_rule_spec(preset_spec("paper")).rules
-    ((1, 1, 1, 1),)
-    """
-    # the two-gain form's single rule is its comfort rule: the per-rule problem on one rule
-    return replace(spec, name=f"{spec.name}-single", rules=((1, 1, 1, 1),), rule_form="per-rule",
-                   clearance_stiffness_n_per_m=0.0, clearance_damping_ns_per_m=0.0)
+    eig = np.linalg.eigvalsh(R)
+    if not eig.min() > 1e-12 * eig.max():
+        raise ParameterError(f"{shown}: the force weight R is not positive definite to working precision"
+                             f" (eigenvalues {eig.min():.3g} to {eig.max():.3g}); give references of a physical size")
+    A, B = np.array(m.A, ndmin=2, dtype=float), np.array(m.B_u, ndmin=2, dtype=float)
+    E = np.eye(A.shape[0])
+    try:
+        X = solve_continuous_are(A, B, Q, R, s=N, e=E)
+        K = np.linalg.solve(R, B.T @ X @ E + N.T)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        raise ParameterError(f"{shown}: the Riccati equation of this LQR problem has no solution ({exc})") from None
+    K = -np.asarray(K)
+    if not np.isfinite(K).all():
+        raise ParameterError(f"{shown}: the LQR gain is not finite")
+    return K
 
 
 def lqr_controller(vehicle: VehicleParams, force_limit_n: float, weights: dict | None = None) -> PDCController:

@@ -16,9 +16,19 @@ from suspension.design.lmis import (
     scale,
 )
 from suspension.design.record import Design
+from suspension.exceptions import ParameterError
 from suspension.model.plant import Realization
+from suspension.validation import check_array, check_count, check_number, check_type
 
-__all__ = ["blend_statement", "certify", "hinf_norm", "failed_checks"]
+__all__ = ["blend_statement", "certify", "hinf_norm", "failed_checks", "covered_fields", "certificate_mismatch",
+           "CERTIFICATE_RTOL"]
+
+#: A number of a stored certificate may differ from the recomputed one by this fraction (another
+#: machine's BLAS and the H-infinity bisection's own tolerance, 1e-6, stay well within it).
+CERTIFICATE_RTOL = 1e-5
+#: Keys of a certificate that say where a worst case lies: ties between rules may fall either way
+#: on another machine, so they are not compared.
+_DESCRIPTIVE = ("where", "message")
 
 # --------------------------------------------------------------------------------- certificate
 def hinf_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None,
@@ -39,14 +49,25 @@ def hinf_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None 
     float
         ``inf`` when ``A`` is not stable.
 
+    Raises
+    ------
+    ParameterError
+        A, B, C or D not real arrays of matching shapes (A square), or ``rtol`` not in (0, 1].
+
     Examples
     --------
     >>> import numpy as np
     >>> round(hinf_norm(np.array([[-2.0]]), np.array([[1.0]]), np.array([[1.0]])), 4)
     0.5
     """
-    if D is None:
-        D = np.zeros((C.shape[0], B.shape[1]))
+    A = check_array("A", A, ndim=2)
+    n = A.shape[0]
+    if A.shape != (n, n) or n == 0:
+        raise ParameterError(f"A of shape {A.shape}: must be square (n, n), n >= 1")
+    B = check_array("B", B, shape=(n, None))
+    C = check_array("C", C, shape=(None, n))
+    D = np.zeros((C.shape[0], B.shape[1])) if D is None else check_array("D", D, shape=(C.shape[0], B.shape[1]))
+    rtol = check_number("rtol", rtol, lo=0.0, hi=1.0, whole=True)
     if np.max(np.linalg.eigvals(A).real) >= 0:
         return np.inf
     w = np.r_[0.0, np.logspace(-2, 4, 400)]
@@ -103,7 +124,10 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
     dict
         ``certified`` (bool), ``failed`` (names) and ``checks`` (each with ``figure`` and ``passed``);
         with an inner loop also ``cascade``: the outer loop's fastest pole, the inner loop's
-        bandwidth and the cascade's worst real part with and without the lag (Hz, 1/s).
+        bandwidth and the cascade's worst real part with and without the lag (Hz, 1/s); and
+        ``covers`` (:func:`covered_fields`): every field of the design the certificate was made
+        for, the spec (``preset``, the membership among it) included, so a field changed after the
+        certificate was made is found on load (:func:`certificate_mismatch`).
 
     Examples
     --------
@@ -114,6 +138,9 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
     >>> cert["certified"], cert["failed"]
     (True, [])
     """
+    check_type("design", design, Design, "a suspension.design.Design (synthesize, load_design)")
+    n_blends = check_count("n_blends", n_blends, lo=0)
+    seed = check_count("seed", seed, lo=0)
     spec = design.spec
     r = design.realization
     rules = np.array(spec.rules, dtype=float)
@@ -231,6 +258,7 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
     out["blend"] = blend_statement(design, out["certified"])
     if not spec.common_lyapunov:
         out["note"] = "per-rule Lyapunov matrices: a PDC blend of the gains is not covered by the LMIs"
+    out["covers"] = covered_fields(design)
     return out
 
 
@@ -326,6 +354,115 @@ def h2_checks(design: Design) -> dict[str, dict[str, Any]]:
     road = float(np.abs(design.gains[:, :, 14:]).max()) if design.gains.shape[2] > 14 else 0.0
     out["no_road_feedback"] = {"figure": road, "passed": bool(road == 0.0)}
     return out
+
+
+def covered_fields(design: Design) -> dict[str, Any]:
+    """The fields of a design that its certificate covers besides the matrices its checks test.
+
+    The gains, Lyapunov matrix and realization are what the checks are computed from; these are
+    the rest: the spec (``preset``: bounds, membership, rules, solver ...), the bounds and levels
+    the checks hold the design to (``gamma``, ``rule_gammas``, ``gamma_joint``, ``rho``), the
+    vehicle it was made for, and the solver's record (``status``, ``solver``, ``solve_time_s``,
+    ``iterations``). Stored in the certificate, they make a design file whose fields were changed
+    after it was certified detectable, naming the field.
+
+    Parameters
+    ----------
+    design : Design
+
+    Returns
+    -------
+    dict
+        JSON-ready.
+
+    Examples
+    --------
+    >>> from suspension.design import DesignCache, preset_spec
+    >>> from suspension.model.params import VehicleParams
+    >>> d = DesignCache.from_environment().get_or_solve(VehicleParams(), preset_spec("paper"))  # once: ~20 s
+    >>> covers = covered_fields(d)
+    >>> covers["preset"]["membership"], covers["status"]
+    ({'low_m': 0.02, 'high_m': 0.06, 'shape': 'cosine'}, 'optimal')
+    """
+    return {"preset": design.spec.to_dict(), "gamma": float(design.gamma), "gamma_joint": design.gamma_joint,
+            "rule_gammas": None if design.rule_gammas is None else [float(g) for g in design.rule_gammas],
+            "rho": float(design.rho), "vehicle": design.vehicle.to_dict(), "status": design.status,
+            "solver": design.solver, "solve_time_s": float(design.solve_time_s),
+            "iterations": [dict(it) for it in design.iterations]}
+
+
+def _same_number(a: Any, b: Any, rtol: float) -> bool:
+    if a is None or b is None:  # a non-finite figure is stored as null
+        return (a is None or not np.isfinite(a)) and (b is None or not np.isfinite(b))
+    if not (np.isfinite(a) and np.isfinite(b)):
+        return bool(a == b)
+    return abs(a - b) <= rtol * max(abs(a), abs(b)) + 1e-300
+
+
+def _is_num(x: Any) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_))
+
+
+def certificate_mismatch(stored: Any, fresh: Any, path: str = "", rtol: float = CERTIFICATE_RTOL,
+                         exact: bool = False) -> tuple[str, Any, Any] | None:
+    """The first place where a stored certificate differs from the recomputed one.
+
+    Numbers agree within ``rtol`` (exactly, below ``covers``: a field is the file's own number);
+    keys, booleans and texts must be equal, except the descriptive ``where``/``message``.
+
+    Parameters
+    ----------
+    stored, fresh : dict
+        The certificate as a file holds it, and :func:`certify`'s on that file's design.
+    path : str
+        Where ``stored`` sits (for the recursion).
+    rtol : float
+    exact : bool
+        Compare numbers exactly.
+
+    Returns
+    -------
+    (path, stored value, recomputed value) or None
+        ``path`` like ``checks.hinf_within_bound.figure`` or ``covers.preset.membership.low_m``.
+
+    Examples
+    --------
+    >>> certificate_mismatch({"checks": {"a": {"figure": 1.0}}}, {"checks": {"a": {"figure": 1.0 + 1e-9}}}) is None
+    True
+    >>> certificate_mismatch({"covers": {"preset": {"delta_m": 0.012}}}, {"covers": {"preset": {"delta_m": 0.02}}})
+    ('covers.preset.delta_m', 0.012, 0.02)
+    """
+    exact = exact or path == "covers"
+    if isinstance(fresh, dict):
+        if not isinstance(stored, dict):
+            return path, stored, fresh
+        for k in sorted(set(stored) | set(fresh), key=str):
+            where = f"{path}.{k}" if path else str(k)
+            if k in _DESCRIPTIVE and not exact and not path.startswith("covers"):
+                continue
+            if k not in stored or k not in fresh:
+                return where, stored.get(k, "(missing)"), fresh.get(k, "(missing)")
+            hit = certificate_mismatch(stored[k], fresh[k], where, rtol, exact)
+            if hit:
+                return hit
+        return None
+    if isinstance(fresh, (list, tuple)):
+        if not isinstance(stored, (list, tuple)) or len(stored) != len(fresh):
+            return path, stored, list(fresh)
+        for i, (a, b) in enumerate(zip(stored, fresh, strict=True)):
+            hit = certificate_mismatch(a, b, f"{path}[{i}]", rtol, exact)
+            if hit:
+                return hit
+        return None
+    if _is_num(fresh) or (fresh is None and _is_num(stored)):
+        if stored is not None and not _is_num(stored):
+            return path, stored, fresh
+        both = stored is not None and fresh is not None
+        ok = (stored == fresh) if exact and both else _same_number(stored, fresh, rtol)
+        return None if ok else (path, stored, fresh)
+    if isinstance(fresh, (bool, np.bool_)):
+        return None if (isinstance(stored, bool) and stored is bool(fresh)) else (path, stored, fresh)
+    return None if stored == fresh else (path, stored, fresh)
 
 
 def blend_statement(design: Design, certified: bool) -> dict[str, Any]:

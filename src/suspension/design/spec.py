@@ -7,18 +7,20 @@ from typing import Any
 
 import numpy as np
 
+from suspension.design.presets import DEFAULT_PRESET, PRESETS  # the names, apart: the CLI reads them at start-up
 from suspension.exceptions import ParameterError
 from suspension.model.fuzzy import RULES, Membership
 from suspension.model.params import ActuatorParams, ArcParams, VehicleParams
 from suspension.model.plant import FullCar
-from suspension.validation import check_number, is_number, short_repr  # re-exported: the names design.spec always had
+
+# check_number, is_number, short_repr are re-exported: the names design.spec always had
+from suspension.validation import check_number, check_type, is_number, short_repr
 
 __all__ = ["HinfSpec", "PRESETS", "DEFAULT_PRESET", "RULE_FORMS", "SYNTHESES", "CLEARANCE_FORMS",
            "BALANCED_MEMBERSHIP", "BALANCED_TYRE_LOAD_RATIO", "BALANCED_CLEARANCE_TRAVEL_RATIO", "BALANCED_KAPPA",
-           "passive_wheel_damping",
            "preset_spec", "check_rules", "road_energy", "short_repr", "is_number",
            "pole_limit_radps", "FORCE_SCALE_N", "DISTURBANCE_SCALE", "RATTLE_SLACK", "SOLVER_TOL",
-           "CASCADE_SEPARATION", "CLEARANCE_STRUT_FACTOR", "CLEARANCE_MEMBERSHIP"]
+           "CASCADE_SEPARATION", "CLEARANCE_STRUT_FACTOR", "CLEARANCE_MEMBERSHIP", "single_rule_spec"]
 
 FORCE_SCALE_N = 1000.0  # the solver sees forces in kN
 DISTURBANCE_SCALE = 100.0  # gamma^2/4 is of this order: the solver sees it near 1
@@ -372,7 +374,8 @@ class HinfSpec:
                     raise ParameterError(f"{section}.{key} = {short_repr(values[key])}: must be null or an"
                                          " object of its parameters")
                 try:
-                    values[key] = cls_.from_dict(values[key])
+                    # as recorded (a design made for research keeps its values); the hard limits apply
+                    values[key] = cls_.from_dict(values[key], allow_implausible=True)
                 except ParameterError as exc:  # the record names its fields "<key>.<field>"
                     raise ParameterError(f"{section}.{exc}") from None
         rules = values["rules"]
@@ -508,6 +511,11 @@ def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: 
     >>> s.rule_form, s.clearance_stiffness_n_per_m, s.clearance_damping_ns_per_m, s.membership.low_m
     ('two-gain', 64000.0, 4000.0, 0.03)
     """
+    for arg, value, kind in (("vehicle", vehicle, VehicleParams), ("actuator", actuator, ActuatorParams),
+                             ("arc", arc, ArcParams)):
+        if value is not None:
+            check_type(arg, value, kind)
+    force_limit_n = check_number("force_limit_n", force_limit_n, lo=0.0, unit="N", whole=True)
     vehicle = vehicle or VehicleParams()
     actuator = actuator or ActuatorParams()
     arc = arc or ArcParams()
@@ -548,29 +556,26 @@ def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: 
     raise ParameterError(f"preset = {name!r}: unknown; allowed: {', '.join(PRESETS)}")
 
 
-PRESETS = ("balanced", "clearance", "paper", "physical")
-#: What ``fuzzy-hinf`` (and ``hinf``, its comfort rule alone) use when no preset is named.
-DEFAULT_PRESET = "balanced"
-
-
-def passive_wheel_damping(vehicle: VehicleParams) -> float:
-    """The smallest damping ratio of the passive car's oscillatory modes (its wheel hop): the
-    ``balanced`` preset's bound, so no mode of the active car rings longer than the passive car's.
+def single_rule_spec(spec: HinfSpec) -> HinfSpec:
+    """One rule weighting every corner's acceleration, with every rattle and force bound: the
+    constrained H-infinity design in the style of Chen & Guo (2005). Of a two-gain spec
+    (``clearance``) it is the comfort rule alone.
 
     Parameters
     ----------
-    vehicle : VehicleParams
+    spec : HinfSpec
 
     Returns
     -------
-    float
+    HinfSpec
+        Named ``<name>-single``, with the one rule (1, 1, 1, 1).
 
     Examples
     --------
-    >>> round(passive_wheel_damping(VehicleParams()), 3)
-    0.142
+    >>> from suspension.design import preset_spec
+    >>> single_rule_spec(preset_spec("paper")).rules
+    ((1, 1, 1, 1),)
     """
-    m = FullCar(vehicle).minimal
-    ev = np.linalg.eigvals(m.A)
-    ev = ev[ev.imag > 0]
-    return float((-ev.real / np.abs(ev)).min())
+    # the two-gain form's single rule is its comfort rule: the per-rule problem on one rule
+    return replace(spec, name=f"{spec.name}-single", rules=((1, 1, 1, 1),), rule_form="per-rule",
+                   clearance_stiffness_n_per_m=0.0, clearance_damping_ns_per_m=0.0)

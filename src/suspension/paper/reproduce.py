@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import base64
 import logging
+import shlex
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -26,7 +27,7 @@ from suspension.controllers.base import PassiveController
 from suspension.design import Design, DesignCache
 from suspension.model.params import CORNERS, Config
 from suspension.model.road import preset
-from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json, write_table
+from suspension.outputs import atomic_dir, claim_output, provenance, to_json, write_table
 from suspension.paper.tradeoff import CLEARANCE_MAX, COMFORT_MAX_MPS2, plot_tradeoff, tradeoff
 from suspension.registry import controller_from_design, design_for, make_inner
 from suspension.simulation.engine import simulate
@@ -211,7 +212,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
               duration_s: float = 3.0, argv: Sequence[str] | None = None) -> Reproduction:
     """Run the comparison and write figures, metrics and report to ``out_dir`` atomically.
 
-    ``out_dir`` is checked before any work (:func:`suspension.outputs.check_out_dir`); ``argv``
+    ``out_dir`` is checked and held before any work (:func:`suspension.outputs.claim_output`); ``argv``
     (the command line, if any) is recorded in the provenance block of ``claims.json``.
 
     Parameters
@@ -250,7 +251,15 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
     >>> rep = reproduce(Config(), "out/paper", quick=True)  # doctest: +SKIP
     >>> sum(c["holds"] for c in rep.claims)  # doctest: +SKIP
     """
-    check_out_dir(out_dir)
+    # the folder is this run's from before any work to the end (a second run into it is refused)
+    with claim_output(out_dir, command=None if argv is None else shlex.join(["suspension", *argv])):
+        return _reproduce(cfg, out_dir, quick=quick, design_path=design_path, cache=cache, progress=progress,
+                          duration_s=duration_s, argv=argv)
+
+
+def _reproduce(cfg: Config, out_dir: str | Path, *, quick: bool, design_path: str | Path | None,
+               cache: DesignCache | None, progress: Callable[[str], None] | None, duration_s: float,
+               argv: Sequence[str] | None) -> Reproduction:
     if progress is None:
         progress = logging.getLogger(__name__).info
     if cache is None:
@@ -260,7 +269,8 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
     def step(msg: str):
         progress(f"[{time.perf_counter() - t_start:6.1f} s] {msg}")
 
-    step("T-S fuzzy H-infinity designs (the default, paper and physical presets; cached after the first solve)")
+    step("T-S fuzzy H-infinity designs (the default, paper and physical presets: shipped for the default car,"
+         " else solved once and cached)")
     # a file: checked against cfg.vehicle, re-certified, 16 rules; else the cached default design
     design = design_for("fuzzy-hinf", cfg, design_path=design_path, cache=cache)
     paper_design = design_for("fuzzy-hinf", cfg, preset="paper", cache=cache)
@@ -293,7 +303,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
             step(f"  frequency response: {100 * done // total}% of the sine sweep")
     frequency = _frequency(cfg, quick, blocks)
     step("the comfort/clearance trade-off: every family on both bumps with ARC"
-         + ("" if quick else " (the paper per-rule-Q design: 16 solves on a first run, then cached)"))
+         + ("" if quick else " (the paper per-rule-Q design: shipped for the default car, else 16 solves once)"))
     trade = tradeoff(cfg, cache, design_path=design_path, duration_s=duration_s, quick=quick,
                      on_point=lambda name: step(f"  trade-off: {name}"))
     table = _table(runs)

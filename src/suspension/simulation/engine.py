@@ -29,16 +29,30 @@ import numpy as np
 from suspension import core as K
 from suspension.actuators.base import IdealActuator, InnerLoop, actuator_row
 from suspension.actuators.hydraulic import HydraulicInnerLoop
-from suspension.controllers.base import Observation, OuterController, PassiveController
+from suspension.controllers.base import (
+    Observation,
+    OuterController,
+    PassiveController,
+    check_forces,
+    check_outer_controller,
+    nonfinite_force,
+)
 from suspension.controllers.pdc import PDCController
-from suspension.exceptions import ParameterError
+from suspension.exceptions import ControllerOutputError, ParameterError, ParameterTypeError
 from suspension.model.batch import CarBatch
 from suspension.model.params import CORNERS, ActuatorParams, ArcParams, VehicleParams
 from suspension.model.road import Road
 from suspension.model.stability import check_step
 from suspension.simulation.results import SIGNAL_UNITS, Failure, Results
 from suspension.simulation.run import sample_roads, simulate_fused, simulate_stepped
-from suspension.validation import check_number
+from suspension.validation import (
+    check_array,
+    check_callable,
+    check_number,
+    check_type,
+    check_whole_steps,
+    short_repr,
+)
 
 __all__ = ["command_path",
            "simulate", "Batch", "validate_batch", "divergence_bounds", "kernel_failures", "MAX_STEPS",
@@ -61,11 +75,10 @@ MEMORY_FRACTION = 0.8  # recorded signals may use this share of the memory avail
 
 
 def _check_time(dt: float, duration: float) -> int:
-    for name, v in (("dt", dt), ("duration", duration)):
-        check_number(name, v, lo=0.0, unit="s", whole=True)
-    if dt > duration:
-        raise ParameterError(f"dt = {dt!r}: must not exceed duration = {duration!r}")
-    return int(round(duration / dt))
+    """The steps of a run: finite numbers > 0, ``dt <= duration``, and a whole number of steps (a
+    run ends at the duration asked, never a fraction of a step past it)."""
+    check_number("dt", dt, lo=0.0, unit="s", whole=True)
+    return check_whole_steps(duration, dt)
 
 
 def divergence_bounds() -> dict[str, float]:
@@ -159,7 +172,18 @@ def kernel_failures(fail_step: np.ndarray, bad: np.ndarray, dt_s: float, car: Ca
     Returns
     -------
     list of Failure or None
+
+    Raises
+    ------
+    ParameterError
+        A bad ``dt_s``, ``car`` not a CarBatch, arrays of the wrong shape or ``caps`` of another length.
     """
+    dt_s = check_number("dt_s", dt_s, lo=0.0, unit="s", whole=True)
+    check_type("car", car, CarBatch)
+    fail_step = check_array("fail_step", fail_step, ndim=1).astype(np.int64)
+    bad = check_array("bad", bad, shape=(fail_step.size, None), finite=False)
+    if len(caps) != fail_step.size:
+        raise ParameterError(f"caps: {len(caps)} given for {fail_step.size} scenario(s); give one per scenario")
     out: list[Failure | None] = []
     n_x, n_s = K.N_PLANT, K.N_INNER
     for b, k in enumerate(np.asarray(fail_step).tolist()):
@@ -199,6 +223,19 @@ class Batch:
     labels: list[str]
     n: int
     n_steps: int
+
+
+def _items(name: str, value: object, kind: type) -> list:
+    """One ``kind`` for all scenarios, or a list of them: anything else refused naming ``name``."""
+    if isinstance(value, kind):
+        return [value]
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            if not isinstance(v, kind):
+                raise ParameterTypeError(f"{name}[{i}] = {short_repr(v)}: must be a {kind.__module__}.{kind.__name__}")
+        return list(value)
+    raise ParameterTypeError(f"{name} = {short_repr(value)}: must be a {kind.__module__}.{kind.__name__} or a list of"
+                             " them (one per scenario)")
 
 
 def _available_memory_bytes() -> int | None:
@@ -274,24 +311,26 @@ def validate_batch(vehicle: VehicleParams | Sequence[VehicleParams], road: Road 
     ...
     suspension.exceptions.ParameterError: dt = 2.0: must not exceed duration = 1.0
     """
-    roads = [road] if isinstance(road, Road) else list(road)
-    vehicles = [vehicle] if isinstance(vehicle, VehicleParams) else list(vehicle)
-    for name, seq, kind in (("vehicle", vehicles, VehicleParams), ("road", roads, Road)):
-        for i, v in enumerate(seq):
-            if not isinstance(v, kind):
-                raise ParameterError(f"{name}[{i}] = {v!r}: must be a {kind.__module__}.{kind.__name__}")
+    roads = _items("road", road, Road)
+    vehicles = _items("vehicle", vehicle, VehicleParams)
     nv, nr = len(vehicles), len(roads)
     if nv == 0 or nr == 0 or (nv != nr and 1 not in (nv, nr)):
         raise ParameterError(f"{nr} road(s) for {nv} vehicle(s): give 1 or N of each (N scenarios),"
                              " e.g. one road for all vehicles or one road per vehicle")
     n = max(nv, nr)
     if labels is not None:
+        if isinstance(labels, (str, bytes)) or not isinstance(labels, Sequence):
+            raise ParameterTypeError(f"labels = {short_repr(labels)}: must be a list of names, one per scenario")
         labels = [str(x) for x in labels]
         if len(labels) != n:
             raise ParameterError(f"labels: {len(labels)} given for {n} scenario(s); give one per scenario")
     if isinstance(block_steps, bool) or not isinstance(block_steps, (int, np.integer)) or block_steps < 1:
         raise ParameterError(f"block_steps = {block_steps!r}: must be a whole number >= 1")
     n_steps = _check_time(dt_s, duration_s)
+    if memory_limit_bytes is not None:
+        check_number("memory_limit_bytes", memory_limit_bytes, lo=0.0, whole=True)
+    bytes_per_sample = int(check_number("bytes_per_sample", bytes_per_sample, lo=0.0, strict=False, integer=True,
+                                        whole=True))
     need = float(n_steps + 1) * (n * bytes_per_sample + 8)  # + the time axis
     if bytes_per_sample:
         if memory_limit_bytes is None:
@@ -300,7 +339,8 @@ def validate_batch(vehicle: VehicleParams | Sequence[VehicleParams], road: Road 
             source = (f"{MEMORY_FRACTION:.0%} of the {_bytes(avail)} available" if avail is not None
                       else "a fixed 4 GB (available memory unknown)")
         else:
-            limit, source = float(memory_limit_bytes), "the limit given"
+            limit = check_number("memory_limit_bytes", memory_limit_bytes, lo=0.0, whole=True)
+            source = "the limit given"
         if need > limit:
             raise ParameterError(
                 f"duration = {duration_s!r} s at dt = {dt_s!r} s: recording {n_steps + 1:.3g} samples of {n}"
@@ -333,9 +373,25 @@ def validate_batch(vehicle: VehicleParams | Sequence[VehicleParams], road: Road 
     return Batch(car, roads, labels, n, n_steps)
 
 
+def _inner_array(inner: object, method: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
+    """What an inner loop of the user's own returned from ``method``, refused unless a real array of
+    ``shape`` (the numpy engine would broadcast a wrong one silently)."""
+    arr = value if isinstance(value, np.ndarray) else np.asarray(value)
+    if arr.shape != shape or arr.dtype.kind not in "fiu":
+        raise ControllerOutputError(
+            f"inner loop {getattr(inner, 'name', type(inner).__name__)!r} ({type(inner).__name__}).{method} returned"
+            f" {'an array of shape ' + str(arr.shape) if arr.dtype.kind in 'fiu' else short_repr(value)};"
+            f" must be real numbers of shape {shape}")
+    return arr.astype(float, copy=False)
+
+
 def _engine_bytes_per_sample(inner: InnerLoop) -> int:
     """What :func:`simulate` records per scenario and sample: 10 corner and 6 body signals and
     the inner loop's own."""
+    if type(inner) in (HydraulicInnerLoop, IdealActuator):  # the kernels' names (calling signals compiles them)
+        law = K.LAWS[inner.law] if isinstance(inner, HydraulicInnerLoop) else K.LAW_IDEAL
+        own = 4 * sum(name in ("spool", "force_filtered", "theta_hat") for name in K.signal_names(law))
+        return 8 * (10 * 4 + 6 + own)
     s0 = inner.initial_state(1)
     z = np.zeros((1, 4))
     extra = inner.signals(s0, z, z, z)
@@ -363,11 +419,18 @@ def command_path(inner: object, fused: bool) -> str:
     str
         ``"continuous"`` or ``"sampled"``, as :attr:`Results.meta` records it.
 
+    Raises
+    ------
+    ParameterTypeError
+        ``fused`` is not a bool.
+
     Examples
     --------
     >>> command_path(IdealActuator(), fused=True), command_path(IdealActuator(), fused=False)
     ('continuous', 'sampled')
     """
+    if not isinstance(fused, bool):
+        raise ParameterTypeError(f"fused = {short_repr(fused)}: must be True or False")
     own = getattr(getattr(inner, "actuator", None), "command_path", None) or getattr(inner, "command_path", None)
     return "continuous" if fused and own == "continuous" else "sampled"
 
@@ -381,9 +444,27 @@ def _meta(controller: object, inner: object, dt_s: float, duration_s: float, car
             "command_path": command_path(inner, engine == "kernels-fused")}
 
 
+_INNER_METHODS = ("initial_state", "force", "derivative", "signals")
+
+
+def _check_inner(inner: object) -> InnerLoop:
+    """The inner loop of a run: ``None`` is the ideal actuator (the documented default), anything
+    else must be an InnerLoop (a ``name``, ``n_states`` and its methods)."""
+    if inner is None:
+        return IdealActuator()
+    missing = [m for m in _INNER_METHODS if not callable(getattr(inner, m, None))]
+    if missing or not isinstance(getattr(inner, "name", None), str) or \
+            not isinstance(getattr(inner, "n_states", None), (int, np.integer)):
+        raise ParameterTypeError(
+            f"inner = {short_repr(inner)}: must be an inner loop (suspension.actuators.base.InnerLoop: a name,"
+            f" n_states and {', '.join(_INNER_METHODS)}), e.g. suspension.registry.make_inner('arc', cfg), or None"
+            " for the ideal actuator")
+    return inner  # type: ignore[return-value]
+
+
 def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
              road: Road | Sequence[Road],
-             controller: OuterController | None = None,
+             controller: OuterController | str = "passive",
              inner: InnerLoop | None = None,
              *, duration_s: float = 3.0, dt_s: float = 1e-3,
              labels: Sequence[str] | None = None,
@@ -398,8 +479,10 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
         One set for all scenarios, or one per scenario.
     road : Road or sequence of Road
         One road for all, or one per scenario (1 or N of each).
-    controller : outer controller; default :class:`PassiveController`.
-    inner : inner loop; default :class:`IdealActuator`.
+    controller : outer controller, or ``"passive"`` (the default: :class:`PassiveController`); ``None``
+        is refused. A controller written in Python is sampled once per step and its forces checked
+        each time (:func:`~suspension.controllers.base.check_forces`: exactly (N, 4), real, finite).
+    inner : inner loop; default (``None``) :class:`IdealActuator`.
     duration_s, dt_s : simulated time and RK4 step (s).
     labels : one name per scenario.
     block_steps : steps per block of road sampling (and per ``on_block`` call).
@@ -415,7 +498,10 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     Raises
     ------
     ParameterError
-        A bad batch (:func:`validate_batch`), before any work.
+        A bad batch (:func:`validate_batch`) or argument (``ParameterTypeError``: a Config where a
+        VehicleParams is expected, ``None`` as the controller), before any work.
+    ControllerOutputError
+        A Python controller returned forces of another shape than (N, 4), not real, or not finite.
 
     Examples
     --------
@@ -424,8 +510,17 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     >>> res.signals["deflection"].shape, res.meta["engine"], res.failures
     ((501, 1, 4), 'kernels-fused', [None])
     """
-    controller = controller or PassiveController()
-    inner = inner or IdealActuator()
+    if isinstance(controller, str):
+        if controller != "passive":
+            raise ParameterError(f"controller = {controller!r}: the one name simulate takes is 'passive'; make"
+                                 " another with suspension.registry.make_controller(name, cfg)")
+        controller = PassiveController()
+    check_outer_controller(controller)
+    inner = _check_inner(inner)
+    if on_block is not None:
+        check_callable("on_block", on_block, "a callable (samples done, samples in all)")
+    if not isinstance(check_stability, bool):
+        raise ParameterTypeError(f"check_stability = {short_repr(check_stability)}: must be True or False")
     batch = validate_batch(vehicle, road, inner, duration_s=duration_s, dt_s=dt_s, labels=labels,
                            block_steps=block_steps, bytes_per_sample=_engine_bytes_per_sample(inner),
                            check_stability=check_stability)
@@ -445,7 +540,7 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     div_act = _divergence_record(n, cap)
 
     x = np.zeros((n, 14))
-    s = inner.initial_state(n)
+    s = _inner_array(inner, "initial_state", inner.initial_state(n), (n, int(inner.n_states)))
     project = getattr(inner, "project", None)  # e.g. keep an adapted parameter in its bounds
     rec: dict[str, np.ndarray] = {}
     alive = np.ones(n, dtype=bool)
@@ -453,13 +548,13 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
     failures: list[Failure | None] = [None] * n
 
     def rhs(x: np.ndarray, s: np.ndarray, u_des: np.ndarray, y0: np.ndarray):
-        u = np.clip(u_des, -limit, limit) if ideal else inner.force(s)
+        u = np.clip(u_des, -limit, limit) if ideal else _inner_array(inner, "force", inner.force(s), (n, 4))
         f = car.forces(x, u, y0)
         dx = np.concatenate([x[:, 7:14], f["qbdd"], f["zudd"]], axis=1)
         if ideal:
             return dx, s, f, u
         rel_acc = f["ysdd"] - f["zudd"]
-        ds = inner.derivative(s, u_des, f["deflection_rate"], rel_acc)
+        ds = _inner_array(inner, "derivative", inner.derivative(s, u_des, f["deflection_rate"], rel_acc), s.shape)
         return dx, ds, f, u
 
     time = dt_s * np.arange(n_steps + 1)
@@ -469,9 +564,15 @@ def simulate(vehicle: VehicleParams | Sequence[VehicleParams],
         disp, vel = sample_roads(batch.roads, car.wheelbase, time[b0:b1], dt_s)
         for j, k in enumerate(range(b0, b1)):
             y0, y0h, y01 = disp[j, 0], disp[j, 1], disp[j, 2]
-            force_now = np.clip(u_prev, -limit, limit) if ideal else inner.force(s)
+            force_now = (np.clip(u_prev, -limit, limit) if ideal
+                         else _inner_array(inner, "force", inner.force(s), (n, 4)))
             obs = Observation(float(time[k]), x, y0, vel[j, 0], force_now)
-            u_des = np.asarray(controller(obs, car), dtype=float)
+            u_des = check_forces(controller, controller(obs, car), n, finite=False)
+            broken = alive & ~np.isfinite(u_des).all(axis=1)
+            for i in np.flatnonzero(broken):  # its scenario stops, dated as the kernels date it; the others run on
+                failures[i] = Failure(float(time[min(k + 1, n_steps)]), nonfinite_force(controller, u_des[i]))
+                fail_sample[i] = min(k + 1, n_steps)
+            alive &= ~broken
             if not alive.all():  # a stopped scenario's command is never used: keep it finite
                 u_des = np.where(alive[:, None], u_des, 0.0)
             k1x, k1s, f, u = rhs(x, s, u_des, y0)
@@ -533,6 +634,9 @@ def _simulate_kernels(batch: Batch, controller: OuterController, inner: InnerLoo
                            block_steps=block_steps, record=True, labels=batch.labels, car=car, on_block=on_block)
     cap = None if isinstance(inner, IdealActuator) else float(inner.force_limit_n)
     failures = kernel_failures(out["fail_step"], out["bad"], dt_s, car, [cap] * batch.n)
+    for i, reason in out["controller_failures"].items():  # it stopped on the controller's force: say so
+        f = failures[i]
+        failures[i] = Failure(f.time_s if f is not None else float(duration_s), reason)
     res: Results = out["results"]
     return Results(res.time_s, res.signals, res.units, batch.labels,
                    meta=_meta(controller, inner, dt_s, duration_s, car, "kernels-stepped"), failures=failures)

@@ -4,17 +4,16 @@ space, road holding, actuator effort.
 
 from __future__ import annotations
 
-import functools
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-from suspension import core as K
-from suspension.exceptions import ParameterError
+from suspension.exceptions import ParameterError, ParameterTypeError
 from suspension.model.params import CORNERS
 from suspension.simulation.results import Results
-from suspension.validation import check_number
+from suspension.validation import check_array, check_index, check_number, check_type, short_repr
 
 __all__ = ["wk_filter", "wk_sos", "wk_weighted", "metrics", "rms", "peak", "ride_metrics", "check_sample_rate",
            "MIN_SAMPLE_RATE_HZ", "metric_dicts", "metrics_from_signals", "metrics_of_results"]
@@ -62,7 +61,8 @@ def rms(x: np.ndarray, axis: int = 0) -> np.ndarray:
     >>> float(rms(np.array([3.0, 4.0])))  # sqrt((9 + 16) / 2)
     3.5355339059327378
     """
-    return np.sqrt(np.mean(np.square(x), axis=axis))
+    x = check_array("x", x, finite=False, min_size=1)
+    return np.sqrt(np.mean(np.square(x), axis=_axis(axis, x)))
 
 
 def peak(x: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -86,7 +86,33 @@ def peak(x: np.ndarray, axis: int = 0) -> np.ndarray:
     >>> float(peak(np.array([-2.0, 1.0])))
     2.0
     """
-    return np.max(np.abs(x), axis=axis)
+    x = check_array("x", x, finite=False, min_size=1)
+    return np.max(np.abs(x), axis=_axis(axis, x))
+
+
+def _axis(axis: object, x: np.ndarray) -> int:
+    """A time axis of ``x``: a whole number in -ndim .. ndim - 1."""
+    if isinstance(axis, bool) or not isinstance(axis, (int, np.integer)) or not -x.ndim <= axis < x.ndim:
+        raise ParameterError(f"axis = {axis!r}: must be an axis of x, a whole number from {-x.ndim} to {x.ndim - 1}")
+    return int(axis)
+
+
+# ISO 2631-1 (1997) Annex A, Wk: the band limits f1 = 0.4 Hz, f2 = 100 Hz (Q = 1/sqrt 2), the
+# acceleration-velocity transition f3 = f4 = 12.5 Hz (Q4 = 0.63) and the upward step f5 = 2.37 Hz,
+# f6 = 3.35 Hz (Q5 = Q6 = 0.91).
+_WK_F1_HZ, _WK_F2_HZ, _WK_F3_HZ, _WK_F4_HZ, _WK_F5_HZ, _WK_F6_HZ = 0.4, 100.0, 12.5, 12.5, 2.37, 3.35
+_WK_Q1, _WK_Q4, _WK_Q5, _WK_Q6 = 1 / math.sqrt(2), 0.63, 0.91, 0.91
+
+
+def _wk_sections() -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+    """Wk as four analog biquads ``(b0, b1, b2), (a0, a1, a2)`` of ``(b0 s^2 + b1 s + b2) / (a0 s^2 + a1 s + a2)``
+    (s in rad/s): low-pass, transition, step, high-pass (the order of :func:`wk_sos`' sections)."""
+    w = lambda f: 2 * math.pi * f  # noqa: E731
+    w1, w2, w3, w4, w5, w6 = (w(f) for f in (_WK_F1_HZ, _WK_F2_HZ, _WK_F3_HZ, _WK_F4_HZ, _WK_F5_HZ, _WK_F6_HZ))
+    return [((0.0, 0.0, w2 ** 2), (1.0, w2 / _WK_Q1, w2 ** 2)),  # band limit, low-pass
+            ((0.0, w4 ** 2 / w3, w4 ** 2), (1.0, w4 / _WK_Q4, w4 ** 2)),  # acceleration-velocity transition
+            ((1.0, w5 / _WK_Q5, w5 ** 2), (1.0, w6 / _WK_Q6, w6 ** 2)),  # upward step
+            ((1.0, 0.0, 0.0), (1.0, w1 / _WK_Q1, w1 ** 2))]  # band limit, high-pass
 
 
 def wk_filter():
@@ -110,22 +136,20 @@ def wk_filter():
     >>> [round(float(abs(np.polyval(num, 2j * np.pi * f) / np.polyval(den, 2j * np.pi * f))), 3) for f in (1, 4, 8)]
     [0.482, 0.967, 1.036]
     """
-    w = lambda f: 2 * np.pi * f  # noqa: E731
-    q1 = 1 / np.sqrt(2)
-    w1, w2, w3, w4, w5, w6 = w(0.4), w(100.0), w(12.5), w(12.5), w(2.37), w(3.35)
-    q4, q5, q6 = 0.63, 0.91, 0.91
-    hh = ([1, 0, 0], [1, w1 / q1, w1 ** 2])
-    hl = ([w2 ** 2], [1, w2 / q1, w2 ** 2])
-    ht = ([w4 ** 2 / w3, w4 ** 2], [1, w4 / q4, w4 ** 2])
-    hs = ([1, w5 / q5, w5 ** 2], [1, w6 / q6, w6 ** 2])
     num, den = np.array([1.0]), np.array([1.0])
-    for b, a in (hh, hl, ht, hs):
-        num, den = np.polymul(num, b), np.polymul(den, a)
+    for b, a in _wk_sections():
+        num, den = np.polymul(num, np.trim_zeros(b, "f")), np.polymul(den, a)
     return num, den
 
 
 def wk_sos(dt_s: float) -> np.ndarray:
     """Second-order sections of Wk at sample time ``dt_s`` (bilinear transform), (S, 6).
+
+    Each of Wk's four analog biquads (:func:`wk_filter`'s factors) maps in closed form: with
+    ``s = K (1 - 1/z) / (1 + 1/z)``, ``K = 2 / dt_s``, ``b0 s^2 + b1 s + b2`` becomes
+    ``(b0 K^2 + b1 K + b2) + 2 (b2 - b0 K^2) / z + (b0 K^2 - b1 K + b2) / z^2`` (likewise the
+    denominator, by whose first coefficient the section is divided): the filter of
+    ``scipy.signal.bilinear_zpk`` without designing it (tests/test_metrics.py checks the two agree).
 
     Parameters
     ----------
@@ -135,7 +159,7 @@ def wk_sos(dt_s: float) -> np.ndarray:
     Returns
     -------
     ndarray
-        (S, 6) sections in ``scipy.signal.sosfilt``'s layout (a fresh copy; the design is cached).
+        (4, 6) sections ``[b0, b1, b2, 1, a1, a2]`` in ``scipy.signal.sosfilt``'s layout (a fresh array).
 
     Raises
     ------
@@ -144,20 +168,17 @@ def wk_sos(dt_s: float) -> np.ndarray:
 
     Examples
     --------
-    >>> wk_sos(1e-3).shape[1]
-    6
+    >>> wk_sos(1e-3).shape
+    (4, 6)
     """
-    check_sample_rate(dt_s)
-    return _wk_sos(float(dt_s)).copy()
-
-
-@functools.lru_cache(maxsize=8)
-def _wk_sos(dt_s: float) -> np.ndarray:
-    # scipy.signal costs ~1 s to import: only where a filter is designed or applied
-    from scipy import signal as sps
-
-    z, p, k = sps.tf2zpk(*wk_filter())
-    return sps.zpk2sos(*sps.bilinear_zpk(z, p, k, 1.0 / dt_s))
+    check_sample_rate(dt_s, "dt_s")
+    k = 2.0 / float(dt_s)
+    rows = []
+    for b, a in _wk_sections():
+        nb = (b[0] * k * k + b[1] * k + b[2], 2.0 * (b[2] - b[0] * k * k), b[0] * k * k - b[1] * k + b[2])
+        da = (a[0] * k * k + a[1] * k + a[2], 2.0 * (a[2] - a[0] * k * k), a[0] * k * k - a[1] * k + a[2])
+        rows.append([nb[0] / da[0], nb[1] / da[0], nb[2] / da[0], 1.0, da[1] / da[0], da[2] / da[0]])
+    return np.array(rows)
 
 
 def wk_weighted(accel: np.ndarray, dt_s: float) -> np.ndarray:
@@ -188,6 +209,7 @@ def wk_weighted(accel: np.ndarray, dt_s: float) -> np.ndarray:
     """
     from scipy import signal as sps
 
+    accel = check_array("accel", accel, finite=False, min_size=1)
     return sps.sosfilt(wk_sos(dt_s), accel, axis=0)
 
 
@@ -226,7 +248,7 @@ def ride_metrics(accel: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
     return {"wk_rms": rms(aw), "vdv": (np.sum(aw ** 4, axis=0) * dt_s) ** 0.25}
 
 
-def metrics(res: Results, i: int = 0) -> dict[str, Any]:
+def metrics(res: Results, i: int | None = None) -> dict[str, Any]:
     """All metrics of scenario ``i`` as a flat dict of floats (SI units, corner-suffixed names).
 
     ``rms_<signal>``/``peak_<signal>`` for every signal (the actuator force: ``rms_force_<C>``,
@@ -244,7 +266,8 @@ def metrics(res: Results, i: int = 0) -> dict[str, Any]:
     Parameters
     ----------
     res : a recorded run.
-    i : the scenario.
+    i : the scenario, ``0 <= i < res.n_scenarios``; may be left out when ``res`` holds one, and must
+        be given for a batch (a batch's metrics are one dict per scenario: ``metrics(res, i)``).
 
     Returns
     -------
@@ -252,6 +275,9 @@ def metrics(res: Results, i: int = 0) -> dict[str, Any]:
 
     Raises
     ------
+    ParameterError
+        ``res`` not a Results (``ParameterTypeError``), ``i`` out of range or not a whole number, or
+        ``i`` left out for a batch of several scenarios.
     DivergedError
         For a scenario that diverged: its samples are no result, so it has no metrics.
 
@@ -265,6 +291,15 @@ def metrics(res: Results, i: int = 0) -> dict[str, Any]:
     """
     from suspension import core as K
 
+    check_type("res", res, Results)
+    if i is None:
+        if res.n_scenarios != 1:
+            raise ParameterError(f"i = None: res holds {res.n_scenarios} scenarios; give i, 0 to {res.n_scenarios - 1}"
+                                 " (metrics are per scenario)")
+        i = 0
+    i = check_index("i", i, res.n_scenarios)
+    if res.time_s.size < 2:
+        raise ParameterError(f"res: {res.time_s.size} sample(s); metrics need at least 2")
     res.check(i)
     dt = float(res.time_s[1] - res.time_s[0])
     limit = np.asarray(res.meta["rattle_limit_m"], dtype=float).reshape(-1)[i:i + 1]
@@ -316,7 +351,17 @@ def metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, stat
     -------
     list of dict
         One per scenario, names as :func:`metrics`; a scenario with nothing accumulated has NaN.
+
+    Raises
+    ------
+    ParameterError
+        A bad ``dt``, ``acc_flat`` not a 2-D array, or ``present`` not one entry per scenario.
     """
+    check_number("dt", dt, lo=0.0, unit="s", whole=True)
+    acc_flat = check_array("acc_flat", acc_flat, ndim=2, finite=False)
+    if len(present) != acc_flat.shape[0]:
+        raise ParameterError(f"present: {len(present)} given for {acc_flat.shape[0]} scenario(s); give one per"
+                             " scenario")
     # a scenario that failed at its first sample has nothing accumulated: NaN, not a warning
     with np.errstate(invalid="ignore", divide="ignore"):
         return _metric_dicts(acc_flat, dt, rattle_limit, static_tyre_load, present)
@@ -324,6 +369,8 @@ def metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, stat
 
 def _metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, static_tyre_load: np.ndarray,
                   present: Sequence[Sequence[str]]) -> list[dict[str, Any]]:
+    from suspension import core as K  # the compiled core where it is used, not at import (a refusal needs none)
+
     acc = K.accumulator_view(acc_flat, np.empty((acc_flat.shape[0], 0)))
     # whole-batch arithmetic first, then plain Python floats per scenario (the dicts are the cost)
     cnt = acc.count[:, None]
@@ -406,8 +453,8 @@ def metrics_from_signals(signals: Mapping[str, np.ndarray], dt: float, rattle_li
 
     Raises
     ------
-    ValueError
-        A signal name this module does not know.
+    ParameterError
+        A signal name this module does not know (a ``ValueError``), a required signal missing, a bad ``dt``.
 
     Examples
     --------
@@ -421,12 +468,21 @@ def metrics_from_signals(signals: Mapping[str, np.ndarray], dt: float, rattle_li
     >>> m["peak_deflection_ratio_FR"], m["dynamic_tyre_load_ratio_FR"], m["bumpstop_contacts_total"]
     (0.125, 0.0, 0)
     """
+    from suspension import core as K
+
+    if not isinstance(signals, Mapping):
+        raise ParameterTypeError(f"signals = {short_repr(signals)}: must be a mapping of signal name to array")
+    check_number("dt", dt, lo=0.0, unit="s", whole=True)
     unknown = sorted(set(signals) - set(K.CORNER_SIGNALS) - set(K.BODY_SIGNALS))
     if unknown:
-        raise ValueError(f"metrics_from_signals: unknown signal(s) {', '.join(unknown)}")
+        raise ParameterError(f"signals: unknown signal(s) {', '.join(map(str, unknown))}; known:"
+                             f" {', '.join(K.CORNER_SIGNALS + K.BODY_SIGNALS)}")
+    missing = [k for k in ("body_accel", "deflection", "force", "tyre_load", "heave_accel") if k not in signals]
+    if missing:
+        raise ParameterError(f"signals: missing {', '.join(missing)} (each needed for the metrics)")
     if sos is None:
         sos = wk_sos(dt)
-    defl = np.asarray(signals["deflection"], dtype=float)
+    defl = check_array("signals['deflection']", signals["deflection"], ndim=3, finite=False)
     t_len, n = defl.shape[:2]
     corner = np.zeros((t_len, n, K.N_CS, 4))
     body = np.zeros((t_len, n, K.N_BS))
@@ -466,6 +522,7 @@ def metrics_of_results(res: Any) -> list[dict[str, Any]]:
     >>> len(m), m[0]["peak_deflection_ratio_FR"] == metrics(res)["peak_deflection_ratio_FR"]
     (1, True)
     """
+    check_type("res", res, Results)
     dt = float(res.time_s[1] - res.time_s[0])
     return metrics_from_signals(res.signals, dt, np.asarray(res.meta["rattle_limit_m"], dtype=float),
                                 np.asarray(res.meta["static_tyre_load_n"], dtype=float))

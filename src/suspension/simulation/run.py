@@ -17,12 +17,18 @@ import numpy as np
 from suspension import core as K
 from suspension.actuators.records import actuator_record
 from suspension.controllers.pdc import controller_record
-from suspension.exceptions import ParameterError
+from suspension.exceptions import ParameterError, ParameterTypeError
 from suspension.model.batch import CarBatch
 from suspension.model.params import VehicleParams
 from suspension.model.road import Road
+from suspension.validation import check_array, check_number, check_whole_steps, short_repr
 
-__all__ = ["Batch", "make_batch", "road_block", "road_groups", "sample_roads", "simulate_stepped", "simulate_fused"]
+__all__ = ["Batch", "make_batch", "road_block", "road_groups", "sample_roads", "simulate_stepped", "simulate_fused",
+           "block_steps_for", "ROAD_BLOCK_BYTES"]
+
+#: What one block's road samples (displacement and velocity at three stage times, four corners,
+#: float64) may take: the default block of :func:`block_steps_for`.
+ROAD_BLOCK_BYTES = 8 * 2 ** 20
 
 
 class Batch:
@@ -58,6 +64,10 @@ def make_batch(vehicle: Any, road: Any, inner: Any, controller: Any = None, *, f
     (``car``: the vehicles' CarBatch, when built already)."""
     vehicles = _per_scenario("vehicle", vehicle, VehicleParams, None)
     roads = _per_scenario("road", road, Road, None)
+    for name, seq, kind in (("vehicle", vehicles, VehicleParams), ("road", roads, Road)):
+        for i, v in enumerate(seq):
+            if not isinstance(v, kind):
+                raise ParameterTypeError(f"{name}[{i}] = {short_repr(v)}: must be a {kind.__module__}.{kind.__name__}")
     # an inner loop is an engine object or an (ActuatorParams, ArcParams, law[, cap]) tuple
     spec = isinstance(inner, tuple) and len(inner) in (3, 4) and isinstance(inner[2], str)
     inners = [inner] if spec or not isinstance(inner, list | tuple) else list(inner)
@@ -68,6 +78,29 @@ def make_batch(vehicle: Any, road: Any, inner: Any, controller: Any = None, *, f
             raise ParameterError(f"{name}: {len(seq)} given for a batch of {n}; give 1 or {n}")
     ext = lambda seq: seq * n if len(seq) == 1 else seq  # noqa: E731
     return Batch(ext(vehicles), ext(roads), ext(inners), ext(ctrls) if fused else None, car)
+
+
+def block_steps_for(n: int, total: int) -> int:
+    """Steps per block for ``n`` scenarios of ``total`` samples: as many as keep a block's road
+    samples within :data:`ROAD_BLOCK_BYTES` (the whole run for a few scenarios), at least 50.
+
+    Parameters
+    ----------
+    n : int
+        Scenarios.
+    total : int
+        Samples per scenario.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> block_steps_for(1, 2001), block_steps_for(10000, 2001)
+    (2001, 50)
+    """
+    return int(min(total, max(50, ROAD_BLOCK_BYTES // (max(n, 1) * 2 * 3 * 4 * 8))))
 
 
 def road_block(batch: Batch, t: np.ndarray, dt: float, velocity: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
@@ -93,6 +126,12 @@ def sample_roads(roads: Sequence[Road], wheelbase: np.ndarray, t: np.ndarray, dt
     RK4 step's three road samples) of one road and wheelbase per scenario; one evaluation and one
     broadcast assignment per distinct (road, wheelbase) (``groups``: :func:`road_groups`, when
     known)."""
+    t = check_array("t", t, ndim=1)
+    dt = check_number("dt", dt, lo=0.0, unit="s", whole=True)
+    for i, r in enumerate(roads):
+        if not isinstance(r, Road):
+            raise ParameterTypeError(f"roads[{i}] = {short_repr(r)}: must be a suspension.model.road.Road")
+    wheelbase = check_array("wheelbase", wheelbase, shape=(len(roads),))
     grid = np.concatenate([t[:, None], t[:, None] + 0.5 * dt, t[:, None] + dt], axis=1).ravel()
     groups = groups if groups is not None else road_groups(roads, wheelbase)
     n = len(roads)
@@ -156,14 +195,18 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     ``car`` is the vehicles' CarBatch when built already (it is what the controller is handed);
     ``on_block(done, total)`` is called after each block of samples; ``meta`` goes into the
     Results; ``wk_sos`` is the Wk filter at ``dt_s`` when designed already (``metrics.wk_sos``).
-    Returns ``x``, ``s``, ``fail_step``, ``fail_code``, ``bad``, and ``results`` (when ``record``,
-    signals as engine.simulate names them) and ``metrics`` (streamed, when ``metrics``).
+    Returns ``x``, ``s``, ``fail_step``, ``fail_code``, ``bad``, ``controller_failures`` (scenario ->
+    why the controller's force stopped it: :func:`~suspension.controllers.base.nonfinite_force`),
+    and ``results`` (when ``record``, signals as engine.simulate names them) and ``metrics``
+    (streamed, when ``metrics``). The controller's forces are checked at every call
+    (:func:`~suspension.controllers.base.check_forces`): a wrong shape or type is refused.
     """
-    from suspension.controllers.base import Observation
+    from suspension.controllers.base import Observation, check_forces, check_outer_controller, nonfinite_force
     from suspension.simulation.metrics import wk_sos as design_wk
 
+    check_outer_controller(controller)
     batch = make_batch(vehicle, road, inner, car=car)
-    n_steps = int(round(duration_s / dt_s))
+    n_steps = check_whole_steps(duration_s, dt_s, duration_name="duration_s", dt_name="dt_s")
     total = n_steps + 1
     carb = batch.carbatch  # what a Python controller is handed
     x, s = K.initial_state(batch.n)
@@ -171,24 +214,34 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     rec_c, rec_b = _buffers(batch, total, record, channels)
     sos = design_wk(dt_s) if wk_sos is None else np.ascontiguousarray(wk_sos, dtype=float)
     acc, wk, fail_step, fail_code, bad = _run_state(batch.n, metrics, sos)
-    time = dt_s * np.arange(total)
+    # the sample times block by block (the same numbers as dt * arange(total)): a run that
+    # records nothing keeps nothing of its length
+    time = dt_s * np.arange(total) if record else None
     u_prev = np.zeros((batch.n, 4))
     # a command signal of time that gives its rate (``rate(obs, car)``, e.g. analysis.SineForce)
     # is followed at each stage's time on the continuous command path; others are held and filtered
     rate = getattr(controller, "rate", None)
     signal = np.zeros((3, 2, batch.n, 4))
+    broken: dict[int, str] = {}  # scenario -> why its controller's force stopped it
     for b0 in range(0, total, block_steps):
         b1 = min(b0 + block_steps, total)
-        disp, vel = road_block(batch, time[b0:b1], dt_s)
+        tb = dt_s * np.arange(b0, b1)
+        disp, vel = road_block(batch, tb, dt_s)
         for j, k in enumerate(range(b0, b1)):
             force_now = K.actuator_force_batch(s, u_prev, batch.act)
-            obs = Observation(float(time[k]), x, disp[j, 0], vel[j, 0], force_now)
-            u_des = np.array(controller(obs, carb), dtype=float, order="C")
+            obs = Observation(float(tb[j]), x, disp[j, 0], vel[j, 0], force_now)
+            # a user's controller: checked before the compiled step reads it (shape, type, finite)
+            u_des = check_forces(controller, controller(obs, carb), batch.n, finite=False)
             if rate is not None:  # the signal and its rate at the step's three stage times
-                for q, tq in enumerate((time[k], time[k] + 0.5 * dt_s, time[k] + dt_s)):
+                for q, tq in enumerate((tb[j], tb[j] + 0.5 * dt_s, tb[j] + dt_s)):
                     oq = obs if q == 0 else Observation(float(tq), x, disp[j, 0], vel[j, 0], force_now)
-                    signal[q, 0] = u_des if q == 0 else controller(oq, carb)
-                    signal[q, 1] = rate(oq, carb)
+                    signal[q, 0] = u_des if q == 0 else check_forces(controller, controller(oq, carb), batch.n,
+                                                                     finite=False)
+                    signal[q, 1] = check_forces(controller, rate(oq, carb), batch.n, "rate returned", finite=False)
+            if not np.isfinite(u_des).all():  # the kernel stops these scenarios at this sample; note why
+                for i in np.flatnonzero(~np.isfinite(u_des).all(axis=1)):
+                    if fail_step[i] < 0:
+                        broken.setdefault(int(i), nonfinite_force(controller, u_des[i]))
             K.step_batch(x, s, u_des, np.ascontiguousarray(disp[j]), k, total, dt_s, batch.car, batch.act,
                          record, rec_c, rec_b, 0, channels, metrics, acc, wk, sos, fail_step, fail_code, bad, signal,
                          rate is not None)
@@ -198,8 +251,10 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
             on_block(b1, total)
     meta = meta if meta is not None else {"controller": getattr(controller, "name", type(controller).__name__),
                                           "engine": "kernels-stepped"}
-    return _finish(batch, time, dt_s, rec_c, rec_b, channels, record, acc, metrics, x, s, fail_step, fail_code,
-                   bad, labels, meta)
+    out = _finish(batch, time, dt_s, rec_c, rec_b, channels, record, acc, metrics, x, s, fail_step, fail_code,
+                  bad, labels, meta)
+    out["controller_failures"] = broken
+    return out
 
 
 def _run_state(n: int, metrics: bool, sos: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -226,23 +281,28 @@ def simulate_fused(vehicle: Any, road: Any, controller: Any, inner: Any, *, dura
 
     batch = make_batch(vehicle, road, inner, controller, fused=True, car=car)
     metrics = (not record) if metrics is None else metrics
-    n_steps = int(round(duration_s / dt_s))
+    n_steps = check_whole_steps(duration_s, dt_s, duration_name="duration_s", dt_name="dt_s")
     total = n_steps + 1
     x, s = K.initial_state(batch.n)
     names = K.CORNER_SIGNALS if channels is None else tuple(channels)
+    unknown = [c for c in names if c not in K.CORNER_SIGNALS]
+    if unknown or isinstance(channels, str):
+        raise ParameterError(f"channels = {short_repr(channels)}: a list of corner signals, each of"
+                             f" {', '.join(K.CORNER_SIGNALS)}")
     ch = np.array([K.CORNER_SIGNALS.index(c) for c in names], dtype=np.int64)
     rec_c, rec_b = _buffers(batch, total, record, ch)
     sos = design_wk(dt_s) if wk_sos is None else np.ascontiguousarray(wk_sos, dtype=float)
     acc, wk, fail_step, fail_code, bad = _run_state(batch.n, metrics, sos)
-    time = dt_s * np.arange(total)
+    time = dt_s * np.arange(total) if record else None  # block by block otherwise (see simulate_stepped)
     # the road's velocity enters only a continuous outer law (its derivative)
     continuous = bool(batch.act.continuous.any())
     no_vel = np.zeros((1, 3, batch.n, 4))
+    run = K.fused_driver(batch.n)  # one scenario: the serial driver (the parallel one is not compiled)
     for b0 in range(0, total, block_steps):
         b1 = min(b0 + block_steps, total)
-        disp, vel = road_block(batch, time[b0:b1], dt_s, velocity=continuous)
-        K.run_fused(x, s, b0, b1 - b0, total, dt_s, disp, vel if vel is not None else no_vel, batch.car, batch.act,
-                    batch.ctrl, record, rec_c, rec_b, 0, ch, metrics, acc, wk, sos, fail_step, fail_code, bad)
+        disp, vel = road_block(batch, dt_s * np.arange(b0, b1), dt_s, velocity=continuous)
+        run(x, s, b0, b1 - b0, total, dt_s, disp, vel if vel is not None else no_vel, batch.car, batch.act,
+            batch.ctrl, record, rec_c, rec_b, 0, ch, metrics, acc, wk, sos, fail_step, fail_code, bad)
         if on_block is not None:
             on_block(b1, total)
     meta = {"controller": [getattr(c, "name", "passive") for c in batch.controllers], "engine": "kernels-fused"}
