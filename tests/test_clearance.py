@@ -1,5 +1,6 @@
-"""Issue 12: the default design's rules differ, its certificate covers the blend as it occurs, and it
-is comfortable on the mild bump and clear of the stops on the malevolent one through the ARC loop."""
+"""Issue 12 (the default before the balanced preset of issue 18): the clearance design's rules
+differ, its certificate covers the blend as it occurs, and it is comfortable on the mild bump and
+clear of the stops on the malevolent one through the ARC loop."""
 
 from dataclasses import replace
 
@@ -9,7 +10,7 @@ import pytest
 from shared import design_cache_dir
 from suspension import Config
 from suspension.design import DesignCache, load_design, preset_spec, save_design
-from suspension.design.spec import CLEARANCE_STRUT_FACTOR, DEFAULT_PRESET, HinfSpec
+from suspension.design.spec import CLEARANCE_STRUT_FACTOR, HinfSpec
 from suspension.exceptions import ParameterError
 from suspension.model.fuzzy import RULES
 from suspension.model.params import CORNERS
@@ -26,7 +27,7 @@ def _cache(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def default_design(tmp_path_factory):
-    return design_for("fuzzy-hinf", Config(), cache=_cache(tmp_path_factory))
+    return design_for("fuzzy-hinf", Config(), preset="clearance", cache=_cache(tmp_path_factory))
 
 
 @pytest.fixture(scope="module")
@@ -34,8 +35,7 @@ def comfort_design(tmp_path_factory):
     return design_for("hinf", Config(), preset="paper", cache=_cache(tmp_path_factory))
 
 
-def test_the_default_is_the_clearance_preset(default_design):
-    assert DEFAULT_PRESET == "clearance"
+def test_the_clearance_preset_is_two_gain_and_certified(default_design):
     assert default_design.spec.name == "clearance" and default_design.spec.rule_form == "two-gain"
     assert default_design.certified, default_design.certificate["failed"]
     assert default_design.certificate["blend"]["covered"] is True

@@ -1,18 +1,18 @@
-"""The comfort rule's structured H2 synthesis (design.h2), against independent references."""
+"""The structured H2 synthesis on ISO 8608 roads (suspension.design.h2) and the Wk weighting it
+shares with the metrics (suspension.model.comfort), each checked against something it does not
+compute itself: ISO 2631-1's table, python-control's frequency response, finite differences,
+an eigen-decomposition integral (certificate.iso_road_ratios)."""
 
 import numpy as np
 import pytest
 
 from suspension.design import h2
+from suspension.design.certificate import iso_road_ratios
 from suspension.model.comfort import wk_gain, wk_polynomials, wk_statespace
 from suspension.model.params import VehicleParams
+from suspension.model.plant import FullCar
 
-ALPHA, FMAX = 0.69, 13350.0
-
-
-@pytest.fixture(scope="module")
-def model():
-    return h2.comfort_model(VehicleParams(), ALPHA, FMAX)
+FMAX = 13350.0
 
 
 def test_wk_gain_is_iso_2631_table_3():
@@ -32,91 +32,128 @@ def test_wk_statespace_is_the_polynomial_product():
         assert abs(ss - np.polyval(num, s) / np.polyval(den, s)) < 1e-9 * abs(ss)
 
 
+def test_the_metrics_discrete_wk_is_the_same_weighting():
+    """The run's Wk (a bilinear transform of the sections) matches the continuous one well below Nyquist."""
+    from scipy import signal
+
+    from suspension.simulation.metrics import wk_sos
+
+    dt = 1e-4
+    f = np.array([0.5, 1.0, 4.0, 8.0, 20.0])
+    _, h = signal.sosfreqz(wk_sos(dt), worN=f, fs=1 / dt)
+    assert np.allclose(np.abs(h), wk_gain(f), rtol=2e-3)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return h2.road_spectrum_model(VehicleParams(), FMAX, speeds_mps=(15.0,), points=40, lag_radps=550.0)
+
+
+def _small_gain(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return 150.0 * rng.standard_normal((4, 14))  # small: still stabilizing
+
+
 def test_cost_gradient_matches_finite_differences(model):
-    rng = np.random.default_rng(3)
-    K = np.zeros((4, 18))
-    K[:, :14] = 200.0 * rng.standard_normal((4, 14))  # small: still stabilizing
-    w = {"wk": np.ones(4), "accel": np.full(4, 0.5), "tyre": np.full(4, 2.0), "travel": np.full(4, 0.3),
-         "force": np.full(4, 0.1)}
-    J, G = h2.h2_cost(model, K, w)
-    for (i, j) in [(0, 0), (1, 7), (2, 10), (3, 16), (0, 13)]:
-        h = 1e-3 * max(1.0, abs(K[i, j]))
+    K = _small_gain(3)
+    assert model.stable(K)
+    w = np.zeros((1, len(h2.GROUPS), 4))
+    w[0] = np.array([[1.0], [0.5], [2.0], [0.3], [0.1]])
+    J, G = model.cost_grad(K, w)
+    for i, j in [(0, 0), (1, 7), (2, 10), (3, 13), (0, 5)]:
+        d = 1e-3 * max(1.0, abs(K[i, j]))
         Kp, Km = K.copy(), K.copy()
-        Kp[i, j] += h
-        Km[i, j] -= h
-        fd = (h2.h2_cost(model, Kp, w)[0] - h2.h2_cost(model, Km, w)[0]) / (2 * h)
+        Kp[i, j] += d
+        Km[i, j] -= d
+        fd = (model.cost_grad(Kp, w)[0] - model.cost_grad(Km, w)[0]) / (2 * d)
         assert abs(fd - G[i, j]) <= 1e-5 * max(abs(fd), 1e-3 * abs(J)), (i, j, fd, G[i, j])
 
 
-def test_passive_variances_equal_python_control_h2_norm(model):
+def test_pole_penalty_gradient_matches_finite_differences():
+    m = FullCar(VehicleParams()).minimal
+    K = _small_gain(5) * 20  # fast enough that some poles leave a 60 rad/s disk
+    P, G = h2._pole_penalty(m.A, m.B_u, K, 60.0, 3.0)
+    assert P > 0
+    for i, j in [(0, 0), (1, 9), (3, 13)]:
+        d = 1e-4 * max(1.0, abs(K[i, j]))
+        Kp, Km = K.copy(), K.copy()
+        Kp[i, j] += d
+        Km[i, j] -= d
+        fd = (h2._pole_penalty(m.A, m.B_u, Kp, 60.0, 3.0)[0] - h2._pole_penalty(m.A, m.B_u, Km, 60.0, 3.0)[0]) / (2 * d)
+        assert abs(fd - G[i, j]) <= 1e-4 * max(abs(fd), 1e-6), (i, j, fd, G[i, j])
+
+
+def test_passive_responses_equal_python_control_frequency_response(model):
+    """The model's tyre-load response of the passive car, each track, against python-control's
+    frequency response of the same realization with the same road input vector."""
     control = pytest.importorskip("control")
-    from suspension.model.plant import FullCar
-
     car = FullCar(VehicleParams())
-    r = car.design(ALPHA)
-    static = car.static_tyre_load_n
-    for c in range(4):
-        # the tyre load of corner c over static, road velocity in at every corner (unit intensity)
-        C = (car.k_t[c] / static[c]) * r.C_tyre[c:c + 1]
-        sys = control.ss(r.A, r.B_w, C, np.zeros((1, 4)))
-        assert control.norm(sys, p=2) ** 2 == pytest.approx(model.passive["tyre"][c], rel=1e-8)
+    m = car.minimal
+    g = model.grid[0]
+    h = model.responses(np.zeros((4, 14)), 0)  # (F, groups x 4, 2)
+    k = h2.GROUPS.index("tyre")
+    scale = car.k_t / car.static_tyre_load_n
+    C = np.diag(scale) @ m.C_tyre
+    sys = control.ss(m.A, m.B_w, C, -np.diag(scale))  # road displacement at each corner -> tyre load
+    for track in range(2):
+        for i in (0, 7, 25):
+            ref = sys(1j * g["w"][i]) @ g["V"][i, :, track]  # the track's corners, the rear delayed
+            assert np.allclose(h[i, 4 * k:4 * k + 4, track], ref, rtol=1e-9, atol=1e-12)
 
 
-def test_variances_equal_a_frequency_domain_integral(model):
-    """The Lyapunov variances against the integral of |H(jw)|^2 over frequency, for a nonzero gain."""
-    rng = np.random.default_rng(1)
-    K = np.zeros((4, 18))
-    K[:, :14] = 300.0 * rng.standard_normal((4, 14))
-    v = h2.variances(model, K)
-    Acl = model.A.copy()
-    Acl[:, :] += model.B @ np.hstack([K, np.zeros((4, model.n - 18))])
-    w = np.concatenate([np.linspace(0, 50, 20001)[1:], np.geomspace(50, 1e5, 20000)])
-    for name in ("wk", "tyre"):
-        C, D = model.C[name]
-        Ck = C + D @ np.hstack([K, np.zeros((4, model.n - 18))])
-        H = np.array([Ck @ np.linalg.solve(1j * x * np.eye(model.n) - Acl, model.W) for x in w])  # (F, 4, 4)
-        psd = np.sum(np.abs(H) ** 2, axis=2)  # (F, 4): each output, all four inputs
-        integral = np.trapezoid(psd, w, axis=0) / np.pi  # two-sided: (1/2pi) int_-inf^inf = (1/pi) int_0^inf
-        assert np.allclose(integral, v[name], rtol=2e-3), name
+def test_ratios_agree_with_an_independent_eigen_decomposition_integral():
+    """The design model's RMS ratios (log grid, solve per frequency) and the certificate's
+    (uniform grid, closed-loop eigen-decomposition) for a nonzero gain, with an ideal actuator."""
+    K = _small_gain(1)
+    fine = h2.road_spectrum_model(VehicleParams(), FMAX, speeds_mps=(20.0,), points=400)
+    r = fine.ratios(K)
+    ref = iso_road_ratios(VehicleParams(), K, 20.0, points=20000)
+    for name in ("tyre", "travel"):
+        assert np.allclose(r[name][0], ref[name], rtol=3e-3), name
 
 
-def test_static_gain_is_close_to_the_dynamic_lq_optimum(model):
-    """A static gain cannot beat the full-information LQ optimum (Wk states fed back too); the
-    structured descent comes within a few percent of it."""
-    from scipy import linalg
-
-    w = {"wk": np.ones(4), "accel": np.ones(4), "tyre": np.full(4, 1.0), "travel": np.full(4, 0.1),
-         "force": np.full(4, 1e-2)}
-    K, info = h2.structured_h2(model, w)
-    rows_C, rows_D = [], []
-    for name, (C, D) in model.C.items():
-        s = np.sqrt(w[name] / model.passive[name])[:, None]
-        rows_C.append(s * C)
-        rows_D.append(s * D)
-    Cz, Dz = np.vstack(rows_C), np.vstack(rows_D)
-    R = Dz.T @ Dz
-    P = linalg.solve_continuous_are(model.A, model.B, Cz.T @ Cz, R, s=Cz.T @ Dz)
-    lq = float(np.trace(model.W.T @ P @ model.W))
-    assert lq <= info["cost"] <= 1.05 * lq
-
-
-CARS = {
-    "table2": VehicleParams(),
-    "symmetric": VehicleParams(c_m=0.75, d_m=0.75),
-    "compact": VehicleParams(sprung_mass_kg=900, pitch_inertia_kgm2=1100, roll_inertia_kgm2=350, a_m=1.0, b_m=1.5,
-                             c_m=0.72, d_m=0.72, spring_front_npm=18000, spring_rear_npm=16000,
-                             damper_front_nspm=1200, damper_rear_nspm=1000, unsprung_front_kg=35,
-                             unsprung_rear_kg=30, tyre_front_npm=180000, tyre_rear_npm=180000, rattle_limit_m=0.07),
-}
+@pytest.mark.slow
+def test_a_comfort_gain_meets_its_bounds_and_is_more_comfortable():
+    """Table 2's car as the balanced preset designs it (three speeds, the inner loop's lag): the
+    bounds hold when recomputed independently, the bound is spent on comfort, the poles lie in
+    their region."""
+    v = VehicleParams()
+    decay = h2.MIN_DECAY_FRACTION * h2.slowest_decay_per_s(v)
+    K, info = h2.comfort_gain(v, force_scale_n=FMAX, max_pole_radps=184.0, min_decay_per_s=decay, lag_radps=550.0)
+    assert K.shape == (4, 18) and not K[:, 14:].any()  # no gain on the road height
+    for speed in h2.DESIGN_SPEEDS_MPS:
+        ref = iso_road_ratios(v, K, speed, points=20000)
+        assert ref["tyre"].max() <= 1.0 + 3e-3 and ref["travel"].max() <= 1.0 + 3e-3
+        assert ref["tyre"].max() >= 0.97  # the bound is spent on comfort
+    assert info["ratios"]["wk"].max() < 0.95
+    m = FullCar(v).minimal
+    lam = np.linalg.eigvals(m.A + m.B_u @ K[:, :14])
+    assert np.abs(lam).max() <= 184.0 and -lam.real.max() >= decay * (1 - 1e-9)
 
 
-@pytest.mark.parametrize("name", sorted(CARS))
-def test_comfort_gain_meets_its_bounds_and_is_more_comfortable(name):
-    K, info = h2.comfort_gain(CARS[name], road_filter_rad_s=ALPHA, force_scale_n=FMAX, max_pole_radps=184.0)
-    m = h2.comfort_model(CARS[name], ALPHA, FMAX)
-    r = h2.ratios(m, K)  # recomputed, not the info record's
-    assert r["tyre"].max() <= 0.95 and r["travel"].max() <= 1.0
-    assert r["tyre"].max() >= 0.94  # the bound is active: the design spends it on comfort
-    assert r["wk"].max() < 0.95 and r["accel"].max() < 0.9
-    ev = np.linalg.eigvals(m.A[:18, :18] + m.B[:18] @ K)
-    assert np.abs(ev).max() < 184.0 and ev.real.max() < 0
+def test_the_default_cars_comfort_gain_keeps_its_bounds_and_pole_region():
+    """The shipped balanced design of the default car: its comfort gain's RMS tyre load and travel
+    at every design speed, recomputed on a finer grid than the certificate's, and its poles."""
+    from suspension import Config
+    from suspension.design import DesignCache
+    from suspension.registry import design_for
+
+    cfg = Config()
+    d = design_for("fuzzy-hinf", cfg, preset="balanced", cache=DesignCache.from_environment())
+    assert d.spec.comfort_synthesis == "h2" and not d.gains[:, :, 14:].any()
+    for speed in h2.DESIGN_SPEEDS_MPS:
+        ref = iso_road_ratios(cfg.vehicle, d.gains[0], speed, points=20000)
+        assert ref["tyre"].max() <= 1.0 + 3e-3 and ref["travel"].max() <= 1.0 + 3e-3
+    m = FullCar(cfg.vehicle).minimal
+    decay = h2.MIN_DECAY_FRACTION * h2.slowest_decay_per_s(cfg.vehicle)
+    for j in (0, len(d.gains) - 1):  # comfort, clearance
+        lam = np.linalg.eigvals(m.A + m.B_u @ d.gains[j][:, :14])
+        assert np.abs(lam).max() <= d.spec.max_pole_radps and -lam.real.max() >= decay * (1 - 1e-6)
+
+
+def test_impossible_bounds_are_refused_naming_them():
+    from suspension.exceptions import DesignError
+
+    with pytest.raises(DesignError, match="tyre load <= 0.3"):
+        h2.comfort_gain(VehicleParams(), force_scale_n=FMAX, tyre_load_ratio=0.3, travel_ratio=0.3,
+                        speeds_mps=(20.0,), points=20, max_iterations=200)

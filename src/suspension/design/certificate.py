@@ -343,7 +343,7 @@ def h2_checks(design: Design) -> dict[str, dict[str, Any]]:
         key = design.gains[j].tobytes()
         if key not in seen:
             seen[key] = [iso_road_ratios(design.vehicle, design.gains[j], v) for v in speeds]
-        for v, got in zip(speeds, seen[key]):
+        for v, got in zip(speeds, seen[key], strict=True):
             for name, b in bounds.items():
                 x = float(got[name].max() / b)
                 if x > worst:
@@ -505,7 +505,8 @@ def blend_statement(design: Design, certified: bool) -> dict[str, Any]:
               f" {spec.sigma_n:g} N")
     if spec.comfort_synthesis == "h2":
         speeds = ", ".join(f"{v:g}" for v in design.synthesis.get("speeds_mps", []))
-        proves += (f"; the comfort rule (rule 1, every corner below low_m = {spec.membership.low_m:g} m) has RMS dynamic"
+        proves += (f"; the comfort rule (rule 1, every corner below low_m = {spec.membership.low_m:g} m) has RMS"
+                   " dynamic"
                    f" tyre load <= {spec.tyre_load_ratio:g} and RMS travel <= {spec.travel_ratio:g} times the passive"
                    f" car's at every corner on an ISO 8608 road at {speeds} m/s (linear), and (its own Lyapunov"
                    f" matrix) H-inf bound gamma/2 = {(design.gamma_joint or 0) / 2:.4g} from w to the four corner"

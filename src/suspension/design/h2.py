@@ -28,15 +28,20 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import linalg, optimize
+from scipy import optimize
 
 from suspension.exceptions import DesignError
-from suspension.model.comfort import wk_polynomials, wk_statespace
+from suspension.model.comfort import wk_polynomials
 from suspension.model.params import VehicleParams
 from suspension.model.plant import FullCar
 
-__all__ = ["RoadSpectrumModel", "road_spectrum_model", "WhiteRoadModel", "white_road_model", "comfort_gain",
-           "GROUPS", "DESIGN_SPEEDS_MPS", "damping_ratios"]
+__all__ = ["RoadSpectrumModel", "road_spectrum_model", "comfort_gain",
+           "GROUPS", "DESIGN_SPEEDS_MPS", "damping_ratios", "slowest_decay_per_s", "MIN_DECAY_FRACTION"]
+
+#: Every pole of a designed loop decays at least this fraction of the passive car's slowest mode's
+#: rate: no motion of the active car settles more than twice as slowly as the passive car's (a
+#: comfort cost alone would cancel a spring and let the body float, a pole at the origin).
+MIN_DECAY_FRACTION = 0.5
 
 #: The output groups, each per corner: ISO 2631-1 Wk-weighted and unweighted body acceleration,
 #: dynamic tyre load over static, suspension travel, actuator force.
@@ -293,143 +298,6 @@ def road_spectrum_model(vehicle: VehicleParams, force_scale_n: float,
     return model
 
 
-@dataclass(frozen=True, eq=False)
-class WhiteRoadModel:
-    """The car on white road velocity at each corner, as a state space for Lyapunov equations: the
-    14 car states, the road height under each corner (``y0' = -alpha y0 + w``) and the Wk filter's
-    states on each corner's body acceleration. The fast model the descent runs on; its ratios differ
-    from the ISO roads' (:class:`RoadSpectrumModel`) by the front-rear correlation, which
-    :func:`comfort_gain` corrects for.
-
-    Attributes
-    ----------
-    A, B, W : ndarray
-        ``x' = A x + B u + W w``.
-    C : dict
-        Per group ``(C, D)``, 4 rows each.
-    passive : dict
-        The passive car's variance per group (4,); the force's is 1.
-    """
-
-    A: np.ndarray
-    B: np.ndarray
-    W: np.ndarray
-    C: dict
-    passive: dict
-
-    @property
-    def n(self) -> int:
-        return self.A.shape[0]
-
-    def _closed(self, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        Ka = np.zeros((4, self.n))
-        Ka[:, :N_PLANT] = K[:, :N_PLANT]
-        return self.A + self.B @ Ka, Ka
-
-    def variances(self, K: np.ndarray) -> dict[str, np.ndarray] | None:
-        """Each group's variance per corner (4,) for ``u = K x``; None if unstable."""
-        Acl, Ka = self._closed(K)
-        if not _stable(Acl):
-            return None
-        X = linalg.solve_continuous_lyapunov(Acl, -self.W @ self.W.T)
-        out = {}
-        for name, (C, D) in self.C.items():
-            Ck = C + D @ Ka
-            out[name] = np.einsum("ij,jk,ik->i", Ck, X, Ck)
-        return out
-
-    def penalized(self, K: np.ndarray, weights: dict[str, np.ndarray], bounds: dict[str, float], rho: float
-                  ) -> tuple[float, np.ndarray | None]:
-        """The weighted variances over passive plus ``rho sum max(0, var/passive - bound^2)^2`` and the
-        gradient in the 14 car states' gains (one adjoint solve: the penalty's gradient is that of a
-        variance weighted by ``2 rho`` times its excess at this point)."""
-        Acl, Ka = self._closed(K)
-        if not _stable(Acl):
-            return np.inf, None
-        X = linalg.solve_continuous_lyapunov(Acl, -self.W @ self.W.T)
-        rows_C, rows_D = [], []
-        J = 0.0
-        for name, (C, D) in self.C.items():
-            Ck = C + D @ Ka
-            ratio = np.einsum("ij,jk,ik->i", Ck, X, Ck) / self.passive[name]
-            w = np.asarray(weights.get(name, np.zeros(4)), dtype=float)
-            J += float(np.sum(w * ratio))
-            if name in bounds:
-                hinge = np.maximum(ratio - bounds[name] ** 2, 0.0)
-                J += rho * float(np.sum(hinge ** 2))
-                w = w + 2 * rho * hinge
-            w = np.sqrt(w / self.passive[name])[:, None]
-            rows_C.append(w * C)
-            rows_D.append(w * D)
-        Cz, Dz = np.vstack(rows_C), np.vstack(rows_D)
-        Ccl = Cz + Dz @ Ka
-        L = linalg.solve_continuous_lyapunov(Acl.T, -(Ccl.T @ Ccl))
-        G = 2.0 * (Dz.T @ Ccl + self.B.T @ L) @ X
-        return J, G[:, :N_PLANT]
-
-
-def white_road_model(vehicle: VehicleParams, force_scale_n: float, road_filter_rad_s: float = 0.69) -> WhiteRoadModel:
-    """The Lyapunov design model for ``vehicle`` (:class:`WhiteRoadModel`).
-
-    Parameters
-    ----------
-    vehicle : VehicleParams
-    force_scale_n : float
-        The force normalization (N).
-    road_filter_rad_s : float
-        ``alpha`` of the road-height filter (rad/s).
-
-    Returns
-    -------
-    WhiteRoadModel
-
-    Examples
-    --------
-    >>> m = white_road_model(VehicleParams(), 13350.0)
-    >>> m.n, sorted(m.passive)
-    (42, ['accel', 'force', 'travel', 'tyre', 'wk'])
-    """
-    car = FullCar(vehicle)
-    r = car.design(road_filter_rad_s)
-    Af, Bf, Cf, Df = wk_statespace()
-    nf = Af.shape[0]
-    nd = r.A.shape[0]
-    n = nd + 4 * nf
-    A = np.zeros((n, n))
-    B = np.zeros((n, 4))
-    W = np.zeros((n, 4))
-    A[:nd, :nd] = r.A
-    B[:nd] = r.B_u
-    W[:nd] = r.B_w
-    Cacc = np.zeros((4, n))
-    Cacc[:, :nd] = r.C_accel
-    Cwk = np.zeros((4, n))
-    Dwk = np.zeros((4, 4))
-    for c in range(4):
-        sl = slice(nd + c * nf, nd + (c + 1) * nf)
-        A[sl, sl] = Af
-        A[sl, :nd] += Bf @ r.C_accel[c:c + 1]
-        B[sl] += Bf @ r.D_accel[c:c + 1]
-        Cwk[c, sl] = Cf[0]
-        Cwk[c, :nd] += Df[0, 0] * r.C_accel[c]
-        Dwk[c] = Df[0, 0] * r.D_accel[c]
-    static = car.static_tyre_load_n
-    Ctyre = np.zeros((4, n))
-    Ctyre[:, :nd] = np.diag(car.k_t / static) @ r.C_tyre
-    Ctravel = np.zeros((4, n))
-    Ctravel[:, :nd] = r.C_deflection
-    Z = np.zeros((4, 4))
-    C = {"wk": (Cwk, Dwk), "accel": (Cacc, r.D_accel), "tyre": (Ctyre, Z), "travel": (Ctravel, Z),
-         "force": (np.zeros((4, n)), np.eye(4) / force_scale_n)}
-    model = WhiteRoadModel(A, B, W, C, {})
-    passive = model.variances(np.zeros((4, N_PLANT)))
-    if passive is None:
-        raise DesignError("the passive car is not stable")
-    passive["force"] = np.ones(4)
-    object.__setattr__(model, "passive", passive)
-    return model
-
-
 def damping_ratios(vehicle: VehicleParams, K: np.ndarray) -> np.ndarray:
     """The damping ratio of every oscillatory mode of ``u = K x`` on ``vehicle``, ascending by frequency.
 
@@ -449,45 +317,57 @@ def damping_ratios(vehicle: VehicleParams, K: np.ndarray) -> np.ndarray:
     return -ev.real / np.abs(ev)
 
 
-def _gain_scale(model: WhiteRoadModel, force_scale_n: float) -> np.ndarray:
-    """Per car state, the force scale over the passive car's RMS of that state: gains in these units
-    are O(1), which keeps the quasi-Newton steps well scaled for any car."""
-    X0 = linalg.solve_continuous_lyapunov(model.A, -model.W @ model.W.T)
-    return force_scale_n / np.sqrt(np.diag(X0)[:N_PLANT])
-
-
-def _descend(model: WhiteRoadModel, sc: np.ndarray, K: np.ndarray, weights: dict, bounds: dict, rho: float,
-             max_iterations: int) -> tuple[np.ndarray, int]:
-    def f(k: np.ndarray) -> tuple[float, np.ndarray]:
-        J, G = model.penalized(k.reshape(4, N_PLANT) * sc, weights, bounds, rho)
-        return (1e300, np.zeros_like(k)) if G is None else (J, (G * sc).ravel())  # unstable: step back
-
-    res = optimize.minimize(f, (K / sc).ravel(), jac=True, method="BFGS",
-                            options={"maxiter": max_iterations, "gtol": 1e-7})
-    return res.x.reshape(4, N_PLANT) * sc, int(res.nit)
-
-
-def _pole_penalty(A: np.ndarray, B: np.ndarray, K: np.ndarray, radius: float) -> tuple[float, np.ndarray]:
-    """``sum_k max(0, |lambda_k| / radius - 1)^2`` over the poles of ``A + B K`` and its gradient in K
-    (first-order eigenvalue perturbation: ``d lambda = w' B dK v`` with ``w' v = 1``)."""
+def _pole_penalty(A: np.ndarray, B: np.ndarray, K: np.ndarray, radius: float | None,
+                  decay: float | None = None) -> tuple[float, np.ndarray]:
+    """The pole region's exterior penalty and its gradient in K: ``sum_k max(0, |lambda_k| / radius - 1)^2``
+    (the disk) plus ``sum_k max(0, Re lambda_k / decay + 1)^2`` (every pole decays at ``decay`` /s at
+    least) over the poles of ``A + B K`` (first-order eigenvalue perturbation: ``d lambda = w' B dK v``
+    with ``w' v = 1``)."""
     lam, V = np.linalg.eig(A + B @ K)
     P = 0.0
     G = np.zeros(K.shape)
-    excess = np.abs(lam) / radius - 1.0
-    hit = np.flatnonzero(excess > 0)
+    out = np.abs(lam) / radius - 1.0 if radius is not None else np.full(len(lam), -1.0)
+    slow = lam.real / decay + 1.0 if decay is not None else np.full(len(lam), -1.0)
+    hit = np.flatnonzero((out > 0) | (slow > 0))
     if len(hit):
         Wl = np.linalg.inv(V)
         for k in hit:
-            P += excess[k] ** 2
             dlam = np.outer(Wl[k] @ B, V[:, k])  # d lambda_k / d K
-            d_abs = (np.conj(lam[k]) * dlam).real / abs(lam[k])  # d |lambda| = Re(conj(lambda) d lambda) / |lambda|
-            G += 2 * excess[k] * d_abs / radius
+            if out[k] > 0:
+                P += out[k] ** 2
+                d_abs = (np.conj(lam[k]) * dlam).real / abs(lam[k])  # d |lambda| = Re(conj(lambda) d lambda) / |lambda|
+                G += 2 * out[k] * d_abs / radius
+            if slow[k] > 0:
+                P += slow[k] ** 2
+                G += 2 * slow[k] * dlam.real / decay
     return float(P), G
+
+
+def slowest_decay_per_s(vehicle: VehicleParams) -> float:
+    """The passive car's slowest decay rate (the least ``-Re lambda`` of its 14 modes), 1/s.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> 0.5 < slowest_decay_per_s(VehicleParams()) < 5.0
+    True
+    """
+    from suspension.model.plant import FullCar
+
+    return float(-np.linalg.eigvals(FullCar(vehicle).minimal.A).real.max())
 
 
 def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_ratio: float = 1.0,
                  travel_ratio: float = 1.0, accel_weight: float = 1.0, force_weight: float = 1e-2,
-                 max_pole_radps: float | None = None, speeds_mps: tuple[float, ...] = DESIGN_SPEEDS_MPS,
+                 max_pole_radps: float | None = None, min_decay_per_s: float | None = None,
+                 speeds_mps: tuple[float, ...] = DESIGN_SPEEDS_MPS,
                  lag_radps: float | None = None, K0: np.ndarray | None = None, points: int = 60,
                  max_iterations: int = 3000) -> tuple[np.ndarray, dict[str, Any]]:
     """The most comfortable static gain whose road holding and travel on ISO roads are no worse than asked.
@@ -499,7 +379,8 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
     are an exterior quadratic penalty on their excess, aimed 0.3 % inside them, its weight raised
     tenfold until the gain meets them (checked on a grid twice as fine). With ``max_pole_radps``
     every pole of the loop with an ideal actuator is held in that disk the same way (its excess
-    penalized), so the inner loop can follow and an ideal-actuator run stays within RK4's reach. From the passive car (``K = 0``, always stable), by quasi-Newton descent on the exact
+    penalized), so the inner loop can follow and an ideal-actuator run stays within RK4's reach.
+    From the passive car (``K = 0``, always stable), by quasi-Newton descent on the exact
     cost and gradient; each descent warm-starts from the last.
 
     Parameters
@@ -513,6 +394,10 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
         Weights of the unweighted acceleration and of the force, >= 0.
     max_pole_radps : float, optional
         The pole region's radius (rad/s).
+    min_decay_per_s : float, optional
+        Every pole of the loop decays at least this fast (1/s), held as the disk is: a cost that
+        rewards a floating body (the springs cancelled, a pole at the origin) is not met there, and
+        the blend's common Lyapunov matrix has a margin to work with.
     speeds_mps : tuple of float
         The design speeds.
     lag_radps : float, optional
@@ -578,8 +463,9 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
             # the penalty's gradient is that of a variance weighted by 2 rho hinge at this point
             _, G = model.cost_grad(Kk, base + 2 * rho * hinge)
             J = float(np.sum(base * v / model.passive)) + rho * float(np.sum(hinge ** 2))
-            if max_pole_radps is not None:  # the ideal loop's poles in the disk: the same exterior penalty
-                Pp, Gp = _pole_penalty(model.A, model.B, Kk, max_pole_radps * aim)
+            if max_pole_radps is not None or min_decay_per_s is not None:  # the pole region: the same penalty
+                Pp, Gp = _pole_penalty(model.A, model.B, Kk, None if max_pole_radps is None else max_pole_radps * aim,
+                                       None if min_decay_per_s is None else min_decay_per_s / aim)
                 J += rho * Pp
                 G = G + rho * Gp
             return J, (G * sc).ravel()
@@ -588,15 +474,18 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
                                 options={"maxiter": max_iterations, "gtol": 1e-7})
         iterations += int(res.nit)
         K = res.x.reshape(4, N_PLANT) * sc
-        fastest = float(np.abs(np.linalg.eigvals(model.A + model.B @ K)).max())
+        lam = np.linalg.eigvals(model.A + model.B @ K)
+        fastest, slowest = float(np.abs(lam).max()), float(-lam.real.max())
         r = fine.ratios(K)
         if r is None:
             raise DesignError("the descent left the stable set")
         ok_t, ok_d = r["tyre"].max() <= tyre_load_ratio, r["travel"].max() <= travel_ratio
-        if ok_t and ok_d and (max_pole_radps is None or fastest <= max_pole_radps):
+        if ok_t and ok_d and (max_pole_radps is None or fastest <= max_pole_radps) \
+                and (min_decay_per_s is None or slowest >= min_decay_per_s):
             return np.hstack([K, np.zeros((4, 4))]), {
                 "ratios": r, "penalty": rho, "force_weight": mu_u, "descents": descents, "iterations": iterations,
-                "fastest_pole_radps": fastest, "min_damping_ratio": float(damping_ratios(vehicle, K).min()),
+                "fastest_pole_radps": fastest, "slowest_decay_per_s": slowest,
+                "min_damping_ratio": float(damping_ratios(vehicle, K).min()),
                 "speeds_mps": list(model.speeds_mps), "cpu_s": time.process_time() - t0}
         # the lagged model met a bound the ideal actuator misses by a little: aim that much inside it
         lagged = model.ratios(K)
@@ -607,6 +496,7 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
     raise DesignError(f"no gain met RMS tyre load <= {tyre_load_ratio:g} x and travel <= {travel_ratio:g} x the"
                       " passive car's on ISO roads at " + ", ".join(f"{v:g}" for v in speeds_mps) + " m/s"
                       + ("" if max_pole_radps is None else f" with its poles within {max_pole_radps:.4g} rad/s")
+                      + ("" if min_decay_per_s is None else f", each decaying at {min_decay_per_s:.3g}/s or faster")
                       + f" in {descents} descents")
 
 

@@ -10,7 +10,8 @@ import scipy.linalg as sla
 from suspension.design.spec import DISTURBANCE_SCALE, FORCE_SCALE_N, HinfSpec
 from suspension.model.plant import Realization
 
-__all__ = ["sector_vertices", "polytopic_lmi", "polytopic_lmis_numpy", "Scaled", "scale", "NumpyBlocks", "NUMPY_BLOCKS", "acceleration_corners", "performance_rows",
+__all__ = ["sector_vertices", "polytopic_lmi", "polytopic_lmis_numpy", "Scaled", "scale", "NumpyBlocks", "NUMPY_BLOCKS",
+           "acceleration_corners", "performance_rows",
            "hinf_lmi", "rattle_lmi", "force_lmi", "region_lmi", "congruence_normalized", "lmis_numpy"]
 
 # --------------------------------------------------------------------------------- scaling
@@ -445,7 +446,7 @@ def polytopic_lmis_numpy(sc: Scaled, spec: HinfSpec, rules: np.ndarray, Q: np.nd
     out = []
     AQ = sc.A @ Q
     seen: set[bytes] = set()
-    for j, lam in enumerate(rules):
+    for j in range(len(rules)):
         key = np.round(Ys[j], 12).tobytes()
         if key in seen:
             continue

@@ -6,4 +6,4 @@ __all__ = ["PRESETS", "DEFAULT_PRESET"]
 #: The design presets :func:`~suspension.design.spec.preset_spec` knows.
 PRESETS = ("balanced", "clearance", "paper", "physical")
 #: What ``fuzzy-hinf`` (and ``hinf``, its comfort rule alone) use when no preset is named.
-DEFAULT_PRESET = "clearance"
+DEFAULT_PRESET = "balanced"

@@ -139,9 +139,9 @@ def missing_and_stale(directory: str | Path | None = None, cfg: Config | None = 
 
 
 def write_shipped(directory: str | Path | None = None, cfg: Config | None = None,
-                  progress=None) -> list[Path]:
-    """Solve every shipped spec afresh and write its design file to ``directory`` (default
-    :data:`SHIPPED_DIR`); files no shipped spec names are removed.
+                  progress=None, missing_only: bool = False) -> list[Path]:
+    """Solve every shipped spec afresh (or, ``missing_only``, each without a file) and write its
+    design file to ``directory`` (default :data:`SHIPPED_DIR`); files no shipped spec names are removed.
 
     Parameters
     ----------
@@ -150,6 +150,8 @@ def write_shipped(directory: str | Path | None = None, cfg: Config | None = None
         Default ``Config()``.
     progress : callable, optional
         Called with a line of text before each solve.
+    missing_only : bool
+        Solve only the specs that have no file (after a new preset; the others are kept).
 
     Returns
     -------
@@ -174,7 +176,10 @@ def write_shipped(directory: str | Path | None = None, cfg: Config | None = None
     directory = Path(directory or SHIPPED_DIR)
     cfg = cfg or Config()
     written = []
+    missing = set(missing_and_stale(directory, cfg)[0])
     for spec in shipped_specs(cfg):
+        if missing_only and shipped_name(cfg.vehicle, spec) not in missing:
+            continue
         if progress is not None:
             progress(f"solving {spec.name} ({len(spec.rules)} rules, "
                      f"{'one Lyapunov matrix' if spec.common_lyapunov else 'one Lyapunov matrix per rule'})")

@@ -786,6 +786,7 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
     lag = inner_bandwidth_radps(spec.actuator, spec.arc, spec.actuator.datasheet_valve_time_constant_s)
     common = {"force_scale_n": spec.actuator.force_limit_n, "accel_weight": spec.accel_weight,
               "force_weight": spec.force_weight, "max_pole_radps": spec.max_pole_radps,
+              "min_decay_per_s": h2.MIN_DECAY_FRACTION * h2.slowest_decay_per_s(vehicle),
               "lag_radps": float(lag) if np.isfinite(lag) else None}
     try:
         comfort, ci = h2.comfort_gain(vehicle, tyre_load_ratio=spec.tyre_load_ratio,
@@ -795,6 +796,7 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
                           " smaller design.accel_weight, relaxes it") from None
     record = {"method": "structured H2 on ISO 8608 roads (design.h2.comfort_gain)",
               "speeds_mps": ci["speeds_mps"], "actuator_bandwidth_radps": common["lag_radps"],
+              "min_decay_per_s": common["min_decay_per_s"],
               "comfort": {"tyre_load_ratio": spec.tyre_load_ratio, "travel_ratio": spec.travel_ratio,
                           **_h2_summary(ci)}}
     if len(rules) > 1:
@@ -821,6 +823,7 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
 def _h2_summary(info: dict) -> dict:
     return {"ratios": {k: np.asarray(v).tolist() for k, v in info["ratios"].items()},
             "force_weight": info["force_weight"], "fastest_pole_radps": info["fastest_pole_radps"],
+            "slowest_decay_per_s": info["slowest_decay_per_s"],
             "min_damping_ratio": info["min_damping_ratio"]}
 
 
@@ -919,7 +922,8 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
         got, status, wall = blend_lyapunov_polytopic(sc, spec, rules, Ks, rho)
         total += wall + h2_info["cpu_s"]
         if got is None:
-            raise DesignError(f"no single Lyapunov matrix certifies the {'blend of the comfort and clearance gains' if len(rules) > 1 else 'comfort gain'}"
+            what = "blend of the comfort and clearance gains" if len(rules) > 1 else "comfort gain"
+            raise DesignError(f"no single Lyapunov matrix certifies the {what}"
                               f" (solver status {status!r}); the H2 gains are in the design's info, see"
                               " certificate.blend; a larger clearance_travel_ratio makes the two gains closer")
         Qc, ts = got

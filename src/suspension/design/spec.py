@@ -130,6 +130,11 @@ _FORM_DEFAULTS = {"rule_form": "per-rule", "clearance_stiffness_n_per_m": 0.0, "
                   "comfort_synthesis": "lmi", "clearance_synthesis": "strut", "tyre_load_ratio": 0.95,
                   "travel_ratio": 1.0, "accel_weight": 1.0, "force_weight": 0.01,
                   "clearance_tyre_load_ratio": 1.0, "clearance_travel_ratio": 0.85}
+#: The fields of the H2 synthesis (``comfort_synthesis = "h2"``): a spec that leaves them all at their
+#: defaults writes none of them, so the LMI presets' files, keys and shipped designs are those of
+#: the version before the H2 synthesis existed.
+_SYNTHESIS_FIELDS = ("comfort_synthesis", "clearance_synthesis", "tyre_load_ratio", "travel_ratio", "accel_weight",
+                     "force_weight", "clearance_tyre_load_ratio", "clearance_travel_ratio")
 
 
 def _check_spec_values(v: dict[str, Any], section: str) -> None:
@@ -390,10 +395,14 @@ class HinfSpec:
         Returns
         -------
         dict
-            The fields; ``membership`` as a dict, ``rules`` as lists.
+            The fields; ``membership`` as a dict, ``rules`` as lists; the H2 synthesis' fields only
+            when one differs from its default (an LMI spec is written as before they existed).
         """
         d = asdict(self)
         d["rules"] = [list(r) for r in self.rules]
+        if all(d[k] == _FORM_DEFAULTS[k] for k in _SYNTHESIS_FIELDS):
+            for k in _SYNTHESIS_FIELDS:
+                del d[k]
         return d
 
 
@@ -455,7 +464,21 @@ def pole_limit_radps(actuator: ActuatorParams, arc: ArcParams) -> float:
 
 def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: float = 13350.0, *,
                 actuator: ActuatorParams | None = None, arc: ArcParams | None = None) -> HinfSpec:
-    """The design presets (:data:`PRESETS`); ``clearance`` is the default (:data:`DEFAULT_PRESET`).
+    """The design presets (:data:`PRESETS`); ``balanced`` is the default (:data:`DEFAULT_PRESET`).
+
+    ``balanced``: derived from the car and the actuator, not from Table 3. Two gains on the car's 14
+    states (none on the road height), each by structured H2 synthesis on ISO 8608 roads at 10, 20
+    and 30 m/s (:mod:`suspension.design.h2`): the comfort gain is the most comfortable (Wk-weighted
+    body acceleration) whose RMS dynamic tyre load and travel are no worse than the passive car's
+    at every corner and speed (``tyre_load_ratio``, ``travel_ratio``); the clearance gain the same
+    with its travel held to ``BALANCED_CLEARANCE_TRAVEL_RATIO`` of passive. Rule 1 (every corner
+    comfortable) gets the comfort gain, every other rule the clearance gain (``rule_form =
+    "whole-car"``), the membership on each corner's travel from ``BALANCED_MEMBERSHIP`` fractions of
+    the rattle limit; poles within the inner loop's reach (:func:`pole_limit_radps`) and no slower
+    than half the passive car's slowest mode. Certified by one Lyapunov matrix for both gains at
+    all 16 vertices of the saturation sector with the rattle bound = the stroke and the force bound
+    ``F_max / eps`` (27)-(28), at the largest invariant level that Q allows, the comfort rule's H-inf
+    bound on its own, and the ISO-road bounds recomputed independently.
 
     ``paper``: Table 3 as printed, road velocity (filtered) as the disturbance; each rule's gain
     minimizes its own bound with the common Q (``rule_form = "per-rule"``).
@@ -481,7 +504,7 @@ def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: 
 
     Parameters
     ----------
-    name : {"clearance", "paper", "physical"}
+    name : {"balanced", "clearance", "paper", "physical"}
     vehicle : VehicleParams, optional
         Its rattle limit shapes ``physical`` and ``clearance``, its struts ``clearance``
         (default: the paper's Table 2 car).
@@ -540,7 +563,8 @@ def preset_spec(name: str, vehicle: VehicleParams | None = None, force_limit_n: 
         # the certificate's LMIs (26)-(28) take the car's stroke and the actuator's force limit; rho is
         # only the level the analysis starts from: synthesize() raises it to the largest the found
         # Lyapunov matrix allows (the road energy the bounds then cover is in the certificate)
-        return HinfSpec(name="balanced", epsilon=eps, kappa=BALANCED_KAPPA, rho=1e-6, delta_m=lim, sigma_n=actuator.force_limit_n / eps,
+        return HinfSpec(name="balanced", epsilon=eps, kappa=BALANCED_KAPPA, rho=1e-6, delta_m=lim,
+                        sigma_n=actuator.force_limit_n / eps,
                         membership=Membership(lo * lim, hi * lim), max_pole_radps=pole_limit_radps(actuator, arc),
                         impose_pole_region=False, actuator=actuator, arc=arc, rule_form="whole-car",
                         comfort_synthesis="h2", clearance_synthesis="h2",

@@ -4,7 +4,6 @@ space, road holding, actuator effort.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -97,22 +96,15 @@ def _axis(axis: object, x: np.ndarray) -> int:
     return int(axis)
 
 
-# ISO 2631-1 (1997) Annex A, Wk: the band limits f1 = 0.4 Hz, f2 = 100 Hz (Q = 1/sqrt 2), the
-# acceleration-velocity transition f3 = f4 = 12.5 Hz (Q4 = 0.63) and the upward step f5 = 2.37 Hz,
-# f6 = 3.35 Hz (Q5 = Q6 = 0.91).
-_WK_F1_HZ, _WK_F2_HZ, _WK_F3_HZ, _WK_F4_HZ, _WK_F5_HZ, _WK_F6_HZ = 0.4, 100.0, 12.5, 12.5, 2.37, 3.35
-_WK_Q1, _WK_Q4, _WK_Q5, _WK_Q6 = 1 / math.sqrt(2), 0.63, 0.91, 0.91
-
-
 def _wk_sections() -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
     """Wk as four analog biquads ``(b0, b1, b2), (a0, a1, a2)`` of ``(b0 s^2 + b1 s + b2) / (a0 s^2 + a1 s + a2)``
-    (s in rad/s): low-pass, transition, step, high-pass (the order of :func:`wk_sos`' sections)."""
-    w = lambda f: 2 * math.pi * f  # noqa: E731
-    w1, w2, w3, w4, w5, w6 = (w(f) for f in (_WK_F1_HZ, _WK_F2_HZ, _WK_F3_HZ, _WK_F4_HZ, _WK_F5_HZ, _WK_F6_HZ))
-    return [((0.0, 0.0, w2 ** 2), (1.0, w2 / _WK_Q1, w2 ** 2)),  # band limit, low-pass
-            ((0.0, w4 ** 2 / w3, w4 ** 2), (1.0, w4 / _WK_Q4, w4 ** 2)),  # acceleration-velocity transition
-            ((1.0, w5 / _WK_Q5, w5 ** 2), (1.0, w6 / _WK_Q6, w6 ** 2)),  # upward step
-            ((1.0, 0.0, 0.0), (1.0, w1 / _WK_Q1, w1 ** 2))]  # band limit, high-pass
+    (s in rad/s): low-pass, transition, step, high-pass (the order of :func:`wk_sos`' sections), from
+    the one definition of the weighting (:func:`suspension.model.comfort.wk_sections`)."""
+    from suspension.model.comfort import wk_sections
+
+    parts = wk_sections()
+    pad = lambda c: tuple([0.0] * (3 - len(c)) + [float(x) for x in c])  # noqa: E731
+    return [(pad(parts[k][0]), pad(parts[k][1])) for k in ("low_pass", "transition", "upward_step", "high_pass")]
 
 
 def wk_filter():
