@@ -38,6 +38,7 @@ def _warm_kernels(where) -> None:
     workers take the others in opposite orders, so they compile different drivers side by side."""
     from suspension import Config, preset
     from suspension.controllers.backstepping import BacksteppingController
+    from suspension.controllers.base import PassiveController
     from suspension.registry import make_inner
     from suspension.simulation.engine import simulate
     from suspension.simulation.fastpath import simulate_fast
@@ -46,11 +47,12 @@ def _warm_kernels(where) -> None:
     cfg = Config()
     arc = make_inner("arc", cfg)
     road = preset("mild")
-    first = ("fused-serial", lambda: simulate_fast(cfg.vehicle, road, None, arc, duration_s=0.01, record=False))
+    passive = PassiveController()
+    first = ("fused-serial", lambda: simulate_fast(cfg.vehicle, road, passive, arc, duration_s=0.01, record=False))
     steps = [
-        ("fused-parallel", lambda: simulate_fast([cfg.vehicle] * 2, road, None, arc, duration_s=0.01, record=False)),
+        ("fused-parallel", lambda: simulate_fast([cfg.vehicle] * 2, road, passive, arc, duration_s=0.01, record=False)),
         ("stepped", lambda: simulate(cfg.vehicle, road, BacksteppingController(cfg.vehicle), arc, duration_s=0.01)),
-        ("metrics", lambda: metrics(simulate(cfg.vehicle, road, None, arc, duration_s=0.01))),
+        ("metrics", lambda: metrics(simulate(cfg.vehicle, road, passive, arc, duration_s=0.01))),
     ]
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
     if int(worker.removeprefix("gw") or 0) % 2:
