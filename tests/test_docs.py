@@ -24,7 +24,7 @@ DOCUMENTED_MODULES = [
     "suspension.analysis.frequency", "suspension.analysis.animation",
     "suspension.design", "suspension.design.spec", "suspension.design.overrides", "suspension.design.lmis",
     "suspension.design.solve",
-    "suspension.design.certificate", "suspension.design.cascade", "suspension.design.diagnose",
+    "suspension.design.certificate", "suspension.design.cascade", "suspension.design.diagnosis",
     "suspension.design.record",
     "suspension.design.files", "suspension.design.cache", "suspension.design.shipped", "suspension.design.presets",
     "suspension.outputs", "suspension.inputs", "suspension.validation", "suspension.registry",

@@ -7,7 +7,7 @@ certificate, diagnosis, design files and the design cache. One module a concept:
 - :mod:`~suspension.design.solve`: the stages, per-rule Q, bisection on rho, :func:`synthesize`;
 - :mod:`~suspension.design.certificate`: :func:`certify`, :func:`hinf_norm`;
 - :mod:`~suspension.design.cascade`: the cascade certificate (plant + gains + linearized inner loop);
-- :mod:`~suspension.design.diagnose`: why the LMIs are infeasible;
+- :mod:`~suspension.design.diagnosis`: why the LMIs are infeasible;
 - :mod:`~suspension.design.record`: the frozen :class:`Design` (gains, certificate, vehicle);
 - :mod:`~suspension.design.files`: :func:`save_design` / :func:`load_design`, the same type;
 - :mod:`~suspension.design.cache`: :class:`DesignCache`, which only applications create;
@@ -23,7 +23,7 @@ __all__ = ["HinfSpec", "PRESETS", "preset_spec", "check_rules", "Design", "synth
            "NotCertifiedError"]
 
 # name -> the module that defines it
-_LAZY = {"DesignCache": "cache", "certify": "certificate", "hinf_norm": "certificate", "diagnose": "diagnose",
+_LAZY = {"DesignCache": "cache", "certify": "certificate", "hinf_norm": "certificate", "diagnose": "diagnosis",
          **dict.fromkeys(("DESIGN_FORMAT", "MATCH_RTOL", "SIMULATION_ONLY_FIELDS", "check_design_vehicle",
                           "load_design", "save_design"), "files"),
          "Design": "record", "spec_hash": "record", "synthesize": "solve",

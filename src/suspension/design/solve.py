@@ -561,7 +561,7 @@ def bisect_rho(sc: Scaled, spec: HinfSpec, rules: np.ndarray, vehicle: VehiclePa
     >>> bool(rho > 0), sorted(sol)  # doctest: +SKIP
     (True, ['Q', 'Y', 'bound', 't'])
     """
-    from suspension.design.diagnose import diagnose  # diagnose builds on stage1: imported here, not at the top
+    from suspension.design.diagnosis import diagnose  # diagnose builds on stage1: imported here, not at the top
 
     total = 0.0
 
@@ -651,7 +651,7 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
     >>> d.certified, round(d.gamma ** 2)  # doctest: +SKIP
     (True, ...)
     """
-    from suspension.design.diagnose import diagnose  # diagnose builds on stage1: imported here, not at the top
+    from suspension.design.diagnosis import diagnose  # diagnose builds on stage1: imported here, not at the top
 
     vehicle = VehicleParams() if vehicle is None else check_type("vehicle", vehicle, VehicleParams)
     spec = HinfSpec() if spec is None else check_type("spec", spec, HinfSpec, "a suspension.design.HinfSpec"
