@@ -63,7 +63,8 @@ def test_exact_theta_smooth_force_tracks_within_bound():
 
 def test_arc_beats_backstepping_under_1p4_theta():
     cfg = Config()
-    design = design_for("fuzzy-hinf", cfg, cache=DesignCache.from_environment())
+    # the clearance design (the default until issue 18): its malevolent-bump forces are the largest
+    design = design_for("fuzzy-hinf", cfg, preset="clearance", cache=DesignCache.from_environment())
     ctrl = make_controller("fuzzy-hinf", cfg, design=design)
     # the sampled command path: the force held over each step, through the 50 Hz command filter
     sampled = replace(cfg, actuator=replace(cfg.actuator, command_path="filtered"))

@@ -132,12 +132,12 @@ def test_backstepping_gains_reach_the_controller_and_shape_the_body_motion(tmp_p
 
 def test_a_design_override_reaches_the_spec_and_changes_the_cache_key(tmp_path):
     cfg = load_config(_write(tmp_path, "[design]\nkappa = 2e-4\ndelta_m = 0.02\n"
-                                       "[design.membership]\nhigh_m = 0.05\nshape = \"linear\"\n"))
+                                       "[design.membership]\nhigh_m = 0.075\nshape = \"linear\"\n"))
     for preset in PRESETS:
         base = preset_spec(preset, cfg.vehicle, cfg.actuator.force_limit_n, actuator=cfg.actuator, arc=cfg.arc)
         spec = design_spec("fuzzy-hinf", cfg, preset)
         want = dataclasses.replace(base, name=f"{preset}+overrides", kappa=2e-4, delta_m=0.02,
-                                   membership=Membership(base.membership.low_m, 0.05, "linear"))
+                                   membership=Membership(base.membership.low_m, 0.075, "linear"))
         assert spec == want
         assert spec_hash(cfg.vehicle, spec) != spec_hash(cfg.vehicle, base)
         cache = DesignCache(tmp_path / "cache")
@@ -151,7 +151,7 @@ def test_a_design_override_reaches_the_spec_and_changes_the_cache_key(tmp_path):
                                                        actuator=d.actuator, arc=d.arc)
     # the run's provenance records the overrides
     assert provenance(cfg)["config"]["design"] == {"delta_m": 0.02, "kappa": 2e-4,
-                                                   "membership": {"high_m": 0.05, "shape": "linear"}}
+                                                   "membership": {"high_m": 0.075, "shape": "linear"}}
 
 
 def test_an_integer_override_is_the_same_spec_as_its_float(tmp_path):
@@ -293,7 +293,7 @@ def test_config_show_round_trips_an_edited_config(tmp_path, capsys):
         "vehicle": {"sprung_mass_kg": 1450.0, "bump_stops": False},
         "actuator": {"command_path": "filtered", "theta": 4.1e11},
         "arc": {"c1": 80.0}, "lqr": {"force_ref_n": 750.0}, "backstepping": {"c2": 12.0},
-        "design": {"kappa": 2e-4, "rho": "none", "road_energy": 0.04, "membership": {"high_m": 0.05}},
+        "design": {"kappa": 2e-4, "rho": "none", "road_energy": 0.04, "membership": {"high_m": 0.075}},
     })
     src = tmp_path / "src.toml"
     save_config(cfg, src)

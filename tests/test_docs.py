@@ -27,6 +27,7 @@ DOCUMENTED_MODULES = [
     "suspension.design.certificate", "suspension.design.cascade", "suspension.design.diagnosis",
     "suspension.design.record",
     "suspension.design.files", "suspension.design.cache", "suspension.design.shipped", "suspension.design.presets",
+    "suspension.design.h2", "suspension.model.comfort",
     "suspension.outputs", "suspension.inputs", "suspension.validation", "suspension.registry",
     "suspension.exceptions",
     "suspension.simulation.results", "suspension.simulation.engine", "suspension.simulation.fastpath",

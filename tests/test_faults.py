@@ -235,8 +235,10 @@ def good_file(tmp_path_factory) -> Path:
     from suspension.model.params import VehicleParams
 
     cache = tmp_path_factory.getbasetemp() / "design-cache"
-    DesignCache(cache).get_or_solve(VehicleParams(), preset_spec("paper"))
-    return cache / f"design-paper-{spec_hash(VehicleParams(), preset_spec('paper'))}.json"
+    d = DesignCache(cache).get_or_solve(VehicleParams(), preset_spec("paper"))  # the shipped file, or solved
+    path = tmp_path_factory.mktemp("good") / f"design-paper-{spec_hash(VehicleParams(), preset_spec('paper'))}.json"
+    shutil.copyfile(d.source_path, path)  # a copy: the tests edit copies of it, never the shipped file
+    return path
 
 
 def _set(path: str, value):
@@ -337,7 +339,7 @@ def test_a_solve_the_cache_cannot_store_is_kept(good_file, tmp_path, monkeypatch
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr("suspension.design.cache.save_design", full)
-    got = DesignCache(tmp_path / "cache").get_or_solve(VehicleParams(), preset_spec("paper"))
+    got = DesignCache(tmp_path / "cache", shipped=False).get_or_solve(VehicleParams(), preset_spec("paper"))
     assert got.certified and got.source_sha256 == hashlib.sha256(design_text(solved).encode()).hexdigest()
     assert "cannot be stored (No space left on device)" in caplog.text
 

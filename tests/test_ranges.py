@@ -212,7 +212,8 @@ def test_membership_breakpoints_beyond_the_rattle_limit_are_refused(tmp_path, ca
 
     with pytest.raises(ParameterError, match="high_m = 0.06 m: beyond the rattle limit"):
         design_spec("fuzzy-hinf", Config(vehicle=small), "paper")
-    assert design_spec("fuzzy-hinf", Config(vehicle=small)).membership.high_m == pytest.approx(0.0375)  # clearance
+    assert design_spec("fuzzy-hinf", Config(vehicle=small), "clearance").membership.high_m == pytest.approx(0.0375)
+    assert design_spec("fuzzy-hinf", Config(vehicle=small)).membership.high_m == pytest.approx(0.05)  # balanced
     check_membership_for(Membership(0.02, 0.06), VehicleParams(rattle_limit_m=0.05, allow_implausible=True))
 
 

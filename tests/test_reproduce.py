@@ -157,7 +157,11 @@ def test_tradeoff_points_are_the_simulations(run):
     assert [r["system"] for r in rows] == [p["system"] for p in rep.tradeoff]
     assert {r["family"] for r in rows} == {"passive", "lqr", "hinf + strut", "backstepping", "T-S fuzzy"}
     default = next(p for p in rep.tradeoff if p["system"].endswith("(default)"))
-    assert default["meets_both"] and default["certificate"] == "certified, blend covered"
+    # the balanced default keeps the passive car's road holding; it does not keep off the stops on the
+    # malevolent bump (docs/assumptions.md, "The balanced design"), and the table says so
+    assert default["certificate"] == "certified, blend covered"
+    clearance = next(p for p in rep.tradeoff if "clearance" in p["system"] and p["family"] == "T-S fuzzy")
+    assert clearance["meets_both"]
     assert not any("per-rule" in p["system"] for p in rep.tradeoff)  # quick: not solved (tests/test_clearance.py)
     # a point is the simulation's metric: passive through ARC, run apart
     cfg = Config()

@@ -43,7 +43,7 @@ def test_the_shipped_keys_are_the_ones_the_registry_and_the_tradeoff_ask_for():
     paper = design_spec("fuzzy-hinf", cfg, "paper")
     asked.add(spec_hash(cfg.vehicle, replace(paper, common_lyapunov=False)))  # the trade-off's per-rule form
     assert asked == shipped
-    assert len(list(SHIPPED_DIR.glob("design-*.json"))) == len(shipped) == 7
+    assert len(list(SHIPPED_DIR.glob("design-*.json"))) == len(shipped) == 9
 
 
 def test_a_cache_uses_the_shipped_design_checked_and_writes_nothing(tmp_path, monkeypatch):

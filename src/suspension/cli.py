@@ -254,9 +254,10 @@ def _add_common(p: argparse.ArgumentParser) -> None:
 QUIET_HELP = "no progress or info lines on stdout/stderr (errors are still reported; default: off)"
 
 
-PRESET_HELP = (f"LMI preset of fuzzy-hinf/hinf when no --design is given (default: {DEFAULT_PRESET}: Table 3's comfort"
-               " rule, a clearance rule near the stops, the blend certified; paper: Table 3 as printed; physical:"
-               " bounds from the car, rho from the mild road)")
+PRESET_HELP = (f"design preset of fuzzy-hinf/hinf when no --design is given (default: {DEFAULT_PRESET}; balanced:"
+               " H2 comfort and clearance gains on ISO roads derived from the car, at the passive car's road"
+               " holding, the blend certified; clearance: Table 3's comfort rule plus a strut near the stops;"
+               " paper: Table 3 as printed; physical: bounds from the car, rho from the mild road)")
 
 
 def _add_preset(p: argparse.ArgumentParser, help_text: str = PRESET_HELP) -> None:
@@ -468,7 +469,10 @@ def _add_design(sub) -> None:
                        " realization and certificate as JSON. Exit 1 if not certified.")
     _add_common(p)
     p.add_argument("--preset", choices=PRESETS, default=DEFAULT_PRESET,
-                   help=f"(default {DEFAULT_PRESET}) clearance: Table 3's comfort rule for corners far from"
+                   help=f"(default {DEFAULT_PRESET}) balanced: derived from the car and actuator, a comfort"
+                   " and a clearance gain by H2 synthesis on ISO 8608 roads (RMS tyre load and travel no worse"
+                   " than the passive car's), the blend certified by one Lyapunov matrix; clearance: Table 3's"
+                   " comfort rule for corners far from"
                    " their stops, the comfort gain plus a strut spring and damper near them, the blend"
                    " certified by one Lyapunov matrix; paper: Table 3 as printed (gamma from filtered"
                    " road velocity); physical: rattle limit in m, actuator force limit in N, rho from the"

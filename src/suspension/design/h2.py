@@ -179,7 +179,7 @@ class RoadSpectrumModel:
             return None
         return {name: np.sqrt(v[:, k] / self.passive[:, k]) for k, name in enumerate(GROUPS)}
 
-    def cost_grad(self, K: np.ndarray, weights: np.ndarray) -> tuple[float, np.ndarray | None]:
+    def cost_grad(self, K: np.ndarray, weights) -> tuple[float, np.ndarray | None]:
         """``J = sum_s,g,c weights[s, g, c] var[s, g, c] / passive[s, g, c]`` and dJ/dK (4, 14).
 
         With ``h = (C + l D K) X + D_y v`` and ``X = M^-1 Y``, ``M = jw I - A - l B K`` (``l`` the
@@ -188,37 +188,59 @@ class RoadSpectrumModel:
         Parameters
         ----------
         K : ndarray (4, 14)
-        weights : ndarray (S, groups, 4)
+        weights : ndarray (S, groups, 4), or callable
+            A callable is given ``(s, var_s)`` (that speed's variances, (groups, 4)) and returns that
+            speed's weights: the gradient of a penalty on the variances, in the same pass.
 
         Returns
         -------
         (float, ndarray or None)
             ``(inf, None)`` when the loop is not stable.
         """
+        out = self.cost_grad_variances(K, weights)
+        return (np.inf, None) if out is None else out[:2]
+
+    def cost_grad_variances(self, K: np.ndarray, weights) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """:meth:`cost_grad` and the variances (S, groups, 4) from one solve per frequency; None when
+        the loop is not stable.
+
+        Parameters
+        ----------
+        K : ndarray (4, 14)
+        weights : ndarray (S, groups, 4), or callable (see :meth:`cost_grad`)
+
+        Returns
+        -------
+        (float, ndarray, ndarray) or None
+        """
         if not self.stable(K):
-            return np.inf, None
+            return None
         J = 0.0
         G = np.zeros((4, N_PLANT), dtype=complex)
-        wr = (weights / self.passive).reshape(len(self.speeds_mps), -1)  # (S, R)
-        Call = np.vstack([self.rows[n][0] for n in GROUPS])
-        Dall = np.vstack([self.rows[n][1] for n in GROUPS])
-        Dyall = np.vstack([self.rows[n][2] for n in GROUPS])
+        S = len(self.speeds_mps)
+        var = np.empty((S, len(GROUPS), 4))
+        C = np.vstack([self.rows[n][0] for n in GROUPS])
+        D = np.vstack([self.rows[n][1] for n in GROUPS])
+        Dy = np.vstack([self.rows[n][2] for n in GROUPS])
         is_wk = np.repeat(np.array(GROUPS) == "wk", 4)
         for s, g in enumerate(self.grid):
-            keep = wr[s] != 0
-            if not np.any(keep):
-                continue
             Minv, X, lag = self._solve(K, s)
-            C, D, Dy, w = Call[keep], Dall[keep], Dyall[keep], wr[s][keep]
-            fw = np.where(is_wk[keep][None, :], g["wk"][:, None], 1.0)  # (F, R)
+            fw = np.where(is_wk[None, :], g["wk"][:, None], 1.0)  # (F, R)
             Ck = C[None] + lag[:, None, None] * (D @ K)[None]  # (F, R, 14)
             h = fw[:, :, None] * (Ck @ X + Dy @ g["V"])  # (F, R, 2)
+            p = h.real ** 2 + h.imag ** 2
+            var[s] = np.sum(p * g["g"][:, None, None], axis=(0, 2)).reshape(len(GROUPS), 4)
+            w_s = weights(s, var[s]) if callable(weights) else weights[s]
+            w = (np.asarray(w_s) / self.passive[s]).reshape(-1)  # (R,)
             a2 = w[None, :, None] * g["g"][:, None, None]
-            J += float(np.sum(a2 * (h.real ** 2 + h.imag ** 2)))
-            row = lag[:, None, None] * (D[None] + Ck @ (Minv @ self.B))  # (F, R, 4)
-            coef = 2 * a2 * np.conj(h) * fw[:, :, None]  # (F, R, 2)
+            J += float(np.sum(a2 * p))
+            keep = w != 0
+            if not np.any(keep):
+                continue
+            row = lag[:, None, None] * (D[keep][None] + Ck[:, keep] @ (Minv @ self.B))  # (F, R', 4)
+            coef = 2 * a2[:, keep] * np.conj(h[:, keep]) * fw[:, keep, None]  # (F, R', 2)
             G += np.einsum("fri,frj->ij", row, coef @ np.transpose(X, (0, 2, 1)))
-        return J, G.real
+        return J, G.real, var
 
 
 def _stable(A: np.ndarray) -> bool:
@@ -258,6 +280,11 @@ def road_spectrum_model(vehicle: VehicleParams, force_scale_n: float,
     Returns
     -------
     RoadSpectrumModel
+
+    Raises
+    ------
+    DesignError
+        The passive car is not stable.
 
     Examples
     --------
@@ -309,6 +336,13 @@ def damping_ratios(vehicle: VehicleParams, K: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray
+
+    Examples
+    --------
+    The passive car's wheel hop is its least damped mode:
+
+    >>> round(float(damping_ratios(VehicleParams(), np.zeros((4, 14))).min()), 3)
+    0.142
     """
     m = FullCar(vehicle).minimal
     ev = np.linalg.eigvals(m.A + m.B_u @ np.asarray(K)[:, :N_PLANT])
@@ -453,16 +487,24 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
 
         def f(k: np.ndarray, base=base, rho=rho) -> tuple[float, np.ndarray]:
             Kk = k.reshape(4, N_PLANT) * sc
-            v = model.variances(Kk)
-            if v is None:
+            bound_t = (tyre_load_ratio * aim * scale_b["tyre"]) ** 2
+            bound_d = (travel_ratio * aim * scale_b["travel"]) ** 2
+            pen = [0.0]
+
+            def weights(s: int, v: np.ndarray, base=base, rho=rho) -> np.ndarray:
+                # the penalty's gradient is that of a variance weighted by 2 rho hinge at this point
+                hinge = np.zeros_like(v)
+                hinge[i_t] = np.maximum(v[i_t] / model.passive[s, i_t] - bound_t, 0.0)
+                hinge[i_d] = np.maximum(v[i_d] / model.passive[s, i_d] - bound_d, 0.0)
+                pen[0] += rho * float(np.sum(hinge ** 2))
+                return base[s] + 2 * rho * hinge
+
+            out = model.cost_grad_variances(Kk, weights)
+            if out is None:
                 return 1e300, np.zeros_like(k)  # outside the stable set: the line search steps back
-            excess = np.zeros_like(base)
-            excess[:, i_t] = v[:, i_t] / model.passive[:, i_t] - (tyre_load_ratio * aim * scale_b["tyre"]) ** 2
-            excess[:, i_d] = v[:, i_d] / model.passive[:, i_d] - (travel_ratio * aim * scale_b["travel"]) ** 2
-            hinge = np.maximum(excess, 0.0)
-            # the penalty's gradient is that of a variance weighted by 2 rho hinge at this point
-            _, G = model.cost_grad(Kk, base + 2 * rho * hinge)
-            J = float(np.sum(base * v / model.passive)) + rho * float(np.sum(hinge ** 2))
+            Jw, G, v = out
+            # Jw carries the hinge terms at 2 rho hinge x variance; the cost itself has rho hinge^2
+            J = float(np.sum(base * v / model.passive)) + pen[0]
             if max_pole_radps is not None or min_decay_per_s is not None:  # the pole region: the same penalty
                 Pp, Gp = _pole_penalty(model.A, model.B, Kk, None if max_pole_radps is None else max_pole_radps * aim,
                                        None if min_decay_per_s is None else min_decay_per_s / aim)

@@ -442,6 +442,21 @@ def polytopic_lmis_numpy(sc: Scaled, spec: HinfSpec, rules: np.ndarray, Q: np.nd
     -------
     list of (str, ndarray)
         Each must be negative definite.
+
+    Examples
+    --------
+    The shipped balanced design's LMIs, as its certificate rebuilds them:
+
+    >>> from suspension import Config
+    >>> from suspension.design import DesignCache, preset_spec
+    >>> d = DesignCache.from_environment().get_or_solve(Config().vehicle, preset_spec("balanced"))
+    >>> sc = scale(d.realization)
+    >>> Q = np.linalg.inv(sc.S @ d.lyapunov @ sc.S)  # x~ = S^-1 x, P~ = S P S
+    >>> Ys = np.array([K @ sc.S / sc.su @ Q for K in d.gains])
+    >>> ts = d.rule_gammas ** 2 / (4 * sc.t0)
+    >>> lmis = polytopic_lmis_numpy(sc, d.spec, np.array(d.spec.rules, float), Q, Ys, ts, d.rho)
+    >>> all(np.linalg.eigvalsh(M).max() < 0 for _, M in lmis)
+    True
     """
     out = []
     AQ = sc.A @ Q

@@ -244,7 +244,7 @@ def check_overrides(cfg: Config, preset: str | None = None) -> None:
     >>> check_overrides(Config.from_dict({"design": {"gamma": 1.0}}))  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    suspension.exceptions.ParameterError: design.gamma: unknown key; allowed: clearance_damping_ns_per_m, ...
+    suspension.exceptions.ParameterError: design.gamma: unknown key; allowed: accel_weight, ...
     """
     if not cfg.design:
         return
@@ -368,7 +368,7 @@ def config_show_toml(cfg: Config, preset: str = DEFAULT_PRESET) -> str:
     --------
     >>> import tomllib
     >>> from suspension.model.params import Config
-    >>> cfg = Config.from_dict({"lqr": {"force_ref_n": 500.0}, "design": {"membership": {"high_m": 0.05}}})
+    >>> cfg = Config.from_dict({"lqr": {"force_ref_n": 500.0}, "design": {"membership": {"high_m": 0.075}}})
     >>> Config.from_dict(tomllib.loads(config_show_toml(cfg))) == cfg
     True
     """

@@ -126,7 +126,9 @@ class Design:
             "lyapunov": self.lyapunov.tolist(), "common_lyapunov": self.spec.common_lyapunov,
             "rho": self.rho, "solver": self.solver, "status": self.status,
             "solve_time_s": self.solve_time_s, "scaling": self.scaling.tolist(),
-            "certificate": self.certificate, "iterations": self.iterations, "synthesis": self.synthesis,
+            "certificate": self.certificate, "iterations": self.iterations,
+            # an LMI design has no synthesis record: its file is as before the H2 synthesis existed
+            **({"synthesis": self.synthesis} if self.synthesis else {}),
             "preset": self.spec.to_dict(), "vehicle": self.vehicle.to_dict(),
         }
 

@@ -74,7 +74,7 @@ def shipped_specs(cfg: Config | None = None) -> list[HinfSpec]:
     Examples
     --------
     >>> [s.name for s in shipped_specs()][:3]
-    ['clearance', 'clearance-single', 'paper']
+    ['balanced', 'balanced-single', 'clearance']
     """
     cfg = cfg or Config()
     out = []

@@ -754,8 +754,9 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
     """The rules' gains (R, 4, 18) in SI by the structured H2 synthesis on ISO roads (:mod:`suspension.design.h2`).
 
     The comfort gain with the spec's tyre-load and travel bounds; with more than one rule the
-    clearance gain with its own bounds (``clearance_synthesis = "h2"``, warm-started from the
-    comfort gain) or the comfort gain plus the strut (``"strut"``). Neither feeds back the road
+    clearance gain with its own bounds (``clearance_synthesis = "h2"``, from the passive car as the
+    comfort gain: a start from the comfort gain took a third more steps) or the comfort gain plus
+    the strut (``"strut"``). Neither feeds back the road
     height (the design state's last four entries are zero).
 
     Parameters

@@ -135,7 +135,7 @@ def wk_statespace(sections: tuple[str, ...] = ("high_pass", "transition", "upwar
     >>> A, B, C, D = wk_statespace()
     >>> s = 2j * np.pi * 4.0
     >>> h = (C @ np.linalg.solve(s * np.eye(len(A)) - A, B) + D)[0, 0]
-    >>> round(abs(h) / float(wk_gain(4.0, ("high_pass", "transition", "upward_step"))), 9)
+    >>> round(float(abs(h)) / float(wk_gain(4.0, ("high_pass", "transition", "upward_step"))), 9)
     1.0
     """
     parts = wk_sections()

@@ -7,13 +7,14 @@ malevolent bump), with the malevolent bump's bump-stop contacts. The families:
 - ``passive``;
 - ``lqr``: the LQR gain of :func:`~suspension.controllers.statefbk.lqr_gain` with its deflection
   reference swept (:data:`LQR_DEFLECTION_REFS_M`; the smaller, the more deflection is weighted);
-- ``hinf + strut``: the single-rule H-infinity gain (the comfort rule of the default design) plus the
-  clearance rule's strut spring and damper scaled by a factor (:data:`STRUT_FACTORS`): the single
-  linear gains of the default design's own family, its deflection weight swept. Factor 0 is ``hinf``;
-  factor 1 is the default design's clearance gain alone;
+- ``hinf + strut``: the single-rule H-infinity gain (the comfort rule of the ``clearance`` design,
+  Table 3's LMIs on one rule) plus the clearance rule's strut spring and damper scaled by a factor
+  (:data:`STRUT_FACTORS`): the single linear gains of that design's own family, its deflection
+  weight swept. Factor 0 is its ``hinf``; factor 1 is its clearance gain alone;
 - ``backstepping``;
 - the 16-rule T-S fuzzy designs: the ``paper`` preset (per-rule gains, one Lyapunov matrix), the
-  paper's own per-rule-Q form (the blend not certified), ``physical`` and the default ``clearance``.
+  paper's own per-rule-Q form (the blend not certified), ``physical``, ``clearance`` and the default
+  (``balanced``; any design given).
 
 The goal (:data:`COMFORT_MAX_MPS2`, :data:`CLEARANCE_MAX`) is the product's: comfort on the mild
 bump and clearance on the malevolent one at once.
@@ -62,7 +63,7 @@ def _systems(cfg: Config, cache: DesignCache, design_path: str | Path | None, qu
         K = lqr_gain(cfg.vehicle, {**cfg.lqr.weights(), "deflection_ref_m": ref})  # the config's weights, swept
         out.append((f"lqr, deflection ref {ref:g} m", "lqr", f"{ref:g} m", "linear gain",
                     PDCController(K[None], None, flim, rules=np.ones((1, 4)), name="lqr")))
-    hinf = design_for("hinf", cfg, cache=cache)
+    hinf = design_for("hinf", cfg, preset="clearance", cache=cache)  # Table 3's comfort rule alone
     default = design_for("fuzzy-hinf", cfg, design_path=design_path, cache=cache)
     spec = default.spec if default.spec.rule_form == "two-gain" else preset_spec(
         "clearance", cfg.vehicle, flim, actuator=cfg.actuator, arc=cfg.arc)
@@ -76,8 +77,10 @@ def _systems(cfg: Config, cache: DesignCache, design_path: str | Path | None, qu
     designs = [("paper", design_for("fuzzy-hinf", cfg, preset="paper", cache=cache))]
     if not quick:  # 16 solves, once per cache
         designs.append(("paper, per-rule Q", _per_rule_paper(cfg, cache)))
-    designs += [("physical", design_for("fuzzy-hinf", cfg, preset="physical", cache=cache)),
-                (f"{default.spec.name} (default)", default)]
+    designs.append(("physical", design_for("fuzzy-hinf", cfg, preset="physical", cache=cache)))
+    if default.spec.name != "clearance":
+        designs.append(("clearance", design_for("fuzzy-hinf", cfg, preset="clearance", cache=cache)))
+    designs.append((f"{default.spec.name} (default)", default))
     for name, d in designs:
         blend = d.certificate.get("blend", {})
         if d.certified:
