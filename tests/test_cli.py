@@ -265,7 +265,8 @@ def test_dask_without_scheduler_is_one_line(tmp_path):
     p = tmp_path / "s.toml"
     p.write_text(STUDY_OK)
     out = tmp_path / "out"
-    r = run("sweep", str(p), "--out", str(out), "--dask", "tcp://127.0.0.1:1", "-q")  # -q: no progress line, however slow the check
+    # -q: no progress line, however slow the scenario check is under load
+    r = run("sweep", str(p), "--out", str(out), "--dask", "tcp://127.0.0.1:1", "-q")
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(
