@@ -139,3 +139,19 @@ def test_a_centimetre_of_track_does_not_change_the_design():
     wa = np.array(a.synthesis["comfort"]["ratios"]["wk"])
     wb = np.array(b.synthesis["comfort"]["ratios"]["wk"])
     assert np.abs(wa - wb).max() < 0.02
+
+
+@pytest.mark.parametrize("status, needle", [
+    ("solver_error (Solver 'CLARABEL' failed)", "the SDP solver failed on the certificate of the blend of the comfort"
+                                                " and clearance gains .*a solver failure, not infeasibility"),
+    ("infeasible", "no single Lyapunov matrix certifies the blend .*a larger design.clearance_travel_ratio"),
+])
+def test_a_solver_failure_is_reported_as_one_not_as_infeasibility(status, needle, default_design, monkeypatch):
+    from suspension.design import solve
+    from suspension.exceptions import DesignError
+
+    # the gains as the synthesis made them (the shipped design's), the certificate's SDP stopped
+    monkeypatch.setattr(solve, "h2_gains", lambda *a, **k: (default_design.gains, {"cpu_s": 0.0, "record": {}}))
+    monkeypatch.setattr(solve, "blend_lyapunov_polytopic", lambda *a, **k: (None, status, 0.0))
+    with pytest.raises(DesignError, match=needle):
+        solve.synthesize(VehicleParams(), preset_spec("balanced"))

@@ -924,9 +924,13 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
         total += wall + h2_info["cpu_s"]
         if got is None:
             what = "blend of the comfort and clearance gains" if len(rules) > 1 else "comfort gain"
-            raise DesignError(f"no single Lyapunov matrix certifies the {what}"
-                              f" (solver status {status!r}); the H2 gains are in the design's info, see"
-                              " certificate.blend; a larger clearance_travel_ratio makes the two gains closer")
+            if "infeasible" in status:
+                raise DesignError(f"no single Lyapunov matrix certifies the {what} (solver status {status!r}); a"
+                                  " larger design.clearance_travel_ratio makes the two gains closer")
+            # not a verdict on the LMIs: the solver stopped without one
+            raise DesignError(f"the SDP solver failed on the certificate of the {what} (status {status!r}): a"
+                              " solver failure, not infeasibility; design.solver = 'SCS' or design.fallback = true"
+                              " tries another solver")
         Qc, ts = got
         rho = rho_max(sc, spec, Qc, Ks)
         tcomf, status_c, wall = comfort_bound(sc, spec, Ks[0])
