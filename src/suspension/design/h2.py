@@ -1,0 +1,552 @@
+"""The comfort and clearance gains by structured H2 synthesis on the ISO 8608 roads themselves.
+
+The gain ``u = K x`` (4 x 14) is a static state feedback on the car's 14 states; it does not feed
+back the road height under the tyres (a real car does not measure it, and a gain on it turns every
+step of the road, a pothole's edge or a kerb, into a step of force). Its cost and constraints are
+the car's response to an ISO 8608 road at each design speed, computed exactly in the frequency
+domain: each track (left, right) a random profile of displacement PSD ``Gd(n0) (n/n0)^-2`` over
+``n_min``-``n_max`` cycle/m, the rear wheels on the front wheels' road a wheelbase later
+(``exp(-j w (a + b) / V)``), the two tracks independent. Every RMS is relative to the passive car's
+on the same road at the same speed, so the road's class cancels and one rule serves any car:
+
+    var_g,c(V) = sum_tracks int |h_g,c(jw)|^2 Gd(w) dw,   h = (C_g + D_g K) (jw I - A - B K)^-1 B_w v + D_y v,
+
+with the ISO 2631-1 Wk weighting (:mod:`suspension.model.comfort`) on the body acceleration.
+:func:`comfort_gain` minimizes the mean over the speeds of Wk-weighted plus ``accel_weight`` x
+unweighted corner acceleration (each over passive) plus ``force_weight`` x (force / limit)^2, with
+every corner's RMS dynamic tyre load and RMS travel at every speed at most ``tyre_load_ratio`` and
+``travel_ratio`` times the passive car's; by quasi-Newton descent on the exact cost and gradient
+(the gradient of ``|h|^2`` in ``K`` is ``2 Re(conj(h) (D + C_K M^-1 B)' (M^-1 B_w v)')``,
+``M = jw I - A - B K``), the bounds by an exterior penalty, from the passive car (``K = 0``,
+always stable).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import optimize
+
+from suspension.exceptions import DesignError
+from suspension.model.comfort import wk_polynomials
+from suspension.model.params import VehicleParams
+from suspension.model.plant import FullCar
+
+__all__ = ["RoadSpectrumModel", "road_spectrum_model", "comfort_gain",
+           "GROUPS", "DESIGN_SPEEDS_MPS", "damping_ratios", "slowest_decay_per_s", "MIN_DECAY_FRACTION"]
+
+#: Every pole of a designed loop decays at least this fraction of the passive car's slowest mode's
+#: rate: no motion of the active car settles more than twice as slowly as the passive car's (a
+#: comfort cost alone would cancel a spring and let the body float, a pole at the origin).
+MIN_DECAY_FRACTION = 0.5
+
+#: The output groups, each per corner: ISO 2631-1 Wk-weighted and unweighted body acceleration,
+#: dynamic tyre load over static, suspension travel, actuator force.
+GROUPS = ("wk", "accel", "tyre", "travel", "force")
+#: The speeds the default design is made for: the assessment battery's random roads.
+DESIGN_SPEEDS_MPS = (10.0, 20.0, 30.0)
+N_PLANT = 14
+
+
+@dataclass(frozen=True, eq=False)
+class RoadSpectrumModel:
+    """The car on ISO 8608 roads at ``speeds_mps``, sampled in frequency, its forces through the
+    inner loop's lag ``F_a = F_d / (1 + s / lag_radps)``.
+
+    Attributes
+    ----------
+    vehicle : VehicleParams
+    speeds_mps : tuple of float
+    A, B, B_w : ndarray
+        The minimal realization (:attr:`FullCar.minimal`): 14 states, forces, road displacement.
+    rows : dict
+        Per group ``(C, D, D_y)``: ``y = C x + D F_a + D_y y0`` (4 rows each).
+    grid : list of dict
+        Per speed: ``w`` (rad/s), ``g`` (the road PSD times the quadrature weight), ``V`` (F, 4, 2:
+        the road's input vector of each track), ``Y`` (``B_w V``), ``wk`` (the Wk weighting at
+        ``w``), ``lag`` (the inner loop's response at ``w``).
+    passive : ndarray (S, groups, 4)
+        The passive car's variance of each group per speed; the force's is 1 (weighed against the
+        force scale).
+    force_scale_n : float
+    lag_radps : float or None
+        The inner loop's bandwidth (None: an ideal actuator).
+    """
+
+    vehicle: VehicleParams
+    speeds_mps: tuple[float, ...]
+    A: np.ndarray
+    B: np.ndarray
+    B_w: np.ndarray
+    rows: dict
+    grid: list
+    passive: np.ndarray
+    force_scale_n: float
+    lag_radps: float | None = None
+
+    def stable(self, K: np.ndarray) -> bool:
+        """Whether ``u = K x`` through the lag stabilizes the car.
+
+        Parameters
+        ----------
+        K : ndarray (4, 14)
+
+        Returns
+        -------
+        bool
+        """
+        if self.lag_radps is None:
+            return _stable(self.A + self.B @ K)
+        a = self.lag_radps
+        Acl = np.block([[self.A, self.B], [a * K, -a * np.eye(4)]])  # F_a' = a (K x - F_a)
+        return _stable(Acl)
+
+    def _solve(self, K: np.ndarray, s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``M^-1`` (F, 14, 14), the state response ``X`` (F, 14, 2) and the lag (F,) at speed ``s``."""
+        g = self.grid[s]
+        BK = g["lag"][:, None, None] * (self.B @ K)[None]
+        Minv = np.linalg.inv(1j * g["w"][:, None, None] * np.eye(N_PLANT) - self.A[None] - BK)
+        return Minv, Minv @ g["Y"], g["lag"]
+
+    def responses(self, K: np.ndarray, s: int) -> np.ndarray:
+        """Each group's frequency response at speed ``s``: (F, groups x 4, 2 tracks).
+
+        Parameters
+        ----------
+        K : ndarray (4, 14)
+        s : int
+            The speed's index.
+
+        Returns
+        -------
+        ndarray
+        """
+        g = self.grid[s]
+        _, X, lag = self._solve(K, s)
+        out = []
+        for name in GROUPS:
+            C, D, Dy = self.rows[name]
+            h = C @ X + lag[:, None, None] * ((D @ K) @ X) + Dy @ g["V"]
+            if name == "wk":
+                h = g["wk"][:, None, None] * h
+            out.append(h)
+        return np.concatenate(out, axis=1)
+
+    def variances(self, K: np.ndarray) -> np.ndarray | None:
+        """The variance of every group per speed and corner, (S, groups, 4); None if unstable.
+
+        Parameters
+        ----------
+        K : ndarray (4, 14)
+
+        Returns
+        -------
+        ndarray or None
+        """
+        if not self.stable(K):
+            return None
+        out = np.empty((len(self.speeds_mps), len(GROUPS), 4))
+        for s, g in enumerate(self.grid):
+            h = self.responses(K, s)
+            v = np.sum((h.real ** 2 + h.imag ** 2) * g["g"][:, None, None], axis=(0, 2))
+            out[s] = v.reshape(len(GROUPS), 4)
+        return out
+
+    def ratios(self, K: np.ndarray) -> dict[str, np.ndarray] | None:
+        """RMS of each group over the passive car's, per speed and corner (S, 4); the force's over
+        the force scale; None if unstable.
+
+        Parameters
+        ----------
+        K : ndarray (4, 14)
+
+        Returns
+        -------
+        dict or None
+
+        Examples
+        --------
+        >>> m = road_spectrum_model(VehicleParams(), 13350.0)
+        >>> r = m.ratios(np.zeros((4, 14)))
+        >>> float(r["wk"].max()), float(r["tyre"].min())
+        (1.0, 1.0)
+        """
+        v = self.variances(K)
+        if v is None:
+            return None
+        return {name: np.sqrt(v[:, k] / self.passive[:, k]) for k, name in enumerate(GROUPS)}
+
+    def cost_grad(self, K: np.ndarray, weights) -> tuple[float, np.ndarray | None]:
+        """``J = sum_s,g,c weights[s, g, c] var[s, g, c] / passive[s, g, c]`` and dJ/dK (4, 14).
+
+        With ``h = (C + l D K) X + D_y v`` and ``X = M^-1 Y``, ``M = jw I - A - l B K`` (``l`` the
+        lag), ``dh/dK_ij = l (D + (C + l D K) M^-1 B)_i X_j``.
+
+        Parameters
+        ----------
+        K : ndarray (4, 14)
+        weights : ndarray (S, groups, 4), or callable
+            A callable is given ``(s, var_s)`` (that speed's variances, (groups, 4)) and returns that
+            speed's weights: the gradient of a penalty on the variances, in the same pass.
+
+        Returns
+        -------
+        (float, ndarray or None)
+            ``(inf, None)`` when the loop is not stable.
+        """
+        out = self.cost_grad_variances(K, weights)
+        return (np.inf, None) if out is None else out[:2]
+
+    def cost_grad_variances(self, K: np.ndarray, weights) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """:meth:`cost_grad` and the variances (S, groups, 4) from one solve per frequency; None when
+        the loop is not stable.
+
+        Parameters
+        ----------
+        K : ndarray (4, 14)
+        weights : ndarray (S, groups, 4), or callable (see :meth:`cost_grad`)
+
+        Returns
+        -------
+        (float, ndarray, ndarray) or None
+        """
+        if not self.stable(K):
+            return None
+        J = 0.0
+        G = np.zeros((4, N_PLANT), dtype=complex)
+        S = len(self.speeds_mps)
+        var = np.empty((S, len(GROUPS), 4))
+        C = np.vstack([self.rows[n][0] for n in GROUPS])
+        D = np.vstack([self.rows[n][1] for n in GROUPS])
+        Dy = np.vstack([self.rows[n][2] for n in GROUPS])
+        is_wk = np.repeat(np.array(GROUPS) == "wk", 4)
+        for s, g in enumerate(self.grid):
+            Minv, X, lag = self._solve(K, s)
+            fw = np.where(is_wk[None, :], g["wk"][:, None], 1.0)  # (F, R)
+            Ck = C[None] + lag[:, None, None] * (D @ K)[None]  # (F, R, 14)
+            h = fw[:, :, None] * (Ck @ X + Dy @ g["V"])  # (F, R, 2)
+            p = h.real ** 2 + h.imag ** 2
+            var[s] = np.sum(p * g["g"][:, None, None], axis=(0, 2)).reshape(len(GROUPS), 4)
+            w_s = weights(s, var[s]) if callable(weights) else weights[s]
+            w = (np.asarray(w_s) / self.passive[s]).reshape(-1)  # (R,)
+            a2 = w[None, :, None] * g["g"][:, None, None]
+            J += float(np.sum(a2 * p))
+            keep = w != 0
+            if not np.any(keep):
+                continue
+            row = lag[:, None, None] * (D[keep][None] + Ck[:, keep] @ (Minv @ self.B))  # (F, R', 4)
+            coef = 2 * a2[:, keep] * np.conj(h[:, keep]) * fw[:, keep, None]  # (F, R', 2)
+            G += np.einsum("fri,frj->ij", row, coef @ np.transpose(X, (0, 2, 1)))
+        return J, G.real, var
+
+
+def _stable(A: np.ndarray) -> bool:
+    return bool(np.linalg.eigvals(A).real.max() < 0)
+
+
+def _tracks(e: np.ndarray) -> np.ndarray:
+    """(F, 4, 2): the right track drives FR and RR (delayed), the left FL and RL."""
+    z, o = np.zeros_like(e), np.ones_like(e)
+    right = np.stack([o, z, e, z], axis=1)
+    left = np.stack([z, o, z, e], axis=1)
+    return np.stack([right, left], axis=2)
+
+
+def road_spectrum_model(vehicle: VehicleParams, force_scale_n: float,
+                        speeds_mps: tuple[float, ...] = DESIGN_SPEEDS_MPS, points: int = 80,
+                        n_min: float = 0.011, n_max: float = 10.0, f_max_hz: float = 150.0,
+                        lag_radps: float | None = None) -> RoadSpectrumModel:
+    """The design model of :func:`comfort_gain` for ``vehicle``.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    force_scale_n : float
+        The force normalization (N), > 0: the actuator's force limit.
+    speeds_mps : tuple of float
+        The design speeds (m/s).
+    points : int
+        Log-spaced frequencies per speed, over the road's band ``n_min V``-``n_max V`` (Hz) capped at
+        ``f_max_hz`` (the body and wheel respond to nothing above it).
+    n_min, n_max : float
+        The ISO 8608 band (cycle/m), as the ISO road's defaults.
+    f_max_hz : float
+    lag_radps : float, optional
+        The inner loop's bandwidth (rad/s): the forces act through ``1 / (1 + s / lag_radps)``.
+
+    Returns
+    -------
+    RoadSpectrumModel
+
+    Raises
+    ------
+    DesignError
+        The passive car is not stable.
+
+    Examples
+    --------
+    >>> m = road_spectrum_model(VehicleParams(), 13350.0)
+    >>> m.passive.shape, len(m.grid[0]["w"])
+    ((3, 5, 4), 80)
+    """
+    car = FullCar(vehicle)
+    m = car.minimal
+    static = car.static_tyre_load_n
+    Z = np.zeros((4, 4))
+    rows = {"wk": (m.C_accel, m.D_accel, Z), "accel": (m.C_accel, m.D_accel, Z),
+            "tyre": (np.diag(car.k_t / static) @ m.C_tyre, Z, -np.diag(car.k_t / static)),
+            "travel": (m.C_deflection, Z, Z),
+            "force": (np.zeros((4, N_PLANT)), np.eye(4) / force_scale_n, Z)}
+    num, den = wk_polynomials()
+    wheelbase = vehicle.a_m + vehicle.b_m
+    grid = []
+    for V in speeds_mps:
+        f = np.geomspace(n_min * V, min(n_max * V, f_max_hz), points)
+        w = 2 * np.pi * f
+        # displacement PSD per Hz (the class's Gd(n0) cancels in every ratio), times the log-f
+        # trapezoid weight: int G df = int G f dln f
+        Gd = (f / V / 0.1) ** -2 / V
+        dl = np.gradient(np.log(f))
+        Vt = _tracks(np.exp(-1j * w * wheelbase / V))
+        lag = np.ones_like(w, dtype=complex) if lag_radps is None else 1 / (1 + 1j * w / lag_radps)
+        grid.append({"w": w, "g": Gd * f * dl, "V": Vt, "Y": m.B_w @ Vt,
+                     "wk": np.polyval(num, 1j * w) / np.polyval(den, 1j * w), "lag": lag})
+    model = RoadSpectrumModel(vehicle, tuple(float(v) for v in speeds_mps), m.A, m.B_u, m.B_w, rows, grid,
+                              np.ones((len(speeds_mps), len(GROUPS), 4)), float(force_scale_n),
+                              None if lag_radps is None else float(lag_radps))
+    passive = model.variances(np.zeros((4, N_PLANT)))
+    if passive is None:
+        raise DesignError("the passive car is not stable")
+    passive[:, GROUPS.index("force")] = 1.0  # a passive car uses no force: forces are weighed against the scale
+    object.__setattr__(model, "passive", passive)
+    return model
+
+
+def damping_ratios(vehicle: VehicleParams, K: np.ndarray) -> np.ndarray:
+    """The damping ratio of every oscillatory mode of ``u = K x`` on ``vehicle``, ascending by frequency.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    K : ndarray (4, >= 14)
+
+    Returns
+    -------
+    ndarray
+
+    Examples
+    --------
+    The passive car's wheel hop is its least damped mode:
+
+    >>> round(float(damping_ratios(VehicleParams(), np.zeros((4, 14))).min()), 3)
+    0.142
+    """
+    m = FullCar(vehicle).minimal
+    ev = np.linalg.eigvals(m.A + m.B_u @ np.asarray(K)[:, :N_PLANT])
+    ev = ev[ev.imag > 0]
+    ev = ev[np.argsort(np.abs(ev))]
+    return -ev.real / np.abs(ev)
+
+
+def _pole_penalty(A: np.ndarray, B: np.ndarray, K: np.ndarray, radius: float | None,
+                  decay: float | None = None) -> tuple[float, np.ndarray]:
+    """The pole region's exterior penalty and its gradient in K: ``sum_k max(0, |lambda_k| / radius - 1)^2``
+    (the disk) plus ``sum_k max(0, Re lambda_k / decay + 1)^2`` (every pole decays at ``decay`` /s at
+    least) over the poles of ``A + B K`` (first-order eigenvalue perturbation: ``d lambda = w' B dK v``
+    with ``w' v = 1``)."""
+    lam, V = np.linalg.eig(A + B @ K)
+    P = 0.0
+    G = np.zeros(K.shape)
+    out = np.abs(lam) / radius - 1.0 if radius is not None else np.full(len(lam), -1.0)
+    slow = lam.real / decay + 1.0 if decay is not None else np.full(len(lam), -1.0)
+    hit = np.flatnonzero((out > 0) | (slow > 0))
+    if len(hit):
+        Wl = np.linalg.inv(V)
+        for k in hit:
+            dlam = np.outer(Wl[k] @ B, V[:, k])  # d lambda_k / d K
+            if out[k] > 0:
+                P += out[k] ** 2
+                d_abs = (np.conj(lam[k]) * dlam).real / abs(lam[k])  # d |lambda| = Re(conj(lambda) d lambda) / |lambda|
+                G += 2 * out[k] * d_abs / radius
+            if slow[k] > 0:
+                P += slow[k] ** 2
+                G += 2 * slow[k] * dlam.real / decay
+    return float(P), G
+
+
+def slowest_decay_per_s(vehicle: VehicleParams) -> float:
+    """The passive car's slowest decay rate (the least ``-Re lambda`` of its 14 modes), 1/s.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> 0.5 < slowest_decay_per_s(VehicleParams()) < 5.0
+    True
+    """
+    from suspension.model.plant import FullCar
+
+    return float(-np.linalg.eigvals(FullCar(vehicle).minimal.A).real.max())
+
+
+def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_ratio: float = 1.0,
+                 travel_ratio: float = 1.0, accel_weight: float = 1.0, force_weight: float = 1e-2,
+                 max_pole_radps: float | None = None, min_decay_per_s: float | None = None,
+                 speeds_mps: tuple[float, ...] = DESIGN_SPEEDS_MPS,
+                 lag_radps: float | None = None, K0: np.ndarray | None = None, points: int = 60,
+                 max_iterations: int = 3000) -> tuple[np.ndarray, dict[str, Any]]:
+    """The most comfortable static gain whose road holding and travel on ISO roads are no worse than asked.
+
+    Minimizes the mean over ``speeds_mps`` of Wk-weighted plus ``accel_weight`` x unweighted corner
+    acceleration (each over the passive car's) plus ``force_weight`` x (force / scale)^2 on the ISO
+    roads (:class:`RoadSpectrumModel`), subject to: at every speed and corner, RMS dynamic tyre load
+    <= ``tyre_load_ratio`` and RMS travel <= ``travel_ratio`` times the passive car's. The bounds
+    are an exterior quadratic penalty on their excess, aimed 0.3 % inside them, its weight raised
+    tenfold until the gain meets them (checked on a grid twice as fine). With ``max_pole_radps``
+    every pole of the loop with an ideal actuator is held in that disk the same way (its excess
+    penalized), so the inner loop can follow and an ideal-actuator run stays within RK4's reach.
+    From the passive car (``K = 0``, always stable), by quasi-Newton descent on the exact
+    cost and gradient; each descent warm-starts from the last.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    force_scale_n : float
+        The force normalization (N): the actuator's force limit.
+    tyre_load_ratio, travel_ratio : float
+        The bounds relative to the passive car, > 0.
+    accel_weight, force_weight : float
+        Weights of the unweighted acceleration and of the force, >= 0.
+    max_pole_radps : float, optional
+        The pole region's radius (rad/s).
+    min_decay_per_s : float, optional
+        Every pole of the loop decays at least this fast (1/s), held as the disk is: a cost that
+        rewards a floating body (the springs cancelled, a pole at the origin) is not met there, and
+        the blend's common Lyapunov matrix has a margin to work with.
+    speeds_mps : tuple of float
+        The design speeds.
+    lag_radps : float, optional
+        The inner loop's bandwidth (rad/s), in the design model: a gain faster than the actuator
+        can follow then does badly there, so the descent does not go there.
+    K0 : ndarray (4, >= 14), optional
+        A stabilizing start (default the passive car, zero).
+    points : int
+        Frequencies per speed in the descent.
+    max_iterations : int
+        Per descent.
+
+    Returns
+    -------
+    (ndarray, dict)
+        The gain (4, 18): the 14 car states, then zeros on the road height (the design
+        realization's width), and an info record: ``ratios`` (per group, (S, 4) on the ISO roads),
+        ``penalty``, ``force_weight`` (as raised), ``descents``, ``iterations``,
+        ``fastest_pole_radps``, ``min_damping_ratio``, ``speeds_mps``, ``cpu_s``.
+
+    Raises
+    ------
+    DesignError
+        The bounds cannot be met.
+
+    Examples
+    --------
+    >>> K, info = comfort_gain(VehicleParams(), force_scale_n=13350.0)  # doctest: +SKIP
+    >>> bool(info["ratios"]["tyre"].max() <= 1.0)  # doctest: +SKIP
+    True
+    """
+    t0 = time.process_time()
+    model = road_spectrum_model(vehicle, force_scale_n, speeds_mps, points, lag_radps=lag_radps)
+    # the bounds are met with an ideal actuator (what the ARC loop on its continuous command path
+    # delivers), checked on a finer grid; the lag only keeps the descent from gains it cannot follow
+    fine = road_spectrum_model(vehicle, force_scale_n, speeds_mps, 2 * points)
+    scale_b = {"tyre": 1.0, "travel": 1.0}
+    sc = _spectrum_scale(model)
+    S = len(model.speeds_mps)
+    i_t, i_d = GROUPS.index("tyre"), GROUPS.index("travel")
+    aim = 1 - 3e-3
+    mu_u = float(force_weight)
+    K = np.zeros((4, N_PLANT)) if K0 is None else np.asarray(K0, dtype=float)[:, :N_PLANT].copy()
+    if not model.stable(K):
+        K = np.zeros((4, N_PLANT))
+    rho = 1e2
+    iterations = descents = 0
+    for descents in range(1, 16):
+        base = np.zeros((S, len(GROUPS), 4))
+        base[:, GROUPS.index("wk")] = 1.0 / S
+        base[:, GROUPS.index("accel")] = accel_weight / S
+        base[:, GROUPS.index("force")] = mu_u / S
+
+        def f(k: np.ndarray, base=base, rho=rho) -> tuple[float, np.ndarray]:
+            Kk = k.reshape(4, N_PLANT) * sc
+            bound_t = (tyre_load_ratio * aim * scale_b["tyre"]) ** 2
+            bound_d = (travel_ratio * aim * scale_b["travel"]) ** 2
+            pen = [0.0]
+
+            def weights(s: int, v: np.ndarray, base=base, rho=rho) -> np.ndarray:
+                # the penalty's gradient is that of a variance weighted by 2 rho hinge at this point
+                hinge = np.zeros_like(v)
+                hinge[i_t] = np.maximum(v[i_t] / model.passive[s, i_t] - bound_t, 0.0)
+                hinge[i_d] = np.maximum(v[i_d] / model.passive[s, i_d] - bound_d, 0.0)
+                pen[0] += rho * float(np.sum(hinge ** 2))
+                return base[s] + 2 * rho * hinge
+
+            out = model.cost_grad_variances(Kk, weights)
+            if out is None:
+                return 1e300, np.zeros_like(k)  # outside the stable set: the line search steps back
+            Jw, G, v = out
+            # Jw carries the hinge terms at 2 rho hinge x variance; the cost itself has rho hinge^2
+            J = float(np.sum(base * v / model.passive)) + pen[0]
+            if max_pole_radps is not None or min_decay_per_s is not None:  # the pole region: the same penalty
+                Pp, Gp = _pole_penalty(model.A, model.B, Kk, None if max_pole_radps is None else max_pole_radps * aim,
+                                       None if min_decay_per_s is None else min_decay_per_s / aim)
+                J += rho * Pp
+                G = G + rho * Gp
+            return J, (G * sc).ravel()
+
+        res = optimize.minimize(f, (K / sc).ravel(), jac=True, method="BFGS",
+                                options={"maxiter": max_iterations, "gtol": 1e-7})
+        iterations += int(res.nit)
+        K = res.x.reshape(4, N_PLANT) * sc
+        lam = np.linalg.eigvals(model.A + model.B @ K)
+        fastest, slowest = float(np.abs(lam).max()), float(-lam.real.max())
+        r = fine.ratios(K)
+        if r is None:
+            raise DesignError("the descent left the stable set")
+        ok_t, ok_d = r["tyre"].max() <= tyre_load_ratio, r["travel"].max() <= travel_ratio
+        if ok_t and ok_d and (max_pole_radps is None or fastest <= max_pole_radps) \
+                and (min_decay_per_s is None or slowest >= min_decay_per_s):
+            return np.hstack([K, np.zeros((4, 4))]), {
+                "ratios": r, "penalty": rho, "force_weight": mu_u, "descents": descents, "iterations": iterations,
+                "fastest_pole_radps": fastest, "slowest_decay_per_s": slowest,
+                "min_damping_ratio": float(damping_ratios(vehicle, K).min()),
+                "speeds_mps": list(model.speeds_mps), "cpu_s": time.process_time() - t0}
+        # the lagged model met a bound the ideal actuator misses by a little: aim that much inside it
+        lagged = model.ratios(K)
+        for name, ok, b in (("tyre", ok_t, tyre_load_ratio), ("travel", ok_d, travel_ratio)):
+            if not ok and lagged[name].max() <= b * aim * scale_b[name] * (1 + 1e-3):
+                scale_b[name] *= b * aim / float(r[name].max())
+        rho *= 10.0
+    raise DesignError(f"no gain met RMS tyre load <= {tyre_load_ratio:g} x and travel <= {travel_ratio:g} x the"
+                      " passive car's on ISO roads at " + ", ".join(f"{v:g}" for v in speeds_mps) + " m/s"
+                      + ("" if max_pole_radps is None else f" with its poles within {max_pole_radps:.4g} rad/s")
+                      + ("" if min_decay_per_s is None else f", each decaying at {min_decay_per_s:.3g}/s or faster")
+                      + f" in {descents} descents")
+
+
+def _spectrum_scale(model: RoadSpectrumModel) -> np.ndarray:
+    """Per car state, the force scale over the passive car's RMS of that state on the first design
+    road: gains in these units are O(1), which keeps the quasi-Newton steps well scaled for any car."""
+    g = model.grid[0]
+    Minv = np.linalg.inv(1j * g["w"][:, None, None] * np.eye(N_PLANT) - model.A)
+    X = Minv @ g["Y"]
+    rms = np.sqrt(np.sum((X.real ** 2 + X.imag ** 2) * g["g"][:, None, None], axis=(0, 2)))
+    return model.force_scale_n / rms

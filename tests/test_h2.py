@@ -1,0 +1,159 @@
+"""The structured H2 synthesis on ISO 8608 roads (suspension.design.h2) and the Wk weighting it
+shares with the metrics (suspension.model.comfort), each checked against something it does not
+compute itself: ISO 2631-1's table, python-control's frequency response, finite differences,
+an eigen-decomposition integral (certificate.iso_road_ratios)."""
+
+import numpy as np
+import pytest
+
+from suspension.design import h2
+from suspension.design.certificate import iso_road_ratios
+from suspension.model.comfort import wk_gain, wk_polynomials, wk_statespace
+from suspension.model.params import VehicleParams
+from suspension.model.plant import FullCar
+
+FMAX = 13350.0
+
+
+def test_wk_gain_is_iso_2631_table_3():
+    # ISO 2631-1:1997 Table 3, Wk (x1000): 1 Hz 482, 2 Hz 531, 4 Hz 967, 8 Hz 1036, 16 Hz 768, 31.5 Hz 405
+    table = {1.0: 0.482, 2.0: 0.531, 4.0: 0.967, 8.0: 1.036, 16.0: 0.768, 31.5: 0.405}
+    for f, g in table.items():
+        assert abs(float(wk_gain(f)) - g) < 0.006, f
+
+
+def test_wk_statespace_is_the_polynomial_product():
+    sections = ("high_pass", "transition", "upward_step")
+    A, B, C, D = wk_statespace(sections)
+    num, den = wk_polynomials(sections)
+    for f in (0.3, 1.0, 5.0, 40.0):
+        s = 2j * np.pi * f
+        ss = (C @ np.linalg.solve(s * np.eye(len(A)) - A, B) + D)[0, 0]
+        assert abs(ss - np.polyval(num, s) / np.polyval(den, s)) < 1e-9 * abs(ss)
+
+
+def test_the_metrics_discrete_wk_is_the_same_weighting():
+    """The run's Wk (a bilinear transform of the sections) matches the continuous one well below Nyquist."""
+    from scipy import signal
+
+    from suspension.simulation.metrics import wk_sos
+
+    dt = 1e-4
+    f = np.array([0.5, 1.0, 4.0, 8.0, 20.0])
+    _, h = signal.sosfreqz(wk_sos(dt), worN=f, fs=1 / dt)
+    assert np.allclose(np.abs(h), wk_gain(f), rtol=2e-3)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return h2.road_spectrum_model(VehicleParams(), FMAX, speeds_mps=(15.0,), points=40, lag_radps=550.0)
+
+
+def _small_gain(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return 150.0 * rng.standard_normal((4, 14))  # small: still stabilizing
+
+
+def test_cost_gradient_matches_finite_differences(model):
+    K = _small_gain(3)
+    assert model.stable(K)
+    w = np.zeros((1, len(h2.GROUPS), 4))
+    w[0] = np.array([[1.0], [0.5], [2.0], [0.3], [0.1]])
+    J, G = model.cost_grad(K, w)
+    for i, j in [(0, 0), (1, 7), (2, 10), (3, 13), (0, 5)]:
+        d = 1e-3 * max(1.0, abs(K[i, j]))
+        Kp, Km = K.copy(), K.copy()
+        Kp[i, j] += d
+        Km[i, j] -= d
+        fd = (model.cost_grad(Kp, w)[0] - model.cost_grad(Km, w)[0]) / (2 * d)
+        assert abs(fd - G[i, j]) <= 1e-5 * max(abs(fd), 1e-3 * abs(J)), (i, j, fd, G[i, j])
+
+
+def test_pole_penalty_gradient_matches_finite_differences():
+    m = FullCar(VehicleParams()).minimal
+    K = _small_gain(5) * 20  # fast enough that some poles leave a 60 rad/s disk
+    P, G = h2._pole_penalty(m.A, m.B_u, K, 60.0, 3.0)
+    assert P > 0
+    for i, j in [(0, 0), (1, 9), (3, 13)]:
+        d = 1e-4 * max(1.0, abs(K[i, j]))
+        Kp, Km = K.copy(), K.copy()
+        Kp[i, j] += d
+        Km[i, j] -= d
+        fd = (h2._pole_penalty(m.A, m.B_u, Kp, 60.0, 3.0)[0] - h2._pole_penalty(m.A, m.B_u, Km, 60.0, 3.0)[0]) / (2 * d)
+        assert abs(fd - G[i, j]) <= 1e-4 * max(abs(fd), 1e-6), (i, j, fd, G[i, j])
+
+
+def test_passive_responses_equal_python_control_frequency_response(model):
+    """The model's tyre-load response of the passive car, each track, against python-control's
+    frequency response of the same realization with the same road input vector."""
+    control = pytest.importorskip("control")
+    car = FullCar(VehicleParams())
+    m = car.minimal
+    g = model.grid[0]
+    h = model.responses(np.zeros((4, 14)), 0)  # (F, groups x 4, 2)
+    k = h2.GROUPS.index("tyre")
+    scale = car.k_t / car.static_tyre_load_n
+    C = np.diag(scale) @ m.C_tyre
+    sys = control.ss(m.A, m.B_w, C, -np.diag(scale))  # road displacement at each corner -> tyre load
+    for track in range(2):
+        for i in (0, 7, 25):
+            ref = sys(1j * g["w"][i]) @ g["V"][i, :, track]  # the track's corners, the rear delayed
+            assert np.allclose(h[i, 4 * k:4 * k + 4, track], ref, rtol=1e-9, atol=1e-12)
+
+
+def test_ratios_agree_with_an_independent_eigen_decomposition_integral():
+    """The design model's RMS ratios (log grid, solve per frequency) and the certificate's
+    (uniform grid, closed-loop eigen-decomposition) for a nonzero gain, with an ideal actuator."""
+    K = _small_gain(1)
+    fine = h2.road_spectrum_model(VehicleParams(), FMAX, speeds_mps=(20.0,), points=400)
+    r = fine.ratios(K)
+    ref = iso_road_ratios(VehicleParams(), K, 20.0, points=20000)
+    for name in ("tyre", "travel"):
+        assert np.allclose(r[name][0], ref[name], rtol=3e-3), name
+
+
+@pytest.mark.slow
+def test_a_comfort_gain_meets_its_bounds_and_is_more_comfortable():
+    """Table 2's car as the balanced preset designs it (three speeds, the inner loop's lag): the
+    bounds hold when recomputed independently, the bound is spent on comfort, the poles lie in
+    their region."""
+    v = VehicleParams()
+    decay = h2.MIN_DECAY_FRACTION * h2.slowest_decay_per_s(v)
+    K, info = h2.comfort_gain(v, force_scale_n=FMAX, max_pole_radps=184.0, min_decay_per_s=decay, lag_radps=550.0)
+    assert K.shape == (4, 18) and not K[:, 14:].any()  # no gain on the road height
+    for speed in h2.DESIGN_SPEEDS_MPS:
+        ref = iso_road_ratios(v, K, speed, points=20000)
+        assert ref["tyre"].max() <= 1.0 + 3e-3 and ref["travel"].max() <= 1.0 + 3e-3
+        assert ref["tyre"].max() >= 0.97  # the bound is spent on comfort
+    assert info["ratios"]["wk"].max() < 0.95
+    m = FullCar(v).minimal
+    lam = np.linalg.eigvals(m.A + m.B_u @ K[:, :14])
+    assert np.abs(lam).max() <= 184.0 and -lam.real.max() >= decay * (1 - 1e-9)
+
+
+def test_the_default_cars_comfort_gain_keeps_its_bounds_and_pole_region():
+    """The shipped balanced design of the default car: its comfort gain's RMS tyre load and travel
+    at every design speed, recomputed on a finer grid than the certificate's, and its poles."""
+    from suspension import Config
+    from suspension.design import DesignCache
+    from suspension.registry import design_for
+
+    cfg = Config()
+    d = design_for("fuzzy-hinf", cfg, preset="balanced", cache=DesignCache.from_environment())
+    assert d.spec.comfort_synthesis == "h2" and not d.gains[:, :, 14:].any()
+    for speed in h2.DESIGN_SPEEDS_MPS:
+        ref = iso_road_ratios(cfg.vehicle, d.gains[0], speed, points=20000)
+        assert ref["tyre"].max() <= 1.0 + 3e-3 and ref["travel"].max() <= 1.0 + 3e-3
+    m = FullCar(cfg.vehicle).minimal
+    decay = h2.MIN_DECAY_FRACTION * h2.slowest_decay_per_s(cfg.vehicle)
+    for j in (0, len(d.gains) - 1):  # comfort, clearance
+        lam = np.linalg.eigvals(m.A + m.B_u @ d.gains[j][:, :14])
+        assert np.abs(lam).max() <= d.spec.max_pole_radps and -lam.real.max() >= decay * (1 - 1e-6)
+
+
+def test_impossible_bounds_are_refused_naming_them():
+    from suspension.exceptions import DesignError
+
+    with pytest.raises(DesignError, match="tyre load <= 0.3"):
+        h2.comfort_gain(VehicleParams(), force_scale_n=FMAX, tyre_load_ratio=0.3, travel_ratio=0.3,
+                        speeds_mps=(20.0,), points=20, max_iterations=200)
