@@ -92,9 +92,7 @@ CARS = {
                         "spring_rear_npm": 40000.0, "damper_front_nspm": 3500.0, "damper_rear_nspm": 4000.0,
                         "unsprung_front_kg": 80.0, "unsprung_rear_kg": 90.0, "tyre_front_npm": 300000.0,
                         "tyre_rear_npm": 300000.0, "rattle_limit_m": 0.12}},
-    "symmetric-0.70": {"vehicle": {"c_m": 0.7, "d_m": 0.7}},
-    "symmetric-0.75": {"vehicle": {"c_m": 0.75, "d_m": 0.75}},
-    "track-0.70-0.71": {"vehicle": {"c_m": 0.7, "d_m": 0.71}},
+    "symmetric-0.75": {"vehicle": {"c_m": 0.75, "d_m": 0.75}},  # 0.70 and 0.70/0.71: the centimetre test
 }
 
 
