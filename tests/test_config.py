@@ -52,6 +52,10 @@ def _write(tmp_path, text: str):
     ("lqr", "deflection_ref_m", '"0.01"', "must be a number"),
     ("lqr", "accel_weight", "-1.0", "must be >= 0"),
     ("lqr", "accel_weight", "true", "must be a number"),
+    ("lqr", "tyre_load_ref_n", "0", "must be > 0 N"),
+    ("lqr", "tyre_load_ref_n", '"950"', "must be a number"),
+    ("lqr", "tyre_load_ref_n", "-inf", "finite"),
+    ("lqr", "tyre_load_ref_n", "0.5", "outside the plausible range 1 to 1e+07 N"),
     ("backstepping", "c1", "0.0", "must be > 0 1/s"),
     ("backstepping", "c2", "inf", "finite"),
     ("backstepping", "c2", '"ten"', "must be a number"),
@@ -68,7 +72,7 @@ def test_new_tables_refuse_a_bad_value_naming_file_field_and_value(tmp_path, sec
 
 
 @pytest.mark.parametrize("section,allowed", [
-    ("lqr", "accel_weight, deflection_ref_m, force_ref_n"),
+    ("lqr", "accel_weight, deflection_ref_m, force_ref_n, tyre_load_ref_n"),
     ("backstepping", "c1, c2, wheel_damping_factor"),
 ])
 def test_new_tables_refuse_an_unknown_key_naming_the_allowed(tmp_path, section, allowed):
@@ -79,13 +83,17 @@ def test_new_tables_refuse_an_unknown_key_naming_the_allowed(tmp_path, section, 
 def test_lqr_weights_from_the_config_give_the_riccati_gain_of_those_weights(tmp_path):
     from scipy.linalg import solve_continuous_are
 
+    # a file written before [lqr] had tyre_load_ref_n loads, with the default (950 N)
     cfg = load_config(_write(tmp_path, "[lqr]\naccel_weight = 2.5\ndeflection_ref_m = 0.02\nforce_ref_n = 400\n"))
     assert cfg.lqr == LqrParams(accel_weight=2.5, deflection_ref_m=0.02, force_ref_n=400.0)
+    assert cfg.lqr.tyre_load_ref_n == 950.0
     K = make_controller("lqr", cfg).gains[0]
     # the cost written out by hand, solved by scipy (not python-control, which lqr_gain uses)
-    m = FullCar(cfg.vehicle).minimal
+    car = FullCar(cfg.vehicle)
+    m = car.minimal
     C, D, Cd = m.C_accel, m.D_accel, m.C_deflection
-    Q = 2.5 * C.T @ C + Cd.T @ Cd / 0.02 ** 2
+    Ct = car.k_t[:, None] * m.C_tyre  # the dynamic tyre load's state part, N
+    Q = 2.5 * C.T @ C + Cd.T @ Cd / 0.02 ** 2 + Ct.T @ Ct / 950.0 ** 2
     R = 2.5 * D.T @ D + np.eye(4) / 400.0 ** 2
     N = 2.5 * C.T @ D
     P = solve_continuous_are(m.A, m.B_u, Q, R, s=N)
@@ -95,6 +103,47 @@ def test_lqr_weights_from_the_config_give_the_riccati_gain_of_those_weights(tmp_
     assert np.abs(K - default).max() > 0.1 * np.abs(default).max()  # the weights reached the gain
 
 
+def _tyre_load_rms_iso(K, cfg, road_class="C", speed_mps=20.0):
+    """RMS dynamic tyre load (N, per corner) of the linear closed loop ``A + B_u K`` on an ISO 8608
+    road, from the road's spectrum and the frequency response (no simulation, no Riccati): the
+    generator's band 0.011-10 cycle/m, left and right tracks independent, each rear wheel on its
+    front wheel's track a wheelbase later."""
+    from suspension.model.road import ISO_CLASSES
+
+    car = FullCar(cfg.vehicle)
+    m = car.minimal
+    n = np.geomspace(0.011, 10.0, 1500)  # cycle/m
+    f = n * speed_mps
+    psd = ISO_CLASSES[road_class] * (n / 0.1) ** -2 / speed_mps  # one-sided, m^2/Hz, each track
+    jw = 2j * np.pi * f
+    # H(jw) = k_t (C_tyre (jw - A)^-1 B_w + D_tyre_w): corner tyre load per corner road height
+    H = car.k_t[None, :, None] * (m.C_tyre @ np.linalg.solve(jw[:, None, None] * np.eye(14) - (m.A + m.B_u @ K),
+                                                             m.B_w) + m.D_tyre_w)
+    delay = np.exp(-jw * (cfg.vehicle.a_m + cfg.vehicle.b_m) / speed_mps)
+    power = np.zeros((len(f), 4))
+    for front in (0, 1):  # right track (FR, RR), left track (FL, RL)
+        b = np.zeros((len(f), 4), complex)
+        b[:, front], b[:, front + 2] = 1.0, delay
+        power += np.abs(np.einsum("fij,fj->fi", H, b)) ** 2
+    return np.sqrt(np.trapezoid(power * psd[:, None], f, axis=0))
+
+
+def test_the_tyre_load_weight_brings_the_lqr_to_the_passive_cars_road_holding():
+    """A stronger tyre-load weight (a smaller tyre_load_ref_n) lowers the LQR's RMS dynamic tyre load
+    on ISO 8608 C at 20 m/s, and the default meets the goal it was chosen for (no worse than passive
+    at any corner), by a linear spectral analysis of the closed loop, apart from the simulations of
+    scripts/lqr_tyre_weight.py that chose it (0.985x there; here about 0.975x)."""
+    cfg = Config()
+    passive = _tyre_load_rms_iso(np.zeros((4, 14)), cfg)
+    worst = {}
+    for ref in (1e7, 3000.0, None):  # no term, a weak term, the default
+        lqr = cfg if ref is None else dataclasses.replace(cfg, lqr=cfg.lqr.replace(tyre_load_ref_n=ref))
+        worst[ref] = (_tyre_load_rms_iso(make_controller("lqr", lqr).gains[0], cfg) / passive).max()
+    assert worst[1e7] > 1.2  # without the term the LQR gives road holding away (about 1.36x)
+    assert worst[1e7] > worst[3000.0] > worst[None]
+    assert worst[None] <= 1.0
+
+
 def test_lqr_gain_refuses_an_unknown_or_bad_weight():
     from suspension.controllers.statefbk import lqr_gain
 
@@ -102,6 +151,8 @@ def test_lqr_gain_refuses_an_unknown_or_bad_weight():
         lqr_gain(weights={"accel_weight": 1.0})
     with pytest.raises(ParameterError, match=r"lqr.force_ref_n = -1.0: must be > 0"):
         lqr_gain(weights={"force_ref_n": -1.0})
+    with pytest.raises(ParameterError, match=r"lqr.tyre_load_ref_n = 0.0: must be > 0"):
+        lqr_gain(weights={"tyre_load_ref_n": 0.0})
 
 
 def test_backstepping_gains_reach_the_controller_and_shape_the_body_motion(tmp_path):

@@ -58,10 +58,13 @@ def test_lqr_gain_is_the_riccati_solution_and_stabilizes():
     from suspension.model.plant import FullCar
 
     cfg = Config()
-    m = FullCar(cfg.vehicle).minimal
+    car = FullCar(cfg.vehicle)
+    m = car.minimal
     K = make_controller("lqr", cfg).gains[0]
     w = LQR_WEIGHTS
-    Q = m.C_accel.T @ m.C_accel + m.C_deflection.T @ m.C_deflection / w["deflection_ref_m"] ** 2
+    Ct = car.k_t[:, None] * m.C_tyre  # the dynamic tyre load's state part
+    Q = (m.C_accel.T @ m.C_accel + m.C_deflection.T @ m.C_deflection / w["deflection_ref_m"] ** 2
+         + Ct.T @ Ct / w["tyre_load_ref_n"] ** 2)
     R = m.D_accel.T @ m.D_accel + np.eye(4) / w["force_ref_n"] ** 2
     N = m.C_accel.T @ m.D_accel
     P = sla.solve_continuous_are(m.A, m.B_u, Q, R, s=N)
@@ -69,7 +72,8 @@ def test_lqr_gain_is_the_riccati_solution_and_stabilizes():
     assert np.linalg.eigvals(m.A + m.B_u @ K).real.max() < -0.5  # closed-loop poles, 1/s
 
 
-@pytest.mark.parametrize("weights", [None, {"deflection_ref_m": 0.002, "force_ref_n": 500.0, "accel": 2.0}])
+@pytest.mark.parametrize("weights", [None, {"deflection_ref_m": 0.002, "force_ref_n": 500.0, "accel": 2.0,
+                                             "tyre_load_ref_n": 3000.0}])
 def test_lqr_gain_is_python_controls_to_the_bit(weights):
     # lqr_gain solves the Riccati equation as control.lqr does without slycot (a second of
     # import saved); the numbers must stay those of control.lqr, bit for bit
@@ -78,9 +82,12 @@ def test_lqr_gain_is_python_controls_to_the_bit(weights):
     from suspension.controllers.statefbk import LQR_WEIGHTS, lqr_gain
     from suspension.model.plant import FullCar
 
-    m = FullCar(Config().vehicle).minimal
+    car = FullCar(Config().vehicle)
+    m = car.minimal
     w = {**LQR_WEIGHTS, **(weights or {})}
-    Q = w["accel"] * m.C_accel.T @ m.C_accel + m.C_deflection.T @ m.C_deflection / w["deflection_ref_m"] ** 2
+    Ct = np.diag(car.k_t) @ m.C_tyre
+    Q = (w["accel"] * m.C_accel.T @ m.C_accel + m.C_deflection.T @ m.C_deflection / w["deflection_ref_m"] ** 2
+         + Ct.T @ Ct / w["tyre_load_ref_n"] ** 2)
     R = w["accel"] * m.D_accel.T @ m.D_accel + np.eye(4) / w["force_ref_n"] ** 2
     Q, R = (Q + Q.T) / 2, (R + R.T) / 2
     K, _, _ = control.lqr(m.A, m.B_u, Q, R, w["accel"] * m.C_accel.T @ m.D_accel, method="scipy")

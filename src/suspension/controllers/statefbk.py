@@ -12,8 +12,8 @@ from suspension.model.plant import FullCar
 
 __all__ = ["lqr_gain", "lqr_controller", "LQR_WEIGHTS", "single_rule_spec"]
 
-#: Cost: integral of sum_i accel_i^2 + (defl_i / 0.01 m)^2 + (u_i / 1 kN)^2, in (m/s^2)^2 units: the
-#: defaults of the config's ``[lqr]`` table (:class:`~suspension.model.params.LqrParams`).
+#: Cost: integral of sum_i accel_i^2 + (defl_i / 0.01 m)^2 + (u_i / 1 kN)^2 + (tyre load_i / tyre_load_ref_n)^2,
+#: in (m/s^2)^2 units: the defaults of the config's ``[lqr]`` table (:class:`~suspension.model.params.LqrParams`).
 LQR_WEIGHTS = LqrParams().weights()
 
 
@@ -26,13 +26,18 @@ def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) 
     (a second or more of every start-up that makes an LQR gain).
 
     The cost weights the corner accelerations (``C x + D u``, so with cross terms), the
-    deflections against ``deflection_ref_m`` and the forces against ``force_ref_n``.
+    deflections against ``deflection_ref_m``, the forces against ``force_ref_n`` and the dynamic
+    tyre loads against ``tyre_load_ref_n``. The dynamic tyre load ``k_t (y_u - y0)`` depends on the
+    road, which a state feedback does not see: the cost takes its state part ``k_t C_tyre x``, the
+    wheel's own displacement times the tyre stiffness (what the gain can act on: the wheel hop).
+    Why its default is what it is: :class:`~suspension.model.params.LqrParams`.
 
     Parameters
     ----------
     vehicle : VehicleParams, optional
     weights : dict, optional
-        Overrides of :data:`LQR_WEIGHTS` (``accel``, ``deflection_ref_m``, ``force_ref_n``;
+        Overrides of :data:`LQR_WEIGHTS` (``accel``, ``deflection_ref_m``, ``force_ref_n``,
+        ``tyre_load_ref_n``;
         :meth:`LqrParams.weights <suspension.model.params.LqrParams.weights>`).
 
     Returns
@@ -57,18 +62,23 @@ def lqr_gain(vehicle: VehicleParams | None = None, weights: dict | None = None) 
         raise ParameterError(f"weights.{unknown[0]}: unknown; allowed: {', '.join(LQR_WEIGHTS)}")
     # the hard limits (the plausible ranges are the [lqr] record's, which made these weights)
     LqrParams(accel_weight=w["accel"], deflection_ref_m=w["deflection_ref_m"], force_ref_n=w["force_ref_n"],
-              allow_implausible=True)
-    m = FullCar(vehicle).minimal
+              tyre_load_ref_n=w["tyre_load_ref_n"], allow_implausible=True)
+    car = FullCar(vehicle)
+    m = car.minimal
     C, D, Cd = m.C_accel, m.D_accel, m.C_deflection
+    # the dynamic tyre load k_t (y_u - y0): its state part k_t C_tyre x (the road part is not the state's)
+    Ct = np.diag(car.k_t) @ m.C_tyre
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        Q = w["accel"] * C.T @ C + Cd.T @ Cd / w["deflection_ref_m"] ** 2
+        Q = (w["accel"] * C.T @ C + Cd.T @ Cd / w["deflection_ref_m"] ** 2
+             + Ct.T @ Ct / w["tyre_load_ref_n"] ** 2)
         R = w["accel"] * D.T @ D + np.eye(4) / w["force_ref_n"] ** 2
         N = w["accel"] * C.T @ D
     shown = (f"lqr weights accel_weight = {w['accel']:g}, deflection_ref_m = {w['deflection_ref_m']:g},"
-             f" force_ref_n = {w['force_ref_n']:g}")
+             f" force_ref_n = {w['force_ref_n']:g}, tyre_load_ref_n = {w['tyre_load_ref_n']:g}")
     if not (np.isfinite(Q).all() and np.isfinite(R).all() and np.isfinite(N).all()):
-        raise ParameterError(f"{shown}: the cost matrices are not finite (1/deflection_ref_m^2 or 1/force_ref_n^2"
-                             " overflows a float); give references of a physical size (see PLAUSIBLE)")
+        raise ParameterError(f"{shown}: the cost matrices are not finite (1/deflection_ref_m^2, 1/force_ref_n^2 or"
+                             " 1/tyre_load_ref_n^2 overflows a float); give references of a physical size"
+                             " (see PLAUSIBLE)")
     # symmetric to the bit (a matmul's rounding is not; python-control refuses an asymmetric Q or R)
     Q, R = (Q + Q.T) / 2, (R + R.T) / 2
     eig = np.linalg.eigvalsh(R)

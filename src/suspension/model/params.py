@@ -126,6 +126,7 @@ PLAUSIBLE: dict[str, tuple[float, float, str]] = {
     "lqr.accel_weight": (0.0, 1e6, "0 (deflection and force only) to six decades above the default"),
     "lqr.deflection_ref_m": (1e-4, 1.0, "0.1 mm to 1 m of deflection"),
     "lqr.force_ref_n": (1.0, 1e6, "1 N to 1 MN of actuator force"),
+    "lqr.tyre_load_ref_n": (1.0, 1e7, "1 N to 10 MN of dynamic tyre load (10 MN: the term is negligible)"),
     "backstepping.c1": (0.1, 1000.0, "body motion time constants of 1 ms to 10 s"),
     "backstepping.c2": (0.1, 1000.0, "body motion time constants of 1 ms to 10 s"),
     "backstepping.wheel_damping_factor": (0.0, 20.0, "0 (the paper's law) to 20 passive dampers"),
@@ -526,8 +527,21 @@ class LqrParams(_Params):
     """Cost weights of the ``lqr`` outer controller (:func:`suspension.controllers.statefbk.lqr_gain`).
 
     The LQR cost is ``integral of sum_i accel_weight * a_i^2 + (d_i / deflection_ref_m)^2 +
-    (u_i / force_ref_n)^2``, in (m/s^2)^2: ``a_i`` the body acceleration over corner i (m/s^2),
-    ``d_i`` its suspension deflection (m), ``u_i`` its actuator force (N).
+    (u_i / force_ref_n)^2 + (l_i / tyre_load_ref_n)^2``, in (m/s^2)^2: ``a_i`` the body acceleration
+    over corner i (m/s^2), ``d_i`` its suspension deflection (m), ``u_i`` its actuator force (N),
+    ``l_i`` the state part of its dynamic tyre load, ``k_t`` times the wheel's displacement (N; the
+    road's part is an input, which a state feedback's cost cannot weigh).
+
+    Why ``tyre_load_ref_n = 950 N``: without a tyre-load term the LQR bought comfort with road
+    holding (ISO 8608 class C at 20 m/s, seeds 0-2: 0.76x the passive car's Wk RMS body
+    acceleration at 1.41x its RMS dynamic tyre load, worst corner). The goal: the smallest tyre-load
+    weight for which its RMS dynamic tyre load on that road is no worse than the passive car's at
+    every corner, through the ideal actuator and through ARC (the same to three digits).
+    ``scripts/lqr_tyre_weight.py`` measures it: 1000 N gives 1.002x, 975 N 0.994x, 950 N 0.985x; 950 N
+    is taken for a margin against seed scatter. The price: Wk RMS acceleration 1.02x passive (the
+    comfort the LQR had came from the tyre), RMS deflection 0.75x. Stronger weights first lower
+    the tyre load further (0.91x at 700 N) and then raise it again (1.02x at 300 N, with 3x the
+    deflection): the state part holds the wheel still against the road's slow undulations.
 
     Attributes
     ----------
@@ -537,6 +551,9 @@ class LqrParams(_Params):
         the deflection that costs as much as 1 m/s^2 of body acceleration, m. Default 0.01.
     force_ref_n : float
         the actuator force that costs as much as 1 m/s^2 of body acceleration, N. Default 1000.0.
+    tyre_load_ref_n : float
+        the dynamic tyre load (state part) that costs as much as 1 m/s^2 of body acceleration, N.
+        Default 950.0 (above).
 
     Raises
     ------
@@ -559,6 +576,9 @@ class LqrParams(_Params):
                              " force only)", strict=False)
     deflection_ref_m: float = _p(0.01, "m", "the deflection that costs as much as 1 m/s^2 of body acceleration")
     force_ref_n: float = _p(1000.0, "N", "the actuator force that costs as much as 1 m/s^2 of body acceleration")
+    tyre_load_ref_n: float = _p(950.0, "N", "the dynamic tyre load (its state part, k_t times the wheel"
+                                " displacement) that costs as much as 1 m/s^2 of body acceleration (1e7: the term"
+                                " is negligible, the LQR before it had none)")
     allow_implausible: InitVar[bool] = False  # not a field: accept values outside PLAUSIBLE (research)
 
     def weights(self) -> dict[str, float]:
@@ -567,7 +587,7 @@ class LqrParams(_Params):
         Returns
         -------
         dict
-            ``accel``, ``deflection_ref_m``, ``force_ref_n``.
+            ``accel``, ``deflection_ref_m``, ``force_ref_n``, ``tyre_load_ref_n``.
 
         Examples
         --------
@@ -575,7 +595,7 @@ class LqrParams(_Params):
         2.0
         """
         return {"accel": self.accel_weight, "deflection_ref_m": self.deflection_ref_m,
-                "force_ref_n": self.force_ref_n}
+                "force_ref_n": self.force_ref_n, "tyre_load_ref_n": self.tyre_load_ref_n}
 
 
 @checked_init
