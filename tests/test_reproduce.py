@@ -85,18 +85,112 @@ def test_claims_are_computed_from_the_simulation(run):
 
 
 def test_holding_claims_asserted(run):
-    """The claims that hold in this reproduction, each asserted (the rest are in report.md)."""
+    """The claims that hold in this reproduction with Table 3's design, each asserted (the rest are
+    in report.md with their numbers)."""
     _, rep = run
     holds = {c["id"]: c["holds"] for c in rep.claims}
-    # C6b holds since the inner loop tracks the outer law itself (the continuous command path):
-    # with the sampled path's 50 Hz filter it did not (tests/test_actuator.py keeps both)
-    for cid in ("C1b", "C6", "C6b", "C7"):
+    # C6's detail (C6b, the unfiltered desired force) holds since the inner loop tracks the outer law
+    # itself (the continuous command path): with the sampled path's 50 Hz filter it did not
+    # (tests/test_actuator.py keeps both)
+    for cid in ("C1b", "C6", "C7"):
         assert holds[cid], cid
-    # C5b held (T-S 37 % of backstepping's energy) only while backstepping's wheel hop was undamped;
-    # with its wheel damper (docs/assumptions.md) backstepping uses less energy than T-S.
-    # C2 fails on backstepping's contacts alone: the default T-S design keeps off the stops (issue 12)
+    assert next(c for c in rep.claims if c["id"] == "C6")["detail"]["holds"]
+    # With Table 3's design the T-S car hits the stops on the malevolent bump (4 contacts, 1.29 of the
+    # limit): C2 and C5 fail on it; its RMS force is 109 % of backstepping's (C5), its energy 112 % (C5b:
+    # backstepping has its wheel damper, docs/assumptions.md); its tyre load is below backstepping's on
+    # the malevolent bump (C3); C1 and C4 fail on the factor 1.25; T3: γ² = 554 against 333.
     for cid in ("C1", "C2", "C3", "C4", "C5", "C5b", "T3"):  # do not hold here; numbers in the report
         assert not holds[cid], cid
+
+
+def _paper_controller(cache):
+    from suspension.design import DesignCache
+    from suspension.registry import controller_from_design, design_for
+
+    cfg = Config()
+    design = design_for("fuzzy-hinf", cfg, preset="paper", cache=DesignCache(cache))
+    return design, controller_from_design(cfg, design)
+
+
+def test_claims_are_judged_with_table_3s_design(run, cache):
+    """Each claim's T-S figures are the paper preset's (Table 3's design as printed): its malevolent run,
+    its 1.4θ tracking and its γ², computed here apart from the reproduction. The default design's
+    differ on each (0 contacts, 0.83 of the limit), so a claim judged with it fails this."""
+    from suspension.analysis.innerloop import tracking_study
+    from suspension.model.road import preset
+    from suspension.registry import make_inner
+    from suspension.simulation.engine import simulate
+    from suspension.simulation.metrics import metrics
+
+    _, rep = run
+    assert rep.design.spec.name == "paper" and rep.design.spec.rule_form == "per-rule"
+    assert {c["design"] for c in rep.claims} == {"paper"}
+    design, ctrl = _paper_controller(cache)
+    cfg = Config()
+    m = metrics(simulate(cfg.vehicle, preset("malevolent"), ctrl, make_inner("arc", cfg), duration_s=3.0))
+    peak = max(m[f"peak_deflection_ratio_{c}"] for c in ("FR", "FL", "RR", "RL"))
+    claims = {c["id"]: c for c in rep.claims}
+    beyond = {c["id"]: c for c in rep.beyond}
+    want = f"contacts: T-S {m['bumpstop_contacts_total']}, "
+    assert want in claims["C2"]["numbers"] and f"limit: T-S {peak:.2f}, " in claims["C2"]["numbers"]
+    assert want not in beyond["C2"]["numbers"]  # the default design keeps off the stops
+    assert f"T-S contacts {m['bumpstop_contacts_total']}" in claims["C5"]["numbers"]
+    err = tracking_study(cfg, ctrl, theta_factor=1.4, road="malevolent", duration_s=3.0)["errors"]
+    c6 = f"ARC {err['arc']['rms_error_filtered_n']:.1f} N, backstepping {err['backstepping']['rms_error_filtered_n']:.1f} N"
+    assert c6 in claims["C6"]["numbers"] and c6 not in beyond["C6"]["numbers"]
+    assert f"γ² = {design.gamma ** 2:.1f}" in claims["T3"]["numbers"]
+
+
+def test_the_default_design_is_shown_beyond_the_paper_and_not_counted(run):
+    """The default design (DEFAULT_PRESET, whatever it is) runs in the T-S system's place in a separate
+    section of report.md/.html, metrics.csv and claims.json, with the same metrics and criteria, and the
+    tally counts the paper's claims only."""
+    from suspension.design.presets import DEFAULT_PRESET
+    from suspension.paper.reproduce import DEFAULT_TS, METRIC_COLUMNS, PAPER_SYSTEMS
+
+    out, rep = run
+    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    paper = [r for r in rows if r["section"] == "paper"]
+    assert {r["system"] for r in paper} == set(PAPER_SYSTEMS)
+    assert {r["design"] for r in paper if r["system"] == "T-S fuzzy H∞"} == {"paper"}
+    beyond = [r for r in rows if r["system"] == DEFAULT_TS]
+    assert {r["road"] for r in beyond} == {"mild", "malevolent"}
+    assert {(r["section"], r["design"]) for r in beyond} == {("beyond the paper", DEFAULT_PRESET)}
+    for r in beyond:  # the same metrics as the paper's systems, every one a number
+        for col, _, _ in METRIC_COLUMNS:
+            float(r[col])
+    # claims.json: the same criteria with the default design, marked not counted
+    data = json.loads((out / "claims.json").read_text())
+    assert [c["id"] for c in data["beyond_the_paper"]] == [c["id"] for c in data["claims"]]
+    assert all(c["counted"] is False and c["design"] == DEFAULT_PRESET for c in data["beyond_the_paper"])
+    assert data["provenance"]["beyond_the_paper"]["design"] == DEFAULT_PRESET
+    assert data["provenance"]["design"]["preset"] == "paper"  # the claims' design is the run's design
+    # report: its own section after the claims, with the default design's numbers
+    report = (out / "report.md").read_text()
+    head = f"## Beyond the paper: the default design ({DEFAULT_PRESET}) in the T-S system's place"
+    claims_at = report.index("## The paper's claims, judged with Table 3's design: ")
+    assert claims_at < report.index(head)
+    section = report[report.index(head):].split("\n## ", 1)[0]
+    assert "Not counted in the claims above" in section
+    c1 = next(c for c in rep.beyond if c["id"] == "C1")
+    assert f"T-S {float(next(r for r in beyond if r['road'] == 'mild')['rms_accel_FR']):.3f}" in c1["numbers"]
+    assert c1["numbers"].replace("|", "\\|") in section
+    assert "Beyond the paper: the default design" in (out / "report.html").read_text()
+    held = sum(c["holds"] for c in data["claims"])
+    assert f"judged with Table 3's design: {held} of {len(data['claims'])} hold here" in report
+
+
+def test_c6_and_c6b_are_one_result_counted_once(run):
+    out, rep = run
+    ids = [c["id"] for c in rep.claims]
+    assert len(ids) == len(set(ids)) and "C6" in ids and "C6b" not in ids
+    c6 = next(c for c in rep.claims if c["id"] == "C6")
+    assert c6["detail"]["id"] == "C6b" and c6["detail"]["counted"] is False
+    report = (out / "report.md").read_text()
+    table = report.split("## The paper's claims", 1)[1].split("\n\n", 2)[1]  # the claims' table
+    counted = [line for line in table.splitlines() if line.startswith("| C") or line.startswith("| T")]
+    assert [line.split(" | ")[0][2:] for line in counted] == ids  # one counted row per claim, C6b not one
+    assert "| ↳ C6b (detail of C6, not counted apart) |" in table
 
 
 @pytest.mark.slow

@@ -652,14 +652,16 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _add_reproduce(sub) -> None:
     p = sub.add_parser("reproduce", help="the paper's comparison, figures and report in one run",
-                       description="Design the T-S fuzzy H-infinity controller (paper preset, cached),"
+                       description="Design the T-S fuzzy H-infinity controller (Table 3's paper preset, cached),"
                        " simulate passive, backstepping + ARC and T-S fuzzy + ARC on the mild and"
-                       " malevolent bumps, run the inner-loop studies, and write fig3-fig7.png,"
-                       " metrics.csv/.md, claims.json, report.md and a self-contained report.html.")
+                       " malevolent bumps, run the inner-loop studies, judge the paper's claims with Table 3's"
+                       " design, show the default design beside it (beyond the paper, not counted), and write"
+                       " fig3-fig7.png, metrics.csv/.md, claims.json, report.md and a self-contained report.html.")
     _add_common(p)
     p.add_argument("--out", default="results/paper", metavar="DIR", help="output folder (default results/paper)")
-    p.add_argument("--design", metavar="FILE", help="use this design.json instead of the cached design"
-                   " (default: the default preset's design, solved once and cached in $SUSPENSION_CACHE)")
+    p.add_argument("--design", metavar="FILE", help="show this design.json beyond the paper, beside Table 3's"
+                   " (default: the default preset's design, solved once and cached in $SUSPENSION_CACHE); the"
+                   " claims are judged with Table 3's design either way")
     p.add_argument("--quick", action="store_true", help="3-point frequency response (for tests; default: off)")
     p.set_defaults(func=cmd_reproduce)
 

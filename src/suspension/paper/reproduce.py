@@ -4,11 +4,19 @@ Passive, backstepping + ARC and T-S fuzzy H-infinity + ARC on the mild and malev
 inner-loop tracking under 1.4 theta (Fig. 6) and the inner loop's frequency response (Fig. 7);
 metrics, the paper's claims judged by stated criteria, and a report. Every number in the report
 is computed here; nothing is typed in.
+
+Each claim is judged with the paper's own system: Table 3's design as printed (the ``paper``
+preset, without the config's ``[design]`` overrides). The tool's default design
+(:data:`~suspension.design.presets.DEFAULT_PRESET`, or ``design_path``) runs beside it in the T-S
+system's place and is judged by the same criteria in a separate "beyond the paper" section
+(``claims.json``'s ``beyond_the_paper``, the ``section`` column of ``metrics.csv``), never counted
+in the claims' tally.
 """
 
 from __future__ import annotations
 
 import base64
+import dataclasses
 import logging
 import shlex
 import time
@@ -25,7 +33,8 @@ from suspension.analysis.plots import PANELS, colour_of, plot_bode, plot_forces,
 from suspension.controllers.backstepping import BacksteppingController
 from suspension.controllers.base import PassiveController
 from suspension.design import Design, DesignCache
-from suspension.model.params import CORNERS, Config
+from suspension.design.presets import DEFAULT_PRESET
+from suspension.model.params import CORNERS, Config, DesignOverrides
 from suspension.model.road import preset
 from suspension.outputs import atomic_dir, claim_output, provenance, to_json, write_table
 from suspension.paper.tradeoff import CLEARANCE_MAX, COMFORT_MAX_MPS2, plot_tradeoff, tradeoff
@@ -36,13 +45,20 @@ from suspension.simulation.results import Results
 
 __all__ = ["reproduce", "Reproduction", "METRIC_COLUMNS"]
 
-SYSTEMS = ("passive", "backstepping", "T-S fuzzy H∞", "T-S fuzzy H∞, ideal actuator",
+TS = "T-S fuzzy H∞"  # the paper's T-S system: Table 3's design (the paper preset) + ARC
+DEFAULT_TS = "T-S fuzzy H∞ (default design)"  # the tool's default design (or --design) + ARC: beyond the paper
+SYSTEMS = ("passive", "backstepping", TS, f"{TS}, ideal actuator", DEFAULT_TS, f"{DEFAULT_TS}, ideal actuator",
            "T-S fuzzy H∞ physical, ideal actuator", "T-S fuzzy H∞ physical + ARC")
-PAPER_SYSTEMS = SYSTEMS[:3]  # the paper's comparison; the others are this tool's checks of the cascade
-# each design preset through the ideal actuator the LMIs assume and through the hydraulic ARC loop
-CASCADE_PAIRS = (("default", SYSTEMS[3], SYSTEMS[2]), ("physical", SYSTEMS[4], SYSTEMS[5]))
+PAPER_SYSTEMS = SYSTEMS[:3]  # the paper's comparison, which the claims judge; the others are beyond the paper
+# the claims' comparison with the default design in the T-S system's place (beyond the paper, not counted)
+BEYOND_SYSTEMS = (SYSTEMS[0], SYSTEMS[1], DEFAULT_TS)
+PAPER_SECTION, BEYOND_SECTION = "paper", "beyond the paper"  # metrics.csv's `section` column
+# each design through the ideal actuator the LMIs assume and through the hydraulic ARC loop
+# (label: "paper", "default" or "physical"; the report names the default's preset)
+CASCADE_PAIRS = (("paper", SYSTEMS[3], SYSTEMS[2]), ("default", SYSTEMS[5], SYSTEMS[4]),
+                 ("physical", SYSTEMS[6], SYSTEMS[7]))
 # the controller each figure-drawn system runs, for its colour (the same in every figure of the tool)
-SYSTEM_CONTROLLERS = {SYSTEMS[0]: "passive", SYSTEMS[1]: "backstepping", SYSTEMS[2]: "fuzzy-hinf"}
+SYSTEM_CONTROLLERS = {SYSTEMS[0]: "passive", SYSTEMS[1]: "backstepping", TS: "fuzzy-hinf"}
 ROADS = ("mild", "malevolent")
 PAPER_GAMMA2 = 333.0  # Table 3
 SIMILAR = 1.25  # "almost the same" / "as large as": within this factor
@@ -73,21 +89,31 @@ class Reproduction:
     Attributes
     ----------
     design : Design
-        The fuzzy H-infinity design the T-S system used (the default preset, or a file).
+        Table 3's design as printed (the ``paper`` preset): the paper's T-S system, which every
+        claim is judged with.
     runs : dict
         ``runs[road][system]``: the recorded :class:`~suspension.simulation.results.Results`.
     table : list of dict
-        One row of metrics per system and road, as written to ``metrics.csv``.
+        One row of metrics per system and road, as written to ``metrics.csv`` (``section``:
+        ``paper`` for the paper's three systems, ``beyond the paper`` for the others).
     claims : list of dict
-        The paper's claims (``id``, ``holds``, the figures they rest on), as in ``claims.json``.
+        The paper's claims (``id``, ``holds``, the figures they rest on, ``design``: ``paper``), as
+        in ``claims.json``; the tally counts these. C6 carries the unfiltered-force view as its
+        ``detail`` (one result, counted once).
     tracking, frequency : dict
-        The inner-loop tracking study (Fig. 6) and frequency response (Fig. 7).
+        The inner-loop tracking study (Fig. 6, the paper design's outer loop) and frequency
+        response (Fig. 7).
     figures : dict
         Each figure's file name and the panels it holds.
     tradeoff : list of dict
         The comfort/clearance trade-off's points (:func:`~suspension.paper.tradeoff.tradeoff`).
-    paper_design : Design or None
-        The ``paper`` preset's design (Table 3's γ², claim T3).
+    default_design : Design or None
+        The design shown beyond the paper: the default preset's
+        (:data:`~suspension.design.presets.DEFAULT_PRESET`), or the ``design_path`` file.
+    beyond : list of dict
+        The same criteria with ``default_design`` in the T-S system's place (``counted``: False).
+    tracking_default : dict
+        The tracking study with ``default_design``'s outer loop (``beyond``'s C6).
     """
 
     design: Design
@@ -98,7 +124,15 @@ class Reproduction:
     frequency: dict[str, Any]
     figures: dict[str, list[str]] = field(default_factory=dict)
     tradeoff: list[dict[str, Any]] = field(default_factory=list)
-    paper_design: Design | None = None
+    default_design: Design | None = None
+    beyond: list[dict[str, Any]] = field(default_factory=list)
+    tracking_default: dict[str, Any] = field(default_factory=dict)
+    default_source: str = ""  # the --design file the default design came from, if any
+
+    @property
+    def paper_design(self) -> Design:
+        """Table 3's design (the same as :attr:`design`, which the claims are judged with)."""
+        return self.design
 
 
 def _metrics(res: Results) -> dict[str, Any]:
@@ -107,12 +141,16 @@ def _metrics(res: Results) -> dict[str, Any]:
     return m
 
 
-def _table(runs: dict[str, dict[str, Results]]) -> list[dict[str, Any]]:
+def _table(runs: dict[str, dict[str, Results]], designs: dict[str, str] | None = None) -> list[dict[str, Any]]:
+    """One row per system and road; ``designs``: the design (preset name) of each T-S system."""
+    designs = designs or {}
     rows = []
     for road in ROADS:
         ms = {s: _metrics(runs[road][s]) for s in SYSTEMS}
         for s in SYSTEMS:
-            row: dict[str, Any] = {"system": s, "road": road}
+            row: dict[str, Any] = {"system": s, "road": road,
+                                   "section": PAPER_SECTION if s in PAPER_SYSTEMS else BEYOND_SECTION,
+                                   "design": designs.get(s, "")}
             for col, key, _ in METRIC_COLUMNS:
                 v = ms[s][key]
                 row[col] = v
@@ -126,13 +164,17 @@ def _row(table, system: str, road: str) -> dict[str, Any]:
     return next(r for r in table if r["system"] == system and r["road"] == road)
 
 
-def _claims(table, tracking, frequency, design) -> list[dict[str, Any]]:
-    ts, bs, ps = PAPER_SYSTEMS[2], PAPER_SYSTEMS[1], PAPER_SYSTEMS[0]
+def _claims(table, tracking, frequency, design, ts: str = TS) -> list[dict[str, Any]]:
+    """The paper's claims judged on ``table`` with ``ts`` as the T-S system, whose design is
+    ``design`` (and whose outer loop ran ``tracking``): the paper's (``TS``, Table 3's design) for
+    the verdicts, :data:`DEFAULT_TS` for the beyond-the-paper view."""
+    bs, ps = PAPER_SYSTEMS[1], PAPER_SYSTEMS[0]
     g = lambda s, r, k: _row(table, s, r)[k]  # noqa: E731
     out = []
 
     def claim(cid, text, criterion, numbers, holds):
-        out.append({"id": cid, "claim": text, "criterion": criterion, "numbers": numbers, "holds": bool(holds)})
+        out.append({"id": cid, "claim": text, "criterion": criterion, "numbers": numbers, "holds": bool(holds),
+                    "design": design.spec.name})
 
     a_ts, a_bs, a_p = (g(s, "mild", "rms_accel_FR") for s in (ts, bs, ps))
     ratio = max(a_ts, a_bs) / min(a_ts, a_bs)
@@ -179,17 +221,21 @@ def _claims(table, tracking, frequency, design) -> list[dict[str, Any]]:
     cmd_text = ("the desired force itself on the continuous command path"
                 if frequency.get("command_path") == "continuous" else "the command filter's output")
     claim("C6", "With θ changed to 1.4θ, ARC tracks the desired force better than backstepping (Fig. 6)",
-          "RMS tracking error of ARC below backstepping's, against the command the inner loop tracks",
+          "RMS tracking error of ARC below backstepping's, against the command the inner loop tracks"
+          " (one result with its detail C6b, counted once)",
           f"against the command the inner loop tracks ({cmd_text}): ARC {ea['rms_error_filtered_n']:.1f} N,"
           f" backstepping"
           f" {eb['rms_error_filtered_n']:.1f} N; against the unfiltered desired force: ARC"
           f" {ea['rms_error_n']:.1f} N, backstepping {eb['rms_error_n']:.1f} N",
           ea["rms_error_filtered_n"] < eb["rms_error_filtered_n"])
-    claim("C6b", "ARC also tracks the unfiltered desired force better under 1.4θ",
-          "RMS of actual minus desired force (the command path's own lag included: none on the continuous"
-          " path, the command filter's on the sampled one) below backstepping's",
-          f"ARC {ea['rms_error_n']:.1f} N, backstepping {eb['rms_error_n']:.1f} N",
-          ea["rms_error_n"] < eb["rms_error_n"])
+    # the same study against the unfiltered desired force: a view of C6, not a claim of its own (on
+    # the continuous command path the two are the same number)
+    out[-1]["detail"] = {
+        "id": "C6b", "claim": "ARC also tracks the unfiltered desired force better under 1.4θ",
+        "criterion": "RMS of actual minus desired force (the command path's own lag included: none on the"
+                     " continuous path, the command filter's on the sampled one) below backstepping's",
+        "numbers": f"ARC {ea['rms_error_n']:.1f} N, backstepping {eb['rms_error_n']:.1f} N",
+        "holds": bool(ea["rms_error_n"] < eb["rms_error_n"]), "counted": False}
     mags = {k: v[0] for k, v in frequency["curves"].items()}
     phs = {k: v[1] for k, v in frequency["curves"].items()}
     worst = max(float(np.abs(m).max()) for m in mags.values())
@@ -224,10 +270,11 @@ def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_p
         A 3-point frequency response, and the trade-off's families at their two ends without the
         paper's per-rule-Q design (for tests).
     design_path : str or Path, optional
-        The paper design from a file (checked against ``cfg.vehicle``, re-certified, 16 rules)
-        instead of the cache.
+        The design shown beyond the paper, beside Table 3's, from a file (checked against
+        ``cfg.vehicle``, re-certified, 16 rules) instead of the default preset's. The claims are
+        judged with Table 3's design whatever is given here.
     cache : DesignCache, optional
-        Where the paper (unless ``design_path``) and physical designs are found or solved once.
+        Where the paper, default (unless ``design_path``) and physical designs are found or solved once.
         The reproduction is an application: without one it uses
         :meth:`DesignCache.from_environment` (``$SUSPENSION_CACHE`` or ~/.cache/suspension).
     progress : callable, optional
@@ -269,22 +316,32 @@ def _reproduce(cfg: Config, out_dir: str | Path, *, quick: bool, design_path: st
     def step(msg: str):
         progress(f"[{time.perf_counter() - t_start:6.1f} s] {msg}")
 
-    step("T-S fuzzy H-infinity designs (the default, paper and physical presets: shipped for the default car,"
-         " else solved once and cached)")
-    # a file: checked against cfg.vehicle, re-certified, 16 rules; else the cached default design
-    design = design_for("fuzzy-hinf", cfg, design_path=design_path, cache=cache)
-    paper_design = design_for("fuzzy-hinf", cfg, preset="paper", cache=cache)
-    fuzzy = controller_from_design(cfg, design)
+    step(f"T-S fuzzy H-infinity designs (the paper, {DEFAULT_PRESET} (default) and physical presets: shipped for"
+         " the default car, else solved once and cached)")
+    # the claims' design: Table 3's as printed, so the config's [design] overrides (which shape the
+    # designs beyond the paper) do not reach it
+    paper_design = design_for("fuzzy-hinf", dataclasses.replace(cfg, design=DesignOverrides()), preset="paper",
+                              cache=cache)
+    # beyond the paper: a file (checked against cfg.vehicle, re-certified, 16 rules), else the default preset's
+    default_design = design_for("fuzzy-hinf", cfg, design_path=design_path, cache=cache)
+    fuzzy = controller_from_design(cfg, paper_design)
+    default_fuzzy = controller_from_design(cfg, default_design)
+    physical_design = design_for("fuzzy-hinf", cfg, preset="physical", cache=cache)
+    physical = controller_from_design(cfg, physical_design)
     controllers = {
         SYSTEMS[0]: (PassiveController(), make_inner("ideal", cfg)),
         SYSTEMS[1]: (BacksteppingController(cfg.vehicle, force_limit_n=cfg.actuator.force_limit_n),
                      make_inner("arc", cfg)),
         SYSTEMS[2]: (fuzzy, make_inner("arc", cfg)),
+        SYSTEMS[3]: (fuzzy, make_inner("ideal", cfg)),
+        SYSTEMS[4]: (default_fuzzy, make_inner("arc", cfg)),
+        SYSTEMS[5]: (default_fuzzy, make_inner("ideal", cfg)),
+        SYSTEMS[6]: (physical, make_inner("ideal", cfg)),
+        SYSTEMS[7]: (physical, make_inner("arc", cfg)),
     }
-    physical = controller_from_design(cfg, design_for("fuzzy-hinf", cfg, preset="physical", cache=cache))
-    controllers[SYSTEMS[3]] = (fuzzy, make_inner("ideal", cfg))
-    controllers[SYSTEMS[4]] = (physical, make_inner("ideal", cfg))
-    controllers[SYSTEMS[5]] = (physical, make_inner("arc", cfg))
+    designs = {SYSTEMS[2]: paper_design.spec.name, SYSTEMS[3]: paper_design.spec.name,
+               SYSTEMS[4]: default_design.spec.name, SYSTEMS[5]: default_design.spec.name,
+               SYSTEMS[6]: physical_design.spec.name, SYSTEMS[7]: physical_design.spec.name}
     runs: dict[str, dict[str, Results]] = {}
     for road in ROADS:
         runs[road] = {}
@@ -292,8 +349,9 @@ def _reproduce(cfg: Config, out_dir: str | Path, *, quick: bool, design_path: st
             step(f"simulating {name} on the {road} road")
             runs[road][name] = simulate(cfg.vehicle, preset(road), ctrl, inner, duration_s=duration_s,
                                         labels=[name])
-    step("inner-loop tracking with theta = 1.4 theta_nominal (Fig. 6)")
+    step("inner-loop tracking with theta = 1.4 theta_nominal (Fig. 6; Table 3's and the default design's outer loop)")
     tracking = tracking_study(cfg, fuzzy, theta_factor=1.4, road="malevolent", duration_s=duration_s)
+    tracking_default = tracking_study(cfg, default_fuzzy, theta_factor=1.4, road="malevolent", duration_s=duration_s)
     step("inner-loop frequency response, 0.1-10 Hz, 1300 and 1500 kg, valve lag off and on (Fig. 7)")
     last = [time.perf_counter()]
 
@@ -306,13 +364,20 @@ def _reproduce(cfg: Config, out_dir: str | Path, *, quick: bool, design_path: st
          + ("" if quick else " (the paper per-rule-Q design: shipped for the default car, else 16 solves once)"))
     trade = tradeoff(cfg, cache, design_path=design_path, duration_s=duration_s, quick=quick,
                      on_point=lambda name: step(f"  trade-off: {name}"))
-    table = _table(runs)
-    claims = _claims(table, tracking, frequency, paper_design)
-    rep = Reproduction(design, runs, table, claims, tracking, frequency, tradeoff=trade, paper_design=paper_design)
+    table = _table(runs, designs)
+    claims = _claims(table, tracking, frequency, paper_design)  # the verdicts: Table 3's design only
+    beyond = [{**c, "counted": False} for c in _claims(table, tracking_default, frequency, default_design,
+                                                      ts=DEFAULT_TS)]
+    rep = Reproduction(paper_design, runs, table, claims, tracking, frequency, tradeoff=trade,
+                       default_design=default_design, beyond=beyond, tracking_default=tracking_default,
+                       default_source="" if design_path is None else str(design_path))
+    # the claims' design is the provenance's design; the one beyond the paper is recorded beside it
     prov = provenance(cfg, argv=argv, controller=", ".join(SYSTEMS), inner="ideal, arc (per system; see report.md)",
-                      controller_obj=fuzzy, design_path=design_path,
-                      road={r: preset(r).describe() for r in ROADS}, dt_s=1e-3, duration_s=duration_s,
-                      engine="numpy", quick=quick)
+                      controller_obj=fuzzy, road={r: preset(r).describe() for r in ROADS}, dt_s=1e-3,
+                      duration_s=duration_s, engine="numpy", quick=quick,
+                      beyond_the_paper={"system": DEFAULT_TS, "design": default_design.spec.name,
+                                        "design_sha256": default_fuzzy.design_sha256,
+                                        "design_path": None if design_path is None else str(design_path)})
     step("writing figures, metrics and report")
     with atomic_dir(out_dir) as tmp:
         _write_all(rep, cfg, tmp, quick, prov)
@@ -372,7 +437,8 @@ def _write_all(rep: Reproduction, cfg: Config, tmp: Path, quick: bool, prov: dic
     write_table(tmp / "metrics.csv", rep.table, columns=list(rep.table[0]))  # the header: the first row's keys
     md_table = _metrics_markdown(rep.table)
     (tmp / "metrics.md").write_text(md_table, encoding="utf-8")
-    (tmp / "claims.json").write_text(to_json({"provenance": prov, "claims": rep.claims}, "claims.json", indent=1,
+    (tmp / "claims.json").write_text(to_json({"provenance": prov, "claims": rep.claims,
+                                              "beyond_the_paper": rep.beyond}, "claims.json", indent=1,
                                              ensure_ascii=False), encoding="utf-8")
     report = _report_markdown(rep, md_table, quick, cfg)
     (tmp / "report.md").write_text(report, encoding="utf-8")
@@ -390,21 +456,75 @@ def _fmt(v: Any) -> str:
 
 
 def _metrics_markdown(table) -> str:
-    lines = ["| metric | unit | " + " | ".join(f"{r['system']} ({r['road']})" for r in table) + " |",
-             "|---|---|" + "---|" * len(table)]
-    for col, _, unit in METRIC_COLUMNS:
-        cells = []
-        for r in table:
-            v, pct = r[col], r[f"{col}_change_pct"]
-            cells.append(_fmt(v) + (f" ({pct:+.0f} %)" if pct is not None else ""))
-        lines.append(f"| {col} | {unit} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n\nIn brackets: change against passive on the same road.\n"
+    out = []
+    for section, title in ((PAPER_SECTION, "The paper's systems (Table 3's design): what the claims are judged on"),
+                           (BEYOND_SECTION, "Beyond the paper (not counted in the claims): the default design,"
+                                            " the ideal actuator, the physical preset")):
+        rows = [r for r in table if r["section"] == section]
+        out += [f"**{title}**", "",
+                "| metric | unit | " + " | ".join(f"{r['system']} ({r['road']})" for r in rows) + " |",
+                "|---|---|" + "---|" * len(rows),
+                "| design | | " + " | ".join(r["design"] or "-" for r in rows) + " |"]
+        for col, _, unit in METRIC_COLUMNS:
+            cells = []
+            for r in rows:
+                v, pct = r[col], r[f"{col}_change_pct"]
+                cells.append(_fmt(v) + (f" ({pct:+.0f} %)" if pct is not None else ""))
+            out.append(f"| {col} | {unit} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out) + "\nIn brackets: change against passive on the same road.\n"
+
+
+def _design_text(d: Design) -> str:
+    """What a 16-rule design is, in a sentence (its preset and rule form)."""
+    text = f"preset `{d.spec.name}`" + (f", rule form `{d.spec.rule_form}`" if d.spec.rule_form != "per-rule" else "")
+    if d.spec.rule_form == "two-gain":
+        return (text + ": a corner far from its stop gets the comfort gain (the single-rule LMIs (26)–(28) with"
+                " Table 3's values), a corner near its stop the comfort gain plus a strut spring"
+                f" {d.spec.clearance_stiffness_n_per_m:g} N/m and damper {d.spec.clearance_damping_ns_per_m:g} N s/m;"
+                f" the membership moves between {d.spec.membership.low_m:g} and {d.spec.membership.high_m:g} m of"
+                " deflection; one Lyapunov matrix certifies all 16 rules, so the blend as it occurs")
+    return text + ": LMIs (26)–(28), one common Lyapunov matrix"
+
+
+def _certificate_lines(d: Design) -> list[str]:
+    cert = d.certificate
+    lines = [f"γ² = {d.gamma ** 2:.2f}, solver {d.solver} status `{d.status}`, {d.n_rules} rules,"
+             f" certified: **{'yes' if cert['certified'] else 'no'}**."
+             + (f" Its comfort rule's own γ² = {d.gamma_joint ** 2:.2f} (Table 3: {PAPER_GAMMA2:g})."
+                if d.spec.rule_form == "two-gain" and d.gamma_joint is not None else ""), ""]
+    blend = cert.get("blend")
+    if blend:
+        lines += [f"What the certificate proves about the blend (covered: **{'yes' if blend['covered'] else 'no'}**):"
+                  f" {blend['proves']}." + (f" It does not prove {blend['does_not_prove']}." if blend["does_not_prove"]
+                                           else ""), ""]
+    lines += ["| certificate check | figure | passed |", "|---|---|---|"]
+    for name, chk in cert["checks"].items():
+        ok = "yes" if chk["passed"] else "NO"
+        lines.append(f"| {name} | {_fmt(chk.get('figure'))} {chk.get('where', '')} | {ok} |")
+    return lines + [""]
+
+
+def _cell(x: str) -> str:
+    return x.replace("|", "\\|")  # a pipe would end the table cell
+
+
+def _claim_rows(claims: list[dict[str, Any]]) -> list[str]:
+    rows = []
+    for c in claims:
+        rows.append(f"| {c['id']} | {_cell(c['claim'])} | {_cell(c['criterion'])} | {_cell(c['numbers'])} |"
+                    f" {'**yes**' if c['holds'] else '**no**'} |")
+        d = c.get("detail")
+        if d:  # a view of the same result: shown under it, not counted apart
+            rows.append(f"| ↳ {d['id']} (detail of {c['id']}, not counted apart) | {_cell(d['claim'])} |"
+                        f" {_cell(d['criterion'])} | {_cell(d['numbers'])} | {'yes' if d['holds'] else 'no'} |")
+    return rows
 
 
 def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config) -> str:
-    d = rep.design
-    cert = d.certificate
+    d, dd = rep.design, rep.default_design
     held = sum(c["holds"] for c in rep.claims)
+    failed = [c["id"] for c in rep.claims if not c["holds"]]
     lines = [
         "# Reproduction of Zhou, Yu, Zhao & Zhu: T-S fuzzy H∞ control of a 7-DoF electrohydraulic suspension",
         "",
@@ -417,45 +537,34 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
         " baseline is not given; see the assumptions), with a wheel (groundhook) damper so its wheel hop"
         " decays at least as fast as the passive car's; forces tracked by the ARC inner loop.",
         "- **T-S fuzzy H∞**: 16 rules (Table 1), PDC blending, forces tracked by the ARC inner loop (eq. 46);"
-        f" the tool's default design (preset `{d.spec.name}`"
-        + (f", rule form `{d.spec.rule_form}`" if d.spec.rule_form != "per-rule" else "") + ")"
-        + (": a corner far from its stop gets the comfort gain (the single-rule LMIs (26)–(28) with Table 3's"
-           " values), a corner near its stop the comfort gain plus a strut spring"
-           f" {d.spec.clearance_stiffness_n_per_m:g} N/m and damper {d.spec.clearance_damping_ns_per_m:g} N s/m;"
-           f" the membership moves between {d.spec.membership.low_m:g} and {d.spec.membership.high_m:g} m of"
-           " deflection; one Lyapunov matrix certifies all 16 rules, so the blend as it occurs."
-           if d.spec.rule_form == "two-gain" else ": LMIs (26)–(28), one common Lyapunov matrix.") ,
+        f" Table 3's design as printed, the paper's own system ({_design_text(d)}"
+        + ("; the config's `[design]` overrides apply to the designs beyond the paper only" if cfg.design
+           else "") + ").",
         "",
-        f"The LMI design: γ² = {d.gamma ** 2:.2f}, solver {d.solver} status `{d.status}`, {d.n_rules} rules,"
-        f" certified: **{'yes' if cert['certified'] else 'no'}**."
-        + (f" Its comfort rule's own γ² = {d.gamma_joint ** 2:.2f} (Table 3: {PAPER_GAMMA2:g})."
-           if d.spec.rule_form == "two-gain" and d.gamma_joint is not None else ""),
+        "Every claim below is judged with these three systems only. The tool's default design runs beside"
+        " them in a separate section, *Beyond the paper*, and is not counted.",
         "",
+        "The LMI design of the T-S system (Table 3): " + _certificate_lines(d)[0],
+        "",
+        *_certificate_lines(d)[2:],
+        f"## The paper's claims, judged with Table 3's design: {held} of {len(rep.claims)} hold here", "",
+        "| | claim | criterion | numbers (Table 3's design) | holds |", "|---|---|---|---|---|",
+        *_claim_rows(rep.claims),
+        "",
+        ("With Table 3's design, " + ", ".join(failed) + " do not hold in this reproduction; their numbers are in"
+         " the table." if failed else "Every claim holds with Table 3's design.")
+        + " No parameter was tuned to make a claim hold. The choices behind every number are listed under"
+        " *Assumptions* below.", "",
     ]
-    blend = cert.get("blend")
-    if blend:
-        lines += [f"What the certificate proves about the blend (covered: **{'yes' if blend['covered'] else 'no'}**):"
-                  f" {blend['proves']}." + (f" It does not prove {blend['does_not_prove']}." if blend["does_not_prove"]
-                                           else ""), ""]
-    lines += ["| certificate check | figure | passed |", "|---|---|---|"]
-    for name, chk in cert["checks"].items():
-        ok = "yes" if chk["passed"] else "NO"
-        lines.append(f"| {name} | {_fmt(chk.get('figure'))} {chk.get('where', '')} | {ok} |")
-    lines += ["", f"## The paper's claims: {held} of {len(rep.claims)} hold here", "",
-              "| | claim | criterion | numbers | holds |", "|---|---|---|---|---|"]
-    cell = lambda x: x.replace("|", "\\|")  # noqa: E731  (a pipe would end the table cell)
-    for c in rep.claims:
-        lines.append(f"| {c['id']} | {cell(c['claim'])} | {cell(c['criterion'])} | {cell(c['numbers'])} |"
-                     f" {'**yes**' if c['holds'] else '**no**'} |")
-    lines += ["", "Where a claim does not hold, the numbers say by how much; no parameter was tuned to"
-              " make a claim hold. The choices behind every number are listed under *Assumptions* below.", ""]
-    pd = rep.paper_design
-    rg = [] if pd is None or pd.rule_gammas is None else pd.rule_gammas.tolist()
+    pd = rep.design
+    rg = [] if pd.rule_gammas is None else pd.rule_gammas.tolist()
     if rg:
         lines += [f"Per-rule bounds of the `paper` preset's design (each rule's own minimum with the common Q"
                   f" fixed): γ_j² from {min(rg) ** 2:.2f} to {max(rg) ** 2:.2f}, against the joint γ² ="
                   f" {pd.gamma ** 2:.2f}: with one Lyapunov matrix and acceleration rows only, the rules cannot"
                   " do better than the joint gain, so they barely differ (see *Assumptions*).", ""]
+    if dd is not None:
+        lines += _beyond_markdown(rep, dd)
     lines += _tradeoff_markdown(rep.tradeoff)
     row = lambda s, r: _row(rep.table, s, r)  # noqa: E731
     lines += ["## Beyond the paper: the physical preset", "",
@@ -466,7 +575,7 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
               " | RMS FR force (N) |",
               "|---|---|---|---|---|---|"]
     for r in ROADS:
-        for sname in (SYSTEMS[0], SYSTEMS[2], SYSTEMS[4], SYSTEMS[5]):
+        for sname in (SYSTEMS[0], TS, DEFAULT_TS, SYSTEMS[6], SYSTEMS[7]):
             x = row(sname, r)
             lines.append(f"| {r} | {sname} | {x['rms_accel_FR']:.3f} | {x['peak_deflection_ratio']:.2f} |"
                          f" {x['bumpstop_contacts']} | {x['force_rms_FR']:.0f} |")
@@ -480,6 +589,8 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
               " | contacts ideal / ARC | peak deflection / limit ideal / ARC | within the criterion |",
               "|---|---|---|---|---|---|---|"]
     for preset_name, ideal, arc in CASCADE_PAIRS:
+        if preset_name == "default":
+            preset_name = f"{_row(rep.table, arc, ROADS[0])['design']} (default)"
         for r in ROADS:
             a, b = row(ideal, r), row(arc, r)
             ra = b["rms_accel_FR"] / a["rms_accel_FR"] if a["rms_accel_FR"] else float("nan")
@@ -497,8 +608,8 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
     cas = d.certificate.get("cascade")
     if cas:
         bw = cas.get("inner_bandwidth_hz")
-        lines += ["", f"Cascade certificate of the {d.spec.name} design (plant + every rule's and blend's gain + the"
-                  f" linearized inner loop): outer loop's fastest pole {cas['outer_fastest_pole_hz']:.1f} Hz;"
+        lines += ["", f"Cascade certificate of Table 3's ({d.spec.name}) design (plant + every rule's and blend's gain"
+                  f" + the linearized inner loop): outer loop's fastest pole {cas['outer_fastest_pole_hz']:.1f} Hz;"
                   " inner loop's bandwidth " + ("unbounded" if bw is None else f"{bw:.1f} Hz") + " without a"
                   f" valve lag, {cas['inner_bandwidth_valve_lag_hz']:.1f} Hz with the datasheet lag"
                   f" ({cas['valve_lag_s'] * 1e3:.2g} ms); worst cascade real part {cas['max_real_per_s']:.3g}/s"
@@ -512,6 +623,40 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
     assumptions = resources.files("suspension").joinpath("data/assumptions.md").read_text()
     lines += [assumptions.replace("# Where the paper", "## Assumptions: where the paper", 1)]
     return "\n".join(lines) + "\n"
+
+
+def _beyond_markdown(rep: Reproduction, dd: Design) -> list[str]:
+    """The default design (or the --design file) in the T-S system's place, by the claims' criteria."""
+    src = (f"the design file `{rep.default_source}`" if rep.default_source
+           else "the tool's default")
+    lines = [f"## Beyond the paper: the default design ({dd.spec.name}) in the T-S system's place", "",
+             f"**Not counted in the claims above.** The paper did not have this design: {src}"
+             f" ({_design_text(dd)}), through the same ARC inner loop, judged by the same criteria on the"
+             f" same runs of passive and backstepping. System `{DEFAULT_TS}` in metrics.csv (section"
+             f" `{BEYOND_SECTION}`).", "",
+             "Its LMI design: " + _certificate_lines(dd)[0], "",
+             "| | claim | criterion | numbers (default design) | would hold | with Table 3's design |",
+             "|---|---|---|---|---|---|"]
+    paper = {c["id"]: c["holds"] for c in rep.claims}
+    for row in _claim_rows(rep.beyond):
+        cid = row.split(" | ")[0].lstrip("| ").split(" ")[0]
+        same = paper.get(cid)
+        lines.append(row + (f" {'yes' if same else 'no'} |" if same is not None and not row.startswith("| ↳")
+                            else " |"))
+    held = sum(c["holds"] for c in rep.beyond)
+    lines += ["", f"With the default design {held} of {len(rep.beyond)} of the criteria would be met (against"
+              f" {sum(c['holds'] for c in rep.claims)} with Table 3's design); C7 (the inner loop alone) is the same"
+              " run in both.", "",
+              "| road | system | design | RMS FR accel (m/s²) | Wk RMS FR accel (m/s²) | peak deflection / limit"
+              " | bump-stop contacts | dynamic tyre load / static, FR | RMS FR force (N) |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for r in ROADS:
+        for sname in (SYSTEMS[0], SYSTEMS[1], TS, DEFAULT_TS):
+            x = _row(rep.table, sname, r)
+            lines.append(f"| {r} | {sname} | {x['design'] or '-'} | {x['rms_accel_FR']:.3f} |"
+                         f" {x['wk_rms_accel_FR']:.3f} | {x['peak_deflection_ratio']:.2f} | {x['bumpstop_contacts']} |"
+                         f" {x['dynamic_tyre_load_FR']:.3f} | {x['force_rms_FR']:.0f} |")
+    return lines + [""]
 
 
 def _tradeoff_markdown(points: list[dict[str, Any]]) -> list[str]:
