@@ -136,7 +136,8 @@ def test_claims_are_judged_with_table_3s_design(run, cache):
     assert want not in beyond["C2"]["numbers"]  # the default design keeps off the stops
     assert f"T-S contacts {m['bumpstop_contacts_total']}" in claims["C5"]["numbers"]
     err = tracking_study(cfg, ctrl, theta_factor=1.4, road="malevolent", duration_s=3.0)["errors"]
-    c6 = f"ARC {err['arc']['rms_error_filtered_n']:.1f} N, backstepping {err['backstepping']['rms_error_filtered_n']:.1f} N"
+    ea, eb = err["arc"]["rms_error_filtered_n"], err["backstepping"]["rms_error_filtered_n"]
+    c6 = f"ARC {ea:.1f} N, backstepping {eb:.1f} N"
     assert c6 in claims["C6"]["numbers"] and c6 not in beyond["C6"]["numbers"]
     assert f"γ² = {design.gamma ** 2:.1f}" in claims["T3"]["numbers"]
 

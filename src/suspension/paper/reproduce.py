@@ -114,6 +114,8 @@ class Reproduction:
         The same criteria with ``default_design`` in the T-S system's place (``counted``: False).
     tracking_default : dict
         The tracking study with ``default_design``'s outer loop (``beyond``'s C6).
+    default_source : str
+        The ``design_path`` file ``default_design`` came from ("" for the default preset's).
     """
 
     design: Design
