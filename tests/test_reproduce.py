@@ -142,6 +142,19 @@ def test_claims_are_judged_with_table_3s_design(run, cache):
     assert f"γ² = {design.gamma ** 2:.1f}" in claims["T3"]["numbers"]
 
 
+def test_the_claims_design_is_table_3s_whatever_the_config_overrides(cache):
+    """A config's [design] overrides shape the designs beyond the paper; the claims' design stays
+    Table 3's as printed (the shipped paper design, loaded, not solved)."""
+    from suspension.design import DesignCache, preset_spec
+    from suspension.paper.reproduce import table3_design
+
+    cfg = Config.from_dict({"design": {"epsilon": 0.5, "membership": {"low_m": 0.01}}})
+    d = table3_design(cfg, DesignCache(cache))
+    assert d.spec == preset_spec("paper", cfg.vehicle, cfg.actuator.force_limit_n, actuator=cfg.actuator,
+                                 arc=cfg.arc)
+    assert d.spec.name == "paper" and d.spec.epsilon != 0.5
+
+
 def test_the_default_design_is_shown_beyond_the_paper_and_not_counted(run):
     """The default design (DEFAULT_PRESET, whatever it is) runs in the T-S system's place in a separate
     section of report.md/.html, metrics.csv and claims.json, with the same metrics and criteria, and the

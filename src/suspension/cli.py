@@ -646,7 +646,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     rep = reproduce(cfg, args.out, quick=args.quick, design_path=args.design, cache=DesignCache.from_environment(),
                     progress=lambda m: _info(args, m), argv=args.argv)
     held = sum(c["holds"] for c in rep.claims)
-    _info(args, f"{held} of {len(rep.claims)} of the paper's claims hold here; see {args.out}/report.md")
+    _info(args, f"{held} of {len(rep.claims)} of the paper's claims hold here, judged with Table 3's design"
+                f" (the default design beside it, beyond the paper); see {args.out}/report.md")
     return 0
 
 

@@ -43,7 +43,7 @@ from suspension.simulation.engine import simulate
 from suspension.simulation.metrics import metrics
 from suspension.simulation.results import Results
 
-__all__ = ["reproduce", "Reproduction", "METRIC_COLUMNS"]
+__all__ = ["reproduce", "Reproduction", "METRIC_COLUMNS", "table3_design"]
 
 TS = "T-S fuzzy H∞"  # the paper's T-S system: Table 3's design (the paper preset) + ARC
 DEFAULT_TS = "T-S fuzzy H∞ (default design)"  # the tool's default design (or --design) + ARC: beyond the paper
@@ -255,6 +255,28 @@ def _claims(table, tracking, frequency, design, ts: str = TS) -> list[dict[str, 
     return out
 
 
+def table3_design(cfg: Config, cache: DesignCache) -> Design:
+    """The design every claim is judged with: Table 3's as printed (the ``paper`` preset) for
+    ``cfg.vehicle``; the config's ``[design]`` overrides, which shape the designs beyond the paper,
+    do not reach it.
+
+    Parameters
+    ----------
+    cfg : Config
+    cache : DesignCache
+
+    Returns
+    -------
+    Design
+
+    Examples
+    --------
+    >>> table3_design(Config(), DesignCache.from_environment()).spec.name  # doctest: +SKIP
+    'paper'
+    """
+    return design_for("fuzzy-hinf", dataclasses.replace(cfg, design=DesignOverrides()), preset="paper", cache=cache)
+
+
 def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_path: str | Path | None = None,
               cache: DesignCache | None = None, progress: Callable[[str], None] | None = None,
               duration_s: float = 3.0, argv: Sequence[str] | None = None) -> Reproduction:
@@ -320,10 +342,7 @@ def _reproduce(cfg: Config, out_dir: str | Path, *, quick: bool, design_path: st
 
     step(f"T-S fuzzy H-infinity designs (the paper, {DEFAULT_PRESET} (default) and physical presets: shipped for"
          " the default car, else solved once and cached)")
-    # the claims' design: Table 3's as printed, so the config's [design] overrides (which shape the
-    # designs beyond the paper) do not reach it
-    paper_design = design_for("fuzzy-hinf", dataclasses.replace(cfg, design=DesignOverrides()), preset="paper",
-                              cache=cache)
+    paper_design = table3_design(cfg, cache)
     # beyond the paper: a file (checked against cfg.vehicle, re-certified, 16 rules), else the default preset's
     default_design = design_for("fuzzy-hinf", cfg, design_path=design_path, cache=cache)
     fuzzy = controller_from_design(cfg, paper_design)
