@@ -50,8 +50,6 @@ DEFAULT_TS = "T-S fuzzy H∞ (default design)"  # the tool's default design (or 
 SYSTEMS = ("passive", "backstepping", TS, f"{TS}, ideal actuator", DEFAULT_TS, f"{DEFAULT_TS}, ideal actuator",
            "T-S fuzzy H∞ physical, ideal actuator", "T-S fuzzy H∞ physical + ARC")
 PAPER_SYSTEMS = SYSTEMS[:3]  # the paper's comparison, which the claims judge; the others are beyond the paper
-# the claims' comparison with the default design in the T-S system's place (beyond the paper, not counted)
-BEYOND_SYSTEMS = (SYSTEMS[0], SYSTEMS[1], DEFAULT_TS)
 PAPER_SECTION, BEYOND_SECTION = "paper", "beyond the paper"  # metrics.csv's `section` column
 # each design through the ideal actuator the LMIs assume and through the hydraulic ARC loop
 # (label: "paper", "default" or "physical"; the report names the default's preset)
@@ -650,7 +648,8 @@ def _beyond_markdown(rep: Reproduction, dd: Design) -> list[str]:
     """The default design (or the --design file) in the T-S system's place, by the claims' criteria."""
     src = (f"the design file `{rep.default_source}`" if rep.default_source
            else "the tool's default")
-    lines = [f"## Beyond the paper: the default design ({dd.spec.name}) in the T-S system's place", "",
+    which = "the design file" if rep.default_source else "the default design"
+    lines = [f"## Beyond the paper: {which} ({dd.spec.name}) in the T-S system's place", "",
              f"**Not counted in the claims above.** The paper did not have this design: {src}"
              f" ({_design_text(dd)}), through the same ARC inner loop, judged by the same criteria on the"
              f" same runs of passive and backstepping. System `{DEFAULT_TS}` in metrics.csv (section"
