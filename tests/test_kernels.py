@@ -45,7 +45,9 @@ VEHICLES = [VehicleParams(), VehicleParams(sprung_mass_kg=1500.0, a_m=1.1, d_m=0
 
 
 def _lqr() -> np.ndarray:
-    return lqr_gain(CFG.vehicle)  # (4,14)
+    # (4,14); without the tyre-load term: a gain soft on the wheels, whose runs reach the bump stops
+    # and lift a tyre (test_accumulators_equal_metrics_on_recorded_runs needs both)
+    return lqr_gain(CFG.vehicle, {"tyre_load_ref_n": 1e7})
 
 
 LQR_K = _lqr()
