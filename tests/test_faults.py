@@ -231,12 +231,17 @@ def test_a_chunk_is_checked_against_everything_that_decides_its_numbers(tmp_path
 # =============================================================================== 4. design-file fields
 @pytest.fixture(scope="module")
 def good_file(tmp_path_factory) -> Path:
+    import shutil
+
     from suspension.design import DesignCache, preset_spec, spec_hash
     from suspension.model.params import VehicleParams
 
     cache = tmp_path_factory.getbasetemp() / "design-cache"
-    DesignCache(cache).get_or_solve(VehicleParams(), preset_spec("paper"))
-    return cache / f"design-paper-{spec_hash(VehicleParams(), preset_spec('paper'))}.json"
+    design = DesignCache(cache).get_or_solve(VehicleParams(), preset_spec("paper"))
+    path = cache / f"design-paper-{spec_hash(VehicleParams(), preset_spec('paper'))}.json"
+    if not path.exists():  # the shipped design was loaded (nothing solved, nothing written): a copy to read
+        shutil.copyfile(design.source_path, path)
+    return path
 
 
 def _set(path: str, value):
@@ -337,7 +342,8 @@ def test_a_solve_the_cache_cannot_store_is_kept(good_file, tmp_path, monkeypatch
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr("suspension.design.cache.save_design", full)
-    got = DesignCache(tmp_path / "cache").get_or_solve(VehicleParams(), preset_spec("paper"))
+    # shipped=False: the paper design ships with the package, and this is about a solve
+    got = DesignCache(tmp_path / "cache", shipped=False).get_or_solve(VehicleParams(), preset_spec("paper"))
     assert got.certified and got.source_sha256 == hashlib.sha256(design_text(solved).encode()).hexdigest()
     assert "cannot be stored (No space left on device)" in caplog.text
 
