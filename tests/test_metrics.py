@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
-from suspension.model.params import VehicleParams
+from suspension.model.params import CORNERS, VehicleParams
 from suspension.model.road import preset
 from suspension.simulation.engine import simulate
 from suspension.simulation.metrics import metrics, ride_metrics, wk_filter, wk_sos
@@ -51,3 +51,18 @@ def test_metric_keys_and_values():
     assert m["rms_force_FR"] == 0 and m["actuator_energy_j_total"] == 0
     assert m["peak_deflection_FR"] == pytest.approx(m["peak_deflection_ratio_FR"] * 0.08)
     assert 0 < m["dynamic_tyre_load_ratio_FR"] < 1
+
+
+def test_peak_dynamic_tyre_load_ratio_equals_the_recorded_tyre_load():
+    """The compiled accumulator's peak |load - static| / static (every command's metric) against a
+    direct computation from the recorded tyre load, on a bump that lifts wheels and loads them."""
+    res = simulate(VehicleParams(), preset("malevolent"), duration_s=2.0)
+    m = metrics(res)
+    static = np.asarray(res.meta["static_tyre_load_n"], dtype=float).reshape(-1, 4)[0]
+    load = res["tyre_load"][:, 0, :]
+    direct = np.max(np.abs(load - static), axis=0) / static
+    for i, c in enumerate(CORNERS):
+        assert m[f"peak_dynamic_tyre_load_ratio_{c}"] == pytest.approx(direct[i], rel=1e-12)
+    # a peak is at least the RMS, and this bump loads the front tyres well past static
+    assert m["peak_dynamic_tyre_load_ratio_FR"] > m["dynamic_tyre_load_ratio_FR"]
+    assert m["peak_dynamic_tyre_load_ratio_FR"] > 0.5

@@ -239,6 +239,7 @@ class Accumulators(NamedTuple):
     wk_sq: np.ndarray  #: (N,5) sum aw^2 of the Wk-weighted body accel (4 corners, heave)
     wk_4: np.ndarray  #: (N,5) sum aw^4
     prev_on: np.ndarray  #: (N,4) 1.0: in bump-stop contact at the previous sample
+    peak_dyn_tyre: np.ndarray  #: (N,4) max |tyre load - static|
     wk_state: np.ndarray  #: (N,5,S,2) SOS filter states
 
 
@@ -255,7 +256,8 @@ A_ENERGY = A_CONTACTS + 4
 A_WK_SQ = A_ENERGY + 4
 A_WK_4 = A_WK_SQ + 5
 A_PREV_ON = A_WK_4 + 5
-N_ACC = A_PREV_ON + 4
+A_PK_DYN = A_PREV_ON + 4
+N_ACC = A_PK_DYN + 4
 
 
 # ----------------------------------------------------------------------------- record stacking
@@ -306,7 +308,7 @@ def accumulator_view(acc: np.ndarray, wk: np.ndarray) -> Accumulators:
                         acc[:, A_PK_C:A_SQ_B].reshape(n, N_CS, 4), acc[:, A_SQ_B:A_PK_B], acc[:, A_PK_B:A_DYN],
                         acc[:, A_DYN:A_OFF], acc[:, A_OFF:A_CONTACTS], acc[:, A_CONTACTS:A_ENERGY],
                         acc[:, A_ENERGY:A_WK_SQ], acc[:, A_WK_SQ:A_WK_4], acc[:, A_WK_4:A_PREV_ON],
-                        acc[:, A_PREV_ON:N_ACC], wk.reshape(n, 5, -1, 2))
+                        acc[:, A_PREV_ON:A_PK_DYN], acc[:, A_PK_DYN:N_ACC], wk.reshape(n, 5, -1, 2))
 
 
 def signal_names(law: int) -> tuple[str, ...]:
@@ -1018,6 +1020,7 @@ def accumulate(acc, wk, samp_c, samp_b, limit, static, sos):
         load = samp_c[C_TYRE_LOAD, i]
         dyn = load - static[i]
         acc[A_DYN + i] += dyn * dyn
+        acc[A_PK_DYN + i] = max(acc[A_PK_DYN + i], abs(dyn))
         if load <= 0.0:
             acc[A_OFF + i] += 1.0
         on = abs(samp_c[C_DEFL, i]) > limit

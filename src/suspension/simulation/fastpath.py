@@ -137,7 +137,8 @@ def _metric_keys() -> tuple[str, ...]:
         for name in ("body_accel", "deflection", "tyre_deflection", "force"):
             keys += [f"rms_{name}_{c}", f"peak_{name}_{c}"]
         keys += [f"wk_rms_body_accel_{c}", f"vdv_body_accel_{c}", f"peak_deflection_ratio_{c}",
-                 f"bumpstop_contacts_{c}", f"dynamic_tyre_load_ratio_{c}", f"time_tyre_off_s_{c}",
+                 f"bumpstop_contacts_{c}", f"dynamic_tyre_load_ratio_{c}",
+                 f"peak_dynamic_tyre_load_ratio_{c}", f"time_tyre_off_s_{c}",
                  f"actuator_energy_j_{c}"]
     for name in ("heave_accel", "pitch_accel", "roll_accel"):
         keys += [f"rms_{name}", f"peak_{name}"]

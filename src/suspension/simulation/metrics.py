@@ -255,6 +255,7 @@ def metrics(res: Results, i: int | None = None) -> dict[str, Any]:
     ``peak_force_<C>``); ``wk_rms_body_accel_<C>``, ``vdv_body_accel_<C>``, ``wk_rms_heave_accel``;
     ``peak_deflection_ratio_<C>`` (peak over the rattle limit), ``bumpstop_contacts_<C>``;
     ``dynamic_tyre_load_ratio_<C>`` (RMS of the dynamic tyre load over the static load),
+    ``peak_dynamic_tyre_load_ratio_<C>`` (its peak ``max |load - static|`` over the static load),
     ``time_tyre_off_s_<C>``; ``actuator_energy_j_<C>`` (sum of |F v_rel| dt, the mechanical work
     the actuator does or absorbs). RMS is over every sample, the first (t = 0) included.
 
@@ -383,7 +384,9 @@ def _metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, sta
     limit = np.asarray(rattle_limit, dtype=float).reshape(-1)
     ratio = (acc.peak_corner[:, K.C_DEFL] / limit[:, None]).tolist()
     contacts = acc.contacts.astype(np.int64)
-    dyn = (np.sqrt(acc.dyn_tyre_sq / cnt) / np.asarray(static_tyre_load, dtype=float)).tolist()
+    static = np.asarray(static_tyre_load, dtype=float)
+    dyn = (np.sqrt(acc.dyn_tyre_sq / cnt) / static).tolist()
+    dyn_pk = (acc.peak_dyn_tyre / static).tolist()
     off = (acc.off_ground * dt).tolist()
     energy = acc.energy * dt
     energy_total = energy.sum(axis=1).tolist()
@@ -413,6 +416,7 @@ def _metric_dicts(acc_flat: np.ndarray, dt: float, rattle_limit: np.ndarray, sta
             m[f"peak_deflection_ratio_{c}"] = ratio[b][i]
             m[f"bumpstop_contacts_{c}"] = contacts[b][i]
             m[f"dynamic_tyre_load_ratio_{c}"] = dyn[b][i]
+            m[f"peak_dynamic_tyre_load_ratio_{c}"] = dyn_pk[b][i]
             m[f"time_tyre_off_s_{c}"] = off[b][i]
             m[f"actuator_energy_j_{c}"] = energy[b][i]
         m["wk_rms_heave_accel"] = wk_rms[b][4]

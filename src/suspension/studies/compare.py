@@ -298,7 +298,8 @@ def metric_unit(name: str, signal_units: Mapping[str, str]) -> str:
         if stem.endswith(c):
             stem = stem[: -len(c)]
             break
-    fixed = {"peak_deflection_ratio": "-", "dynamic_tyre_load_ratio": "-", "bumpstop_contacts": "count",
+    fixed = {"peak_deflection_ratio": "-", "dynamic_tyre_load_ratio": "-", "peak_dynamic_tyre_load_ratio": "-",
+             "bumpstop_contacts": "count",
              "time_tyre_off_s": "s", "actuator_energy_j": "J", "rattle_limit_m": "m",
              "wk_rms_body_accel": "m/s^2", "wk_rms_heave_accel": "m/s^2",
              "vdv_body_accel": "m/s^1.75", "vdv_heave_accel": "m/s^1.75"}
