@@ -800,6 +800,76 @@ def _add_compare(sub) -> None:
 
 
 
+def cmd_assess(args: argparse.Namespace) -> int:
+    from suspension.outputs import check_out_dir, design_record, provenance
+    from suspension.simulation.metrics import check_sample_rate
+    from suspension.studies.assess import assess, write_assessment
+    from suspension.studies.compare import parse_controllers
+
+    # Everything that can be refused is refused before a design is loaded or a run starts.
+    check_out_dir(args.out)
+    names = parse_controllers(args.controllers, "--controllers")
+    check_sample_rate(args.dt, "--dt")
+    cfg = _config(args.config)
+    bar = _progress("assess: conditions", _quiet(args))
+    a = assess(cfg, names, args.inner, quick=args.quick, dt_s=args.dt, design_path=args.design, preset=args.preset,
+               on_solve=_solve_note(args), progress=bar, option_names=_COMPARE_OPTIONS)
+    used = {n: s for n, c in a.controller_objects.items() if (s := getattr(c, "design_sha256", None)) is not None}
+    designs = {n: r for n, c in a.controller_objects.items() if (r := design_record(c)) is not None}
+    prov = provenance(cfg, argv=args.argv, controller=",".join(a.controllers), inner=args.inner,
+                      design_sha256=next(iter(used.values())) if len(used) == 1 else None, dt_s=args.dt,
+                      engine="kernels (the sweep's batched path)", design_sha256_by_controller=used,
+                      design_by_controller=designs, config_file=args.config, design_file=args.design)
+    car = f"config {args.config}" if args.config else "the default car (the paper's Table 2)"
+    flown = "; ".join(f"{n}: design preset {r['preset']}, sha256 {str(r['sha256'])[:12]}" for n, r in designs.items())
+    written = write_assessment(a, args.out, provenance=prov, heading=f"Vehicle: {car}." + (f" {flown}." if flown
+                                                                                             else ""))
+    _info(args, f"wrote {args.out.rstrip('/')}/{written[0]}, {', '.join(written[1:])}")
+    for v in a.verdicts:
+        _info(args, f"{v.controller}: {v.summary}")
+    return 0
+
+
+_ASSESS_INNER = "arc"  # suspension.studies.assess.DEFAULT_INNER (not imported: --help stays fast)
+
+
+def _add_assess(sub) -> None:
+    p = sub.add_parser("assess", help="rate controllers on a standard battery of roads against passive; say which"
+                       " targets hold",
+                       description="Run the listed controllers and the passive car (always run, so every ratio"
+                       " exists) on a standard battery through one inner loop, on the sweep's batched path:"
+                       " ISO 8608 classes A-E at 10, 20, 30 m/s (seeds 0-2, each run max(10 s, 200 m / speed)),"
+                       " 1-cos bumps of 1-15 cm at 5-30 m/s, potholes of 3 and 5 cm and kerb steps of 4 and 8"
+                       " cm at 5 and 15 m/s (4 s each). Writes to --out: scorecard.csv (one row per condition"
+                       " and controller: condition columns, controller, every metric and its ratio to passive),"
+                       " scorecard.md (the targets held or failed with the worst condition, and the ratios),"
+                       " scorecard.png (ratios to passive per condition, targets drawn in) and assess.json"
+                       " (provenance, battery, verdicts). Targets (against passive): T1 ISO A-D Wk RMS <= 0.8x;"
+                       " T2 there RMS dynamic tyre load <= 1.0x; T3 there no contact where passive has none;"
+                       " T4 ISO D-E no more contacts and Wk RMS <= 1.0x; T5 bumps 1-3 cm RMS body accel <= 0.3x;"
+                       " T6 every bump, pothole, kerb RMS and peak body accel <= 1.0x; T7 there no wheel off the"
+                       " ground longer than passive's; T8 there no contact up to 12 cm at <= 20 m/s.")
+    _add_common(p)
+    p.add_argument("--controllers", required=True, metavar="LIST",
+                   help=f"comma-separated outer controllers, each once, any of: {', '.join(CONTROLLERS)}"
+                   " (passive is run in any case)")
+    p.add_argument("--inner", choices=INNER, default=_ASSESS_INNER,
+                   help=f"the one inner loop of every run (default: {_ASSESS_INNER}, as the targets are stated)")
+    p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design': used by the listed"
+                   " controller whose rule count it holds (fuzzy-hinf: 16, hinf: 1); without it designs come"
+                   " from the cache (computed once)")
+    _add_preset(p, PRESET_HELP.replace("fuzzy-hinf/hinf when no --design is given",
+                                       "the listed fuzzy-hinf/hinf without --design"))
+    p.add_argument("--quick", action="store_true", help="six short conditions (ISO B, D at 20 m/s, 3 s; a 2 and a 9"
+                   " cm bump; a 5 cm pothole; an 8 cm kerb) for tests and a first look, not the full battery"
+                   " (default: off, the full battery of 85 conditions)")
+    p.add_argument("--dt", type=_number("--dt"), default=1e-3, metavar="S", help="RK4 step, s (default 0.001;"
+                   " at most 0.004 for the ISO 2631-1 weighting)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created): scorecard.csv,"
+                   " scorecard.md, scorecard.png, assess.json")
+    p.set_defaults(func=cmd_assess)
+
+
 #: The controllers whose linear closed loop ``frequency`` draws (state feedback; backstepping is not linear).
 _FREQUENCY_CONTROLLERS = ("passive", "lqr", "hinf", "fuzzy-hinf")
 
@@ -887,8 +957,8 @@ def _add_frequency(sub) -> None:
     p.set_defaults(func=cmd_frequency)
 
 
-_EXTRA_COMMANDS: list = [_add_design, _add_inner_loop, _add_reproduce, _add_sweep, _add_compare, _add_frequency,
-                         _add_config]
+_EXTRA_COMMANDS: list = [_add_design, _add_inner_loop, _add_reproduce, _add_sweep, _add_compare, _add_assess,
+                         _add_frequency, _add_config]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -1016,6 +1086,8 @@ def _out_files(args: argparse.Namespace) -> list[str]:
     if cmd == "compare":
         psd = ["psd.png", "psd.csv"] if str(args.road).strip().startswith("iso8608") else []
         return ["metrics.csv", "metrics.md", "panels.png", "compare.json", *psd]
+    if cmd == "assess":
+        return ["scorecard.csv", "scorecard.md", "scorecard.png", "assess.json"]
     if cmd == "frequency":
         return ["frequency.csv", "frequency.json", "frequency.png"]
     if cmd == "inner-loop":

@@ -1,0 +1,72 @@
+"""CPU time of the whole assess battery (issue 18: two controllers in about a minute on 2 cores).
+
+Runs ``suspension assess --controllers passive,fuzzy-hinf --inner arc --out DIR`` (the full battery,
+or ``--quick``) in a fresh process, twice: the first run may load the compiled kernels from numba's
+cache (or compile them once), the second is the steady figure. Prints, per run, the wall time and
+the CPU seconds (user + system of the process and its children: the figure that does not depend
+on the machine's load), the simulated seconds of the battery and simulated seconds per CPU second,
+and, as the baseline in the same run, the CPU seconds of one ``suspension compare`` of the two
+controllers on one condition of the battery (ISO C at 20 m/s, 10 s) scaled to the battery's
+simulated time: what running the battery one ``compare`` at a time would cost.
+
+Run::
+
+    SUSPENSION_CACHE=/path/to/cache .venv/bin/python benchmarks/assess.py [--quick] [--controllers LIST]
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+_WRAP = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:]).returncode;"
+         " u = resource.getrusage(resource.RUSAGE_CHILDREN);"
+         " print('CPU', u.ru_utime + u.ru_stime, file=sys.stderr); sys.exit(r)")
+
+
+def _run(cmd: list[str]) -> tuple[float, float]:
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-c", _WRAP, *cmd], capture_output=True, text=True, cwd=ROOT)
+    wall = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stderr}")
+    return wall, float(re.search(r"CPU ([0-9.]+)", r.stderr).group(1))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="the quick battery instead of the full one")
+    ap.add_argument("--controllers", default="passive,fuzzy-hinf")
+    ap.add_argument("--inner", default="arc")
+    args = ap.parse_args()
+    from suspension.studies.assess import battery
+
+    conds = battery(args.quick)
+    n_ctrl = len(set(args.controllers.split(",")) | {"passive"})
+    sim_s = n_ctrl * sum(c.duration_s for c in conds)
+    cli = [sys.executable, "-m", "suspension.cli", "--quiet"]
+    print(f"battery: {len(conds)} conditions x {n_ctrl} controllers, {sim_s:.0f} simulated s, inner {args.inner}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in (1, 2):
+            out = Path(tmp) / f"run{k}"
+            cmd = [*cli, "assess", "--controllers", args.controllers, "--inner", args.inner, "--out", str(out)]
+            wall, cpu = _run(cmd + (["--quick"] if args.quick else []))
+            print(f"assess run {k}: wall {wall:6.1f} s, CPU {cpu:6.1f} s (user+sys), {sim_s / cpu:6.1f} simulated s"
+                  " per CPU s")
+        one = 10.0
+        cmd = [*cli, "compare", "--controllers", args.controllers, "--inner", args.inner, "--road", "iso8608:C",
+               "--speed", "20", "--duration", f"{one:g}", "--out", str(Path(tmp) / "cmp")]
+        wall, cpu = _run(cmd)
+        per = n_ctrl * one / cpu
+        print(f"baseline, one compare (ISO C, 20 m/s, {one:g} s): CPU {cpu:.1f} s, {per:.1f} simulated s per CPU s;"
+              f" the battery one compare at a time: about {sim_s / per:.0f} CPU s")
+
+
+if __name__ == "__main__":
+    main()
