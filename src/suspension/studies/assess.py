@@ -545,8 +545,8 @@ class Assessment:
         ``controller``, every :data:`SCORECARD_METRICS` metric and ``<metric>_ratio`` (to passive) of
         each of :data:`RATIO_METRICS`.
     metrics : list of dict
-        The full metrics of each row's run (:func:`suspension.simulation.metrics.metric_dicts`'
-        names, as a sweep row holds them), aligned with ``rows``.
+        The full metrics of each row's run, as a sweep row holds them
+        (:data:`suspension.simulation.fastpath.METRIC_KEYS`), aligned with ``rows``.
     verdicts : list of Verdict
         :func:`evaluate_targets` of ``rows``.
     controller_objects : dict
@@ -640,6 +640,7 @@ def assess(cfg: Config, controllers: str | Sequence[str], inner: str = DEFAULT_I
 
     from suspension.registry import make_inner
     from suspension.simulation.engine import validate_batch
+    from suspension.simulation.fastpath import METRIC_KEYS
     from suspension.simulation.metrics import check_sample_rate, wk_sos
     from suspension.studies.compare import build_controllers, parse_controllers
     from suspension.studies.study import make_road, split_config
@@ -704,7 +705,7 @@ def assess(cfg: Config, controllers: str | Sequence[str], inner: str = DEFAULT_I
             row = {**c.columns(), "controller": n, **sc}
             row.update({f"{k}_ratio": ratio(sc[k], ref[k]) for k in RATIO_METRICS})
             out_rows.append(row)
-            out_metrics.append({k: v for k, v in m.items() if not k.startswith("in.")})
+            out_metrics.append({k: m[k] for k in METRIC_KEYS})
     return Assessment(names, inner, float(dt_s), bool(quick) and conditions is None, conds, out_rows, out_metrics,
                       evaluate_targets(out_rows, names[1:]), objects, cpu)
 
@@ -849,6 +850,7 @@ def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) ->
     check_type("a", a, Assessment, "an Assessment (what assess returns)")
     check_path("path", path)
     plt = pyplot()
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
     table = _group_table(a.rows)
     order = list(dict.fromkeys(g["group"] for g in table))
     kind = {g["group"]: g["kind"] for g in table}
@@ -914,6 +916,11 @@ def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) ->
         else:
             ax.set_yscale("log")
             ax.axhline(1.0, color="#7f7f7f", lw=0.8)
+            lo, hi = ax.get_ylim()
+            ticks = [t for t in (0.05, 0.1, 0.2, 0.3, 0.5, 0.8, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0) if lo <= t <= hi]
+            ax.yaxis.set_major_locator(FixedLocator(ticks))
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            ax.yaxis.set_minor_formatter(NullFormatter())
         if key == "wk_rms_body_accel_max":
             span(ax, iso_ad, 0.8, "T1 0.8")
             span(ax, iso_de, 1.0, "T4 1.0")
@@ -935,6 +942,12 @@ def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) ->
                                 ((start + i - 1) / 2, 1.0), xycoords=("data", "axes fraction"), xytext=(0, 4),
                                 textcoords="offset points", ha="center", fontsize=8)
                 start = i
+    # a thin line where the class (random roads) or the height (bumps, potholes, kerbs) changes
+    family = [g.split(" @ ")[0] for g in order]
+    for ax in axes:
+        for i in range(1, len(order)):
+            if family[i] != family[i - 1] and kind[order[i]] == kind[order[i - 1]]:
+                ax.axvline(i - 0.5, color="#d0d0d0", lw=0.6, zorder=0)
     names = {g["group"]: _short(g) for g in table}
     axes[-1].set_xticks(range(len(order)), [names[g] for g in order], rotation=90, fontsize=7)
     axes[-1].set_xlim(-0.7, len(order) - 0.3)
