@@ -5,9 +5,10 @@ or ``--quick``) in a fresh process, twice: the first run may load the compiled k
 cache (or compile them once), the second is the steady figure. Prints, per run, the wall time and
 the CPU seconds (user + system of the process and its children: the figure that does not depend
 on the machine's load), the simulated seconds of the battery and simulated seconds per CPU second,
-and, as the baseline in the same run, the CPU seconds of one ``suspension compare`` of the two
-controllers on one condition of the battery (ISO C at 20 m/s, 10 s) scaled to the battery's
-simulated time: what running the battery one ``compare`` at a time would cost.
+and, as the baseline in the same run, ``suspension compare`` of the same controllers on one
+condition of the battery (ISO C at 20 m/s) run for 2 s and for 12 s: the difference is its CPU
+cost per simulated second (start-up and design loading cancel), and the battery one ``compare``
+at a time would cost about one 2 s run per condition plus that cost times the simulated time.
 
 Run::
 
@@ -59,14 +60,17 @@ def main() -> None:
             wall, cpu = _run(cmd + (["--quick"] if args.quick else []))
             print(f"assess run {k}: wall {wall:6.1f} s, CPU {cpu:6.1f} s (user+sys), {sim_s / cpu:6.1f} simulated s"
                   " per CPU s")
-        one = 10.0
-        cmd = [*cli, "compare", "--controllers", args.controllers, "--inner", args.inner, "--road", "iso8608:C",
-               "--speed", "20", "--duration", f"{one:g}", "--out", str(Path(tmp) / "cmp")]
-        wall, cpu = _run(cmd)
-        per = n_ctrl * one / cpu
-        print(f"baseline, one compare (ISO C, 20 m/s, {one:g} s): CPU {cpu:.1f} s, {per:.1f} simulated s per CPU s;"
-              f" the battery one compare at a time: about {sim_s / per:.0f} CPU s")
-
+        # the baseline: compare (engine.simulate, every signal recorded) at two lengths, so the
+        # interpreter's start-up and the design's loading cancel: CPU s per simulated s of a run
+        cpu = {}
+        for one in (2.0, 12.0):
+            cmd = [*cli, "compare", "--controllers", args.controllers, "--inner", args.inner, "--road", "iso8608:C",
+                   "--speed", "20", "--duration", f"{one:g}", "--out", str(Path(tmp) / f"cmp{one:g}")]
+            cpu[one] = _run(cmd)[1]
+        per = (cpu[12.0] - cpu[2.0]) / (n_ctrl * 10.0)
+        print(f"baseline, compare on ISO C at 20 m/s: CPU {cpu[2.0]:.1f} s (2 s run), {cpu[12.0]:.1f} s (12 s run):"
+              f" {1 / per:.1f} simulated s per CPU s; the battery one compare at a time: about"
+              f" {cpu[2.0] * len(conds) + per * sim_s:.0f} CPU s")
 
 if __name__ == "__main__":
     main()

@@ -36,7 +36,7 @@ DOCUMENTED_MODULES = [
     "suspension",  # re-exports model.params' records, the car, the roads, Results and simulate
     "suspension.actuators.base", "suspension.actuators.hydraulic", "suspension.actuators.records",
     "suspension.controllers.base", "suspension.controllers.pdc", "suspension.controllers.statefbk",
-    "suspension.controllers.backstepping", "suspension.cli", "suspension.studies.compare",
+    "suspension.controllers.backstepping", "suspension.cli", "suspension.studies.compare", "suspension.studies.assess",
 ]
 # Where every function in __all__ also needs an Examples section (the main entry points).
 EXAMPLES_REQUIRED = ("suspension.studies.", "suspension.paper.", "suspension.analysis.",

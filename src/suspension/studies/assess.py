@@ -182,7 +182,13 @@ class Condition:
         return f"step:height_m={self.height_m:g},start_m={FEATURE_START_M:g},length_m=0,ramp_m={EDGE_RAMP_M:g}"
 
     def road_fields(self) -> dict[str, Any]:
-        """The road as a study's ``road.<field>`` entries (:func:`suspension.studies.study.make_road`)."""
+        """The road as a study's ``road.<field>`` entries (:func:`suspension.studies.study.make_road`).
+
+        Returns
+        -------
+        dict
+            ``road.kind`` and that kind's fields, ``road.speed_mps`` included.
+        """
         if self.kind == "iso8608":
             return {"road.kind": "iso8608", "road.road_class": self.road_class, "road.seed": self.seed,
                     "road.speed_mps": self.speed_mps}
@@ -195,7 +201,13 @@ class Condition:
                 "road.side": "right" if self.kind == "pothole" else "both", "road.speed_mps": self.speed_mps}
 
     def columns(self) -> dict[str, Any]:
-        """The condition's columns of a scorecard row (:data:`CONDITION_COLUMNS`)."""
+        """The condition's columns of a scorecard row.
+
+        Returns
+        -------
+        dict
+            :data:`CONDITION_COLUMNS` by name (``None`` where a column does not apply).
+        """
         return {"condition": self.label, "kind": self.kind, "road_class": self.road_class, "height_m": self.height_m,
                 "speed_mps": self.speed_mps, "seed": self.seed, "duration_s": self.duration_s, "road": self.road}
 
