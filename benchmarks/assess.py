@@ -6,7 +6,7 @@ cache (or compile them once), the second is the steady figure. Prints, per run, 
 the CPU seconds (user + system of the process and its children: the figure that does not depend
 on the machine's load), the simulated seconds of the battery and simulated seconds per CPU second,
 and, as the baseline in the same run, ``suspension compare`` of the same controllers on one
-condition of the battery (ISO C at 20 m/s) run for 2 s and for 12 s: the difference is its CPU
+condition of the battery (ISO C at 20 m/s) run for 2 s and for 22 s: the difference is its CPU
 cost per simulated second (start-up and design loading cancel), and the battery one ``compare``
 at a time would cost about one 2 s run per condition plus that cost times the simulated time.
 
@@ -63,14 +63,13 @@ def main() -> None:
         # the baseline: compare (engine.simulate, every signal recorded) at two lengths, so the
         # interpreter's start-up and the design's loading cancel: CPU s per simulated s of a run
         cpu = {}
-        for one in (2.0, 12.0):
+        for one in (2.0, 22.0):
             cmd = [*cli, "compare", "--controllers", args.controllers, "--inner", args.inner, "--road", "iso8608:C",
                    "--speed", "20", "--duration", f"{one:g}", "--out", str(Path(tmp) / f"cmp{one:g}")]
             cpu[one] = _run(cmd)[1]
-        per = (cpu[12.0] - cpu[2.0]) / (n_ctrl * 10.0)
-        print(f"baseline, compare on ISO C at 20 m/s: CPU {cpu[2.0]:.1f} s (2 s run), {cpu[12.0]:.1f} s (12 s run):"
-              f" {1 / per:.1f} simulated s per CPU s; the battery one compare at a time: about"
-              f" {cpu[2.0] * len(conds) + per * sim_s:.0f} CPU s")
+        per = max(cpu[22.0] - cpu[2.0], 0.0) / (n_ctrl * 20.0)  # CPU s per simulated s, start-up cancelled
+        print(f"baseline, compare on ISO C at 20 m/s: CPU {cpu[2.0]:.1f} s (2 s run), {cpu[22.0]:.1f} s (22 s run);"
+              f" the battery one compare a condition: about {cpu[2.0] * len(conds) + per * sim_s:.0f} CPU s")
 
 if __name__ == "__main__":
     main()

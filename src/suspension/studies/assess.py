@@ -894,15 +894,17 @@ def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) ->
             mine = [g for g in table if g["controller"] == n]
             col = colours[n]
             if key in ("wk_rms_body_accel_max", "dynamic_tyre_load_ratio_max"):
-                pts = [(x_of(g), g["ratio"].get(key)) for g in mine]
-                ax.plot(*zip(*[(x, y) for x, y in pts if y is not None], strict=True), "o", color=col, ms=5, label=n)
+                pts = [(x_of(g), g["ratio"][key]) for g in mine if g["ratio"].get(key) is not None]
+                if pts:
+                    ax.plot(*zip(*pts, strict=True), "o", color=col, ms=5)
             elif key == "body":
                 for k, mk in (("rms_body_accel_max", "o"), ("peak_body_accel_max", "^")):
                     pts = [(x_of(g), g["ratio"][k]) for g in mine if g["ratio"].get(k) is not None]
-                    ax.plot(*zip(*pts, strict=True), mk, color=col, ms=5, label=f"{n} {k.split('_')[0]}")
+                    if pts:
+                        ax.plot(*zip(*pts, strict=True), mk, color=col, ms=5)
             elif key == "travel":
                 ax.plot([x_of(g) for g in mine], [g["mean"]["peak_deflection_ratio_max"] for g in mine], "o",
-                        color=col, ms=5, label=n)
+                        color=col, ms=5)
                 for g in mine:
                     c = g["mean"]["bumpstop_contacts_total"]
                     if c > 0:
@@ -910,12 +912,12 @@ def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) ->
                                     xytext=(0, 4), textcoords="offset points", ha="center", fontsize=6, color=col)
             else:
                 ax.plot([x_of(g) for g in mine], [g["mean"]["time_tyre_off_s_max"] for g in mine], "o", color=col,
-                        ms=5, label=n)
+                        ms=5)
         if key in ("travel", "off"):
             ref = [g for g in table if g["controller"] == "passive"]
             k = "peak_deflection_ratio_max" if key == "travel" else "time_tyre_off_s_max"
             ax.plot([x_of(g) for g in ref], [g["mean"][k] for g in ref], "s", mfc="none", color=colours["passive"],
-                    ms=6, label="passive")
+                    ms=6)
             if key == "travel":
                 for g in ref:
                     c = g["mean"]["bumpstop_contacts_total"]
@@ -941,7 +943,6 @@ def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) ->
             span(ax, event, 1.0, "T6 1.0")
         elif key == "dynamic_tyre_load_ratio_max":
             span(ax, iso_ad, 1.0, "T2 1.0")
-        ax.legend(fontsize=7, loc="upper left", ncol=4, framealpha=0.8)
     for ax in axes:
         start = 0
         for i in range(1, len(order) + 1):
@@ -963,10 +964,18 @@ def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) ->
     names = {g["group"]: _short(g) for g in table}
     axes[-1].set_xticks(range(len(order)), [names[g] for g in order], rotation=90, fontsize=7)
     axes[-1].set_xlim(-0.7, len(order) - 0.3)
-    fig.suptitle(title or f"{', '.join(others) or 'passive'} against passive, inner loop {a.inner}", fontsize=11)
-    fig.tight_layout()
+    fig.suptitle(title or f"{', '.join(others) or 'passive'} against passive, inner loop {a.inner}", fontsize=11,
+                 y=0.998)
+    # one legend for the figure: a colour per controller (the ratio panels' points), passive's squares
+    handles = [plt.Line2D([], [], ls="", marker="o", color=colours[n], label=n) for n in others]
+    handles.append(plt.Line2D([], [], ls="", marker="s", mfc="none", color=colours["passive"],
+                              label="passive (travel, time off the ground)"))
+    handles.append(plt.Line2D([], [], ls="--", color="#c0392b", label="target (T1-T6)"))
+    fig.tight_layout(rect=(0, 0, 1, 0.955))
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.982), ncol=len(handles), fontsize=8,
+               frameon=False)
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path
 
