@@ -475,4 +475,6 @@ def test_records_refuse_what_they_cannot_hold():
     view = K.accumulator_view(acc, wk)
     assert view.sq_corner.shape == (2, 13, 4) and view.wk_state.shape[:2] == (2, 5) and acc.shape == (2, K.N_ACC)
     view.prev_on[:] = 1.0
-    assert (acc[:, K.A_PREV_ON:] == 1.0).all()  # views, not copies
+    assert (acc[:, K.A_PREV_ON:K.A_PK_DYN] == 1.0).all()  # views, not copies
+    view.peak_dyn_tyre[:] = 2.0
+    assert (acc[:, K.A_PK_DYN:] == 2.0).all() and (acc[:, K.A_PREV_ON:K.A_PK_DYN] == 1.0).all()
