@@ -277,3 +277,20 @@ def test_full_battery_through_the_cli(tmp_path):
     assert len(rows) == 2 * len(battery())
     verdicts = json.loads((out / "assess.json").read_text())["verdicts"]["fuzzy-hinf"]
     assert all(v["status"] in ("held", "failed") for v in verdicts.values())
+
+
+def test_cli_row_equals_the_compare_command_it_names(quick_run, tmp_path):
+    """The way scorecard.md tells a user to rerun a condition: ``compare --road ROAD --speed V
+    --duration D`` through the same inner loop gives the same numbers."""
+    rows = [r for r in _rows(quick_run / "scorecard.csv") if r["kind"] == "pothole"]
+    out = tmp_path / "cmp"
+    r = rows[0]
+    assert main(["--quiet", "compare", "--controllers", "passive,fuzzy-hinf", "--inner", "arc", "--road", r["road"],
+                 "--speed", r["speed_mps"], "--duration", r["duration_s"], "--out", str(out)]) == 0
+    ref = {x["controller"]: x for x in _rows(out / "metrics.csv")}
+    assert [x["controller"] for x in rows] == ["passive", "fuzzy-hinf"]
+    for row in rows:
+        expected = scorecard_metrics({k: float(v) for k, v in ref[row["controller"]].items() if k != "controller"},
+                                     float(row["duration_s"]))
+        for k, v in expected.items():
+            assert float(row[k]) == pytest.approx(v, rel=1e-9, abs=1e-9), (row["controller"], k)

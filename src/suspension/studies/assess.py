@@ -587,8 +587,7 @@ def _scenario(cfg: Config, name: str, inner: str, cond: Condition) -> dict[str, 
     for sec in ("vehicle", "actuator", "arc"):
         s.update({f"{sec}.{k}": v for k, v in getattr(cfg, sec).to_dict().items()})
     if cfg.research.allow_implausible:
-        s[RESEARCH_KEY] = True
-        s["road.allow_implausible"] = True
+        s[RESEARCH_KEY] = True  # split_config lets the records and the road through, as a sweep's
     s.update(cond.road_fields())
     return s
 
@@ -980,6 +979,21 @@ def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) ->
     return path
 
 
+def _definition() -> dict[str, Any]:
+    """The full battery's settings (assess.json records them beside the conditions actually run)."""
+    return {"iso8608": {"classes": list(ISO_CLASSES), "speeds_mps": list(ISO_SPEEDS_MPS), "seeds": list(ISO_SEEDS),
+                        "duration_s": f"max({ISO_MIN_DURATION_S:g}, {ISO_MIN_LENGTH_M:g} m / speed)",
+                        "ramp_in_m": 20.0},
+            "bump": {"shape": "1 - cos, both tracks", "heights_m": list(BUMP_HEIGHTS_M), "length_m": BUMP_LENGTH_M,
+                     "speeds_mps": list(BUMP_SPEEDS_MPS)},
+            "pothole": {"depths_m": list(POTHOLE_DEPTHS_M), "length_m": POTHOLE_LENGTH_M, "side": "right",
+                        "speeds_mps": list(EVENT_SPEEDS_MPS)},
+            "kerb": {"heights_m": list(KERB_HEIGHTS_M), "side": "both", "stays_up": True,
+                     "speeds_mps": list(EVENT_SPEEDS_MPS)},
+            "edges": {"ramp_m": EDGE_RAMP_M, "start_m": FEATURE_START_M, "duration_s": EVENT_DURATION_S},
+            "quick": {"duration_s": QUICK_DURATION_S, "conditions": [c.label for c in battery(quick=True)]}}
+
+
 def write_assessment(a: Assessment, out: str | Path, *, provenance: Mapping[str, Any] | None = None,
                      heading: str | None = None) -> list[str]:
     """Write ``scorecard.csv``, ``scorecard.md``, ``scorecard.png`` and ``assess.json`` to ``out``: all or none.
@@ -1020,8 +1034,8 @@ def write_assessment(a: Assessment, out: str | Path, *, provenance: Mapping[str,
     if provenance is not None and not isinstance(provenance, Mapping):
         raise ParameterTypeError(f"provenance = {short_repr(provenance)}: must be a mapping (outputs.provenance)")
     data = {**(provenance or {}), "controllers": list(a.controllers), "inner": a.inner, "dt_s": a.dt_s,
-            "battery": {"quick": a.quick, "conditions": [c.columns() for c in a.conditions],
-                        "definition": (__doc__ or "").split("The battery", 1)[-1].strip()},
+            "battery": {"quick": a.quick, "definition": _definition(),
+                        "conditions": [c.columns() for c in a.conditions]},
             "metrics": {k: {"unit": u, "what": w} for k, (u, w) in SCORECARD_METRICS.items()},
             "ratio_metrics": list(RATIO_METRICS), "targets": TARGETS,
             "verdicts": {n: {v.target: v.to_dict() for v in a.verdicts if v.controller == n}
