@@ -294,3 +294,22 @@ def test_cli_row_equals_the_compare_command_it_names(quick_run, tmp_path):
                                      float(row["duration_s"]))
         for k, v in expected.items():
             assert float(row[k]) == pytest.approx(v, rel=1e-9, abs=1e-9), (row["controller"], k)
+
+
+def test_a_diverged_run_is_an_error_not_a_row(monkeypatch, tmp_path, capsys):
+    import suspension.studies.sweep as sweep
+
+    real = sweep.run_chunk
+
+    def diverge(task):
+        rows = real(task)
+        rows[-1] = {**rows[-1], "status": "diverged at t = 0.5 s: non-finite state"}
+        return rows
+
+    monkeypatch.setattr(sweep, "run_chunk", diverge)
+    cond = Condition("bump", 10.0, 1.0, height_m=0.03)
+    with pytest.raises(Exception, match="lqr on bump 3 cm @ 10 m/s: diverged at t = 0.5 s"):
+        assess(Config(), "lqr", "ideal", conditions=[cond])
+    out = tmp_path / "out"
+    assert _code(["assess", "--quick", "--controllers", "lqr", "--inner", "ideal", "--out", str(out)]) == 1
+    assert "diverged" in capsys.readouterr().err and not out.exists()
