@@ -15,6 +15,7 @@ from shared import design_cache_dir
 from suspension import Config
 from suspension.design import DesignCache, preset_spec
 from suspension.design.certificate import iso_road_ratios
+from suspension.design.h2 import DESIGN_SPEEDS_MPS
 from suspension.design.presets import DEFAULT_PRESET
 from suspension.design.spec import BALANCED_MEMBERSHIP
 from suspension.model.fuzzy import RULES
@@ -121,7 +122,7 @@ def test_design_certifies_the_default_preset_for_any_car(name, tmp_path):
     assert data["preset"]["name"] == "balanced" and data["certificate"]["certified"] is True
     vehicle = load_config(cfg_path).vehicle
     gains = np.array(data["gains"])
-    for speed in (10.0, 20.0, 30.0):
+    for speed in DESIGN_SPEEDS_MPS:
         r = iso_road_ratios(vehicle, gains[0], speed, points=8000)
         assert r["tyre"].max() <= 1.0 + 3e-3 and r["travel"].max() <= 1.0 + 3e-3
 

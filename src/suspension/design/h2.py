@@ -47,7 +47,10 @@ MIN_DECAY_FRACTION = 0.5
 #: dynamic tyre load over static, suspension travel, actuator force.
 GROUPS = ("wk", "accel", "tyre", "travel", "force")
 #: The speeds the default design is made for: the assessment battery's random roads.
-DESIGN_SPEEDS_MPS = (10.0, 20.0, 30.0)
+#: The design speeds (m/s): town (5: a slow, long bump is a low-frequency input, where a comfort gain
+#: alone lets the body float and spends the stroke: without it, 7 cm at 5 m/s hit the stops where
+#: the passive car stays at 0.58 of the stroke), urban, rural, motorway.
+DESIGN_SPEEDS_MPS = (5.0, 10.0, 20.0, 30.0)
 N_PLANT = 14
 
 

@@ -63,8 +63,10 @@ CLEARANCE_FORMS = ("strut", "h2")
 #: clearance gain costs comfort, so it is only worth its price where a contact is otherwise near).
 BALANCED_MEMBERSHIP = (0.75, 1.0)
 #: The ``balanced`` comfort rule's bound on RMS dynamic tyre load at every corner, relative to the
-#: passive car's on ISO 8608 roads at 10, 20 and 30 m/s: the passive car's own, so road holding is
-#: never given away for comfort.
+#: passive car's on ISO 8608 roads at the design speeds (:data:`suspension.design.h2.DESIGN_SPEEDS_MPS`):
+#: the passive car's own, so road holding is never given away for comfort. (0.98 was tried for a
+#: margin: the nonlinear simulation through ARC still gave 1.01 x passive on ISO A-D at 20 m/s, at
+#: 2-3 % less comfort, so the gap is not the bound's.)
 BALANCED_TYRE_LOAD_RATIO = 1.0
 #: The ``balanced`` clearance rule's bound on RMS travel, relative to the passive car's on the same
 #: roads: 15 % less stroke used than the passive car, at the passive car's road holding. A
@@ -272,7 +274,7 @@ class HinfSpec:
         How the clearance gain is made (:data:`CLEARANCE_FORMS`).
     tyre_load_ratio, travel_ratio : float
         With ``h2``: the comfort gain's bounds on RMS dynamic tyre load and RMS travel at every
-        corner on ISO 8608 roads at 10, 20 and 30 m/s, relative to the passive car's
+        corner on ISO 8608 roads at 5, 10, 20 and 30 m/s, relative to the passive car's
         (:func:`suspension.design.h2.comfort_gain`).
     accel_weight, force_weight : float
         With ``h2``: the weights of the unweighted corner acceleration and of the force over the
