@@ -293,7 +293,7 @@ def road_spectrum_model(vehicle: VehicleParams, force_scale_n: float,
     --------
     >>> m = road_spectrum_model(VehicleParams(), 13350.0)
     >>> m.passive.shape, len(m.grid[0]["w"])
-    ((3, 5, 4), 80)
+    ((4, 5, 4), 80)
     """
     car = FullCar(vehicle)
     m = car.minimal

@@ -615,7 +615,10 @@ def comfort_bound(sc: Scaled, spec: HinfSpec, gain: np.ndarray) -> tuple[float |
     L = polytopic_lmi(cp, sc, sc.A @ Q, Q, gain @ Q, np.ones(4), t, True)
     prob = cp.Problem(cp.Minimize(t), [Q >> m2 * np.eye(n), L << -m2 * np.eye(L.shape[0])])
     status, wall = cvx_solve(prob, spec)
-    return (float(t.value) if status in SOLVED else None), status, wall
+    # an inaccurate optimum is still a candidate bound: the certificate checks it independently
+    # (Hamiltonian bisection, comfort_rule_within_own_bound), so it is used, never trusted
+    usable = status in SOLVED or (status.startswith("optimal_inaccurate") and t.value is not None)
+    return (float(t.value) if usable else None), status, wall
 
 
 def bisect_rho(sc: Scaled, spec: HinfSpec, rules: np.ndarray, vehicle: VehicleParams,
@@ -789,36 +792,57 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
               "force_weight": spec.force_weight, "max_pole_radps": spec.max_pole_radps,
               "min_decay_per_s": h2.MIN_DECAY_FRACTION * h2.slowest_decay_per_s(vehicle),
               "lag_radps": float(lag) if np.isfinite(lag) else None}
-    try:
-        comfort, ci = h2.comfort_gain(vehicle, tyre_load_ratio=spec.tyre_load_ratio,
-                                      travel_ratio=spec.travel_ratio, **common)
-    except DesignError as exc:
-        raise DesignError(f"comfort rule: {exc}; a larger design.tyre_load_ratio or design.travel_ratio, or a"
-                          " smaller design.accel_weight, relaxes it") from None
-    record = {"method": "structured H2 on ISO 8608 roads (design.h2.comfort_gain)",
-              "speeds_mps": ci["speeds_mps"], "actuator_bandwidth_radps": common["lag_radps"],
-              "min_decay_per_s": common["min_decay_per_s"],
-              "comfort": {"tyre_load_ratio": spec.tyre_load_ratio, "travel_ratio": spec.travel_ratio,
-                          **_h2_summary(ci)}}
-    if len(rules) > 1:
-        if spec.clearance_synthesis == "h2":
-            try:
-                clearance, li = h2.comfort_gain(vehicle, tyre_load_ratio=spec.clearance_tyre_load_ratio,
-                                                travel_ratio=spec.clearance_travel_ratio, **common)
-            except DesignError as exc:
-                raise DesignError(f"clearance rule: {exc}; a larger design.clearance_travel_ratio or"
-                                  " design.clearance_tyre_load_ratio relaxes it") from None
-            record["clearance"] = {"tyre_load_ratio": spec.clearance_tyre_load_ratio,
-                                   "travel_ratio": spec.clearance_travel_ratio, **_h2_summary(li)}
-        else:
-            r = FullCar(vehicle).design(spec.road_filter_rad_s)
-            clearance = comfort + clearance_gain(r, spec)
-            record["clearance"] = {"strut_n_per_m": spec.clearance_stiffness_n_per_m,
-                                   "strut_ns_per_m": spec.clearance_damping_ns_per_m}
+    # a blend of two gains whose poles are in the disk may leave it: both gains are made again with a
+    # smaller disk until every blend (a one-parameter family in the whole-car form) is inside
+    disk = spec.max_pole_radps
+    for shrink in (1.0, 0.93, 0.86):
+        kw = {**common, "max_pole_radps": None if disk is None else disk * shrink}
+        try:
+            comfort, ci = h2.comfort_gain(vehicle, tyre_load_ratio=spec.tyre_load_ratio,
+                                          travel_ratio=spec.travel_ratio, **kw)
+        except DesignError as exc:
+            raise DesignError(f"comfort rule: {exc}; a larger design.tyre_load_ratio or design.travel_ratio, or a"
+                              " smaller design.accel_weight, relaxes it") from None
+        record = {"method": "structured H2 on ISO 8608 roads (design.h2.comfort_gain)",
+                  "speeds_mps": ci["speeds_mps"], "actuator_bandwidth_radps": common["lag_radps"],
+                  "min_decay_per_s": common["min_decay_per_s"], "disk_radps": kw["max_pole_radps"],
+                  "comfort": {"tyre_load_ratio": spec.tyre_load_ratio, "travel_ratio": spec.travel_ratio,
+                              **_h2_summary(ci)}}
+        if len(rules) == 1 or spec.clearance_synthesis != "h2":
+            break
+        try:
+            clearance, li = h2.comfort_gain(vehicle, tyre_load_ratio=spec.clearance_tyre_load_ratio,
+                                            travel_ratio=spec.clearance_travel_ratio, **kw)
+        except DesignError as exc:
+            raise DesignError(f"clearance rule: {exc}; a larger design.clearance_travel_ratio or"
+                              " design.clearance_tyre_load_ratio relaxes it") from None
+        record["clearance"] = {"tyre_load_ratio": spec.clearance_tyre_load_ratio,
+                               "travel_ratio": spec.clearance_travel_ratio, **_h2_summary(li)}
+        fastest = _blend_fastest_pole(vehicle, comfort, clearance)
+        record["blend_fastest_pole_radps"] = fastest
+        if disk is None or fastest < (1 - 1e-3) * disk:
+            break
     else:
+        raise DesignError(f"blends of the comfort and clearance gains reach {fastest:.4g} rad/s, beyond the pole"
+                          f" disk of {disk:.4g} rad/s, with both gains' disk down to 0.86 of it; a larger"
+                          " design.max_pole_radps (a faster inner loop) relaxes it")
+    if len(rules) > 1 and spec.clearance_synthesis != "h2":
+        r = FullCar(vehicle).design(spec.road_filter_rad_s)
+        clearance = comfort + clearance_gain(r, spec)
+        record["clearance"] = {"strut_n_per_m": spec.clearance_stiffness_n_per_m,
+                               "strut_ns_per_m": spec.clearance_damping_ns_per_m}
+    elif len(rules) == 1:
         clearance = comfort
     gains = rule_gains(comfort, clearance, rules, spec.rule_form if len(rules) > 1 else "whole-car")
     return gains, {"cpu_s": time.process_time() - t, "record": record}
+
+
+def _blend_fastest_pole(vehicle: VehicleParams, comfort: np.ndarray, clearance: np.ndarray) -> float:
+    """The fastest pole (|s|, rad/s) of ``lam comfort + (1 - lam) clearance`` over lam in [0, 1]."""
+    m = FullCar(vehicle).minimal
+    lam = np.linspace(0.0, 1.0, 201)[:, None, None]
+    K = (lam * comfort[None, :, :14] + (1 - lam) * clearance[None, :, :14])
+    return float(np.abs(np.linalg.eigvals(m.A[None] + m.B_u[None] @ K)).max())
 
 
 def _h2_summary(info: dict) -> dict:
@@ -937,7 +961,8 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
         total += wall
         if tcomf is None:
             raise DesignError(f"the comfort rule's H-inf bound: solver status {status_c!r}")
-        gamma_joint = float(np.sqrt(4 * tcomf * sc.t0) * (1 + 1e-6))
+        # 0.1 % above the SDP's optimum: room for an inaccurate solve, checked by the certificate
+        gamma_joint = float(np.sqrt(4 * tcomf * sc.t0) * (1 + (1e-6 if status_c in SOLVED else 1e-3)))
         Ys = np.array([K @ Qc for K in Ks])
         Qv = np.array([Qc])
     elif spec.rule_form == "two-gain":
