@@ -135,6 +135,13 @@ def test_a_centimetre_of_track_does_not_change_the_design():
     a = synthesize(VehicleParams(c_m=0.7, d_m=0.7), preset_spec("balanced", VehicleParams(c_m=0.7, d_m=0.7)))
     b = synthesize(VehicleParams(c_m=0.7, d_m=0.71), preset_spec("balanced", VehicleParams(c_m=0.7, d_m=0.71)))
     assert a.certified and b.certified
+    # the symmetric car's gains are their own mirror image (roll negated, left and right swapped)
+    Mx = np.zeros((14, 14))
+    for i, j, sgn in ((0, 0, 1), (1, 1, 1), (2, 2, -1), (3, 4, 1), (4, 3, 1), (5, 6, 1), (6, 5, 1)):
+        Mx[i, j] = Mx[i + 7, j + 7] = sgn
+    Mu = np.array([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]], dtype=float)
+    for K in (a.gains[0][:, :14], a.gains[1][:, :14]):
+        np.testing.assert_allclose(Mu @ K @ Mx, K, rtol=0, atol=1e-9 * np.abs(K).max())
     wa = np.array(a.synthesis["comfort"]["ratios"]["wk"])
     wb = np.array(b.synthesis["comfort"]["ratios"]["wk"])
     assert np.abs(wa - wb).max() < 0.02
@@ -154,3 +161,23 @@ def test_a_solver_failure_is_reported_as_one_not_as_infeasibility(status, needle
     monkeypatch.setattr(solve, "blend_lyapunov_polytopic", lambda *a, **k: (None, status, 0.0))
     with pytest.raises(DesignError, match=needle):
         solve.synthesize(VehicleParams(), preset_spec("balanced"))
+
+
+def test_a_symmetric_car_is_found_symmetric_and_its_gains_projected():
+    from suspension.design.h2 import _mirror_projection
+    from suspension.model.plant import FullCar
+
+    rng = np.random.default_rng(0)
+    K = rng.standard_normal((4, 14))
+    m = FullCar(VehicleParams()).minimal  # Table 2: c = 0.7, d = 0.8 m, not its own mirror image
+    assert np.array_equal(_mirror_projection(m.A, m.B_u)(K), K)
+    m = FullCar(VehicleParams(c_m=0.75, d_m=0.75)).minimal
+    P = _mirror_projection(m.A, m.B_u)
+    Ks = P(K)
+    np.testing.assert_allclose(P(Ks), Ks, atol=1e-15)  # a projection
+    # on the symmetric car a heave start excites no roll under the projected gain, and does under the raw one
+    from scipy.linalg import expm
+
+    for gain, rolls in ((Ks, False), (K, True)):
+        x = expm((m.A + m.B_u @ (100.0 * gain)) * 0.2) @ np.eye(14)[:, 0]
+        assert bool(abs(x[2]) > 1e-6 * np.abs(x).max()) == rolls

@@ -107,7 +107,9 @@ def test_plant_rhs_equals_the_reference_car(case):
     for got, key in ((dx[:, 7:10], "qbdd"), (dx[:, 10:14], "zudd"), (out[:, K.O_YSDD], "ysdd"),
                      (out[:, K.O_DEFL], "deflection"), (out[:, K.O_DEFL_RATE], "deflection_rate"),
                      (out[:, K.O_TYRE], "tyre_force"), (out[:, K.O_BUMP], "bumpstop_force")):
-        np.testing.assert_allclose(got, want[key], rtol=1e-13, atol=1e-13 * np.abs(want[key]).max(), err_msg=key)
+        # the stop's force is k (|d| - limit): at 1.01 x the limit the subtraction loses two digits
+        tol = 1e-11 if key == "bumpstop_force" else 1e-13
+        np.testing.assert_allclose(got, want[key], rtol=tol, atol=1e-13 * np.abs(want[key]).max(), err_msg=key)
     np.testing.assert_array_equal(out[:, K.O_CONTACT] == 1.0, want["contact"])
     np.testing.assert_allclose(out[:, K.O_RELACC], want["ysdd"] - want["zudd"], rtol=1e-13,
                                atol=1e-13 * np.abs(want["ysdd"]).max())

@@ -340,10 +340,12 @@ def h2_checks(design: Design) -> dict[str, dict[str, Any]]:
             continue  # a strut clearance gain has no H2 bounds
         bounds = ({"tyre": spec.tyre_load_ratio, "travel": spec.travel_ratio} if comfortable else
                   {"tyre": spec.clearance_tyre_load_ratio, "travel": spec.clearance_travel_ratio})
-        key = design.gains[j].tobytes()
+        # each gain at the speeds it was designed for (the clearance gain's may be its own)
+        at = speeds if comfortable else (design.synthesis.get("clearance", {}).get("speeds_mps") or speeds)
+        key = design.gains[j].tobytes() + repr(at).encode()
         if key not in seen:
-            seen[key] = [iso_road_ratios(design.vehicle, design.gains[j], v) for v in speeds]
-        for v, got in zip(speeds, seen[key], strict=True):
+            seen[key] = [iso_road_ratios(design.vehicle, design.gains[j], v) for v in at]
+        for v, got in zip(at, seen[key], strict=True):
             for name, b in bounds.items():
                 x = float(got[name].max() / b)
                 if x > worst:

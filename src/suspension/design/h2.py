@@ -36,7 +36,8 @@ from suspension.model.params import VehicleParams
 from suspension.model.plant import FullCar
 
 __all__ = ["RoadSpectrumModel", "road_spectrum_model", "comfort_gain",
-           "GROUPS", "DESIGN_SPEEDS_MPS", "damping_ratios", "slowest_decay_per_s", "MIN_DECAY_FRACTION"]
+           "GROUPS", "DESIGN_SPEEDS_MPS", "damping_ratios", "slowest_decay_per_s", "MIN_DECAY_FRACTION",
+           "CLEARANCE_SPEEDS_MPS"]
 
 #: Every pole of a designed loop decays at least this fraction of the passive car's slowest mode's
 #: rate: no motion of the active car settles more than twice as slowly as the passive car's (a
@@ -51,6 +52,8 @@ GROUPS = ("wk", "accel", "tyre", "travel", "force")
 #: alone lets the body float and spends the stroke: without it, 7 cm at 5 m/s hit the stops where
 #: the passive car stays at 0.58 of the stroke), urban, rural, motorway.
 DESIGN_SPEEDS_MPS = (5.0, 10.0, 20.0, 30.0)
+#: The clearance gain's design speeds (m/s): the open road, where a stop is approached at speed.
+CLEARANCE_SPEEDS_MPS = (10.0, 20.0, 30.0)
 N_PLANT = 14
 
 
@@ -477,7 +480,12 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
     i_t, i_d = GROUPS.index("tyre"), GROUPS.index("travel")
     aim = 1 - 3e-3
     mu_u = float(force_weight)
+    # a car symmetric left to right gets a gain that is too: the descent runs in the mirror-symmetric
+    # subspace (the eigenvalue penalties of repeated left/right modes would otherwise break the symmetry,
+    # and the car would roll on a bump under both wheels)
+    sym = _mirror_projection(model.A, model.B)
     K = np.zeros((4, N_PLANT)) if K0 is None else np.asarray(K0, dtype=float)[:, :N_PLANT].copy()
+    K = sym(K)
     if not model.stable(K):
         K = np.zeros((4, N_PLANT))
     rho = 1e2
@@ -489,7 +497,7 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
         base[:, GROUPS.index("force")] = mu_u / S
 
         def f(k: np.ndarray, base=base, rho=rho) -> tuple[float, np.ndarray]:
-            Kk = k.reshape(4, N_PLANT) * sc
+            Kk = sym(k.reshape(4, N_PLANT) * sc)
             bound_t = (tyre_load_ratio * aim * scale_b["tyre"]) ** 2
             bound_d = (travel_ratio * aim * scale_b["travel"]) ** 2
             pen = [0.0]
@@ -513,12 +521,12 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
                                        None if min_decay_per_s is None else min_decay_per_s / aim)
                 J += rho * Pp
                 G = G + rho * Gp
-            return J, (G * sc).ravel()
+            return J, (sym(G) * sc).ravel()
 
         res = optimize.minimize(f, (K / sc).ravel(), jac=True, method="BFGS",
                                 options={"maxiter": max_iterations, "gtol": 1e-7})
         iterations += int(res.nit)
-        K = res.x.reshape(4, N_PLANT) * sc
+        K = sym(res.x.reshape(4, N_PLANT) * sc)
         lam = np.linalg.eigvals(model.A + model.B @ K)
         fastest, slowest = float(np.abs(lam).max()), float(-lam.real.max())
         r = fine.ratios(K)
@@ -543,6 +551,22 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
                       + ("" if max_pole_radps is None else f" with its poles within {max_pole_radps:.4g} rad/s")
                       + ("" if min_decay_per_s is None else f", each decaying at {min_decay_per_s:.3g}/s or faster")
                       + f" in {descents} descents")
+
+
+def _mirror_projection(A: np.ndarray, B: np.ndarray):
+    """``K -> (K + Mu K Mx) / 2`` when the car is its own mirror image (``Mx A Mx = A``, ``Mx B Mu = B``:
+    roll negated, left and right corners swapped), else the identity. The map is an orthogonal
+    projection, so it is its own adjoint: the gradient is projected the same way."""
+    Mx = np.zeros((N_PLANT, N_PLANT))
+    for i, j, sgn in ((0, 0, 1), (1, 1, 1), (2, 2, -1), (3, 4, 1), (4, 3, 1), (5, 6, 1), (6, 5, 1)):
+        Mx[i, j] = Mx[i + 7, j + 7] = sgn
+    Mu = np.zeros((4, 4))
+    for i, j in ((0, 1), (1, 0), (2, 3), (3, 2)):
+        Mu[i, j] = 1.0
+    tol = 1e-10 * max(np.abs(A).max(), 1.0)
+    if np.abs(Mx @ A @ Mx - A).max() > tol or np.abs(Mx @ B @ Mu - B).max() > 1e-10 * np.abs(B).max():
+        return lambda K: K
+    return lambda K: 0.5 * (K + Mu @ K @ Mx)
 
 
 def _spectrum_scale(model: RoadSpectrumModel) -> np.ndarray:

@@ -811,13 +811,18 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
         if len(rules) == 1 or spec.clearance_synthesis != "h2":
             break
         try:
+            # at the open-road speeds: the clearance gain holds the travel where a stop is approached at
+            # speed; a 5 m/s bump is the comfort gain's (its travel bound there is what keeps the body
+            # from floating), and 0.85 x passive travel at 5 m/s is more than a symmetric car's gains reach
             clearance, li = h2.comfort_gain(vehicle, tyre_load_ratio=spec.clearance_tyre_load_ratio,
-                                            travel_ratio=spec.clearance_travel_ratio, **kw)
+                                            travel_ratio=spec.clearance_travel_ratio,
+                                            speeds_mps=h2.CLEARANCE_SPEEDS_MPS, **kw)
         except DesignError as exc:
             raise DesignError(f"clearance rule: {exc}; a larger design.clearance_travel_ratio or"
                               " design.clearance_tyre_load_ratio relaxes it") from None
         record["clearance"] = {"tyre_load_ratio": spec.clearance_tyre_load_ratio,
-                               "travel_ratio": spec.clearance_travel_ratio, **_h2_summary(li)}
+                               "travel_ratio": spec.clearance_travel_ratio, "speeds_mps": li["speeds_mps"],
+                               **_h2_summary(li)}
         fastest = _blend_fastest_pole(vehicle, comfort, clearance)
         record["blend_fastest_pole_radps"] = fastest
         if disk is None or fastest < (1 - 1e-3) * disk:
