@@ -140,7 +140,7 @@ def _resolved(what: str, length: float, speed: float, dt: float, steps: float) -
         raise ParameterError(
             f"{what} = {length:g} m spans fewer than {steps:g} steps of speed x dt = {speed:g} m/s x"
             f" {dt:g} s = {step:g} m, so the run cannot resolve it; use dt <= {_down(length / (steps * speed))} s"
-            f" or speed_mps <= {_down(length / (steps * dt))} m/s")
+            f" or speed_mps <= {_down(length / (steps * dt))} m/s, or {what} >= {steps * step:.3g} m")
 
 
 class Road(ABC):
