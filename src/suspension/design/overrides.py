@@ -63,7 +63,20 @@ _DOCS = {
                        " no region"),
     "impose_pole_region": ("", "impose the pole region in the LMIs (true) or only certify it (false)"),
     "rule_form": ("", "\"per-rule\": each rule its own gain; \"two-gain\": a comfort gain and a clearance gain"
-                  " (comfort + strut spring and damper) blended by one Lyapunov matrix"),
+                  " (comfort + strut spring and damper) per corner, blended by one Lyapunov matrix;"
+                  " \"whole-car\": rule 1 (every corner comfortable) the comfort gain, every other rule the"
+                  " clearance gain"),
+    "comfort_synthesis": ("", "how the gains are made: \"lmi\" (LMIs (26)-(28)) or \"h2\" (structured H2 on"
+                          " ISO 8608 roads, then certified by the LMIs)"),
+    "clearance_synthesis": ("", "with h2: the clearance gain by \"h2\" (its own bounds) or \"strut\" (comfort +"
+                            " strut)"),
+    "tyre_load_ratio": ("", "with h2: the comfort gain's RMS dynamic tyre load bound, x the passive car's per"
+                        " corner and design speed"),
+    "travel_ratio": ("", "with h2: the comfort gain's RMS travel bound, x the passive car's"),
+    "clearance_tyre_load_ratio": ("", "with h2: the clearance gain's RMS dynamic tyre load bound, x passive"),
+    "clearance_travel_ratio": ("", "with h2: the clearance gain's RMS travel bound, x passive"),
+    "accel_weight": ("", "with h2: weight of the unweighted corner acceleration beside the Wk-weighted one"),
+    "force_weight": ("", "with h2: weight of (force / force limit)^2 in the H2 cost"),
     "clearance_stiffness_n_per_m": ("N/m", "with two-gain: the strut spring the clearance gain adds"),
     "clearance_damping_ns_per_m": ("N*s/m", "with two-gain: the strut damper the clearance gain adds"),
     "low_m": ("m", "below this |deflection| a corner's rule weights acceleration fully"),
