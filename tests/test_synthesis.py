@@ -117,7 +117,7 @@ def test_infeasible_force_bound_is_diagnosed_paper_preset():
 @pytest.mark.slow
 def test_infeasible_force_limit_is_diagnosed():
     vehicle = VehicleParams()
-    act = ActuatorParams(supply_pressure_pa=775.0)  # force limit ~1 N
+    act = ActuatorParams(supply_pressure_pa=775.0, allow_implausible=True)  # force limit ~1 N
     spec = preset_spec("physical", vehicle, act.force_limit_n)
     with pytest.raises(DesignError) as e:
         synthesize(vehicle, spec)

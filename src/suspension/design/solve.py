@@ -820,10 +820,21 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
         except DesignError as exc:
             raise DesignError(f"clearance rule: {exc}; a larger design.clearance_travel_ratio or"
                               " design.clearance_tyre_load_ratio relaxes it") from None
+        fastest, blend_re = _blend_poles(vehicle, comfort, clearance)
+        if blend_re >= 0:
+            # two good gains far apart can have unstable blends (then no common Lyapunov matrix
+            # exists): the clearance gain again, from the comfort gain, finds the one nearest it
+            clearance, li = h2.comfort_gain(vehicle, tyre_load_ratio=spec.clearance_tyre_load_ratio,
+                                            travel_ratio=spec.clearance_travel_ratio,
+                                            speeds_mps=h2.CLEARANCE_SPEEDS_MPS, K0=comfort, **kw)
+            fastest, blend_re = _blend_poles(vehicle, comfort, clearance)
+            if blend_re >= 0:
+                raise DesignError(f"blends of the comfort and clearance gains are unstable (max Re {blend_re:.3g}/s):"
+                                  " no Lyapunov matrix can certify them; a larger design.clearance_travel_ratio"
+                                  " makes the two gains closer")
         record["clearance"] = {"tyre_load_ratio": spec.clearance_tyre_load_ratio,
                                "travel_ratio": spec.clearance_travel_ratio, "speeds_mps": li["speeds_mps"],
                                **_h2_summary(li)}
-        fastest = _blend_fastest_pole(vehicle, comfort, clearance)
         record["blend_fastest_pole_radps"] = fastest
         if disk is None or fastest < (1 - 1e-3) * disk:
             break
@@ -842,12 +853,14 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
     return gains, {"cpu_s": time.process_time() - t, "record": record}
 
 
-def _blend_fastest_pole(vehicle: VehicleParams, comfort: np.ndarray, clearance: np.ndarray) -> float:
-    """The fastest pole (|s|, rad/s) of ``lam comfort + (1 - lam) clearance`` over lam in [0, 1]."""
+def _blend_poles(vehicle: VehicleParams, comfort: np.ndarray, clearance: np.ndarray) -> tuple[float, float]:
+    """The fastest pole (|s|, rad/s) and the largest real part (1/s) of ``lam comfort + (1 - lam)
+    clearance`` over lam in [0, 1]."""
     m = FullCar(vehicle).minimal
     lam = np.linspace(0.0, 1.0, 201)[:, None, None]
     K = (lam * comfort[None, :, :14] + (1 - lam) * clearance[None, :, :14])
-    return float(np.abs(np.linalg.eigvals(m.A[None] + m.B_u[None] @ K)).max())
+    ev = np.linalg.eigvals(m.A[None] + m.B_u[None] @ K)
+    return float(np.abs(ev).max()), float(ev.real.max())
 
 
 def _h2_summary(info: dict) -> dict:
