@@ -501,18 +501,26 @@ def blend_lyapunov(sc: Scaled, spec: HinfSpec, rules: np.ndarray, gains: np.ndar
         for i in acc if len(acc) else [None]:
             psiQ = (sc.C_acc[i:i + 1] @ Q + sc.D_acc[i:i + 1] @ Y) if i is not None else np.zeros((1, n))
             cons.append(hinf_lmi(cp, sc2, spec, AQ, Q, Y, tc if len(acc) else tb, psiQ) << -m2 * np.eye(n + 9))
-    for i in range(4):  # (27) in its Schur form, as in stage 1
+    return _solve_blend(cp, sc, spec, Q, tc, tb, cons, gains, rho, with_rows)
+
+
+def _solve_blend(cp, sc: Scaled, spec: HinfSpec, Q, tc, tb, cons: list, gains: np.ndarray, rho: float,
+                 with_rows: list[bool]):
+    """The blend problems' common end: (27) per corner in its Schur form (as in stage 1) and (28) once
+    per distinct gain row, then minimize the levels and solve; ``((Q, ts) or None, status, wall)``."""
+    n = sc.A.shape[0]
+    m2 = 2 * spec.margin
+    for i in range(4):
         cons.append(rho * (sc.C_defl[i:i + 1] @ Q @ sc.C_defl[i:i + 1].T) <= (1 - RATTLE_SLACK) * spec.delta_m ** 2)
     k = np.sqrt(rho) / (spec.sigma_n / sc.su)
-    rows = np.unique(np.round(gains.reshape(-1, n), 12), axis=0)  # (28) once per distinct gain row
+    rows = np.unique(np.round(gains.reshape(-1, n), 12), axis=0)
     Z = cp.Variable(len(rows), nonneg=True)
     for q, row in enumerate(rows):
         a = k * (row[None] @ Q)
         cons.append(cp.bmat([[cp.reshape(Z[q], (1, 1), order="C"), a], [a.T, Q]]) >> 0)
     cons.append(Z <= 1 - m2)
-    prob = cp.Problem(cp.Minimize(tc + tb if any(with_rows) and not all(with_rows) else
-                                  (tc if all(with_rows) else tb)), cons)
-    status, wall = cvx_solve(prob, spec)
+    objective = tc + tb if any(with_rows) and not all(with_rows) else (tc if all(with_rows) else tb)
+    status, wall = cvx_solve(cp.Problem(cp.Minimize(objective), cons), spec)
     if status not in SOLVED:
         return None, status, wall
     ts = BLEND_SCALE * np.array([float(tc.value) if w else float(tb.value) for w in with_rows])
@@ -569,22 +577,7 @@ def blend_lyapunov_polytopic(sc: Scaled, spec: HinfSpec, rules: np.ndarray, gain
         for theta in sector_vertices(spec.epsilon):
             L = polytopic_lmi(cp, sc2, AQ, Q, Y, theta, tc if with_rows[j] else tb, with_rows[j])
             cons.append(L << -m2 * np.eye(L.shape[0]))
-    for i in range(4):
-        cons.append(rho * (sc.C_defl[i:i + 1] @ Q @ sc.C_defl[i:i + 1].T) <= (1 - RATTLE_SLACK) * spec.delta_m ** 2)
-    k = np.sqrt(rho) / (spec.sigma_n / sc.su)
-    rows = np.unique(np.round(gains.reshape(-1, n), 12), axis=0)
-    Z = cp.Variable(len(rows), nonneg=True)
-    for q, row in enumerate(rows):
-        a = k * (row[None] @ Q)
-        cons.append(cp.bmat([[cp.reshape(Z[q], (1, 1), order="C"), a], [a.T, Q]]) >> 0)
-    cons.append(Z <= 1 - m2)
-    objective = (tc + tb if any(with_rows) and not all(with_rows) else (tc if all(with_rows) else tb))
-    prob = cp.Problem(cp.Minimize(objective), cons)
-    status, wall = cvx_solve(prob, spec)
-    if status not in SOLVED:
-        return None, status, wall
-    ts = BLEND_SCALE * np.array([float(tc.value) if w else float(tb.value) for w in with_rows])
-    return (Q.value, ts), status, wall
+    return _solve_blend(cp, sc, spec, Q, tc, tb, cons, gains, rho, with_rows)
 
 
 def comfort_bound(sc: Scaled, spec: HinfSpec, gain: np.ndarray) -> tuple[float | None, str, float]:
