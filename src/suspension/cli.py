@@ -177,7 +177,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from suspension.analysis.plots import plot_panels
+    from suspension.analysis.plots import colour_of, plot_panels, road_title, system_label
     from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
     from suspension.registry import make_inner
     from suspension.simulation.metrics import check_sample_rate, metrics
@@ -226,8 +226,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     with atomic_dir(args.out) as tmp:
         res.decimated(args.decimate).write(tmp / files[0], args.format, provenance=prov)
         (tmp / "metrics.json").write_text(metrics_json, encoding="utf-8")
-        plot_panels({args.controller: res}, tmp / "panels.png",
-                    title=f"{args.controller} on {args.road}", rattle_limit_m=cfg.vehicle.rattle_limit_m)
+        label = system_label(args.controller, controller, args.inner, design_file=args.design)
+        plot_panels({label: res}, tmp / "panels.png", title=f"{label} on {road_title(road, args.road)}",
+                    rattle_limit_m=cfg.vehicle.rattle_limit_m, colours={label: colour_of(args.controller)})
         if args.animate is not None:
             from suspension.analysis.animation import animate
 
@@ -497,7 +498,7 @@ def _add_design(sub) -> None:
 _INNER_LOOP_OPTIONS = {  # option -> (analysis it belongs to, default)
     "theta_factor": ("tracking", 1.4), "road": ("tracking", "malevolent"), "controller": ("tracking", "fuzzy-hinf"),
     "preset": ("tracking", None), "design": ("tracking", None), "duration": ("tracking", 3.0),
-    "masses": ("frequency", "1300,1500"), "law": ("frequency", "arc"),
+    "masses": ("frequency", "1300,1500"), "law": ("frequency", "arc"), "points": ("frequency", 100),
 }
 
 
@@ -514,7 +515,7 @@ def _options_of(args: argparse.Namespace, analysis: str) -> None:
 
 def cmd_inner_loop(args: argparse.Namespace) -> int:
     from suspension.analysis.innerloop import frequency_response, tracking_study
-    from suspension.analysis.plots import plot_bode, plot_lines
+    from suspension.analysis.plots import plot_bode, plot_tracking, road_title, system_label
     from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json, write_table
     from suspension.validation import check_number
 
@@ -543,19 +544,28 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
                 cols[f"force_filtered_{law}_FR"] = res["force_filtered"][:, 0, 0]
             write_table(tmp / "tracking.csv", cols)
             (tmp / "tracking.json").write_text(tracking_json, encoding="utf-8")
-            plot_lines(t, [{"desired": cols["force_desired_FR"], law: cols[f"force_{law}_FR"]}
-                           for law in runs], [f"{law}, theta = {args.theta_factor:g} x nominal (FR)"
-                                              for law in runs], "N", tmp / "tracking.png")
+            sampled = cfg.actuator.command_path != "continuous"  # the loop tracks the command filter's output
+            road = preset(args.road)
+            plot_tracking(t, cols["force_desired_FR"], {law: cols[f"force_{law}_FR"] for law in runs},
+                          tmp / "tracking.png",
+                          tracked={law: cols[f"force_filtered_{law}_FR"] for law in runs} if sampled else None,
+                          title=f"inner-loop force tracking, θ = {args.theta_factor:g} θ_nominal in the plant;"
+                          f" outer loop {system_label(args.controller, ctrl, design_file=args.design)};"
+                          f" {road_title(road, args.road)}; {cfg.actuator.command_path} command path")
         for law, e in out["errors"].items():
             _info(args, f"{law:>12}: RMS error {e['rms_error_filtered_n']:.2f} N against the command the inner loop"
                   f" tracks, {e['rms_error_n']:.2f} N against the desired force")
     else:
         if args.design is not None:
             raise ParameterError(f"--design = {args.design!r}: applies to the tracking analysis only")
+        from suspension.analysis.innerloop import sweep_frequencies
+
         masses = _masses(args.masses)
+        freqs = sweep_frequencies(args.points)
         # the loop as configured and with the datasheet servo valve the cascade certificate checks
         lags = (cfg.actuator.valve_time_constant_s, cfg.actuator.datasheet_valve_time_constant_s)
-        fr = frequency_response(cfg, masses_kg=masses, law=args.law, valve_lags_s=lags)
+        fr = frequency_response(cfg, masses_kg=masses, law=args.law, valve_lags_s=lags, freqs_hz=freqs,
+                                on_block=_progress("sine sweep", _quiet(args)))
         with atomic_dir(args.out) as tmp:
             cols = {"freq_hz": fr["freq_hz"]}
             for label, (mag, ph) in fr["curves"].items():
@@ -564,7 +574,8 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
                 cols[f"phase_deg_{key}"] = ph
             write_table(tmp / "frequency.csv", cols)
             plot_bode(fr["freq_hz"], fr["curves"], tmp / "bode.png",
-                      title=f"desired -> actual force, {args.law}, {fr['command_path']} command path")
+                      title=f"inner loop {args.law}: desired → actual force, {len(fr['freq_hz'])} frequencies,"
+                      f" {fr['command_path']} command path, car on a flat road (no outer loop)")
         for label, (mag, ph) in fr["curves"].items():
             _info(args, f"{label}: magnitude {mag.min():+.2f} .. {mag.max():+.2f} dB, phase down to {ph.min():.1f} deg")
     files = ("tracking.csv", "tracking.json", "tracking.png") if args.analysis == "tracking" \
@@ -634,6 +645,9 @@ def _add_inner_loop(sub) -> None:
                        help=shown("frequency", "comma-separated sprung masses, kg, each > 0 (default 1300,1500)"))
         q.add_argument("--law", default=None, choices=("arc", "backstepping"),
                        help=shown("frequency", "the inner law (default arc)"))
+        q.add_argument("--points", type=_number("--points", integer=True), default=None, metavar="N",
+                       help=shown("frequency", "log-spaced frequencies from 0.1 to 10 Hz, 2 to 1000 (default 100;"
+                                  " each is a simulated sine per mass and valve lag)"))
         files = "tracking.csv/.json/.png" if analysis == "tracking" else "frequency.csv and bode.png"
         q.add_argument("--out", required=True, metavar="DIR", help=f"output folder, required (created): {files}")
         q.set_defaults(func=cmd_inner_loop)
@@ -881,57 +895,111 @@ def _add_assess(sub) -> None:
 _FREQUENCY_CONTROLLERS = ("passive", "lqr", "hinf", "fuzzy-hinf")
 
 
+def _frequency_of(name: str, controller, cfg, opts: dict):
+    """The linear closed loop's response of one controller (passive: the car alone; a fuzzy design rule by rule)."""
+    from suspension.analysis.frequency import frequency_response
+
+    if name == "passive" or getattr(controller, "gains", None) is None:
+        return frequency_response(cfg.vehicle, **opts)
+    gains = controller.gains
+    many = gains.shape[0] > 1
+    return frequency_response(cfg.vehicle, gains, names=None if many else (name,),
+                              rules=controller.rules if many else None, **opts)
+
+
+def _frequency_controllers(args: argparse.Namespace, cfg) -> dict:
+    """``--controllers``: each listed state-feedback controller once, a design file to the one whose
+    rule count it holds (as ``compare``); checked before any design is solved."""
+    from suspension.studies.compare import build_controllers, parse_controllers
+
+    names = parse_controllers(args.controllers, "--controllers")
+    for name in names:
+        if name not in _FREQUENCY_CONTROLLERS:
+            raise ParameterError(f"--controllers = {args.controllers!r}: {name} has no linear closed loop to draw;"
+                                 f" allowed: {', '.join(_FREQUENCY_CONTROLLERS)}")
+    from suspension.design import DesignCache
+
+    return build_controllers(cfg, names, design_path=args.design, preset=args.preset,
+                             cache=DesignCache.from_environment(), on_solve=_solve_note(args),
+                             option_names=_COMPARE_OPTIONS)
+
+
 def cmd_frequency(args: argparse.Namespace) -> int:
-    from suspension.analysis.frequency import OUTPUTS, UNITS, check_frequency_options, frequency_response
-    from suspension.analysis.plots import plot_frequency
+    from suspension.analysis.frequency import OUTPUTS, UNITS, check_frequency_options, long_table
+    from suspension.analysis.plots import plot_frequency, system_label
     from suspension.model.plant import modes
     from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json, write_table
 
     check_out_dir(args.out)
     fmin, fmax, points = check_frequency_options(args.fmin_hz, args.fmax_hz, args.points, args.input)
+    if args.controllers is not None and args.controller is not None:
+        raise ParameterError(f"--controller = {args.controller!r} with --controllers = {args.controllers!r}: give one"
+                             " or the other (--controllers draws several in one figure)")
     cfg = _config(args.config)
-    controller = _controller(args, cfg)  # refuses --design/--preset where they do not apply
-    opts = {"input_corner": args.input, "fmin_hz": fmin, "fmax_hz": fmax, "points": points}
-    passive = frequency_response(cfg.vehicle, **opts)
-    if args.controller == "passive":
-        fr = passive
+    if args.controllers is None:
+        args.controller = args.controller or "passive"
+        objects = {args.controller: _controller(args, cfg)}  # refuses --design/--preset where they do not apply
     else:
-        gains = controller.gains
-        many = gains.shape[0] > 1
-        fr = frequency_response(cfg.vehicle, gains, names=None if many else (args.controller,),
-                                rules=controller.rules if many else None, **opts)
+        objects = _frequency_controllers(args, cfg)
+    names = list(objects)
+    opts = {"input_corner": args.input, "fmin_hz": fmin, "fmax_hz": fmax, "points": points}
+    passive = _frequency_of("passive", None, cfg, opts)
+    responses = {n: passive if n == "passive" else _frequency_of(n, c, cfg, opts) for n, c in objects.items()}
+    file_sha = None
+    if args.design is not None:
+        import hashlib
+        from pathlib import Path
+
+        file_sha = hashlib.sha256(Path(args.design).read_bytes()).hexdigest()
+    labels = {n: system_label(n, c, design_file=args.design if getattr(c, "design_sha256", None) == file_sha
+                              and file_sha is not None else None) for n, c in objects.items()}
     mode_rows = modes(cfg.vehicle)
     loops = []
-    for j, name in enumerate(fr.loops):
-        entry = {"name": name, "peaks": fr.peaks(j),
-                 "least_damping_ratio": float(min(-p.real / abs(p) for p in fr.poles[j]))}
-        if fr.rules is not None:
-            entry["rule"], entry["lambda"] = j + 1, fr.rules[j].astype(int).tolist()
-        loops.append(entry)
-    prov = provenance(cfg, argv=args.argv, controller=args.controller, inner="ideal (linear, no saturation)",
-                      controller_obj=controller, design_path=args.design, input_corner=args.input,
-                      fmin_hz=fmin, fmax_hz=fmax, points=points)
+    for name, fr in responses.items():
+        for j, loop in enumerate(fr.loops):
+            entry = {"name": loop, "peaks": fr.peaks(j),
+                     "least_damping_ratio": float(min(-p.real / abs(p) for p in fr.poles[j]))}
+            if args.controllers is not None:
+                entry = {"controller": name, **entry}
+            if fr.rules is not None:
+                entry["rule"], entry["lambda"] = j + 1, fr.rules[j].astype(int).tolist()
+            loops.append(entry)
+    single = objects[names[0]] if len(names) == 1 else None
+    shas = {n: s for n, c in objects.items() if (s := getattr(c, "design_sha256", None)) is not None}
+    prov = provenance(cfg, argv=args.argv, controller=",".join(names), inner="ideal (linear, no saturation)",
+                      controller_obj=single, design_path=args.design if single is not None else None,
+                      design_sha256=None if single is not None or len(shas) != 1 else next(iter(shas.values())),
+                      input_corner=args.input, fmin_hz=fmin, fmax_hz=fmax, points=points,
+                      **({"design_sha256_by_controller": shas, "legend": labels} if args.controllers is not None
+                         else {}))
     summary = to_json({**prov, "units": {name: UNITS[name.rsplit("_", 1)[0]] for name in OUTPUTS},
                        "loops": loops, "passive_peaks": passive.peaks(), "modes": mode_rows},
                       what="frequency.json")
+    shown = ", ".join(labels.values())
     with atomic_dir(args.out) as tmp:
-        write_table(tmp / "frequency.csv", fr.table())
+        # --controller: one controller's columns as ever; --controllers: the long format, controller first
+        write_table(tmp / "frequency.csv", responses[names[0]].table() if args.controllers is None
+                    else long_table(responses))
         (tmp / "frequency.json").write_text(summary, encoding="utf-8")
-        plot_frequency(fr, tmp / "frequency.png", reference=None if args.controller == "passive" else passive,
-                       modes=mode_rows, title=f"{args.controller}: linear closed loop, ideal actuator")
+        plot_frequency(responses, tmp / "frequency.png", reference=None if "passive" in responses else passive,
+                       modes=mode_rows, output=args.output, labels=labels,
+                       title=f"{shown}: linear closed loop, ideal actuator (inner loop: none, no saturation)")
     _info(args, f"wrote {args.out.rstrip('/')}/frequency.csv, frequency.json, frequency.png")
     key = f"body_accel_{args.input}"
-    peaks = [fr.peaks(j)[key] for j in range(len(fr.loops))]
-    rows = [("passive", passive.peaks()[key])]
-    if args.controller != "passive" and len(peaks) == 1:
-        rows.append((args.controller, peaks[0]))
-    for name, pk in rows:
-        _info(args, f"{name}: peak {key} {pk['peak']:.4g} (m/s^2)/m at {pk['at_hz']:.3g} Hz")
-    if len(peaks) > 1:
+    shown_peaks = {"passive": passive} if "passive" not in responses else {}
+    for name, fr in {**shown_peaks, **responses}.items():
+        peaks = [fr.peaks(j)[key] for j in range(len(fr.loops))]
+        if len(peaks) == 1:
+            _info(args, f"{name}: peak {key} {peaks[0]['peak']:.4g} (m/s^2)/m at {peaks[0]['at_hz']:.3g} Hz")
+            continue
         lo, hi = (min(range(len(peaks)), key=lambda j: s * peaks[j]["peak"]) for s in (1, -1))
-        _info(args, f"{args.controller}, {len(peaks)} rules: peak {key} (m/s^2)/m from {peaks[lo]['peak']:.4g} (rule"
+        _info(args, f"{name}, {len(peaks)} rules: peak {key} (m/s^2)/m from {peaks[lo]['peak']:.4g} (rule"
               f" {lo + 1}) to {peaks[hi]['peak']:.4g} (rule {hi + 1}); every rule's peaks are in frequency.json")
     return 0
+
+
+#: ``frequency --output``: the twelve outputs' names (analysis.frequency.OUTPUTS, not imported: --help stays fast).
+_FREQUENCY_OUTPUTS = tuple(f"{s}_{c}" for s in ("body_accel", "deflection", "tyre_deflection") for c in CORNERS)
 
 
 def _add_frequency(sub) -> None:
@@ -942,11 +1010,21 @@ def _add_frequency(sub) -> None:
                        " tyre_deflection_<C> in m/m for C in FR FL RR RL, each magnitude under its name and"
                        " its phase as <name>_phase_deg; a fuzzy design: one block of rows per rule, column"
                        " rule first), frequency.json (provenance, peaks, modes) and frequency.png (magnitude"
-                       " in dB, passive dashed, body and wheel-hop modes marked; a fuzzy design's 16 rules"
-                       " coloured by their number of deflection-weighted corners).")
+                       " in dB, one colour per controller, passive dashed, body and wheel-hop modes marked; a fuzzy"
+                       " design's 16 rules in its colour, the comfort rule wide, the all-clearance rule dashed)."
+                       " --controllers a,b,c overlays several in one figure and writes frequency.csv in long"
+                       " format: a controller column first, then rule (empty but for a fuzzy design), then the"
+                       " columns above, one block of rows per controller.")
     _add_common(p)
-    p.add_argument("--controller", choices=_FREQUENCY_CONTROLLERS, default="passive",
+    p.add_argument("--controller", choices=_FREQUENCY_CONTROLLERS, default=None,
                    help="state-feedback outer controller (default: passive); fuzzy-hinf is drawn rule by rule")
+    p.add_argument("--controllers", default=None, metavar="LIST",
+                   help=f"comma-separated controllers, each once, any of {', '.join(_FREQUENCY_CONTROLLERS)}: all in"
+                   " one figure, one colour each, frequency.csv in long format (instead of --controller; --design"
+                   " goes to the listed controller whose rule count it holds, --preset to the others)")
+    p.add_argument("--output", choices=_FREQUENCY_OUTPUTS, default=None, metavar="NAME",
+                   help="draw this output alone, magnitude and phase (e.g. body_accel_FR, deflection_RL,"
+                   " tyre_deflection_FR; default: all twelve); frequency.csv has every output either way")
     p.add_argument("--input", choices=CORNERS, default="FR",
                    help="the corner whose road moves; the other three are held at zero (default: FR)")
     p.add_argument("--fmin-hz", type=_number("--fmin-hz"), default=0.1, metavar="HZ",

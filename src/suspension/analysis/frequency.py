@@ -11,7 +11,7 @@ at the lowest frequency.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,7 +23,7 @@ from suspension.model.params import CORNERS, VehicleParams
 from suspension.validation import check_array, check_index, check_number, check_type
 
 __all__ = ["SIGNALS", "UNITS", "OUTPUTS", "MAX_POINTS", "FrequencyResponse", "check_frequency_options",
-           "frequency_grid", "frequency_response"]
+           "frequency_grid", "frequency_response", "long_table"]
 
 #: The responses, each at the four corners, and their units per metre of road displacement.
 SIGNALS = ("body_accel", "deflection", "tyre_deflection")
@@ -261,3 +261,45 @@ def frequency_response(vehicle: VehicleParams | None = None, gains: np.ndarray |
         phases.append(np.degrees(np.unwrap(np.angle(h), axis=0)))
     return FrequencyResponse(freq, input_corner, labels, np.stack(mags), np.stack(phases),
                              None if rules is None else np.asarray(rules, dtype=float), tuple(poles))
+
+
+def long_table(responses: Mapping[str, FrequencyResponse]) -> dict[str, list[Any]]:
+    """Several controllers' responses as one long table: ``controller`` first, then each
+    controller's rows of :meth:`FrequencyResponse.table` (``rule`` empty for a single loop).
+
+    Parameters
+    ----------
+    responses : mapping of str to FrequencyResponse
+        Controller name -> its response, in the order the rows are written.
+
+    Returns
+    -------
+    dict of str to list
+        Equal-length columns (:func:`suspension.outputs.write_table`): ``controller``, ``rule``
+        (1..R for a fuzzy design's rules, None otherwise), ``frequency_hz``, then each output's
+        magnitude and ``<name>_phase_deg``.
+
+    Raises
+    ------
+    ParameterError
+        No responses.
+
+    Examples
+    --------
+    >>> fr = frequency_response(None, fmin_hz=1.0, fmax_hz=10.0, points=2)
+    >>> t = long_table({"passive": fr})
+    >>> list(t)[:4], t["controller"], t["rule"]
+    (['controller', 'rule', 'frequency_hz', 'body_accel_FR'], ['passive', 'passive'], [None, None])
+    """
+    if not responses:
+        raise ParameterError("responses: none given; give one or more controller -> FrequencyResponse")
+    cols: dict[str, list[Any]] = {"controller": [], "rule": []}
+    for name, fr in responses.items():
+        t = fr.table()
+        n = len(t["frequency_hz"])
+        cols["controller"] += [name] * n
+        cols["rule"] += [int(r) for r in t["rule"]] if "rule" in t else [None] * n
+        for k, v in t.items():
+            if k != "rule":
+                cols.setdefault(k, []).extend(np.asarray(v).tolist())
+    return cols

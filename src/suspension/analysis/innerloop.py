@@ -17,7 +17,15 @@ from suspension.model.road import BumpRoad, preset
 from suspension.simulation.engine import simulate
 from suspension.simulation.results import Results
 
-__all__ = ["SineForce", "tracking_study", "frequency_response", "fit_sine"]
+__all__ = ["SineForce", "tracking_study", "frequency_response", "fit_sine", "sweep_frequencies", "DEFAULT_POINTS",
+           "MAX_POINTS"]
+
+#: Frequencies of the sine sweep by default (Fig. 7: 0.1-10 Hz, log-spaced).
+DEFAULT_POINTS = 100
+#: Most frequencies of one sweep (each is a simulated scenario per mass and valve lag).
+MAX_POINTS = 1000
+#: Frequencies share a batch while the longest run they need is at most this times the shortest.
+_GROUP_RATIO = 1.3
 
 
 class SineForce:
@@ -172,12 +180,61 @@ def fit_sine(t: np.ndarray, y: np.ndarray, freq_hz: float) -> complex:
     return complex(a, b)
 
 
+def sweep_frequencies(points: int = DEFAULT_POINTS, fmin_hz: float = 0.1, fmax_hz: float = 10.0) -> np.ndarray:
+    """The sine sweep's frequencies: ``points`` log-spaced from ``fmin_hz`` to ``fmax_hz`` (both included).
+
+    Parameters
+    ----------
+    points : int
+        2 .. :data:`MAX_POINTS` (``inner-loop frequency --points``).
+    fmin_hz, fmax_hz : float
+        The band (Hz), ``0 < fmin_hz < fmax_hz``.
+
+    Returns
+    -------
+    ndarray
+
+    Raises
+    ------
+    ParameterError
+        ``points`` not a whole number in range (named ``--points``).
+
+    Examples
+    --------
+    >>> sweep_frequencies(3).tolist()
+    [0.1, 1.0, 10.0]
+    """
+    from suspension.validation import check_number
+
+    n = check_number("--points", points, lo=2.0, hi=float(MAX_POINTS), strict=False, integer=True, whole=True)
+    return np.geomspace(fmin_hz, fmax_hz, int(n))
+
+
+def _duration_groups(freqs: np.ndarray, settle_s: float, periods: int) -> list[np.ndarray]:
+    """Indices of ``freqs`` in batches of similar run length (settling plus ``periods`` periods of
+    the batch's lowest frequency): a 10 Hz sine is not run for the 20 s a 0.1 Hz one needs."""
+    order = np.argsort(-freqs, kind="stable")
+    groups: list[list[int]] = []
+    top = None
+    for i in order:
+        need = settle_s + periods / freqs[i]
+        if top is None or need > _GROUP_RATIO * top:
+            groups.append([])
+            top = need
+        groups[-1].append(int(i))
+    return [np.array(g) for g in groups]
+
+
 def frequency_response(cfg: Config, masses_kg=(1300.0, 1500.0), freqs_hz=None, law: str = "arc",
                        amplitude_n: float = 1000.0, dt_s: float = 1e-3, settle_s: float = 3.0,
                        periods: int = 2, on_block=None, valve_lags_s=None) -> dict[str, Any]:
     """Desired -> actual force of the whole nonlinear loop (car on a flat road, hydraulic actuator
-    under ``law``), by simulating one sine per frequency and mass in one batch and fitting the
-    last ``periods`` whole periods (the paper's Fig. 7).
+    under ``law``), by simulating one sine per frequency and mass and fitting the last ``periods``
+    whole periods (the paper's Fig. 7).
+
+    Frequencies are run in batches of similar length: each batch runs ``settle_s`` plus ``periods``
+    periods of its lowest frequency (rounded up to whole steps), so every sine settles at least
+    ``settle_s`` before the fitted periods.
 
     Parameters
     ----------
@@ -186,7 +243,7 @@ def frequency_response(cfg: Config, masses_kg=(1300.0, 1500.0), freqs_hz=None, l
     masses_kg : sequence of float
         Sprung masses (kg).
     freqs_hz : array-like, optional
-        Frequencies (Hz); default 11 from 0.1 to 10 Hz.
+        Frequencies (Hz); default :func:`sweep_frequencies` (:data:`DEFAULT_POINTS` from 0.1 to 10 Hz).
     law : str
         ``arc`` or ``backstepping``.
     amplitude_n : float
@@ -194,9 +251,9 @@ def frequency_response(cfg: Config, masses_kg=(1300.0, 1500.0), freqs_hz=None, l
     dt_s, settle_s : float
         RK4 step and settling time before the fitted periods (s).
     periods : int
-        Whole periods of the lowest frequency fitted.
+        Whole periods fitted.
     on_block : callable, optional
-        Progress callback ``(done, total)`` (see :func:`suspension.simulation.engine.simulate`).
+        Progress callback ``(done, total)`` over the whole sweep.
     valve_lags_s : sequence of float, optional
         Servo-valve time constants (s) to sweep, each in place of ``actuator.valve_time_constant_s``
         (e.g. ``(0, actuator.datasheet_valve_time_constant_s)``: the loop without and with the
@@ -221,36 +278,48 @@ def frequency_response(cfg: Config, masses_kg=(1300.0, 1500.0), freqs_hz=None, l
     >>> list(fr["curves"])
     ['m = 1500 kg']
     """
-    freqs = np.logspace(-1, 1, 11) if freqs_hz is None else np.asarray(freqs_hz, dtype=float)
+    freqs = sweep_frequencies() if freqs_hz is None else np.asarray(freqs_hz, dtype=float)
     if valve_lags_s is not None:
         out: dict[str, Any] = {}
-        for tau in valve_lags_s:
+        n_lags = len(valve_lags_s)
+        for j, tau in enumerate(valve_lags_s):
             c = replace(cfg, actuator=replace(cfg.actuator, valve_time_constant_s=float(tau)))
-            fr = frequency_response(c, masses_kg, freqs, law, amplitude_n, dt_s, settle_s, periods, on_block)
+            cb = None if on_block is None else (
+                lambda done, total, _j=j: on_block(_j * total + done, n_lags * total))
+            fr = frequency_response(c, masses_kg, freqs, law, amplitude_n, dt_s, settle_s, periods, cb)
             tag = f"valve lag {tau * 1e3:g} ms" if tau > 0 else "no valve lag"
             curves = out.setdefault("curves", {})
             out.update({k: v for k, v in fr.items() if k != "curves"})
             curves.update({f"{k}, {tag}": v for k, v in fr["curves"].items()})
         return out
-    vehicles = [replace(cfg.vehicle, sprung_mass_kg=float(m)) for m in masses_kg for _ in freqs]
-    f_all = np.tile(freqs, len(masses_kg))
+    n_m = len(masses_kg)
+    mag = np.empty((n_m, freqs.size))
+    ph = np.empty((n_m, freqs.size))
+    groups = _duration_groups(freqs, settle_s, periods)
     # a whole number of steps (the engine refuses a run that would end between two), at least this long
-    duration = dt_s * math.ceil((settle_s + periods / freqs.min()) / dt_s - 1e-6)
+    steps = [math.ceil((settle_s + periods / freqs[g].min()) / dt_s - 1e-6) for g in groups]
+    work = [len(g) * k for g, k in zip(groups, steps, strict=True)]
+    scale, done_before = 1000, [0]
     flat = BumpRoad(0.0)
-    res = simulate(vehicles, flat, SineForce(f_all, amplitude_n), HydraulicInnerLoop(cfg.actuator, cfg.arc, law),
-                   duration_s=duration, dt_s=dt_s, on_block=on_block)
-    res.check()  # no phasor of a run that diverged
-    t = res.time_s
-    mag = np.empty(f_all.size)
-    ph = np.empty(f_all.size)
-    for k, f in enumerate(f_all):
-        sel = t >= t[-1] - periods / f
-        pd = fit_sine(t[sel], res["force_desired"][sel, k, 0], f)
-        pa = fit_sine(t[sel], res["force"][sel, k, 0], f)
-        h = pa / pd
-        mag[k] = 20 * np.log10(abs(h))
-        ph[k] = np.degrees(np.angle(h))
-    n = freqs.size
+    for g, n_steps, w in zip(groups, steps, work, strict=True):
+        f = freqs[g]
+        vehicles = [replace(cfg.vehicle, sprung_mass_kg=float(m)) for m in masses_kg for _ in f]
+        f_all = np.tile(f, n_m)
+        cb = None
+        if on_block is not None:
+            def cb(done: int, total: int, _w=w) -> None:
+                on_block(int(scale * (done_before[0] + _w * done / total) / sum(work)), scale)
+        res = simulate(vehicles, flat, SineForce(f_all, amplitude_n), HydraulicInnerLoop(cfg.actuator, cfg.arc, law),
+                       duration_s=dt_s * n_steps, dt_s=dt_s, on_block=cb)
+        res.check()  # no phasor of a run that diverged
+        done_before[0] += w
+        t = res.time_s
+        for k, fk in enumerate(f_all):
+            sel = t >= t[-1] - periods / fk
+            pd = fit_sine(t[sel], res["force_desired"][sel, k, 0], fk)
+            pa = fit_sine(t[sel], res["force"][sel, k, 0], fk)
+            h = pa / pd
+            mag[k // f.size, g[k % f.size]] = 20 * np.log10(abs(h))
+            ph[k // f.size, g[k % f.size]] = np.degrees(np.angle(h))
     return {"freq_hz": freqs, "law": law, "amplitude_n": amplitude_n, "command_path": cfg.actuator.command_path,
-            "curves": {f"m = {m:g} kg": (mag[i * n:(i + 1) * n], ph[i * n:(i + 1) * n])
-                       for i, m in enumerate(masses_kg)}}
+            "curves": {f"m = {m:g} kg": (mag[i], ph[i]) for i, m in enumerate(masses_kg)}}

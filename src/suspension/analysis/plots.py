@@ -19,9 +19,9 @@ from suspension.exceptions import ParameterError
 from suspension.model.params import CORNERS
 from suspension.simulation.results import Results
 
-__all__ = ["PANELS", "CONTROLLER_COLOURS", "USER_COLOURS", "colour_of", "controller_colours", "pyplot", "plot_panels",
-           "plot_forces", "plot_lines",
-           "plot_bode", "plot_psd", "plot_frequency"]
+__all__ = ["PANELS", "CONTROLLER_COLOURS", "USER_COLOURS", "LAW_COLOURS", "colour_of", "controller_colours",
+           "system_label", "road_title", "contact_times", "pyplot", "plot_panels", "plot_forces", "plot_lines",
+           "plot_tracking", "plot_bode", "plot_psd", "plot_frequency"]
 
 # (title, signal, corner index or None, unit label)
 PANELS = (
@@ -128,6 +128,116 @@ def controller_colours(names: Sequence[str]) -> dict[str, str]:
     return {n: out[n] for n in names}
 
 
+#: The colour of each inner-loop law in the tracking figures (Fig. 6, ``inner-loop tracking``): the same
+#: in every panel, and none a controller's of :data:`CONTROLLER_COLOURS`.
+LAW_COLOURS = {"arc": "#17becf", "backstepping": "#8c564b"}
+
+
+def system_label(name: str, controller: Any = None, inner: str | None = None,
+                 design_file: str | Path | None = None) -> str:
+    """The legend text of a controller that ran: its name, the design it flies (preset or file) and the inner loop.
+
+    Parameters
+    ----------
+    name : str
+        The controller's name or label (``fuzzy-hinf``, ``paper``, ``mine``).
+    controller : object, optional
+        The controller object; a design controller carries ``design_preset`` (the preset its
+        design was made with).
+    inner : str, optional
+        The inner loop it ran through (``ideal``, ``arc``, ``backstepping``).
+    design_file : str or Path, optional
+        The design file it was loaded from (named instead of the preset).
+
+    Returns
+    -------
+    str
+        ``"fuzzy-hinf (design balanced, inner arc)"``, ``"lqr (inner ideal)"``, ``"passive"`` ...
+
+    Examples
+    --------
+    >>> system_label("lqr", inner="ideal")
+    'lqr (inner ideal)'
+    >>> class C: design_preset = "paper"
+    >>> system_label("fuzzy-hinf", C(), "arc"), system_label("hinf", C(), "arc", design_file="d.json")
+    ('fuzzy-hinf (design paper, inner arc)', 'hinf (design file d.json, inner arc)')
+    """
+    parts = []
+    preset = getattr(controller, "design_preset", None)
+    if design_file is not None and preset is not None:
+        parts.append(f"design file {Path(design_file).name}")
+    elif preset is not None:
+        parts.append(f"design {preset}")
+    if inner is not None and name != "passive":  # the passive car has no actuator to loop
+        parts.append(f"inner {inner}")
+    return f"{name} ({', '.join(parts)})" if parts else name
+
+
+def road_title(road: Any, label: str | None = None) -> str:
+    """A road and its speed as a figure title says them: ``"mild road (0.03 m bump) at 10 m/s"``.
+
+    Parameters
+    ----------
+    road : Road
+        The road (its ``speed_mps`` and :meth:`~suspension.model.road.Road.describe`).
+    label : str, optional
+        How to name the road (a CLI ``--road`` spec); default its kind and main size.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from suspension.model.road import preset
+    >>> road_title(preset("malevolent"), "malevolent")
+    'malevolent road at 10 m/s'
+    >>> road_title(preset("mild"))
+    'bump 0.03 m high at 10 m/s'
+    """
+    speed = getattr(road, "speed_mps", None)
+    if label is None:
+        d = road.describe() if hasattr(road, "describe") else {}
+        kind = d.get("kind") or type(road).__name__
+        if "height_m" in d:
+            label = f"{kind} {d['height_m']:g} m high"
+        elif "amplitude_m" in d:
+            label = f"{kind} {d['amplitude_m']:g} m amplitude"
+        elif "road_class" in d:
+            label = f"ISO 8608 class {d['road_class']} road"
+        else:
+            label = str(kind)
+    elif ":" not in label and "," not in label and "/" not in label and not label.endswith("road"):
+        label = f"{label} road"
+    return label + (f" at {speed:g} m/s" if speed is not None else "")
+
+
+def contact_times(deflection: np.ndarray, rattle_limit_m: float) -> np.ndarray:
+    """The sample indices where a bump-stop contact begins: ``|deflection|`` rises past the rattle
+    limit (or is past it at the first sample), as ``bumpstop_contacts_<C>`` counts them.
+
+    Parameters
+    ----------
+    deflection : ndarray
+        (T,) suspension deflection (m) of one corner.
+    rattle_limit_m : float
+        The rattle limit (m).
+
+    Returns
+    -------
+    ndarray
+        Indices into ``deflection``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> contact_times(np.array([0.0, 0.2, 0.2, 0.0, -0.2]), 0.1).tolist()
+    [1, 4]
+    """
+    on = np.abs(np.asarray(deflection, dtype=float)) > rattle_limit_m
+    return np.flatnonzero(on & ~np.concatenate([[False], on[:-1]]))
+
+
 def _line_colour(label: str, colours: Mapping[str, str] | None) -> str | None:
     """The caller's colour for ``label``, else its controller's, else None (matplotlib's cycle)."""
     if colours and label in colours:
@@ -157,6 +267,13 @@ def pyplot() -> Any:
     return plt
 
 
+def _wrap(text: str, width: int) -> str:
+    """A title broken into lines of at most ``width`` characters (its own line breaks kept)."""
+    import textwrap
+
+    return "\n".join(line for para in text.split("\n") for line in (textwrap.wrap(para, width) or [""]))
+
+
 def _save(fig, path: str | Path) -> None:
     fig.savefig(path, dpi=110)
     pyplot().close(fig)
@@ -166,16 +283,21 @@ def plot_panels(runs: Mapping[str, Results], path: str | Path, title: str = "",
                 rattle_limit_m: float | None = None, colours: Mapping[str, str] | None = None) -> None:
     """Six panels (Fig. 3/4 layout), one line per labelled run (scenario 0 of each).
 
+    The deflection panel draws the rattle limit (labelled, both signs) and marks where each run's
+    FR bump-stop contacts begin (:func:`contact_times`; an ``x`` in the run's colour, the count in
+    the legend).
+
     Parameters
     ----------
     runs : mapping of str to Results
-        Label -> run; scenario 0 of each is drawn (:data:`PANELS` says which signals).
+        Label -> run; scenario 0 of each is drawn (:data:`PANELS` says which signals). The label is
+        the legend text (:func:`system_label` makes one naming the design and inner loop).
     path : str or Path
         The image file (PNG by its suffix).
     title : str
-        Figure title.
+        Figure title (say the road and speed: :func:`road_title`).
     rattle_limit_m : float, optional
-        Draws the rattle limit on the deflection panel.
+        Draws the rattle limit and the contacts on the deflection panel.
     colours : mapping of str to str, optional
         Label -> colour; a label without one gets its controller's (:func:`controller_colours`).
 
@@ -189,41 +311,72 @@ def plot_panels(runs: Mapping[str, Results], path: str | Path, title: str = "",
     >>> plot_panels({"passive": res}, pathlib.Path(tempfile.mkdtemp()) / "panels.png")
     """
     plt = pyplot()
+    fig = _panels_figure(plt, runs, title, rattle_limit_m, colours)
+    _save(fig, path)
+
+
+def _panels_figure(plt: Any, runs: Mapping[str, Results], title: str, rattle_limit_m: float | None,
+                   colours: Mapping[str, str] | None) -> Any:
+    """The figure of :func:`plot_panels`, not yet saved (tests read its axes)."""
     colours = {**controller_colours(list(runs)), **(colours or {})}  # every run is a controller's: its colour
-    fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
+    fig, axes = plt.subplots(3, 2, figsize=(11, 9.4), sharex=True)
     for ax, (ptitle, sig, corner, unit) in zip(axes.ravel(), PANELS, strict=True):
         for label, res in runs.items():
             y = res[sig][:, 0] if corner is None else res[sig][:, 0, corner]
             ax.plot(res.time_s, y, label=label, lw=1.2, color=_line_colour(label, colours))
         if sig == "deflection" and rattle_limit_m is not None:
+            marks = []
             for s in (1, -1):
-                ax.axhline(s * rattle_limit_m, color="k", ls=":", lw=0.8)
+                marks.append(ax.axhline(s * rattle_limit_m, color="k", ls=":", lw=0.9,
+                                        label=f"rattle limit ±{rattle_limit_m:g} m"))
+                ax.annotate(f"rattle limit {s * rattle_limit_m:+g} m", (1.0, s * rattle_limit_m),
+                            xycoords=("axes fraction", "data"), xytext=(-3, 2 if s > 0 else -9),
+                            textcoords="offset points", ha="right", fontsize=7)
+            marks = marks[:1]
+            for label, res in runs.items():
+                y = res[sig][:, 0, corner]
+                idx = contact_times(y, rattle_limit_m)
+                if idx.size:
+                    name = label.split(" (")[0]
+                    marks += ax.plot(res.time_s[idx], y[idx], "x", ms=9, mew=2, color=_line_colour(label, colours),
+                                     label=f"{name}: {idx.size} bump-stop contact{'s' if idx.size != 1 else ''} (FR)")
+            if len(marks) == 1:
+                marks += ax.plot([], [], "x", color="0.3", label="no FR bump-stop contact")
+            ax.legend(handles=marks, fontsize=7, loc="upper left", framealpha=0.85)
+            span = 1.35 * max(rattle_limit_m, *(float(np.abs(r[sig][:, 0, corner]).max()) for r in runs.values()))
+            ax.set_ylim(-span, span)
         ax.set_title(ptitle, fontsize=10)
         ax.set_ylabel(unit)
         ax.grid(alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
-    axes[0, 0].legend(fontsize=8)
-    fig.suptitle(title)
+    # one legend of the runs for the figure, under the title: long labels never cover a trace
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=min(3, len(labels)), fontsize=8,
+               bbox_to_anchor=(0.5, 0.955 if title else 0.995), frameon=False)
+    fig.suptitle(_wrap(title, 110), fontsize=11)
     # the margins tight_layout finds for this grid (with room for wider tick labels), set directly:
     # tight_layout measured every text of the figure, a third of the figure's time
-    fig.subplots_adjust(left=0.095, right=0.985, bottom=0.065, top=0.925 if title else 0.945, wspace=0.24,
-                        hspace=0.2)
-    _save(fig, path)
+    rows = -(-len(labels) // 3)
+    fig.subplots_adjust(left=0.095, right=0.985, bottom=0.06, top=(0.925 if title else 0.965) - 0.022 * rows,
+                        wspace=0.24, hspace=0.22)
+    return fig
 
 
 def plot_forces(runs_by_road: Mapping[str, Mapping[str, Results]], path: str | Path,
-                colours: Mapping[str, str] | None = None) -> None:
+                colours: Mapping[str, str] | None = None, title: str = "") -> None:
     """Actuator force at every corner; one column per road, one line per system.
 
     Parameters
     ----------
     runs_by_road : mapping of str to mapping of str to Results
-        Road label -> (system label -> run); scenario 0 of each is drawn.
+        Road label (its column's heading: say the speed) -> (system label -> run); scenario 0 of each is drawn.
     path : str or Path
         The image file.
     colours : mapping of str to str, optional
         System label -> colour; a label without one that is a controller's name gets :func:`colour_of`.
+    title : str
+        Figure title.
 
     Examples
     --------
@@ -232,11 +385,11 @@ def plot_forces(runs_by_road: Mapping[str, Mapping[str, Results]], path: str | P
     >>> from suspension.model.road import BumpRoad
     >>> from suspension.simulation.engine import simulate
     >>> res = simulate(VehicleParams(), BumpRoad(0.02, start_m=0.0), duration_s=0.05)
-    >>> plot_forces({"bump": {"passive": res}}, pathlib.Path(tempfile.mkdtemp()) / "forces.png")
+    >>> plot_forces({"bump": {"passive": res}}, pathlib.Path(tempfile.mkdtemp()) / "forces.png", title="forces")
     """
     plt = pyplot()
     roads = list(runs_by_road)
-    fig, axes = plt.subplots(4, len(roads), figsize=(6 * len(roads), 9), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(4, len(roads), figsize=(6.5 * len(roads), 9.5), sharex=True, squeeze=False)
     for j, road in enumerate(roads):
         for c, corner in enumerate(CORNERS):
             ax = axes[c, j]
@@ -247,8 +400,11 @@ def plot_forces(runs_by_road: Mapping[str, Mapping[str, Results]], path: str | P
             ax.set_ylabel("kN")
             ax.grid(alpha=0.3)
         axes[-1, j].set_xlabel("time (s)")
-    axes[0, 0].legend(fontsize=8)
-    fig.tight_layout()
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=min(3, len(labels)), fontsize=8, frameon=False,
+               bbox_to_anchor=(0.5, 0.96 if title else 1.0))
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout(rect=(0, 0, 1, 0.92 if title else 0.95))
     _save(fig, path)
 
 
@@ -295,9 +451,90 @@ def plot_lines(t: np.ndarray, series: Sequence[Mapping[str, np.ndarray]], titles
     _save(fig, path)
 
 
+def plot_tracking(t: np.ndarray, desired: np.ndarray, actual: Mapping[str, np.ndarray], path: str | Path,
+                  title: str = "", tracked: Mapping[str, np.ndarray] | None = None, corner: str = "FR") -> list[str]:
+    """Force tracking of inner-loop laws (the paper's Fig. 6): the desired force, then each law's
+    tracking difference, desired minus actual force (N), where the curves are told apart.
+
+    The forces themselves coincide to the width of a line, so they are one panel (the desired
+    force); the differences are the result. Each law keeps its colour (:data:`LAW_COLOURS`) in
+    every panel, and its legend gives the RMS of the trace.
+
+    Parameters
+    ----------
+    t : ndarray
+        (T,) time (s).
+    desired : ndarray
+        (T,) the desired force the outer loop commands (N).
+    actual : mapping of str to ndarray
+        Law (``arc``, ``backstepping``) -> (T,) the actual force (N).
+    path : str or Path
+        The image file.
+    title : str
+        Figure title (say the outer loop, its design, the road and speed, theta).
+    tracked : mapping of str to ndarray, optional
+        Law -> (T,) the command the inner loop tracks when it is not the desired force (the
+        sampled command path's filter output): a panel of ``tracked - actual`` comes first.
+    corner : str
+        The corner the forces are of (for the titles).
+
+    Returns
+    -------
+    list of str
+        The panels' titles.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 1.0, 50)
+    >>> plot_tracking(t, np.sin(t), {"arc": np.sin(t) - 0.01}, pathlib.Path(tempfile.mkdtemp()) / "t.png")[1]
+    '(b) desired minus actual FR force'
+    """
+    plt = pyplot()
+    n = 2 + (tracked is not None)
+    fig, axes = plt.subplots(n, 1, figsize=(10, 2.9 * n + 0.8), sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    titles = [f"(a) desired {corner} force (the outer loop's command; each law's actual force lies on it)"]
+    axes[0].plot(t, desired, color="k", lw=1.2, label="desired force")
+    panels: list[tuple[str, Mapping[str, np.ndarray]]] = []
+    if tracked is not None:
+        panels.append((f"(b) tracked command minus actual {corner} force (the command the inner loop tracks:"
+                       " the command filter's output)", tracked))
+        panels.append((f"(c) desired minus actual {corner} force (the command filter's lag included)",
+                       {law: desired for law in actual}))
+    else:
+        panels.append((f"(b) desired minus actual {corner} force", {law: desired for law in actual}))
+    for ax, (ptitle, ref) in zip(axes[1:], panels, strict=True):
+        for law, f in actual.items():
+            e = np.asarray(ref[law], dtype=float) - np.asarray(f, dtype=float)
+            rms = float(np.sqrt(np.mean(e ** 2)))
+            ax.plot(t, e, lw=1.2, color=LAW_COLOURS.get(law), label=f"{law} (RMS at {corner} {rms:.3g} N)")
+        ax.axhline(0.0, color="0.6", lw=0.7)
+        titles.append(ptitle)
+    for ax, ptitle in zip(axes, titles, strict=True):
+        ax.set_title(ptitle, fontsize=9.5)
+        ax.set_ylabel("N")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(_wrap(title, 105), fontsize=10.5)
+    fig.tight_layout()
+    _save(fig, path)
+    return titles
+
+
+#: Line style and marker of each sprung mass of a Bode plot, in order (so no curve hides another).
+_MASS_STYLES = (("-", "o", 2.4), ("--", "s", 1.4), (":", "^", 1.4), ("-.", "D", 1.4))
+
+
 def plot_bode(freq_hz: np.ndarray, curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
-              path: str | Path, title: str = "") -> None:
+              path: str | Path, title: str = "", band_db: float | None = 1.0) -> None:
     """Magnitude (dB) and phase (deg) against frequency for each labelled (mag_db, phase_deg).
+
+    A label ``"<group>, <variant>"`` (``"m = 1300 kg, valve lag 2.2 ms"``) draws each group (mass) in
+    its own line style and marker, the first one widest underneath, and each variant in its own
+    colour: curves that coincide stay visible.
 
     Parameters
     ----------
@@ -309,6 +546,8 @@ def plot_bode(freq_hz: np.ndarray, curves: Mapping[str, tuple[np.ndarray, np.nda
         The image file.
     title : str
         Title of the magnitude panel.
+    band_db : float or None
+        Draws and labels the ``±band_db`` dB lines (None: none).
 
     Examples
     --------
@@ -318,19 +557,34 @@ def plot_bode(freq_hz: np.ndarray, curves: Mapping[str, tuple[np.ndarray, np.nda
     >>> plot_bode(f, {"flat": (np.zeros(5), np.zeros(5))}, pathlib.Path(tempfile.mkdtemp()) / "b.png")
     """
     plt = pyplot()
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    groups = list(dict.fromkeys(k.split(", ", 1)[0] for k in curves))
+    variants = list(dict.fromkeys(k.split(", ", 1)[1] if ", " in k else "" for k in curves))
+    palette = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b")
+    every = max(1, len(freq_hz) // 14)
     for label, (mag, ph) in curves.items():
-        a1.semilogx(freq_hz, mag, "o-", ms=3, label=label)
-        a2.semilogx(freq_hz, ph, "o-", ms=3, label=label)
-    for y in (1, -1):
-        a1.axhline(y, color="k", ls=":", lw=0.8)
+        g, _, v = label.partition(", ")
+        ls, mk, lw = _MASS_STYLES[groups.index(g) % len(_MASS_STYLES)]
+        kw = dict(ls=ls, marker=mk, lw=lw, ms=4.5 if lw > 2 else 3.5, markevery=every, mfc="none" if lw > 2 else None,
+                  color=palette[variants.index(v) % len(palette)], label=label,
+                  zorder=2 + groups.index(g))
+        a1.semilogx(freq_hz, mag, **kw)
+        a2.semilogx(freq_hz, ph, **kw)
+    if band_db is not None:
+        for y in (band_db, -band_db):
+            a1.axhline(y, color="k", ls=(0, (1, 2)), lw=0.9,
+                       label=f"±{band_db:g} dB (the tracking band)" if y > 0 else None)
+            a1.annotate(f"{y:+g} dB", (1.0, y), xycoords=("axes fraction", "data"), xytext=(-3, 2 if y > 0 else -9),
+                        textcoords="offset points", ha="right", fontsize=8)
+        lo, hi = a1.get_ylim()
+        a1.set_ylim(min(lo, -1.6 * band_db), max(hi, 1.6 * band_db))
     a1.set_ylabel("magnitude (dB)")
     a2.set_ylabel("phase (deg)")
     a2.set_xlabel("frequency (Hz)")
     for ax in (a1, a2):
         ax.grid(alpha=0.3, which="both")
-    a1.legend(fontsize=8)
-    a1.set_title(title)
+    a1.legend(fontsize=8, loc="lower left")
+    a1.set_title(_wrap(title, 100), fontsize=10)
     fig.tight_layout()
     _save(fig, path)
 
@@ -387,27 +641,49 @@ def plot_psd(freq_hz: np.ndarray, curves: Mapping[str, np.ndarray], path: str | 
     _save(fig, path)
 
 
+def _rule_roles(rules: np.ndarray | None, n_loops: int) -> list[str]:
+    """Each loop's role in a frequency figure: ``comfort`` (every lambda = 1), ``clearance`` (every
+    lambda = 0), ``rule`` (the other rules of a fuzzy design) or ``loop`` (a single loop)."""
+    if rules is None or n_loops <= 1:
+        return ["loop"] * n_loops
+    n_clear = (np.asarray(rules) == 0).sum(axis=1).astype(int)
+    return ["comfort" if k == 0 else "clearance" if k == 4 else "rule" for k in n_clear]
+
+
 def plot_frequency(response: Any, path: str | Path, reference: Any = None,
-                   modes: Sequence[Mapping[str, Any]] = (), title: str = "") -> None:
-    """Magnitude (dB) against frequency (log axis) of a :class:`~suspension.analysis.frequency.FrequencyResponse`.
+                   modes: Sequence[Mapping[str, Any]] = (), title: str = "", output: str | None = None,
+                   labels: Mapping[str, str] | None = None) -> None:
+    """Magnitude (dB) against frequency (log axis) of one or several
+    :class:`~suspension.analysis.frequency.FrequencyResponse`, overlaid in one figure.
 
     One panel per output (rows: body acceleration, deflection, tyre deflection; columns: FR, FL,
-    RR, RL). A single loop is one line; the rules of a fuzzy design are coloured by how many
-    corners weight the deflection (lambda = 0): 0 is the comfort rule, 4 the all-clearance rule.
+    RR, RL), or with ``output`` that output alone, magnitude and phase. Every controller has one
+    colour (:func:`controller_colours`) in every panel. A fuzzy design's rules are drawn in its
+    colour: the comfort rule (lambda = 1 at every corner) wide and solid, the all-clearance rule
+    (lambda = 0 at every corner) dashed, the other rules thin and pale.
 
     Parameters
     ----------
-    response : FrequencyResponse
-        The loops to draw.
+    response : FrequencyResponse or mapping of str to FrequencyResponse
+        The loops to draw: one response, or controller name -> its response (on one grid).
+    path : str or Path
+        The image file.
     reference : FrequencyResponse, optional
-        Drawn dashed in black (the passive car).
+        Drawn dashed in passive's colour (the passive car), unless passive is among ``response``.
     modes : sequence of mapping
         Rows of :func:`suspension.model.plant.modes` (``frequency_hz``, ``label``): body modes are
         marked by grey dotted lines, wheel-hop modes by brown dash-dotted ones.
-    path : str or Path
-        The image file.
     title : str
         Figure title.
+    output : str, optional
+        One name of :data:`~suspension.analysis.frequency.OUTPUTS` to draw alone.
+    labels : mapping of str to str, optional
+        Controller name -> its legend text (default the name; :func:`system_label`).
+
+    Raises
+    ------
+    ParameterError
+        ``output`` not an output name.
 
     Examples
     --------
@@ -417,22 +693,38 @@ def plot_frequency(response: Any, path: str | Path, reference: Any = None,
     >>> fr = frequency_response(None, fmin_hz=0.5, fmax_hz=20.0, points=20)
     >>> plot_frequency(fr, pathlib.Path(tempfile.mkdtemp()) / "f.png", modes=modes())
     """
-    from suspension.analysis.frequency import SIGNALS, UNITS
-
     plt = pyplot()
-    fig, axes = plt.subplots(3, 4, figsize=(15, 9.5), sharex=True)
-    f = response.frequency_hz
-    rules = response.rules
-    n_loops = len(response.loops)
-    if rules is not None and n_loops > 1:
-        n_clear = (np.asarray(rules) == 0).sum(axis=1).astype(int)
-        cmap = plt.get_cmap("viridis")
-        colours = [cmap(k / 4.0) for k in n_clear]
-        legends = [f"rules with {k} deflection-weighted corner{'s' if k != 1 else ''}"
-                   + (" (comfort)" if k == 0 else " (all clearance)" if k == 4 else "") for k in n_clear]
+    fig = _frequency_figure(plt, response, reference, modes, title, output, labels)
+    _save(fig, path)
+
+
+def _frequency_figure(plt: Any, response: Any, reference: Any, modes: Sequence[Mapping[str, Any]], title: str,
+                      output: str | None, labels: Mapping[str, str] | None) -> Any:
+    """The figure of :func:`plot_frequency`, not yet saved."""
+    from suspension.analysis.frequency import OUTPUTS, SIGNALS, UNITS
+
+    responses = dict(response) if isinstance(response, Mapping) else {
+        response.loops[0] if len(response.loops) == 1 else "design": response}
+    if output is not None and output not in OUTPUTS:
+        raise ParameterError(f"--output = {output!r}: not an output; allowed: {', '.join(OUTPUTS)}")
+    if reference is not None and "passive" not in responses:
+        responses = {**responses, "passive": reference}
+        ref_name = "passive"
     else:
-        legends = list(response.loops)
-        colours = [_line_colour(str(n), None) or f"C{j}" for j, n in enumerate(legends)]  # the controller's colour
+        ref_name = None
+    labels = dict(labels or {})
+    if ref_name is not None:
+        labels.setdefault("passive", "passive (reference)")
+    colours = controller_colours(list(responses))
+    if output is None:
+        fig, axes = plt.subplots(3, 4, figsize=(15, 10), sharex=True)
+        cells = [(axes[r, c], r * 4 + c, f"{sig.replace('_', ' ')} {corner}", UNITS[sig], c == 0)
+                 for r, sig in enumerate(SIGNALS) for c, corner in enumerate(CORNERS)]
+        phase_ax = None
+    else:
+        fig, (ax_m, phase_ax) = plt.subplots(2, 1, figsize=(10, 7.5), sharex=True)
+        k = OUTPUTS.index(output)
+        cells = [(ax_m, k, output.replace("_", " "), UNITS[output.rsplit("_", 1)[0]], True)]
     body = [m for m in modes if not str(m["label"]).startswith("wheel hop")]
     wheel = [m for m in modes if str(m["label"]).startswith("wheel hop")]
 
@@ -440,32 +732,60 @@ def plot_frequency(response: Any, path: str | Path, reference: Any = None,
         with np.errstate(divide="ignore"):
             return 20 * np.log10(x)
 
-    for r, sig in enumerate(SIGNALS):
-        for c, corner in enumerate(CORNERS):
-            ax = axes[r, c]
-            k = r * 4 + c
-            shown: set[str] = set()
-            for j in range(n_loops):
-                label = legends[j] if legends[j] not in shown else None
-                shown.add(legends[j])
-                ax.semilogx(f, db(response.magnitude[j, :, k]), color=colours[j], lw=1.0, label=label)
-            if reference is not None:
-                ax.semilogx(reference.frequency_hz, db(reference.magnitude[0, :, k]), "--", lw=1.2,
-                            color=colour_of("passive"), label="passive")
-            for group, style, colour, name in ((body, ":", "0.45", "body modes"),
-                                               (wheel, "-.", "tab:brown", "wheel-hop modes")):
-                for i, m in enumerate(group):
-                    ax.axvline(m["frequency_hz"], ls=style, color=colour, lw=0.8, label=name if i == 0 else None)
-            ax.set_title(f"{sig.replace('_', ' ')} {corner}", fontsize=9)
-            ax.grid(alpha=0.3)
-            if c == 0:
-                ax.set_ylabel(f"dB re 1 {UNITS[sig]}")
-    for ax in axes[-1]:
-        ax.set_xlabel("frequency (Hz)")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=8)
+    def styles(name: str, fr: Any) -> list[tuple[int, dict[str, Any]]]:
+        text = labels.get(name, name)
+        roles = _rule_roles(fr.rules, len(fr.loops))
+        n_other = roles.count("rule")
+        out, said = [], set()
+        for j, role in enumerate(roles):
+            kw: dict[str, Any] = {"color": colours[name]}
+            if role == "loop":
+                kw.update(lw=1.3, ls="--" if name == ref_name else "-", label=text)
+            elif role == "comfort":
+                kw.update(lw=2.4, label=f"{text}: comfort rule {j + 1} (λ = 1 at every corner)", zorder=4)
+            elif role == "clearance":
+                kw.update(lw=1.6, ls="--", label=f"{text}: all-clearance rule {j + 1} (λ = 0 at every corner)",
+                          zorder=3)
+            else:
+                kw.update(lw=0.7, alpha=0.35, label=None if "rule" in said else f"{text}: the other {n_other} rules")
+                said.add("rule")
+            out.append((j, kw))
+        return out
+
+    drawn = {name: styles(name, fr) for name, fr in responses.items()}
+    for ax, k, ptitle, unit, first_col in cells:
+        for name, fr in responses.items():
+            for j, kw in drawn[name]:
+                ax.semilogx(fr.frequency_hz, db(fr.magnitude[j, :, k]), **kw)
+                if phase_ax is not None:
+                    phase_ax.semilogx(fr.frequency_hz, fr.phase_deg[j, :, k], **{**kw, "label": None})
+        for group, style, colour, name in ((body, ":", "0.45", "body modes"),
+                                           (wheel, "-.", "tab:brown", "wheel-hop modes")):
+            for i, m in enumerate(group):
+                for a in (ax,) if phase_ax is None else (ax, phase_ax):
+                    a.axvline(m["frequency_hz"], ls=style, color=colour, lw=0.8,
+                              label=name if i == 0 and a is ax else None)
+        ax.set_title(ptitle, fontsize=9 if phase_ax is None else 10.5)
+        ax.grid(alpha=0.3)
+        if first_col:
+            ax.set_ylabel(f"dB re 1 {unit}")
+    if phase_ax is not None:
+        phase_ax.set_ylabel("phase (deg)")
+        phase_ax.grid(alpha=0.3)
+        phase_ax.set_xlabel("frequency (Hz)")
+    else:
+        for ax in axes[-1]:
+            ax.set_xlabel("frequency (Hz)")
+    handles, texts = cells[0][0].get_legend_handles_labels()
     marks = ", ".join(f"{m['label']} {m['frequency_hz']:.2f} Hz" for m in body)
-    fig.suptitle(f"{title}\nroad displacement at {response.input_corner} only"
-                 + (f"; {marks}" if marks else ""), fontsize=10)
-    fig.subplots_adjust(left=0.06, right=0.99, top=0.91, bottom=0.13, hspace=0.25, wspace=0.2)  # no tight_layout:
-    _save(fig, path)  # twelve log axes make it draw the figure twice more
+    input_corner = next(iter(responses.values())).input_corner
+    fig.suptitle(f"{title}\nroad displacement at {input_corner} only" + (f"; {marks}" if marks else ""),
+                 fontsize=10.5)
+    ncol = min(3 if phase_ax is None else 2, len(texts))
+    fig.legend(handles, texts, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
+    rows = -(-len(texts) // ncol)
+    # no tight_layout: twelve log axes make it draw the figure twice more
+    fig.subplots_adjust(left=0.06 if phase_ax is None else 0.1, right=0.99, top=0.9 if phase_ax is None else 0.87,
+                        bottom=0.07 + 0.025 * rows + (0.02 if phase_ax is not None else 0.0),
+                        hspace=0.25, wspace=0.2)
+    return fig

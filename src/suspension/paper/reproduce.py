@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from suspension.analysis.innerloop import frequency_response, tracking_study
-from suspension.analysis.plots import PANELS, colour_of, plot_bode, plot_forces, plot_lines, plot_panels
+from suspension.analysis.plots import PANELS, colour_of, plot_bode, plot_forces, plot_panels, plot_tracking
 from suspension.controllers.backstepping import BacksteppingController
 from suspension.controllers.base import PassiveController
 from suspension.design import Design, DesignCache
@@ -414,37 +414,40 @@ def _frequency(cfg: Config, quick: bool, blocks: Any) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------------ writing
+def _legend_labels(rep: Reproduction) -> dict[str, str]:
+    """Each figure-drawn system's legend text: its controller, the design it flies and its inner loop."""
+    d = rep.design.spec.name
+    return {SYSTEMS[0]: "passive", SYSTEMS[1]: "backstepping (inner arc)", TS: f"{TS} (design {d}, inner arc)"}
+
+
 def _write_all(rep: Reproduction, cfg: Config, tmp: Path, quick: bool, prov: dict[str, Any]) -> None:
     lim = cfg.vehicle.rattle_limit_m
-    paper = {r: {s: rep.runs[r][s] for s in PAPER_SYSTEMS} for r in ROADS}
-    colours = {s: colour_of(c) for s, c in SYSTEM_CONTROLLERS.items()}
-    plot_panels(paper["mild"], tmp / "fig3.png", "Fig. 3: mild road (0.03 m bump)", lim, colours=colours)
-    plot_panels(paper["malevolent"], tmp / "fig4.png", "Fig. 4: malevolent road (0.12 m bump)", lim, colours=colours)
-    plot_forces({r: {s: paper[r][s] for s in PAPER_SYSTEMS[1:]} for r in ROADS}, tmp / "fig5.png", colours=colours)
+    legend = _legend_labels(rep)
+    # the figures' lines are named by legend text (design and inner loop), coloured by controller
+    paper = {r: {legend[s]: rep.runs[r][s] for s in PAPER_SYSTEMS} for r in ROADS}
+    colours = {legend[s]: colour_of(c) for s, c in SYSTEM_CONTROLLERS.items()}
+    road = {r: f"{r} road ({preset(r).height_m:g} m bump) at {preset(r).speed_mps:g} m/s" for r in ROADS}
+    plot_panels(paper["mild"], tmp / "fig3.png", f"Fig. 3: {road['mild']}", lim, colours=colours)
+    plot_panels(paper["malevolent"], tmp / "fig4.png", f"Fig. 4: {road['malevolent']}", lim, colours=colours)
+    plot_forces({road[r]: {legend[s]: paper[r][legend[s]] for s in PAPER_SYSTEMS[1:]} for r in ROADS},
+                tmp / "fig5.png", colours=colours,
+                title="Fig. 5: actuator forces of the active systems (hydraulic actuators under ARC), both roads")
     tr = rep.tracking["runs"]
     t = tr["arc"].time_s
-    fr = {law: tr[law]["force"][:, 0, 0] for law in ("backstepping", "arc")}
-    # one colour per law in every panel
-    forces = {"desired": tr["arc"]["force_desired"][:, 0, 0], "actual, ARC": fr["arc"],
-              "actual, backstepping": fr["backstepping"]}
-    errors = {law: fr[law] - tr[law]["force_desired"][:, 0, 0] for law in ("arc", "backstepping")}
-    title_a = "(a) FR force, T-S fuzzy outer loop, malevolent road, θ = 1.4 θ_nominal"
-    if cfg.actuator.command_path == "continuous":  # the command the inner loop tracks is the desired force
-        series = [forces, errors]
-        titles = [title_a, "(b) tracking error against the desired force (the command the inner loop tracks)"]
-        fig6 = ["force", "error against the desired force"]
-    else:
-        series = [forces, {law: fr[law] - tr[law]["force_filtered"][:, 0, 0] for law in ("arc", "backstepping")},
-                  errors]
-        titles = [title_a, "(b) tracking error against the filtered command the inner loop tracks",
-                  "(c) tracking error against the unfiltered desired force (includes the command filter's lag)"]
-        fig6 = ["force", "error against the filtered command", "error against the desired force"]
-    plot_lines(t, series, titles, "N", tmp / "fig6.png")
+    sampled = cfg.actuator.command_path != "continuous"  # the inner loop tracks the command filter's output
+    fig6 = plot_tracking(t, tr["arc"]["force_desired"][:, 0, 0], {law: tr[law]["force"][:, 0, 0] for law in tr},
+                         tmp / "fig6.png",
+                         tracked={law: tr[law]["force_filtered"][:, 0, 0] for law in tr} if sampled else None,
+                         title=f"Fig. 6: inner-loop force tracking, ARC against backstepping, θ = 1.4 θ_nominal in"
+                         f" the plant; outer loop {TS} (design {rep.design.spec.name}); {road['malevolent']};"
+                         f" {cfg.actuator.command_path} command path")
     plot_bode(rep.frequency["freq_hz"], rep.frequency["curves"], tmp / "fig7.png",
-              "Fig. 7: inner loop, desired → actual force (ARC)")
+              f"Fig. 7: inner loop ARC, desired → actual force, {len(rep.frequency['freq_hz'])} frequencies,"
+              f" {rep.frequency['command_path']} command path;\ncar on a flat road (no outer loop), sprung mass"
+              " 1300 and 1500 kg, without and with the datasheet valve lag")
     rep.figures = {
         "fig3.png": [p[0] for p in PANELS], "fig4.png": [p[0] for p in PANELS],
-        "fig5.png": [f"{r}: {c} actuator force" for r in ROADS for c in CORNERS],
+        "fig5.png": [f"{road[r]}: {c} actuator force" for r in ROADS for c in CORNERS],
         "fig6.png": fig6,
         "fig7.png": ["magnitude", "phase"],
     }

@@ -824,13 +824,16 @@ def _short(g: Mapping[str, Any]) -> str:
 
 
 def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) -> Path:
-    """``scorecard.png``: per condition group, each controller's ratios to passive with the targets drawn in.
+    """``scorecard.png``: per condition group, each controller's ratios to passive with every target drawn in.
 
-    Five panels over the battery's condition groups (random roads, bumps, potholes, kerbs, shaded):
-    Wk RMS / passive; RMS and peak body acceleration / passive; RMS dynamic tyre load / passive;
-    peak travel over the rattle limit (passive too; bump-stop contacts written above the points);
-    the longest time a wheel is off the ground (passive too). Each target's limit is a dashed line
-    over the conditions it covers.
+    Six panels over the battery's condition groups (random roads, bumps, potholes, kerbs, shaded):
+    Wk RMS / passive (T1, T4); RMS and peak body acceleration / passive (T5, T6); RMS dynamic tyre
+    load / passive (T2); peak travel over the rattle limit (passive too); bump-stop contacts (passive
+    too; T3, T4, T8); the longest time a wheel is off the ground (passive too; T7). A target's limit
+    is a red dashed line over the conditions it covers, labelled with its name; where the limit is
+    passive's own value, a short red dash at each condition. The controllers sit side by side in
+    each condition (no point hides another), and a line per controller under the title gives each
+    target's verdict.
 
     Parameters
     ----------
@@ -856,76 +859,111 @@ def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) ->
     >>> plot_scorecard(a, pathlib.Path(tempfile.mkdtemp()) / "s.png").name
     's.png'
     """
-    from suspension.analysis.plots import controller_colours, pyplot
+    from suspension.analysis.plots import pyplot
 
     check_type("a", a, Assessment, "an Assessment (what assess returns)")
     check_path("path", path)
     plt = pyplot()
+    fig = _scorecard_figure(plt, a, title)
+    path = Path(path)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+#: The targets drawn in each panel of scorecard.png (every one of :data:`TARGETS` is drawn somewhere).
+SCORECARD_PANEL_TARGETS = {"wk_rms_body_accel_max": ("T1", "T4"), "body": ("T5", "T6"),
+                           "dynamic_tyre_load_ratio_max": ("T2",), "travel": (), "contacts": ("T3", "T4", "T8"),
+                           "off": ("T7",)}
+_TARGET_RED = "#c0392b"
+
+
+def _scorecard_figure(plt: Any, a: Assessment, title: str | None) -> Any:
+    """The figure of :func:`plot_scorecard`, not yet saved (tests read its axes)."""
     from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
+
+    from suspension.analysis.plots import controller_colours
+
     table = _group_table(a.rows)
     order = list(dict.fromkeys(g["group"] for g in table))
     kind = {g["group"]: g["kind"] for g in table}
     at = {g: i for i, g in enumerate(order)}
     colours = controller_colours(a.controllers)
     others = [n for n in a.controllers if n != "passive"]
-    fig, axes = plt.subplots(5, 1, figsize=(max(9.0, 0.24 * len(order) + 3.0), 15.0), sharex=True)
+    # side by side within a condition: passive first, then the others in the order listed
+    width = min(0.7, 0.2 * len(a.controllers))
+    dx = {n: (i - (len(a.controllers) - 1) / 2) * width / max(1, len(a.controllers) - 1)
+          for i, n in enumerate(a.controllers)}
     panels = [("wk_rms_body_accel_max", "Wk RMS / passive"), ("body", "body accel / passive\n(o RMS, ^ peak)"),
               ("dynamic_tyre_load_ratio_max", "RMS dynamic tyre load\n/ passive"),
-              ("travel", "peak travel / rattle limit\n(number: contacts)"), ("off", "longest time a wheel\nis off the"
-                                                                                " ground, s")]
-    x_of = lambda g: at[g["group"]]  # noqa: E731
+              ("travel", "peak travel /\nrattle limit"), ("contacts", "bump-stop contacts\n(mean over seeds)"),
+              ("off", "longest time a wheel\nis off the ground, s")]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(max(10.0, 0.26 * len(order) + 3.0), 17.0), sharex=True)
+    passive = {g["group"]: g for g in table if g["controller"] == "passive"}
 
-    def span(ax, pred, y, label):
+    def x_of(g: Mapping[str, Any], n: str) -> float:
+        return at[g["group"]] + dx[n]
+
+    def span(ax: Any, pred: Callable[[str], bool], y: float, label: str) -> None:
         xs = [at[g] for g in order if pred(g)]
         if xs:
-            ax.hlines(y, min(xs) - 0.4, max(xs) + 0.4, colors="#c0392b", linestyles="--", lw=1.3, zorder=1)
-            ax.annotate(label, (min(xs) - 0.4, y), xytext=(2, 3), textcoords="offset points", fontsize=7,
-                        color="#c0392b")
+            ax.hlines(y, min(xs) - 0.45, max(xs) + 0.45, colors=_TARGET_RED, linestyles="--", lw=1.3, zorder=1)
+            ax.annotate(label, (min(xs) - 0.45, y), xytext=(2, 3), textcoords="offset points", fontsize=7,
+                        color=_TARGET_RED, fontweight="bold")
+
+    def dashes(ax: Any, pred: Callable[[str], bool], value: Callable[[str], float], label: str) -> None:
+        xs = [g for g in order if pred(g)]
+        for g in xs:
+            ax.hlines(value(g), at[g] - 0.45, at[g] + 0.45, colors=_TARGET_RED, linestyles="--", lw=1.3, zorder=1)
+        if xs:
+            ax.annotate(label, (at[xs[0]] - 0.45, value(xs[0])), xytext=(2, 3), textcoords="offset points",
+                        fontsize=7, color=_TARGET_RED, fontweight="bold")
 
     iso_ad = lambda g: kind[g] == "iso8608" and g.split()[1] in "ABCD"  # noqa: E731
     iso_de = lambda g: kind[g] == "iso8608" and g.split()[1] in "DE"  # noqa: E731
     event = lambda g: kind[g] in _EVENTS  # noqa: E731
     small = lambda g: kind[g] == "bump" and float(g.split()[1]) <= 3  # noqa: E731
+
+    where = {g: v for (c, g), v in _groups(a.rows).items() if c == "passive"}  # height and speed of each group
+
+    def t8(g: str) -> bool:
+        grp = where[g]
+        return event(g) and float(grp["height_m"]) <= 0.12 + _TOL and grp["speed_mps"] <= 20.0 + _TOL
+
+    def t3(g: str) -> bool:
+        return iso_ad(g) and passive[g]["mean"]["bumpstop_contacts_total"] == 0
+
     for ax, (key, ylabel) in zip(axes, panels, strict=True):
         ax.set_ylabel(ylabel, fontsize=9)
         ax.grid(True, axis="y", alpha=0.3)
-        for n in others:
+        drawn = others + (["passive"] if key in ("travel", "contacts", "off") else [])
+        for n in drawn:
             mine = [g for g in table if g["controller"] == n]
-            col = colours[n]
+            ref = n == "passive"
+            kw = dict(color=colours[n], ms=6 if ref else 5, ls="", mfc="none" if ref else None)
             if key in ("wk_rms_body_accel_max", "dynamic_tyre_load_ratio_max"):
-                pts = [(x_of(g), g["ratio"][key]) for g in mine if g["ratio"].get(key) is not None]
+                pts = [(x_of(g, n), g["ratio"][key]) for g in mine if g["ratio"].get(key) is not None]
                 if pts:
-                    ax.plot(*zip(*pts, strict=True), "o", color=col, ms=5)
+                    ax.plot(*zip(*pts, strict=True), marker="o", **kw)
             elif key == "body":
                 for k, mk in (("rms_body_accel_max", "o"), ("peak_body_accel_max", "^")):
-                    pts = [(x_of(g), g["ratio"][k]) for g in mine if g["ratio"].get(k) is not None]
+                    pts = [(x_of(g, n), g["ratio"][k]) for g in mine if g["ratio"].get(k) is not None]
                     if pts:
-                        ax.plot(*zip(*pts, strict=True), mk, color=col, ms=5)
-            elif key == "travel":
-                ax.plot([x_of(g) for g in mine], [g["mean"]["peak_deflection_ratio_max"] for g in mine], "o",
-                        color=col, ms=5)
-                for g in mine:
-                    c = g["mean"]["bumpstop_contacts_total"]
-                    if c > 0:
-                        ax.annotate(_num(round(c, 1)), (x_of(g), g["mean"]["peak_deflection_ratio_max"]),
-                                    xytext=(0, 4), textcoords="offset points", ha="center", fontsize=6, color=col)
+                        ax.plot(*zip(*pts, strict=True), marker=mk, **kw)
             else:
-                ax.plot([x_of(g) for g in mine], [g["mean"]["time_tyre_off_s_max"] for g in mine], "o", color=col,
-                        ms=5)
-        if key in ("travel", "off"):
-            ref = [g for g in table if g["controller"] == "passive"]
-            k = "peak_deflection_ratio_max" if key == "travel" else "time_tyre_off_s_max"
-            ax.plot([x_of(g) for g in ref], [g["mean"][k] for g in ref], "s", mfc="none", color=colours["passive"],
-                    ms=6)
-            if key == "travel":
-                for g in ref:
-                    c = g["mean"]["bumpstop_contacts_total"]
-                    if c > 0:
-                        ax.annotate(_num(round(c, 1)), (x_of(g), g["mean"][k]), xytext=(0, -10),
-                                    textcoords="offset points", ha="center", fontsize=6, color=colours["passive"])
-                ax.axhline(1.0, color="#7f7f7f", lw=0.8)
-                ax.annotate("rattle limit: contact above", (len(order) - 0.5, 1.0), xytext=(-2, 3),
-                            textcoords="offset points", ha="right", fontsize=7, color="#7f7f7f")
+                k = {"travel": "peak_deflection_ratio_max", "contacts": "bumpstop_contacts_total",
+                     "off": "time_tyre_off_s_max"}[key]
+                ax.plot([x_of(g, n) for g in mine], [g["mean"][k] for g in mine], marker="s" if ref else "o", **kw)
+        if key == "travel":
+            ax.axhline(1.0, color="#7f7f7f", lw=0.8)
+            ax.annotate("rattle limit: a contact above", (len(order) - 0.5, 1.0), xytext=(-2, 3),
+                        textcoords="offset points", ha="right", fontsize=7, color="#7f7f7f")
+        elif key == "contacts":
+            ax.set_yscale("symlog", linthresh=1.0)
+            ax.set_ylim(-0.3, None)
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        elif key == "off":
+            pass
         else:
             ax.set_yscale("log")
             ax.axhline(1.0, color="#7f7f7f", lw=0.8)
@@ -935,13 +973,19 @@ def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) ->
             ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
             ax.yaxis.set_minor_formatter(NullFormatter())
         if key == "wk_rms_body_accel_max":
-            span(ax, iso_ad, 0.8, "T1 0.8")
-            span(ax, iso_de, 1.0, "T4 1.0")
+            span(ax, iso_ad, 0.8, "T1 ≤ 0.8")
+            span(ax, iso_de, 1.0, "T4 ≤ 1.0")
         elif key == "body":
-            span(ax, small, 0.3, "T5 RMS 0.3")
-            span(ax, event, 1.0, "T6 1.0")
+            span(ax, small, 0.3, "T5 RMS ≤ 0.3")
+            span(ax, event, 1.0, "T6 ≤ 1.0")
         elif key == "dynamic_tyre_load_ratio_max":
-            span(ax, iso_ad, 1.0, "T2 1.0")
+            span(ax, iso_ad, 1.0, "T2 ≤ 1.0")
+        elif key == "contacts":
+            dashes(ax, t3, lambda g: 0.0, "T3 none")
+            dashes(ax, iso_de, lambda g: passive[g]["mean"]["bumpstop_contacts_total"], "T4 ≤ passive")
+            dashes(ax, t8, lambda g: 0.0, "T8 none")
+        elif key == "off":
+            dashes(ax, event, lambda g: passive[g]["mean"]["time_tyre_off_s_max"], "T7 ≤ passive")
     for ax in axes:
         start = 0
         for i in range(1, len(order) + 1):
@@ -963,20 +1007,26 @@ def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) ->
     names = {g["group"]: _short(g) for g in table}
     axes[-1].set_xticks(range(len(order)), [names[g] for g in order], rotation=90, fontsize=7)
     axes[-1].set_xlim(-0.7, len(order) - 0.3)
-    fig.suptitle(title or f"{', '.join(others) or 'passive'} against passive, inner loop {a.inner}", fontsize=11,
-                 y=0.998)
-    # one legend for the figure: a colour per controller (the ratio panels' points), passive's squares
+    # the verdicts at a glance: one line per controller, in its colour
+    lines = []
+    for n in others:
+        vs = [v for v in a.verdicts if v.controller == n]
+        said = {"held": "held", "failed": "FAILED", "not evaluated": "n/a"}
+        lines.append((n, "   ".join(f"{v.target} {said.get(v.status, v.status)}" for v in vs)))
+    head = title or f"{', '.join(others) or 'passive'} against passive, inner loop {a.inner}"
+    fig.suptitle(head, fontsize=11, y=0.999)
+    top = 0.962 - 0.012 * len(lines)
+    for i, (n, text) in enumerate(lines):
+        fig.text(0.5, 0.984 - 0.012 * i, f"{n}: {text}", ha="center", va="top", fontsize=8.5, color=colours[n],
+                 fontweight="bold")
     handles = [plt.Line2D([], [], ls="", marker="o", color=colours[n], label=n) for n in others]
     handles.append(plt.Line2D([], [], ls="", marker="s", mfc="none", color=colours["passive"],
-                              label="passive (travel, time off the ground)"))
-    handles.append(plt.Line2D([], [], ls="--", color="#c0392b", label="target (T1-T6)"))
-    fig.tight_layout(rect=(0, 0, 1, 0.955))
-    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.982), ncol=len(handles), fontsize=8,
+                              label="passive (travel, contacts, time off the ground)"))
+    handles.append(plt.Line2D([], [], ls="--", color=_TARGET_RED, label="target limit (T1–T8, named at its start)"))
+    fig.tight_layout(rect=(0, 0, 1, top - 0.012))
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, top), ncol=len(handles), fontsize=8,
                frameon=False)
-    path = Path(path)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return fig
 
 
 def _definition() -> dict[str, Any]:

@@ -564,7 +564,7 @@ def write_comparison(comparison: Comparison, out: str | Path, *, provenance: Map
     >>> write_comparison(c, pathlib.Path(tempfile.mkdtemp()) / "cmp")
     ['metrics.csv', 'metrics.md', 'panels.png', 'compare.json']
     """
-    from suspension.analysis.plots import controller_colours, plot_panels, plot_psd
+    from suspension.analysis.plots import controller_colours, plot_panels, plot_psd, road_title, system_label
 
     c = check_type("comparison", comparison, Comparison, "a Comparison (what compare returns)")
     check_path("out", out)
@@ -589,16 +589,20 @@ def write_comparison(comparison: Comparison, out: str | Path, *, provenance: Map
         write_table(tmp / "metrics.csv", c.table, columns=["controller", *c.units])
         (tmp / "metrics.md").write_text(metrics_markdown(c, road_text), encoding="utf-8")
         colour = controller_colours(c.controllers)  # your own controllers' too, the same in both figures
-        plot_panels(c.runs, tmp / "panels.png", title=f"{', '.join(c.controllers)} on {road_text}, inner loop"
-                    f" {c.inner}", rattle_limit_m=rattle_limit_m, colours=colour)
+        # each line named by the design it flies and the inner loop; the title says the road and speed
+        legend = {n: system_label(n, c.controller_objects.get(n), c.inner) for n in c.controllers}
+        plot_panels({legend[n]: c.runs[n] for n in c.controllers}, tmp / "panels.png",
+                    title=f"{len(c.controllers)} controllers on {road_title(c.road, road_text)}, inner loop {c.inner}",
+                    rattle_limit_m=rattle_limit_m, colours={legend[n]: colour[n] for n in c.controllers})
         (tmp / "compare.json").write_text(text, encoding="utf-8")
         if c.psd is not None:
             f = c.psd["frequency_hz"]
-            label = {n: f"{n} (Wk RMS {data['metrics'][n]['wk_rms_body_accel_' + PSD_CORNER]:.3g} m/s²)"
+            label = {n: f"{legend[n]}: Wk RMS {data['metrics'][n]['wk_rms_body_accel_' + PSD_CORNER]:.3g} m/s²"
                      for n in c.controllers}
             plot_psd(f, {label[n]: c.psd["psd"][n] for n in c.controllers}, tmp / "psd.png",
                      weighting=wk_gain(f), colours={label[n]: colour[n] for n in c.controllers},
-                     title=f"{PSD_CORNER} body acceleration PSD on {road_text}, inner loop {c.inner}")
+                     title=f"{PSD_CORNER} body acceleration PSD on {road_title(c.road, road_text)}, inner loop"
+                     f" {c.inner}")
             write_table(tmp / "psd.csv", {"frequency_hz": f, **{f"psd_body_accel_{PSD_CORNER}_{n}": c.psd["psd"][n]
                                                                 for n in c.controllers}})
             written += list(OUTPUTS["random road"])

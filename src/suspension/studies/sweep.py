@@ -32,7 +32,7 @@ import re
 import shlex
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -1141,7 +1141,7 @@ def _assemble(study: Study, out: Path, rows: list[dict[str, Any]], prov: dict[st
         # a failed scenario's metric (None or NaN) is an empty cell, never 'nan'
         write_table(tmp / "results.csv", rows, columns=keys)
         _write_parquet(rows, keys, tmp / "results.parquet", prov)
-        _summary_plot(study, rows, tmp / "summary.png")
+        _summary_plot(study, rows, tmp / "summary.png", prov.get("design_by_controller"))
     return out / "results.csv"
 
 
@@ -1179,48 +1179,92 @@ def _write_parquet(rows, keys, path: Path, prov: dict[str, Any]) -> None:
         raise
 
 
-def _summary_plot(study: Study, rows, path: Path) -> None:
-    from suspension.analysis.plots import CONTROLLER_COLOURS, pyplot
+#: The swept names that pick the system of a row (one line each in summary.png), not an axis.
+_SERIES_KEYS = ("controller", "inner", "preset", "design", "label")
+#: The metrics of summary.png: (column, axis label).
+SUMMARY_METRICS = (("rms_body_accel_FR", "RMS FR body acceleration (m/s²)"),
+                   ("peak_deflection_ratio_max", "peak |deflection| / rattle limit"))
+
+
+def _fixed_text(study: Study, rows: Sequence[Mapping[str, Any]], designs: Mapping[str, Any] | None) -> str:
+    """The study's road, inner loop and design as a title says them: the fixed values, "swept" for an axis."""
+    def value(name: str) -> str:
+        vals = list(dict.fromkeys(str(r.get(f"in.{name}")) for r in rows if f"in.{name}" in r))
+        return vals[0] if len(vals) == 1 else "swept" if vals else "-"
+
+    road_keys = sorted({k[len("in.road."):] for r in rows for k in r if k.startswith("in.road.")} - {"kind"})
+    road = value("road.kind")
+    bits = [f"{k} {value(f'road.{k}')}" for k in road_keys]
+    out = [f"road {road}" + (f" ({', '.join(bits)})" if bits else ""), f"inner loop {value('inner')}"]
+    if any(f"in.{k}" in r for r in rows for k in ("preset", "design")):
+        for k in ("preset", "design"):
+            if any(f"in.{k}" in r for r in rows):
+                out.append(f"{k} {value(k)}")
+    else:
+        recs = {n: (r.get("preset") if isinstance(r, Mapping) else r) for n, r in (designs or {}).items()}
+        out.append("design " + (", ".join(f"{n}: {v}" for n, v in recs.items()) if recs else "none (no design"
+                                " controller)"))
+    return "; ".join(out)
+
+
+def _summary_plot(study: Study, rows, path: Path, designs: Mapping[str, Any] | None = None) -> None:
+    """``summary.png``: a grid study's metrics against each of its axes (a column of panels per axis),
+    or a Monte Carlo study's histograms; the title names the road, the inner loop and the design.
+
+    In the column of axis x, each system's line is the metric along x with every other axis held at its
+    middle value; the band around it is the range over all the other axes' values. ``designs``:
+    controller -> its design record (``outputs.design_record``) or preset name.
+    """
+    from suspension.analysis.plots import controller_colours, pyplot
     from suspension.outputs import file_mode
 
     plt = pyplot()
     rows = [r for r in rows if r.get("status", "ok") == "ok"]  # a diverged scenario has no numbers
-    metrics_shown = (("rms_body_accel_FR", "RMS FR body acceleration (m/s²)"),
-                     ("peak_deflection_ratio_max", "peak |deflection| / rattle limit"))
-    ctrls = sorted({str(r["in.controller"]) for r in rows})
-    numeric = [n for n in study.swept if n not in ("controller", "inner")
-               and all(is_finite_number(r[f"in.{n}"]) for r in rows)]
-    n_failed = sum(1 for r in rows if not all(is_finite_number(r.get(k)) for k, _ in metrics_shown))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    for ax, (key, label) in zip(axes, metrics_shown, strict=True):
-        for c in ctrls:
-            sel = [r for r in rows if str(r["in.controller"]) == c]
-            if study.kind == "grid" and numeric:
-                x = numeric[0]
-                xs = sorted({r[f"in.{x}"] for r in sel})
-                ys, bad = [], []
-                for v in xs:  # a point with no finite value is marked, not averaged in
-                    vals = [r[key] for r in sel if r[f"in.{x}"] == v and is_finite_number(r.get(key))]
-                    ys.append(float(np.mean(vals)) if vals else np.nan)
-                    if len(vals) < sum(1 for r in sel if r[f"in.{x}"] == v):
-                        bad.append(v)
-                line, = ax.plot(xs, ys, "o-", label=c, color=CONTROLLER_COLOURS.get(c))  # the tool's colour
-                if bad:
-                    ax.plot(bad, [0.0] * len(bad), "x", color=line.get_color(), ms=9, mew=2,
-                            label=f"{c}: failed scenarios")
-                ax.set_xlabel(x + (" (mean over the other axes)" if len(study.swept) > 2 else ""))
-            else:
-                vals = [r[key] for r in sel if is_finite_number(r.get(key))]
-                if vals:
-                    ax.hist(vals, bins=30, alpha=0.6, label=c, color=CONTROLLER_COLOURS.get(c))
+    series_keys = [k for k in _SERIES_KEYS if k in study.swept or k == "controller"]
+
+    def series(r: Mapping[str, Any]) -> str:
+        return ", ".join(str(r.get(f"in.{k}")) for k in series_keys if f"in.{k}" in r)
+
+    names = sorted({series(r) for r in rows})
+    by_ctrl = controller_colours(sorted({str(r.get("in.controller")) for r in rows}) or ["passive"])
+    inner_swept = "inner" in study.swept
+    styles = ("-", "--", ":", "-.")
+    inners = sorted({str(r.get("in.inner")) for r in rows})
+    axes_names = [n for n in study.swept if n not in _SERIES_KEYS]
+    n_failed = sum(1 for r in rows if not all(is_finite_number(r.get(k)) for k, _ in SUMMARY_METRICS))
+    grid = study.kind == "grid" and axes_names
+    ncols = len(axes_names) if grid else 1
+    fig, axes = plt.subplots(len(SUMMARY_METRICS), ncols, figsize=(max(6.0, 4.6 * ncols) + 1.0, 7.6), squeeze=False)
+    for m, (key, label) in enumerate(SUMMARY_METRICS):
+        for j in range(ncols):
+            ax = axes[m, j]
+            if not grid:
+                for name in names:
+                    sel = [r for r in rows if series(r) == name]
+                    vals = [r[key] for r in sel if is_finite_number(r.get(key))]
+                    if vals:
+                        ax.hist(vals, bins=30, alpha=0.55, label=name, color=by_ctrl.get(str(sel[0]["in.controller"])))
                 ax.set_xlabel(label)
-        ax.set_ylabel(label if study.kind == "grid" and numeric else "scenarios")
-        ax.grid(alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=8)
-    fig.suptitle(f"{study.name}: {len(rows)} scenarios"
-                 + (f" ({n_failed} failed: marked x / left out)" if n_failed else ""))
-    fig.tight_layout()
+                ax.set_ylabel("scenarios")
+            else:
+                x = axes_names[j]
+                others = [n for n in axes_names if n != x]
+                middle = _axis_panel(ax, rows, x, others, key, names, series, by_ctrl, styles, inners, inner_swept)
+                ax.set_xlabel(x)
+                ax.set_ylabel(label if j == 0 else "")
+                if m == 0:
+                    ax.set_title(f"against {x}" + ("\nline: " + ", ".join(f"{o} = {middle[o]}" for o in others)
+                                                  + "; band: over every " + ", ".join(others) if others else ""),
+                                 fontsize=8.5)
+            ax.grid(alpha=0.3)
+    handles, texts = axes[0, 0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, texts, loc="lower center", ncol=min(4, len(texts)), fontsize=8, frameon=False)
+    fig.suptitle(f"{study.name}: {len(rows)} scenarios" + (f" ({n_failed} failed: marked x / left out)"
+                                                           if n_failed else "")
+                 + f"\n{_fixed_text(study, rows, designs)}", fontsize=10)
+    n_leg = -(-len(texts) // 4) if handles else 0
+    fig.tight_layout(rect=(0, 0.035 * n_leg, 1, 0.93))
     tmp = path.with_name(f".{path.name}.tmp.png")
     try:
         fig.savefig(tmp, dpi=100)
@@ -1232,3 +1276,50 @@ def _summary_plot(study: Study, rows, path: Path) -> None:
         raise
     finally:
         plt.close(fig)
+
+
+def _axis_panel(ax: Any, rows: Sequence[Mapping[str, Any]], x: str, others: list[str], key: str, names: list[str],
+                series: Callable[[Mapping[str, Any]], str], by_ctrl: Mapping[str, str], styles: Sequence[str],
+                inners: list[str], inner_swept: bool) -> dict[str, Any]:
+    """One summary panel: ``key`` along axis ``x`` per system, the other axes at their middle value (line)
+    and over their whole range (band); a point with no finite value is marked x at 0."""
+    def num(v: Any) -> bool:
+        return is_finite_number(v)
+
+    xs_all = list(dict.fromkeys(r[f"in.{x}"] for r in rows))
+    numeric = all(num(v) for v in xs_all)
+    xs = sorted(xs_all) if numeric else sorted(xs_all, key=str)
+    pos = {v: (float(v) if numeric else i) for i, v in enumerate(xs)}
+    middle = {}
+    for o in others:
+        vals = list(dict.fromkeys(r[f"in.{o}"] for r in rows))
+        vals = sorted(vals) if all(num(v) for v in vals) else sorted(vals, key=str)
+        middle[o] = vals[(len(vals) - 1) // 2]
+    for name in names:
+        sel = [r for r in rows if series(r) == name]
+        ctrl = str(sel[0].get("in.controller"))
+        ls = styles[inners.index(str(sel[0].get("in.inner"))) % len(styles)] if inner_swept else "-"
+        line_x, line_y, lo, hi, bad = [], [], [], [], []
+        for v in xs:
+            at = [r for r in sel if r[f"in.{x}"] == v]
+            if not at:
+                continue
+            good = [float(r[key]) for r in at if num(r.get(key))]
+            mid = [float(r[key]) for r in at if num(r.get(key)) and all(r[f"in.{o}"] == middle[o] for o in others)]
+            if len(good) < len(at):
+                bad.append(pos[v])
+            if good:
+                lo.append((pos[v], min(good)))
+                hi.append((pos[v], max(good)))
+            line_x.append(pos[v])
+            line_y.append(mid[0] if mid else np.nan)
+        colour = by_ctrl.get(ctrl)
+        line, = ax.plot(line_x, line_y, marker="o", ls=ls, ms=4, label=name, color=colour)
+        if others and lo:
+            ax.fill_between([p for p, _ in lo], [y for _, y in lo], [y for _, y in hi], color=line.get_color(),
+                            alpha=0.15, lw=0)
+        if bad:
+            ax.plot(bad, [0.0] * len(bad), "x", color=line.get_color(), ms=9, mew=2, label=f"{name}: failed scenarios")
+    if not numeric:
+        ax.set_xticks(list(pos.values()), [str(v) for v in xs])
+    return middle
