@@ -91,7 +91,7 @@ def test_compare_panels_name_design_and_inner_loop_and_mark_every_contact(tmp_pa
     marks = [ln for ln in ax.get_lines() if ln.get_marker() == "x" and _hex(ln) == colour_of("passive")]
     assert len(marks) == 1
     np.testing.assert_allclose(marks[0].get_xdata(), res.time_s[starts])
-    assert any(t.startswith(f"passive: {len(starts)} bump-stop contact") for t in texts)
+    assert f"passive: {len(starts)} FR bump-stop contact{'s' if len(starts) > 1 else ''}" in texts
     # one colour per controller, the same in every panel
     for a in fig.axes:
         traces = {ln.get_label(): _hex(ln) for ln in a.get_lines() if not ln.get_label().startswith("_")

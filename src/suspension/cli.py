@@ -234,7 +234,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
             files.append(f"animation.{args.animate}")
             animate(res, cfg.vehicle, road, tmp / files[-1], fmt=args.animate, exaggeration=args.animate_exaggeration,
-                    title=f"{args.controller} on {args.road}")
+                    title=f"{label} on {road_title(road, args.road)}")
     if args.json:  # the result on stdout, nothing else there; the info lines go to stderr
         print(metrics_json)
     _info(args, f"wrote {args.out.rstrip('/')}/{files[0]}, {', '.join(files[1:])}", err=args.json)

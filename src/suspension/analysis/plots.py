@@ -198,7 +198,8 @@ def road_title(road: Any, label: str | None = None) -> str:
     speed = getattr(road, "speed_mps", None)
     if label is None:
         d = road.describe() if hasattr(road, "describe") else {}
-        kind = d.get("kind") or type(road).__name__
+        kind = str(d.get("kind") or type(road).__name__)
+        kind = kind.removesuffix("Road").lower() or kind
         if "height_m" in d:
             label = f"{kind} {d['height_m']:g} m high"
         elif "amplitude_m" in d:
@@ -339,11 +340,11 @@ def _panels_figure(plt: Any, runs: Mapping[str, Results], title: str, rattle_lim
                 if idx.size:
                     name = label.split(" (")[0]
                     marks += ax.plot(res.time_s[idx], y[idx], "x", ms=9, mew=2, color=_line_colour(label, colours),
-                                     label=f"{name}: {idx.size} bump-stop contact{'s' if idx.size != 1 else ''} (FR)")
+                                     label=f"{name}: {idx.size} FR bump-stop contact{'s' if idx.size != 1 else ''}")
             if len(marks) == 1:
                 marks += ax.plot([], [], "x", color="0.3", label="no FR bump-stop contact")
             ax.legend(handles=marks, fontsize=7, loc="upper left", framealpha=0.85)
-            span = 1.35 * max(rattle_limit_m, *(float(np.abs(r[sig][:, 0, corner]).max()) for r in runs.values()))
+            span = 1.8 * max(rattle_limit_m, *(float(np.abs(r[sig][:, 0, corner]).max()) for r in runs.values()))
             ax.set_ylim(-span, span)
         ax.set_title(ptitle, fontsize=10)
         ax.set_ylabel(unit)

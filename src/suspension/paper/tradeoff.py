@@ -225,7 +225,8 @@ def plot_tradeoff(points: list[dict[str, Any]], path: str | Path) -> None:
     ax.set_ylim(min(ys + [CLEARANCE_MAX]) - 0.08, max(ys + [1.0]) + 0.08)
     ax.set_xlabel("mild bump: RMS FR body acceleration (m/s²), ARC inner loop")
     ax.set_ylabel("malevolent bump: peak |deflection| / rattle limit (max over corners)")
-    ax.set_title("Comfort against clearance, every controller family with the ARC hydraulic loop", fontsize=10)
+    ax.set_title("Comfort against clearance, every controller family with the ARC hydraulic loop (inner arc);"
+                 " the mild (0.03 m) and malevolent (0.12 m) bumps at 10 m/s", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()

@@ -1013,7 +1013,10 @@ def _scorecard_figure(plt: Any, a: Assessment, title: str | None) -> Any:
         vs = [v for v in a.verdicts if v.controller == n]
         said = {"held": "held", "failed": "FAILED", "not evaluated": "n/a"}
         lines.append((n, "   ".join(f"{v.target} {said.get(v.status, v.status)}" for v in vs)))
-    head = title or f"{', '.join(others) or 'passive'} against passive, inner loop {a.inner}"
+    from suspension.analysis.plots import system_label
+
+    head = title or (f"{', '.join(system_label(n, a.controller_objects.get(n)) for n in others) or 'passive'}"
+                     f" against passive, inner loop {a.inner}, every condition's road and speed below")
     fig.suptitle(head, fontsize=11, y=0.999)
     top = 0.962 - 0.012 * len(lines)
     for i, (n, text) in enumerate(lines):

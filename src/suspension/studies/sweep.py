@@ -1286,26 +1286,26 @@ def _axis_panel(ax: Any, rows: Sequence[Mapping[str, Any]], x: str, others: list
     def num(v: Any) -> bool:
         return is_finite_number(v)
 
-    xs_all = list(dict.fromkeys(r[f"in.{x}"] for r in rows))
+    xs_all = list(dict.fromkeys(r.get(f"in.{x}") for r in rows if r.get(f"in.{x}") is not None))
     numeric = all(num(v) for v in xs_all)
     xs = sorted(xs_all) if numeric else sorted(xs_all, key=str)
     pos = {v: (float(v) if numeric else i) for i, v in enumerate(xs)}
     middle = {}
     for o in others:
-        vals = list(dict.fromkeys(r[f"in.{o}"] for r in rows))
+        vals = list(dict.fromkeys(r.get(f"in.{o}") for r in rows if r.get(f"in.{o}") is not None))
         vals = sorted(vals) if all(num(v) for v in vals) else sorted(vals, key=str)
-        middle[o] = vals[(len(vals) - 1) // 2]
+        middle[o] = vals[(len(vals) - 1) // 2] if vals else None
     for name in names:
         sel = [r for r in rows if series(r) == name]
         ctrl = str(sel[0].get("in.controller"))
         ls = styles[inners.index(str(sel[0].get("in.inner"))) % len(styles)] if inner_swept else "-"
         line_x, line_y, lo, hi, bad = [], [], [], [], []
         for v in xs:
-            at = [r for r in sel if r[f"in.{x}"] == v]
+            at = [r for r in sel if r.get(f"in.{x}") == v]
             if not at:
                 continue
             good = [float(r[key]) for r in at if num(r.get(key))]
-            mid = [float(r[key]) for r in at if num(r.get(key)) and all(r[f"in.{o}"] == middle[o] for o in others)]
+            mid = [float(r[key]) for r in at if num(r.get(key)) and all(r.get(f"in.{o}") == middle[o] for o in others)]
             if len(good) < len(at):
                 bad.append(pos[v])
             if good:
