@@ -61,11 +61,23 @@ def test_figures_are_pngs_with_expected_panels(run):
     assert len(panels["fig3.png"]) == 6 and len(panels["fig4.png"]) == 6
     assert panels["fig3.png"][0].startswith("(a) FR corner acceleration")
     assert len(panels["fig5.png"]) == 8 and len(panels["fig7.png"]) == 2
+    # Fig. 6: the desired force, then desired minus actual (not three coinciding force curves)
+    assert panels["fig6.png"][0].startswith("(a) desired FR force")
+    assert panels["fig6.png"][1].startswith("(b) desired minus actual FR force")
+    assert panels["fig5.png"][0] == "mild road (0.03 m bump) at 10 m/s: FR actuator force"
     for fig in panels:
         w, h = _png_size(out / fig)
         assert w > 600 and h > 400
     html = (out / "report.html").read_text()
     assert html.count("data:image/png;base64,") == 6  # self-contained
+
+
+def test_figure_legends_name_the_design_and_the_inner_loop(run):
+    from suspension.paper.reproduce import TS, _legend_labels
+
+    _, rep = run
+    assert _legend_labels(rep) == {"passive": "passive", "backstepping": "backstepping (inner arc)",
+                                   TS: f"{TS} (design paper, inner arc)"}
 
 
 def test_claims_are_computed_from_the_simulation(run):
