@@ -62,7 +62,7 @@ def test_cli_writes_the_four_files(quick_run):
     assert [r["condition"] for r in rows[::2]] == [c.label for c in conds]
     cols = list(rows[0])
     assert cols[:len(CONDITION_COLUMNS) + 1] == [*CONDITION_COLUMNS, "controller"]
-    assert set(SCORECARD_METRICS) | {f"{k}_ratio" for k in RATIO_METRICS} <= set(cols)
+    assert set(SCORECARD_METRICS) | {f"{k}_ratio_to_passive" for k in RATIO_METRICS} <= set(cols)
     for r in rows:
         for k in SCORECARD_METRICS:
             assert math.isfinite(float(r[k]))
@@ -82,11 +82,11 @@ def test_passive_ratio_is_one_and_others_are_the_quotient(quick_run):
     for p, c in zip(rows[::2], rows[1::2], strict=True):
         assert p["controller"] == "passive"
         for k in RATIO_METRICS:
-            assert float(p[f"{k}_ratio"]) == 1.0
+            assert float(p[f"{k}_ratio_to_passive"]) == 1.0
             if float(p[k]) != 0:
-                assert float(c[f"{k}_ratio"]) == pytest.approx(float(c[k]) / float(p[k]), rel=1e-9)
+                assert float(c[f"{k}_ratio_to_passive"]) == pytest.approx(float(c[k]) / float(p[k]), rel=1e-9)
             elif float(c[k]) != 0:
-                assert c[f"{k}_ratio"] == ""  # no ratio to a zero
+                assert c[f"{k}_ratio_to_passive"] == ""  # no ratio to a zero
 
 
 def test_cli_default_inner_is_the_librarys():

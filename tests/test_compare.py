@@ -84,7 +84,8 @@ def test_cli_rows_equal_simulate_metrics_json(tmp_path, capsys):
 def test_metric_units_follow_the_names():
     units = {"body_accel": "m/s²", "deflection": "m", "force": "N"}
     assert metric_unit("peak_force_RL", units) == "N"
-    assert metric_unit("rms_body_accel_FR", units) == "m/s²"
+    assert metric_unit("rms_body_accel_FR", units) == "m/s^2"  # the one table's unit (simulation.names)
+    assert metric_unit("peak_valve_current_RL", {"valve_current": "A"}) == "A"  # a signal of your own inner loop
     assert metric_unit("peak_deflection_ratio_FR", units) == "-"  # not the deflection's m
     assert metric_unit("actuator_energy_j_total", units) == "J"
     assert metric_unit("wk_rms_heave_accel", units) == "m/s^2"

@@ -221,7 +221,7 @@ def test_a_chunk_is_checked_against_everything_that_decides_its_numbers(tmp_path
     bad["key"]["scenarios"][1]["road.height_m"] = 0.04
     with pytest.raises(sw.ChunkInvalid, match="scenario 1 of the chunk: road.height_m = 0.04, this study has 0.05"):
         sw.read_chunk(study, 0, json.dumps(bad), {"lqr": None})
-    with pytest.raises(sw.ChunkInvalid, match="not a suspension-chunk/2 chunk"):
+    with pytest.raises(sw.ChunkInvalid, match="not a suspension-chunk/3 chunk"):
         sw.read_chunk(study, 0, json.dumps(rows), {"lqr": None})  # the old format: a bare list of rows
     monkeypatch.setattr(sw, "version", lambda: "99.0")
     with pytest.raises(sw.ChunkInvalid, match="made with suspension_version = '.*'; this study's is '99.0'"):

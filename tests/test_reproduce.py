@@ -73,10 +73,10 @@ def test_claims_are_computed_from_the_simulation(run):
     rows = list(csv.DictReader((out / "metrics.csv").open()))
     m = {(r["system"], r["road"]): r for r in rows}
     c1 = next(c for c in rep.claims if c["id"] == "C1")
-    ts = float(m[("T-S fuzzy H∞", "mild")]["rms_accel_FR"])
-    bs = float(m[("backstepping", "mild")]["rms_accel_FR"])
+    ts = float(m[("T-S fuzzy H∞", "mild")]["rms_body_accel_FR"])
+    bs = float(m[("backstepping", "mild")]["rms_body_accel_FR"])
     assert f"T-S {ts:.3f}" in c1["numbers"] and f"backstepping {bs:.3f}" in c1["numbers"]
-    contacts = int(m[("passive", "malevolent")]["bumpstop_contacts"])
+    contacts = int(m[("passive", "malevolent")]["bumpstop_contacts_total"])
     c2 = next(c for c in rep.claims if c["id"] == "C2")
     assert f"passive {contacts}" in c2["numbers"] and contacts > 0
     report = (out / "report.md").read_text()
@@ -171,7 +171,7 @@ def test_the_default_design_is_shown_beyond_the_paper_and_not_counted(run):
     assert {r["road"] for r in beyond} == {"mild", "malevolent"}
     assert {(r["section"], r["design"]) for r in beyond} == {("beyond the paper", DEFAULT_PRESET)}
     for r in beyond:  # the same metrics as the paper's systems, every one a number
-        for col, _, _ in METRIC_COLUMNS:
+        for col in METRIC_COLUMNS:
             float(r[col])
     # claims.json: the same criteria with the default design, marked not counted
     data = json.loads((out / "claims.json").read_text())
@@ -187,7 +187,7 @@ def test_the_default_design_is_shown_beyond_the_paper_and_not_counted(run):
     section = report[report.index(head):].split("\n## ", 1)[0]
     assert "Not counted in the claims above" in section
     c1 = next(c for c in rep.beyond if c["id"] == "C1")
-    assert f"T-S {float(next(r for r in beyond if r['road'] == 'mild')['rms_accel_FR']):.3f}" in c1["numbers"]
+    assert f"T-S {float(next(r for r in beyond if r['road'] == 'mild')['rms_body_accel_FR']):.3f}" in c1["numbers"]
     assert c1["numbers"].replace("|", "\\|") in section
     assert "Beyond the paper: the default design" in (out / "report.html").read_text()
     held = sum(c["holds"] for c in data["claims"])
@@ -274,7 +274,7 @@ def test_tradeoff_points_are_the_simulations(run):
     # a point is the simulation's metric: passive through ARC, run apart
     cfg = Config()
     res = simulate(cfg.vehicle, preset("mild"), PassiveController(), make_inner("arc", cfg), duration_s=3.0)
-    assert float(rows[0]["rms_accel_mild_FR"]) == metrics(res)["rms_body_accel_FR"]
+    assert float(rows[0]["rms_body_accel_FR_on_mild"]) == metrics(res)["rms_body_accel_FR"]
     # the report says whether a single linear gain meets both, as the table does
     report = (out / "report.md").read_text()
     single = [p for p in rep.tradeoff if p["family"] in ("lqr", "hinf + strut") and p["meets_both"]]
@@ -291,6 +291,6 @@ def test_claims_follow_the_table(run):
     table = deepcopy(rep.table)
     for row in table:
         if row["road"] == "malevolent":
-            row["bumpstop_contacts"] = 0 if row["system"] != "passive" else 3
+            row["bumpstop_contacts_total"] = 0 if row["system"] != "passive" else 3
     c2 = next(c for c in _claims(table, rep.tracking, rep.frequency, rep.design) if c["id"] == "C2")
     assert c2["holds"] and "passive 3" in c2["numbers"]

@@ -46,9 +46,10 @@ def test_each_format_reads_back_with_an_independent_reader(tmp_path, capsys, ref
     assert main([*ARGV, "--format", fmt, "--decimate", str(step), "--out", str(out)]) == 0
     assert {p.name for p in out.iterdir() if p.name[0] != "."} == {f"timeseries.{fmt}", "metrics.json", "panels.png"}
     meta = json.loads((out / "metrics.json").read_text())
-    assert meta["timeseries"] == {"file": f"timeseries.{fmt}", "format": fmt, "decimate": step,
-                                  "sample_interval_s": 1e-3 * step}
     want = _expected_columns(reference, step)
+    assert meta["timeseries"] == {"file": f"timeseries.{fmt}", "format": fmt, "decimate": step,
+                                  "sample_interval_s": 1e-3 * step,
+                                  "units": {k: u for k, (_, u) in want.items()}}  # a CSV's units are here
     n = len(reference.time_s[::step])
     assert n == -(-len(reference.time_s) // step)
     path = out / f"timeseries.{fmt}"
@@ -59,7 +60,6 @@ def test_each_format_reads_back_with_an_independent_reader(tmp_path, capsys, ref
         assert header == list(want) and body.shape == (n, len(want))
         for k, name in enumerate(header):
             np.testing.assert_array_equal(body[:, k], want[name][0])  # exact: shortest round-trip text
-        assert meta["units"] == {k: u for k, (_, u) in want.items()}  # a CSV's units are in metrics.json
     elif fmt == "npz":
         with np.load(path, allow_pickle=False) as z:
             header = json.loads(str(z["__header__"]))

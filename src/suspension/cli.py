@@ -95,10 +95,34 @@ def _info(args: argparse.Namespace, text: str, err: bool = False) -> None:
         print(text, file=sys.stderr if err else sys.stdout, flush=True)
 
 
-def _solve_note(args: argparse.Namespace):
+def _solve_note(args: argparse.Namespace, controllers=("fuzzy-hinf",)):
+    """The line before a design is solved: which of the command's designs (one per listed design
+    controller, in order) it is: ``solving design 2 of 2 (balanced, hinf; ...) ...``."""
+    from suspension.registry import DESIGN_RULES
+
+    listed = [c for c in dict.fromkeys(controllers) if c in DESIGN_RULES]
+
     def note(spec) -> None:
-        _info(args, f"computing the {spec.name} LMI design once (it is cached afterwards)...", err=True)
+        name = {DESIGN_RULES[c]: c for c in listed}.get(len(spec.rules), "fuzzy-hinf" if len(spec.rules) > 1
+                                                           else "hinf")
+        k, total = (listed.index(name) + 1, len(listed)) if name in listed else (1, 1)
+        _info(args, f"solving design {k} of {total} ({spec.name}, {name}; once: it is cached afterwards) ...",
+              err=True)
     return note
+
+
+def _compile_note(args: argparse.Namespace, paths, n: int = 1) -> None:
+    """Say so before a run whose compiled kernels are not in numba's cache yet (a first run waits for them)."""
+    from suspension.simulation.engine import FIRST_COMPILE_TEXT, kernels_cached
+
+    if kernels_cached(sorted(set(paths)), n) is False:
+        _info(args, f"compiling the simulation kernels ({FIRST_COMPILE_TEXT}) ...", err=True)
+
+
+def _paths_of(names) -> set[str]:
+    """The compiled drivers the named controllers run on (engine.kernel_path): backstepping is the one
+    Python outer controller of the registry, stepped; the others are state feedback, fused."""
+    return {"stepped" if n == "backstepping" else "fused" for n in names}
 
 
 def _controller(args: argparse.Namespace, cfg):
@@ -129,7 +153,7 @@ def _controller(args: argparse.Namespace, cfg):
                                  f" --controller {name} needs {want} rule{'s' if want > 1 else ''}{hint}")
     else:
         design = design_for(name, cfg, preset=args.preset, cache=DesignCache.from_environment(),
-                            on_solve=_solve_note(args))
+                            on_solve=_solve_note(args, [name]))
     return make_controller(name, cfg, design=design)
 
 
@@ -181,6 +205,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
     from suspension.registry import make_inner
     from suspension.simulation.metrics import check_sample_rate, metrics
+    from suspension.simulation.names import units_of
     from suspension.simulation.results import check_timeseries_format
     from suspension.validation import check_number, check_whole_steps
 
@@ -208,8 +233,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     road = _run_road(args, cfg)
     controller = _controller(args, cfg)
     inner = make_inner(args.inner, cfg)
-    from suspension.simulation.engine import simulate  # numba and the kernels: only once nothing was refused
+    from suspension.simulation.engine import kernel_path, simulate  # numba and the kernels: once nothing was refused
 
+    _compile_note(args, [kernel_path(controller)])
     res = simulate(cfg.vehicle, road, controller, inner, duration_s=args.duration, dt_s=args.dt,
                    labels=[args.controller], on_block=_progress("simulate", _quiet(args)))
     m = metrics(res)  # on every sample: --decimate thins the written time series only
@@ -219,9 +245,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                       # the path this run used (a Python controller is always sampled, whatever the config asks)
                       command_path=res.meta.get("command_path"),
                       timeseries={"file": f"timeseries.{args.format}", "format": args.format,
-                                  "decimate": args.decimate, "sample_interval_s": args.dt * args.decimate})
+                                  "decimate": args.decimate, "sample_interval_s": args.dt * args.decimate,
+                                  "units": res.column_units()})
     # Serialized before the folder is created: a NaN metric is an error, not a half-written run.
-    metrics_json = to_json({**prov, "metrics": m, "units": res.column_units()}, what="metrics.json")
+    # "units": every metric's, from the one table of names (suspension.simulation.names)
+    metrics_json = to_json({**prov, "metrics": m, "units": units_of(m, res.units)}, what="metrics.json")
     files = [f"timeseries.{args.format}", "metrics.json", "panels.png"]
     with atomic_dir(args.out) as tmp:
         res.decimated(args.decimate).write(tmp / files[0], args.format, provenance=prov)
@@ -661,7 +689,8 @@ def _add_reproduce(sub) -> None:
                        " simulate passive, backstepping + ARC and T-S fuzzy + ARC on the mild and"
                        " malevolent bumps, run the inner-loop studies, judge the paper's claims with Table 3's"
                        " design, show the default design beside it (beyond the paper, not counted), and write"
-                       " fig3-fig7.png, metrics.csv/.md, claims.json, report.md and a self-contained report.html.")
+                       " fig3-fig7.png, metrics.csv/.md, claims.json, report.md, a self-contained report.html and"
+                       " assumptions.md (where the paper was silent or wrong, which the report links).")
     _add_common(p)
     p.add_argument("--out", default="results/paper", metavar="DIR", help="output folder (default results/paper)")
     p.add_argument("--design", metavar="FILE", help="show this design.json beyond the paper, beside Table 3's"
@@ -686,6 +715,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     study = load_study(args.study, progress=_progress("checking the study's scenarios",
                                                       _quiet(args) or args.no_progress))
     _info(args, f"{study.name}: {len(study.scenarios)} scenarios in {study.n_chunks} chunks")
+    _compile_note(args, _paths_of({s["controller"] for s in study.scenarios}), n=2)
     try:
         path = run_study(study, args.out, executor="serial" if args.workers == 1 else "process",
                          workers=args.workers, dask=args.dask, progress=not (args.no_progress or _quiet(args)),
@@ -756,8 +786,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
     def on_block(name: str, done: int, total: int) -> None:
         bars.setdefault(name, _progress(f"simulate {name}"))(done, total)
 
+    _compile_note(args, _paths_of(names))
     cmp = compare(cfg, names, road, args.inner, duration_s=args.duration, dt_s=args.dt, design_path=args.design,
-                  preset=args.preset, cache=DesignCache.from_environment(), on_solve=_solve_note(args),
+                  preset=args.preset, cache=DesignCache.from_environment(), on_solve=_solve_note(args, names),
                   on_block=on_block, option_names=_COMPARE_OPTIONS)
     shas = {n: getattr(c, "design_sha256", None) for n, c in cmp.controller_objects.items()}
     used = {n: s for n, s in shas.items() if s is not None}
@@ -819,8 +850,9 @@ def cmd_assess(args: argparse.Namespace) -> int:
     check_sample_rate(args.dt, "--dt")
     cfg = _config(args.config)
     bar = _progress("assess: conditions", _quiet(args))
+    _compile_note(args, _paths_of(names), n=2)
     a = assess(cfg, names, args.inner, quick=args.quick, dt_s=args.dt, design_path=args.design, preset=args.preset,
-               on_solve=_solve_note(args), progress=bar, option_names=_COMPARE_OPTIONS)
+               on_solve=_solve_note(args, names), progress=bar, option_names=_COMPARE_OPTIONS)
     used = {n: s for n, c in a.controller_objects.items() if (s := getattr(c, "design_sha256", None)) is not None}
     designs = {n: r for n, c in a.controller_objects.items() if (r := design_record(c)) is not None}
     prov = provenance(cfg, argv=args.argv, controller=",".join(a.controllers), inner=args.inner,

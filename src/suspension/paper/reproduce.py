@@ -37,10 +37,17 @@ from suspension.design.presets import DEFAULT_PRESET
 from suspension.model.params import CORNERS, Config, DesignOverrides
 from suspension.model.road import preset
 from suspension.outputs import atomic_dir, claim_output, provenance, to_json, write_table
-from suspension.paper.tradeoff import CLEARANCE_MAX, COMFORT_MAX_MPS2, plot_tradeoff, tradeoff
+from suspension.paper.tradeoff import (
+    CLEARANCE_MAX,
+    COMFORT_MAX_MPS2,
+    _per_rule_paper,  # the trade-off's design, fetched with the others
+    plot_tradeoff,
+    tradeoff,
+)
 from suspension.registry import controller_from_design, design_for, make_inner
-from suspension.simulation.engine import simulate
+from suspension.simulation.engine import FIRST_COMPILE_TEXT, kernels_cached, simulate
 from suspension.simulation.metrics import metrics
+from suspension.simulation.names import unit
 from suspension.simulation.results import Results
 
 __all__ = ["reproduce", "Reproduction", "METRIC_COLUMNS", "table3_design"]
@@ -62,21 +69,13 @@ PAPER_GAMMA2 = 333.0  # Table 3
 SIMILAR = 1.25  # "almost the same" / "as large as": within this factor
 CONSIDERABLY = 0.75  # "considerably smaller": at most this fraction
 
-# (column, metric key, unit)
+#: The metrics of metrics.csv, under metrics.json's names (units: :mod:`suspension.simulation.names`); each
+#: with ``<metric>_change_from_passive_pct`` beside it.
 METRIC_COLUMNS = (
-    ("rms_accel_FR", "rms_body_accel_FR", "m/s²"), ("peak_accel_FR", "peak_body_accel_FR", "m/s²"),
-    ("wk_rms_accel_FR", "wk_rms_body_accel_FR", "m/s²"),
-    ("rms_deflection_FR", "rms_deflection_FR", "m"), ("peak_deflection_FR", "peak_deflection_FR", "m"),
-    ("rms_tyre_deflection_FR", "rms_tyre_deflection_FR", "m"),
-    ("peak_tyre_deflection_FR", "peak_tyre_deflection_FR", "m"),
-    ("rms_heave_accel", "rms_heave_accel", "m/s²"), ("peak_heave_accel", "peak_heave_accel", "m/s²"),
-    ("rms_pitch_accel", "rms_pitch_accel", "rad/s²"), ("peak_pitch_accel", "peak_pitch_accel", "rad/s²"),
-    ("rms_roll_accel", "rms_roll_accel", "rad/s²"), ("peak_roll_accel", "peak_roll_accel", "rad/s²"),
-    ("peak_deflection_ratio", "peak_deflection_ratio_max", "-"),
-    ("bumpstop_contacts", "bumpstop_contacts_total", "-"),
-    ("dynamic_tyre_load_FR", "dynamic_tyre_load_ratio_FR", "-"),
-    ("force_rms_FR", "rms_force_FR", "N"), ("force_peak_FR", "peak_force_FR", "N"),
-    ("actuator_energy", "actuator_energy_j_total", "J"),
+    "rms_body_accel_FR", "peak_body_accel_FR", "wk_rms_body_accel_FR", "rms_deflection_FR", "peak_deflection_FR",
+    "rms_tyre_deflection_FR", "peak_tyre_deflection_FR", "rms_heave_accel", "peak_heave_accel", "rms_pitch_accel",
+    "peak_pitch_accel", "rms_roll_accel", "peak_roll_accel", "peak_deflection_ratio_max", "bumpstop_contacts_total",
+    "dynamic_tyre_load_ratio_FR", "rms_force_FR", "peak_force_FR", "actuator_energy_j_total",
 )
 
 
@@ -151,11 +150,12 @@ def _table(runs: dict[str, dict[str, Results]], designs: dict[str, str] | None =
             row: dict[str, Any] = {"system": s, "road": road,
                                    "section": PAPER_SECTION if s in PAPER_SYSTEMS else BEYOND_SECTION,
                                    "design": designs.get(s, "")}
-            for col, key, _ in METRIC_COLUMNS:
+            for key in METRIC_COLUMNS:
                 v = ms[s][key]
-                row[col] = v
+                row[key] = v
                 base = ms["passive"][key]
-                row[f"{col}_change_pct"] = (100.0 * (v - base) / base) if (s != "passive" and base) else None
+                row[f"{key}_change_from_passive_pct"] = (100.0 * (v - base) / base) if (s != "passive" and base) \
+                    else None
             rows.append(row)
     return rows
 
@@ -176,7 +176,7 @@ def _claims(table, tracking, frequency, design, ts: str = TS) -> list[dict[str, 
         out.append({"id": cid, "claim": text, "criterion": criterion, "numbers": numbers, "holds": bool(holds),
                     "design": design.spec.name})
 
-    a_ts, a_bs, a_p = (g(s, "mild", "rms_accel_FR") for s in (ts, bs, ps))
+    a_ts, a_bs, a_p = (g(s, "mild", "rms_body_accel_FR") for s in (ts, bs, ps))
     ratio = max(a_ts, a_bs) / min(a_ts, a_bs)
     claim("C1", "Mild road: T-S fuzzy performs almost the same as backstepping in acceleration, both"
           " better than passive (Fig. 3a)",
@@ -186,27 +186,27 @@ def _claims(table, tracking, frequency, design, ts: str = TS) -> list[dict[str, 
     claim("C1b", "Mild road: both actives better than passive (the second half of C1 alone)",
           "RMS FR acceleration of both actives below passive",
           f"T-S {a_ts:.3f}, backstepping {a_bs:.3f}, passive {a_p:.3f} m/s²", a_ts < a_p and a_bs < a_p)
-    c_ts, c_bs, c_p = (g(s, "malevolent", "bumpstop_contacts") for s in (ts, bs, ps))
-    r_ts, r_bs, r_p = (g(s, "malevolent", "peak_deflection_ratio") for s in (ts, bs, ps))
+    c_ts, c_bs, c_p = (g(s, "malevolent", "bumpstop_contacts_total") for s in (ts, bs, ps))
+    r_ts, r_bs, r_p = (g(s, "malevolent", "peak_deflection_ratio_max") for s in (ts, bs, ps))
     claim("C2", "Malevolent road: both actives keep the suspension off the limit, passive hits it (Fig. 4b)",
           "no bump-stop contact for either active, at least one for passive",
           f"contacts: T-S {c_ts}, backstepping {c_bs}, passive {c_p}; peak |deflection|/limit: T-S"
           f" {r_ts:.2f}, backstepping {r_bs:.2f}, passive {r_p:.2f}",
           c_ts == 0 and c_bs == 0 and c_p > 0)
-    t_ts = [g(ts, r, "dynamic_tyre_load_FR") for r in ROADS]
-    t_bs = [g(bs, r, "dynamic_tyre_load_FR") for r in ROADS]
+    t_ts = [g(ts, r, "dynamic_tyre_load_ratio_FR") for r in ROADS]
+    t_bs = [g(bs, r, "dynamic_tyre_load_ratio_FR") for r in ROADS]
     claim("C3", "Road holding of T-S fuzzy is not as good as backstepping's (Fig. 3c, 4c)",
           "dynamic tyre load ratio (RMS dynamic load / static load, FR) of T-S above backstepping's on both roads",
           f"mild: T-S {t_ts[0]:.3f}, backstepping {t_bs[0]:.3f}; malevolent: T-S {t_ts[1]:.3f},"
           f" backstepping {t_bs[1]:.3f}", all(a > b for a, b in zip(t_ts, t_bs, strict=True)))
-    f_ts, f_bs = g(ts, "mild", "force_rms_FR"), g(bs, "mild", "force_rms_FR")
+    f_ts, f_bs = g(ts, "mild", "rms_force_FR"), g(bs, "mild", "rms_force_FR")
     fr = max(f_ts, f_bs) / min(f_ts, f_bs)
     claim("C4", "Mild road: backstepping's force is as large as T-S fuzzy's (Fig. 5a)",
           f"RMS FR force within a factor {SIMILAR} of each other",
           f"RMS FR force: T-S {f_ts:.0f} N, backstepping {f_bs:.0f} N (ratio {fr:.3f})", fr <= SIMILAR)
-    fm_ts, fm_bs = g(ts, "malevolent", "force_rms_FR"), g(bs, "malevolent", "force_rms_FR")
-    pk_ts, pk_bs = g(ts, "malevolent", "force_peak_FR"), g(bs, "malevolent", "force_peak_FR")
-    e_ts, e_bs = g(ts, "malevolent", "actuator_energy"), g(bs, "malevolent", "actuator_energy")
+    fm_ts, fm_bs = g(ts, "malevolent", "rms_force_FR"), g(bs, "malevolent", "rms_force_FR")
+    pk_ts, pk_bs = g(ts, "malevolent", "peak_force_FR"), g(bs, "malevolent", "peak_force_FR")
+    e_ts, e_bs = g(ts, "malevolent", "actuator_energy_j_total"), g(bs, "malevolent", "actuator_energy_j_total")
     claim("C5", "Malevolent road: T-S fuzzy keeps a considerably smaller force than backstepping while"
           " keeping the suspension off the limit (Fig. 5b)",
           f"RMS FR force of T-S at most {CONSIDERABLY:.0%} of backstepping's, and no bump-stop contact for T-S",
@@ -253,7 +253,7 @@ def _claims(table, tracking, frequency, design, ts: str = TS) -> list[dict[str, 
     return out
 
 
-def table3_design(cfg: Config, cache: DesignCache) -> Design:
+def table3_design(cfg: Config, cache: DesignCache, on_solve: Callable[[Any], None] | None = None) -> Design:
     """The design every claim is judged with: Table 3's as printed (the ``paper`` preset) for
     ``cfg.vehicle``; the config's ``[design]`` overrides, which shape the designs beyond the paper,
     do not reach it.
@@ -262,6 +262,8 @@ def table3_design(cfg: Config, cache: DesignCache) -> Design:
     ----------
     cfg : Config
     cache : DesignCache
+    on_solve : callable, optional
+        Called with the spec before the design is solved (not when it is shipped or cached).
 
     Returns
     -------
@@ -272,7 +274,8 @@ def table3_design(cfg: Config, cache: DesignCache) -> Design:
     >>> table3_design(Config(), DesignCache.from_environment()).spec.name  # doctest: +SKIP
     'paper'
     """
-    return design_for("fuzzy-hinf", dataclasses.replace(cfg, design=DesignOverrides()), preset="paper", cache=cache)
+    return design_for("fuzzy-hinf", dataclasses.replace(cfg, design=DesignOverrides()), preset="paper", cache=cache,
+                      on_solve=on_solve)
 
 
 def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_path: str | Path | None = None,
@@ -338,14 +341,35 @@ def _reproduce(cfg: Config, out_dir: str | Path, *, quick: bool, design_path: st
     def step(msg: str):
         progress(f"[{time.perf_counter() - t_start:6.1f} s] {msg}")
 
-    step(f"T-S fuzzy H-infinity designs (the paper, {DEFAULT_PRESET} (default) and physical presets: shipped for"
-         " the default car, else solved once and cached)")
-    paper_design = table3_design(cfg, cache)
-    # beyond the paper: a file (checked against cfg.vehicle, re-certified, 16 rules), else the default preset's
-    default_design = design_for("fuzzy-hinf", cfg, design_path=design_path, cache=cache)
+    # beyond the paper: a file (checked against cfg.vehicle, re-certified, 16 rules; never solved), else
+    # the default preset's
+    from_file = None if design_path is None else design_for("fuzzy-hinf", cfg, design_path=design_path)
+    default_name = DEFAULT_PRESET if from_file is None else from_file.spec.name
+    # every design of the run, numbered: a solve says which of them it is (the others are shipped or cached)
+    plan: list[tuple[str, Callable[[Callable[[Any], None]], Any]]] = [
+        ("paper, fuzzy-hinf", lambda cb: table3_design(cfg, cache, on_solve=cb))]
+    if from_file is None:
+        plan.append((f"{DEFAULT_PRESET}, fuzzy-hinf",
+                     lambda cb: design_for("fuzzy-hinf", cfg, cache=cache, on_solve=cb)))
+    plan += [("physical, fuzzy-hinf", lambda cb: design_for("fuzzy-hinf", cfg, preset="physical", cache=cache,
+                                                            on_solve=cb)),
+             ("clearance, hinf: the trade-off's single gain",
+              lambda cb: design_for("hinf", cfg, preset="clearance", cache=cache, on_solve=cb))]
+    if default_name != "clearance":
+        plan.append(("clearance, fuzzy-hinf: the trade-off's",
+                     lambda cb: design_for("fuzzy-hinf", cfg, preset="clearance", cache=cache, on_solve=cb)))
+    if not quick:
+        plan.append(("paper with one Q per rule, fuzzy-hinf: the trade-off's, 16 solves",
+                     lambda cb: _per_rule_paper(cfg, cache, on_solve=cb)))
+    step(f"T-S fuzzy H-infinity designs: {len(plan)} (shipped for the default car, else solved once and cached)")
+    got = []
+    for k, (label, get) in enumerate(plan, 1):
+        got.append(get(lambda spec, _k=k, _label=label: step(
+            f"solving design {_k} of {len(plan)} ({_label}; cached afterwards) ...")))
+    paper_design, physical_design = got[0], got[2 if from_file is None else 1]
+    default_design = got[1] if from_file is None else from_file
     fuzzy = controller_from_design(cfg, paper_design)
     default_fuzzy = controller_from_design(cfg, default_design)
-    physical_design = design_for("fuzzy-hinf", cfg, preset="physical", cache=cache)
     physical = controller_from_design(cfg, physical_design)
     controllers = {
         SYSTEMS[0]: (PassiveController(), make_inner("ideal", cfg)),
@@ -361,6 +385,10 @@ def _reproduce(cfg: Config, out_dir: str | Path, *, quick: bool, design_path: st
     designs = {SYSTEMS[2]: paper_design.spec.name, SYSTEMS[3]: paper_design.spec.name,
                SYSTEMS[4]: default_design.spec.name, SYSTEMS[5]: default_design.spec.name,
                SYSTEMS[6]: physical_design.spec.name, SYSTEMS[7]: physical_design.spec.name}
+    if kernels_cached(["fused", "stepped"]) is False:  # a first run: the compile is its own step, said so
+        step(f"compiling the simulation kernels ({FIRST_COMPILE_TEXT}) ...")
+        for ctrl, inner in (controllers[SYSTEMS[0]], controllers[SYSTEMS[1]]):  # the fused and the stepped driver
+            metrics(simulate(cfg.vehicle, preset("mild"), ctrl, inner, duration_s=0.002, labels=["compile"]))
     runs: dict[str, dict[str, Results]] = {}
     for road in ROADS:
         runs[road] = {}
@@ -461,6 +489,7 @@ def _write_all(rep: Reproduction, cfg: Config, tmp: Path, quick: bool, prov: dic
                                              ensure_ascii=False), encoding="utf-8")
     report = _report_markdown(rep, md_table, quick, cfg)
     (tmp / "report.md").write_text(report, encoding="utf-8")
+    (tmp / "assumptions.md").write_text(_assumptions_text(), encoding="utf-8")  # what report.md links
     (tmp / "report.html").write_text(_report_html(report, tmp), encoding="utf-8")
 
 
@@ -484,12 +513,12 @@ def _metrics_markdown(table) -> str:
                 "| metric | unit | " + " | ".join(f"{r['system']} ({r['road']})" for r in rows) + " |",
                 "|---|---|" + "---|" * len(rows),
                 "| design | | " + " | ".join(r["design"] or "-" for r in rows) + " |"]
-        for col, _, unit in METRIC_COLUMNS:
+        for col in METRIC_COLUMNS:
             cells = []
             for r in rows:
-                v, pct = r[col], r[f"{col}_change_pct"]
+                v, pct = r[col], r[f"{col}_change_from_passive_pct"]
                 cells.append(_fmt(v) + (f" ({pct:+.0f} %)" if pct is not None else ""))
-            out.append(f"| {col} | {unit} | " + " | ".join(cells) + " |")
+            out.append(f"| {col} | {unit(col)} | " + " | ".join(cells) + " |")
         out.append("")
     return "\n".join(out) + "\nIn brackets: change against passive on the same road.\n"
 
@@ -502,7 +531,12 @@ def _design_text(d: Design) -> str:
                 " Table 3's values), a corner near its stop the comfort gain plus a strut spring"
                 f" {d.spec.clearance_stiffness_n_per_m:g} N/m and damper {d.spec.clearance_damping_ns_per_m:g} N s/m;"
                 f" the membership moves between {d.spec.membership.low_m:g} and {d.spec.membership.high_m:g} m of"
-                " deflection; one Lyapunov matrix certifies all 16 rules, so the blend as it occurs")
+                " deflection; one Lyapunov matrix certifies all 16 rules, and so the blend as it occurs")
+    if d.spec.rule_form == "whole-car":
+        return (text + f": a comfort gain ({d.spec.comfort_synthesis} synthesis) drives the whole car while every"
+                f" corner is far from its stop, a clearance gain ({d.spec.clearance_synthesis}) once one is near it"
+                f" (the membership moves between {d.spec.membership.low_m:g} and {d.spec.membership.high_m:g} m of"
+                " deflection); one Lyapunov matrix certifies the blend")
     return text + ": LMIs (26)–(28), one common Lyapunov matrix"
 
 
@@ -572,8 +606,8 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
         "",
         ("With Table 3's design, " + ", ".join(failed) + " do not hold in this reproduction; their numbers are in"
          " the table." if failed else "Every claim holds with Table 3's design.")
-        + " No parameter was tuned to make a claim hold. The choices behind every number are listed under"
-        " *Assumptions* below.", "",
+        + " No parameter was tuned to make a claim hold. The choices behind every number are listed in"
+        " [assumptions.md](assumptions.md) (see *Assumptions* below).", "",
     ]
     pd = rep.design
     rg = [] if pd.rule_gammas is None else pd.rule_gammas.tolist()
@@ -596,8 +630,8 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
     for r in ROADS:
         for sname in (SYSTEMS[0], TS, DEFAULT_TS, SYSTEMS[6], SYSTEMS[7]):
             x = row(sname, r)
-            lines.append(f"| {r} | {sname} | {x['rms_accel_FR']:.3f} | {x['peak_deflection_ratio']:.2f} |"
-                         f" {x['bumpstop_contacts']} | {x['force_rms_FR']:.0f} |")
+            lines.append(f"| {r} | {sname} | {x['rms_body_accel_FR']:.3f} | {x['peak_deflection_ratio_max']:.2f} |"
+                         f" {x['bumpstop_contacts_total']} | {x['rms_force_FR']:.0f} |")
     lines += ["", "## Beyond the paper: does the cascade deliver the design?", "",
               "The LMIs model the actuator as ideal (saturation aside). Each design preset, through the ideal"
               " actuator and through the hydraulic actuator under ARC (command path:"
@@ -612,17 +646,18 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
             preset_name = f"{_row(rep.table, arc, ROADS[0])['design']} (default)"
         for r in ROADS:
             a, b = row(ideal, r), row(arc, r)
-            ra = b["rms_accel_FR"] / a["rms_accel_FR"] if a["rms_accel_FR"] else float("nan")
-            rf = b["force_rms_FR"] / a["force_rms_FR"] if a["force_rms_FR"] else float("nan")
+            ra = b["rms_body_accel_FR"] / a["rms_body_accel_FR"] if a["rms_body_accel_FR"] else float("nan")
+            rf = b["rms_force_FR"] / a["rms_force_FR"] if a["rms_force_FR"] else float("nan")
             if r == "mild":
                 ok = abs(ra - 1) <= 0.10 and abs(rf - 1) <= 0.10
             else:
-                ok = (a["bumpstop_contacts"] == b["bumpstop_contacts"]
-                      and abs(a["peak_deflection_ratio"] - b["peak_deflection_ratio"]) <= 0.05)
-            lines.append(f"| {preset_name} | {r} | {a['rms_accel_FR']:.4f} / {b['rms_accel_FR']:.4f} ({ra:.3f}) |"
-                         f" {a['force_rms_FR']:.1f} / {b['force_rms_FR']:.1f} ({rf:.3f}) |"
-                         f" {a['bumpstop_contacts']} / {b['bumpstop_contacts']} |"
-                         f" {a['peak_deflection_ratio']:.3f} / {b['peak_deflection_ratio']:.3f} |"
+                ok = (a["bumpstop_contacts_total"] == b["bumpstop_contacts_total"]
+                      and abs(a["peak_deflection_ratio_max"] - b["peak_deflection_ratio_max"]) <= 0.05)
+            lines.append(f"| {preset_name} | {r} | {a['rms_body_accel_FR']:.4f} / {b['rms_body_accel_FR']:.4f}"
+                         f" ({ra:.3f}) |"
+                         f" {a['rms_force_FR']:.1f} / {b['rms_force_FR']:.1f} ({rf:.3f}) |"
+                         f" {a['bumpstop_contacts_total']} / {b['bumpstop_contacts_total']} |"
+                         f" {a['peak_deflection_ratio_max']:.3f} / {b['peak_deflection_ratio_max']:.3f} |"
                          f" {'**yes**' if ok else '**no**'} |")
     cas = d.certificate.get("cascade")
     if cas:
@@ -639,9 +674,18 @@ def _report_markdown(rep: Reproduction, md_table: str, quick: bool, cfg: Config)
                        ("fig7.png", "Fig. 7: inner-loop frequency response")):
         lines += [f"## {title}", "", f"![{title}]({fig})", ""]
     lines += ["## Metrics", "", md_table, ""]
-    assumptions = resources.files("suspension").joinpath("data/assumptions.md").read_text()
-    lines += [assumptions.replace("# Where the paper", "## Assumptions: where the paper", 1)]
+    # linked, not appended: the package's copy of docs/assumptions.md is written beside the report
+    heads = [h[3:].strip() for h in _assumptions_text().splitlines() if h.startswith("## ")]
+    lines += ["## Assumptions", "",
+              "Where the paper was silent or wrong, and what this tool does there, item by item:"
+              " [assumptions.md](assumptions.md) in this folder (the package's copy of docs/assumptions.md)."
+              " Its sections: " + "; ".join(heads) + ".", ""]
     return "\n".join(lines) + "\n"
+
+
+def _assumptions_text() -> str:
+    """The assumptions the package ships (the same text as docs/assumptions.md)."""
+    return resources.files("suspension").joinpath("data/assumptions.md").read_text(encoding="utf-8")
 
 
 def _beyond_markdown(rep: Reproduction, dd: Design) -> list[str]:
@@ -673,9 +717,10 @@ def _beyond_markdown(rep: Reproduction, dd: Design) -> list[str]:
     for r in ROADS:
         for sname in (SYSTEMS[0], SYSTEMS[1], TS, DEFAULT_TS):
             x = _row(rep.table, sname, r)
-            lines.append(f"| {r} | {sname} | {x['design'] or '-'} | {x['rms_accel_FR']:.3f} |"
-                         f" {x['wk_rms_accel_FR']:.3f} | {x['peak_deflection_ratio']:.2f} | {x['bumpstop_contacts']} |"
-                         f" {x['dynamic_tyre_load_FR']:.3f} | {x['force_rms_FR']:.0f} |")
+            lines.append(f"| {r} | {sname} | {x['design'] or '-'} | {x['rms_body_accel_FR']:.3f} |"
+                         f" {x['wk_rms_body_accel_FR']:.3f} | {x['peak_deflection_ratio_max']:.2f} |"
+                         f" {x['bumpstop_contacts_total']} |"
+                         f" {x['dynamic_tyre_load_ratio_FR']:.3f} | {x['rms_force_FR']:.0f} |")
     return lines + [""]
 
 
@@ -692,8 +737,9 @@ def _tradeoff_markdown(points: list[dict[str, Any]]) -> list[str]:
              "| system | certificate | RMS FR accel, mild (m/s²) | peak deflection / limit, malevolent | contacts"
              " | comfort | clearance |", "|---|---|---|---|---|---|---|"]
     for p in points:
-        lines.append(f"| {p['system']} | {p['certificate']} | {p['rms_accel_mild_FR']:.3f} |"
-                     f" {p['peak_deflection_ratio_malevolent']:.3f} | {p['contacts_malevolent']} |"
+        lines.append(f"| {p['system']} | {p['certificate']} | {p['rms_body_accel_FR_on_mild']:.3f} |"
+                     f" {p['peak_deflection_ratio_max_on_malevolent']:.3f} |"
+                     f" {p['bumpstop_contacts_total_on_malevolent']} |"
                      f" {'yes' if p['comfort'] else 'no'} | {'yes' if p['clearance'] else 'no'} |")
     lines.append("")
     if single:

@@ -93,12 +93,12 @@ def _systems(cfg: Config, cache: DesignCache, design_path: str | Path | None, qu
     return out
 
 
-def _per_rule_paper(cfg: Config, cache: DesignCache):
+def _per_rule_paper(cfg: Config, cache: DesignCache, on_solve: Callable[[Any], None] | None = None):
     # the paper's own form: one Q per rule. Its certificate fails (a blend of its rules is unstable), so
     # it is taken from the cache as uncertified and run here only, marked so
     spec = replace(preset_spec("paper", cfg.vehicle, cfg.actuator.force_limit_n, actuator=cfg.actuator,
                                arc=cfg.arc), common_lyapunov=False)
-    return cache.get_or_solve(cfg.vehicle, spec, uncertified_ok=True)
+    return cache.get_or_solve(cfg.vehicle, spec, on_solve, uncertified_ok=True)
 
 
 def tradeoff(cfg: Config, cache: DesignCache, *, design_path: str | Path | None = None,
@@ -125,8 +125,8 @@ def tradeoff(cfg: Config, cache: DesignCache, *, design_path: str | Path | None 
     -------
     list of dict
         One per system: ``system``, ``family``, ``parameter``, ``certificate``,
-        ``rms_accel_mild_FR`` (m/s^2), ``peak_deflection_ratio_malevolent``,
-        ``contacts_malevolent``, ``comfort`` and ``clearance`` (the goal's two halves) and
+        ``rms_body_accel_FR_on_mild`` (m/s^2), ``peak_deflection_ratio_max_on_malevolent``,
+        ``bumpstop_contacts_total_on_malevolent``, ``comfort`` and ``clearance`` (the goal's two halves) and
         ``meets_both``.
 
     Examples
@@ -150,8 +150,8 @@ def tradeoff(cfg: Config, cache: DesignCache, *, design_path: str | Path | None 
         comfort = acc <= COMFORT_MAX_MPS2
         clearance = contacts == 0 and peak <= CLEARANCE_MAX
         rows.append({"system": system, "family": family, "parameter": parameter, "certificate": cert,
-                     "rms_accel_mild_FR": acc, "peak_deflection_ratio_malevolent": peak,
-                     "contacts_malevolent": contacts, "comfort": comfort, "clearance": clearance,
+                     "rms_body_accel_FR_on_mild": acc, "peak_deflection_ratio_max_on_malevolent": peak,
+                     "bumpstop_contacts_total_on_malevolent": contacts, "comfort": comfort, "clearance": clearance,
                      "meets_both": comfort and clearance})
     return rows
 
@@ -176,7 +176,8 @@ def plot_tradeoff(points: list[dict[str, Any]], path: str | Path) -> None:
     --------
     >>> import tempfile, pathlib
     >>> p = [{"system": "passive", "family": "passive", "parameter": "", "certificate": "-",
-    ...       "rms_accel_mild_FR": 0.49, "peak_deflection_ratio_malevolent": 1.3, "contacts_malevolent": 4,
+    ...       "rms_body_accel_FR_on_mild": 0.49, "peak_deflection_ratio_max_on_malevolent": 1.3,
+    ...       "bumpstop_contacts_total_on_malevolent": 4,
     ...       "meets_both": False}]
     >>> plot_tradeoff(p, pathlib.Path(tempfile.mkdtemp()) / "t.png")
     """
@@ -198,8 +199,8 @@ def plot_tradeoff(points: list[dict[str, Any]], path: str | Path) -> None:
         pts = [p for p in points if p["family"] == fam]
         if not pts:
             continue
-        x = [p["rms_accel_mild_FR"] for p in pts]
-        y = [p["peak_deflection_ratio_malevolent"] for p in pts]
+        x = [p["rms_body_accel_FR_on_mild"] for p in pts]
+        y = [p["peak_deflection_ratio_max_on_malevolent"] for p in pts]
         if fam in ("lqr", "hinf + strut"):
             ax.plot(x, y, color=colour, lw=1, alpha=0.6)
         for p, xi, yi in zip(pts, x, y, strict=True):
@@ -208,8 +209,8 @@ def plot_tradeoff(points: list[dict[str, Any]], path: str | Path) -> None:
                        facecolors=colour if filled else "none", edgecolors=colour, zorder=3,
                        label=None)
             text = p["parameter"] if fam in ("lqr", "hinf + strut") else (p["parameter"] or p["system"])
-            if p["contacts_malevolent"]:
-                text += f" ({p['contacts_malevolent']} contacts)"
+            if p["bumpstop_contacts_total_on_malevolent"]:
+                text += f" ({p['bumpstop_contacts_total_on_malevolent']} contacts)"
             if not filled:
                 text += ", not certified"
             ax.annotate(text, (xi, yi), textcoords="offset points", xytext=(6, 4), fontsize=7, color=colour)
@@ -219,8 +220,8 @@ def plot_tradeoff(points: list[dict[str, Any]], path: str | Path) -> None:
     ax.scatter([], [], marker="o", facecolors="none", edgecolors="k",
                label="open marker: an LMI design that fails its certificate")
     ax.set_xscale("log")
-    xs = [p["rms_accel_mild_FR"] for p in points]
-    ys = [p["peak_deflection_ratio_malevolent"] for p in points]
+    xs = [p["rms_body_accel_FR_on_mild"] for p in points]
+    ys = [p["peak_deflection_ratio_max_on_malevolent"] for p in points]
     ax.set_xlim(min(xs + [COMFORT_MAX_MPS2]) / 1.5, max(xs + [COMFORT_MAX_MPS2]) * 1.8)
     ax.set_ylim(min(ys + [CLEARANCE_MAX]) - 0.08, max(ys + [1.0]) + 0.08)
     ax.set_xlabel("mild bump: RMS FR body acceleration (m/s²), ARC inner loop")

@@ -56,7 +56,11 @@ from suspension.validation import (
 
 __all__ = ["command_path",
            "simulate", "Batch", "validate_batch", "divergence_bounds", "kernel_failures", "MAX_STEPS",
-           "MEMORY_FRACTION"]
+           "MEMORY_FRACTION", "kernel_path", "kernels_cached", "FIRST_COMPILE_TEXT"]
+
+#: What a first run's compile of the kernels costs (measured: 25 CPU s for a passive run through the ideal
+#: actuator, 9 more for the stepped driver of backstepping + ARC, ``NUMBA_CACHE_DIR`` empty), for a progress line.
+FIRST_COMPILE_TEXT = "first run only: about 30 s of CPU, minutes on a busy machine"
 
 MAX_STEPS = 10 ** 8  # steps per scenario: 28 h simulated at 1 ms, hours of wall time per scenario
 MEMORY_FRACTION = 0.8  # recorded signals may use this share of the memory available at the start
@@ -659,3 +663,60 @@ def _record(rec: dict[str, np.ndarray], k: int, total: int, f: dict, u: np.ndarr
     for name, v in values.items():
         rec[name][k] = v
 
+
+
+def kernel_path(controller: object) -> str:
+    """Which compiled driver :func:`simulate` runs ``controller`` on: ``"fused"`` (a PDC-form or passive
+    law inside the compiled loop) or ``"stepped"`` (a Python outer controller, one compiled step at a time).
+
+    Parameters
+    ----------
+    controller : outer controller, ``None`` or ``"passive"``
+        As :func:`simulate` takes it.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> kernel_path(None), kernel_path("passive")
+    ('fused', 'fused')
+    """
+    if controller is None or controller == "passive" or isinstance(controller, (PDCController, PassiveController)):
+        return "fused"
+    return "stepped"
+
+
+def kernels_cached(paths: Sequence[str] = ("fused",), n: int = 1) -> bool | None:
+    """Whether the compiled drivers of ``paths`` (and the metrics' accumulator) for ``n`` scenarios are
+    in numba's on-disk cache, so a run starts at once; ``False`` on a first run, when they must be
+    compiled first (:data:`FIRST_COMPILE_TEXT`). Nothing is compiled here.
+
+    Parameters
+    ----------
+    paths : sequence of str
+        ``"fused"`` and/or ``"stepped"`` (:func:`kernel_path`).
+    n : int
+        Scenarios per call (two or more may run on the parallel fused driver).
+
+    Returns
+    -------
+    bool or None
+        ``None`` when it cannot be told (``NUMBA_DISABLE_JIT=1``, or a numba whose cache is read otherwise).
+
+    Examples
+    --------
+    >>> kernels_cached(["fused"]) in (True, False, None)
+    True
+    """
+    drivers = [K.accumulate_signals]
+    for p in paths:
+        if p not in ("fused", "stepped"):
+            raise ParameterError(f"paths: {p!r}: must be 'fused' or 'stepped'")
+        drivers += [K.fused_driver(n)] if p == "fused" else [K.step_batch, K.actuator_force_batch]
+    try:
+        # the index of a function's cache: empty when nothing is cached or the source changed since
+        return all(bool(d._cache._cache_file._load_index()) for d in drivers)
+    except Exception:  # noqa: BLE001 - numba's private cache API: unknown, so no claim is made
+        return None

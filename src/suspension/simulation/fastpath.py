@@ -28,6 +28,7 @@ from suspension.exceptions import ParameterError
 from suspension.model.params import CORNERS, VehicleParams
 from suspension.model.road import Road
 from suspension.simulation.engine import kernel_failures, validate_batch
+from suspension.simulation.names import metric_table
 from suspension.simulation.results import Results
 from suspension.simulation.run import block_steps_for, simulate_fused
 
@@ -129,22 +130,6 @@ def simulate_fast(vehicle: VehicleParams | Sequence[VehicleParams], road: Road |
     return Results(res.time_s, res.signals, res.units, res.labels, meta=meta, failures=failures)
 
 
-def _metric_keys() -> tuple[str, ...]:
-    # the columns of a study table (the old fused path's list, kept so tables keep their shape;
-    # every run's metrics hold these and more)
-    keys: list[str] = []
-    for c in CORNERS:
-        for name in ("body_accel", "deflection", "tyre_deflection", "force"):
-            keys += [f"rms_{name}_{c}", f"peak_{name}_{c}"]
-        keys += [f"wk_rms_body_accel_{c}", f"vdv_body_accel_{c}", f"peak_deflection_ratio_{c}",
-                 f"bumpstop_contacts_{c}", f"dynamic_tyre_load_ratio_{c}",
-                 f"peak_dynamic_tyre_load_ratio_{c}", f"time_tyre_off_s_{c}",
-                 f"actuator_energy_j_{c}"]
-    for name in ("heave_accel", "pitch_accel", "roll_accel"):
-        keys += [f"rms_{name}", f"peak_{name}"]
-    return tuple(keys + ["wk_rms_heave_accel", "vdv_heave_accel", "rattle_limit_m", "bumpstop_contacts_total",
-                         "actuator_energy_j_total"])
-
-
-METRIC_KEYS = _metric_keys()
-"""The metrics a study table holds, in this order."""
+METRIC_KEYS = tuple(metric_table())
+"""Every metric a run can have, in ``metrics.json``'s order (:func:`suspension.simulation.names.metric_table`;
+a run has those of its inner loop, and a study table every one of its inner loops')."""

@@ -44,6 +44,8 @@ from suspension.exceptions import ParameterError, ParameterTypeError, Simulation
 from suspension.model.params import CORNERS, Config
 from suspension.outputs import atomic_dir, to_json, write_table
 from suspension.registry import DESIGN_RULES, INNER
+from suspension.simulation.names import is_metric
+from suspension.simulation.names import unit as _unit
 from suspension.validation import check_number, check_path, check_type, short_repr
 
 if TYPE_CHECKING:  # annotations only
@@ -79,25 +81,28 @@ QUICK_DURATION_S = 3.0
 #: The condition columns of a scorecard row, in order.
 CONDITION_COLUMNS = ("condition", "kind", "road_class", "height_m", "speed_mps", "seed", "duration_s", "road")
 
-#: The scorecard's metrics: name -> (unit, what it is). Per-corner metrics are the worst corner
-#: (``_max``); every one is read from :func:`suspension.simulation.metrics.metric_dicts`' names.
-SCORECARD_METRICS: dict[str, tuple[str, str]] = {
-    "wk_rms_body_accel_max": ("m/s^2", "ISO 2631-1 Wk-weighted RMS body acceleration, worst corner"),
-    "vdv_body_accel_max": ("m/s^1.75", "ISO 2631-1 vibration dose value (Wk), worst corner"),
-    "peak_body_accel_max": ("m/s^2", "peak body acceleration, worst corner"),
-    "rms_body_accel_max": ("m/s^2", "RMS body acceleration, worst corner"),
-    "dynamic_tyre_load_ratio_max": ("-", "RMS dynamic tyre load over static, worst wheel"),
-    "peak_dynamic_tyre_load_ratio_max": ("-", "peak |dynamic tyre load| over static, worst wheel"),
-    "time_tyre_off_s_max": ("s", "time off the ground, the longest of the four wheels"),
-    "rms_travel_ratio_max": ("-", "RMS suspension travel over the rattle limit, worst corner"),
-    "peak_deflection_ratio_max": ("-", "peak suspension travel over the rattle limit, worst corner"),
-    "bumpstop_contacts_total": ("count", "bump-stop contacts (|travel| past the rattle limit), all corners"),
-    "peak_force_max": ("N", "actuator peak force, worst corner"),
-    "actuator_mean_power_w": ("W", "actuator mean mechanical power |F v|, four actuators together"),
+#: The scorecard's metrics: name -> (unit, what it is). Each is a metric of ``metrics.json`` or named
+#: from them by a rule of :mod:`suspension.simulation.names` (``<metric>_max``: the worst corner;
+#: ``_over_rattle_limit``, ``_per_s``), whose table gives its unit; a ratio column is
+#: ``<metric>_ratio_to_passive`` (unit ``-``).
+_SCORECARD_WHAT: dict[str, str] = {
+    "wk_rms_body_accel_max": "ISO 2631-1 Wk-weighted RMS body acceleration, worst corner",
+    "vdv_body_accel_max": "ISO 2631-1 vibration dose value (Wk), worst corner",
+    "peak_body_accel_max": "peak body acceleration, worst corner",
+    "rms_body_accel_max": "RMS body acceleration, worst corner",
+    "dynamic_tyre_load_ratio_max": "RMS dynamic tyre load over static, worst wheel",
+    "peak_dynamic_tyre_load_ratio_max": "peak |dynamic tyre load| over static, worst wheel",
+    "time_tyre_off_s_max": "time off the ground, the longest of the four wheels",
+    "rms_deflection_max_over_rattle_limit": "RMS suspension travel over the rattle limit, worst corner",
+    "peak_deflection_ratio_max": "peak suspension travel over the rattle limit, worst corner",
+    "bumpstop_contacts_total": "bump-stop contacts (|travel| past the rattle limit), all corners",
+    "peak_force_max": "actuator peak force, worst corner",
+    "actuator_energy_j_total_per_s": "actuator mean mechanical power |F v|, four actuators together",
 }
+SCORECARD_METRICS: dict[str, tuple[str, str]] = {k: (_unit(k), what) for k, what in _SCORECARD_WHAT.items()}
 #: The metrics with a ratio to passive: all but the actuator's, since the passive car's actuators
 #: push nothing (0 N, or the 1e-10 N a hydraulic actuator leaks at zero command): no ratio to it says anything.
-RATIO_METRICS = tuple(k for k in SCORECARD_METRICS if k not in ("peak_force_max", "actuator_mean_power_w"))
+RATIO_METRICS = tuple(k for k in SCORECARD_METRICS if k not in ("peak_force_max", "actuator_energy_j_total_per_s"))
 _WORST_CORNER = {"wk_rms_body_accel_max": "wk_rms_body_accel", "vdv_body_accel_max": "vdv_body_accel",
                  "peak_body_accel_max": "peak_body_accel", "rms_body_accel_max": "rms_body_accel",
                  "dynamic_tyre_load_ratio_max": "dynamic_tyre_load_ratio",
@@ -278,7 +283,7 @@ def scorecard_metrics(m: Mapping[str, Any], duration_s: float) -> dict[str, Any]
     >>> from suspension.simulation.engine import simulate
     >>> from suspension.simulation.metrics import metrics
     >>> s = scorecard_metrics(metrics(simulate(VehicleParams(), preset("malevolent"), duration_s=1.0)), 1.0)
-    >>> s["bumpstop_contacts_total"] > 0, s["actuator_mean_power_w"]
+    >>> s["bumpstop_contacts_total"] > 0, s["actuator_energy_j_total_per_s"]
     (True, 0.0)
     """
     if not isinstance(m, Mapping):
@@ -290,9 +295,9 @@ def scorecard_metrics(m: Mapping[str, Any], duration_s: float) -> dict[str, Any]
             if name in _WORST_CORNER:
                 out[name] = max(float(m[f"{_WORST_CORNER[name]}_{c}"]) for c in CORNERS)
         limit = float(m["rattle_limit_m"])
-        out["rms_travel_ratio_max"] = max(float(m[f"rms_deflection_{c}"]) for c in CORNERS) / limit
+        out["rms_deflection_max_over_rattle_limit"] = max(float(m[f"rms_deflection_{c}"]) for c in CORNERS) / limit
         out["bumpstop_contacts_total"] = int(m["bumpstop_contacts_total"])
-        out["actuator_mean_power_w"] = float(m["actuator_energy_j_total"]) / float(duration_s)
+        out["actuator_energy_j_total_per_s"] = float(m["actuator_energy_j_total"]) / float(duration_s)
     except KeyError as exc:
         raise ParameterError(f"m: no metric {exc.args[0]!r} (a run's metrics, as metrics.metrics names them)") from None
     return {k: out[k] for k in SCORECARD_METRICS}
@@ -554,11 +559,11 @@ class Assessment:
     conditions : tuple of Condition
     rows : list of dict
         One per condition and controller, in battery order: :data:`CONDITION_COLUMNS`,
-        ``controller``, every :data:`SCORECARD_METRICS` metric and ``<metric>_ratio`` (to passive) of
+        ``controller``, every :data:`SCORECARD_METRICS` metric and ``<metric>_ratio_to_passive`` of
         each of :data:`RATIO_METRICS`.
     metrics : list of dict
-        The full metrics of each row's run, as a sweep row holds them
-        (:data:`suspension.simulation.fastpath.METRIC_KEYS`), aligned with ``rows``.
+        Every metric of each row's run, as its ``metrics.json`` and a sweep row hold them, aligned
+        with ``rows``.
     verdicts : list of Verdict
         :func:`evaluate_targets` of ``rows``.
     controller_objects : dict
@@ -644,14 +649,13 @@ def assess(cfg: Config, controllers: str | Sequence[str], inner: str = DEFAULT_I
     Examples
     --------
     >>> a = assess(Config(), "lqr", "ideal", conditions=[Condition("bump", 10.0, 1.0, height_m=0.03)])
-    >>> a.controllers, [r["controller"] for r in a.rows], a.rows[0]["rms_body_accel_max_ratio"]
+    >>> a.controllers, [r["controller"] for r in a.rows], a.rows[0]["rms_body_accel_max_ratio_to_passive"]
     (('passive', 'lqr'), ['passive', 'lqr'], 1.0)
     """
     import time
 
     from suspension.registry import make_inner
     from suspension.simulation.engine import validate_batch
-    from suspension.simulation.fastpath import METRIC_KEYS
     from suspension.simulation.metrics import check_sample_rate, wk_sos
     from suspension.studies.compare import build_controllers, parse_controllers
     from suspension.studies.study import make_road, split_config
@@ -714,9 +718,9 @@ def assess(cfg: Config, controllers: str | Sequence[str], inner: str = DEFAULT_I
             m = got[(i, n)]
             sc = scorecard_metrics(m, c.duration_s)
             row = {**c.columns(), "controller": n, **sc}
-            row.update({f"{k}_ratio": ratio(sc[k], ref[k]) for k in RATIO_METRICS})
+            row.update({f"{k}_ratio_to_passive": ratio(sc[k], ref[k]) for k in RATIO_METRICS})
             out_rows.append(row)
-            out_metrics.append({k: m[k] for k in METRIC_KEYS})
+            out_metrics.append({k: v for k, v in m.items() if is_metric(k)})  # every metric of the run
     return Assessment(names, inner, float(dt_s), bool(quick) and conditions is None, conds, out_rows, out_metrics,
                       evaluate_targets(out_rows, names[1:]), objects, cpu)
 
@@ -728,7 +732,7 @@ _KIND_TITLES = {"iso8608": "Random roads (ISO 8608; means over the seeds)", "bum
 _MD_RATIOS = (("wk_rms_body_accel_max", "Wk RMS"), ("vdv_body_accel_max", "VDV"),
               ("rms_body_accel_max", "RMS acc"), ("peak_body_accel_max", "peak acc"),
               ("dynamic_tyre_load_ratio_max", "RMS tyre"), ("peak_dynamic_tyre_load_ratio_max", "peak tyre"),
-              ("rms_travel_ratio_max", "RMS travel"), ("peak_deflection_ratio_max", "peak travel"))
+              ("rms_deflection_max_over_rattle_limit", "RMS travel"), ("peak_deflection_ratio_max", "peak travel"))
 
 
 def _group_table(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
@@ -810,7 +814,7 @@ def scorecard_markdown(a: Assessment, heading: str | None = None) -> str:
                      *(_num(r.get(k)) for k, _ in _MD_RATIOS),
                      f"{_num(m['bumpstop_contacts_total'])} ({_num(p['bumpstop_contacts_total'])})",
                      f"{_num(m['time_tyre_off_s_max'])} ({_num(p['time_tyre_off_s_max'])})",
-                     f"{m['peak_force_max']:.0f}", f"{m['actuator_mean_power_w']:.0f}"]
+                     f"{m['peak_force_max']:.0f}", f"{m['actuator_energy_j_total_per_s']:.0f}"]
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)
@@ -1037,7 +1041,11 @@ def write_assessment(a: Assessment, out: str | Path, *, provenance: Mapping[str,
             "battery": {"quick": a.quick, "definition": _definition(),
                         "conditions": [c.columns() for c in a.conditions]},
             "metrics": {k: {"unit": u, "what": w} for k, (u, w) in SCORECARD_METRICS.items()},
-            "ratio_metrics": list(RATIO_METRICS), "targets": TARGETS,
+            "ratio_metrics": list(RATIO_METRICS),
+            # every metric column of scorecard.csv (a ratio: <metric>_ratio_to_passive, -)
+            "units": {**{k: u for k, (u, _) in SCORECARD_METRICS.items()},
+                      **{f"{k}_ratio_to_passive": _unit(f"{k}_ratio_to_passive") for k in RATIO_METRICS}},
+            "targets": TARGETS,
             "verdicts": {n: {v.target: v.to_dict() for v in a.verdicts if v.controller == n}
                          for n in a.controllers if n != "passive"}}
     text = to_json(data, what="assess.json")  # a NaN is an error before the folder is made
@@ -1045,7 +1053,8 @@ def write_assessment(a: Assessment, out: str | Path, *, provenance: Mapping[str,
         bad = [k for k, v in r.items() if isinstance(v, float) and not math.isfinite(v)]
         if bad:
             raise SimulationError(f"{r['controller']} on {r['condition']}: {bad[0]} = {r[bad[0]]}; not a result")
-    columns = [*CONDITION_COLUMNS, "controller", *SCORECARD_METRICS, *(f"{k}_ratio" for k in RATIO_METRICS)]
+    columns = [*CONDITION_COLUMNS, "controller", *SCORECARD_METRICS,
+               *(f"{k}_ratio_to_passive" for k in RATIO_METRICS)]
     md = scorecard_markdown(a, heading)
     with atomic_dir(out) as tmp:
         write_table(tmp / "scorecard.csv", a.rows, columns=columns)

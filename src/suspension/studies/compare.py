@@ -266,7 +266,8 @@ def wk_gain(frequency_hz: np.ndarray) -> np.ndarray:
 
 
 def metric_unit(name: str, signal_units: Mapping[str, str]) -> str:
-    """The SI unit of a metric of :func:`suspension.simulation.metrics.metrics`, from its name.
+    """The SI unit of a metric of :func:`suspension.simulation.metrics.metrics`, from its name
+    (:func:`suspension.simulation.names.unit`, the one table of metric names).
 
     Parameters
     ----------
@@ -293,22 +294,12 @@ def metric_unit(name: str, signal_units: Mapping[str, str]) -> str:
     check_type("name", name, str)
     if not isinstance(signal_units, Mapping):
         raise ParameterTypeError(f"signal_units = {short_repr(signal_units)}: must be a mapping of signal name to unit")
-    stem = name
-    for c in ("_total", *(f"_{c}" for c in CORNERS)):
-        if stem.endswith(c):
-            stem = stem[: -len(c)]
-            break
-    fixed = {"peak_deflection_ratio": "-", "dynamic_tyre_load_ratio": "-", "peak_dynamic_tyre_load_ratio": "-",
-             "bumpstop_contacts": "count",
-             "time_tyre_off_s": "s", "actuator_energy_j": "J", "rattle_limit_m": "m",
-             "wk_rms_body_accel": "m/s^2", "wk_rms_heave_accel": "m/s^2",
-             "vdv_body_accel": "m/s^1.75", "vdv_heave_accel": "m/s^1.75"}
-    if stem in fixed:
-        return fixed[stem]
-    for prefix in ("rms_", "peak_"):
-        if stem.startswith(prefix) and stem[len(prefix):] in signal_units:
-            return signal_units[stem[len(prefix):]]
-    return ""
+    from suspension.simulation.names import unit  # the one table of metric names and units
+
+    try:
+        return unit(name, signal_units)
+    except ParameterError:
+        return ""
 
 
 @dataclass(frozen=True)

@@ -58,14 +58,15 @@ from suspension.validation import (
 
 __all__ = ["run_chunk", "ChunkTask", "chunk_task", "build_controllers", "run_study", "ChunkFailed",
            "SweepInterrupted", "check_dask_address", "read_chunk", "ChunkInvalid", "chunk_key", "chunk_text",
-           "check_workers", "max_workers", "CHUNK_FORMAT", "ROAD_TABLE_BYTES"]
+           "check_workers", "max_workers", "CHUNK_FORMAT", "ROAD_TABLE_BYTES", "table_units"]
 
 RETRIES = 2
 KILL_ENV = "SUSPENSION_FAULT_KILL_CHUNK"  # fault injection for tests: "<chunk>:<marker file>"
 DASK_TIMEOUT_S = 5.0  # how long to try reaching a Dask scheduler before refusing the sweep
 PROGRESS_EVERY_S = 10.0  # a progress line at most this often when stderr is a log, not a terminal
-#: A chunk file's format: its rows and the key of everything that decides their numbers.
-CHUNK_FORMAT = "suspension-chunk/2"
+#: A chunk file's format: its rows and the key of everything that decides their numbers. /3: a row
+#: holds every metric of its inner loop's metrics.json (/2 held 75 of them), so /2 chunks are redone.
+CHUNK_FORMAT = "suspension-chunk/3"
 #: Room for the road tables of one chunk (:class:`_TabulatedRoad`): beyond it a road is evaluated
 #: block by block, as the drivers do, so a chunk's memory does not grow with the run's length.
 ROAD_TABLE_BYTES = 64 << 20
@@ -273,7 +274,6 @@ def run_chunk(source: dict[str, Any] | Study | ChunkTask, k: int | None = None, 
 def _run_task(task: ChunkTask) -> list[dict[str, Any]]:
     from suspension.controllers.pdc import PDCController
     from suspension.registry import make_inner
-    from suspension.simulation.fastpath import METRIC_KEYS
     from suspension.simulation.run import simulate_fused, simulate_stepped
 
     _fault_injection(task.k)
@@ -318,11 +318,13 @@ def _run_task(task: ChunkTask) -> list[dict[str, Any]]:
             metrics[i] = out["metrics"][j] if fs < 0 else None
             engine[i] = f"kernels-{kind}"
     rows = []
+    columns = _metric_columns(s["inner"] for _, s in task.items)
     for i, (idx, s) in enumerate(task.items):
         m = metrics[i]
         row = {"scenario": idx, **{f"in.{n_}": v for n_, v in s.items()}, "engine": engine[i], "status": status[i]}
-        # the same columns from either driver; a diverged scenario has no numbers, only its status
-        row.update({key: None if m is None else m[key] for key in METRIC_KEYS})
+        # the same columns from either driver, every metric of metrics.json for the chunk's inner loops
+        # (a metric of another inner loop than the row's: empty); a diverged scenario has only its status
+        row.update({key: None if m is None else m.get(key) for key in columns})
         row["peak_deflection_ratio_max"] = (None if m is None else
                                             max(m[f"peak_deflection_ratio_{c}"] for c in CORNERS))
         rows.append(row)
@@ -427,12 +429,42 @@ def check_dask_address(address: str) -> str:
                          " scheme://host:port, e.g. tcp://10.0.0.5:8786")
 
 
-def _required_columns(study: Study, k: int) -> tuple[set[str], list[tuple[int, dict[str, Any]]]]:
-    from suspension.simulation.fastpath import METRIC_KEYS
+def _metric_columns(inners: Any) -> list[str]:
+    """The metric columns of rows through these inner loops: every metric their ``metrics.json`` has
+    (:func:`suspension.simulation.names.inner_metric_names`), in its order."""
+    from suspension.simulation.names import inner_metric_names
 
+    return inner_metric_names(sorted(set(inners)))
+
+
+def _required_columns(study: Study, k: int) -> tuple[set[str], list[tuple[int, dict[str, Any]]]]:
     items = study.chunk(k)
     names = {f"in.{n}" for _, s in items for n in s}
-    return {"scenario", "engine", "peak_deflection_ratio_max", *METRIC_KEYS, *names}, items
+    metric = _metric_columns(s["inner"] for _, s in items)
+    return {"scenario", "engine", "peak_deflection_ratio_max", *metric, *names}, items
+
+
+def table_units(columns: Sequence[str]) -> dict[str, str]:
+    """The unit of each metric column of a sweep table (its metrics and ``peak_deflection_ratio_max``,
+    :mod:`suspension.simulation.names`); input and status columns have none here.
+
+    Parameters
+    ----------
+    columns : sequence of str
+        The table's columns.
+
+    Returns
+    -------
+    dict of str to str
+
+    Examples
+    --------
+    >>> table_units(["scenario", "in.road.height_m", "rms_body_accel_FR", "peak_deflection_ratio_max"])
+    {'rms_body_accel_FR': 'm/s^2', 'peak_deflection_ratio_max': '-'}
+    """
+    from suspension.simulation.names import is_metric, unit
+
+    return {c: unit(c) for c in columns if is_metric(c) or c == "peak_deflection_ratio_max"}
 
 
 def chunk_key(study: Study, k: int, designs: dict[str, str | None] | None = None) -> dict[str, Any]:
@@ -789,8 +821,10 @@ def _run_study(study: Study, out: Path, pool: Any, *, executor: str, workers: in
                       engine="per row: the engine column (kernels-fused: PDC-form controllers in the compiled loop,"
                       " kernels-stepped: a Python outer controller on the compiled kernels)",
                       study_hash=h, design_by_controller=_design_records(controllers))
+    # results.csv has no room for units: study.json carries them (the parquet table's fields too)
+    units = table_units([*_metric_columns(s["inner"] for s in study.scenarios), "peak_deflection_ratio_max"])
     meta = to_json({"hash": h, "name": study.name, "scenarios": len(study.scenarios), "chunks": study.n_chunks,
-                    "provenance": prov, "study": study.source}, what="study.json", indent=1)
+                    "provenance": prov, "units": units, "study": study.source}, what="study.json", indent=1)
     with _executor(dask, dask_timeout_s) as client:  # a scheduler is reached before anything is written
         created = bool(claim.created)
         rows: dict[int, list[dict[str, Any]]] = {}
@@ -1133,7 +1167,14 @@ def _assemble(study: Study, out: Path, rows: list[dict[str, Any]], prov: dict[st
     if failed and log is not None:  # kept as rows with a status and no numbers; the sweep goes on
         log(f"note: {len(failed)} of {len(rows)} scenarios did not finish (status column, empty metrics);"
             f" first: scenario {failed[0]['scenario']}: {failed[0]['status']}")
-    keys = list(dict.fromkeys(k for r in rows for k in r))  # every column any row has, first-seen order
+    from suspension.simulation.names import metric_table
+
+    seen = list(dict.fromkeys(k for r in rows for k in r))  # every column any row has, first-seen order
+    # the inputs and status first, then the metrics in metrics.json's order (chunks through other
+    # inner loops add their metrics), then the derived column
+    table = metric_table()
+    keys = ([k for k in seen if k not in table and k != "peak_deflection_ratio_max"]
+            + [k for k in table if k in set(seen)] + [k for k in seen if k == "peak_deflection_ratio_max"])
     # the table, its parquet twin and the plot are one set: all of them reach the folder or none
     with (claim_output(out, sweep=True) if claim is None else _same(claim)) as held, \
             held.writing(keep=("study.json", "chunks"), tail="the table was not written; the chunks are kept:"
@@ -1157,6 +1198,7 @@ def _write_parquet(rows, keys, path: Path, prov: dict[str, Any]) -> None:
     from suspension.outputs import file_mode
 
     cols = {}
+    units = table_units(keys)
     for k in keys:
         vals = [r.get(k) for r in rows]
         vals = [None if isinstance(v, float) and not math.isfinite(v) else v for v in vals]
@@ -1167,7 +1209,11 @@ def _write_parquet(rows, keys, path: Path, prov: dict[str, Any]) -> None:
                                type=pa.float64() if is_float else pa.int64())
         else:
             cols[k] = pa.array([None if v is None else str(v) for v in vals], type=pa.string())
-    table = pa.table(cols).replace_schema_metadata({"suspension_provenance": to_json(prov, indent=None)})
+    schema = pa.schema([pa.field(k, a.type, metadata={"unit": units[k]} if k in units else None)
+                        for k, a in cols.items()],
+                       metadata={"suspension_provenance": to_json(prov, indent=None),
+                                 "suspension_units": to_json(units, indent=None)})
+    table = pa.table(list(cols.values()), schema=schema)
     tmp = path.with_name(f".{path.name}.tmp")
     try:
         pq.write_table(table, tmp)
