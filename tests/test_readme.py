@@ -81,10 +81,20 @@ def test_readme_shows_commands():
     assert kinds == {"sh", "python"} and len(COMMANDS) >= 10
 
 
+def _venv() -> Path:
+    """The virtual environment the tests run in (``make`` makes it ``.venv``): not resolved, a venv's
+    python is a link to the base interpreter."""
+    return Path(sys.executable).parent.parent
+
+
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory):
     d = tmp_path_factory.mktemp("readme")
     shutil.copytree(ROOT / "examples", d / "examples")
+    # the README's `source .venv/bin/activate` and `.venv/bin/suspension` run as written: .venv here is
+    # the environment the tests run in (the checkout's .venv under make)
+    if (_venv() / "bin" / "activate").exists():
+        (d / ".venv").symlink_to(_venv(), target_is_directory=True)
     return d
 
 
@@ -116,3 +126,27 @@ def test_readme_command_runs_as_written(kind, cmd, workdir, tmp_path_factory):
     out = re.search(r"--out\s+(\S+)", cmd)
     if out:
         assert (workdir / out.group(1)).exists(), f"{cmd}: wrote no {out.group(1)}"
+
+
+@pytest.mark.slow
+def test_first_five_minutes_says_what_its_commands_print(tmp_path, capsys, monkeypatch, tmp_path_factory):
+    """The numbers the README's first five minutes quote are what the commands print."""
+    from suspension.cli import main
+
+    monkeypatch.setenv("SUSPENSION_CACHE", str(design_cache_dir(tmp_path_factory)))
+    text = " ".join((ROOT / "README.md").read_text().split("## Set up")[0].split())
+    assert main(["modes"]) == 0
+    out = capsys.readouterr().out
+    freqs = [float(line.split()[1]) for line in out.splitlines()[1:]]
+    assert f"heave {freqs[0]:.3f} Hz, pitch {freqs[1]:.3f} Hz, roll {freqs[2]:.3f} Hz" in text
+    assert main(["simulate", "--controller", "fuzzy-hinf", "--inner", "arc", "--road", "mild", "--duration", "2",
+                 "--out", str(tmp_path / "first")]) == 0
+    out = capsys.readouterr().out
+    peak = re.search(r"peak deflection ([0-9.]+) m", out).group(1)
+    acc = re.search(r"RMS FR body accel ([0-9.]+) m/s\^2", out).group(1)
+    assert f"peak deflection {float(peak):.3f} m" in text and f"RMS FR body acceleration {acc} m/s²" in text
+    assert "bump-stop contacts 0" in out and "no bump-stop contact" in text
+    assert main(["compare", "--controllers", "passive,lqr,fuzzy-hinf", "--road", "mild", "--duration", "2",
+                 "--out", str(tmp_path / "cmp")]) == 0
+    accs = re.findall(r"RMS FR body accel ([0-9.]+) m/s\^2", capsys.readouterr().out)
+    assert f"RMS FR body acceleration {accs[0]}, {accs[1]} and {accs[2]} m/s²" in text

@@ -16,7 +16,7 @@ from suspension.paper.reproduce import reproduce
 pytestmark = pytest.mark.xdist_group("reproduce")
 
 FILES = {"fig3.png", "fig4.png", "fig5.png", "fig6.png", "fig7.png", "metrics.csv", "metrics.md",
-         "claims.json", "figures.json", "report.md", "report.html", "tradeoff.png", "tradeoff.csv"}
+         "claims.json", "figures.json", "report.md", "report.html", "tradeoff.png", "tradeoff.csv", "assumptions.md"}
 
 
 @pytest.fixture(scope="module")
@@ -294,3 +294,56 @@ def test_claims_follow_the_table(run):
             row["bumpstop_contacts_total"] = 0 if row["system"] != "passive" else 3
     c2 = next(c for c in _claims(table, rep.tracking, rep.frequency, rep.design) if c["id"] == "C2")
     assert c2["holds"] and "passive 3" in c2["numbers"]
+
+
+def test_metrics_csv_speaks_metrics_json_names_with_the_same_values(run, tmp_path):
+    """Issue 21: reproduce's metrics.csv names its metrics as metrics.json does (or by a rule of
+    suspension.simulation.names), with the values of the same simulate run."""
+    from suspension.cli import main
+    from suspension.model.params import CORNERS
+    from suspension.simulation.names import unit
+
+    out, _ = run
+    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    assert main(["-q", "simulate", "--controller", "passive", "--road", "mild", "--out", str(tmp_path / "p")]) == 0
+    sim = json.loads((tmp_path / "p" / "metrics.json").read_text())["metrics"]  # passive, ideal, 3 s: as reproduce
+    row = next(r for r in rows if r["system"] == "passive" and r["road"] == "mild")
+    metric_cols = [k for k in row if k not in ("system", "road", "section", "design")]
+    for k in metric_cols:
+        unit(k)  # a metric of metrics.json or named by a rule; anything else is refused
+        if k.endswith("_change_from_passive_pct"):
+            assert row[k] == ""  # passive against itself
+        elif k == "peak_deflection_ratio_max":
+            assert float(row[k]) == max(sim[f"peak_deflection_ratio_{c}"] for c in CORNERS)
+        else:
+            assert float(row[k]) == sim[k], k
+    for old in ("rms_accel_FR", "force_rms_FR", "dynamic_tyre_load_FR"):
+        assert old not in row
+    bs = next(r for r in rows if r["system"] == "backstepping" and r["road"] == "mild")
+    pct = 100 * (float(bs["rms_body_accel_FR"]) - sim["rms_body_accel_FR"]) / sim["rms_body_accel_FR"]
+    assert float(bs["rms_body_accel_FR_change_from_passive_pct"]) == pytest.approx(pct, rel=1e-12)
+    md = (out / "metrics.md").read_text()
+    assert "| rms_body_accel_FR | m/s^2 |" in md and "| bumpstop_contacts_total | count |" in md
+    trade = list(csv.DictReader((out / "tradeoff.csv").open()))
+    # the trade-off runs passive through ARC (a zero command, a leak of ~1e-10 N), not the ideal actuator
+    assert float(next(t for t in trade if t["system"] == "passive")["rms_body_accel_FR_on_mild"]) == \
+        pytest.approx(sim["rms_body_accel_FR"], rel=1e-9)
+
+
+def test_report_links_the_assumptions_instead_of_appending_them(run):
+    out, _ = run
+    report = (out / "report.md").read_text()
+    assumptions = (out / "assumptions.md").read_text()
+    from importlib import resources
+
+    assert assumptions == resources.files("suspension").joinpath("data/assumptions.md").read_text()
+    assert "[assumptions.md](assumptions.md)" in report
+    assert "Where the paper was silent or wrong, and what this tool does\n" not in report  # not appended
+    body = [line for line in assumptions.splitlines() if line.startswith("- **")]
+    assert not any(line in report for line in body[:20])
+    assert len(report) < 40_000
+    # no sentence left unfinished: each prose line of the report ends as a sentence or a table row does
+    for line in report.splitlines():
+        text = line.strip()
+        if text and not text.startswith(("|", "#", "!", "-", "*", "↳")) and len(text) > 60:
+            assert text[-1] in ".:)*`", text
