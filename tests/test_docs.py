@@ -31,7 +31,7 @@ DOCUMENTED_MODULES = [
     "suspension.outputs", "suspension.inputs", "suspension.validation", "suspension.registry",
     "suspension.exceptions",
     "suspension.simulation.results", "suspension.simulation.engine", "suspension.simulation.fastpath",
-    "suspension.simulation.metrics",
+    "suspension.simulation.metrics", "suspension.simulation.names",
     "suspension.model.params", "suspension.model.plant", "suspension.model.road", "suspension.model.fuzzy",
     "suspension.model.batch", "suspension.model.stability",
     "suspension",  # re-exports model.params' records, the car, the roads, Results and simulate
@@ -479,3 +479,32 @@ H = {"road.height_m": 0.05}
 def test_validators_speak_one_form(call, args, message):
     with pytest.raises(ParameterError, match=f"^{re.escape(message)}$"):
         call(*args, **({"kappa": -2.0} if call is _spec else {}))
+
+
+def _python_blocks(path: Path) -> list[str]:
+    """Every fenced ```python block of a markdown file, in order."""
+    return re.findall(r"^```python\n(.*?)^```", path.read_text(encoding="utf-8"), re.S | re.M)
+
+
+SNIPPETS = [(p.name, k, code) for p in [*sorted(DOCS.glob("*.md")), DOCS.parent / "README.md"]
+            for k, code in enumerate(_python_blocks(p))]
+
+
+def test_the_docs_have_python_snippets():
+    assert {name for name, _, _ in SNIPPETS} >= {"architecture.md", "README.md"}
+
+
+@pytest.mark.parametrize(("doc", "k", "code"), SNIPPETS, ids=[f"{d}-{k}" for d, k, _ in SNIPPETS])
+def test_every_python_snippet_of_the_docs_runs_as_written(doc, k, code, tmp_path, paper_design_cache):
+    """Each snippet is complete (its imports included): it runs alone as a script, in a fresh
+    interpreter, from a scratch folder holding the examples."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    shutil.copytree(DOCS.parent / "examples", tmp_path / "examples")
+    env = {**os.environ, "SUSPENSION_CACHE": str(paper_design_cache)}
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, f"{doc} snippet {k}:\n{code}\nstderr:\n{r.stderr[-3000:]}"

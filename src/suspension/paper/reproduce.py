@@ -40,7 +40,7 @@ from suspension.outputs import atomic_dir, claim_output, provenance, to_json, wr
 from suspension.paper.tradeoff import (
     CLEARANCE_MAX,
     COMFORT_MAX_MPS2,
-    _per_rule_paper,  # the trade-off's design, fetched with the others
+    per_rule_paper_design,
     plot_tradeoff,
     tradeoff,
 )
@@ -360,7 +360,7 @@ def _reproduce(cfg: Config, out_dir: str | Path, *, quick: bool, design_path: st
                      lambda cb: design_for("fuzzy-hinf", cfg, preset="clearance", cache=cache, on_solve=cb)))
     if not quick:
         plan.append(("paper with one Q per rule, fuzzy-hinf: the trade-off's, 16 solves",
-                     lambda cb: _per_rule_paper(cfg, cache, on_solve=cb)))
+                     lambda cb: per_rule_paper_design(cfg, cache, on_solve=cb)))
     step(f"T-S fuzzy H-infinity designs: {len(plan)} (shipped for the default car, else solved once and cached)")
     got = []
     for k, (label, get) in enumerate(plan, 1):

@@ -42,7 +42,8 @@ from suspension.registry import controller_from_design, design_for, make_inner
 from suspension.simulation.engine import simulate
 from suspension.simulation.metrics import metrics
 
-__all__ = ["tradeoff", "plot_tradeoff", "LQR_DEFLECTION_REFS_M", "STRUT_FACTORS", "COMFORT_MAX_MPS2",
+__all__ = ["tradeoff", "plot_tradeoff", "per_rule_paper_design", "LQR_DEFLECTION_REFS_M", "STRUT_FACTORS",
+           "COMFORT_MAX_MPS2",
            "CLEARANCE_MAX"]
 
 #: The LQR family: deflection references (m) of the cost; 0.01 m is the tool's ``lqr``.
@@ -76,7 +77,7 @@ def _systems(cfg: Config, cache: DesignCache, design_path: str | Path | None, qu
     out.append(("backstepping", "backstepping", "", "-", BacksteppingController(cfg.vehicle, force_limit_n=flim)))
     designs = [("paper", design_for("fuzzy-hinf", cfg, preset="paper", cache=cache))]
     if not quick:  # 16 solves, once per cache
-        designs.append(("paper, per-rule Q", _per_rule_paper(cfg, cache)))
+        designs.append(("paper, per-rule Q", per_rule_paper_design(cfg, cache)))
     designs.append(("physical", design_for("fuzzy-hinf", cfg, preset="physical", cache=cache)))
     if default.spec.name != "clearance":
         designs.append(("clearance", design_for("fuzzy-hinf", cfg, preset="clearance", cache=cache)))
@@ -93,9 +94,28 @@ def _systems(cfg: Config, cache: DesignCache, design_path: str | Path | None, qu
     return out
 
 
-def _per_rule_paper(cfg: Config, cache: DesignCache, on_solve: Callable[[Any], None] | None = None):
-    # the paper's own form: one Q per rule. Its certificate fails (a blend of its rules is unstable), so
-    # it is taken from the cache as uncertified and run here only, marked so
+def per_rule_paper_design(cfg: Config, cache: DesignCache, on_solve: Callable[[Any], None] | None = None):
+    """The paper's own form of Table 3's design, one Lyapunov matrix per rule (16 solves, once per cache).
+
+    Its certificate fails (a blend of its rules is unstable), so it is taken from the cache as
+    uncertified and run by the trade-off only, marked so.
+
+    Parameters
+    ----------
+    cfg : Config
+    cache : DesignCache
+    on_solve : callable, optional
+        Called with the spec before it is solved (not when it is cached).
+
+    Returns
+    -------
+    Design
+
+    Examples
+    --------
+    >>> per_rule_paper_design(Config(), DesignCache.from_environment()).spec.common_lyapunov  # doctest: +SKIP
+    False
+    """
     spec = replace(preset_spec("paper", cfg.vehicle, cfg.actuator.force_limit_n, actuator=cfg.actuator,
                                arc=cfg.arc), common_lyapunov=False)
     return cache.get_or_solve(cfg.vehicle, spec, on_solve, uncertified_ok=True)

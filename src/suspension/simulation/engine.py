@@ -705,6 +705,11 @@ def kernels_cached(paths: Sequence[str] = ("fused",), n: int = 1) -> bool | None
     bool or None
         ``None`` when it cannot be told (``NUMBA_DISABLE_JIT=1``, or a numba whose cache is read otherwise).
 
+    Raises
+    ------
+    ParameterError
+        A path that is neither ``"fused"`` nor ``"stepped"``.
+
     Examples
     --------
     >>> kernels_cached(["fused"]) in (True, False, None)

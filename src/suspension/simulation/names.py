@@ -60,7 +60,15 @@ _CORNER_TEXT = {"FR": "front right", "FL": "front left", "RR": "rear right", "RL
 
 
 class MetricName(NamedTuple):
-    """A metric's unit and one-line description."""
+    """A metric's unit and one-line description.
+
+    Parameters
+    ----------
+    unit : str
+        SI unit (``-`` a ratio, ``count`` a count).
+    description : str
+        What the metric is, in one line.
+    """
 
     unit: str
     description: str
@@ -240,7 +248,21 @@ def _signal_of(name: str) -> str | None:
 
 
 def is_metric(name: str) -> bool:
-    """Whether ``name`` is a metric of the table (not a derived quantity)."""
+    """Whether ``name`` is a metric of the table (not a derived quantity).
+
+    Parameters
+    ----------
+    name : str
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> is_metric("rms_force_FR"), is_metric("peak_force_max")
+    (True, False)
+    """
     return name in _table()
 
 
@@ -320,6 +342,22 @@ def unit(name: str, signal_units: Mapping[str, str] | None = None) -> str:
 def describe(name: str, signal_units: Mapping[str, str] | None = None) -> str:
     """The one-line description of a metric or derived quantity (as :func:`unit` reads the name).
 
+    Parameters
+    ----------
+    name : str
+        As for :func:`unit`.
+    signal_units : mapping, optional
+        As for :func:`unit`.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ParameterError
+        A name that is neither a metric nor derived from one by a rule.
+
     Examples
     --------
     >>> describe("time_tyre_off_s_max")
@@ -331,6 +369,22 @@ def describe(name: str, signal_units: Mapping[str, str] | None = None) -> str:
 def base_metrics(name: str, signal_units: Mapping[str, str] | None = None) -> list[str]:
     """The metrics of ``metrics.json`` a name is computed from (itself, for a metric).
 
+    Parameters
+    ----------
+    name : str
+        As for :func:`unit`.
+    signal_units : mapping, optional
+        As for :func:`unit`.
+
+    Returns
+    -------
+    list of str
+
+    Raises
+    ------
+    ParameterError
+        A name that is neither a metric nor derived from one by a rule.
+
     Examples
     --------
     >>> base_metrics("peak_force_max")
@@ -341,6 +395,22 @@ def base_metrics(name: str, signal_units: Mapping[str, str] | None = None) -> li
 
 def units_of(names: Iterable[str], signal_units: Mapping[str, str] | None = None) -> dict[str, str]:
     """``{name: unit}`` of every name (:func:`unit`), in the order given.
+
+    Parameters
+    ----------
+    names : iterable of str
+        Metric names or derived names.
+    signal_units : mapping, optional
+        As for :func:`unit`.
+
+    Returns
+    -------
+    dict of str to str
+
+    Raises
+    ------
+    ParameterError
+        A name that is neither a metric nor derived from one by a rule.
 
     Examples
     --------

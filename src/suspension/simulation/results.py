@@ -276,6 +276,57 @@ class Results:
                 units[name] = self.units[name]
         return units
 
+    def to_xarray(self) -> Any:
+        """The batch as an ``xarray.Dataset``: the labelled-array form of scientific Python.
+
+        One variable per signal, ``(scenario, time, corner)`` for a corner signal and ``(scenario, time)``
+        for a body one, with coordinates ``scenario`` (the labels), ``time`` (s) and ``corner`` (FR, FL,
+        RR, RL), and a ``status`` per scenario (``"ok"`` or why it stopped; a stopped scenario's samples
+        are NaN from then on). Each variable's ``attrs`` hold its ``units`` and ``long_name``; the
+        dataset's ``attrs`` the run's meta (numbers and text as they are, the rest as JSON under
+        ``suspension_meta``). The arrays are views of the signals, not copies. xarray is optional:
+        ``pip install xarray``.
+
+        Returns
+        -------
+        xarray.Dataset
+
+        Raises
+        ------
+        MissingDependencyError
+            xarray is not installed (the message says what to install).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> res = Results(np.array([0.0, 0.5]), {"heave": np.array([[0.1], [0.2]])}, {"heave": "m"}, ["a"])
+        >>> ds = res.to_xarray()
+        >>> dict(ds.sizes), ds["heave"].attrs["units"], ds["heave"].sel(scenario="a").values.tolist()
+        ({'scenario': 1, 'time': 2}, 'm', [0.1, 0.2])
+        """
+        try:
+            import xarray as xr
+        except ImportError:
+            raise MissingDependencyError("Results.to_xarray needs xarray, which is not installed: pip install"
+                                         " xarray (or pip install 'suspension[xarray]')") from None
+        from suspension.simulation.names import SIGNAL_DESCRIPTIONS
+
+        data = {}
+        for name, v in self.signals.items():
+            dims = ("scenario", "time", "corner") if v.ndim == 3 else ("scenario", "time")
+            data[name] = xr.Variable(dims, np.swapaxes(v, 0, 1),
+                                     attrs={"units": self.units[name],
+                                            "long_name": SIGNAL_DESCRIPTIONS.get(name, name)})
+        coords = {"scenario": ("scenario", list(self.labels)),
+                  "time": ("time", self.time_s, {"units": "s", "long_name": "time"}),
+                  "status": ("scenario", self.status)}
+        if any(v.ndim == 3 for v in self.signals.values()):
+            coords["corner"] = ("corner", list(CORNERS))
+        plain = {k: v for k, v in self.meta.items() if isinstance(v, (str, int, float)) and not isinstance(v, bool)}
+        rest = {k: v for k, v in self.meta.items() if k not in plain}
+        attrs = {**plain, "suspension_meta": json.dumps(rest, default=str)} if rest else plain
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
     def csv_text(self, i: int = 0) -> str:
         """CSV text of scenario ``i`` (the one table writer, :func:`suspension.outputs.table_text`).
 
