@@ -33,11 +33,29 @@ def cache(tmp_path_factory):
         os.environ["SUSPENSION_CACHE"] = old
 
 
+MESSAGES: list[str] = []  # the run's progress lines
+
+
 @pytest.fixture(scope="module")
 def run(cache, tmp_path_factory):
     out = tmp_path_factory.mktemp("rep") / "paper"
-    rep = reproduce(Config(), out, quick=True, progress=lambda m: None)
+    rep = reproduce(Config(), out, quick=True, progress=MESSAGES.append)
     return out, rep
+
+
+def test_progress_names_what_happens(run):
+    """Each step names what it does; the designs are counted (a solve says which of them it is), a first
+    run's compile is its own step, before the first simulation."""
+    import re
+
+    text = [m.split("] ", 1)[-1] for m in MESSAGES]
+    assert text[0] == "T-S fuzzy H-infinity designs: 5 (shipped for the default car, else solved once and cached)"
+    for t in text:
+        if t.startswith("solving design"):
+            assert re.fullmatch(r"solving design [1-5] of 5 \(.+; cached afterwards\) \.\.\.", t), t
+    first_sim = next(i for i, t in enumerate(text) if t.startswith("simulating"))
+    assert all(not t.startswith("compiling") for t in text[first_sim:])
+    assert any(t.startswith("the comfort/clearance trade-off") for t in text)
 
 
 def _png_size(path):
