@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -82,3 +83,26 @@ def test_the_note_numbers_a_design_among_the_listed_ones():
         cli._info = old
     assert lines == ["solving design 2 of 2 (balanced-single, hinf; once: it is cached afterwards) ...",
                      "solving design 1 of 2 (balanced, fuzzy-hinf; once: it is cached afterwards) ..."]
+
+
+def test_a_sweeps_design_solves_are_numbered(tmp_path, monkeypatch):
+    """The parent's design solves are logged as "solving design k of n" (the solve itself stood in for:
+    a design for a car of its own takes a minute)."""
+    import suspension.registry as registry
+    from suspension.studies.study import parse_study
+    from suspension.studies.sweep import run_study
+
+    real = registry.design_for
+
+    def design_for(name, cfg, **kw):
+        if kw.get("on_solve") is not None:
+            kw["on_solve"](SimpleNamespace(name=f"stand-in-{name}", rules=[0] * registry.DESIGN_RULES[name]))
+        return real(name, cfg, **{k: v for k, v in kw.items() if k != "on_solve"})
+
+    monkeypatch.setattr(registry, "design_for", design_for)
+    s = parse_study({"study": {"duration_s": 0.02}, "parameters": {"controller": ["hinf", "fuzzy-hinf", "lqr"],
+                                                                   "road.height_m": 0.02}})
+    lines: list[str] = []
+    run_study(s, tmp_path / "sw", executor="serial", progress=False, log=lines.append)
+    assert "solving design 1 of 2 (stand-in-fuzzy-hinf, fuzzy-hinf; once: it is cached afterwards) ..." in lines
+    assert "solving design 2 of 2 (stand-in-hinf, hinf; once: it is cached afterwards) ..." in lines

@@ -182,13 +182,16 @@ def chunk_task(study: Study, k: int, controllers: dict[str, Any] | None = None, 
                      {n: have[n] for n in sorted(names)}, bool(batched), wk_sos(study.dt_s))
 
 
-def build_controllers(study: Study, names: set[str] | None = None) -> dict[str, Any]:
+def build_controllers(study: Study, names: set[str] | None = None,
+                      on_solve: Callable[[str, int, int, Any], None] | None = None) -> dict[str, Any]:
     """Each outer controller of ``study`` (or just ``names``), built once for the base vehicle.
 
     Parameters
     ----------
     study : a parsed study.
     names : controller names; default every one the study uses.
+    on_solve : called as ``(controller, k, n, spec)`` before the ``k``-th of the ``n`` designs is solved
+        (not when it is shipped or cached).
 
     Returns
     -------
@@ -211,9 +214,17 @@ def build_controllers(study: Study, names: set[str] | None = None) -> dict[str, 
 
     check_type("study", study, Study, "a parsed Study (load_study, parse_study)")
     base = _base_config(study)
+    from suspension.registry import DESIGN_RULES
+
     wanted = sorted(names if names is not None else {s["controller"] for s in study.scenarios})
     cache = DesignCache.from_environment()  # the parent (an application) solves and caches a design once
-    return {n: None if n == "passive" else _controller(n, base, cache) for n in wanted}
+    designed = [n for n in wanted if n in DESIGN_RULES]
+
+    def note(name: str) -> Callable[[Any], None] | None:
+        if on_solve is None:
+            return None
+        return lambda spec: on_solve(name, designed.index(name) + 1, len(designed), spec)
+    return {n: None if n == "passive" else _controller(n, base, cache, note(n)) for n in wanted}
 
 
 def _base_fixed(study: Study) -> dict[str, Any]:
@@ -693,11 +704,11 @@ def _design_records(controllers: dict[str, Any]) -> dict[str, Any]:
     return {n: rec for n, c in controllers.items() if (rec := design_record(c)) is not None}
 
 
-def _controller(name: str, base: Config, cache: Any):
+def _controller(name: str, base: Config, cache: Any, on_solve: Callable[[Any], None] | None = None):
     """Controller ``name`` through the registry; a design controller's design from ``cache``."""
     from suspension.registry import DESIGN_RULES, design_for, make_controller
 
-    design = design_for(name, base, cache=cache) if name in DESIGN_RULES else None
+    design = design_for(name, base, cache=cache, on_solve=on_solve) if name in DESIGN_RULES else None
     return make_controller(name, base, design=design)
 
 
@@ -813,7 +824,8 @@ def _run_study(study: Study, out: Path, pool: Any, *, executor: str, workers: in
                batched: bool, base: Config, h: str, meta_path: Path, claim: Any) -> Path:
     # each controller built once, here: a design that is missing or not certified is refused
     # before anything is written, and the workers get the built controllers with their chunks
-    controllers = build_controllers(study)
+    controllers = build_controllers(study, on_solve=lambda name, k, n, spec: log(
+        f"solving design {k} of {n} ({spec.name}, {name}; once: it is cached afterwards) ..."))
     designs = _designs(controllers)
     prov = provenance(base, argv=argv, controller=sorted({s["controller"] for s in study.scenarios}),
                       inner=sorted({s["inner"] for s in study.scenarios}), design_sha256=designs or None,
