@@ -304,8 +304,13 @@ def test_sweep_keeps_going_past_a_diverged_scenario(tmp_path, monkeypatch, capsy
         if h == 0.05:
             assert r["status"].startswith("diverged at t = 0.3"), r["status"]
             assert all(v is None for v in metric_cells) and r["peak_deflection_ratio_max"] is None
-        else:
-            assert r["status"] == "ok" and all(isinstance(v, (int, float)) for v in metric_cells)
+        else:  # every metric of its inner loop's metrics.json a number; another inner loop's (ARC's theta_hat) empty
+            from suspension.simulation.names import inner_metric_names
+
+            own = set(inner_metric_names(r["in.inner"]))
+            assert r["status"] == "ok" and all(isinstance(r[k], (int, float)) for k in own)
+            assert all(v is None for k, v in r.items() if k.startswith(("rms_", "peak_")) and k not in own
+                       and k != "peak_deflection_ratio_max")
     table = pq.read_table(tmp_path / "o" / "results.parquet")
     col = table.column("rms_body_accel_FR").to_pylist()
     assert str(table.schema.field("rms_body_accel_FR").type) == "double" and col.count(None) == 2

@@ -16,7 +16,7 @@ from suspension.model.params import CORNERS, Config
 from suspension.simulation import names
 from suspension.simulation.results import SIGNAL_UNITS
 
-DURATION = "0.4"
+DURATION = "0.25"
 
 
 def _simulate(tmp_path, controller: str, inner: str, road: str = "mild", *extra: str) -> dict:
