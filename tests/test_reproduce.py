@@ -16,7 +16,7 @@ from suspension.paper.reproduce import reproduce
 pytestmark = pytest.mark.xdist_group("reproduce")
 
 FILES = {"fig3.png", "fig4.png", "fig5.png", "fig6.png", "fig7.png", "metrics.csv", "metrics.md",
-         "claims.json", "figures.json", "report.md", "report.html", "tradeoff.png", "tradeoff.csv"}
+         "claims.json", "figures.json", "report.md", "report.html", "tradeoff.png", "tradeoff.csv", "assumptions.md"}
 
 
 @pytest.fixture(scope="module")
@@ -33,11 +33,29 @@ def cache(tmp_path_factory):
         os.environ["SUSPENSION_CACHE"] = old
 
 
+MESSAGES: list[str] = []  # the run's progress lines
+
+
 @pytest.fixture(scope="module")
 def run(cache, tmp_path_factory):
     out = tmp_path_factory.mktemp("rep") / "paper"
-    rep = reproduce(Config(), out, quick=True, progress=lambda m: None)
+    rep = reproduce(Config(), out, quick=True, progress=MESSAGES.append)
     return out, rep
+
+
+def test_progress_names_what_happens(run):
+    """Each step names what it does; the designs are counted (a solve says which of them it is), a first
+    run's compile is its own step, before the first simulation."""
+    import re
+
+    text = [m.split("] ", 1)[-1] for m in MESSAGES]
+    assert text[0] == "T-S fuzzy H-infinity designs: 5 (shipped for the default car, else solved once and cached)"
+    for t in text:
+        if t.startswith("solving design"):
+            assert re.fullmatch(r"solving design [1-5] of 5 \(.+; cached afterwards\) \.\.\.", t), t
+    first_sim = next(i for i, t in enumerate(text) if t.startswith("simulating"))
+    assert all(not t.startswith("compiling") for t in text[first_sim:])
+    assert any(t.startswith("the comfort/clearance trade-off") for t in text)
 
 
 def _png_size(path):
@@ -85,10 +103,10 @@ def test_claims_are_computed_from_the_simulation(run):
     rows = list(csv.DictReader((out / "metrics.csv").open()))
     m = {(r["system"], r["road"]): r for r in rows}
     c1 = next(c for c in rep.claims if c["id"] == "C1")
-    ts = float(m[("T-S fuzzy H∞", "mild")]["rms_accel_FR"])
-    bs = float(m[("backstepping", "mild")]["rms_accel_FR"])
+    ts = float(m[("T-S fuzzy H∞", "mild")]["rms_body_accel_FR"])
+    bs = float(m[("backstepping", "mild")]["rms_body_accel_FR"])
     assert f"T-S {ts:.3f}" in c1["numbers"] and f"backstepping {bs:.3f}" in c1["numbers"]
-    contacts = int(m[("passive", "malevolent")]["bumpstop_contacts"])
+    contacts = int(m[("passive", "malevolent")]["bumpstop_contacts_total"])
     c2 = next(c for c in rep.claims if c["id"] == "C2")
     assert f"passive {contacts}" in c2["numbers"] and contacts > 0
     report = (out / "report.md").read_text()
@@ -183,7 +201,7 @@ def test_the_default_design_is_shown_beyond_the_paper_and_not_counted(run):
     assert {r["road"] for r in beyond} == {"mild", "malevolent"}
     assert {(r["section"], r["design"]) for r in beyond} == {("beyond the paper", DEFAULT_PRESET)}
     for r in beyond:  # the same metrics as the paper's systems, every one a number
-        for col, _, _ in METRIC_COLUMNS:
+        for col in METRIC_COLUMNS:
             float(r[col])
     # claims.json: the same criteria with the default design, marked not counted
     data = json.loads((out / "claims.json").read_text())
@@ -199,7 +217,7 @@ def test_the_default_design_is_shown_beyond_the_paper_and_not_counted(run):
     section = report[report.index(head):].split("\n## ", 1)[0]
     assert "Not counted in the claims above" in section
     c1 = next(c for c in rep.beyond if c["id"] == "C1")
-    assert f"T-S {float(next(r for r in beyond if r['road'] == 'mild')['rms_accel_FR']):.3f}" in c1["numbers"]
+    assert f"T-S {float(next(r for r in beyond if r['road'] == 'mild')['rms_body_accel_FR']):.3f}" in c1["numbers"]
     assert c1["numbers"].replace("|", "\\|") in section
     assert "Beyond the paper: the default design" in (out / "report.html").read_text()
     held = sum(c["holds"] for c in data["claims"])
@@ -286,7 +304,7 @@ def test_tradeoff_points_are_the_simulations(run):
     # a point is the simulation's metric: passive through ARC, run apart
     cfg = Config()
     res = simulate(cfg.vehicle, preset("mild"), PassiveController(), make_inner("arc", cfg), duration_s=3.0)
-    assert float(rows[0]["rms_accel_mild_FR"]) == metrics(res)["rms_body_accel_FR"]
+    assert float(rows[0]["rms_body_accel_FR_on_mild"]) == metrics(res)["rms_body_accel_FR"]
     # the report says whether a single linear gain meets both, as the table does
     report = (out / "report.md").read_text()
     single = [p for p in rep.tradeoff if p["family"] in ("lqr", "hinf + strut") and p["meets_both"]]
@@ -303,6 +321,59 @@ def test_claims_follow_the_table(run):
     table = deepcopy(rep.table)
     for row in table:
         if row["road"] == "malevolent":
-            row["bumpstop_contacts"] = 0 if row["system"] != "passive" else 3
+            row["bumpstop_contacts_total"] = 0 if row["system"] != "passive" else 3
     c2 = next(c for c in _claims(table, rep.tracking, rep.frequency, rep.design) if c["id"] == "C2")
     assert c2["holds"] and "passive 3" in c2["numbers"]
+
+
+def test_metrics_csv_speaks_metrics_json_names_with_the_same_values(run, tmp_path):
+    """Issue 21: reproduce's metrics.csv names its metrics as metrics.json does (or by a rule of
+    suspension.simulation.names), with the values of the same simulate run."""
+    from suspension.cli import main
+    from suspension.model.params import CORNERS
+    from suspension.simulation.names import unit
+
+    out, _ = run
+    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    assert main(["-q", "simulate", "--controller", "passive", "--road", "mild", "--out", str(tmp_path / "p")]) == 0
+    sim = json.loads((tmp_path / "p" / "metrics.json").read_text())["metrics"]  # passive, ideal, 3 s: as reproduce
+    row = next(r for r in rows if r["system"] == "passive" and r["road"] == "mild")
+    metric_cols = [k for k in row if k not in ("system", "road", "section", "design")]
+    for k in metric_cols:
+        unit(k)  # a metric of metrics.json or named by a rule; anything else is refused
+        if k.endswith("_change_from_passive_pct"):
+            assert row[k] == ""  # passive against itself
+        elif k == "peak_deflection_ratio_max":
+            assert float(row[k]) == max(sim[f"peak_deflection_ratio_{c}"] for c in CORNERS)
+        else:
+            assert float(row[k]) == sim[k], k
+    for old in ("rms_accel_FR", "force_rms_FR", "dynamic_tyre_load_FR"):
+        assert old not in row
+    bs = next(r for r in rows if r["system"] == "backstepping" and r["road"] == "mild")
+    pct = 100 * (float(bs["rms_body_accel_FR"]) - sim["rms_body_accel_FR"]) / sim["rms_body_accel_FR"]
+    assert float(bs["rms_body_accel_FR_change_from_passive_pct"]) == pytest.approx(pct, rel=1e-12)
+    md = (out / "metrics.md").read_text()
+    assert "| rms_body_accel_FR | m/s^2 |" in md and "| bumpstop_contacts_total | count |" in md
+    trade = list(csv.DictReader((out / "tradeoff.csv").open()))
+    # the trade-off runs passive through ARC (a zero command, a leak of ~1e-10 N), not the ideal actuator
+    assert float(next(t for t in trade if t["system"] == "passive")["rms_body_accel_FR_on_mild"]) == \
+        pytest.approx(sim["rms_body_accel_FR"], rel=1e-9)
+
+
+def test_report_links_the_assumptions_instead_of_appending_them(run):
+    out, _ = run
+    report = (out / "report.md").read_text()
+    assumptions = (out / "assumptions.md").read_text()
+    from importlib import resources
+
+    assert assumptions == resources.files("suspension").joinpath("data/assumptions.md").read_text()
+    assert "[assumptions.md](assumptions.md)" in report
+    assert "Where the paper was silent or wrong, and what this tool does\n" not in report  # not appended
+    body = [line for line in assumptions.splitlines() if line.startswith("- **")]
+    assert not any(line in report for line in body[:20])
+    assert len(report) < 40_000
+    # no sentence left unfinished: each prose line of the report ends as a sentence or a table row does
+    for line in report.splitlines():
+        text = line.strip()
+        if text and not text.startswith(("|", "#", "!", "-", "*", "↳")) and len(text) > 60:
+            assert text[-1] in ".:)*`", text
