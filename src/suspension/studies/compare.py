@@ -26,14 +26,14 @@ from suspension.exceptions import ParameterError, ParameterTypeError
 from suspension.model.params import CORNERS, Config
 from suspension.model.road import ISO8608Road, Road
 from suspension.outputs import atomic_dir, to_json, write_table
-from suspension.registry import CONTROLLERS, DESIGN_RULES, INNER, design_for, make_controller, make_inner
+from suspension.registry import CONTROLLERS, INNER, make_inner
 from suspension.simulation.engine import simulate, validate_batch
 from suspension.simulation.metrics import check_sample_rate, metrics, wk_filter
 from suspension.simulation.results import Results
 from suspension.validation import check_array, check_callable, check_number, check_path, check_type, short_repr
 
 if TYPE_CHECKING:  # annotations only
-    from suspension.design import Design, DesignCache, HinfSpec
+    from suspension.design import DesignCache, HinfSpec
 
 __all__ = ["Comparison", "compare", "parse_controllers", "build_controllers", "body_accel_psd", "wk_gain",
            "metric_unit", "metrics_markdown", "write_comparison", "PSD_SEGMENT_S", "PSD_CORNER", "OUTPUTS"]
@@ -122,8 +122,10 @@ def build_controllers(cfg: Config, names: Sequence[str], *, design_path: str | P
     Parameters
     ----------
     cfg : Config
-    names : sequence of str
-        Controller names (checked by :func:`parse_controllers`).
+    names : sequence of str, or a comma-separated list
+        Controllers, each ``[LABEL=]NAME[@PRESET|@DESIGN.json]``
+        (:func:`suspension.scenario.parse_controller_choices`): a controller may be listed more than
+        once with different designs, each under its own label.
     design_path : str or Path, optional
         A design file (``suspension design --out``), checked against ``cfg.vehicle`` and re-certified.
     preset : {"clearance", "paper", "physical"}, optional
@@ -138,7 +140,7 @@ def build_controllers(cfg: Config, names: Sequence[str], *, design_path: str | P
     Returns
     -------
     dict of str to controller
-        Name -> outer controller, in the order of ``names``.
+        Label -> outer controller, in the order of ``names``.
 
     Raises
     ------
@@ -157,35 +159,11 @@ def build_controllers(cfg: Config, names: Sequence[str], *, design_path: str | P
     ...
     suspension.exceptions.ParameterError: preset = 'paper': controllers passive take no LMI design; ...
     """
-    o_ctrl, o_design, o_preset = (_opt(option_names, k) for k in ("controllers", "design_path", "preset"))
-    check_type("cfg", cfg, Config, "a suspension.model.params.Config")
-    names = parse_controllers(names, o_ctrl)
-    if design_path is not None:
-        check_path(o_design, design_path)
-    with_design = [n for n in names if n in DESIGN_RULES]
-    only = f"only {' and '.join(DESIGN_RULES)} do"
-    if design_path is not None and preset is not None:
-        raise ParameterError(f"{o_preset} = {preset!r} with {o_design} = {str(design_path)!r}: a design file carries"
-                             " its own preset; give one or the other")
-    for option, value in ((o_design, design_path), (o_preset, preset)):
-        if value is not None and not with_design:
-            raise ParameterError(f"{option} = {str(value)!r}: {o_ctrl} {','.join(names)} take no LMI design; {only}")
-    designs: dict[str, Design] = {}
-    if design_path is not None:
-        from suspension.design import load_design
+    from suspension.scenario import build_controllers as build  # the one place controllers are built
 
-        design = load_design(design_path, cfg.vehicle)
-        target = {v: k for k, v in DESIGN_RULES.items()}.get(design.n_rules)
-        if target not in with_design:
-            listed = f"; {o_ctrl} lists {', '.join(with_design)}" if with_design else ""
-            need = f" (a design for {target})" if target else ""
-            raise ParameterError(f"{o_design} = {str(design_path)!r}: holds a {design.n_rules}-rule design{need},"
-                                 f" and {o_ctrl} does not list {target or 'a controller of that rule count'}{listed}")
-        designs[target] = design
-    for name in with_design:
-        if name not in designs:
-            designs[name] = design_for(name, cfg, preset=preset, cache=cache, on_solve=on_solve)
-    return {n: make_controller(n, cfg, design=designs.get(n)) for n in names}
+    check_type("cfg", cfg, Config, "a suspension.model.params.Config")
+    return build(cfg, names, design_path=design_path, preset=preset, cache=cache, on_solve=on_solve,
+                 option_names=option_names)
 
 
 def body_accel_psd(accel: np.ndarray, dt_s: float, segment_s: float = PSD_SEGMENT_S) -> tuple[np.ndarray, np.ndarray]:
@@ -372,7 +350,9 @@ def compare(cfg: Config, controllers: Sequence[str] | Mapping[str, Any], road: R
     ----------
     cfg : Config
     controllers : sequence of str, or mapping of str to controller
-        Names from :data:`suspension.registry.CONTROLLERS` (built by :func:`build_controllers`),
+        Controllers ``[LABEL=]NAME[@PRESET|@DESIGN.json]`` (names from
+        :data:`suspension.registry.CONTROLLERS`, built by :func:`build_controllers`; a name may be listed
+        twice with different designs and labels: ``["passive", "paper=fuzzy-hinf@paper", "fuzzy-hinf"]``),
         or label -> an outer controller object of your own (``design_path``/``preset`` then refused).
     road : Road
         Every controller's road (:func:`suspension.model.road.parse_road` makes one from a spec).
@@ -432,7 +412,9 @@ def compare(cfg: Config, controllers: Sequence[str] | Mapping[str, Any], road: R
                                      " by name only; a controller object carries its own design")
         names = tuple(controllers)
     else:
-        names = parse_controllers(controllers, o_ctrl)
+        from suspension.scenario import parse_controller_choices
+
+        names = tuple(c.label for c in parse_controller_choices(controllers, o_ctrl))
     if inner not in INNER:
         raise ParameterError(f"inner = {inner!r}: unknown; allowed: {', '.join(INNER)}")
     check_sample_rate(dt_s, "dt_s")
@@ -445,7 +427,7 @@ def compare(cfg: Config, controllers: Sequence[str] | Mapping[str, Any], road: R
     if own:
         objects = dict(controllers)
     else:
-        objects = build_controllers(cfg, names, design_path=design_path, preset=preset, cache=cache,
+        objects = build_controllers(cfg, controllers, design_path=design_path, preset=preset, cache=cache,
                                     on_solve=on_solve, option_names=option_names)
     runs: dict[str, Results] = {}
     table: list[dict[str, Any]] = []
