@@ -158,6 +158,7 @@ def test_a_bump_writes_no_psd(tmp_path):
 def no_work(monkeypatch):
     """A run, a design solve or a design read before the input is checked fails the test."""
     import suspension.design.solve
+    import suspension.registry
     import suspension.simulation.engine
     import suspension.studies.compare
 
@@ -165,7 +166,7 @@ def no_work(monkeypatch):
         raise AssertionError("work was done before the input was checked")
 
     for mod, name in ((suspension.design.solve, "synthesize"), (suspension.simulation.engine, "simulate"),
-                      (suspension.studies.compare, "simulate"), (suspension.studies.compare, "design_for")):
+                      (suspension.studies.compare, "simulate"), (suspension.registry, "design_for")):
         monkeypatch.setattr(mod, name, work)
 
 
@@ -243,7 +244,7 @@ def test_a_diverged_controller_is_an_error_not_a_row():
 
 
 def test_cli_of_a_diverging_controller_exits_1_and_writes_nothing(tmp_path, monkeypatch, capsys):
-    import suspension.studies.compare as cmp_module
+    import suspension.registry as cmp_module  # where every command's controllers are made
 
     real = cmp_module.make_controller
     monkeypatch.setattr(cmp_module, "make_controller",

@@ -700,7 +700,7 @@ def test_workers_are_bounded_by_the_machine(tmp_path, capsys):
 
 
 def test_runaway_requests_are_refused_before_the_run(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("suspension.cli._run_road", lambda *a, **k: pytest.fail("ran"))  # the road comes first
+    monkeypatch.setattr("suspension.model.road.parse_road", lambda *a, **k: pytest.fail("ran"))  # before the road
     out = tmp_path / "o"
     assert main(["simulate", "--road", "mild", "--duration", "200", "--animate", "--out", str(out)]) == 2
     line = _one_error_line(capsys.readouterr().err)

@@ -14,13 +14,9 @@ import signal
 import sys
 import time
 from contextlib import contextmanager
-from typing import TYPE_CHECKING
 
 from suspension.exceptions import MissingDependencyError, OutputError, ParameterError, SimulationError
 from suspension.model.params import CORNERS, Config, load_config
-
-if TYPE_CHECKING:
-    from suspension.model.road import Road
 
 __all__ = ["main"]
 
@@ -101,12 +97,18 @@ def _solve_note(args: argparse.Namespace):
     return note
 
 
-def _controller(args: argparse.Namespace, cfg):
-    """The outer controller of ``--controller``, ``--design``, ``--preset``: the CLI's "load the
-    file or get the preset from the cache". The option checks name the CLI's flags; the design
-    itself comes from the registry, the cache from ``$SUSPENSION_CACHE`` (or ~/.cache/suspension).
-    """
-    from suspension.registry import DESIGN_RULES, design_for, make_controller
+#: How messages name a scenario's fields: the CLI's flags.
+_CLI_NAMES = {"duration_s": "--duration", "dt_s": "--dt", "road": "--road", "speed_mps": "--speed", "seed": "--seed",
+              "inner": "--inner", "format": "--format", "decimate": "--decimate", "animate": "--animate",
+              "animate_exaggeration": "--animate-exaggeration", "controller": "--controller",
+              "design_path": "--design", "preset": "--preset", "controllers": "--controllers"}
+
+
+def _choice(args: argparse.Namespace):
+    """The :class:`~suspension.scenario.ControllerChoice` of ``--controller``, ``--design``, ``--preset``,
+    the flags checked first (the messages name them)."""
+    from suspension.registry import DESIGN_RULES
+    from suspension.scenario import ControllerChoice
 
     name = args.controller
     if name not in DESIGN_RULES:
@@ -114,23 +116,35 @@ def _controller(args: argparse.Namespace, cfg):
             if value is not None:
                 raise ParameterError(f"{option} = {str(value)!r}: --controller {name} takes no LMI design;"
                                      f" only {' and '.join(DESIGN_RULES)} do")
-        return make_controller(name, cfg)
-    from suspension.design import DesignCache, load_design  # only a design controller loads the design layer
     if args.design is not None and args.preset is not None:
         raise ParameterError(f"--preset = {args.preset!r} with --design = {str(args.design)!r}: a design file"
                              " carries its own preset; give one or the other")
-    if args.design is not None:
-        design = load_design(args.design, cfg.vehicle)
-        want = DESIGN_RULES[name]
-        if design.n_rules != want:  # said with the flags; the registry would say it with its names
-            other = {v: k for k, v in DESIGN_RULES.items()}.get(design.n_rules)
-            hint = f"; it is a design for --controller {other}" if other else ""
-            raise ParameterError(f"--design = {str(args.design)!r}: holds a {design.n_rules}-rule design;"
-                                 f" --controller {name} needs {want} rule{'s' if want > 1 else ''}{hint}")
-    else:
-        design = design_for(name, cfg, preset=args.preset, cache=DesignCache.from_environment(),
-                            on_solve=_solve_note(args))
-    return make_controller(name, cfg, design=design)
+    return ControllerChoice(name, label=name, preset=args.preset, design_path=args.design)
+
+
+def _controller(args: argparse.Namespace, cfg, choice=None):
+    """The outer controller of ``--controller``, ``--design``, ``--preset``: the CLI's "load the
+    file or get the preset from the cache" (:func:`suspension.scenario.build_controller`; the cache
+    from ``$SUSPENSION_CACHE`` or ~/.cache/suspension)."""
+    from suspension.scenario import build_controller
+
+    choice = _choice(args) if choice is None else choice
+    cache = None
+    if choice.takes_design:
+        from suspension.design import DesignCache  # only a design controller loads the design layer
+
+        cache = DesignCache.from_environment()
+    return build_controller(choice, cfg, cache=cache, on_solve=_solve_note(args), option_names=_CLI_NAMES)
+
+
+def _scenario(args: argparse.Namespace, cfg: Config, controller, outputs=None):
+    """The run's :class:`~suspension.scenario.Scenario` from the command line: every field checked,
+    before any design or run (the messages name the flags)."""
+    from suspension.scenario import make_scenario
+
+    return make_scenario(cfg, controller=controller, inner=args.inner, road=args.road, speed_mps=args.speed,
+                         seed=args.seed, duration_s=args.duration, dt_s=args.dt, outputs=outputs,
+                         option_names=_CLI_NAMES)
 
 
 LOG_PROGRESS_EVERY_S = 10.0  # a progress line at most this often when stderr is a log
@@ -179,42 +193,21 @@ def cmd_modes(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from suspension.analysis.plots import plot_panels
     from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
-    from suspension.registry import make_inner
-    from suspension.simulation.metrics import check_sample_rate, metrics
-    from suspension.simulation.results import check_timeseries_format
-    from suspension.validation import check_number, check_whole_steps
+    from suspension.scenario import Outputs
+    from suspension.simulation.metrics import metrics
 
-    # Everything that can be refused is refused before the (possibly long) run.
+    # parse -> scenario -> run -> write: everything that can be refused is refused before the run
     check_out_dir(args.out)
-    check_sample_rate(args.dt, "--dt")
-    n_steps = check_whole_steps(args.duration, args.dt, duration_name="--duration", dt_name="--dt")
-    check_timeseries_format(args.format, "--format")
-    check_number("--decimate", args.decimate, lo=1.0, strict=False, integer=True)
-    if args.decimate > n_steps:
-        raise ParameterError(f"--decimate = {args.decimate}: above the run's {n_steps} steps (--duration"
-                             f" {args.duration:g} s at --dt {args.dt:g} s), so the time series would keep only"
-                             f" t = 0; must be <= {n_steps}")
-    if args.animate is not None:
-        from suspension.analysis.animation import MAX_EXAGGERATION, check_animation_format, check_animation_length
-
-        check_animation_format(args.animate, "--animate")
-        check_animation_length(args.duration)  # a request of hours of drawing is refused, not started
-        if args.animate_exaggeration is not None:
-            check_number("--animate-exaggeration", args.animate_exaggeration, lo=0.0, hi=MAX_EXAGGERATION)
-    elif args.animate_exaggeration is not None:
-        raise ParameterError(f"--animate-exaggeration = {args.animate_exaggeration}: applies with --animate only")
     cfg = _config(args.config)
-    # The road is sized to and checked for this run before the (possibly slow) controller design.
-    road = _run_road(args, cfg)
-    controller = _controller(args, cfg)
-    inner = make_inner(args.inner, cfg)
-    from suspension.simulation.engine import simulate  # numba and the kernels: only once nothing was refused
-
-    res = simulate(cfg.vehicle, road, controller, inner, duration_s=args.duration, dt_s=args.dt,
-                   labels=[args.controller], on_block=_progress("simulate", _quiet(args)))
+    outputs = Outputs(args.format, args.decimate, args.animate, args.animate_exaggeration)
+    sc = _scenario(args, cfg, _choice(args), outputs)  # the road is sized to and checked for this run here
+    controller = _controller(args, sc.controller_config, sc.controller)  # the (possibly slow) design last
+    road = sc.road
+    res = sc.run(controller, on_block=_progress("simulate", _quiet(args)))
     m = metrics(res)  # on every sample: --decimate thins the written time series only
     prov = provenance(cfg, argv=args.argv, controller=args.controller, inner=args.inner, controller_obj=controller,
                       design_path=args.design, road=road, dt_s=args.dt, duration_s=args.duration,
+                      design_certified_for_plant=sc.design_certified_for_plant,
                       engine=str(res.meta.get("engine", "numpy")),
                       # the path this run used (a Python controller is always sampled, whatever the config asks)
                       command_path=res.meta.get("command_path"),
@@ -294,22 +287,6 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    help="simulated time, s (default 3), a whole number of --dt steps")
     p.add_argument("--dt", type=_number("--dt"), default=1e-3, metavar="S", help="RK4 step, s (default 0.001;"
                    " at most 0.004 for the ISO 2631-1 weighting)")
-
-
-def _run_road(args: argparse.Namespace, cfg: Config) -> Road:
-    """The road of ``--road``/``--speed``/``--seed``, sized to and checked for this run before any
-    (possibly slow) design or run."""
-    from suspension.model.road import parse_road
-    from suspension.validation import check_whole_steps
-
-    check_whole_steps(args.duration, args.dt, duration_name="--duration", dt_name="--dt")
-    if args.seed is not None and not str(args.road).strip().startswith("iso8608"):
-        raise ParameterError(f"--seed = {args.seed}: applies to a random road (iso8608:...) only, not"
-                             f" --road {args.road}")
-    road = parse_road(args.road, speed_mps=args.speed, seed=0 if args.seed is None else args.seed,
-                      duration_s=args.duration, allow_implausible=cfg.research.allow_implausible)
-    road.check_run(args.duration, args.dt, cfg.vehicle.a_m + cfg.vehicle.b_m)
-    return road
 
 
 def _add_quiet(parser: argparse.ArgumentParser, top: bool = True) -> None:
@@ -683,8 +660,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.dask is not None:
         check_dask_address(args.dask)
     # every scenario validated, with progress: a study of 10^6 scenarios takes minutes to check
+    base = _config(args.config) if args.config else None  # the study's base: vehicle ... design tables
     study = load_study(args.study, progress=_progress("checking the study's scenarios",
-                                                      _quiet(args) or args.no_progress))
+                                                      _quiet(args) or args.no_progress), base=base)
     _info(args, f"{study.name}: {len(study.scenarios)} scenarios in {study.n_chunks} chunks")
     try:
         path = run_study(study, args.out, executor="serial" if args.workers == 1 else "process",
@@ -704,6 +682,10 @@ def _add_sweep(sub) -> None:
                        " results.parquet and summary.png to --out. An interrupted run keeps its finished"
                        " chunks: run the same command again to complete it.")
     p.add_argument("study", help="study TOML file")
+    p.add_argument("--config", metavar="FILE", help="the study's base: a TOML file with [vehicle], [actuator], [arc],"
+                   " [lqr], [backstepping] and [design] tables (as simulate's --config) under the study's own"
+                   " values; the controllers are made for its vehicle with the study's fixed values (default: no"
+                   " file, the defaults)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder: study.json, chunks/, results.csv,"
                    " results.parquet, summary.png (created; rerunning into it resumes the same study)")
     p.add_argument("--workers", type=_number("--workers", integer=True), default=None,
@@ -740,15 +722,16 @@ _COMPARE_OPTIONS = {"controllers": "--controllers", "design_path": "--design", "
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from suspension.outputs import check_out_dir, design_record, provenance
-    from suspension.simulation.metrics import check_sample_rate
-    from suspension.studies.compare import compare, parse_controllers, write_comparison
+    from suspension.scenario import parse_controller_choices
+    from suspension.studies.compare import compare, write_comparison
 
-    # Everything that can be refused is refused before a design is solved or a run starts.
+    # parse -> scenario -> run -> write: everything is refused before a design is solved or a run starts
     check_out_dir(args.out)
-    names = parse_controllers(args.controllers, "--controllers")
-    check_sample_rate(args.dt, "--dt")
+    choices = parse_controller_choices(args.controllers, "--controllers")
     cfg = _config(args.config)
-    road = _run_road(args, cfg)
+    sc = _scenario(args, cfg, choices[0])  # the one road, inner loop, step and duration of every controller
+    road = sc.road
+    names = [c.label for c in choices]
     from suspension.design import DesignCache
 
     bars: dict = {}
@@ -756,7 +739,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     def on_block(name: str, done: int, total: int) -> None:
         bars.setdefault(name, _progress(f"simulate {name}"))(done, total)
 
-    cmp = compare(cfg, names, road, args.inner, duration_s=args.duration, dt_s=args.dt, design_path=args.design,
+    cmp = compare(cfg, choices, road, sc.inner, duration_s=sc.duration_s, dt_s=sc.dt_s, design_path=args.design,
                   preset=args.preset, cache=DesignCache.from_environment(), on_solve=_solve_note(args),
                   on_block=on_block, option_names=_COMPARE_OPTIONS)
     shas = {n: getattr(c, "design_sha256", None) for n, c in cmp.controller_objects.items()}
@@ -767,7 +750,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
                       engine=",".join(dict.fromkeys(str(r.meta.get("engine")) for r in cmp.runs.values())),
                       design_sha256_by_controller=used,
                       design_by_controller={n: r for n, c in cmp.controller_objects.items()
-                                            if (r := design_record(c)) is not None})
+                                            if (r := design_record(c)) is not None},
+                      controllers={c.label: {"controller": c.name, "preset": c.preset, "design_file": c.design_path}
+                                   for c in choices})
     written = write_comparison(cmp, args.out, provenance=prov, rattle_limit_m=cfg.vehicle.rattle_limit_m,
                                road_label=args.road)
     _info(args, f"wrote {args.out.rstrip('/')}/{written[0]}, {', '.join(written[1:])}")
@@ -791,15 +776,19 @@ def _add_compare(sub) -> None:
                        " psd.csv.")
     _add_common(p)
     p.add_argument("--controllers", required=True, metavar="LIST",
-                   help=f"comma-separated outer controllers, each once, any of: {', '.join(CONTROLLERS)}")
+                   help=f"comma-separated outer controllers, each [LABEL=]NAME[@PRESET|@DESIGN.json]: NAME any of"
+                   f" {', '.join(CONTROLLERS)}; @PRESET ({', '.join(PRESETS)}) or @FILE (a design.json) gives"
+                   " fuzzy-hinf/hinf its design (a file named like a preset: @./paper); LABEL names the row"
+                   " (default: the item as written). A controller may be listed more than once with different"
+                   " designs, each label once: passive,paper=fuzzy-hinf@paper,fuzzy-hinf")
     p.add_argument("--inner", choices=INNER, default="ideal",
                    help="the one inner loop of every controller: ideal actuator, hydraulic actuator under ARC"
                    " or under backstepping (default: ideal)")
     p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design': used by the listed"
-                   " controller whose rule count it holds (fuzzy-hinf: 16, hinf: 1); without it designs come"
-                   " from the cache (computed once)")
+                   " controller written without @ whose rule count it holds (fuzzy-hinf: 16, hinf: 1); without it"
+                   " designs come from the cache (computed once)")
     _add_preset(p, PRESET_HELP.replace("fuzzy-hinf/hinf when no --design is given",
-                                       "the listed fuzzy-hinf/hinf without --design"))
+                                       "the listed fuzzy-hinf/hinf written without @ or --design"))
     _add_run_options(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created): metrics.csv, metrics.md,"
                    " panels.png, compare.json, and psd.png, psd.csv for a random road")
@@ -809,13 +798,13 @@ def _add_compare(sub) -> None:
 
 def cmd_assess(args: argparse.Namespace) -> int:
     from suspension.outputs import check_out_dir, design_record, provenance
+    from suspension.scenario import parse_controller_choices
     from suspension.simulation.metrics import check_sample_rate
     from suspension.studies.assess import assess, write_assessment
-    from suspension.studies.compare import parse_controllers
 
     # Everything that can be refused is refused before a design is loaded or a run starts.
     check_out_dir(args.out)
-    names = parse_controllers(args.controllers, "--controllers")
+    names = parse_controller_choices(args.controllers, "--controllers")
     check_sample_rate(args.dt, "--dt")
     cfg = _config(args.config)
     bar = _progress("assess: conditions", _quiet(args))
@@ -858,8 +847,9 @@ def _add_assess(sub) -> None:
                        " ground longer than passive's; T8 there no contact up to 12 cm at <= 20 m/s.")
     _add_common(p)
     p.add_argument("--controllers", required=True, metavar="LIST",
-                   help=f"comma-separated outer controllers, each once, any of: {', '.join(CONTROLLERS)}"
-                   " (passive is run in any case)")
+                   help=f"comma-separated outer controllers, each [LABEL=]NAME[@PRESET|@DESIGN.json] as in compare:"
+                   f" NAME any of {', '.join(CONTROLLERS)}, a design controller listed more than once under labels"
+                   " of its own (passive is run in any case)")
     p.add_argument("--inner", choices=INNER, default=_ASSESS_INNER,
                    help=f"the one inner loop of every run (default: {_ASSESS_INNER}, as the targets are stated)")
     p.add_argument("--design", metavar="FILE", help="design.json from 'suspension design': used by the listed"

@@ -53,7 +53,7 @@ if TYPE_CHECKING:  # annotations only
     from suspension.simulation.results import Results
 
 __all__ = ["ControllerChoice", "Outputs", "Scenario", "make_scenario", "parse_controller_choice",
-           "parse_controller_choices", "build_controllers", "build_controller", "controller_config",
+           "parse_controller_choices", "build_controllers", "build_controller", "design_of", "controller_config",
            "design_certified_for_plant", "CHOICE_SYNTAX"]
 
 #: How a controller is written where a command takes several (``compare``, ``assess``).
@@ -118,6 +118,9 @@ class ControllerChoice:
                 or (self.label != default and any(c in self.label for c in ",=@")):
             raise ParameterError(f"label = {short_repr(self.label)}: a controller's label is a non-empty text"
                                  " without ',', '=' or '@'")
+        if self.label in CONTROLLERS and self.label != self.name:
+            raise ParameterError(f"label = {self.label!r}: the name of another controller; give {self.name} a label"
+                                 " of its own")
         if at is not None and self.name not in DESIGN_RULES:
             raise ParameterError(f"controller {self.label}: {self.name} takes no LMI design (no @PRESET or @FILE);"
                                  f" only {' and '.join(DESIGN_RULES)} do")
@@ -134,7 +137,7 @@ class ControllerChoice:
         return self.name in DESIGN_RULES
 
 
-def parse_controller_choice(text: str, option: str = "controller") -> ControllerChoice:
+def parse_controller_choice(text: str, option: str = "controller", *, within: str | None = None) -> ControllerChoice:
     """One controller written ``[LABEL=]NAME[@PRESET|@DESIGN.json]`` (:data:`CHOICE_SYNTAX`).
 
     ``@X`` is a preset when ``X`` is one of :data:`~suspension.design.presets.PRESETS`, else a
@@ -146,6 +149,8 @@ def parse_controller_choice(text: str, option: str = "controller") -> Controller
     text : str
     option : str
         The option or field it came from, for messages.
+    within : str, optional
+        The whole list ``text`` is an item of, shown in messages instead of ``text``.
 
     Returns
     -------
@@ -163,27 +168,31 @@ def parse_controller_choice(text: str, option: str = "controller") -> Controller
     """
     if not isinstance(text, str):
         raise ParameterError(f"{option} = {short_repr(text)}: must be text {CHOICE_SYNTAX}")
+    shown = text if within is None else within
     item = text.strip()
     label, eq, rest = item.partition("=")
     if not eq:
         label, rest = "", item
     label, rest = label.strip(), rest.strip()
     if eq and not label:
-        raise ParameterError(f"{option} = {text!r}: an empty label before '='; write {CHOICE_SYNTAX}")
+        raise ParameterError(f"{option} = {shown!r}: an empty label before '='; write {CHOICE_SYNTAX}")
     name, at, where = rest.partition("@")
     name, where = name.strip(), where.strip()
     if name not in CONTROLLERS:
-        raise ParameterError(f"{option} = {text!r}: unknown controller {name!r}; allowed: {', '.join(CONTROLLERS)}"
+        raise ParameterError(f"{option} = {shown!r}: unknown controller {name!r}; allowed: {', '.join(CONTROLLERS)}"
                              f" (written {CHOICE_SYNTAX})")
     if at and not where:
-        raise ParameterError(f"{option} = {text!r}: nothing after '@'; give a preset ({', '.join(PRESETS)}) or a"
+        raise ParameterError(f"{option} = {shown!r}: nothing after '@'; give a preset ({', '.join(PRESETS)}) or a"
                              " design file")
     preset = where if at and where in PRESETS else None
     path = where if at and where not in PRESETS else None
+    if path is not None and not Path(path).exists():
+        raise ParameterError(f"{option} = {shown!r}: @{path} is neither a design preset ({', '.join(PRESETS)}) nor an"
+                             " existing design file")
     try:
         return ControllerChoice(name, label or item, preset, path)
     except ParameterError as exc:
-        raise ParameterError(f"{option} = {text!r}: {exc}") from None
+        raise ParameterError(f"{option} = {shown!r}: {exc}") from None
 
 
 def parse_controller_choices(spec: str | Sequence[str] | Sequence[ControllerChoice],
@@ -233,7 +242,7 @@ def parse_controller_choices(spec: str | Sequence[str] | Sequence[ControllerChoi
         if isinstance(item, str) and not item.strip():
             raise ParameterError(f"{option} = {shown!r}: has an empty item; give controllers separated by single"
                                  f" commas; {allowed}")
-        choice = item if isinstance(item, ControllerChoice) else parse_controller_choice(item, option)
+        choice = item if isinstance(item, ControllerChoice) else parse_controller_choice(item, option, within=shown)
         if choice.label in {c.label for c in out}:
             raise ParameterError(f"{option} = {shown!r}: {choice.label} is given twice (a label names one"
                                  f" controller); give each a label of its own, LABEL={choice.name}[@PRESET|@FILE]"
@@ -406,18 +415,50 @@ def design_certified_for_plant(name: str, config: Config, design_plant: Config |
     return design_plant is None or design_plant.vehicle == config.vehicle
 
 
-def _design(choice: ControllerChoice, cfg: Config, cache: DesignCache | None,
-            on_solve: Callable[[HinfSpec], None] | None, where: str) -> Design:
+def design_of(choice: ControllerChoice, cfg: Config, *, cache: DesignCache | None = None,
+              on_solve: Callable[[HinfSpec], None] | None = None,
+              option_names: Mapping[str, str] | None = None) -> Design:
+    """The checked design of a fuzzy-hinf/hinf choice for ``cfg``: its file (checked against
+    ``cfg.vehicle``, re-certified, the controller's rule count) or its preset's from ``cache``.
+
+    Parameters
+    ----------
+    choice : ControllerChoice
+        A design controller.
+    cfg : Config
+        The design plant with the run's ``[design]`` overrides.
+    cache, on_solve, option_names : see :func:`build_controller`.
+
+    Returns
+    -------
+    Design
+
+    Raises
+    ------
+    ParameterError
+        A controller without an LMI design, and every refusal of :func:`build_controller`.
+
+    Examples
+    --------
+    >>> from suspension.design import DesignCache
+    >>> paper = ControllerChoice("fuzzy-hinf", preset="paper")
+    >>> design_of(paper, Config(), cache=DesignCache.from_environment()).n_rules
+    16
+    """
     from suspension.design import load_design
     from suspension.registry import check_design_for, design_for
 
     if choice.design_path is None:
         return design_for(choice.name, cfg, preset=choice.preset, cache=cache, on_solve=on_solve)
-    try:
-        design = load_design(choice.design_path, cfg.vehicle)
-        check_design_for(choice.name, cfg, design)
-    except ParameterError as exc:
-        raise ParameterError(f"{where}: {exc}") from None
+    design = load_design(choice.design_path, cfg.vehicle)  # its refusals name the file
+    want = DESIGN_RULES[choice.name]
+    if design.n_rules != want:
+        o_design, o_ctrl = _opt(option_names, "design_path"), _opt(option_names, "controller")
+        other = {v: k for k, v in DESIGN_RULES.items()}.get(design.n_rules)
+        hint = f"; it is a design for {o_ctrl} {other}" if other else ""
+        raise ParameterError(f"{o_design} = {choice.design_path!r}: holds a {design.n_rules}-rule design;"
+                             f" {o_ctrl} {choice.name} needs {want} rule{'s' if want > 1 else ''}{hint}")
+    check_design_for(choice.name, cfg, design)
     return design
 
 
@@ -438,7 +479,7 @@ def build_controller(choice: ControllerChoice, cfg: Config, *, cache: DesignCach
         Needed for a preset design.
     on_solve : callable, optional
     option_names : mapping, optional
-        How messages name ``controller`` (the CLI: its flag).
+        How messages name ``controller`` and ``design_path`` (the CLI: its flags).
 
     Returns
     -------
@@ -459,10 +500,10 @@ def build_controller(choice: ControllerChoice, cfg: Config, *, cache: DesignCach
 
     check_type("choice", choice, ControllerChoice, "a ControllerChoice (parse_controller_choice)")
     check_type("cfg", cfg, Config, "a suspension.model.params.Config")
-    where = f"{_opt(option_names, 'controller')} {choice.label}"
     if not choice.takes_design:
         return make_controller(choice.name, cfg)
-    return make_controller(choice.name, cfg, design=_design(choice, cfg, cache, on_solve, where))
+    return make_controller(choice.name, cfg, design=design_of(choice, cfg, cache=cache, on_solve=on_solve,
+                                                             option_names=option_names))
 
 
 def build_controllers(cfg: Config, choices: Sequence[ControllerChoice] | str, *,
@@ -589,7 +630,7 @@ def make_scenario(config: Config, *, controller: str | ControllerChoice = "passi
     from suspension.registry import make_inner
     from suspension.simulation.engine import validate_batch
     from suspension.simulation.metrics import check_sample_rate
-    from suspension.validation import check_number, check_whole_steps
+    from suspension.validation import check_whole_steps
 
     check_type("config", config, Config, "a suspension.model.params.Config")
     o = {k: _opt(option_names, k) for k in _OPTIONS}
@@ -617,8 +658,6 @@ def make_scenario(config: Config, *, controller: str | ControllerChoice = "passi
         if seed is not None and not road.strip().startswith("iso8608"):
             raise ParameterError(f"{o['seed']} = {seed}: applies to a random road (iso8608:...) only, not"
                                  f" {o['road']} {road}")
-        if speed_mps is not None:
-            check_number(o["speed_mps"], speed_mps, lo=0.0, unit="m/s", whole=True)
         the_road = parse_road(road, speed_mps=speed_mps, seed=0 if seed is None else seed, duration_s=duration_s,
                               allow_implausible=config.research.allow_implausible)
     # the road over the whole run and RK4's step limit for this car and inner loop, as the engine checks them

@@ -30,15 +30,14 @@ import numpy as np
 
 from suspension.analysis.innerloop import frequency_response, tracking_study
 from suspension.analysis.plots import PANELS, colour_of, plot_bode, plot_forces, plot_lines, plot_panels
-from suspension.controllers.backstepping import BacksteppingController
-from suspension.controllers.base import PassiveController
 from suspension.design import Design, DesignCache
 from suspension.design.presets import DEFAULT_PRESET
 from suspension.model.params import CORNERS, Config, DesignOverrides
 from suspension.model.road import preset
 from suspension.outputs import atomic_dir, claim_output, provenance, to_json, write_table
 from suspension.paper.tradeoff import CLEARANCE_MAX, COMFORT_MAX_MPS2, plot_tradeoff, tradeoff
-from suspension.registry import controller_from_design, design_for, make_inner
+from suspension.registry import controller_from_design, make_inner
+from suspension.scenario import ControllerChoice, build_controller, design_of
 from suspension.simulation.engine import simulate
 from suspension.simulation.metrics import metrics
 from suspension.simulation.results import Results
@@ -272,7 +271,8 @@ def table3_design(cfg: Config, cache: DesignCache) -> Design:
     >>> table3_design(Config(), DesignCache.from_environment()).spec.name  # doctest: +SKIP
     'paper'
     """
-    return design_for("fuzzy-hinf", dataclasses.replace(cfg, design=DesignOverrides()), preset="paper", cache=cache)
+    return design_of(ControllerChoice("fuzzy-hinf", preset="paper"), dataclasses.replace(cfg, design=DesignOverrides()),
+                     cache=cache)
 
 
 def reproduce(cfg: Config, out_dir: str | Path, *, quick: bool = False, design_path: str | Path | None = None,
@@ -341,16 +341,17 @@ def _reproduce(cfg: Config, out_dir: str | Path, *, quick: bool, design_path: st
     step(f"T-S fuzzy H-infinity designs (the paper, {DEFAULT_PRESET} (default) and physical presets: shipped for"
          " the default car, else solved once and cached)")
     paper_design = table3_design(cfg, cache)
-    # beyond the paper: a file (checked against cfg.vehicle, re-certified, 16 rules), else the default preset's
-    default_design = design_for("fuzzy-hinf", cfg, design_path=design_path, cache=cache)
+    # beyond the paper: a file (checked against cfg.vehicle, re-certified, 16 rules), else the default preset's;
+    # the controllers are made where every command makes them (suspension.scenario), for cfg: the design plant
+    default_design = design_of(ControllerChoice("fuzzy-hinf", design_path=None if design_path is None
+                                                else str(design_path)), cfg, cache=cache)
     fuzzy = controller_from_design(cfg, paper_design)
     default_fuzzy = controller_from_design(cfg, default_design)
-    physical_design = design_for("fuzzy-hinf", cfg, preset="physical", cache=cache)
+    physical_design = design_of(ControllerChoice("fuzzy-hinf", preset="physical"), cfg, cache=cache)
     physical = controller_from_design(cfg, physical_design)
     controllers = {
-        SYSTEMS[0]: (PassiveController(), make_inner("ideal", cfg)),
-        SYSTEMS[1]: (BacksteppingController(cfg.vehicle, force_limit_n=cfg.actuator.force_limit_n),
-                     make_inner("arc", cfg)),
+        SYSTEMS[0]: (build_controller(ControllerChoice("passive"), cfg), make_inner("ideal", cfg)),
+        SYSTEMS[1]: (build_controller(ControllerChoice("backstepping"), cfg), make_inner("arc", cfg)),
         SYSTEMS[2]: (fuzzy, make_inner("arc", cfg)),
         SYSTEMS[3]: (fuzzy, make_inner("ideal", cfg)),
         SYSTEMS[4]: (default_fuzzy, make_inner("arc", cfg)),

@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING, Any
 from suspension.exceptions import ParameterError, ParameterTypeError, SimulationError
 from suspension.model.params import CORNERS, Config
 from suspension.outputs import atomic_dir, to_json, write_table
-from suspension.registry import DESIGN_RULES, INNER
+from suspension.registry import INNER
 from suspension.validation import check_number, check_path, check_type, short_repr
 
 if TYPE_CHECKING:  # annotations only
@@ -611,8 +611,10 @@ def assess(cfg: Config, controllers: str | Sequence[str], inner: str = DEFAULT_I
     cfg : Config
         The vehicle, actuator and ARC values; the designs are for ``cfg.vehicle``.
     controllers : str or sequence of str
-        ``"passive,fuzzy-hinf"`` or names (:data:`suspension.registry.CONTROLLERS`); passive is
-        added first when not listed.
+        ``"passive,fuzzy-hinf"`` or names (:data:`suspension.registry.CONTROLLERS`), each
+        ``[LABEL=]NAME[@PRESET|@DESIGN.json]`` as for :func:`suspension.studies.compare.compare`
+        (``"paper=fuzzy-hinf@paper,fuzzy-hinf"``: two designs under their labels); passive is added
+        first when not listed.
     inner : str
         One of :data:`suspension.registry.INNER` (default ``arc``).
     quick : bool
@@ -650,20 +652,20 @@ def assess(cfg: Config, controllers: str | Sequence[str], inner: str = DEFAULT_I
     import time
 
     from suspension.registry import make_inner
+    from suspension.scenario import ControllerChoice, parse_controller_choices
     from suspension.simulation.engine import validate_batch
     from suspension.simulation.fastpath import METRIC_KEYS
     from suspension.simulation.metrics import check_sample_rate, wk_sos
-    from suspension.studies.compare import build_controllers, parse_controllers
+    from suspension.studies.compare import build_controllers
     from suspension.studies.study import make_road, split_config
     from suspension.studies.sweep import ChunkTask, run_chunk
 
     o_ctrl = (option_names or {}).get("controllers", "controllers")
     check_type("cfg", cfg, Config, "a suspension.model.params.Config")
-    names = parse_controllers(controllers, o_ctrl)
-    if "passive" not in names:
-        names = ("passive", *names)
-    else:
-        names = ("passive", *(n for n in names if n != "passive"))
+    choices = parse_controller_choices(controllers, o_ctrl)  # [LABEL=]NAME[@PRESET|@FILE], as compare's
+    choices = (next((c for c in choices if c.label == "passive"), ControllerChoice("passive")),
+               *(c for c in choices if c.label != "passive"))
+    names = tuple(c.label for c in choices)
     if inner not in INNER:
         raise ParameterError(f"inner = {inner!r}: unknown; allowed: {', '.join(INNER)}")
     check_sample_rate(dt_s, "dt_s")
@@ -678,11 +680,11 @@ def assess(cfg: Config, controllers: str | Sequence[str], inner: str = DEFAULT_I
             validate_batch(cfg.vehicle, make_road(spec), wheelbase_inner, duration_s=c.duration_s, dt_s=dt_s)
         except ParameterError as exc:
             raise ParameterError(f"condition {c.label}: {exc}") from None
-    if cache is None and design_path is None and any(n in DESIGN_RULES for n in names):
+    if cache is None and any(c.takes_design and c.design_path is None for c in choices):
         from suspension.design import DesignCache
 
         cache = DesignCache.from_environment()  # as a sweep does: a preset design solved once and kept
-    objects = build_controllers(cfg, names, design_path=design_path, preset=preset, cache=cache, on_solve=on_solve,
+    objects = build_controllers(cfg, choices, design_path=design_path, preset=preset, cache=cache, on_solve=on_solve,
                                 option_names=option_names)
     # the fused driver's passive car is the zero gain (None), exactly zero force, as a sweep runs it
     fused = {n: (None if n == "passive" else objects[n]) for n in names}

@@ -24,19 +24,44 @@ A study is TOML::
     "actuator.theta" = 3.79e11
 
 Names are ``controller``, ``inner``, ``road.<field>`` (``kind`` and the fields of that road kind,
-``seed`` for ISO 8608) and ``vehicle.``/``actuator.``/``arc.<field>`` of :mod:`suspension.model.params`.
+``seed`` for ISO 8608), ``vehicle.``/``actuator.``/``arc.<field>`` of :mod:`suspension.model.params`,
+the controllers' gains ``lqr.<field>`` and ``backstepping.<field>``, and the design of
+``fuzzy-hinf``/``hinf``: ``preset`` (one of :data:`suspension.design.presets.PRESETS`, default
+``balanced``), ``design`` (a design file from ``suspension design``, relative to the folder the
+sweep runs in; a preset or a file, not both) and ``design.<field>`` / ``design.membership.<field>``
+(the ``[design]`` spec overrides of a config). ``preset``, ``design`` and ``design.*`` apply to the
+fuzzy-hinf and hinf rows (a study whose controllers take no LMI design refuses them), ``lqr.*`` to
+lqr rows and ``backstepping.*`` to backstepping rows; every row carries its columns. A dotted name
+may also be written as a TOML table (``[parameters.lqr]`` with ``force_ref_n = [500, 2000]``).
+
+Parameters that vary together are **zipped**: one name joining several with ``+``, whose value
+is a list of lists, one value per name in each::
+
+    "vehicle.spring_front_npm+vehicle.damper_front_nspm" = [[30000, 2500], [40000, 3200]]
+
+is one grid axis of two points (a Monte Carlo study draws one of the pairs); each inner list must
+hold exactly as many values as the name joins.
+
 Every value must lie in its plausible range (``PLAUSIBLE`` of :mod:`suspension.model.params`); a
 study of values beyond it says so deliberately with a ``[research]`` table,
 ``allow_implausible = true``, and every row of its results then carries
 ``in.research.allow_implausible``. ``duration_s`` is a whole number of steps ``dt_s``.
-Controllers are designed once for the base vehicle (the study's fixed vehicle values): a swept
-vehicle parameter changes the plant, not the controller, as a real car's would.
+
+The base and the design plant (:mod:`suspension.scenario`'s rule): a study's scenarios start from
+a base configuration (``sweep --config FILE``: its vehicle, actuator, arc, lqr, backstepping and
+design tables; default the defaults) with the row's values over it. Controllers are made once for
+the **design plant**, the base with the study's fixed (not swept) vehicle/actuator/arc values: a
+swept vehicle parameter changes the plant, not the controller, as a real car's would, and the
+row's ``design_certified_for_plant`` column says whether a fuzzy-hinf/hinf design's certificate
+was computed for that row's vehicle (``true``) or the row runs it on another car (``false``);
+empty for the controllers without an LMI design. A design file must be made for the design plant.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
+import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -45,14 +70,25 @@ from typing import Any
 
 import numpy as np
 
+from suspension.design.presets import PRESETS
 from suspension.exceptions import ParameterError, ParameterTypeError
-from suspension.model.params import ActuatorParams, ArcParams, Config, ResearchParams, VehicleParams, read_toml
-from suspension.registry import CONTROLLERS  # the names are defined once, in the registry
+from suspension.model.params import (
+    ActuatorParams,
+    ArcParams,
+    BacksteppingParams,
+    Config,
+    DesignOverrides,
+    LqrParams,
+    ResearchParams,
+    VehicleParams,
+    read_toml,
+)
+from suspension.registry import CONTROLLERS, DESIGN_RULES  # the names are defined once, in the registry
 from suspension.registry import INNER as INNERS
-from suspension.validation import check_callable, check_number, check_whole_steps, short_repr
+from suspension.validation import check_callable, check_number, check_type, check_whole_steps, short_repr
 
-__all__ = ["Study", "load_study", "parse_study", "make_road", "split_config", "scenario_config", "MAX_SCENARIOS",
-           "MAX_STEPS"]
+__all__ = ["Study", "load_study", "parse_study", "make_road", "split_config", "scenario_config", "row_scenario",
+           "design_plant", "controller_key", "controller_choice", "MAX_SCENARIOS", "MAX_STEPS", "ZIP_SEPARATOR"]
 
 ROAD_KINDS = {"bump": ("height_m", "length_m", "speed_mps", "start_m", "side"),
               "sine": ("amplitude_m", "wavelength_m", "speed_mps", "side"),
@@ -60,6 +96,11 @@ ROAD_KINDS = {"bump": ("height_m", "length_m", "speed_mps", "start_m", "side"),
               "iso8608": ("road_class", "speed_mps", "seed", "length_m", "dx_m", "n_min", "n_max", "ramp_m"),
               "mild": ("speed_mps",), "malevolent": ("speed_mps",)}
 _SECTIONS = {"vehicle": VehicleParams, "actuator": ActuatorParams, "arc": ArcParams}
+#: The controllers' gains a study may set: a section, and the controller whose rows use it.
+_GAINS = {"lqr": (LqrParams, "lqr"), "backstepping": (BacksteppingParams, "backstepping")}
+#: The names of a study's parameters that vary together join with this: ``"a+b" = [[a1, b1], [a2, b2]]``.
+ZIP_SEPARATOR = "+"
+_DESIGN_KEYS = ("preset", "design")
 #: A scenario of a study with ``[research] allow_implausible = true`` carries this key (True): its
 #: records accept values outside their plausible range, and its results row says so.
 RESEARCH_KEY = "research.allow_implausible"
@@ -88,9 +129,11 @@ class Study:
     scenarios : tuple of dict
         One flat dict of every parameter per scenario (``controller``, ``inner``, ``road.<field>``, ...).
     swept : tuple of str
-        The names that vary between scenarios.
+        The names that vary between scenarios (each name of a zipped axis).
     source : dict
         The study as written (its hash marks an output folder as this study's).
+    base : Config or None
+        The configuration the scenarios start from (``sweep --config``); ``None``: the defaults.
 
     Examples
     --------
@@ -107,6 +150,7 @@ class Study:
     scenarios: tuple[dict[str, Any], ...]  # one flat dict of every parameter per scenario
     swept: tuple[str, ...]  # names that vary
     source: dict[str, Any]
+    base: Config | None = None
 
     @property
     def n_chunks(self) -> int:
@@ -130,7 +174,8 @@ class Study:
         return list(enumerate(self.scenarios[lo:lo + self.chunk_size], start=lo))
 
 
-def load_study(path: str | Path, progress: Callable[[int, int], None] | None = None) -> Study:
+def load_study(path: str | Path, progress: Callable[[int, int], None] | None = None, *,
+               base: Config | None = None) -> Study:
     """Read, expand and validate a study file (TOML; see the module docstring).
 
     Parameters
@@ -139,6 +184,8 @@ def load_study(path: str | Path, progress: Callable[[int, int], None] | None = N
         The study file.
     progress : callable, optional
         ``progress(done, total)`` while the scenarios are checked (see :func:`parse_study`).
+    base : Config, optional
+        The configuration the scenarios start from (``sweep --config``).
 
     Returns
     -------
@@ -158,7 +205,7 @@ def load_study(path: str | Path, progress: Callable[[int, int], None] | None = N
     >>> s.kind, len(s.scenarios), sorted(s.swept)
     ('grid', 4, ['controller', 'road.height_m'])
     """
-    return parse_study(read_toml(path, "study"), progress=progress)
+    return parse_study(read_toml(path, "study"), progress=progress, base=base)
 
 
 def _num(entry: str, v: Any, kind: type = float, lo: float | None = None, strict: bool = True,
@@ -174,7 +221,8 @@ def _num(entry: str, v: Any, kind: type = float, lo: float | None = None, strict
 MAX_SEED = 2 ** 63 - 1
 
 
-def parse_study(data: dict[str, Any], progress: Callable[[int, int], None] | None = None) -> Study:
+def parse_study(data: dict[str, Any], progress: Callable[[int, int], None] | None = None, *,
+                base: Config | None = None) -> Study:
     """Expand and validate a study (the dict of a study file); see the module docstring.
 
     Everything that can be refused is refused here, before any scenario runs or any file is
@@ -189,6 +237,8 @@ def parse_study(data: dict[str, Any], progress: Callable[[int, int], None] | Non
     progress : callable, optional
         Called as ``progress(done, total)`` every :data:`PROGRESS_EVERY` scenarios checked and at
         the end (about 1 ms a scenario: a study of 10^6 takes minutes).
+    base : Config, optional
+        The configuration the scenarios start from (``sweep --config``; default the defaults).
 
     Returns
     -------
@@ -217,6 +267,8 @@ def parse_study(data: dict[str, Any], progress: Callable[[int, int], None] | Non
         raise ParameterError(f"study: must be a TOML table with [study] and [parameters], got {data!r}")
     if progress is not None:
         check_callable("progress", progress, "a callable (done, total) -> None")
+    if base is not None and not isinstance(base, Config):
+        raise ParameterTypeError(f"base = {short_repr(base)}: must be a suspension.model.params.Config")
     unknown = sorted(set(map(str, data)) - {"study", "parameters", "research"})
     if unknown:
         raise ParameterError(f"study: [{unknown[0]}]: unknown table; allowed: [study], [parameters], [research]")
@@ -258,10 +310,16 @@ def parse_study(data: dict[str, Any], progress: Callable[[int, int], None] | Non
         raise ParameterError(f"study: parameters = {params!r}: must be a table ([parameters])")
     if not params:
         raise ParameterError("study: [parameters] is missing or empty")
+    params = _flatten(params)
     axes: dict[str, list] = {}
     draws: dict[str, tuple[str, list]] = {}
     fixed: dict[str, Any] = {}
+    zipped: dict[str, tuple[str, ...]] = {}  # a zipped axis' key -> the names it joins
     for name_, v in params.items():
+        if ZIP_SEPARATOR in name_:
+            zipped[name_] = _zip_axis(name_, v, params)
+            axes[name_] = v
+            continue
         _check_name(name_, params)
         if isinstance(v, list):
             if not v:
@@ -318,8 +376,8 @@ def parse_study(data: dict[str, Any], progress: Callable[[int, int], None] | Non
             raise ParameterError("study: study.samples and study.seed are for kind = 'montecarlo'")
         names = list(axes)
         for combo in itertools.product(*(axes[n] for n in names)):
-            scenarios.append({**fixed, **dict(zip(names, combo, strict=True))})
-        swept = tuple(names)
+            scenarios.append({**fixed, **_unzip(dict(zip(names, combo, strict=True)), zipped)})
+        swept = tuple(m for n in names for m in zipped.get(n, (n,)))
     else:
         samples = _num("study.samples", head.get("samples", 0), int, lo=0.0)
         seed = _num("study.seed", head.get("seed", 0), int, lo=0.0, strict=False, hi=MAX_SEED)
@@ -339,22 +397,24 @@ def parse_study(data: dict[str, Any], progress: Callable[[int, int], None] | Non
                     idx = rng.integers(0, len(args), samples)
                     cols[key] = [args[i] for i in idx]
         for k in range(samples):
-            scenarios.append({**fixed, **{n: cols[n][k] for n in cols}})
-        swept = tuple(sorted(cols))
+            scenarios.append({**fixed, **_unzip({n: cols[n][k] for n in cols}, zipped)})
+        swept = tuple(sorted(m for n in cols for m in zipped.get(n, (n,))))
     if research.allow_implausible:  # every scenario carries the switch (and its results row says so)
         scenarios = [{**s, RESEARCH_KEY: True} for s in scenarios]
     scenarios = [_defaults(s) for s in scenarios]
+    study = Study(name, kind, duration, dt, chunk, tuple(scenarios), swept, data, base)
+    _check_designs(study)
     seen: set[str] = set()  # scenarios that differ only in the controller are checked once
     n = len(scenarios)
     for i, s in enumerate(scenarios):
         key = repr(sorted((k, repr(v)) for k, v in s.items() if k != "controller"))
         if s["controller"] not in CONTROLLERS or key not in seen:
-            _validate(i, s, duration, dt)
+            _validate(i, s, duration, dt, base)
             if len(seen) < _SEEN_MAX:
                 seen.add(key)
         if progress is not None and ((i + 1) % PROGRESS_EVERY == 0 or i + 1 == n):
             progress(i + 1, n)
-    return Study(name, kind, duration, dt, chunk, tuple(scenarios), swept, data)
+    return study
 
 
 def _gb(n_bytes: float) -> str:
@@ -373,9 +433,17 @@ def _scalar(entry: str, v: Any) -> Any:
 
 
 def _check_name(name: str, params: dict) -> None:
-    if name in ("controller", "inner"):
+    if name in ("controller", "inner", *_DESIGN_KEYS):
         return
     section, _, field = name.partition(".")
+    if section == "design":
+        _check_design_key(name)
+        return
+    if section in _GAINS:
+        allowed = {f.name for f in dataclasses.fields(_GAINS[section][0])}
+        if field not in allowed:
+            raise ParameterError(f"study: {name}: unknown parameter; {section} has {', '.join(sorted(allowed))}")
+        return
     if section in _SECTIONS:
         allowed = {f.name for f in dataclasses.fields(_SECTIONS[section])}
         if field not in allowed:
@@ -386,28 +454,32 @@ def _check_name(name: str, params: dict) -> None:
         if field not in fields:
             raise ParameterError(f"study: {name}: unknown road parameter; allowed: {', '.join(sorted(fields))}")
         return
-    raise ParameterError(f"study: {name}: unknown parameter; names are controller, inner, road.<field>,"
-                         " vehicle.<field>, actuator.<field>, arc.<field>")
+    raise ParameterError(f"study: {name}: unknown parameter; names are controller, inner, preset, design,"
+                         " road.<field>, vehicle.<field>, actuator.<field>, arc.<field>, lqr.<field>,"
+                         " backstepping.<field>, design.<field>, design.membership.<field>, and names joined"
+                         f" with {ZIP_SEPARATOR!r} (zipped)")
 
 
 def _defaults(s: dict[str, Any]) -> dict[str, Any]:
     return {"controller": "passive", "inner": "ideal", "road.kind": "bump", **s}
 
 
-def split_config(s: dict[str, Any]) -> tuple[Config, dict[str, Any]]:
+def split_config(s: dict[str, Any], base: Config | None = None) -> tuple[Config, dict[str, Any]]:
     """The Config and the road fields of a flat scenario dict.
 
     Parameters
     ----------
     s : dict
-        A scenario of :attr:`Study.scenarios` (``vehicle.``/``actuator.``/``arc.``/``road.<field>``;
-        other keys such as ``controller`` are left out).
+        A scenario of :attr:`Study.scenarios` (``vehicle.``/``actuator.``/``arc.``/``lqr.``/
+        ``backstepping.``/``design.``/``road.<field>``; other keys such as ``controller`` are left out).
+    base : Config, optional
+        The configuration the scenario's values go over (:attr:`Study.base`); default the defaults.
 
     Returns
     -------
     (Config, dict)
-        The configuration (defaults for what ``s`` does not set) and the road's fields without
-        the ``road.`` prefix.
+        The configuration (``base``, or the defaults, for what ``s`` does not set) and the road's
+        fields without the ``road.`` prefix.
 
     Raises
     ------
@@ -419,26 +491,288 @@ def split_config(s: dict[str, Any]) -> tuple[Config, dict[str, Any]]:
     >>> cfg, road = split_config({"controller": "lqr", "vehicle.sprung_mass_kg": 1400.0, "road.height_m": 0.05})
     >>> cfg.vehicle.sprung_mass_kg, road
     (1400.0, {'height_m': 0.05})
+    >>> split_config({"lqr.force_ref_n": 500.0, "design.kappa": 2e-4})[0].lqr.force_ref_n
+    500.0
     """
     if not isinstance(s, dict):
         raise ParameterTypeError(f"scenario = {short_repr(s)}: must be a dict of parameters (a Study's scenario)")
-    parts: dict[str, dict[str, Any]] = {"vehicle": {}, "actuator": {}, "arc": {}}
+    if base is not None and not isinstance(base, Config):
+        raise ParameterTypeError(f"base = {short_repr(base)}: must be a suspension.model.params.Config")
+    parts: dict[str, dict[str, Any]] = {"vehicle": {}, "actuator": {}, "arc": {}, "lqr": {}, "backstepping": {}}
+    design: dict[str, Any] = {}
     road: dict[str, Any] = {}
-    allow = s.get(RESEARCH_KEY, False) is True
+    allow = s.get(RESEARCH_KEY, False) is True or (base is not None and base.research.allow_implausible)
     for k, v in s.items():
         sec, _, f = str(k).partition(".")
         if sec in parts:
             parts[sec][f] = v
         elif sec == "road":
             road[f] = v
-    cfg = Config(*(_SECTIONS[sec].from_dict(parts[sec], allow_implausible=allow) for sec in parts),
-                 research=ResearchParams(allow))
+        elif sec == "design" and f:
+            head, _, sub = f.partition(".")
+            if sub:
+                design.setdefault(head, {})[sub] = v
+            else:
+                design[f] = v
+    records = {**_SECTIONS, **{k: c for k, (c, _) in _GAINS.items()}}
+
+    def section(sec: str) -> Any:
+        if base is not None and not parts[sec] and base.research.allow_implausible == allow:
+            return getattr(base, sec)  # the base's own record, untouched
+        given = parts[sec] if base is None else {**getattr(base, sec).to_dict(), **parts[sec]}
+        return records[sec].from_dict(given, allow_implausible=allow)
+
+    overrides = Config().design if base is None else base.design
+    if design:
+        merged = overrides.to_dict()
+        for k, v in design.items():
+            merged[k] = {**merged.get(k, {}), **v} if isinstance(v, dict) else v
+        overrides = DesignOverrides.from_dict(merged)
+    cfg = Config(*(section(sec) for sec in ("vehicle", "actuator", "arc")), lqr=section("lqr"),
+                 backstepping=section("backstepping"), design=overrides, research=ResearchParams(allow))
     if allow:  # the road's numbers too
         road["allow_implausible"] = True
     return cfg, road
 
 
-def _validate(i: int, s: dict[str, Any], duration_s: float, dt_s: float) -> None:
+def design_plant(study: Study) -> Config:
+    """The configuration every controller of ``study`` is made for (:mod:`suspension.scenario`'s rule):
+    :attr:`Study.base` with the study's fixed (not swept) vehicle, actuator and ARC values.
+
+    Parameters
+    ----------
+    study : Study
+
+    Returns
+    -------
+    Config
+
+    Examples
+    --------
+    >>> s = parse_study({"parameters": {"vehicle.sprung_mass_kg": [1300.0, 1500.0], "arc.eta": 0.5,
+    ...                                 "road.height_m": 0.02}})
+    >>> p = design_plant(s)
+    >>> p.vehicle.sprung_mass_kg == VehicleParams().sprung_mass_kg, p.arc.eta
+    (True, 0.5)
+    """
+    check_type("study", study, Study, "a parsed Study (load_study, parse_study)")
+    fixed = {k: v for k, v in study.scenarios[0].items()
+             if k not in study.swept and k.partition(".")[0] in ("vehicle", "actuator", "arc", "research")}
+    return split_config(fixed, study.base)[0]
+
+
+def controller_choice(s: dict[str, Any]) -> Any:
+    """The :class:`~suspension.scenario.ControllerChoice` of a row: its ``preset``/``design`` for a design
+    controller (the other controllers' rows carry those columns but do not use them).
+
+    Examples
+    --------
+    >>> controller_choice({"controller": "fuzzy-hinf", "preset": "paper"}).label
+    'fuzzy-hinf@paper'
+    >>> controller_choice({"controller": "lqr", "preset": "paper"}).label
+    'lqr'
+    """
+    from suspension.scenario import ControllerChoice
+
+    name = s["controller"]
+    if name not in DESIGN_RULES:
+        return ControllerChoice(name)
+    return ControllerChoice(name, preset=s.get("preset"), design_path=s.get("design"))
+
+
+def controller_key(s: dict[str, Any]) -> str:
+    """Which controller object a row runs: its name and the row's values that controller is made from.
+
+    Rows with the same key run one controller object, built once (``lqr`` with the row's
+    ``lqr.*``, ``backstepping`` with its ``backstepping.*``, ``fuzzy-hinf``/``hinf`` with its
+    ``preset``, ``design`` and ``design.*``); a row that sets none of them: the name alone.
+
+    Parameters
+    ----------
+    s : dict
+        A scenario of :attr:`Study.scenarios`.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> controller_key({"controller": "lqr", "lqr.force_ref_n": 500.0, "preset": "paper"})
+    'lqr {"lqr.force_ref_n": 500.0}'
+    >>> controller_key({"controller": "passive", "lqr.force_ref_n": 500.0})
+    'passive'
+    """
+    name = s["controller"]
+    if name in DESIGN_RULES:
+        own = {k: v for k, v in s.items() if k in _DESIGN_KEYS or k.startswith("design.")}
+    elif name in _GAINS:
+        own = {k: v for k, v in s.items() if k.startswith(name + ".")}
+    else:
+        own = {}
+    return name if not own else f"{name} {json.dumps(own, sort_keys=True)}"
+
+
+def row_scenario(study: Study, s: dict[str, Any]) -> Any:
+    """The :class:`~suspension.scenario.Scenario` of a study's row: what the sweep runs for it, and
+    what ``simulate`` runs with the same config, controller, preset or design file, inner loop and road.
+
+    Parameters
+    ----------
+    study : Study
+    s : dict
+        One of ``study.scenarios``.
+
+    Returns
+    -------
+    Scenario
+        Its ``design_plant`` is :func:`design_plant`.
+
+    Raises
+    ------
+    ParameterError
+        A value the scenario refuses.
+
+    Examples
+    --------
+    >>> st = parse_study({"study": {"duration_s": 0.5}, "parameters": {"controller": "lqr",
+    ...                   "lqr.force_ref_n": [500.0, 2000.0], "road.height_m": 0.02}})
+    >>> sc = row_scenario(st, st.scenarios[1])
+    >>> sc.controller.name, sc.config.lqr.force_ref_n, sc.design_certified_for_plant
+    ('lqr', 2000.0, None)
+    """
+    from suspension.scenario import make_scenario
+
+    check_type("study", study, Study, "a parsed Study (load_study, parse_study)")
+    cfg, road = split_config(s, study.base)
+    return make_scenario(cfg, controller=controller_choice(s), inner=s["inner"], road=make_road(road),
+                         duration_s=study.duration_s, dt_s=study.dt_s, design_plant=design_plant(study))
+
+
+def _flatten(params: dict[str, Any]) -> dict[str, Any]:
+    """``[parameters.lqr]`` / ``lqr.force_ref_n = ...`` written as TOML tables, as dotted names."""
+    out: dict[str, Any] = {}
+    for k, v in params.items():
+        if isinstance(v, dict) and not _is_draw(v) and str(k).partition(".")[0] in (
+                *_SECTIONS, *_GAINS, "road", "design"):
+            for kk, vv in _flatten({f"{k}.{kk}": vv for kk, vv in v.items()}).items():
+                if kk in out or kk in params:
+                    raise ParameterError(f"study: {kk}: given twice (as a dotted name and in a table); give it once")
+                out[kk] = vv
+        else:
+            if str(k) in out:
+                raise ParameterError(f"study: {k}: given twice (as a dotted name and in a table); give it once")
+            out[str(k)] = v
+    return out
+
+
+def _is_draw(v: dict) -> bool:
+    return len(v) == 1 and next(iter(v)) in ("uniform", "normal", "choice")
+
+
+def _zip_axis(key: str, v: Any, params: dict) -> tuple[str, ...]:
+    """The names a zipped axis joins, every point checked: a list of lists, each as long as the names."""
+    names = tuple(n.strip() for n in key.split(ZIP_SEPARATOR))
+    if any(not n for n in names) or len(set(names)) != len(names):
+        raise ParameterError(f"study: {key}: a zipped name joins two or more different names with"
+                             f" {ZIP_SEPARATOR!r}, e.g. \"vehicle.spring_front_npm+vehicle.damper_front_nspm\"")
+    for n in names:
+        _check_name(n, params)
+        if n in params:
+            raise ParameterError(f"study: {n}: given alone and in the zipped {key}; give it once")
+    example = "[[" + ", ".join(["a"] * len(names)) + "], [...]]"
+    if not isinstance(v, list) or not v:
+        raise ParameterError(f"study: {key} = {short_repr(v)}: a zipped axis is a non-empty list of lists of"
+                             f" {len(names)} values each, {example}")
+    for j, point in enumerate(v):
+        if not isinstance(point, list) or len(point) != len(names):
+            got = f"{len(point)} values" if isinstance(point, list) else "not a list"
+            raise ParameterError(f"study: {key} = {short_repr(v)}: point {j} ({short_repr(point)}) has {got};"
+                                 f" each point must be a list of {len(names)} values, one for each of"
+                                 f" {', '.join(names)} ({example})")
+        for n, x in zip(names, point, strict=True):
+            _scalar(n, x)
+    return names
+
+
+def _unzip(values: dict[str, Any], zipped: dict[str, tuple[str, ...]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in values.items():
+        if k in zipped:
+            out.update(zip(zipped[k], v, strict=True))
+        else:
+            out[k] = v
+    return out
+
+
+def _check_design_key(name: str) -> None:
+    """``design.<field>`` / ``design.membership.<field>``: a name of the ``[design]`` table."""
+    from suspension.design.overrides import membership_fields, settable_fields
+
+    _, _, path = name.partition(".")
+    head, _, sub = path.partition(".")
+    fields, membership = settable_fields(), membership_fields()
+    if head == "membership" and sub in membership:
+        return
+    if not sub and head in fields:
+        return
+    raise ParameterError(f"study: {name}: unknown parameter; design.<field> is one of {', '.join(sorted(fields))};"
+                         f" design.membership.<field> one of {', '.join(sorted(membership))}")
+
+
+def _check_designs(study: Study) -> None:
+    """``preset``, ``design`` and ``design.*``: used by some row, a known preset, a design file that
+    loads for the design plant with the rule count of its rows' controllers, not both in one row."""
+    from suspension.design.overrides import check_overrides
+
+    rows = study.scenarios
+    used = sorted({k for s in rows for k in s if k in _DESIGN_KEYS or k.startswith("design.")})
+    if not used:
+        return
+    takes = [s for s in rows if s["controller"] in DESIGN_RULES]
+    if not takes:
+        k = used[0]
+        raise ParameterError(f"study: {k} = {short_repr(rows[0].get(k))}: no scenario's controller takes an LMI"
+                             f" design (controllers {', '.join(sorted({s['controller'] for s in rows}))}); {k}"
+                             f" applies to {' and '.join(DESIGN_RULES)}")
+    for s in rows:
+        p = s.get("preset")
+        if p is not None and p not in PRESETS:
+            raise ParameterError(f"study: preset = {short_repr(p)}: unknown preset; allowed: {', '.join(PRESETS)}")
+        d = s.get("design")
+        if d is not None and (not isinstance(d, str) or not d.strip()):
+            raise ParameterError(f"study: design = {short_repr(d)}: must be a design file's path (text)")
+    plant = design_plant(study)
+    loaded: dict[str, Any] = {}
+    checked: set[Any] = set()
+    for s in takes:
+        p, d = s.get("preset"), s.get("design")
+        if p is not None and d is not None:
+            raise ParameterError(f"study: preset = {p!r} with design = {d!r} in one scenario: a design file carries"
+                                 " its own preset; give one or the other")
+        if d is not None:
+            if d not in loaded:
+                from suspension.design import load_design
+
+                try:
+                    loaded[d] = load_design(d, plant.vehicle)
+                except ParameterError as exc:
+                    raise ParameterError(f"study: design = {d!r}: {exc}") from None
+            want = DESIGN_RULES[s["controller"]]
+            if loaded[d].n_rules != want:
+                raise ParameterError(f"study: design = {d!r}: holds a {loaded[d].n_rules}-rule design; controller"
+                                     f" {s['controller']} needs {want} rule{'s' if want > 1 else ''}")
+        cfg = split_config(s, study.base)[0]
+        key = (cfg.design, p)
+        if cfg.design and d is None and key not in checked:
+            try:
+                check_overrides(dataclasses.replace(plant, design=cfg.design), p)
+            except ParameterError as exc:
+                raise ParameterError(f"study: {exc}") from None
+            checked.add(key)
+
+
+def _validate(i: int, s: dict[str, Any], duration_s: float, dt_s: float, base: Config | None = None) -> None:
     """Scenario ``i`` as the engine will see it: names, parameters, its road over the whole run
     and RK4's step limit for its car and inner loop, so no chunk fails on an input (checked here,
     before anything is written)."""
@@ -450,7 +784,7 @@ def _validate(i: int, s: dict[str, Any], duration_s: float, dt_s: float) -> None
     if s["inner"] not in INNERS:
         raise ParameterError(f"study: scenario {i}: inner = {s['inner']!r}: allowed {', '.join(INNERS)}")
     try:
-        cfg, road = split_config(s)
+        cfg, road = split_config(s, base)
         validate_batch(cfg.vehicle, make_road(road), make_inner(s["inner"], cfg), duration_s=duration_s, dt_s=dt_s)
     except ParameterError as exc:
         raise ParameterError(f"study: scenario {i}: {exc}") from None

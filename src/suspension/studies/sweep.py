@@ -45,7 +45,15 @@ from suspension.inputs import read_input
 from suspension.model.params import CORNERS, Config
 from suspension.model.road import Road
 from suspension.outputs import atomic_write_text, check_out_dir, claim_output, provenance, to_json, version, write_table
-from suspension.studies.study import Study, make_road, parse_study, split_config
+from suspension.studies.study import (
+    Study,
+    controller_choice,
+    controller_key,
+    design_plant,
+    make_road,
+    parse_study,
+    split_config,
+)
 from suspension.validation import (
     check_callable,
     check_index,
@@ -104,8 +112,8 @@ def _fault_injection(k: int) -> None:
 
 
 def _base_config(study: Study) -> Config:
-    """The vehicle the controllers are designed for: the study's fixed (not swept) values."""
-    return split_config(_base_fixed(study))[0]
+    """The design plant, the configuration the controllers are made for (:func:`~.study.design_plant`)."""
+    return design_plant(study)
 
 
 @dataclass(frozen=True)
@@ -121,11 +129,15 @@ class ChunkTask:
     duration_s, dt_s : the run's length and step.
     base : the study's fixed vehicle/actuator/ARC values (the vehicle the controllers are designed for).
     items : ``(scenario index, scenario dict)`` of the chunk, in order.
-    controllers : the chunk's outer controllers by name, built once by the parent (``None`` for
-        passive): a worker neither loads nor re-certifies a design.
+    controllers : the chunk's outer controllers by :func:`~suspension.studies.study.controller_key`
+        (the name, for a row that sets none of its controller's gains or design), built once by the
+        parent (``None`` for passive): a worker neither loads nor re-certifies a design.
     batched : ``False``: each scenario alone (the reference path; see :func:`run_chunk`).
     wk_sos : the ISO 2631-1 Wk filter at ``dt_s`` (:func:`suspension.simulation.metrics.wk_sos`),
         designed by the parent, so a worker never imports scipy.signal (~1 s per cold worker).
+    config : the study's base configuration (:attr:`~suspension.studies.study.Study.base`; ``None``: the defaults).
+    plant : the design plant (:func:`~suspension.studies.study.design_plant`), for each row's
+        ``design_certified_for_plant``; ``None``: each row's own plant.
     """
 
     k: int
@@ -136,6 +148,8 @@ class ChunkTask:
     controllers: dict[str, Any]
     batched: bool = True
     wk_sos: np.ndarray | None = None
+    config: Config | None = None
+    plant: Config | None = None
 
 
 def chunk_task(study: Study, k: int, controllers: dict[str, Any] | None = None, *,
@@ -170,7 +184,7 @@ def chunk_task(study: Study, k: int, controllers: dict[str, Any] | None = None, 
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= k < study.n_chunks:
         raise ParameterError(f"chunk k = {k!r}: must be a whole number in 0..{study.n_chunks - 1}")
     items = tuple(study.chunk(int(k)))
-    names = {s["controller"] for _, s in items}
+    names = {controller_key(s) for _, s in items}
     have = dict(controllers or {})
     missing = names - set(have)
     if missing:
@@ -178,21 +192,27 @@ def chunk_task(study: Study, k: int, controllers: dict[str, Any] | None = None, 
     from suspension.simulation.metrics import wk_sos
 
     return ChunkTask(int(k), study.duration_s, study.dt_s, _base_fixed(study), items,
-                     {n: have[n] for n in sorted(names)}, bool(batched), wk_sos(study.dt_s))
+                     {n: have[n] for n in sorted(names)}, bool(batched), wk_sos(study.dt_s), study.base,
+                     _base_config(study))
 
 
 def build_controllers(study: Study, names: set[str] | None = None) -> dict[str, Any]:
-    """Each outer controller of ``study`` (or just ``names``), built once for the base vehicle.
+    """Each outer controller of ``study`` (or just ``names``), built once for the design plant.
+
+    The design plant is :func:`~suspension.studies.study.design_plant` (the base with the study's
+    fixed vehicle/actuator/arc values); each controller gets its rows' own gains, preset, design
+    file and ``design.*`` overrides (:func:`suspension.scenario.controller_config`).
 
     Parameters
     ----------
     study : a parsed study.
-    names : controller names; default every one the study uses.
+    names : controller keys (:func:`~suspension.studies.study.controller_key`: the name, for rows
+        that set none of its gains or design); default every one the study uses.
 
     Returns
     -------
     dict
-        name -> controller; ``"passive"`` -> ``None`` (the zero gain of the fused loop).
+        key -> controller; ``"passive"`` -> ``None`` (the zero gain of the fused loop).
 
     Raises
     ------
@@ -207,12 +227,27 @@ def build_controllers(study: Study, names: set[str] | None = None) -> dict[str, 
     {'passive': None}
     """
     from suspension.design import DesignCache
+    from suspension.scenario import build_controller, controller_config
 
     check_type("study", study, Study, "a parsed Study (load_study, parse_study)")
     base = _base_config(study)
-    wanted = sorted(names if names is not None else {s["controller"] for s in study.scenarios})
+    rows: dict[str, dict[str, Any]] = {}
+    for s in study.scenarios:
+        rows.setdefault(controller_key(s), s)
+    wanted = sorted(names if names is not None else rows)
+    unknown = [n for n in wanted if n not in rows]
+    if unknown:
+        raise ParameterError(f"names = {unknown[0]!r}: not a controller of this study; it has {', '.join(rows)}")
     cache = DesignCache.from_environment()  # the parent (an application) solves and caches a design once
-    return {n: None if n == "passive" else _controller(n, base, cache) for n in wanted}
+    out: dict[str, Any] = {}
+    for n in wanted:
+        s = rows[n]
+        if s["controller"] == "passive":
+            out[n] = None
+            continue
+        cfg = controller_config(split_config(s, study.base)[0], base)
+        out[n] = build_controller(controller_choice(s), cfg, cache=cache)
+    return out
 
 
 def _base_fixed(study: Study) -> dict[str, Any]:
@@ -280,21 +315,24 @@ def _run_task(task: ChunkTask) -> list[dict[str, Any]]:
     total = int(round(task.duration_s / task.dt_s)) + 1
     roads: dict[str, Any] = {}  # one object per distinct road: built once, sampled once per run
     budget = [ROAD_TABLE_BYTES]  # the chunk's room for road tables, shared by its roads
-    vehicles, road_of, inners, ctrl_of = [], [], [], []
+    from suspension.scenario import design_certified_for_plant
+
+    vehicles, road_of, inners, ctrl_of, certified = [], [], [], [], []
     for _, s in task.items:
-        cfg, spec = split_config(s)
+        cfg, spec = split_config(s, task.config)
         key = json.dumps(spec, sort_keys=True)
         if key not in roads:
             roads[key] = _TabulatedRoad(make_road(spec), task.dt_s, total, budget)
         vehicles.append(cfg.vehicle)
         road_of.append(roads[key])
         inners.append(make_inner(s["inner"], cfg))
-        ctrl_of.append(task.controllers[s["controller"]])  # passive: None, exactly zero force
+        ctrl_of.append(task.controllers[controller_key(s)])  # passive: None, exactly zero force
+        certified.append(design_certified_for_plant(s["controller"], cfg, task.plant))
     n = len(task.items)
     fused = [i for i in range(n) if ctrl_of[i] is None or isinstance(ctrl_of[i], PDCController)]
     stepped: dict[str, list[int]] = {}
     for i in sorted(set(range(n)) - set(fused)):
-        stepped.setdefault(task.items[i][1]["controller"], []).append(i)
+        stepped.setdefault(controller_key(task.items[i][1]), []).append(i)
     # (driver, scenario indices) per call: one fused call for the chunk, one stepped per controller
     calls = [("fused", fused)] if fused else []
     calls += [("stepped", idx) for idx in stepped.values()]
@@ -320,7 +358,8 @@ def _run_task(task: ChunkTask) -> list[dict[str, Any]]:
     rows = []
     for i, (idx, s) in enumerate(task.items):
         m = metrics[i]
-        row = {"scenario": idx, **{f"in.{n_}": v for n_, v in s.items()}, "engine": engine[i], "status": status[i]}
+        row = {"scenario": idx, **{f"in.{n_}": v for n_, v in s.items()}, "engine": engine[i], "status": status[i],
+               "design_certified_for_plant": certified[i]}
         # the same columns from either driver; a diverged scenario has no numbers, only its status
         row.update({key: None if m is None else m[key] for key in METRIC_KEYS})
         row["peak_deflection_ratio_max"] = (None if m is None else
@@ -432,7 +471,8 @@ def _required_columns(study: Study, k: int) -> tuple[set[str], list[tuple[int, d
 
     items = study.chunk(k)
     names = {f"in.{n}" for _, s in items for n in s}
-    return {"scenario", "engine", "peak_deflection_ratio_max", *METRIC_KEYS, *names}, items
+    return {"scenario", "engine", "design_certified_for_plant", "peak_deflection_ratio_max", *METRIC_KEYS,
+            *names}, items
 
 
 def chunk_key(study: Study, k: int, designs: dict[str, str | None] | None = None) -> dict[str, Any]:
@@ -451,8 +491,9 @@ def chunk_key(study: Study, k: int, designs: dict[str, str | None] | None = None
     -------
     dict
         ``study_hash`` (of the study as written), ``chunk``, ``chunk_size``, ``duration_s``,
-        ``dt_s``, ``scenarios`` (the chunk's scenarios in full), ``controllers`` (name -> design
-        hash or None) and ``suspension_version``.
+        ``dt_s``, ``scenarios`` (the chunk's scenarios in full), ``controllers`` (controller key ->
+        design hash or None), ``config`` (the study's base configuration, ``sweep --config``; None:
+        the defaults) and ``suspension_version``.
 
     Examples
     --------
@@ -463,10 +504,11 @@ def chunk_key(study: Study, k: int, designs: dict[str, str | None] | None = None
     (0.05, {'passive': None}, 0.05)
     """
     items = study.chunk(k)
-    names = sorted({sc["controller"] for _, sc in items})
+    names = sorted({controller_key(sc) for _, sc in items})
     return {"study_hash": _study_hash(study.source), "chunk": int(k), "chunk_size": study.chunk_size,
             "duration_s": study.duration_s, "dt_s": study.dt_s, "scenarios": [sc for _, sc in items],
-            "controllers": {n: (designs or {}).get(n) for n in names}, "suspension_version": version()}
+            "controllers": {n: (designs or {}).get(n) for n in names},
+            "config": None if study.base is None else study.base.to_dict(), "suspension_version": version()}
 
 
 def chunk_text(study: Study, k: int, rows: list[dict[str, Any]], designs: dict[str, str | None] | None = None) -> str:
@@ -500,7 +542,7 @@ def _key_mismatch(have: Any, want: dict[str, Any]) -> str | None:
     """Why a chunk's key is not this chunk's (``None``: it is)."""
     if not isinstance(have, dict):
         return f"its key is a {type(have).__name__}, not an object"
-    for name in ("study_hash", "chunk", "chunk_size", "duration_s", "dt_s", "suspension_version"):
+    for name in ("study_hash", "chunk", "chunk_size", "duration_s", "dt_s", "config", "suspension_version"):
         if have.get(name) != want[name]:
             return f"made with {name} = {have.get(name)!r}; this study's is {want[name]!r}"
     scen = have.get("scenarios")
@@ -659,14 +701,6 @@ def _design_records(controllers: dict[str, Any]) -> dict[str, Any]:
     from suspension.outputs import design_record
 
     return {n: rec for n, c in controllers.items() if (rec := design_record(c)) is not None}
-
-
-def _controller(name: str, base: Config, cache: Any):
-    """Controller ``name`` through the registry; a design controller's design from ``cache``."""
-    from suspension.registry import DESIGN_RULES, design_for, make_controller
-
-    design = design_for(name, base, cache=cache) if name in DESIGN_RULES else None
-    return make_controller(name, base, design=design)
 
 
 def run_study(study: Study, out: str | Path, *, executor: str = "process", workers: int | None = None,
