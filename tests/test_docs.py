@@ -29,7 +29,7 @@ DOCUMENTED_MODULES = [
     "suspension.design.files", "suspension.design.cache", "suspension.design.shipped", "suspension.design.presets",
     "suspension.design.h2", "suspension.model.comfort",
     "suspension.outputs", "suspension.inputs", "suspension.validation", "suspension.registry",
-    "suspension.exceptions",
+    "suspension.scenario", "suspension.exceptions",
     "suspension.simulation.results", "suspension.simulation.engine", "suspension.simulation.fastpath",
     "suspension.simulation.metrics",
     "suspension.model.params", "suspension.model.plant", "suspension.model.road", "suspension.model.fuzzy",
@@ -41,7 +41,7 @@ DOCUMENTED_MODULES = [
 ]
 # Where every function in __all__ also needs an Examples section (the main entry points).
 EXAMPLES_REQUIRED = ("suspension.studies.", "suspension.paper.", "suspension.analysis.",
-                     "suspension.design.", "suspension.registry", "suspension.outputs")
+                     "suspension.design.", "suspension.registry", "suspension.outputs", "suspension.scenario")
 # Not checked yet: the compiled core and its driver, which the lead documents himself. Move a module to
 # DOCUMENTED_MODULES once its entry points are documented, so the check holds it from then on; every
 # module is in exactly one of the two lists.

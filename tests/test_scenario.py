@@ -80,7 +80,7 @@ def test_a_study_of_presets_and_lqr_weights_equals_simulate_row_by_row(tmp_path,
     fuzzy = {r["in.preset"]: r for r in table if r["in.controller"] == "fuzzy-hinf" and r["in.lqr.force_ref_n"] == 500}
     assert fuzzy["paper"]["rms_body_accel_FR"] != fuzzy["balanced"]["rms_body_accel_FR"]
     lqr = {r["in.lqr.force_ref_n"]: r for r in table if r["in.controller"] == "lqr" and r["in.preset"] == "paper"}
-    assert lqr[500.0]["rms_force_FR"] > lqr[2000.0]["rms_force_FR"]  # a cheaper force: the LQR pushes harder
+    assert lqr[2000.0]["rms_force_FR"] > lqr[500.0]["rms_force_FR"]  # a cheaper force: the LQR pushes harder
     for row in table:
         s = study.scenarios[int(row["scenario"])]
         assert row["status"] == "ok"
@@ -194,7 +194,7 @@ def test_compare_lists_a_controller_twice_under_labels(tmp_path, capsys):
     rows = {r["controller"]: r for r in _csv(out / "metrics.csv")}
     assert list(rows) == ["passive", "paper", "fuzzy-hinf"]
     prov = json.loads((out / "compare.json").read_text())
-    assert prov["controllers"]["paper"] == {"controller": "fuzzy-hinf", "preset": "paper", "design_file": None}
+    assert prov["controller_choices"]["paper"] == {"controller": "fuzzy-hinf", "preset": "paper", "design_file": None}
     assert prov["design_by_controller"]["paper"]["preset"] == "paper"
     assert prov["design_by_controller"]["fuzzy-hinf"]["preset"] == "balanced"
     for label, extra in (("paper", ["--preset", "paper"]), ("fuzzy-hinf", [])):

@@ -751,8 +751,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
                       design_sha256_by_controller=used,
                       design_by_controller={n: r for n, c in cmp.controller_objects.items()
                                             if (r := design_record(c)) is not None},
-                      controllers={c.label: {"controller": c.name, "preset": c.preset, "design_file": c.design_path}
-                                   for c in choices})
+                      controller_choices={c.label: {"controller": c.name, "preset": c.preset,
+                                                    "design_file": c.design_path} for c in choices})
     written = write_comparison(cmp, args.out, provenance=prov, rattle_limit_m=cfg.vehicle.rattle_limit_m,
                                road_label=args.road)
     _info(args, f"wrote {args.out.rstrip('/')}/{written[0]}, {', '.join(written[1:])}")

@@ -163,8 +163,12 @@ def parse_controller_choice(text: str, option: str = "controller", *, within: st
 
     Examples
     --------
-    >>> parse_controller_choice("mine=fuzzy-hinf@runs/d.json")
-    ControllerChoice(name='fuzzy-hinf', label='mine', preset=None, design_path='runs/d.json')
+    >>> parse_controller_choice("mine=fuzzy-hinf@paper")
+    ControllerChoice(name='fuzzy-hinf', label='mine', preset='paper', design_path=None)
+    >>> parse_controller_choice("fuzzy-hinf@no/such.json")
+    Traceback (most recent call last):
+    ...
+    suspension.exceptions.ParameterError: controller = 'fuzzy-hinf@no/such.json': @no/such.json is neither a ...
     """
     if not isinstance(text, str):
         raise ParameterError(f"{option} = {short_repr(text)}: must be text {CHOICE_SYNTAX}")
@@ -338,12 +342,36 @@ class Scenario:
     def build_controller(self, *, cache: DesignCache | None = None,
                          on_solve: Callable[[HinfSpec], None] | None = None,
                          option_names: Mapping[str, str] | None = None) -> Any:
-        """The outer controller, made for the design plant (:func:`build_controller`)."""
+        """The outer controller, made for the design plant (:func:`build_controller`).
+
+        Parameters
+        ----------
+        cache : DesignCache, optional
+            Where a preset design is found or solved; default
+            :meth:`~suspension.design.DesignCache.from_environment` (``$SUSPENSION_CACHE``), as a sweep's.
+        on_solve : callable, optional
+            Called with the spec before a design is solved.
+        option_names : mapping, optional
+            How messages name ``controller`` and ``design_path``.
+
+        Returns
+        -------
+        OuterController
+        """
+        if cache is None and self.controller.takes_design and self.controller.design_path is None:
+            from suspension.design import DesignCache
+
+            cache = DesignCache.from_environment()
         return build_controller(self.controller, self.controller_config, cache=cache, on_solve=on_solve,
                                 option_names=option_names)
 
     def build_inner(self) -> Any:
-        """The inner loop, for the run's actuator and ARC values."""
+        """The inner loop, for the run's actuator and ARC values.
+
+        Returns
+        -------
+        InnerLoop
+        """
         from suspension.registry import make_inner
 
         return make_inner(self.inner, self.config)
@@ -404,6 +432,21 @@ def controller_config(config: Config, design_plant: Config | None = None) -> Con
 def design_certified_for_plant(name: str, config: Config, design_plant: Config | None) -> bool | None:
     """Whether a design controller's design was certified for ``config``'s vehicle (``None``: not a
     design controller); see the module docstring.
+
+    Parameters
+    ----------
+    name : str
+        The controller's registry name.
+    config : Config
+        The run's configuration.
+    design_plant : Config or None
+        The design plant (``None``: ``config`` itself).
+
+    Returns
+    -------
+    bool or None
+        ``True`` when the run's vehicle is the design plant's, ``False`` when it is another, ``None``
+        for a controller without an LMI design.
 
     Examples
     --------

@@ -565,6 +565,15 @@ def controller_choice(s: dict[str, Any]) -> Any:
     """The :class:`~suspension.scenario.ControllerChoice` of a row: its ``preset``/``design`` for a design
     controller (the other controllers' rows carry those columns but do not use them).
 
+    Parameters
+    ----------
+    s : dict
+        A scenario of :attr:`Study.scenarios`.
+
+    Returns
+    -------
+    ControllerChoice
+
     Examples
     --------
     >>> controller_choice({"controller": "fuzzy-hinf", "preset": "paper"}).label
