@@ -36,6 +36,7 @@ ControllerChoice(name='fuzzy-hinf', label='paper', preset='paper', design_path=N
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -685,12 +686,10 @@ def make_scenario(config: Config, *, controller: str | ControllerChoice = "passi
     n_steps = check_whole_steps(duration_s, dt_s, duration_name=o["duration_s"], dt_name=o["dt_s"])
     out = Outputs() if outputs is None else outputs
     _check_outputs(out, duration_s, dt_s, n_steps, o)
-    if config.design:
-        from suspension.design.overrides import check_overrides
-
-        check_overrides(config)
     if design_plant is not None:
         check_type("design_plant", design_plant, Config, "a suspension.model.params.Config")
+    if config.design and choice.takes_design and choice.design_path is None:  # on the spec it will be applied to
+        _check_overrides(controller_config(config, design_plant), choice.preset)
     if isinstance(road, Road):
         if speed_mps is not None or seed is not None:
             raise ParameterError(f"{o['speed_mps']}/{o['seed']}: apply to a road spec; a Road carries its own")
@@ -706,6 +705,15 @@ def make_scenario(config: Config, *, controller: str | ControllerChoice = "passi
     # the road over the whole run and RK4's step limit for this car and inner loop, as the engine checks them
     validate_batch(config.vehicle, the_road, make_inner(inner, config), duration_s=duration_s, dt_s=dt_s)
     return Scenario(config, choice, inner, the_road, float(duration_s), float(dt_s), design_plant, out)
+
+
+@functools.lru_cache(maxsize=256)
+def _check_overrides(cfg: Config, preset: str | None) -> None:
+    """The ``[design]`` overrides on the preset's spec for the design plant, once per distinct pair
+    (a study's rows share them; each check builds a spec, ~0.1 s)."""
+    from suspension.design.overrides import check_overrides
+
+    check_overrides(cfg, preset)
 
 
 def _check_outputs(out: Outputs, duration_s: float, dt_s: float, n_steps: int, o: Mapping[str, str]) -> None:

@@ -404,12 +404,13 @@ def parse_study(data: dict[str, Any], progress: Callable[[int, int], None] | Non
     scenarios = [_defaults(s) for s in scenarios]
     study = Study(name, kind, duration, dt, chunk, tuple(scenarios), swept, data, base)
     _check_designs(study)
+    plant = design_plant(study)
     seen: set[str] = set()  # scenarios that differ only in the controller are checked once
     n = len(scenarios)
     for i, s in enumerate(scenarios):
         key = repr(sorted((k, repr(v)) for k, v in s.items() if k != "controller"))
         if s["controller"] not in CONTROLLERS or key not in seen:
-            _validate(i, s, duration, dt, base)
+            _validate(i, s, study, plant)
             if len(seen) < _SEEN_MAX:
                 seen.add(key)
         if progress is not None and ((i + 1) % PROGRESS_EVERY == 0 or i + 1 == n):
@@ -622,7 +623,7 @@ def controller_key(s: dict[str, Any]) -> str:
     return name if not own else f"{name} {json.dumps(own, sort_keys=True)}"
 
 
-def row_scenario(study: Study, s: dict[str, Any]) -> Any:
+def row_scenario(study: Study, s: dict[str, Any], *, plant: Config | None = None) -> Any:
     """The :class:`~suspension.scenario.Scenario` of a study's row: what the sweep runs for it, and
     what ``simulate`` runs with the same config, controller, preset or design file, inner loop and road.
 
@@ -631,6 +632,8 @@ def row_scenario(study: Study, s: dict[str, Any]) -> Any:
     study : Study
     s : dict
         One of ``study.scenarios``.
+    plant : Config, optional
+        :func:`design_plant` of ``study``, if already computed.
 
     Returns
     -------
@@ -655,7 +658,8 @@ def row_scenario(study: Study, s: dict[str, Any]) -> Any:
     check_type("study", study, Study, "a parsed Study (load_study, parse_study)")
     cfg, road = split_config(s, study.base)
     return make_scenario(cfg, controller=controller_choice(s), inner=s["inner"], road=make_road(road),
-                         duration_s=study.duration_s, dt_s=study.dt_s, design_plant=design_plant(study))
+                         duration_s=study.duration_s, dt_s=study.dt_s,
+                         design_plant=design_plant(study) if plant is None else plant)
 
 
 def _flatten(params: dict[str, Any]) -> dict[str, Any]:
@@ -781,20 +785,16 @@ def _check_designs(study: Study) -> None:
             checked.add(key)
 
 
-def _validate(i: int, s: dict[str, Any], duration_s: float, dt_s: float, base: Config | None = None) -> None:
-    """Scenario ``i`` as the engine will see it: names, parameters, its road over the whole run
-    and RK4's step limit for its car and inner loop, so no chunk fails on an input (checked here,
-    before anything is written)."""
-    from suspension.registry import make_inner
-    from suspension.simulation.engine import validate_batch
-
+def _validate(i: int, s: dict[str, Any], study: Study, plant: Config) -> None:
+    """Scenario ``i`` as the engine will see it, built as a sweep runs it (:func:`row_scenario`):
+    names, parameters, its road over the whole run and RK4's step limit for its car and inner loop,
+    so no chunk fails on an input (checked here, before anything is written)."""
     if s["controller"] not in CONTROLLERS:
         raise ParameterError(f"study: scenario {i}: controller = {s['controller']!r}: allowed {', '.join(CONTROLLERS)}")
     if s["inner"] not in INNERS:
         raise ParameterError(f"study: scenario {i}: inner = {s['inner']!r}: allowed {', '.join(INNERS)}")
     try:
-        cfg, road = split_config(s, base)
-        validate_batch(cfg.vehicle, make_road(road), make_inner(s["inner"], cfg), duration_s=duration_s, dt_s=dt_s)
+        row_scenario(study, s, plant=plant)
     except ParameterError as exc:
         raise ParameterError(f"study: scenario {i}: {exc}") from None
     except TypeError as exc:

@@ -196,7 +196,8 @@ def chunk_task(study: Study, k: int, controllers: dict[str, Any] | None = None, 
                      _base_config(study))
 
 
-def build_controllers(study: Study, names: set[str] | None = None) -> dict[str, Any]:
+def build_controllers(study: Study, names: set[str] | None = None, *,
+                      on_solve: Callable[[Any], None] | None = None) -> dict[str, Any]:
     """Each outer controller of ``study`` (or just ``names``), built once for the design plant.
 
     The design plant is :func:`~suspension.studies.study.design_plant` (the base with the study's
@@ -208,6 +209,8 @@ def build_controllers(study: Study, names: set[str] | None = None) -> dict[str, 
     study : a parsed study.
     names : controller keys (:func:`~suspension.studies.study.controller_key`: the name, for rows
         that set none of its gains or design); default every one the study uses.
+    on_solve : called with the spec before a design that is neither shipped nor cached is solved
+        (20-150 s each; :func:`run_study` logs it).
 
     Returns
     -------
@@ -246,7 +249,7 @@ def build_controllers(study: Study, names: set[str] | None = None) -> dict[str, 
             out[n] = None
             continue
         cfg = controller_config(split_config(s, study.base)[0], base)
-        out[n] = build_controller(controller_choice(s), cfg, cache=cache)
+        out[n] = build_controller(controller_choice(s), cfg, cache=cache, on_solve=on_solve)
     return out
 
 
@@ -815,7 +818,8 @@ def _run_study(study: Study, out: Path, pool: Any, *, executor: str, workers: in
                batched: bool, base: Config, h: str, meta_path: Path, claim: Any) -> Path:
     # each controller built once, here: a design that is missing or not certified is refused
     # before anything is written, and the workers get the built controllers with their chunks
-    controllers = build_controllers(study)
+    controllers = build_controllers(study, on_solve=lambda spec: log(
+        f"solving the {spec.name} LMI design for the study's design plant once (20-150 s; cached afterwards)..."))
     designs = _designs(controllers)
     prov = provenance(base, argv=argv, controller=sorted({s["controller"] for s in study.scenarios}),
                       inner=sorted({s["inner"] for s in study.scenarios}), design_sha256=designs or None,
