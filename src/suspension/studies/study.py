@@ -60,6 +60,7 @@ empty for the controllers without an LMI design. A design file must be made for 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import json
 import math
@@ -518,12 +519,12 @@ def split_config(s: dict[str, Any], base: Config | None = None) -> tuple[Config,
     records = {**_SECTIONS, **{k: c for k, (c, _) in _GAINS.items()}}
 
     def section(sec: str) -> Any:
-        if base is not None and not parts[sec] and base.research.allow_implausible == allow:
-            return getattr(base, sec)  # the base's own record, untouched
+        if not parts[sec] and (base is None or base.research.allow_implausible == allow):
+            return _default_record(sec) if base is None else getattr(base, sec)  # untouched, not rebuilt
         given = parts[sec] if base is None else {**getattr(base, sec).to_dict(), **parts[sec]}
         return records[sec].from_dict(given, allow_implausible=allow)
 
-    overrides = Config().design if base is None else base.design
+    overrides = DesignOverrides() if base is None else base.design
     if design:
         merged = overrides.to_dict()
         for k, v in design.items():
@@ -534,6 +535,12 @@ def split_config(s: dict[str, Any], base: Config | None = None) -> tuple[Config,
     if allow:  # the road's numbers too
         road["allow_implausible"] = True
     return cfg, road
+
+
+@functools.cache
+def _default_record(sec: str) -> Any:
+    """The default record of a section (frozen: one instance serves every scenario that sets none of it)."""
+    return {**_SECTIONS, **{k: c for k, (c, _) in _GAINS.items()}}[sec]()
 
 
 def design_plant(study: Study) -> Config:
