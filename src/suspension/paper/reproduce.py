@@ -30,8 +30,6 @@ import numpy as np
 
 from suspension.analysis.innerloop import frequency_response, tracking_study
 from suspension.analysis.plots import PANELS, colour_of, plot_bode, plot_forces, plot_panels, plot_tracking
-from suspension.controllers.backstepping import BacksteppingController
-from suspension.controllers.base import PassiveController
 from suspension.design import Design, DesignCache
 from suspension.design.presets import DEFAULT_PRESET
 from suspension.model.params import CORNERS, Config, DesignOverrides
@@ -45,6 +43,7 @@ from suspension.paper.tradeoff import (
     tradeoff,
 )
 from suspension.registry import controller_from_design, design_for, make_inner
+from suspension.scenario import ControllerChoice, build_controller
 from suspension.simulation.engine import FIRST_COMPILE_TEXT, kernels_cached, simulate
 from suspension.simulation.metrics import metrics
 from suspension.simulation.names import unit
@@ -372,9 +371,8 @@ def _reproduce(cfg: Config, out_dir: str | Path, *, quick: bool, design_path: st
     default_fuzzy = controller_from_design(cfg, default_design)
     physical = controller_from_design(cfg, physical_design)
     controllers = {
-        SYSTEMS[0]: (PassiveController(), make_inner("ideal", cfg)),
-        SYSTEMS[1]: (BacksteppingController(cfg.vehicle, force_limit_n=cfg.actuator.force_limit_n),
-                     make_inner("arc", cfg)),
+        SYSTEMS[0]: (build_controller(ControllerChoice("passive"), cfg), make_inner("ideal", cfg)),
+        SYSTEMS[1]: (build_controller(ControllerChoice("backstepping"), cfg), make_inner("arc", cfg)),
         SYSTEMS[2]: (fuzzy, make_inner("arc", cfg)),
         SYSTEMS[3]: (fuzzy, make_inner("ideal", cfg)),
         SYSTEMS[4]: (default_fuzzy, make_inner("arc", cfg)),

@@ -45,7 +45,15 @@ from suspension.inputs import read_input
 from suspension.model.params import CORNERS, Config
 from suspension.model.road import Road
 from suspension.outputs import atomic_write_text, check_out_dir, claim_output, provenance, to_json, version, write_table
-from suspension.studies.study import Study, make_road, parse_study, split_config
+from suspension.studies.study import (
+    Study,
+    controller_choice,
+    controller_key,
+    design_plant,
+    make_road,
+    parse_study,
+    split_config,
+)
 from suspension.validation import (
     check_callable,
     check_index,
@@ -105,8 +113,8 @@ def _fault_injection(k: int) -> None:
 
 
 def _base_config(study: Study) -> Config:
-    """The vehicle the controllers are designed for: the study's fixed (not swept) values."""
-    return split_config(_base_fixed(study))[0]
+    """The design plant, the configuration the controllers are made for (:func:`~.study.design_plant`)."""
+    return design_plant(study)
 
 
 @dataclass(frozen=True)
@@ -122,11 +130,15 @@ class ChunkTask:
     duration_s, dt_s : the run's length and step.
     base : the study's fixed vehicle/actuator/ARC values (the vehicle the controllers are designed for).
     items : ``(scenario index, scenario dict)`` of the chunk, in order.
-    controllers : the chunk's outer controllers by name, built once by the parent (``None`` for
-        passive): a worker neither loads nor re-certifies a design.
+    controllers : the chunk's outer controllers by :func:`~suspension.studies.study.controller_key`
+        (the name, for a row that sets none of its controller's gains or design), built once by the
+        parent (``None`` for passive): a worker neither loads nor re-certifies a design.
     batched : ``False``: each scenario alone (the reference path; see :func:`run_chunk`).
     wk_sos : the ISO 2631-1 Wk filter at ``dt_s`` (:func:`suspension.simulation.metrics.wk_sos`),
         designed by the parent, so a worker never imports scipy.signal (~1 s per cold worker).
+    config : the study's base configuration (:attr:`~suspension.studies.study.Study.base`; ``None``: the defaults).
+    plant : the design plant (:func:`~suspension.studies.study.design_plant`), for each row's
+        ``design_certified_for_plant``; ``None``: each row's own plant.
     """
 
     k: int
@@ -137,6 +149,8 @@ class ChunkTask:
     controllers: dict[str, Any]
     batched: bool = True
     wk_sos: np.ndarray | None = None
+    config: Config | None = None
+    plant: Config | None = None
 
 
 def chunk_task(study: Study, k: int, controllers: dict[str, Any] | None = None, *,
@@ -171,7 +185,7 @@ def chunk_task(study: Study, k: int, controllers: dict[str, Any] | None = None, 
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= k < study.n_chunks:
         raise ParameterError(f"chunk k = {k!r}: must be a whole number in 0..{study.n_chunks - 1}")
     items = tuple(study.chunk(int(k)))
-    names = {s["controller"] for _, s in items}
+    names = {controller_key(s) for _, s in items}
     have = dict(controllers or {})
     missing = names - set(have)
     if missing:
@@ -179,24 +193,30 @@ def chunk_task(study: Study, k: int, controllers: dict[str, Any] | None = None, 
     from suspension.simulation.metrics import wk_sos
 
     return ChunkTask(int(k), study.duration_s, study.dt_s, _base_fixed(study), items,
-                     {n: have[n] for n in sorted(names)}, bool(batched), wk_sos(study.dt_s))
+                     {n: have[n] for n in sorted(names)}, bool(batched), wk_sos(study.dt_s), study.base,
+                     _base_config(study))
 
 
-def build_controllers(study: Study, names: set[str] | None = None,
+def build_controllers(study: Study, names: set[str] | None = None, *,
                       on_solve: Callable[[str, int, int, Any], None] | None = None) -> dict[str, Any]:
-    """Each outer controller of ``study`` (or just ``names``), built once for the base vehicle.
+    """Each outer controller of ``study`` (or just ``names``), built once for the design plant.
+
+    The design plant is :func:`~suspension.studies.study.design_plant` (the base with the study's
+    fixed vehicle/actuator/arc values); each controller gets its rows' own gains, preset, design
+    file and ``design.*`` overrides (:func:`suspension.scenario.controller_config`).
 
     Parameters
     ----------
     study : a parsed study.
-    names : controller names; default every one the study uses.
-    on_solve : called as ``(controller, k, n, spec)`` before the ``k``-th of the ``n`` designs is solved
-        (not when it is shipped or cached).
+    names : controller keys (:func:`~suspension.studies.study.controller_key`: the name, for rows
+        that set none of its gains or design); default every one the study uses.
+    on_solve : called as ``(controller key, k, n, spec)`` before the ``k``-th of the ``n`` designs is
+        solved (20-150 s each; not when it is shipped or cached; :func:`run_study` logs it).
 
     Returns
     -------
     dict
-        name -> controller; ``"passive"`` -> ``None`` (the zero gain of the fused loop).
+        key -> controller; ``"passive"`` -> ``None`` (the zero gain of the fused loop).
 
     Raises
     ------
@@ -211,20 +231,35 @@ def build_controllers(study: Study, names: set[str] | None = None,
     {'passive': None}
     """
     from suspension.design import DesignCache
+    from suspension.scenario import build_controller, controller_config
 
     check_type("study", study, Study, "a parsed Study (load_study, parse_study)")
     base = _base_config(study)
+    rows: dict[str, dict[str, Any]] = {}
+    for s in study.scenarios:
+        rows.setdefault(controller_key(s), s)
+    wanted = sorted(names if names is not None else rows)
+    unknown = [n for n in wanted if n not in rows]
+    if unknown:
+        raise ParameterError(f"names = {unknown[0]!r}: not a controller of this study; it has {', '.join(rows)}")
+    cache = DesignCache.from_environment()  # the parent (an application) solves and caches a design once
     from suspension.registry import DESIGN_RULES
 
-    wanted = sorted(names if names is not None else {s["controller"] for s in study.scenarios})
-    cache = DesignCache.from_environment()  # the parent (an application) solves and caches a design once
-    designed = [n for n in wanted if n in DESIGN_RULES]
+    designed = [n for n in wanted if rows[n]["controller"] in DESIGN_RULES]
 
-    def note(name: str) -> Callable[[Any], None] | None:
-        if on_solve is None:
+    def note(key: str) -> Callable[[Any], None] | None:
+        if on_solve is None or key not in designed:
             return None
-        return lambda spec: on_solve(name, designed.index(name) + 1, len(designed), spec)
-    return {n: None if n == "passive" else _controller(n, base, cache, note(n)) for n in wanted}
+        return lambda spec: on_solve(key, designed.index(key) + 1, len(designed), spec)
+    out: dict[str, Any] = {}
+    for n in wanted:
+        s = rows[n]
+        if s["controller"] == "passive":
+            out[n] = None
+            continue
+        cfg = controller_config(split_config(s, study.base)[0], base)
+        out[n] = build_controller(controller_choice(s), cfg, cache=cache, on_solve=note(n))
+    return out
 
 
 def _base_fixed(study: Study) -> dict[str, Any]:
@@ -291,21 +326,24 @@ def _run_task(task: ChunkTask) -> list[dict[str, Any]]:
     total = int(round(task.duration_s / task.dt_s)) + 1
     roads: dict[str, Any] = {}  # one object per distinct road: built once, sampled once per run
     budget = [ROAD_TABLE_BYTES]  # the chunk's room for road tables, shared by its roads
-    vehicles, road_of, inners, ctrl_of = [], [], [], []
+    from suspension.scenario import design_certified_for_plant
+
+    vehicles, road_of, inners, ctrl_of, certified = [], [], [], [], []
     for _, s in task.items:
-        cfg, spec = split_config(s)
+        cfg, spec = split_config(s, task.config)
         key = json.dumps(spec, sort_keys=True)
         if key not in roads:
             roads[key] = _TabulatedRoad(make_road(spec), task.dt_s, total, budget)
         vehicles.append(cfg.vehicle)
         road_of.append(roads[key])
         inners.append(make_inner(s["inner"], cfg))
-        ctrl_of.append(task.controllers[s["controller"]])  # passive: None, exactly zero force
+        ctrl_of.append(task.controllers[controller_key(s)])  # passive: None, exactly zero force
+        certified.append(design_certified_for_plant(s["controller"], cfg, task.plant))
     n = len(task.items)
     fused = [i for i in range(n) if ctrl_of[i] is None or isinstance(ctrl_of[i], PDCController)]
     stepped: dict[str, list[int]] = {}
     for i in sorted(set(range(n)) - set(fused)):
-        stepped.setdefault(task.items[i][1]["controller"], []).append(i)
+        stepped.setdefault(controller_key(task.items[i][1]), []).append(i)
     # (driver, scenario indices) per call: one fused call for the chunk, one stepped per controller
     calls = [("fused", fused)] if fused else []
     calls += [("stepped", idx) for idx in stepped.values()]
@@ -332,7 +370,8 @@ def _run_task(task: ChunkTask) -> list[dict[str, Any]]:
     columns = _metric_columns(s["inner"] for _, s in task.items)
     for i, (idx, s) in enumerate(task.items):
         m = metrics[i]
-        row = {"scenario": idx, **{f"in.{n_}": v for n_, v in s.items()}, "engine": engine[i], "status": status[i]}
+        row = {"scenario": idx, **{f"in.{n_}": v for n_, v in s.items()}, "engine": engine[i], "status": status[i],
+               "design_certified_for_plant": certified[i]}
         # the same columns from either driver, every metric of metrics.json for the chunk's inner loops
         # (a metric of another inner loop than the row's: empty); a diverged scenario has only its status
         row.update({key: None if m is None else m.get(key) for key in columns})
@@ -452,7 +491,7 @@ def _required_columns(study: Study, k: int) -> tuple[set[str], list[tuple[int, d
     items = study.chunk(k)
     names = {f"in.{n}" for _, s in items for n in s}
     metric = _metric_columns(s["inner"] for _, s in items)
-    return {"scenario", "engine", "peak_deflection_ratio_max", *metric, *names}, items
+    return {"scenario", "engine", "design_certified_for_plant", "peak_deflection_ratio_max", *metric, *names}, items
 
 
 def table_units(columns: Sequence[str]) -> dict[str, str]:
@@ -494,8 +533,9 @@ def chunk_key(study: Study, k: int, designs: dict[str, str | None] | None = None
     -------
     dict
         ``study_hash`` (of the study as written), ``chunk``, ``chunk_size``, ``duration_s``,
-        ``dt_s``, ``scenarios`` (the chunk's scenarios in full), ``controllers`` (name -> design
-        hash or None) and ``suspension_version``.
+        ``dt_s``, ``scenarios`` (the chunk's scenarios in full), ``controllers`` (controller key ->
+        design hash or None), ``config`` (the study's base configuration, ``sweep --config``; None:
+        the defaults) and ``suspension_version``.
 
     Examples
     --------
@@ -506,10 +546,11 @@ def chunk_key(study: Study, k: int, designs: dict[str, str | None] | None = None
     (0.05, {'passive': None}, 0.05)
     """
     items = study.chunk(k)
-    names = sorted({sc["controller"] for _, sc in items})
+    names = sorted({controller_key(sc) for _, sc in items})
     return {"study_hash": _study_hash(study.source), "chunk": int(k), "chunk_size": study.chunk_size,
             "duration_s": study.duration_s, "dt_s": study.dt_s, "scenarios": [sc for _, sc in items],
-            "controllers": {n: (designs or {}).get(n) for n in names}, "suspension_version": version()}
+            "controllers": {n: (designs or {}).get(n) for n in names},
+            "config": None if study.base is None else study.base.to_dict(), "suspension_version": version()}
 
 
 def chunk_text(study: Study, k: int, rows: list[dict[str, Any]], designs: dict[str, str | None] | None = None) -> str:
@@ -543,7 +584,7 @@ def _key_mismatch(have: Any, want: dict[str, Any]) -> str | None:
     """Why a chunk's key is not this chunk's (``None``: it is)."""
     if not isinstance(have, dict):
         return f"its key is a {type(have).__name__}, not an object"
-    for name in ("study_hash", "chunk", "chunk_size", "duration_s", "dt_s", "suspension_version"):
+    for name in ("study_hash", "chunk", "chunk_size", "duration_s", "dt_s", "config", "suspension_version"):
         if have.get(name) != want[name]:
             return f"made with {name} = {have.get(name)!r}; this study's is {want[name]!r}"
     scen = have.get("scenarios")
@@ -704,14 +745,6 @@ def _design_records(controllers: dict[str, Any]) -> dict[str, Any]:
     return {n: rec for n, c in controllers.items() if (rec := design_record(c)) is not None}
 
 
-def _controller(name: str, base: Config, cache: Any, on_solve: Callable[[Any], None] | None = None):
-    """Controller ``name`` through the registry; a design controller's design from ``cache``."""
-    from suspension.registry import DESIGN_RULES, design_for, make_controller
-
-    design = design_for(name, base, cache=cache, on_solve=on_solve) if name in DESIGN_RULES else None
-    return make_controller(name, base, design=design)
-
-
 def run_study(study: Study, out: str | Path, *, executor: str = "process", workers: int | None = None,
               dask: str | None = None, progress: bool = True,
               log: Callable[[str], None] | None = None,
@@ -825,7 +858,8 @@ def _run_study(study: Study, out: Path, pool: Any, *, executor: str, workers: in
     # each controller built once, here: a design that is missing or not certified is refused
     # before anything is written, and the workers get the built controllers with their chunks
     controllers = build_controllers(study, on_solve=lambda name, k, n, spec: log(
-        f"solving design {k} of {n} ({spec.name}, {name}; once: it is cached afterwards) ..."))
+        f"solving design {k} of {n} ({spec.name}, {name}) for the study's design plant (once: it is cached"
+        " afterwards) ..."))
     designs = _designs(controllers)
     prov = provenance(base, argv=argv, controller=sorted({s["controller"] for s in study.scenarios}),
                       inner=sorted({s["inner"] for s in study.scenarios}), design_sha256=designs or None,
