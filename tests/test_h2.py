@@ -83,6 +83,66 @@ def test_pole_penalty_gradient_matches_finite_differences():
         assert abs(fd - G[i, j]) <= 1e-4 * max(abs(fd), 1e-6), (i, j, fd, G[i, j])
 
 
+def test_cost_hessian_and_variance_gradients_match_finite_differences():
+    """The exact Hessian of the weighted cost (the Newton descent's model) against finite differences
+    of the gradient, and each variance's gradient against finite differences of the variances, with
+    the inner loop's lag in the model."""
+    lagged = h2.road_spectrum_model(VehicleParams(), FMAX, speeds_mps=(10.0, 20.0), points=30, lag_radps=500.0)
+    K = _small_gain(3)
+    w = np.zeros((2, len(h2.GROUPS), 4))
+    w[:] = np.array([[1.0], [0.5], [2.0], [0.3], [0.1]])
+    J, G, v, H, dv = lagged.cost_grad_hess(K, w)
+    assert J == pytest.approx(lagged.cost_grad(K, w)[0], rel=1e-12)
+    np.testing.assert_allclose(G, lagged.cost_grad(K, w)[1], rtol=0, atol=1e-12 * np.abs(G).max())
+    np.testing.assert_allclose(H, H.T, rtol=0, atol=1e-12 * np.abs(H).max())
+    for i, j in [(0, 0), (1, 7), (2, 10), (3, 13)]:
+        d = 1e-3 * max(1.0, abs(K[i, j]))
+        Kp, Km = K.copy(), K.copy()
+        Kp[i, j] += d
+        Km[i, j] -= d
+        fd = (lagged.cost_grad(Kp, w)[1] - lagged.cost_grad(Km, w)[1]).ravel() / (2 * d)
+        assert np.abs(fd - H[14 * i + j]).max() <= 1e-6 * np.abs(fd).max(), (i, j)
+        fdv = (lagged.variances(Kp) - lagged.variances(Km)) / (2 * d)
+        assert np.abs(fdv - dv[..., 14 * i + j]).max() <= 1e-6 * np.abs(fdv).max(), (i, j)
+
+
+def test_pole_penalty_hessian_matches_finite_differences():
+    m = FullCar(VehicleParams()).minimal
+    K = _small_gain(5) * 20
+    P, G, H = h2._pole_penalty(m.A, m.B_u, K, 60.0, 3.0, hessian=True)
+    assert P > 0 and np.array_equal(G, h2._pole_penalty(m.A, m.B_u, K, 60.0, 3.0)[1])
+    for i, j in [(0, 0), (1, 9), (3, 13), (2, 4)]:
+        d = 1e-5 * max(1.0, abs(K[i, j]))
+        Kp, Km = K.copy(), K.copy()
+        Kp[i, j] += d
+        Km[i, j] -= d
+        fd = (h2._pole_penalty(m.A, m.B_u, Kp, 60.0, 3.0)[1] - h2._pole_penalty(m.A, m.B_u, Km, 60.0, 3.0)[1]).ravel()
+        fd /= 2 * d
+        assert np.abs(fd - H[14 * i + j]).max() <= 1e-4 * np.abs(fd).max(), (i, j)
+
+
+def test_the_newton_descent_finds_a_quadratics_minimum_and_reports_a_stall():
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((6, 6))
+    H = A @ A.T + 0.1 * np.eye(6)
+    b = rng.standard_normal(6)
+
+    def f(z, derivatives):
+        J = 0.5 * z @ H @ z - b @ z
+        return (J, H @ z - b, H) if derivatives else (J,)
+
+    z, it, converged = h2._trust_newton(f, np.zeros(6), 50)
+    assert converged and it < 30
+    np.testing.assert_allclose(z, np.linalg.solve(H, b), rtol=1e-6)
+
+    def kink(z, derivatives):  # |z|: no Newton model holds at the kink, the descent says so
+        J = float(np.sum(np.abs(z - 1.0)))
+        return (J, np.sign(z - 1.0), np.zeros((6, 6))) if derivatives else (J,)
+
+    _, _, converged = h2._trust_newton(kink, np.zeros(6), 200)
+    assert not converged
+
+
 def test_passive_responses_equal_python_control_frequency_response(model):
     """The model's tyre-load response of the passive car, each track, against python-control's
     frequency response of the same realization with the same road input vector."""

@@ -249,6 +249,78 @@ class RoadSpectrumModel:
         return J, G.real, var
 
 
+    def cost_grad_hess(self, K: np.ndarray, weights, derivatives: bool = True) -> tuple | None:
+        """:meth:`cost_grad_variances` with the exact Hessian of the weighted cost and each variance's gradient.
+
+        With ``dh = R_i dK_ij X_j`` (``R = l (D + C_K M^-1 B)``, ``X = M^-1 Y``) the second derivative is
+        ``d2h = R dK1 Z dK2 X + R dK2 Z dK1 X``, ``Z = l M^-1 B``, so the Hessian of ``|h|^2`` is
+        ``2 Re(dh' conj(dh)) + 2 Re(conj(h) d2h)``: exact, from the same solves as the gradient.
+
+        Parameters
+        ----------
+        K : ndarray (4, 14)
+        weights : ndarray (S, groups, 4), or callable (see :meth:`cost_grad`)
+            Nonnegative.
+        derivatives : bool
+            False: only ``J`` and the variances (a trial step's test), the rest None.
+
+        Returns
+        -------
+        (float, ndarray, ndarray, ndarray, ndarray) or None
+            ``J``, ``dJ/dK`` (4, 14), the variances (S, groups, 4), ``d2J/dK2`` (56, 56, in ``K.ravel()``'s
+            order) and each variance's gradient (S, groups, 4, 56); None when the loop is not stable.
+        """
+        if not self.stable(K):
+            return None
+        n_k = 4 * N_PLANT
+        J = 0.0
+        G = np.zeros(n_k)
+        H = np.zeros((n_k, n_k))
+        S = len(self.speeds_mps)
+        var = np.empty((S, len(GROUPS), 4))
+        dvar = np.empty((S, len(GROUPS), 4, n_k))
+        C = np.vstack([self.rows[n][0] for n in GROUPS])
+        D = np.vstack([self.rows[n][1] for n in GROUPS])
+        Dy = np.vstack([self.rows[n][2] for n in GROUPS])
+        is_wk = np.repeat(np.array(GROUPS) == "wk", 4)
+        for s, g in enumerate(self.grid):
+            Minv, X, lag = self._solve(K, s)
+            fw = np.where(is_wk[None, :], g["wk"][:, None], 1.0)  # (F, R)
+            Ck = C[None] + lag[:, None, None] * (D @ K)[None]  # (F, R, 14)
+            h = fw[:, :, None] * (Ck @ X + Dy @ g["V"])  # (F, R, 2)
+            p = h.real ** 2 + h.imag ** 2
+            q = g["g"][:, None, None]
+            var[s] = np.sum(p * q, axis=(0, 2)).reshape(len(GROUPS), 4)
+            w_s = weights(s, var[s]) if callable(weights) else weights[s]
+            w = (np.asarray(w_s) / self.passive[s]).reshape(-1)  # (R,)
+            J += float(np.sum(w[None, :, None] * q * p))
+            if not derivatives:
+                continue
+            MB = Minv @ self.B  # (F, 14, 4)
+            Rw = fw[:, :, None] * lag[:, None, None] * (D[None] + Ck @ MB)  # dh_frt / dK_ij = Rw_fri X_fjt
+            E = (q * np.conj(h)) @ np.transpose(X, (0, 2, 1))  # sum_t q conj(h_frt) X_fjt, (F, R, 14)
+            dv = 2 * np.einsum("fri,frj->rij", Rw, E).real.reshape(len(w), n_k)  # (R, 56)
+            dvar[s] = dv.reshape(len(GROUPS), 4, n_k)
+            G += w @ dv
+            keep = w > 0
+            if not np.any(keep):
+                continue
+            c = w[None, keep] * g["g"][:, None]  # (F, R')
+            Rk = Rw[:, keep]
+            # 2 Re sum_frt c conj(dh/dK_ij) dh/dK_kl = 2 Re sum_f (sum_r c conj(R_ri) R_rk)(sum_t conj(X_jt) X_lt)
+            Af = np.einsum("fr,fri,frk->fik", c, np.conj(Rk), Rk)
+            Bf = np.conj(X) @ np.transpose(X, (0, 2, 1))
+            H += 2 * np.einsum("fik,fjl->ijkl", Af, Bf).real.reshape(n_k, n_k)
+            # the curvature of h itself: 2 Re sum conj(h) (R_i Z_jk X_l + R_k Z_li X_j), Z = l M^-1 B
+            a = np.transpose(Rk, (0, 2, 1)) @ (w[None, keep, None] * E[:, keep])  # (F, 4, 14)
+            Z = lag[:, None, None] * MB  # (F, 14, 4)
+            T = np.einsum("fil,fjk->ijkl", a, Z).reshape(n_k, n_k)
+            H += 2 * (T + T.T).real
+        if not derivatives:
+            return J, None, var, None, None
+        return J, G.reshape(4, N_PLANT), var, H, dvar
+
+
 def _stable(A: np.ndarray) -> bool:
     return bool(np.linalg.eigvals(A).real.max() < 0)
 
@@ -358,29 +430,48 @@ def damping_ratios(vehicle: VehicleParams, K: np.ndarray) -> np.ndarray:
 
 
 def _pole_penalty(A: np.ndarray, B: np.ndarray, K: np.ndarray, radius: float | None,
-                  decay: float | None = None) -> tuple[float, np.ndarray]:
+                  decay: float | None = None, hessian: bool = False):
     """The pole region's exterior penalty and its gradient in K: ``sum_k max(0, |lambda_k| / radius - 1)^2``
     (the disk) plus ``sum_k max(0, Re lambda_k / decay + 1)^2`` (every pole decays at ``decay`` /s at
     least) over the poles of ``A + B K`` (first-order eigenvalue perturbation: ``d lambda = w' B dK v``
-    with ``w' v = 1``)."""
+    with ``w' v = 1``). With ``hessian`` also its Hessian (56, 56) ``2 sum_k (d e_k d e_k' + e_k d2 e_k)``
+    over the excesses ``e_k``, by second-order perturbation of each simple eigenvalue."""
     lam, V = np.linalg.eig(A + B @ K)
     P = 0.0
     G = np.zeros(K.shape)
+    H = np.zeros((K.size, K.size))
     out = np.abs(lam) / radius - 1.0 if radius is not None else np.full(len(lam), -1.0)
     slow = lam.real / decay + 1.0 if decay is not None else np.full(len(lam), -1.0)
     hit = np.flatnonzero((out > 0) | (slow > 0))
     if len(hit):
         Wl = np.linalg.inv(V)
+        WB = Wl @ B  # (n, 4)
         for k in hit:
-            dlam = np.outer(Wl[k] @ B, V[:, k])  # d lambda_k / d K
+            dlam = np.outer(WB[k], V[:, k])  # d lambda_k / d K
+            if hessian:
+                # d2 lambda_k = sum_m (w_k' E1 v_m w_m' E2 v_k + w_k' E2 v_m w_m' E1 v_k) / (lambda_k - lambda_m)
+                others = np.flatnonzero(np.arange(len(lam)) != k)
+                a = (WB[k][None, :, None] * V[:, others].T[:, None, :]).reshape(len(others), -1)
+                b = (WB[others][:, :, None] * V[:, k][None, None, :]).reshape(len(others), -1)
+                c = 1.0 / (lam[k] - lam[others])
+                d2 = (a * c[:, None]).T @ b
+                d2 = d2 + d2.T
+                dl = dlam.ravel()
             if out[k] > 0:
                 P += out[k] ** 2
                 d_abs = (np.conj(lam[k]) * dlam).real / abs(lam[k])  # d |lambda| = Re(conj(lambda) d lambda) / |lambda|
                 G += 2 * out[k] * d_abs / radius
+                if hessian:
+                    da = d_abs.ravel()
+                    d2_abs = ((np.outer(dl.real, dl.real) + np.outer(dl.imag, dl.imag) + (np.conj(lam[k]) * d2).real)
+                              / abs(lam[k]) - np.outer(da, da) / abs(lam[k]))
+                    H += 2 * (np.outer(da, da) + out[k] * radius * d2_abs) / radius ** 2
             if slow[k] > 0:
                 P += slow[k] ** 2
                 G += 2 * slow[k] * dlam.real / decay
-    return float(P), G
+                if hessian:
+                    H += 2 * (np.outer(dl.real, dl.real) + slow[k] * decay * d2.real) / decay ** 2
+    return (float(P), G, H) if hessian else (float(P), G)
 
 
 def slowest_decay_per_s(vehicle: VehicleParams) -> float:
@@ -409,7 +500,7 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
                  max_pole_radps: float | None = None, min_decay_per_s: float | None = None,
                  speeds_mps: tuple[float, ...] = DESIGN_SPEEDS_MPS,
                  lag_radps: float | None = None, K0: np.ndarray | None = None, points: int = 60,
-                 max_iterations: int = 3000) -> tuple[np.ndarray, dict[str, Any]]:
+                 max_iterations: int = 3000, newton_iterations: int = 0) -> tuple[np.ndarray, dict[str, Any]]:
     """The most comfortable static gain whose road holding and travel on ISO roads are no worse than asked.
 
     Minimizes the mean over ``speeds_mps`` of Wk-weighted plus ``accel_weight`` x unweighted corner
@@ -448,7 +539,10 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
     points : int
         Frequencies per speed in the descent.
     max_iterations : int
-        Per descent.
+        Quasi-Newton steps per descent.
+    newton_iterations : int
+        Newton steps (exact Hessian, :meth:`RoadSpectrumModel.cost_grad_hess`, a trust region) that start
+        each descent; the quasi-Newton descent runs only when they did not converge. 0: quasi-Newton alone.
 
     Returns
     -------
@@ -486,6 +580,12 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
     sym = _mirror_projection(model.A, model.B)
     K = np.zeros((4, N_PLANT)) if K0 is None else np.asarray(K0, dtype=float)[:, :N_PLANT].copy()
     K = sym(K)
+    # the descent's coordinates: K = L U z, L the per-state scaling then the mirror projection (56 x 56),
+    # U an orthonormal basis of the gains it keeps (the mirror-symmetric ones on a symmetric car)
+    scv = np.tile(sc, 4)
+    L = np.column_stack([sym(e.reshape(4, N_PLANT)).ravel() for e in np.eye(4 * N_PLANT)]) * scv[None, :]
+    _, sv, vh = np.linalg.svd(L)
+    U = vh[sv > 1e-9 * sv.max()].T
     if not model.stable(K):
         K = np.zeros((4, N_PLANT))
     rho = 1e2
@@ -496,37 +596,85 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
         base[:, GROUPS.index("accel")] = accel_weight / S
         base[:, GROUPS.index("force")] = mu_u / S
 
-        def f(k: np.ndarray, base=base, rho=rho) -> tuple[float, np.ndarray]:
-            Kk = sym(k.reshape(4, N_PLANT) * sc)
-            bound_t = (tyre_load_ratio * aim * scale_b["tyre"]) ** 2
-            bound_d = (travel_ratio * aim * scale_b["travel"]) ** 2
-            pen = [0.0]
+        def f(z: np.ndarray, derivatives: bool, base=base, rho=rho) -> tuple | None:
+            Kk = (L @ (U @ z)).reshape(4, N_PLANT)
+            bound = {i_t: (tyre_load_ratio * aim * scale_b["tyre"]) ** 2,
+                     i_d: (travel_ratio * aim * scale_b["travel"]) ** 2}
+            hinges: list[np.ndarray] = []
 
             def weights(s: int, v: np.ndarray, base=base, rho=rho) -> np.ndarray:
                 # the penalty's gradient is that of a variance weighted by 2 rho hinge at this point
                 hinge = np.zeros_like(v)
-                hinge[i_t] = np.maximum(v[i_t] / model.passive[s, i_t] - bound_t, 0.0)
-                hinge[i_d] = np.maximum(v[i_d] / model.passive[s, i_d] - bound_d, 0.0)
-                pen[0] += rho * float(np.sum(hinge ** 2))
+                for gi, b in bound.items():
+                    hinge[gi] = np.maximum(v[gi] / model.passive[s, gi] - b, 0.0)
+                hinges.append(hinge)
                 return base[s] + 2 * rho * hinge
 
-            out = model.cost_grad_variances(Kk, weights)
+            out = model.cost_grad_hess(Kk, weights, derivatives)
             if out is None:
-                return 1e300, np.zeros_like(k)  # outside the stable set: the line search steps back
-            Jw, G, v = out
-            # Jw carries the hinge terms at 2 rho hinge x variance; the cost itself has rho hinge^2
-            J = float(np.sum(base * v / model.passive)) + pen[0]
-            if max_pole_radps is not None or min_decay_per_s is not None:  # the pole region: the same penalty
-                Pp, Gp = _pole_penalty(model.A, model.B, Kk, None if max_pole_radps is None else max_pole_radps * aim,
-                                       None if min_decay_per_s is None else min_decay_per_s / aim)
+                return None  # outside the stable set: the trust region shrinks
+            _, G, v, H, dv = out
+            hinge = np.array(hinges)
+            # the cost has rho hinge^2 where the weighted variances carry 2 rho hinge x variance
+            J = float(np.sum(base * v / model.passive)) + rho * float(np.sum(hinge ** 2))
+            pole = max_pole_radps is not None or min_decay_per_s is not None
+            r_disk = None if max_pole_radps is None else max_pole_radps * aim
+            r_decay = None if min_decay_per_s is None else min_decay_per_s / aim
+            if not derivatives:
+                return (J + (rho * _pole_penalty(model.A, model.B, Kk, r_disk, r_decay)[0] if pole else 0.0),)
+            G = G.ravel()
+            # the hinge's own curvature: 2 rho (d var / passive)(d var / passive)' where it is active
+            on = hinge > 0
+            if np.any(on):
+                dvp = (dv / model.passive[..., None])[on]
+                H = H + 2 * rho * dvp.T @ dvp
+            if pole:  # the pole region: the same penalty
+                Pp, Gp, Hp = _pole_penalty(model.A, model.B, Kk, r_disk, r_decay, hessian=True)
                 J += rho * Pp
-                G = G + rho * Gp
-            return J, (sym(G) * sc).ravel()
+                G = G + rho * Gp.ravel()
+                H = H + rho * Hp
+            LU = L @ U
+            return J, LU.T @ G, LU.T @ H @ LU
 
-        res = optimize.minimize(f, (K / sc).ravel(), jac=True, method="BFGS",
-                                options={"maxiter": max_iterations, "gtol": 1e-7})
-        iterations += int(res.nit)
-        K = sym(res.x.reshape(4, N_PLANT) * sc)
+        k0, converged = (K / sc).ravel(), False
+        if newton_iterations:
+            z, nit, converged = _trust_newton(f, U.T @ k0, newton_iterations)
+            iterations += nit
+            k0 = U @ z
+        if not converged:  # quasi-Newton on the cost and gradient alone, from where Newton stopped
+            def fg(k: np.ndarray, base=base, rho=rho) -> tuple[float, np.ndarray]:
+                Kk = sym(k.reshape(4, N_PLANT) * sc)
+                bound_t = (tyre_load_ratio * aim * scale_b["tyre"]) ** 2
+                bound_d = (travel_ratio * aim * scale_b["travel"]) ** 2
+                pen = [0.0]
+
+                def weights(s: int, v: np.ndarray, base=base, rho=rho) -> np.ndarray:
+                    # the penalty's gradient is that of a variance weighted by 2 rho hinge at this point
+                    hinge = np.zeros_like(v)
+                    hinge[i_t] = np.maximum(v[i_t] / model.passive[s, i_t] - bound_t, 0.0)
+                    hinge[i_d] = np.maximum(v[i_d] / model.passive[s, i_d] - bound_d, 0.0)
+                    pen[0] += rho * float(np.sum(hinge ** 2))
+                    return base[s] + 2 * rho * hinge
+
+                out = model.cost_grad_variances(Kk, weights)
+                if out is None:
+                    return 1e300, np.zeros_like(k)  # outside the stable set: the line search steps back
+                Jw, G, v = out
+                # Jw carries the hinge terms at 2 rho hinge x variance; the cost itself has rho hinge^2
+                J = float(np.sum(base * v / model.passive)) + pen[0]
+                if max_pole_radps is not None or min_decay_per_s is not None:  # the pole region: the same penalty
+                    Pp, Gp = _pole_penalty(model.A, model.B, Kk,
+                                           None if max_pole_radps is None else max_pole_radps * aim,
+                                           None if min_decay_per_s is None else min_decay_per_s / aim)
+                    J += rho * Pp
+                    G = G + rho * Gp
+                return J, (sym(G) * sc).ravel()
+
+            res = optimize.minimize(fg, k0, jac=True, method="BFGS",
+                                    options={"maxiter": max_iterations, "gtol": 1e-7})
+            iterations += int(res.nit)
+            k0 = res.x
+        K = sym(k0.reshape(4, N_PLANT) * sc)
         lam = np.linalg.eigvals(model.A + model.B @ K)
         fastest, slowest = float(np.abs(lam).max()), float(-lam.real.max())
         r = fine.ratios(K)
@@ -551,6 +699,49 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
                       + ("" if max_pole_radps is None else f" with its poles within {max_pole_radps:.4g} rad/s")
                       + ("" if min_decay_per_s is None else f", each decaying at {min_decay_per_s:.3g}/s or faster")
                       + f" in {descents} descents")
+
+
+def _trust_newton(f, z0: np.ndarray, max_iterations: int, gtol: float = 1e-7, stall: int = 15):
+    """Minimize ``f`` from ``z0`` by Newton steps on its exact Hessian, damped (Levenberg-Marquardt:
+    ``(H + (floor + mu) I) step = -grad``, ``floor`` lifting the Hessian's most negative eigenvalue to
+    zero) with ``mu`` adapted by the ratio of the actual to the predicted decrease, until the
+    gradient's largest entry is below ``gtol``, or no step decreases ``J``, or ``stall`` steps did not
+    reduce it tenfold, or ``max_iterations``;
+    ``(z, iterations, converged)``, converged when the gradient met ``gtol``.
+
+    ``f(z, derivatives)`` returns ``(J, grad, Hessian)``, or ``(J,)`` without derivatives, or None
+    outside its domain (the step is then shortened)."""
+    z = np.asarray(z0, dtype=float)
+    cur = f(z, True)
+    if cur is None:
+        raise DesignError("the descent's start is not stable")
+    J, g, H = cur
+    mu = 1e-3 * max(float(np.abs(np.diag(H)).max()), 1e-12)
+    history = []
+    for it in range(max_iterations):
+        gmax = float(np.abs(g).max())
+        if gmax < gtol:
+            return z, it, True
+        history.append(gmax)
+        if len(history) > stall and min(history[-stall:]) > 0.1 * history[-stall - 1]:
+            return z, it, False  # no longer converging as Newton does (a hinge or a pole switching on and off)
+        ev, Vh = np.linalg.eigh(H)
+        floor = max(0.0, -float(ev.min()))
+        gv = Vh.T @ g
+        while True:
+            step = -Vh @ (gv / (ev + floor + mu))
+            pred = -(g @ step + 0.5 * step @ H @ step)
+            trial = f(z + step, False)
+            if trial is not None and trial[0] < J:
+                ratio = (J - trial[0]) / pred if pred > 0 else 0.0
+                mu *= 0.2 if ratio > 0.75 else (1.0 if ratio > 0.25 else 3.0)
+                break
+            mu *= 4.0
+            if mu > 1e12 * max(float(np.abs(ev).max()), 1e-12):
+                return z, it, False  # no step decreases J here
+        z = z + step
+        J, g, H = f(z, True)
+    return z, max_iterations, bool(np.abs(g).max() < gtol)
 
 
 def _mirror_projection(A: np.ndarray, B: np.ndarray):
