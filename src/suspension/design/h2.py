@@ -15,10 +15,11 @@ with the ISO 2631-1 Wk weighting (:mod:`suspension.model.comfort`) on the body a
 :func:`comfort_gain` minimizes the mean over the speeds of Wk-weighted plus ``accel_weight`` x
 unweighted corner acceleration (each over passive) plus ``force_weight`` x (force / limit)^2, with
 every corner's RMS dynamic tyre load and RMS travel at every speed at most ``tyre_load_ratio`` and
-``travel_ratio`` times the passive car's; by quasi-Newton descent on the exact cost and gradient
+``travel_ratio`` times the passive car's; by Newton steps on the exact cost, gradient and Hessian
 (the gradient of ``|h|^2`` in ``K`` is ``2 Re(conj(h) (D + C_K M^-1 B)' (M^-1 B_w v)')``,
-``M = jw I - A - B K``), the bounds by an exterior penalty, from the passive car (``K = 0``,
-always stable).
+``M = jw I - A - B K``; the Hessian :meth:`RoadSpectrumModel.cost_grad_hess`), damped in a trust
+region, then quasi-Newton descent where they stall, the bounds by an exterior penalty, from the
+passive car (``K = 0``, always stable).
 """
 
 from __future__ import annotations
@@ -54,6 +55,10 @@ GROUPS = ("wk", "accel", "tyre", "travel", "force")
 DESIGN_SPEEDS_MPS = (5.0, 10.0, 20.0, 30.0)
 #: The clearance gain's design speeds (m/s): the open road, where a stop is approached at speed.
 CLEARANCE_SPEEDS_MPS = (10.0, 20.0, 30.0)
+#: Each descent of :func:`comfort_gain` starts with up to this many Newton steps on the exact Hessian;
+#: where they stall (a pole on the disk's edge, a bound's penalty switching on and off) quasi-Newton
+#: descent goes on from there (benchmarks/design_family.py: the CPU against quasi-Newton alone).
+NEWTON_ITERATIONS = 200
 N_PLANT = 14
 
 
@@ -500,7 +505,8 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
                  max_pole_radps: float | None = None, min_decay_per_s: float | None = None,
                  speeds_mps: tuple[float, ...] = DESIGN_SPEEDS_MPS,
                  lag_radps: float | None = None, K0: np.ndarray | None = None, points: int = 60,
-                 max_iterations: int = 3000, newton_iterations: int = 0) -> tuple[np.ndarray, dict[str, Any]]:
+                 max_iterations: int = 3000,
+                 newton_iterations: int = NEWTON_ITERATIONS) -> tuple[np.ndarray, dict[str, Any]]:
     """The most comfortable static gain whose road holding and travel on ISO roads are no worse than asked.
 
     Minimizes the mean over ``speeds_mps`` of Wk-weighted plus ``accel_weight`` x unweighted corner
@@ -511,8 +517,9 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
     tenfold until the gain meets them (checked on a grid twice as fine). With ``max_pole_radps``
     every pole of the loop with an ideal actuator is held in that disk the same way (its excess
     penalized), so the inner loop can follow and an ideal-actuator run stays within RK4's reach.
-    From the passive car (``K = 0``, always stable), by quasi-Newton descent on the exact
-    cost and gradient; each descent warm-starts from the last.
+    From the passive car (``K = 0``, always stable), by up to ``newton_iterations`` damped Newton
+    steps on the exact cost, gradient and Hessian, then quasi-Newton descent on the exact cost and
+    gradient if they stalled; each descent warm-starts from the last.
 
     Parameters
     ----------

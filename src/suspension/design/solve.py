@@ -60,10 +60,6 @@ __all__ = ["synthesize", "cvx_solve", "stage1", "stage2", "per_rule", "bisect_rh
 #: Stage 1 imposes the pole region on a disk this fraction smaller: with Q then fixed, stage 2's
 #: feasible set has an interior around stage 1's gain (on the edge the solver reports inaccurate).
 REGION_SLACK = 1e-3
-#: The H2 gains' descents start with up to this many Newton steps on the exact Hessian
-#: (:func:`~suspension.design.h2.comfort_gain`); where they stall (a pole on the disk's edge, hinges
-#: switching) the quasi-Newton descent goes on from there. A tenth to a third of the CPU of BFGS alone.
-NEWTON_ITERATIONS = 200
 #: :func:`blend_lyapunov` scales the disturbance this many times more than the design problems.
 BLEND_SCALE = 100.0
 
@@ -796,7 +792,7 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
         kw = {**common, "max_pole_radps": None if disk is None else disk * shrink}
         try:
             comfort, ci = h2.comfort_gain(vehicle, tyre_load_ratio=spec.tyre_load_ratio,
-                                          travel_ratio=spec.travel_ratio, newton_iterations=NEWTON_ITERATIONS, **kw)
+                                          travel_ratio=spec.travel_ratio, **kw)
         except DesignError as exc:
             raise DesignError(f"comfort rule: {exc}; a larger design.tyre_load_ratio or design.travel_ratio, or a"
                               " smaller design.accel_weight, relaxes it") from None
@@ -814,7 +810,7 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
             clearance, li = h2.comfort_gain(vehicle, tyre_load_ratio=spec.clearance_tyre_load_ratio,
                                             travel_ratio=spec.clearance_travel_ratio,
                                             speeds_mps=h2.CLEARANCE_SPEEDS_MPS,
-                                            newton_iterations=NEWTON_ITERATIONS, **kw)
+                                            **kw)
         except DesignError as exc:
             raise DesignError(f"clearance rule: {exc}; a larger design.clearance_travel_ratio or"
                               " design.clearance_tyre_load_ratio relaxes it") from None
@@ -825,7 +821,7 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
             clearance, li = h2.comfort_gain(vehicle, tyre_load_ratio=spec.clearance_tyre_load_ratio,
                                             travel_ratio=spec.clearance_travel_ratio,
                                             speeds_mps=h2.CLEARANCE_SPEEDS_MPS, K0=comfort,
-                                            newton_iterations=NEWTON_ITERATIONS, **kw)
+                                            **kw)
             fastest, blend_re = _blend_poles(vehicle, comfort, clearance)
             if blend_re >= 0:
                 raise DesignError(f"blends of the comfort and clearance gains are unstable (max Re {blend_re:.3g}/s):"
