@@ -746,7 +746,8 @@ def rule_gains(comfort: np.ndarray, clearance: np.ndarray, rules: np.ndarray, ru
     return np.where(comfortable, comfort[None], clearance[None])
 
 
-def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple[np.ndarray, dict]:
+def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray,
+             clearance_from_comfort: bool = False, memo: dict | None = None) -> tuple[np.ndarray, dict]:
     """The rules' gains (R, 4, 18) in SI by the structured H2 synthesis on ISO roads (:mod:`suspension.design.h2`).
 
     The comfort gain with the spec's tyre-load and travel bounds; with more than one rule the
@@ -760,6 +761,11 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
     vehicle : VehicleParams
     spec : HinfSpec
     rules : ndarray (R, 4)
+    clearance_from_comfort : bool
+        Start the clearance gain's descent from the comfort gain (the gain nearest it), not the
+        passive car: :func:`synthesize` asks for it when the first pair's blend is not certified.
+    memo : dict, optional
+        Comfort gains made by an earlier call with the same arguments (filled in here), per disk.
 
     Returns
     -------
@@ -791,8 +797,13 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
     for shrink in (1.0, 0.93, 0.86):
         kw = {**common, "max_pole_radps": None if disk is None else disk * shrink}
         try:
-            comfort, ci = h2.comfort_gain(vehicle, tyre_load_ratio=spec.tyre_load_ratio,
-                                          travel_ratio=spec.travel_ratio, **kw)
+            if memo is not None and shrink in memo:  # the same descent made already
+                comfort, ci = memo[shrink]
+            else:
+                comfort, ci = h2.comfort_gain(vehicle, tyre_load_ratio=spec.tyre_load_ratio,
+                                              travel_ratio=spec.travel_ratio, **kw)
+                if memo is not None:
+                    memo[shrink] = (comfort, ci)
         except DesignError as exc:
             raise DesignError(f"comfort rule: {exc}; a larger design.tyre_load_ratio or design.travel_ratio, or a"
                               " smaller design.accel_weight, relaxes it") from None
@@ -810,7 +821,7 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
             clearance, li = h2.comfort_gain(vehicle, tyre_load_ratio=spec.clearance_tyre_load_ratio,
                                             travel_ratio=spec.clearance_travel_ratio,
                                             speeds_mps=h2.CLEARANCE_SPEEDS_MPS,
-                                            **kw)
+                                            K0=comfort if clearance_from_comfort else None, **kw)
         except DesignError as exc:
             raise DesignError(f"clearance rule: {exc}; a larger design.clearance_travel_ratio or"
                               " design.clearance_tyre_load_ratio relaxes it") from None
@@ -820,8 +831,7 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
             # exists): the clearance gain again, from the comfort gain, finds the one nearest it
             clearance, li = h2.comfort_gain(vehicle, tyre_load_ratio=spec.clearance_tyre_load_ratio,
                                             travel_ratio=spec.clearance_travel_ratio,
-                                            speeds_mps=h2.CLEARANCE_SPEEDS_MPS, K0=comfort,
-                                            **kw)
+                                            speeds_mps=h2.CLEARANCE_SPEEDS_MPS, K0=comfort, **kw)
             fastest, blend_re = _blend_poles(vehicle, comfort, clearance)
             if blend_re >= 0:
                 raise DesignError(f"blends of the comfort and clearance gains are unstable (max Re {blend_re:.3g}/s):"
@@ -955,10 +965,22 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
     status = "optimal"
     h2_info = None
     if spec.comfort_synthesis == "h2":
-        Ks_si, h2_info = h2_gains(vehicle, spec, rules)
+        memo: dict = {}
+        Ks_si, h2_info = h2_gains(vehicle, spec, rules, memo=memo)
         Ks = Ks_si @ sc.S / sc.su
         got, status, wall = blend_lyapunov_polytopic(sc, spec, rules, Ks, rho)
         total += wall + h2_info["cpu_s"]
+        if got is None and len(rules) > 1 and spec.clearance_synthesis == "h2":
+            # a clearance gain far from the comfort gain may leave no common Lyapunov matrix, or one the
+            # solver fails to find (the SUV's, once): the clearance gain again from the comfort gain, the
+            # one nearest it, and that pair certified instead
+            again, info_again = h2_gains(vehicle, spec, rules, clearance_from_comfort=True, memo=memo)
+            Ks_again = again @ sc.S / sc.su
+            got_again, status_again, wall = blend_lyapunov_polytopic(sc, spec, rules, Ks_again, rho)
+            total += wall + info_again["cpu_s"]
+            if got_again is not None:
+                Ks_si, h2_info, Ks, got, status = again, info_again, Ks_again, got_again, status_again
+                h2_info["record"]["clearance"]["from_comfort_gain"] = True
         if got is None:
             what = "blend of the comfort and clearance gains" if len(rules) > 1 else "comfort gain"
             if "infeasible" in status:
