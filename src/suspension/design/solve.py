@@ -747,7 +747,7 @@ def rule_gains(comfort: np.ndarray, clearance: np.ndarray, rules: np.ndarray, ru
 
 
 def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray,
-             clearance_from_comfort: bool = False, memo: dict | None = None) -> tuple[np.ndarray, dict]:
+             newton: bool = True) -> tuple[np.ndarray, dict]:
     """The rules' gains (R, 4, 18) in SI by the structured H2 synthesis on ISO roads (:mod:`suspension.design.h2`).
 
     The comfort gain with the spec's tyre-load and travel bounds; with more than one rule the
@@ -761,11 +761,9 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray,
     vehicle : VehicleParams
     spec : HinfSpec
     rules : ndarray (R, 4)
-    clearance_from_comfort : bool
-        Start the clearance gain's descent from the comfort gain (the gain nearest it), not the
-        passive car: :func:`synthesize` asks for it when the first pair's blend is not certified.
-    memo : dict, optional
-        Comfort gains made by an earlier call with the same arguments (filled in here), per disk.
+    newton : bool
+        Start each descent with Newton steps (:data:`~suspension.design.h2.NEWTON_ITERATIONS`); False:
+        quasi-Newton alone, as :func:`synthesize` retries when the first pair's blend is not certified.
 
     Returns
     -------
@@ -790,20 +788,16 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray,
     common = {"force_scale_n": spec.actuator.force_limit_n, "accel_weight": spec.accel_weight,
               "force_weight": spec.force_weight, "max_pole_radps": spec.max_pole_radps,
               "min_decay_per_s": h2.MIN_DECAY_FRACTION * h2.slowest_decay_per_s(vehicle),
-              "lag_radps": float(lag) if np.isfinite(lag) else None}
+              "lag_radps": float(lag) if np.isfinite(lag) else None,
+              "newton_iterations": h2.NEWTON_ITERATIONS if newton else 0}
     # a blend of two gains whose poles are in the disk may leave it: both gains are made again with a
     # smaller disk until every blend (a one-parameter family in the whole-car form) is inside
     disk = spec.max_pole_radps
     for shrink in (1.0, 0.93, 0.86):
         kw = {**common, "max_pole_radps": None if disk is None else disk * shrink}
         try:
-            if memo is not None and shrink in memo:  # the same descent made already
-                comfort, ci = memo[shrink]
-            else:
-                comfort, ci = h2.comfort_gain(vehicle, tyre_load_ratio=spec.tyre_load_ratio,
-                                              travel_ratio=spec.travel_ratio, **kw)
-                if memo is not None:
-                    memo[shrink] = (comfort, ci)
+            comfort, ci = h2.comfort_gain(vehicle, tyre_load_ratio=spec.tyre_load_ratio,
+                                          travel_ratio=spec.travel_ratio, **kw)
         except DesignError as exc:
             raise DesignError(f"comfort rule: {exc}; a larger design.tyre_load_ratio or design.travel_ratio, or a"
                               " smaller design.accel_weight, relaxes it") from None
@@ -821,7 +815,7 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray,
             clearance, li = h2.comfort_gain(vehicle, tyre_load_ratio=spec.clearance_tyre_load_ratio,
                                             travel_ratio=spec.clearance_travel_ratio,
                                             speeds_mps=h2.CLEARANCE_SPEEDS_MPS,
-                                            K0=comfort if clearance_from_comfort else None, **kw)
+                                            **kw)
         except DesignError as exc:
             raise DesignError(f"clearance rule: {exc}; a larger design.clearance_travel_ratio or"
                               " design.clearance_tyre_load_ratio relaxes it") from None
@@ -965,22 +959,25 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
     status = "optimal"
     h2_info = None
     if spec.comfort_synthesis == "h2":
-        memo: dict = {}
-        Ks_si, h2_info = h2_gains(vehicle, spec, rules, memo=memo)
+        Ks_si, h2_info = h2_gains(vehicle, spec, rules)
         Ks = Ks_si @ sc.S / sc.su
         got, status, wall = blend_lyapunov_polytopic(sc, spec, rules, Ks, rho)
         total += wall + h2_info["cpu_s"]
         if got is None and len(rules) > 1 and spec.clearance_synthesis == "h2":
-            # a clearance gain far from the comfort gain may leave no common Lyapunov matrix, or one the
-            # solver fails to find (the SUV's, once): the clearance gain again from the comfort gain, the
-            # one nearest it, and that pair certified instead
-            again, info_again = h2_gains(vehicle, spec, rules, clearance_from_comfort=True, memo=memo)
-            Ks_again = again @ sc.S / sc.su
-            got_again, status_again, wall = blend_lyapunov_polytopic(sc, spec, rules, Ks_again, rho)
-            total += wall + info_again["cpu_s"]
-            if got_again is not None:
-                Ks_si, h2_info, Ks, got, status = again, info_again, Ks_again, got_again, status_again
-                h2_info["record"]["clearance"]["from_comfort_gain"] = True
+            # the Newton-started descents may end at other local minima than quasi-Newton alone, whose
+            # pair's blend the SDP can fail on (the SUV's and the van's of tests/test_balanced.py): the
+            # gains again by quasi-Newton alone, and that pair certified instead
+            try:
+                again, info_again = h2_gains(vehicle, spec, rules, newton=False)
+            except DesignError:
+                again = None
+            if again is not None:
+                Ks_again = again @ sc.S / sc.su
+                got_again, status_again, wall = blend_lyapunov_polytopic(sc, spec, rules, Ks_again, rho)
+                total += wall + info_again["cpu_s"]
+                if got_again is not None:
+                    Ks_si, h2_info, Ks, got, status = again, info_again, Ks_again, got_again, status_again
+                    h2_info["record"]["descent"] = "quasi-Newton alone (the Newton-started pair was not certified)"
         if got is None:
             what = "blend of the comfort and clearance gains" if len(rules) > 1 else "comfort gain"
             if "infeasible" in status:
