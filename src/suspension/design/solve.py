@@ -746,7 +746,8 @@ def rule_gains(comfort: np.ndarray, clearance: np.ndarray, rules: np.ndarray, ru
     return np.where(comfortable, comfort[None], clearance[None])
 
 
-def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple[np.ndarray, dict]:
+def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray,
+             newton: bool = True) -> tuple[np.ndarray, dict]:
     """The rules' gains (R, 4, 18) in SI by the structured H2 synthesis on ISO roads (:mod:`suspension.design.h2`).
 
     The comfort gain with the spec's tyre-load and travel bounds; with more than one rule the
@@ -760,6 +761,9 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
     vehicle : VehicleParams
     spec : HinfSpec
     rules : ndarray (R, 4)
+    newton : bool
+        Start each descent with Newton steps (:data:`~suspension.design.h2.NEWTON_ITERATIONS`); False:
+        quasi-Newton alone, as :func:`synthesize` retries when the first pair's blend is not certified.
 
     Returns
     -------
@@ -784,7 +788,8 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
     common = {"force_scale_n": spec.actuator.force_limit_n, "accel_weight": spec.accel_weight,
               "force_weight": spec.force_weight, "max_pole_radps": spec.max_pole_radps,
               "min_decay_per_s": h2.MIN_DECAY_FRACTION * h2.slowest_decay_per_s(vehicle),
-              "lag_radps": float(lag) if np.isfinite(lag) else None}
+              "lag_radps": float(lag) if np.isfinite(lag) else None,
+              "newton_iterations": h2.NEWTON_ITERATIONS if newton else 0}
     # a blend of two gains whose poles are in the disk may leave it: both gains are made again with a
     # smaller disk until every blend (a one-parameter family in the whole-car form) is inside
     disk = spec.max_pole_radps
@@ -809,7 +814,8 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray) -> tuple
             # from floating), and 0.85 x passive travel at 5 m/s is more than a symmetric car's gains reach
             clearance, li = h2.comfort_gain(vehicle, tyre_load_ratio=spec.clearance_tyre_load_ratio,
                                             travel_ratio=spec.clearance_travel_ratio,
-                                            speeds_mps=h2.CLEARANCE_SPEEDS_MPS, **kw)
+                                            speeds_mps=h2.CLEARANCE_SPEEDS_MPS,
+                                            **kw)
         except DesignError as exc:
             raise DesignError(f"clearance rule: {exc}; a larger design.clearance_travel_ratio or"
                               " design.clearance_tyre_load_ratio relaxes it") from None
@@ -957,6 +963,21 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
         Ks = Ks_si @ sc.S / sc.su
         got, status, wall = blend_lyapunov_polytopic(sc, spec, rules, Ks, rho)
         total += wall + h2_info["cpu_s"]
+        if got is None and len(rules) > 1 and spec.clearance_synthesis == "h2":
+            # the Newton-started descents may end at other local minima than quasi-Newton alone, whose
+            # pair's blend the SDP can fail on (the SUV's and the van's of tests/test_balanced.py): the
+            # gains again by quasi-Newton alone, and that pair certified instead
+            try:
+                again, info_again = h2_gains(vehicle, spec, rules, newton=False)
+            except DesignError:
+                again = None
+            if again is not None:
+                Ks_again = again @ sc.S / sc.su
+                got_again, status_again, wall = blend_lyapunov_polytopic(sc, spec, rules, Ks_again, rho)
+                total += wall + info_again["cpu_s"]
+                if got_again is not None:
+                    Ks_si, h2_info, Ks, got, status = again, info_again, Ks_again, got_again, status_again
+                    h2_info["record"]["descent"] = "quasi-Newton alone (the Newton-started pair was not certified)"
         if got is None:
             what = "blend of the comfort and clearance gains" if len(rules) > 1 else "comfort gain"
             if "infeasible" in status:
