@@ -117,7 +117,8 @@ def test_the_sweep_table_has_every_metric_of_metrics_json_with_its_value_and_uni
             assert k in row, k
             assert _number(row[k]) == pytest.approx(v, rel=1e-9, abs=1e-12), k
             assert schema.field(k).metadata[b"unit"].decode() == sim["units"][k] == table_units[k] == study_units[k]
-        metric_cols = [k for k in row if not k.startswith("in.") and k not in ("scenario", "engine", "status")]
+        metric_cols = [k for k in row if not k.startswith("in.")
+                       and k not in ("scenario", "engine", "status", "design_certified_for_plant")]
         for k in metric_cols:  # nothing else but a quantity named by a rule, and its value follows the rule
             if k not in sim["metrics"]:
                 if row[k] == "":  # another inner loop's metric (theta_hat of ARC on the ideal row)

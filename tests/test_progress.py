@@ -104,5 +104,7 @@ def test_a_sweeps_design_solves_are_numbered(tmp_path, monkeypatch):
                                                                    "road.height_m": 0.02}})
     lines: list[str] = []
     run_study(s, tmp_path / "sw", executor="serial", progress=False, log=lines.append)
-    assert "solving design 1 of 2 (stand-in-fuzzy-hinf, fuzzy-hinf; once: it is cached afterwards) ..." in lines
-    assert "solving design 2 of 2 (stand-in-hinf, hinf; once: it is cached afterwards) ..." in lines
+    assert ("solving design 1 of 2 (stand-in-fuzzy-hinf, fuzzy-hinf) for the study's design plant (once: it is cached"
+            " afterwards) ...") in lines
+    assert ("solving design 2 of 2 (stand-in-hinf, hinf) for the study's design plant (once: it is cached"
+            " afterwards) ...") in lines
