@@ -217,8 +217,13 @@ def test_frequency_controllers_rows_equal_the_single_controller_runs(tmp_path, f
     assert _hex(comfort) == colour_of("fuzzy-hinf") and comfort.get_linewidth() > 2
     rows1 = [r for r in mine if r["rule"] == "1"]
     np.testing.assert_allclose(comfort.get_ydata(), [20 * math.log10(float(r["body_accel_RL"])) for r in rows1])
+    # the whole-car design's rules 2-16 share the clearance gain: their rows are one curve, drawn once, dashed
+    fuzzy = [r for r in mine if r["rule"] != "1"]
+    assert len({tuple(v for k, v in r.items() if k != "rule") for r in fuzzy}) == 5  # 15 rules, 5 points: one curve
     fuzzy_lines = [ln for ln in body_rl.get_lines() if _hex(ln) == colour_of("fuzzy-hinf")]
-    assert len(fuzzy_lines) == 16
+    assert len(fuzzy_lines) == 2
+    clear = next(ln for ln in fuzzy_lines if "all-clearance" in ln.get_label())
+    assert clear.get_linestyle() == "--" and "and the other 14 rules (the same gain)" in clear.get_label()
 
 
 def test_frequency_output_draws_one_output_magnitude_and_phase(tmp_path, figures, cache):
@@ -242,6 +247,8 @@ def test_frequency_output_draws_one_output_magnitude_and_phase(tmp_path, figures
     (["--controllers", "lqr,lqr"], "given twice"),
     (["--controllers", "lqr", "--output", "heave"], "invalid choice: 'heave'"),
     (["--controllers", "lqr", "--preset", "paper"], "take no LMI design"),
+    (["--controllers", "fuzzy-hinf@paper,fuzzy-hinf"], "frequency takes controller names only"),
+    (["--controllers", "mine=lqr"], "frequency takes controller names only"),
 ])
 def test_frequency_controllers_refusals(tmp_path, capsys, argv, match):
     out = tmp_path / "never"

@@ -227,11 +227,16 @@ def test_choices_parse():
      "study: vehicle.spring_front_npm+vehicle.damper_front_nspm = [[16000, 1000], [20000]]: point 1 ([20000]) has"
      " 1 values; each point must be a list of 2 values, one for each of vehicle.spring_front_npm,"
      " vehicle.damper_front_nspm"),
-    ({"vehicle.spring_front_npm+vehicle.damper_front_nspm": [16000, 1000]}, "point 0 (16000) has not a list"),
+    ({"vehicle.spring_front_npm+vehicle.damper_front_nspm": [16000, 1000]}, "point 0 (16000) is not a list"),
     ({"vehicle.spring_front_npm+vehicle.bogus": [[1, 2]]}, "study: vehicle.bogus: unknown parameter"),
     ({"vehicle.spring_front_npm+vehicle.damper_front_nspm": [[16000, 1000]], "vehicle.spring_front_npm": 1.0},
      "vehicle.spring_front_npm: given alone and in the zipped"),
     ({"lqr.force_ref_n": [500.0, -1.0], "controller": "lqr"}, "lqr.force_ref_n = -1.0: must be > 0"),
+    ({"lqr.force_ref_n": [500.0, 1000.0], "controller": "passive"},
+     "study: lqr.force_ref_n = 500.0: no scenario's controller is lqr (controllers passive); lqr.* applies to lqr"
+     " rows"),
+    ({"backstepping.c1": 5.0, "controller": ["passive", "lqr"]},
+     "no scenario's controller is backstepping (controllers lqr, passive)"),
 ])
 def test_bad_study_is_one_clear_error(params, needle):
     with pytest.raises(ParameterError) as err:

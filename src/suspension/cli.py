@@ -938,6 +938,10 @@ def _frequency_controllers(args: argparse.Namespace, cfg) -> dict:
     rule count it holds (as ``compare``); checked before any design is solved."""
     from suspension.studies.compare import build_controllers, parse_controllers
 
+    if any(c in str(args.controllers) for c in "=@"):  # compare's LABEL=NAME@DESIGN items draw one design each
+        raise ParameterError(f"--controllers = {args.controllers!r}: frequency takes controller names only (no"
+                             " LABEL= or @PRESET/@FILE: that is compare's and assess' form); one design per run,"
+                             " chosen with --preset or --design")
     names = parse_controllers(args.controllers, "--controllers")
     for name in names:
         if name not in _FREQUENCY_CONTROLLERS:

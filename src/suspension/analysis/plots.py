@@ -737,6 +737,12 @@ def _frequency_figure(plt: Any, response: Any, reference: Any, modes: Sequence[M
         text = labels.get(name, name)
         roles = _rule_roles(fr.rules, len(fr.loops))
         n_other = roles.count("rule")
+        # the whole-car rule form gives every rule but the comfort one the clearance gain: their curves
+        # are the all-clearance rule's, drawn once (pale copies under the dashed line made it look solid)
+        clear = [j for j, r in enumerate(roles) if r == "clearance"]
+        same = bool(clear) and n_other > 0 and all(
+            np.allclose(fr.magnitude[j], fr.magnitude[clear[0]], rtol=1e-9, atol=0.0)
+            for j, r in enumerate(roles) if r == "rule")
         out, said = [], set()
         for j, role in enumerate(roles):
             kw: dict[str, Any] = {"color": colours[name]}
@@ -745,8 +751,11 @@ def _frequency_figure(plt: Any, response: Any, reference: Any, modes: Sequence[M
             elif role == "comfort":
                 kw.update(lw=2.4, label=f"{text}: comfort rule {j + 1} (λ = 1 at every corner)", zorder=4)
             elif role == "clearance":
-                kw.update(lw=1.6, ls="--", label=f"{text}: all-clearance rule {j + 1} (λ = 0 at every corner)",
+                also = f" and the other {n_other} rules (the same gain)" if same else ""
+                kw.update(lw=1.6, ls="--", label=f"{text}: all-clearance rule {j + 1} (λ = 0 at every corner){also}",
                           zorder=3)
+            elif same:
+                continue
             else:
                 kw.update(lw=0.7, alpha=0.35, label=None if "rule" in said else f"{text}: the other {n_other} rules")
                 said.add("rule")

@@ -31,7 +31,8 @@ the controllers' gains ``lqr.<field>`` and ``backstepping.<field>``, and the des
 sweep runs in; a preset or a file, not both) and ``design.<field>`` / ``design.membership.<field>``
 (the ``[design]`` spec overrides of a config). ``preset``, ``design`` and ``design.*`` apply to the
 fuzzy-hinf and hinf rows (a study whose controllers take no LMI design refuses them), ``lqr.*`` to
-lqr rows and ``backstepping.*`` to backstepping rows; every row carries its columns. A dotted name
+lqr rows and ``backstepping.*`` to backstepping rows (likewise refused by a study with no such row);
+every row carries its columns. A dotted name
 may also be written as a TOML table (``[parameters.lqr]`` with ``force_ref_n = [500, 2000]``).
 
 Parameters that vary together are **zipped**: one name joining several with ``+``, whose value
@@ -706,8 +707,8 @@ def _zip_axis(key: str, v: Any, params: dict) -> tuple[str, ...]:
                              f" {len(names)} values each, {example}")
     for j, point in enumerate(v):
         if not isinstance(point, list) or len(point) != len(names):
-            got = f"{len(point)} values" if isinstance(point, list) else "not a list"
-            raise ParameterError(f"study: {key} = {short_repr(v)}: point {j} ({short_repr(point)}) has {got};"
+            got = f"has {len(point)} values" if isinstance(point, list) else "is not a list"
+            raise ParameterError(f"study: {key} = {short_repr(v)}: point {j} ({short_repr(point)}) {got};"
                                  f" each point must be a list of {len(names)} values, one for each of"
                                  f" {', '.join(names)} ({example})")
         for n, x in zip(names, point, strict=True):
@@ -746,6 +747,12 @@ def _check_designs(study: Study) -> None:
     from suspension.design.overrides import check_overrides
 
     rows = study.scenarios
+    names = sorted({s["controller"] for s in rows})
+    for gains in _GAINS:  # lqr.* and backstepping.*: a study none of whose rows runs that controller refuses them
+        keys = sorted({k for s in rows for k in s if k.startswith(gains + ".")})
+        if keys and gains not in names:
+            raise ParameterError(f"study: {keys[0]} = {short_repr(rows[0].get(keys[0]))}: no scenario's controller is"
+                                 f" {gains} (controllers {', '.join(names)}); {gains}.* applies to {gains} rows")
     used = sorted({k for s in rows for k in s if k in _DESIGN_KEYS or k.startswith("design.")})
     if not used:
         return
