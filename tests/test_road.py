@@ -348,13 +348,13 @@ def _cli_cases(tmp_path):
               ([str(latin)], "is not UTF-8 text"), ([str(binary)], "is a binary file"),
               (["iso8608:C,length_m=100", "--duration", "20"],
                "length_m = 100 m long, but this run needs x up to 200 m"),
-              (["mild", "--speed", "1e6"], "road.speed_mps = 1000000.0: outside the plausible range 0.1 to 100 m/s"),
+              (["mild", "--speed", "1e6"], "--speed = 1000000.0: outside the plausible range 0.1 to 100 m/s"),
               (["bump:height_m=0.05,length_m=0.01"], "length_m = 0.01 m spans fewer than 5 steps"),
               (["mild", "--duration", "-1"], "duration = -1.0: must be"),
               (["mild", "--dt", "0"], "dt = 0.0: must be")]
     for spec in SPEED_ROADS:
         for speed in ("0", "-1", "nan", "inf"):
-            cases.append(([spec.format(csv=ok), "--speed", speed], "road.speed_mps = "))
+            cases.append(([spec.format(csv=ok), "--speed", speed], "--speed = "))
     return cases
 
 

@@ -138,7 +138,7 @@ def test_zipped_parameters_vary_together():
     drawn = {(x["vehicle.spring_front_npm"], x["vehicle.damper_front_nspm"]) for x in mc.scenarios}
     assert drawn == {(16000, 1000), (20000, 1400)}  # a pair is drawn, never a mix
     # a table written as TOML tables is the same as dotted names
-    text = '[parameters]\nroad.height_m = 0.02\n[parameters.lqr]\nforce_ref_n = [500.0, 900.0]\n'
+    text = '[parameters]\ncontroller = "lqr"\nroad.height_m = 0.02\n[parameters.lqr]\nforce_ref_n = [500.0, 900.0]\n'
     nested = parse_study(tomllib.loads(text))
     assert [x["lqr.force_ref_n"] for x in nested.scenarios] == [500.0, 900.0]
 
@@ -278,6 +278,9 @@ def test_bad_design_file_in_a_study_is_refused_before_any_work(tmp_path):
     ("=lqr", "an empty label"),
     ("fuzzy-hinf@", "nothing after '@'"),
     ("x=fuzzy-hinf@broken.json", "broken.json"),
+    ("passive,pass=lqr,passive", "passive is given twice; passive has no design to choose, so a second one would"
+                                 " be the same run: list it once"),
+    ("a b=lqr", "label 'a b' may hold letters, digits and _ . + - only"),
 ])
 def test_bad_compare_list_is_one_clear_error(tmp_path, controllers, needle):
     (tmp_path / "broken.json").write_text("{not json")
@@ -296,3 +299,13 @@ def test_the_scenario_record_is_frozen_and_checked():
     with pytest.raises(ParameterError, match="seed = 3: applies to a random road"):
         make_scenario(Config(), road="mild", seed=3)
     assert math.isclose(sc.duration_s / sc.dt_s, sc.n_steps)
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--road", "mild", "--speed", "-5"], "--speed = -5.0: must be a finite number > 0"),
+    (["--road", "iso8608:C", "--seed", "-1"], "--seed = -1: must be a whole number >= 0"),
+    (["--road", "mild", "--duration", "1e9"], "--duration = 1000000000.0 s at --dt = 0.001 s: 1e+12 steps, above the"
+                                              " limit of 1e+08; shorten --duration or raise --dt"),
+])
+def test_a_run_option_is_refused_under_its_own_flag(tmp_path, argv, needle):
+    _cli_refuses(["simulate", *argv, "--out", str(tmp_path / "o")], tmp_path / "o", needle)

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -181,6 +182,8 @@ def parse_controller_choice(text: str, option: str = "controller", *, within: st
     label, rest = label.strip(), rest.strip()
     if eq and not label:
         raise ParameterError(f"{option} = {shown!r}: an empty label before '='; write {CHOICE_SYNTAX}")
+    if eq and not re.fullmatch(r"[A-Za-z0-9_.+-]+", label):  # a label is a column value and a legend entry
+        raise ParameterError(f"{option} = {shown!r}: label {label!r} may hold letters, digits and _ . + - only")
     name, at, where = rest.partition("@")
     name, where = name.strip(), where.strip()
     if name not in CONTROLLERS:
@@ -249,6 +252,9 @@ def parse_controller_choices(spec: str | Sequence[str] | Sequence[ControllerChoi
                                  f" commas; {allowed}")
         choice = item if isinstance(item, ControllerChoice) else parse_controller_choice(item, option, within=shown)
         if choice.label in {c.label for c in out}:
+            if not choice.takes_design:  # no design to tell two of them apart: the same run twice
+                raise ParameterError(f"{option} = {shown!r}: {choice.label} is given twice; {choice.name} has no"
+                                     " design to choose, so a second one would be the same run: list it once")
             raise ParameterError(f"{option} = {shown!r}: {choice.label} is given twice (a label names one"
                                  f" controller); give each a label of its own, LABEL={choice.name}[@PRESET|@FILE]"
                                  f" (e.g. paper={choice.name}@paper)")
@@ -684,6 +690,11 @@ def make_scenario(config: Config, *, controller: str | ControllerChoice = "passi
         raise ParameterError(f"{o['inner']} = {short_repr(inner)}: unknown; allowed: {', '.join(INNER)}")
     check_sample_rate(dt_s, o["dt_s"])
     n_steps = check_whole_steps(duration_s, dt_s, duration_name=o["duration_s"], dt_name=o["dt_s"])
+    from suspension.simulation.engine import MAX_STEPS
+
+    if n_steps > MAX_STEPS:  # said here in the caller's names; the engine says it in its own
+        raise ParameterError(f"{o['duration_s']} = {duration_s!r} s at {o['dt_s']} = {dt_s!r} s: {n_steps:.3g} steps,"
+                             f" above the limit of {MAX_STEPS:.0e}; shorten {o['duration_s']} or raise {o['dt_s']}")
     out = Outputs() if outputs is None else outputs
     _check_outputs(out, duration_s, dt_s, n_steps, o)
     if design_plant is not None:
@@ -700,8 +711,15 @@ def make_scenario(config: Config, *, controller: str | ControllerChoice = "passi
         if seed is not None and not road.strip().startswith("iso8608"):
             raise ParameterError(f"{o['seed']} = {seed}: applies to a random road (iso8608:...) only, not"
                                  f" {o['road']} {road}")
-        the_road = parse_road(road, speed_mps=speed_mps, seed=0 if seed is None else seed, duration_s=duration_s,
-                              allow_implausible=config.research.allow_implausible)
+        try:
+            the_road = parse_road(road, speed_mps=speed_mps, seed=0 if seed is None else seed, duration_s=duration_s,
+                                  allow_implausible=config.research.allow_implausible)
+        except ParameterError as exc:  # a value given on its own (--speed, --seed) is named as the caller names it
+            text = str(exc)
+            for key, value in (("speed_mps", speed_mps), ("seed", seed)):
+                if value is not None and text.startswith(f"road.{key} = "):
+                    raise ParameterError(o[key] + text[len(f"road.{key}"):]) from None
+            raise
     # the road over the whole run and RK4's step limit for this car and inner loop, as the engine checks them
     validate_batch(config.vehicle, the_road, make_inner(inner, config), duration_s=duration_s, dt_s=dt_s)
     return Scenario(config, choice, inner, the_road, float(duration_s), float(dt_s), design_plant, out)
