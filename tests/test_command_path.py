@@ -135,3 +135,76 @@ def test_every_shipped_design_survives_the_hydraulic_actuator(preset_name, tmp_p
     err = np.sqrt(np.mean((r["force"][:, 0] - r["force_desired"][:, 0]) ** 2, axis=0))
     ref_rms = np.sqrt(np.mean(r["force_desired"][:, 0] ** 2, axis=0))
     assert (err / ref_rms <= 0.02).all(), err / ref_rms
+
+
+class _OneStepSine(SineForce):
+    """SineForce without ``command_signal``: the engine samples it step by step (counted)."""
+
+    command_signal = None
+
+    def __init__(self, freq_hz, amplitude_n):
+        super().__init__(freq_hz, amplitude_n)
+        self.calls = 0
+
+    def __call__(self, obs, car):
+        self.calls += 1
+        return super().__call__(obs, car)
+
+
+def test_a_command_signal_of_time_runs_in_blocks_with_the_numbers_of_one_step_at_a_time(monkeypatch):
+    # issue 19 (Fig. 7's cost): SineForce's forces are known in advance, so a block of steps is one
+    # compiled call; the numbers are those of the one-step path (the same kernel, the same times)
+    freqs, inner = np.array([0.7, 3.0, 9.0]), HydraulicInnerLoop(CFG.actuator, CFG.arc, "arc")
+    stepped = _OneStepSine(freqs, 800.0)
+    ref = simulate([VehicleParams()] * 3, BumpRoad(0.02, start_m=0.3), stepped, inner, duration_s=0.6, block_steps=250)
+    assert stepped.calls == 3 * 601  # three stage times a sample
+    sine = SineForce(freqs, 800.0)
+    monkeypatch.setattr(SineForce, "__call__", lambda self, obs, car: pytest.fail("sampled step by step"))
+    blocks = []
+    real = SineForce.command_signal
+    monkeypatch.setattr(SineForce, "command_signal", lambda self, t: blocks.append(t.size) or real(self, t))
+    res = simulate([VehicleParams()] * 3, BumpRoad(0.02, start_m=0.3), sine, inner, duration_s=0.6, block_steps=250)
+    assert blocks == [3 * 250, 3 * 250, 3 * 101]  # one call per block of steps
+    assert sorted(res.signals) == sorted(ref.signals)
+    for name in ref.signals:
+        assert np.array_equal(res.signals[name], ref.signals[name]), name
+
+
+def test_command_signal_gives_what_the_controller_gives_at_each_time():
+    from suspension.controllers.base import Observation
+
+    sine, t = SineForce(np.array([0.3, 2.0, 7.5]), 650.0), np.array([0.0, 0.0005, 0.4375, 1.2345])
+    f, r = sine.command_signal(t)
+    assert f.shape == r.shape == (4, 3, 4)
+    for q, tq in enumerate(t):
+        obs = Observation(float(tq), np.zeros((3, 14)), np.zeros((3, 4)), np.zeros((3, 4)), np.zeros((3, 4)))
+        assert np.array_equal(f[q], sine(obs, None)) and np.array_equal(r[q], sine.rate(obs, None))
+
+
+def test_a_command_signal_of_the_wrong_shape_or_not_finite_is_refused_or_stops_its_scenario(monkeypatch):
+    from suspension.exceptions import ControllerOutputError
+
+    inner, real = HydraulicInnerLoop(CFG.actuator, CFG.arc, "arc"), SineForce.command_signal
+    monkeypatch.setattr(SineForce, "command_signal", lambda self, t: (np.zeros((t.size, 4)), np.zeros((t.size, 4))))
+    with pytest.raises(ControllerOutputError, match="command_signal's force has shape"):
+        simulate(VehicleParams(), BumpRoad(0.0), SineForce(np.array([2.0]), 500.0), inner, duration_s=0.1)
+
+    class NaNStepped(_OneStepSine):  # scenario 1's force is not finite: the one-step path's verdict
+        def __call__(self, obs, car):
+            u = super().__call__(obs, car)
+            u[1] = np.nan
+            return u
+
+    def nan_block(self, t):
+        f, r = real(self, t)
+        f = f.copy()
+        f[:, 1] = np.nan
+        return f, r
+
+    ref = simulate([VehicleParams()] * 2, BumpRoad(0.0), NaNStepped(np.array([2.0, 3.0]), 500.0), inner,
+                   duration_s=0.2)
+    monkeypatch.setattr(SineForce, "command_signal", nan_block)
+    res = simulate([VehicleParams()] * 2, BumpRoad(0.0), SineForce(np.array([2.0, 3.0]), 500.0), inner,
+                   duration_s=0.2)
+    assert res.status == [r.replace("NaNStepped", "SineForce") for r in ref.status] and res.status[0] == "ok"
+    assert "controller 'sine' (SineForce) returned a force that is not finite (nan N at FR)" in res.status[1]

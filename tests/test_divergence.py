@@ -319,7 +319,7 @@ def test_inner_loop_studies_refuse_a_diverged_run(monkeypatch):
 
     with pytest.raises(DivergedError, match="scenario 0 \\(backstepping\\) diverged at t = 0.051 s"):
         tracking_study(Config(), _NaNAfter(0, 0.05), duration_s=0.2)
-    monkeypatch.setattr(SineForce, "__call__", lambda self, obs, car: np.full((obs.x.shape[0], 4), np.nan))
+    monkeypatch.setattr(SineForce, "command_signal", lambda self, t: (np.full((t.size, 1, 4), np.nan),) * 2)
     with pytest.raises(DivergedError, match="diverged at t = 0.001 s"):
         frequency_response(Config(), masses_kg=(1300.0,), freqs_hz=[5.0], settle_s=0.1, periods=1)
 

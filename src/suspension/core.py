@@ -27,8 +27,9 @@ Parameters travel as :class:`typing.NamedTuple` records of arrays with a leading
 (:class:`CarRecord`, :class:`ActuatorRecord`, :class:`ControllerRecord`): one batch may mix
 vehicles, actuator laws, plant thetas and controllers, and a whole chunk is one compiled call.
 
-Two drivers use them: :func:`step_batch` (one step of every scenario for desired forces computed
-by any Python outer controller: the general engine) and :func:`run_fused` (a block of steps with
+Two drivers use them: :func:`step_batch` (steps of every scenario for desired forces computed
+by any Python outer controller: the general engine, one step per call, or a block of steps for a
+command signal of time alone) and :func:`run_fused` (a block of steps with
 the PDC inside, parallel over scenarios: the fast loop; :func:`run_fused_serial` is the same on one
 thread, for one scenario, and :func:`fused_driver` picks one). Each driver is compiled on its first
 call, for what that run needs: a run of one scenario never compiles the parallel driver. Both
@@ -1096,17 +1097,20 @@ def _one_step(xb, sb, u_des, y0, y0h, y01, k, total, dt, cp, ap, b, kx, ks, xt, 
 
 
 @_jit
-def step_batch(x, s, u_des, y, k, total, dt, car, act, record, rec_c, rec_b, rec_start, channels,
+def step_batch(x, s, u_des, y, k, nsteps, total, dt, car, act, record, rec_c, rec_b, rec_start, channels,
                do_metrics, acc, wk, sos, fail_step, fail_code, bad, u_rate, with_rate):
-    """Sample ``k`` and one RK4 step of every live scenario, for desired forces from Python.
+    """Samples ``k .. k + nsteps - 1`` and their RK4 steps of every live scenario, for desired forces
+    from Python: one step per call for a Python controller (it sees each step's state), a block of
+    steps for a command signal of time alone (its forces known in advance, e.g. ``analysis.SineForce``).
 
     Parameters
     ----------
-    x : (N,14), s : (N,20) states at sample ``k``, advanced in place to ``k + 1`` (a scenario that
-        fails keeps its last good state).
-    u_des : (N,4) desired forces of the outer controller, held over the step.
-    y : (3,N,4) road at t, t + dt/2, t + dt.
-    k, total : sample index and number of samples (the last, ``total - 1``, is not integrated past).
+    x : (N,14), s : (N,20) states at sample ``k``, advanced in place to ``k + nsteps`` (a scenario
+        that fails keeps its last good state).
+    u_des : (nsteps,N,4) desired forces of the outer controller, each held over its step.
+    y : (nsteps,3,N,4) road at t, t + dt/2, t + dt of each step.
+    k, nsteps, total : first sample index, samples in this call and number of samples of the run
+        (the last, ``total - 1``, is not integrated past).
     dt : step (s). car, act : CarRecord, ActuatorRecord.
     record : write the sample to ``rec_c[k - rec_start, :, q] = sample[channels[q]]`` (R,N,K,4)
         and ``rec_b[k - rec_start]`` (R,N,6).
@@ -1116,21 +1120,25 @@ def step_batch(x, s, u_des, y, k, total, dt, car, act, record, rec_c, rec_b, rec
     bad : (N, N_BAD) what a failing scenario reached (:data:`BAD_FIELDS`), written once, at its
         failure: the state after the failing step, the road under it, and 1.0 when the cause was
         a non-finite input (road or desired force at sample ``fail_step``) rather than the state.
-    u_rate, with_rate : (3,2,N,4) a command signal's force and rate at t, t + dt/2, t + dt, and
-        whether the controller gave them: a scenario whose inner loop asks for the continuous
-        command path (``act.continuous``) then follows the signal at each stage's time
-        (``CMD_SIGNAL``), ARC on its exact rate; otherwise ``u_des`` is held and filtered
-        (``CMD_FILTERED``).
+    u_rate, with_rate : (nsteps,3,2,N,4) a command signal's force and rate at t, t + dt/2, t + dt of
+        each step (any (1,3,2,N,4) array when not ``with_rate``), and whether the controller gave
+        them: a scenario whose inner loop asks for the continuous command path (``act.continuous``)
+        then follows the signal at each stage's time (``CMD_SIGNAL``), ARC on its exact rate;
+        otherwise ``u_des`` is held and filtered (``CMD_FILTERED``).
     """
     # Serial on purpose: a parallel region per step costs more than the step (tens of microseconds
     # to wake the threads, milliseconds on a busy machine); the Python controller dominates anyway.
     buf = np.zeros((N_CB, N_PLANT + 4))
     filtered = Command(CMD_FILTERED, N_PLANT, 0.0, dt, buf)
     hold = Command(CMD_SIGNAL, N_PLANT, 0.0, dt, buf)
-    _stepped(x, s, u_des, y, k, total, dt, car, act, record, rec_c, rec_b, rec_start, channels, do_metrics, acc, wk,
-             sos, fail_step, fail_code, bad, np.empty((4, N_PLANT)), np.empty((4, N_INNER)), np.empty(N_PLANT),
-             np.empty(N_INNER), np.empty((N_OUT, 4)), np.empty((N_OUT, 4)), np.empty(N_PLANT), np.empty(N_INNER),
-             np.empty((N_CS, 4)), np.empty(N_BS), filtered, hold, u_rate, with_rate)
+    kx, ks, xt, st = np.empty((4, N_PLANT)), np.empty((4, N_INNER)), np.empty(N_PLANT), np.empty(N_INNER)
+    out1, out, x_new, s_new = np.empty((N_OUT, 4)), np.empty((N_OUT, 4)), np.empty(N_PLANT), np.empty(N_INNER)
+    samp_c, samp_b = np.empty((N_CS, 4)), np.empty(N_BS)
+    for j in range(nsteps):
+        jr = j if with_rate else 0
+        _stepped(x, s, u_des[j], y[j], k + j, total, dt, car, act, record, rec_c, rec_b, rec_start, channels,
+                 do_metrics, acc, wk, sos, fail_step, fail_code, bad, kx, ks, xt, st, out1, out, x_new, s_new, samp_c,
+                 samp_b, filtered, hold, u_rate[jr], with_rate)
 
 
 @_kernel

@@ -93,6 +93,34 @@ class SineForce:
         w = 2 * np.pi * self.freq_hz
         return np.repeat((self.amplitude_n * w * np.cos(w * obs.t))[:, None], 4, axis=1)
 
+    def command_signal(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The force and its rate at many times at once: what :meth:`__call__` and :meth:`rate` give
+        at each of ``t``, the same numbers. The engine uses it to run a block of steps per compiled
+        call (the command does not depend on the state).
+
+        Parameters
+        ----------
+        t : ndarray
+            (T,) times (s).
+
+        Returns
+        -------
+        tuple of ndarray
+            Force (N) and rate (N/s), (T, N, 4) each.
+
+        Examples
+        --------
+        >>> f, r = SineForce(np.array([1.0]), 100.0).command_signal(np.array([0.0, 0.25]))
+        >>> f.shape, f[1].round(6).tolist(), r[0, 0, 0].round(3)
+        ((2, 1, 4), [[100.0, 100.0, 100.0, 100.0]], 628.319)
+        """
+        t = np.asarray(t, dtype=float)[:, None]
+        w = 2 * np.pi * self.freq_hz
+        u = self.amplitude_n * np.sin(w[None, :] * t)
+        du = self.amplitude_n * w[None, :] * np.cos(w[None, :] * t)
+        shape = (t.shape[0], self.freq_hz.size, 4)
+        return np.broadcast_to(u[:, :, None], shape), np.broadcast_to(du[:, :, None], shape)
+
 
 def _errors(res: Results, i: int = 0) -> dict[str, float]:
     e = res["force"][:, i] - res["force_desired"][:, i]

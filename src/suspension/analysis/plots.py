@@ -275,9 +275,23 @@ def _wrap(text: str, width: int) -> str:
     return "\n".join(line for para in text.split("\n") for line in (textwrap.wrap(para, width) or [""]))
 
 
+class _AggFigures:
+    """What the figures here take of pyplot, without it: ``subplots`` of a
+    :class:`matplotlib.figure.Figure` on an Agg canvas (no pyplot import, no backend selection, no
+    figure manager to close: a figure is freed when nothing refers to it)."""
+
+    @staticmethod
+    def subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float] | None = None, **kwargs: Any):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=figsize)
+        FigureCanvasAgg(fig)
+        return fig, fig.subplots(nrows, ncols, **kwargs)
+
+
 def _save(fig, path: str | Path) -> None:
     fig.savefig(path, dpi=110)
-    pyplot().close(fig)
 
 
 def plot_panels(runs: Mapping[str, Results], path: str | Path, title: str = "",
@@ -311,7 +325,7 @@ def plot_panels(runs: Mapping[str, Results], path: str | Path, title: str = "",
     >>> res = simulate(VehicleParams(), BumpRoad(0.02, start_m=0.0), duration_s=0.05)
     >>> plot_panels({"passive": res}, pathlib.Path(tempfile.mkdtemp()) / "panels.png")
     """
-    plt = pyplot()
+    plt = _AggFigures
     fig = _panels_figure(plt, runs, title, rattle_limit_m, colours)
     _save(fig, path)
 
@@ -388,7 +402,7 @@ def plot_forces(runs_by_road: Mapping[str, Mapping[str, Results]], path: str | P
     >>> res = simulate(VehicleParams(), BumpRoad(0.02, start_m=0.0), duration_s=0.05)
     >>> plot_forces({"bump": {"passive": res}}, pathlib.Path(tempfile.mkdtemp()) / "forces.png", title="forces")
     """
-    plt = pyplot()
+    plt = _AggFigures
     roads = list(runs_by_road)
     fig, axes = plt.subplots(4, len(roads), figsize=(6.5 * len(roads), 9.5), sharex=True, squeeze=False)
     for j, road in enumerate(roads):
@@ -438,7 +452,7 @@ def plot_lines(t: np.ndarray, series: Sequence[Mapping[str, np.ndarray]], titles
     >>> t = np.linspace(0.0, 1.0, 50)
     >>> plot_lines(t, [{"sin": np.sin(t)}], ["a sine"], "m", pathlib.Path(tempfile.mkdtemp()) / "l.png")
     """
-    plt = pyplot()
+    plt = _AggFigures
     fig, axes = plt.subplots(len(series), 1, figsize=(9, 3.2 * len(series)), sharex=True, squeeze=False)
     for ax, lines, title in zip(axes[:, 0], series, titles, strict=True):
         for label, y in lines.items():
@@ -492,7 +506,7 @@ def plot_tracking(t: np.ndarray, desired: np.ndarray, actual: Mapping[str, np.nd
     >>> plot_tracking(t, np.sin(t), {"arc": np.sin(t) - 0.01}, pathlib.Path(tempfile.mkdtemp()) / "t.png")[1]
     '(b) desired minus actual FR force'
     """
-    plt = pyplot()
+    plt = _AggFigures
     n = 2 + (tracked is not None)
     fig, axes = plt.subplots(n, 1, figsize=(10, 2.9 * n + 0.8), sharex=True, squeeze=False)
     axes = axes[:, 0]
@@ -557,7 +571,7 @@ def plot_bode(freq_hz: np.ndarray, curves: Mapping[str, tuple[np.ndarray, np.nda
     >>> f = np.logspace(-1, 1, 5)
     >>> plot_bode(f, {"flat": (np.zeros(5), np.zeros(5))}, pathlib.Path(tempfile.mkdtemp()) / "b.png")
     """
-    plt = pyplot()
+    plt = _AggFigures
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     groups = list(dict.fromkeys(k.split(", ", 1)[0] for k in curves))
     variants = list(dict.fromkeys(k.split(", ", 1)[1] if ", " in k else "" for k in curves))
@@ -620,7 +634,7 @@ def plot_psd(freq_hz: np.ndarray, curves: Mapping[str, np.ndarray], path: str | 
     >>> plot_psd(f, {"passive": 1.0 / (1.0 + f ** 2)}, pathlib.Path(tempfile.mkdtemp()) / "psd.png",
     ...          weighting=np.ones_like(f))
     """
-    plt = pyplot()
+    plt = _AggFigures
     f = np.asarray(freq_hz, dtype=float)
     band = (f >= fmin_hz) & (f <= fmax_hz) & (f > 0)
     fig, ax = plt.subplots(figsize=(9, 5.5))
@@ -694,7 +708,7 @@ def plot_frequency(response: Any, path: str | Path, reference: Any = None,
     >>> fr = frequency_response(None, fmin_hz=0.5, fmax_hz=20.0, points=20)
     >>> plot_frequency(fr, pathlib.Path(tempfile.mkdtemp()) / "f.png", modes=modes())
     """
-    plt = pyplot()
+    plt = _AggFigures
     fig = _frequency_figure(plt, response, reference, modes, title, output, labels)
     _save(fig, path)
 

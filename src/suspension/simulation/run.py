@@ -17,7 +17,7 @@ import numpy as np
 from suspension import core as K
 from suspension.actuators.records import actuator_record
 from suspension.controllers.pdc import controller_record
-from suspension.exceptions import ParameterError, ParameterTypeError
+from suspension.exceptions import ControllerOutputError, ParameterError, ParameterTypeError
 from suspension.model.batch import CarBatch
 from suspension.model.params import VehicleParams
 from suspension.model.road import Road
@@ -221,12 +221,26 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
     # a command signal of time that gives its rate (``rate(obs, car)``, e.g. analysis.SineForce)
     # is followed at each stage's time on the continuous command path; others are held and filtered
     rate = getattr(controller, "rate", None)
-    signal = np.zeros((3, 2, batch.n, 4))
+    # one that also gives both at many times at once (``command_signal(t)``) is a block of steps per
+    # compiled call: its forces do not depend on the state
+    block_signal = getattr(controller, "command_signal", None) if rate is not None else None
+    signal = np.zeros((1, 3, 2, batch.n, 4))
     broken: dict[int, str] = {}  # scenario -> why its controller's force stopped it
     for b0 in range(0, total, block_steps):
         b1 = min(b0 + block_steps, total)
         tb = dt_s * np.arange(b0, b1)
         disp, vel = road_block(batch, tb, dt_s)
+        if block_signal is not None:
+            sig = _block_signal(controller, block_signal, tb, dt_s, batch.n)
+            live = fail_step < 0
+            K.step_batch(x, s, sig[:, 0, 0], disp, b0, b1 - b0, total, dt_s, batch.car, batch.act, record, rec_c,
+                         rec_b, 0, channels, metrics, acc, wk, sos, fail_step, fail_code, bad, sig, True)
+            # a scenario the kernel stopped on a non-finite force (not its state): say why
+            for i in np.flatnonzero(live & (fail_step >= 0) & (bad[:, K.N_BAD - 1] == 1.0)):
+                broken.setdefault(int(i), nonfinite_force(controller, sig[fail_step[i] - b0, 0, 0, i]))
+            if on_block is not None:
+                on_block(b1, total)
+            continue
         for j, k in enumerate(range(b0, b1)):
             force_now = K.actuator_force_batch(s, u_prev, batch.act)
             obs = Observation(float(tb[j]), x, disp[j, 0], vel[j, 0], force_now)
@@ -235,14 +249,15 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
             if rate is not None:  # the signal and its rate at the step's three stage times
                 for q, tq in enumerate((tb[j], tb[j] + 0.5 * dt_s, tb[j] + dt_s)):
                     oq = obs if q == 0 else Observation(float(tq), x, disp[j, 0], vel[j, 0], force_now)
-                    signal[q, 0] = u_des if q == 0 else check_forces(controller, controller(oq, carb), batch.n,
-                                                                     finite=False)
-                    signal[q, 1] = check_forces(controller, rate(oq, carb), batch.n, "rate returned", finite=False)
+                    signal[0, q, 0] = u_des if q == 0 else check_forces(controller, controller(oq, carb), batch.n,
+                                                                        finite=False)
+                    signal[0, q, 1] = check_forces(controller, rate(oq, carb), batch.n, "rate returned",
+                                                   finite=False)
             if not np.isfinite(u_des).all():  # the kernel stops these scenarios at this sample; note why
                 for i in np.flatnonzero(~np.isfinite(u_des).all(axis=1)):
                     if fail_step[i] < 0:
                         broken.setdefault(int(i), nonfinite_force(controller, u_des[i]))
-            K.step_batch(x, s, u_des, np.ascontiguousarray(disp[j]), k, total, dt_s, batch.car, batch.act,
+            K.step_batch(x, s, u_des[None], disp[j:j + 1], k, 1, total, dt_s, batch.car, batch.act,
                          record, rec_c, rec_b, 0, channels, metrics, acc, wk, sos, fail_step, fail_code, bad, signal,
                          rate is not None)
             # a stopped scenario's state is frozen and its command never used: keep both finite
@@ -255,6 +270,26 @@ def simulate_stepped(vehicle: Any, road: Any, controller: Any, inner: Any, *, du
                   bad, labels, meta)
     out["controller_failures"] = broken
     return out
+
+
+def _block_signal(controller: Any, command_signal: Callable, tb: np.ndarray, dt: float, n: int) -> np.ndarray:
+    """A command signal's force and rate (len(tb),3,2,N,4) at t, t + dt/2, t + dt of each step starting
+    at ``tb`` (the times the one-step path evaluates it at), from ``command_signal(t)``: checked as
+    every controller output is (shape, real; a non-finite force stops its scenario in the kernel)."""
+    from suspension.controllers.base import check_forces
+
+    t = np.stack([tb, tb + 0.5 * dt, tb + dt], axis=1).ravel()
+    f, r = command_signal(t)
+    m = t.size
+    sig = np.empty((tb.size, 3, 2, n, 4))
+    for q, (what, v) in enumerate((("force", f), ("rate", r))):
+        if np.shape(v) != (m, n, 4):
+            name = getattr(controller, "name", type(controller).__name__)
+            raise ControllerOutputError(f"controller {name!r}: command_signal's {what} has shape {np.shape(v)}; must"
+                                        f" be ({m}, {n}, 4) for {m} times, {n} scenarios, 4 corners")
+        v = check_forces(controller, np.reshape(v, (m * n, 4)), m * n, f"command_signal {what}", finite=False)
+        sig[:, :, q] = v.reshape(tb.size, 3, n, 4)
+    return sig
 
 
 def _run_state(n: int, metrics: bool, sos: np.ndarray) -> tuple[np.ndarray, ...]:
