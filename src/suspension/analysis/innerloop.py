@@ -111,7 +111,7 @@ class SineForce:
         Examples
         --------
         >>> f, r = SineForce(np.array([1.0]), 100.0).command_signal(np.array([0.0, 0.25]))
-        >>> f.shape, f[1].round(6).tolist(), r[0, 0, 0].round(3)
+        >>> f.shape, f[1].round(6).tolist(), round(float(r[0, 0, 0]), 3)
         ((2, 1, 4), [[100.0, 100.0, 100.0, 100.0]], 628.319)
         """
         t = np.asarray(t, dtype=float)[:, None]
