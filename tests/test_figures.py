@@ -316,3 +316,18 @@ def test_scorecard_draws_every_target_and_dodges_the_controllers(tmp_path, figur
     contacts = next(ax for ax in fig.axes if ax.get_ylabel().startswith("bump-stop contacts"))
     xs = [tuple(np.round(ln.get_xdata(), 6)) for ln in contacts.get_lines() if ln.get_marker() in ("o", "s")]
     assert len(xs) == 3 and len({x for pts in xs for x in pts}) == 3 * len(conds)
+
+
+def test_a_simulate_draws_its_panels_without_pyplot(tmp_path):
+    # issue 19 (warm simulate): a figure is a Figure on an Agg canvas; pyplot (its import and backend
+    # selection) is not loaded by a run that only saves figures
+    import subprocess
+    import sys
+
+    code = ("import sys; from suspension.cli import main; rc = main(['simulate', '--controller', 'passive',"
+            f" '--road', 'mild', '--duration', '0.05', '--quiet', '--out', {str(tmp_path / 'o')!r}]);"
+            " print(rc, 'matplotlib.pyplot' in sys.modules, 'matplotlib.figure' in sys.modules)")
+    env = {k: v for k, v in __import__("os").environ.items() if k != "MPLBACKEND"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.split() == ["0", "False", "True"], out.stderr
+    assert (tmp_path / "o" / "panels.png").stat().st_size > 10_000
