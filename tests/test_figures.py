@@ -316,3 +316,43 @@ def test_scorecard_draws_every_target_and_dodges_the_controllers(tmp_path, figur
     contacts = next(ax for ax in fig.axes if ax.get_ylabel().startswith("bump-stop contacts"))
     xs = [tuple(np.round(ln.get_xdata(), 6)) for ln in contacts.get_lines() if ln.get_marker() in ("o", "s")]
     assert len(xs) == 3 and len({x for pts in xs for x in pts}) == 3 * len(conds)
+
+
+def _summary_rows(study, metric):
+    """Results rows of ``study`` made up here: each scenario's metrics from ``metric(scenario)``."""
+    return [{**{f"in.{k}": v for k, v in s.items()}, "status": "ok", "rms_body_accel_FR": metric(s),
+             "peak_deflection_ratio_max": 0.5 * metric(s)} for s in study.scenarios]
+
+
+def test_summary_draws_a_zipped_axis_as_one_axis_and_tells_presets_apart(tmp_path, figures):
+    from suspension.studies.study import parse_study
+    from suspension.studies.sweep import SUMMARY_METRICS, _summary_plot
+
+    zkey = "vehicle.spring_front_npm+vehicle.damper_front_nspm"
+    study = parse_study({"study": {"name": "zipped"},
+                         "parameters": {"controller": ["passive", "lqr", "fuzzy-hinf"], "preset": ["paper", "balanced"],
+                                        zkey: [[14000.0, 1000.0], [18000.0, 1400.0], [22000.0, 1800.0]],
+                                        "road.height_m": [0.02, 0.05]}})
+    rows = _summary_rows(study, lambda s: s["vehicle.spring_front_npm"] / 1e4 + s["road.height_m"]
+                         + (0.1 if s.get("preset") == "balanced" and s["controller"] == "fuzzy-hinf" else 0.0))
+    _summary_plot(study, rows, tmp_path / "summary.png")
+    fig = figures["summary.png"]
+    assert len(fig.axes) == 2 * len(SUMMARY_METRICS)  # road.height_m and the zipped axis: two columns
+    a = fig.axes[1]
+    assert a.get_xlabel() == "vehicle.spring_front_npm / vehicle.damper_front_nspm"
+    assert [t.get_text() for t in a.get_xticklabels()] == ["14000/1000", "18000/1400", "22000/1800"]
+    lines = {ln.get_label(): ln for ln in a.get_lines()}
+    # passive and lqr take no preset: one entry each; fuzzy-hinf once per preset, told apart by marker
+    assert set(lines) == {"passive", "lqr", "fuzzy-hinf, balanced", "fuzzy-hinf, paper"}
+    paper, bal = lines["fuzzy-hinf, paper"], lines["fuzzy-hinf, balanced"]
+    np.testing.assert_allclose(paper.get_xdata(), [14000.0, 18000.0, 22000.0])
+    np.testing.assert_allclose(paper.get_ydata(), [1.42, 1.82, 2.22])
+    np.testing.assert_allclose(bal.get_ydata(), [1.52, 1.92, 2.32])
+    assert _hex(paper) == _hex(bal) == colour_of("fuzzy-hinf")
+    assert (paper.get_marker(), paper.get_linestyle()) != (bal.get_marker(), bal.get_linestyle())
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == sorted(lines)
+    # one short title per panel; the note on the lines and bands once, over the legend under the figure
+    assert [ax.get_title() for ax in fig.axes[:2]] == ["against road.height_m",
+                                                      "against vehicle.spring_front_npm + vehicle.damper_front_nspm"]
+    note = fig.legends[0].get_title().get_text()
+    assert note.startswith("line: the other axes at their middle value (road.height_m = 0.02")

@@ -46,6 +46,7 @@ from suspension.model.params import CORNERS, Config
 from suspension.model.road import Road
 from suspension.outputs import atomic_write_text, check_out_dir, claim_output, provenance, to_json, version, write_table
 from suspension.studies.study import (
+    ZIP_SEPARATOR,
     Study,
     controller_choice,
     controller_key,
@@ -1299,34 +1300,80 @@ def _fixed_text(study: Study, rows: Sequence[Mapping[str, Any]], designs: Mappin
     return "; ".join(out)
 
 
+def _zipped_axes(study: Study, axes_names: Sequence[str]) -> dict[str, tuple[str, ...]]:
+    """The study's zipped axes among ``axes_names``: their key (``"a+b"``) -> the names they join."""
+    out = {}
+    for key in (study.source.get("parameters") or {}):
+        names = tuple(n.strip() for n in str(key).split(ZIP_SEPARATOR))
+        if len(names) > 1 and all(n in axes_names for n in names):
+            out[str(key)] = names
+    return out
+
+
+def _wrap_title(text: str, fig_width_in: float, fontsize: float) -> str:
+    """``text`` wrapped line by line to the figure's width, so no end of it is cut off."""
+    import textwrap
+
+    width = max(30, int(fig_width_in * 72 / (0.55 * fontsize)) - 6)
+    return "\n".join(textwrap.fill(line, width) for line in text.split("\n"))
+
+
 def _summary_plot(study: Study, rows, path: Path, designs: Mapping[str, Any] | None = None) -> None:
-    """``summary.png``: a grid study's metrics against each of its axes (a column of panels per axis),
-    or a Monte Carlo study's histograms; the title names the road, the inner loop and the design.
+    """``summary.png``: a grid study's metrics against each of its axes (a column of panels per axis;
+    a zipped axis is one column), or a Monte Carlo study's histograms; the title names the road, the
+    inner loop and the design.
 
     In the column of axis x, each system's line is the metric along x with every other axis held at its
-    middle value; the band around it is the range over all the other axes' values. ``designs``:
-    controller -> its design record (``outputs.design_record``) or preset name.
+    middle value; the band around it is the range over all the other axes' values. Each controller has
+    its colour; each preset/design (of a controller that takes one) its marker and line style.
+    ``designs``: controller -> its design record (``outputs.design_record``) or preset name.
     """
     from suspension.analysis.plots import controller_colours, pyplot
     from suspension.outputs import file_mode
+    from suspension.registry import DESIGN_RULES
 
     plt = pyplot()
     rows = [r for r in rows if r.get("status", "ok") == "ok"]  # a diverged scenario has no numbers
     series_keys = [k for k in _SERIES_KEYS if k in study.swept or k == "controller"]
+    variant_keys = ("preset", "design")
+
+    def applies(k: str, r: Mapping[str, Any]) -> bool:  # a preset or design means nothing to passive or lqr
+        return f"in.{k}" in r and (k not in variant_keys or str(r.get("in.controller")) in DESIGN_RULES)
 
     def series(r: Mapping[str, Any]) -> str:
-        return ", ".join(str(r.get(f"in.{k}")) for k in series_keys if f"in.{k}" in r)
+        return ", ".join(str(r.get(f"in.{k}")) for k in series_keys if applies(k, r))
+
+    def variant(r: Mapping[str, Any]) -> tuple[str, ...]:
+        return tuple(str(r.get(f"in.{k}")) for k in variant_keys if k in series_keys and applies(k, r))
 
     names = sorted({series(r) for r in rows})
     by_ctrl = controller_colours(sorted({str(r.get("in.controller")) for r in rows}) or ["passive"])
     inner_swept = "inner" in study.swept
     styles = ("-", "--", ":", "-.")
+    markers = ("o", "s", "^", "D", "v", "P")
     inners = sorted({str(r.get("in.inner")) for r in rows})
+    variants = sorted({variant(r) for r in rows})
+    hatches = ("", "//", "..", "xx", "\\\\", "++")
+    style: dict[str, tuple[str, str]] = {}  # series -> (line style, marker)
+    hatch: dict[str, str] = {}  # series -> the hatch of its histogram
+    for r in rows:
+        v = variants.index(variant(r))
+        ls = styles[inners.index(str(r.get("in.inner"))) % len(styles)] if inner_swept else styles[v % len(styles)]
+        style.setdefault(series(r), (ls, markers[v % len(markers)]))
+        hatch.setdefault(series(r), hatches[v % len(hatches)])
     axes_names = [n for n in study.swept if n not in _SERIES_KEYS]
+    zipped = _zipped_axes(study, axes_names)
+    if zipped:  # a zipped axis is one axis: its value is the tuple of its names' values
+        joined = {n for names_ in zipped.values() for n in names_}
+        axes_names = [n for n in axes_names if n not in joined] + list(zipped)
+        rows = [{**r, **{f"in.{k}": tuple(r.get(f"in.{n}") for n in ns) for k, ns in zipped.items()}}
+                for r in rows]
     n_failed = sum(1 for r in rows if not all(is_finite_number(r.get(k)) for k, _ in SUMMARY_METRICS))
     grid = study.kind == "grid" and axes_names
     ncols = len(axes_names) if grid else 1
-    fig, axes = plt.subplots(len(SUMMARY_METRICS), ncols, figsize=(max(6.0, 4.6 * ncols) + 1.0, 7.6), squeeze=False)
+    fig_w = max(6.0, 4.6 * ncols) + 1.0
+    fig, axes = plt.subplots(len(SUMMARY_METRICS), ncols, figsize=(fig_w, 8.0), squeeze=False, layout="constrained")
+    note = ""
     for m, (key, label) in enumerate(SUMMARY_METRICS):
         for j in range(ncols):
             ax = axes[m, j]
@@ -1335,28 +1382,32 @@ def _summary_plot(study: Study, rows, path: Path, designs: Mapping[str, Any] | N
                     sel = [r for r in rows if series(r) == name]
                     vals = [r[key] for r in sel if is_finite_number(r.get(key))]
                     if vals:
-                        ax.hist(vals, bins=30, alpha=0.55, label=name, color=by_ctrl.get(str(sel[0]["in.controller"])))
+                        colour = by_ctrl.get(str(sel[0]["in.controller"]))
+                        ax.hist(vals, bins=30, alpha=0.55, label=name, color=colour, hatch=hatch[name] or None,
+                                ec="white" if hatch[name] else None, lw=0.4)
                 ax.set_xlabel(label)
                 ax.set_ylabel("scenarios")
             else:
                 x = axes_names[j]
                 others = [n for n in axes_names if n != x]
-                middle = _axis_panel(ax, rows, x, others, key, names, series, by_ctrl, styles, inners, inner_swept)
-                ax.set_xlabel(x)
+                _axis_panel(ax, rows, x, others, key, names, series, by_ctrl, style)
+                ax.set_xlabel(" / ".join(zipped[x]) if x in zipped else x, fontsize=9)
                 ax.set_ylabel(label if j == 0 else "")
                 if m == 0:
-                    ax.set_title(f"against {x}" + ("\nline: " + ", ".join(f"{o} = {middle[o]}" for o in others)
-                                                  + "; band: over every " + ", ".join(others) if others else ""),
-                                 fontsize=8.5)
+                    ax.set_title(f"against {x.replace(ZIP_SEPARATOR, ' + ')}", fontsize=9)
+                if m == 0 and j == 0 and len(axes_names) > 1:
+                    note = ("line: the other axes at their middle value ("
+                            + ", ".join(f"{o} = {_fmt_value(_middle(rows, o))}" for o in axes_names)
+                            + "); band: over all their values")
             ax.grid(alpha=0.3)
     handles, texts = axes[0, 0].get_legend_handles_labels()
     if handles:
-        fig.legend(handles, texts, loc="lower center", ncol=min(4, len(texts)), fontsize=8, frameon=False)
-    fig.suptitle(f"{study.name}: {len(rows)} scenarios" + (f" ({n_failed} failed: marked x / left out)"
-                                                           if n_failed else "")
-                 + f"\n{_fixed_text(study, rows, designs)}", fontsize=10)
-    n_leg = -(-len(texts) // 4) if handles else 0
-    fig.tight_layout(rect=(0, 0.035 * n_leg, 1, 0.93))
+        fig.legend(handles, texts, loc="outside lower center", ncol=min(4, len(texts)), fontsize=8, frameon=False,
+                   title=_wrap_title(note, fig_w, 8) or None, title_fontsize=8)
+    title = (f"{study.name}: {len(rows)} scenarios" + (f" ({n_failed} failed: marked x / left out)"
+                                                       if n_failed else "")
+             + f"\n{_fixed_text(study, rows, designs)}")
+    fig.suptitle(_wrap_title(title, fig_w, 10), fontsize=10)
     tmp = path.with_name(f".{path.name}.tmp.png")
     try:
         fig.savefig(tmp, dpi=100)
@@ -1370,27 +1421,44 @@ def _summary_plot(study: Study, rows, path: Path, designs: Mapping[str, Any] | N
         plt.close(fig)
 
 
+def _fmt_value(v: Any) -> str:
+    """An axis value as a tick or note says it: a zipped point as its values joined by "/"."""
+    if isinstance(v, tuple):
+        return "/".join(f"{e:g}" if isinstance(e, float) else str(e) for e in v)
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _sorted_values(vals: list[Any]) -> list[Any]:
+    def num(v: Any) -> bool:
+        return is_finite_number(v) or (isinstance(v, tuple) and all(is_finite_number(e) for e in v))
+
+    return sorted(vals) if all(num(v) for v in vals) else sorted(vals, key=str)
+
+
+def _middle(rows: Sequence[Mapping[str, Any]], o: str) -> Any:
+    vals = _sorted_values(list(dict.fromkeys(r.get(f"in.{o}") for r in rows if r.get(f"in.{o}") is not None)))
+    return vals[(len(vals) - 1) // 2] if vals else None
+
+
 def _axis_panel(ax: Any, rows: Sequence[Mapping[str, Any]], x: str, others: list[str], key: str, names: list[str],
-                series: Callable[[Mapping[str, Any]], str], by_ctrl: Mapping[str, str], styles: Sequence[str],
-                inners: list[str], inner_swept: bool) -> dict[str, Any]:
+                series: Callable[[Mapping[str, Any]], str], by_ctrl: Mapping[str, str],
+                style: Mapping[str, tuple[str, str]]) -> dict[str, Any]:
     """One summary panel: ``key`` along axis ``x`` per system, the other axes at their middle value (line)
-    and over their whole range (band); a point with no finite value is marked x at 0."""
+    and over their whole range (band); a point with no finite value is marked x at 0. A zipped axis'
+    value is a tuple: drawn at its first value (its index if those repeat), its ticks naming every value."""
     def num(v: Any) -> bool:
         return is_finite_number(v)
 
-    xs_all = list(dict.fromkeys(r.get(f"in.{x}") for r in rows if r.get(f"in.{x}") is not None))
-    numeric = all(num(v) for v in xs_all)
-    xs = sorted(xs_all) if numeric else sorted(xs_all, key=str)
-    pos = {v: (float(v) if numeric else i) for i, v in enumerate(xs)}
-    middle = {}
-    for o in others:
-        vals = list(dict.fromkeys(r.get(f"in.{o}") for r in rows if r.get(f"in.{o}") is not None))
-        vals = sorted(vals) if all(num(v) for v in vals) else sorted(vals, key=str)
-        middle[o] = vals[(len(vals) - 1) // 2] if vals else None
+    xs = _sorted_values(list(dict.fromkeys(r.get(f"in.{x}") for r in rows if r.get(f"in.{x}") is not None)))
+    numeric = all(num(v) for v in xs)
+    tup = bool(xs) and all(isinstance(v, tuple) for v in xs)
+    first_ok = tup and all(num(v[0]) for v in xs) and len({v[0] for v in xs}) == len(xs)
+    pos = {v: (float(v) if numeric else float(v[0]) if first_ok else i) for i, v in enumerate(xs)}
+    middle = {o: _middle(rows, o) for o in others}
     for name in names:
         sel = [r for r in rows if series(r) == name]
         ctrl = str(sel[0].get("in.controller"))
-        ls = styles[inners.index(str(sel[0].get("in.inner"))) % len(styles)] if inner_swept else "-"
+        ls, marker = style.get(name, ("-", "o"))
         line_x, line_y, lo, hi, bad = [], [], [], [], []
         for v in xs:
             at = [r for r in sel if r.get(f"in.{x}") == v]
@@ -1406,12 +1474,12 @@ def _axis_panel(ax: Any, rows: Sequence[Mapping[str, Any]], x: str, others: list
             line_x.append(pos[v])
             line_y.append(mid[0] if mid else np.nan)
         colour = by_ctrl.get(ctrl)
-        line, = ax.plot(line_x, line_y, marker="o", ls=ls, ms=4, label=name, color=colour)
+        line, = ax.plot(line_x, line_y, marker=marker, ls=ls, ms=5, label=name, color=colour)
         if others and lo:
             ax.fill_between([p for p, _ in lo], [y for _, y in lo], [y for _, y in hi], color=line.get_color(),
                             alpha=0.15, lw=0)
         if bad:
             ax.plot(bad, [0.0] * len(bad), "x", color=line.get_color(), ms=9, mew=2, label=f"{name}: failed scenarios")
     if not numeric:
-        ax.set_xticks(list(pos.values()), [str(v) for v in xs])
+        ax.set_xticks(list(pos.values()), [_fmt_value(v) for v in xs], fontsize=8)
     return middle
