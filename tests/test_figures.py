@@ -356,3 +356,56 @@ def test_summary_draws_a_zipped_axis_as_one_axis_and_tells_presets_apart(tmp_pat
                                                       "against vehicle.spring_front_npm + vehicle.damper_front_nspm"]
     note = fig.legends[0].get_title().get_text()
     assert note.startswith("line: the other axes at their middle value (road.height_m = 0.02")
+
+
+def _renderer(fig):
+    """A renderer of the (saved, closed) figure, to measure its texts."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    return FigureCanvasAgg(fig).get_renderer()
+
+
+def _inside(fig, artist):
+    """The artist's drawn box lies wholly in the figure (nothing cut off at an edge)."""
+    r = _renderer(fig)
+    box, page = artist.get_window_extent(r), fig.bbox
+    return box.x0 >= page.x0 - 0.5 and box.x1 <= page.x1 + 0.5 and box.y0 >= page.y0 - 0.5 and box.y1 <= page.y1 + 0.5
+
+
+def test_tradeoff_title_is_whole_and_its_labels_do_not_overlap(tmp_path, figures):
+    from suspension.paper.tradeoff import plot_tradeoff
+
+    def point(system, family, parameter, x, y, contacts, certificate="certified"):
+        return {"system": system, "family": family, "parameter": parameter, "certificate": certificate,
+                "rms_body_accel_FR_on_mild": x, "peak_deflection_ratio_max_on_malevolent": y,
+                "bumpstop_contacts_total_on_malevolent": contacts, "meets_both": False}
+
+    pts = [point("passive", "passive", "", 0.49, 1.3, 4, "-"),
+           point("lqr 0.02", "lqr", "0.02 m", 0.40, 1.10, 4, "linear gain"),
+           point("lqr 0.04", "lqr", "0.04 m", 0.35, 1.20, 6, "linear gain"),
+           point("fuzzy-hinf", "T-S fuzzy", "balanced (default)", 0.405, 1.105, 5)]
+    plot_tradeoff(pts, tmp_path / "tradeoff.png")
+    fig = figures["tradeoff.png"]
+    ax = fig.axes[0]
+    assert _inside(fig, ax.title) and ax.get_title().startswith("Comfort against clearance")
+    r = _renderer(fig)
+    boxes = {t.get_text(): t.get_window_extent(r) for t in ax.texts if "contacts" in t.get_text()}
+    assert {"0.02 m (4 contacts)", "balanced (default) (5 contacts)"} <= set(boxes)
+    assert not boxes["0.02 m (4 contacts)"].overlaps(boxes["balanced (default) (5 contacts)"])
+
+
+def test_summary_title_of_a_long_monte_carlo_study_is_whole(tmp_path, figures):
+    from suspension.studies.study import parse_study
+    from suspension.studies.sweep import _summary_plot
+
+    study = parse_study({"study": {"name": "a Monte Carlo study of every road roughness and speed of the fleet",
+                                   "kind": "montecarlo", "samples": 20},
+                         "parameters": {"controller": ["passive", "lqr"], "road.kind": "bump",
+                                        "road.height_m": {"uniform": [0.02, 0.08]},
+                                        "road.speed_mps": {"uniform": [5.0, 20.0]},
+                                        "vehicle.sprung_mass_kg": {"normal": [1500.0, 50.0]},
+                                        "vehicle.spring_front_npm": {"uniform": [15000.0, 25000.0]}}})
+    _summary_plot(study, _summary_rows(study, lambda s: s["road.height_m"] * 10), tmp_path / "summary.png")
+    fig = figures["summary.png"]
+    assert _inside(fig, fig._suptitle)
+    assert "spring_front_npm swept" in fig._suptitle.get_text() or "a Monte Carlo study" in fig._suptitle.get_text()

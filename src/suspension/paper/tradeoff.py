@@ -22,6 +22,7 @@ bump and clearance on the malevolent one at once.
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -182,6 +183,21 @@ _FAMILY_STYLE = {"passive": ("passive", "s"), "lqr": ("lqr", "o"), "hinf + strut
 _GOAL = "0.35"  # the goal's lines and shading: a grey no controller has
 
 
+def _dodge_labels(fig: Any, labels: list[Any], step_pt: float = 9.0, tries: int = 8) -> None:
+    """Move each of ``labels`` (annotations in offset points) down, then up, a step at a time until it
+    overlaps no label placed before it (at most ``tries`` steps each way)."""
+    renderer = fig.canvas.get_renderer()
+    placed: list[Any] = []
+    for ann in labels:
+        x0, y0 = ann.xyann
+        for k in [0] + [s * i for i in range(1, tries + 1) for s in (-1, 1)]:
+            ann.xyann = (x0, y0 + k * step_pt)
+            box = ann.get_window_extent(renderer)
+            if not any(box.overlaps(b) for b in placed):
+                break
+        placed.append(ann.get_window_extent(renderer))
+
+
 def plot_tradeoff(points: list[dict[str, Any]], path: str | Path) -> None:
     """The trade-off figure: one marker per system, families joined, contacts marked, the goal shaded.
 
@@ -214,6 +230,7 @@ def plot_tradeoff(points: list[dict[str, Any]], path: str | Path) -> None:
     ax.text(0.01, 1.0, "rattle limit", color="k", va="bottom", fontsize=8, transform=side)
     ax.text(0.01, CLEARANCE_MAX, f"goal: ≤ {CLEARANCE_MAX:g} of the limit, no contact, and"
             f" ≤ {COMFORT_MAX_MPS2:g} m/s² (shaded)", color=_GOAL, va="top", fontsize=8, transform=side)
+    labels = []  # every point's label, moved apart once the axes are laid out
     for fam, (controller, marker) in _FAMILY_STYLE.items():
         colour = colour_of(controller)
         pts = [p for p in points if p["family"] == fam]
@@ -233,7 +250,8 @@ def plot_tradeoff(points: list[dict[str, Any]], path: str | Path) -> None:
                 text += f" ({p['bumpstop_contacts_total_on_malevolent']} contacts)"
             if not filled:
                 text += ", not certified"
-            ax.annotate(text, (xi, yi), textcoords="offset points", xytext=(6, 4), fontsize=7, color=colour)
+            labels.append(ax.annotate(text, (xi, yi), textcoords="offset points", xytext=(6, 4), fontsize=7,
+                                      color=colour))
         names = {"hinf + strut": "single-rule H∞ + f × clearance strut (label: f)",
                  "lqr": "LQR (label: deflection reference)"}
         ax.scatter([], [], marker=marker, color=colour, label=names.get(fam, fam))
@@ -246,10 +264,12 @@ def plot_tradeoff(points: list[dict[str, Any]], path: str | Path) -> None:
     ax.set_ylim(min(ys + [CLEARANCE_MAX]) - 0.08, max(ys + [1.0]) + 0.08)
     ax.set_xlabel("mild bump: RMS FR body acceleration (m/s²), ARC inner loop")
     ax.set_ylabel("malevolent bump: peak |deflection| / rattle limit (max over corners)")
-    ax.set_title("Comfort against clearance, every controller family with the ARC hydraulic loop (inner arc);"
-                 " the mild (0.03 m) and malevolent (0.12 m) bumps at 10 m/s", fontsize=10)
+    ax.set_title(textwrap.fill("Comfort against clearance, every controller family with the ARC hydraulic loop"
+                               " (inner arc); the mild (0.03 m) and malevolent (0.12 m) bumps at 10 m/s", 90),
+                 fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()
+    _dodge_labels(fig, labels)
     fig.savefig(path, dpi=110)
     plt.close(fig)
