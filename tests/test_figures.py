@@ -316,6 +316,14 @@ def test_scorecard_draws_every_target_and_dodges_the_controllers(tmp_path, figur
     contacts = next(ax for ax in fig.axes if ax.get_ylabel().startswith("bump-stop contacts"))
     xs = [tuple(np.round(ln.get_xdata(), 6)) for ln in contacts.get_lines() if ln.get_marker() in ("o", "s")]
     assert len(xs) == 3 and len({x for pts in xs for x in pts}) == 3 * len(conds)
+    # contacts above 1 read on labelled ticks (symlog 0, 1, 2, 5 ...), the top point off the frame
+    ys = [y for ln in contacts.get_lines() if ln.get_marker() in ("o", "s") for y in ln.get_ydata()]
+    assert max(ys) > 1
+    ticks = [t for t in contacts.get_yticks() if contacts.get_ylim()[0] <= t <= contacts.get_ylim()[1]]
+    labels = [contacts.yaxis.get_major_formatter()(t) for t in ticks]
+    assert labels[:3] == ["0", "1", "2"] and sum(1 for t in ticks if t > 1) >= 2
+    lo, hi = contacts.transData.transform([(0, contacts.get_ylim()[0]), (0, contacts.get_ylim()[1])])[:, 1]
+    assert contacts.transData.transform((0, max(ys)))[1] < hi - 0.05 * (hi - lo)
 
 
 def _summary_rows(study, metric):

@@ -961,15 +961,22 @@ def _scorecard_figure(plt: Any, a: Assessment, title: str | None) -> Any:
                      "off": "time_tyre_off_s_max"}[key]
                 ax.plot([x_of(g, n) for g in mine], [g["mean"][k] for g in mine], marker="s" if ref else "o", **kw)
         if key == "travel":
+            ax.margins(y=0.1)
             ax.axhline(1.0, color="#7f7f7f", lw=0.8)
             ax.annotate("rattle limit: a contact above", (len(order) - 0.5, 1.0), xytext=(-2, 3),
                         textcoords="offset points", ha="right", fontsize=7, color="#7f7f7f")
         elif key == "contacts":
+            # linear to 1, logarithmic above: labelled ticks 0, 1, 2, 5, 10, 20 ..., the top point off the frame
             ax.set_yscale("symlog", linthresh=1.0)
-            ax.set_ylim(-0.3, None)
+            ys = [float(y) for ln in ax.get_lines() for y in ln.get_ydata() if math.isfinite(float(y))]
+            top = max(2.0, *ys) * 1.8 if ys else 3.6
+            ax.set_ylim(-0.3, top)
+            ax.yaxis.set_major_locator(FixedLocator([t for t in (0, 1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000,
+                                                                 5000) if t <= top]))
             ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            ax.yaxis.set_minor_formatter(NullFormatter())
         elif key == "off":
-            pass
+            ax.margins(y=0.1)  # the longest time off the ground not on the frame
         else:
             ax.set_yscale("log")
             ax.axhline(1.0, color="#7f7f7f", lw=0.8)
