@@ -92,6 +92,11 @@ def test_compare_panels_name_design_and_inner_loop_and_mark_every_contact(tmp_pa
     assert len(marks) == 1
     np.testing.assert_allclose(marks[0].get_xdata(), res.time_s[starts])
     assert f"passive: {len(starts)} FR bump-stop contact{'s' if len(starts) > 1 else ''}" in texts
+    # the legend of the deflection panel covers no point of passive's trace and no contact mark
+    box = ax.get_legend().get_window_extent(_renderer(fig))
+    for ln in [*marks, next(ln for ln in ax.get_lines() if ln.get_label() == "passive")]:
+        pts = ax.transData.transform(np.column_stack([ln.get_xdata(), ln.get_ydata()]))
+        assert not box.count_contains(pts), ln.get_label()
     # one colour per controller, the same in every panel
     for a in fig.axes:
         traces = {ln.get_label(): _hex(ln) for ln in a.get_lines() if not ln.get_label().startswith("_")

@@ -343,7 +343,9 @@ def _panels_figure(plt: Any, runs: Mapping[str, Results], title: str, rattle_lim
                                      label=f"{name}: {idx.size} FR bump-stop contact{'s' if idx.size != 1 else ''}")
             if len(marks) == 1:
                 marks += ax.plot([], [], "x", color="0.3", label="no FR bump-stop contact")
-            ax.legend(handles=marks, fontsize=7, loc="upper left", framealpha=0.85)
+            # where it covers the fewest points of the traces and contact marks (matplotlib's "best",
+            # found when drawn), in two columns so it fits the room the limits above leave
+            ax.legend(handles=marks, fontsize=7, loc="best", ncol=2 if len(marks) > 2 else 1, framealpha=0.85)
             span = 1.8 * max(rattle_limit_m, *(float(np.abs(r[sig][:, 0, corner]).max()) for r in runs.values()))
             ax.set_ylim(-span, span)
         ax.set_title(ptitle, fontsize=10)
