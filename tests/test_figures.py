@@ -92,6 +92,11 @@ def test_compare_panels_name_design_and_inner_loop_and_mark_every_contact(tmp_pa
     assert len(marks) == 1
     np.testing.assert_allclose(marks[0].get_xdata(), res.time_s[starts])
     assert f"passive: {len(starts)} FR bump-stop contact{'s' if len(starts) > 1 else ''}" in texts
+    # the legend of the deflection panel covers no point of passive's trace and no contact mark
+    box = ax.get_legend().get_window_extent(_renderer(fig))
+    for ln in [*marks, next(ln for ln in ax.get_lines() if ln.get_label() == "passive")]:
+        pts = ax.transData.transform(np.column_stack([ln.get_xdata(), ln.get_ydata()]))
+        assert not box.count_contains(pts), ln.get_label()
     # one colour per controller, the same in every panel
     for a in fig.axes:
         traces = {ln.get_label(): _hex(ln) for ln in a.get_lines() if not ln.get_label().startswith("_")
@@ -323,6 +328,107 @@ def test_scorecard_draws_every_target_and_dodges_the_controllers(tmp_path, figur
     contacts = next(ax for ax in fig.axes if ax.get_ylabel().startswith("bump-stop contacts"))
     xs = [tuple(np.round(ln.get_xdata(), 6)) for ln in contacts.get_lines() if ln.get_marker() in ("o", "s")]
     assert len(xs) == 3 and len({x for pts in xs for x in pts}) == 3 * len(conds)
+    # contacts above 1 read on labelled ticks (symlog 0, 1, 2, 5 ...), the top point off the frame
+    ys = [y for ln in contacts.get_lines() if ln.get_marker() in ("o", "s") for y in ln.get_ydata()]
+    assert max(ys) > 1
+    ticks = [t for t in contacts.get_yticks() if contacts.get_ylim()[0] <= t <= contacts.get_ylim()[1]]
+    labels = [contacts.yaxis.get_major_formatter()(t) for t in ticks]
+    assert labels[:3] == ["0", "1", "2"] and sum(1 for t in ticks if t > 1) >= 2
+    lo, hi = contacts.transData.transform([(0, contacts.get_ylim()[0]), (0, contacts.get_ylim()[1])])[:, 1]
+    assert contacts.transData.transform((0, max(ys)))[1] < hi - 0.05 * (hi - lo)
+
+
+def _summary_rows(study, metric):
+    """Results rows of ``study`` made up here: each scenario's metrics from ``metric(scenario)``."""
+    return [{**{f"in.{k}": v for k, v in s.items()}, "status": "ok", "rms_body_accel_FR": metric(s),
+             "peak_deflection_ratio_max": 0.5 * metric(s)} for s in study.scenarios]
+
+
+def test_summary_draws_a_zipped_axis_as_one_axis_and_tells_presets_apart(tmp_path, figures):
+    from suspension.studies.study import parse_study
+    from suspension.studies.sweep import SUMMARY_METRICS, _summary_plot
+
+    zkey = "vehicle.spring_front_npm+vehicle.damper_front_nspm"
+    study = parse_study({"study": {"name": "zipped"},
+                         "parameters": {"controller": ["passive", "lqr", "fuzzy-hinf"], "preset": ["paper", "balanced"],
+                                        zkey: [[14000.0, 1000.0], [18000.0, 1400.0], [22000.0, 1800.0]],
+                                        "road.height_m": [0.02, 0.05]}})
+    rows = _summary_rows(study, lambda s: s["vehicle.spring_front_npm"] / 1e4 + s["road.height_m"]
+                         + (0.1 if s.get("preset") == "balanced" and s["controller"] == "fuzzy-hinf" else 0.0))
+    _summary_plot(study, rows, tmp_path / "summary.png")
+    fig = figures["summary.png"]
+    assert len(fig.axes) == 2 * len(SUMMARY_METRICS)  # road.height_m and the zipped axis: two columns
+    a = fig.axes[1]
+    assert a.get_xlabel() == "vehicle.spring_front_npm / vehicle.damper_front_nspm"
+    assert [t.get_text() for t in a.get_xticklabels()] == ["14000/1000", "18000/1400", "22000/1800"]
+    lines = {ln.get_label(): ln for ln in a.get_lines()}
+    # passive and lqr take no preset: one entry each; fuzzy-hinf once per preset, told apart by marker
+    assert set(lines) == {"passive", "lqr", "fuzzy-hinf, balanced", "fuzzy-hinf, paper"}
+    paper, bal = lines["fuzzy-hinf, paper"], lines["fuzzy-hinf, balanced"]
+    np.testing.assert_allclose(paper.get_xdata(), [14000.0, 18000.0, 22000.0])
+    np.testing.assert_allclose(paper.get_ydata(), [1.42, 1.82, 2.22])
+    np.testing.assert_allclose(bal.get_ydata(), [1.52, 1.92, 2.32])
+    assert _hex(paper) == _hex(bal) == colour_of("fuzzy-hinf")
+    assert (paper.get_marker(), paper.get_linestyle()) != (bal.get_marker(), bal.get_linestyle())
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == sorted(lines)
+    # one short title per panel; the note on the lines and bands once, over the legend under the figure
+    assert [ax.get_title() for ax in fig.axes[:2]] == ["against road.height_m",
+                                                      "against vehicle.spring_front_npm + vehicle.damper_front_nspm"]
+    note = fig.legends[0].get_title().get_text()
+    assert note.startswith("line: the other axes at their middle value (road.height_m = 0.02")
+
+
+def _renderer(fig):
+    """A renderer of the (saved, closed) figure, to measure its texts."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    return FigureCanvasAgg(fig).get_renderer()
+
+
+def _inside(fig, artist):
+    """The artist's drawn box lies wholly in the figure (nothing cut off at an edge)."""
+    r = _renderer(fig)
+    box, page = artist.get_window_extent(r), fig.bbox
+    return box.x0 >= page.x0 - 0.5 and box.x1 <= page.x1 + 0.5 and box.y0 >= page.y0 - 0.5 and box.y1 <= page.y1 + 0.5
+
+
+def test_tradeoff_title_is_whole_and_its_labels_do_not_overlap(tmp_path, figures):
+    from suspension.paper.tradeoff import plot_tradeoff
+
+    def point(system, family, parameter, x, y, contacts, certificate="certified"):
+        return {"system": system, "family": family, "parameter": parameter, "certificate": certificate,
+                "rms_body_accel_FR_on_mild": x, "peak_deflection_ratio_max_on_malevolent": y,
+                "bumpstop_contacts_total_on_malevolent": contacts, "meets_both": False}
+
+    pts = [point("passive", "passive", "", 0.49, 1.3, 4, "-"),
+           point("lqr 0.02", "lqr", "0.02 m", 0.40, 1.10, 4, "linear gain"),
+           point("lqr 0.04", "lqr", "0.04 m", 0.35, 1.20, 6, "linear gain"),
+           point("fuzzy-hinf", "T-S fuzzy", "balanced (default)", 0.405, 1.105, 5)]
+    plot_tradeoff(pts, tmp_path / "tradeoff.png")
+    fig = figures["tradeoff.png"]
+    ax = fig.axes[0]
+    assert _inside(fig, ax.title) and ax.get_title().startswith("Comfort against clearance")
+    r = _renderer(fig)
+    boxes = {t.get_text(): t.get_window_extent(r) for t in ax.texts if "contacts" in t.get_text()}
+    assert {"0.02 m (4 contacts)", "balanced (default) (5 contacts)"} <= set(boxes)
+    assert not boxes["0.02 m (4 contacts)"].overlaps(boxes["balanced (default) (5 contacts)"])
+
+
+def test_summary_title_of_a_long_monte_carlo_study_is_whole(tmp_path, figures):
+    from suspension.studies.study import parse_study
+    from suspension.studies.sweep import _summary_plot
+
+    study = parse_study({"study": {"name": "a Monte Carlo study of every road roughness and speed of the fleet",
+                                   "kind": "montecarlo", "samples": 20},
+                         "parameters": {"controller": ["passive", "lqr"], "road.kind": "bump",
+                                        "road.height_m": {"uniform": [0.02, 0.08]},
+                                        "road.speed_mps": {"uniform": [5.0, 20.0]},
+                                        "vehicle.sprung_mass_kg": {"normal": [1500.0, 50.0]},
+                                        "vehicle.spring_front_npm": {"uniform": [15000.0, 25000.0]}}})
+    _summary_plot(study, _summary_rows(study, lambda s: s["road.height_m"] * 10), tmp_path / "summary.png")
+    fig = figures["summary.png"]
+    assert _inside(fig, fig._suptitle)
+    assert "spring_front_npm swept" in fig._suptitle.get_text() or "a Monte Carlo study" in fig._suptitle.get_text()
 
 
 def test_a_simulate_draws_its_panels_without_pyplot(tmp_path):
