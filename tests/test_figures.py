@@ -303,7 +303,11 @@ def test_summary_title_names_the_design_preset():
     rows = [{"in.controller": c, "in.inner": "ideal", "in.road.kind": "bump", "in.road.height_m": h}
             for c in ("passive", "fuzzy-hinf") for h in (0.02, 0.05)]
     text = _fixed_text(study, rows, {"fuzzy-hinf": {"preset": "paper"}})
-    assert text == "road bump (height_m swept); inner loop ideal; design fuzzy-hinf: paper"
+    # a speed the study does not set is the road's own, and the title says it too
+    assert text == ("road bump (height_m swept, speed_mps 10 (the road's own)); inner loop ideal;"
+                    " design fuzzy-hinf: paper")
+    fast = [{**r, "in.road.speed_mps": 25.0} for r in rows]
+    assert _fixed_text(study, fast, {}).startswith("road bump (height_m swept, speed_mps 25.0); inner loop ideal")
 
 
 # ------------------------------------------------------------------ assess' scorecard.png

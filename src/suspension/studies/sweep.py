@@ -1288,6 +1288,14 @@ def _fixed_text(study: Study, rows: Sequence[Mapping[str, Any]], designs: Mappin
     road_keys = sorted({k[len("in.road."):] for r in rows for k in r if k.startswith("in.road.")} - {"kind"})
     road = value("road.kind")
     bits = [f"{k} {value(f'road.{k}')}" for k in road_keys]
+    if "speed_mps" not in road_keys and rows and value("road.kind") != "swept":  # the road's own speed, said too
+        from suspension.studies.study import make_road
+
+        spec = {k[len("in.road."):]: v for k, v in rows[0].items() if k.startswith("in.road.")}
+        try:
+            bits.append(f"speed_mps {make_road(spec).speed_mps:g} (the road's own)")
+        except (ParameterError, KeyError, TypeError, ValueError):  # a row the road refuses has no speed to say
+            pass
     out = [f"road {road}" + (f" ({', '.join(bits)})" if bits else ""), f"inner loop {value('inner')}"]
     if any(f"in.{k}" in r for r in rows for k in ("preset", "design")):
         for k in ("preset", "design"):
