@@ -211,6 +211,23 @@ class RoadSpectrumModel:
         out = self.cost_grad_variances(K, weights)
         return (np.inf, None) if out is None else out[:2]
 
+    def _outputs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The stacked output rows of every group (C, D, the road's Dy) and which rows are Wk-weighted."""
+        C = np.vstack([self.rows[n][0] for n in GROUPS])
+        D = np.vstack([self.rows[n][1] for n in GROUPS])
+        Dy = np.vstack([self.rows[n][2] for n in GROUPS])
+        return C, D, Dy, np.repeat(np.array(GROUPS) == "wk", 4)
+
+    def _response(self, K: np.ndarray, s: int, g: dict, C: np.ndarray, D: np.ndarray, Dy: np.ndarray,
+                  is_wk: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The closed loop's output response at speed ``s`` over its frequency grid ``g``: the solve
+        (M^-1, X, lag), the Wk weights fw (F, R), C_K (F, R, 14), h (F, R, 2) and |h|^2."""
+        Minv, X, lag = self._solve(K, s)
+        fw = np.where(is_wk[None, :], g["wk"][:, None], 1.0)  # (F, R)
+        Ck = C[None] + lag[:, None, None] * (D @ K)[None]  # (F, R, 14)
+        h = fw[:, :, None] * (Ck @ X + Dy @ g["V"])  # (F, R, 2)
+        return Minv, X, lag, fw, Ck, h, h.real ** 2 + h.imag ** 2
+
     def cost_grad_variances(self, K: np.ndarray, weights) -> tuple[float, np.ndarray, np.ndarray] | None:
         """:meth:`cost_grad` and the variances (S, groups, 4) from one solve per frequency; None when
         the loop is not stable.
@@ -230,16 +247,9 @@ class RoadSpectrumModel:
         G = np.zeros((4, N_PLANT), dtype=complex)
         S = len(self.speeds_mps)
         var = np.empty((S, len(GROUPS), 4))
-        C = np.vstack([self.rows[n][0] for n in GROUPS])
-        D = np.vstack([self.rows[n][1] for n in GROUPS])
-        Dy = np.vstack([self.rows[n][2] for n in GROUPS])
-        is_wk = np.repeat(np.array(GROUPS) == "wk", 4)
+        C, D, Dy, is_wk = self._outputs()
         for s, g in enumerate(self.grid):
-            Minv, X, lag = self._solve(K, s)
-            fw = np.where(is_wk[None, :], g["wk"][:, None], 1.0)  # (F, R)
-            Ck = C[None] + lag[:, None, None] * (D @ K)[None]  # (F, R, 14)
-            h = fw[:, :, None] * (Ck @ X + Dy @ g["V"])  # (F, R, 2)
-            p = h.real ** 2 + h.imag ** 2
+            Minv, X, lag, fw, Ck, h, p = self._response(K, s, g, C, D, Dy, is_wk)
             var[s] = np.sum(p * g["g"][:, None, None], axis=(0, 2)).reshape(len(GROUPS), 4)
             w_s = weights(s, var[s]) if callable(weights) else weights[s]
             w = (np.asarray(w_s) / self.passive[s]).reshape(-1)  # (R,)
@@ -284,16 +294,9 @@ class RoadSpectrumModel:
         S = len(self.speeds_mps)
         var = np.empty((S, len(GROUPS), 4))
         dvar = np.empty((S, len(GROUPS), 4, n_k))
-        C = np.vstack([self.rows[n][0] for n in GROUPS])
-        D = np.vstack([self.rows[n][1] for n in GROUPS])
-        Dy = np.vstack([self.rows[n][2] for n in GROUPS])
-        is_wk = np.repeat(np.array(GROUPS) == "wk", 4)
+        C, D, Dy, is_wk = self._outputs()
         for s, g in enumerate(self.grid):
-            Minv, X, lag = self._solve(K, s)
-            fw = np.where(is_wk[None, :], g["wk"][:, None], 1.0)  # (F, R)
-            Ck = C[None] + lag[:, None, None] * (D @ K)[None]  # (F, R, 14)
-            h = fw[:, :, None] * (Ck @ X + Dy @ g["V"])  # (F, R, 2)
-            p = h.real ** 2 + h.imag ** 2
+            Minv, X, lag, fw, Ck, h, p = self._response(K, s, g, C, D, Dy, is_wk)
             q = g["g"][:, None, None]
             var[s] = np.sum(p * q, axis=(0, 2)).reshape(len(GROUPS), 4)
             w_s = weights(s, var[s]) if callable(weights) else weights[s]
