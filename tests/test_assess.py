@@ -136,7 +136,7 @@ def test_battery_covers_the_issue_and_random_roads_are_long_and_seeded():
     iso = [c for c in full if c.kind == "iso8608"]
     assert {c.road_class for c in iso} == set("ABCDE") and {c.speed_mps for c in iso} == {10.0, 20.0, 30.0}
     assert all(c.seed is not None for c in iso) and len({c.seed for c in iso}) >= 3
-    assert all(c.duration_s >= 10.0 and c.duration_s * c.speed_mps >= 200.0 - 1e-9 for c in iso)
+    assert all(c.duration_s >= 10.0 and c.duration_s * c.speed_mps >= 1000.0 - 1e-9 for c in iso)
     bumps = [c for c in full if c.kind == "bump"]
     assert min(c.height_m for c in bumps) == 0.01 and max(c.height_m for c in bumps) == 0.15
     assert {c.speed_mps for c in bumps} == {5.0, 10.0, 20.0, 30.0}
@@ -267,6 +267,34 @@ def test_assess_row_equals_compare_of_the_same_condition(cond):
             if isinstance(v, float):
                 assert v == pytest.approx(ref[k], rel=1e-9, abs=1e-9), (row["controller"], k)
     assert a.rows[1]["wk_rms_body_accel_max"] != a.rows[0]["wk_rms_body_accel_max"]  # not one run copied
+
+
+def test_random_road_rows_reproduce_the_design_models_ratios():
+    """The battery's ISO rows (three seeds, 1 km each) give the default design's RMS ratios to passive
+    that the frequency-domain design model (design.h2, exact PSD integrals, no simulation) predicts:
+    within 1 % at 20 m/s on class A (linear there). On 200 m records the mean of the same three
+    seeds read 1.029 for the tyre load against the model's 0.997, the reason for the 1 km."""
+    import numpy as np
+
+    from suspension.design import DesignCache
+    from suspension.design.h2 import GROUPS, N_PLANT, road_spectrum_model
+    from suspension.scenario import ControllerChoice, design_of
+
+    cfg = Config()
+    iso = [c for c in battery() if c.kind == "iso8608" and c.road_class == "A" and c.speed_mps == 20.0]
+    a = assess(cfg, ["fuzzy-hinf"], "arc", conditions=iso)
+    mean = {name: {k: float(np.mean([r[k] for r in a.rows if r["controller"] == name]))
+                   for k in ("wk_rms_body_accel_max", "dynamic_tyre_load_ratio_max")}
+            for name in ("passive", "fuzzy-hinf")}
+    design = design_of(ControllerChoice("fuzzy-hinf"), cfg, cache=DesignCache.from_environment())
+    model = road_spectrum_model(cfg.vehicle, cfg.actuator.force_limit_n, speeds_mps=(20.0,), points=400)
+    comfort = design.gains[0][:, :N_PLANT]  # rule 1, every corner comfortable: class A stays in it
+    v_on, v_off = model.variances(comfort)[0], model.variances(np.zeros((4, N_PLANT)))[0]
+    for group, metric in (("wk", "wk_rms_body_accel_max"), ("tyre", "dynamic_tyre_load_ratio_max")):
+        g = GROUPS.index(group)
+        predicted = np.sqrt(v_on[g].max() / v_off[g].max())
+        measured = mean["fuzzy-hinf"][metric] / mean["passive"][metric]
+        assert measured == pytest.approx(predicted, rel=0.01), (group, measured, predicted)
 
 
 @pytest.mark.slow

@@ -884,7 +884,7 @@ def _add_assess(sub) -> None:
                        " targets hold",
                        description="Run the listed controllers and the passive car (always run, so every ratio"
                        " exists) on a standard battery through one inner loop, on the sweep's batched path:"
-                       " ISO 8608 classes A-E at 10, 20, 30 m/s (seeds 0-2, each run max(10 s, 200 m / speed)),"
+                       " ISO 8608 classes A-E at 10, 20, 30 m/s (seeds 0-2, each run max(10 s, 1000 m / speed)),"
                        " 1-cos bumps of 1-15 cm at 5-30 m/s, potholes of 3 and 5 cm and kerb steps of 4 and 8"
                        " cm at 5 and 15 m/s (4 s each). Writes to --out: scorecard.csv (one row per condition"
                        " and controller: condition columns, controller, every metric and its ratio to passive),"

@@ -12,10 +12,13 @@ writes ``scorecard.csv``, ``scorecard.md``, ``scorecard.png`` and ``assess.json`
 The battery (:func:`battery`, ``quick=False``):
 
 - ISO 8608 classes A-E at 10, 20 and 30 m/s, seeds 0, 1, 2; each run lasts
-  ``max(10 s, 200 m / speed)`` (20 s at 10 m/s): at least 200 m of road (the band reaches
-  0.011 cycle/m, a 91 m wavelength: two of them at least) and at least 10 body-mode periods (the
-  heave mode is near 1 Hz), so the RMS of one seed is stable to a few per cent and the targets
-  compare means over the three seeds. The road fades in over its first 20 m (its ``ramp_m``).
+  ``max(10 s, 1000 m / speed)`` rounded up to a whole second (100 s at 10 m/s, 50 s at 20, 34 s
+  at 30): 1 km of road (the band reaches 0.011 cycle/m, a 91 m wavelength: eleven of them) and at least 30 body-mode
+  periods, so a controller's RMS ratio to the passive car on one seed scatters by 0.4-1 % and the
+  mean over the three seeds is within about 0.5 % of the long-run value (on 200 m records the
+  seeds scattered by 1.2-2.1 % and the three-seed mean of the tyre-load ratio read 1.029 where
+  4 km records give 0.998; docs/assumptions.md, "Comparison"). The targets compare means over the
+  three seeds. The road fades in over its first 20 m (its ``ramp_m``).
 - 1 - cos bumps 5 m long of 1, 2, 3, 5, 7, 9, 12, 15 cm at 5, 10, 20 and 30 m/s, both tracks.
 - potholes 3 and 5 cm deep, 0.6 m long, under the right wheels, and kerb steps up 4 and 8 cm
   (the road stays up), both tracks, at 5 and 15 m/s; each edge a 0.1 m half-cosine ramp.
@@ -64,7 +67,7 @@ DEFAULT_INNER = "arc"
 ISO_CLASSES = ("A", "B", "C", "D", "E")
 ISO_SPEEDS_MPS = (10.0, 20.0, 30.0)
 ISO_SEEDS = (0, 1, 2)
-ISO_MIN_LENGTH_M = 200.0
+ISO_MIN_LENGTH_M = 1000.0  # the ratio's seed scatter below ~1 % (module docstring)
 ISO_MIN_DURATION_S = 10.0
 BUMP_HEIGHTS_M = (0.01, 0.02, 0.03, 0.05, 0.07, 0.09, 0.12, 0.15)
 BUMP_SPEEDS_MPS = (5.0, 10.0, 20.0, 30.0)
@@ -238,7 +241,7 @@ def battery(quick: bool = False) -> list[Condition]:
     --------
     >>> full = battery()
     >>> len(full), sum(c.kind == "iso8608" for c in full), [c.duration_s for c in full[:3]]
-    (85, 45, [20.0, 20.0, 20.0])
+    (85, 45, [100.0, 100.0, 100.0])
     >>> [c.label for c in battery(quick=True)][:3]
     ['ISO B @ 20 m/s seed 0', 'ISO D @ 20 m/s seed 0', 'bump 2 cm @ 10 m/s']
     """
@@ -250,7 +253,8 @@ def battery(quick: bool = False) -> list[Condition]:
                                                                                   seed=0),
                 Condition("bump", 10.0, d, height_m=0.02), Condition("bump", 20.0, d, height_m=0.09),
                 Condition("pothole", 15.0, d, height_m=0.05), Condition("kerb", 5.0, d, height_m=0.08)]
-    out = [Condition("iso8608", v, max(ISO_MIN_DURATION_S, ISO_MIN_LENGTH_M / v), road_class=k, seed=s)
+    out = [Condition("iso8608", v, max(ISO_MIN_DURATION_S, float(math.ceil(ISO_MIN_LENGTH_M / v))),
+                     road_class=k, seed=s)
            for k in ISO_CLASSES for v in ISO_SPEEDS_MPS for s in ISO_SEEDS]
     out += [Condition("bump", v, EVENT_DURATION_S, height_m=h) for h in BUMP_HEIGHTS_M for v in BUMP_SPEEDS_MPS]
     out += [Condition("pothole", v, EVENT_DURATION_S, height_m=h) for h in POTHOLE_DEPTHS_M for v in EVENT_SPEEDS_MPS]
@@ -1048,7 +1052,7 @@ def _scorecard_figure(plt: Any, a: Assessment, title: str | None) -> Any:
 def _definition() -> dict[str, Any]:
     """The full battery's settings (assess.json records them beside the conditions actually run)."""
     return {"iso8608": {"classes": list(ISO_CLASSES), "speeds_mps": list(ISO_SPEEDS_MPS), "seeds": list(ISO_SEEDS),
-                        "duration_s": f"max({ISO_MIN_DURATION_S:g}, {ISO_MIN_LENGTH_M:g} m / speed)",
+                        "duration_s": f"max({ISO_MIN_DURATION_S:g}, ceil({ISO_MIN_LENGTH_M:g} m / speed))",
                         "ramp_in_m": 20.0},
             "bump": {"shape": "1 - cos, both tracks", "heights_m": list(BUMP_HEIGHTS_M), "length_m": BUMP_LENGTH_M,
                      "speeds_mps": list(BUMP_SPEEDS_MPS)},
