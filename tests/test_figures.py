@@ -105,6 +105,29 @@ def test_compare_panels_name_design_and_inner_loop_and_mark_every_contact(tmp_pa
                           "fuzzy-hinf (design balanced, inner arc)": colour_of("fuzzy-hinf")}, a.get_title()
 
 
+def test_a_signal_zero_by_symmetry_draws_flat_and_a_real_one_fills_its_panel(tmp_path, figures):
+    """A car with a symmetric track on a bump under both wheels: the roll acceleration is zero but for
+    rounding, and its panel spans MIN_SPAN about 0 (the trace flat at 0), not the rounding noise blown
+    up to fill it; a bump under the right wheels rolls the car, and that panel is autoscaled to its data."""
+    from suspension.analysis.plots import MIN_SPAN
+
+    car = tmp_path / "symmetric.toml"
+    car.write_text("[vehicle]\nc_m = 0.75\nd_m = 0.75\n")
+    for side, name in (("both", "sym"), ("right", "right")):
+        out = tmp_path / name
+        assert main(["--quiet", "simulate", "--config", str(car), "--controller", "lqr", "--road",
+                     f"bump:height_m=0.03,side={side}", "--duration", "1", "--out", str(out)]) == 0
+        ax = next(a for a in figures["panels.png"].axes if a.get_title() == "(f) roll acceleration")
+        y = np.concatenate([ln.get_ydata() for ln in ax.get_lines() if ln.get_label().startswith("lqr")])
+        lo, hi = ax.get_ylim()
+        if side == "both":
+            assert 0 < np.abs(y).max() < 1e-6  # zero but for rounding (the LQR gain's last digits)
+            assert hi - lo == pytest.approx(MIN_SPAN["rad/s²"]) and abs(lo + hi) < 1e-6
+        else:
+            assert np.abs(y).max() > MIN_SPAN["rad/s²"]
+            assert hi - lo < 1.2 * (y.max() - y.min())  # matplotlib's margins only
+
+
 def test_simulate_panels_title_names_the_road_speed_design_and_inner(tmp_path, figures, cache):
     out = tmp_path / "sim"
     assert main(["simulate", "--controller", "fuzzy-hinf", "--preset", "paper", "--inner", "ideal", "--road",

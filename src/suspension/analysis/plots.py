@@ -24,6 +24,11 @@ __all__ = ["PANELS", "CONTROLLER_COLOURS", "USER_COLOURS", "LAW_COLOURS", "colou
            "plot_tracking", "plot_bode", "plot_psd", "plot_frequency"]
 
 # (title, signal, corner index or None, unit label)
+#: The least span of a panel's y-axis per unit: a signal that is zero by symmetry (roll on a bump under
+#: both wheels: 1e-11 rad/s² of rounding) reads as a flat line at 0 instead of rounding noise blown up
+#: to fill the panel; 0.01 m/s² is below what a seated person perceives (ISO 2631-1: about 0.015 m/s² Wk RMS).
+MIN_SPAN = {"m/s²": 0.02, "rad/s²": 0.02, "m": 2e-4}
+
 PANELS = (
     ("(a) FR corner acceleration", "body_accel", 0, "m/s²"),
     ("(b) FR suspension deflection", "deflection", 0, "m"),
@@ -365,6 +370,7 @@ def _panels_figure(plt: Any, runs: Mapping[str, Results], title: str, rattle_lim
         ax.set_title(ptitle, fontsize=10)
         ax.set_ylabel(unit)
         ax.grid(alpha=0.3)
+        _least_span(ax, MIN_SPAN.get(unit, 0.0))
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     # one legend of the runs for the figure, under the title: long labels never cover a trace
@@ -378,6 +384,14 @@ def _panels_figure(plt: Any, runs: Mapping[str, Results], title: str, rattle_lim
     fig.subplots_adjust(left=0.095, right=0.985, bottom=0.06, top=(0.925 if title else 0.965) - 0.022 * rows,
                         wspace=0.24, hspace=0.22)
     return fig
+
+
+def _least_span(ax: Any, span: float) -> None:
+    """Widen ``ax``'s y-range to ``span`` about its middle where the data span less (:data:`MIN_SPAN`)."""
+    lo, hi = ax.get_ylim()
+    if hi - lo < span:
+        mid = 0.5 * (lo + hi)
+        ax.set_ylim(mid - 0.5 * span, mid + 0.5 * span)
 
 
 def plot_forces(runs_by_road: Mapping[str, Mapping[str, Results]], path: str | Path,
