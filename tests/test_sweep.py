@@ -1,5 +1,6 @@
 """Studies: expansion and refusals, executors giving one table, resume, a worker dying."""
 
+import json
 import re
 import subprocess
 import sys
@@ -115,6 +116,25 @@ def test_batch_in_a_chunk_equals_single_runs(study):
         assert row["rms_body_accel_FR"] == pytest.approx(single["rms_body_accel_FR"], rel=1e-12)
         ref = simulate(cfg.vehicle, road, ctrl, inner, duration_s=0.6)
         assert row["peak_deflection_FR"] == pytest.approx(abs(ref["deflection"][:, 0, 0]).max(), rel=1e-9)
+
+
+def test_a_finished_study_with_design_rows_is_not_recomputed(tmp_path):
+    """A sweep run again into its finished folder keeps every chunk, design controllers' rows (their
+    design_certified_for_plant column true or false) among them: nothing is redone."""
+    p = tmp_path / "d.toml"
+    p.write_text('[study]\nname = "designs"\nduration_s = 0.2\nchunk_size = 1\n[parameters]\n'
+                 'controller = ["fuzzy-hinf", "passive"]\n"vehicle.sprung_mass_kg" = 1300.0\n'
+                 '"road.kind" = "bump"\n"road.height_m" = 0.03\n')
+    out = tmp_path / "out"
+    first = run_study(load_study(p), out, executor="serial", progress=False).read_bytes()
+    rows = json.loads((out / "chunks" / "chunk-00000.json").read_text())["rows"]
+    assert rows[0]["design_certified_for_plant"] is True
+    stamps = {c.name: c.stat().st_mtime_ns for c in (out / "chunks").iterdir()}
+    logs = []
+    again = run_study(load_study(p), out, executor="serial", progress=False, log=logs.append).read_bytes()
+    assert again == first
+    assert not any("redoing" in line for line in logs), logs
+    assert {c.name: c.stat().st_mtime_ns for c in (out / "chunks").iterdir()} == stamps
 
 
 def test_worker_killed_mid_study_is_retried(study, tmp_path, monkeypatch):

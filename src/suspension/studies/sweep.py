@@ -693,7 +693,10 @@ def read_chunk(study: Study, k: int, text: str, designs: dict[str, str | None] |
             if row[f"in.{n}"] != v:
                 raise ChunkInvalid(f"scenario {idx}: in.{n} = {row[f'in.{n}']!r}, the study has {v!r}")
         for c, v in row.items():
-            if not c.startswith("in.") and c not in ("engine", "status") and v is not None and (
+            if c == "design_certified_for_plant":  # True, False, or empty (no LMI design): not a number
+                if v is not None and not isinstance(v, bool):
+                    raise ChunkInvalid(f"scenario {idx}: {c} = {v!r} is not true, false or null")
+            elif not c.startswith("in.") and c not in ("engine", "status") and v is not None and (
                     isinstance(v, bool) or not isinstance(v, (int, float))):
                 raise ChunkInvalid(f"scenario {idx}: {c} = {v!r} is not a number")
     return rows
