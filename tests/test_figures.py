@@ -128,6 +128,32 @@ def test_a_signal_zero_by_symmetry_draws_flat_and_a_real_one_fills_its_panel(tmp
             assert hi - lo < 1.2 * (y.max() - y.min())  # matplotlib's margins only
 
 
+def test_titles_name_the_config_file_and_the_random_roads_seed(tmp_path, figures):
+    """A run made with --config says so in every figure's title (its file name), and a random road
+    its seed: two runs of other cars or other roads never carry the same title."""
+    car = tmp_path / "my-sedan.toml"
+    car.write_text("[vehicle]\nsprung_mass_kg = 1500.0\n")
+    road = ["--road", "iso8608:C", "--seed", "3", "--speed", "20", "--duration", "0.5"]
+    runs = {"panels.png": ["simulate", "--controller", "lqr", *road],
+            "psd.png": ["compare", "--controllers", "passive,lqr", *road],
+            "frequency.png": ["frequency", "--controller", "lqr", "--points", "20"],
+            "scorecard.png": ["assess", "--controllers", "lqr", "--quick"]}
+    for k, (png, argv) in enumerate(runs.items()):
+        assert main(["--quiet", *argv, "--config", str(car), "--out", str(tmp_path / f"run{k}")]) == 0
+        fig = figures[png]
+        title = " ".join([fig._suptitle.get_text()] if fig._suptitle else [a.get_title() for a in fig.axes])
+        title = title.replace("\n", " ")
+        assert "config my-sedan.toml" in title, (png, title)
+        if "--seed" in argv:
+            assert "seed 3" in title and "20 m/s" in title, (png, title)
+        if png == "psd.png":
+            panels = figures["panels.png"]._suptitle.get_text().replace("\n", " ")
+            assert "config my-sedan.toml" in panels and "seed 3" in panels, panels
+    # and without --config no config is named
+    assert main(["--quiet", "simulate", "--road", "mild", "--duration", "0.2", "--out", str(tmp_path / "d")]) == 0
+    assert "config" not in figures["panels.png"]._suptitle.get_text()
+
+
 def test_simulate_panels_title_names_the_road_speed_design_and_inner(tmp_path, figures, cache):
     out = tmp_path / "sim"
     assert main(["simulate", "--controller", "fuzzy-hinf", "--preset", "paper", "--inner", "ideal", "--road",

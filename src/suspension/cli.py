@@ -216,7 +216,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from suspension.analysis.plots import colour_of, plot_panels, road_title, system_label
+    from suspension.analysis.plots import colour_of, config_note, plot_panels, road_title, system_label
     from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json
     from suspension.scenario import Outputs
     from suspension.simulation.metrics import metrics
@@ -251,14 +251,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         res.decimated(args.decimate).write(tmp / files[0], args.format, provenance=prov)
         (tmp / "metrics.json").write_text(metrics_json, encoding="utf-8")
         label = system_label(args.controller, controller, args.inner, design_file=args.design)
-        plot_panels({label: res}, tmp / "panels.png", title=f"{label} on {road_title(road, args.road)}",
+        plot_panels({label: res}, tmp / "panels.png",
+                    title=f"{label} on {road_title(road, args.road)}{config_note(args.config)}",
                     rattle_limit_m=cfg.vehicle.rattle_limit_m, colours={label: colour_of(args.controller)})
         if args.animate is not None:
             from suspension.analysis.animation import animate
 
             files.append(f"animation.{args.animate}")
             animate(res, cfg.vehicle, road, tmp / files[-1], fmt=args.animate, exaggeration=args.animate_exaggeration,
-                    title=f"{label} on {road_title(road, args.road)}")
+                    title=f"{label} on {road_title(road, args.road)}{config_note(args.config)}")
     if args.json:  # the result on stdout, nothing else there; the info lines go to stderr
         print(metrics_json)
     _info(args, f"wrote {args.out.rstrip('/')}/{files[0]}, {', '.join(files[1:])}", err=args.json)
@@ -523,7 +524,7 @@ def _options_of(args: argparse.Namespace, analysis: str) -> None:
 
 def cmd_inner_loop(args: argparse.Namespace) -> int:
     from suspension.analysis.innerloop import frequency_response, tracking_study
-    from suspension.analysis.plots import plot_bode, plot_tracking, road_title, system_label
+    from suspension.analysis.plots import config_note, plot_bode, plot_tracking, road_title, system_label
     from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json, write_table
     from suspension.validation import check_number
 
@@ -559,7 +560,8 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
                           tracked={law: cols[f"force_filtered_{law}_FR"] for law in runs} if sampled else None,
                           title=f"inner-loop force tracking, θ = {args.theta_factor:g} θ_nominal in the plant;"
                           f" outer loop {system_label(args.controller, ctrl, design_file=args.design)};"
-                          f" {road_title(road, args.road)}; {cfg.actuator.command_path} command path")
+                          f" {road_title(road, args.road)}; {cfg.actuator.command_path} command path"
+                          f"{config_note(args.config)}")
         for law, e in out["errors"].items():
             _info(args, f"{law:>12}: RMS error {e['rms_error_filtered_n']:.2f} N against the command the inner loop"
                   f" tracks, {e['rms_error_n']:.2f} N against the desired force")
@@ -583,7 +585,8 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
             write_table(tmp / "frequency.csv", cols)
             plot_bode(fr["freq_hz"], fr["curves"], tmp / "bode.png",
                       title=f"inner loop {args.law}: desired → actual force, {len(fr['freq_hz'])} frequencies,"
-                      f" {fr['command_path']} command path, car on a flat road (no outer loop)")
+                      f" {fr['command_path']} command path, car on a flat road (no outer loop)"
+                      f"{config_note(args.config)}")
         for label, (mag, ph) in fr["curves"].items():
             _info(args, f"{label}: magnitude {mag.min():+.2f} .. {mag.max():+.2f} dB, phase down to {ph.min():.1f} deg")
     files = ("tracking.csv", "tracking.json", "tracking.png") if args.analysis == "tracking" \
@@ -803,7 +806,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                       controller_choices={c.label: {"controller": c.name, "preset": c.preset,
                                                     "design_file": c.design_path} for c in choices})
     written = write_comparison(cmp, args.out, provenance=prov, rattle_limit_m=cfg.vehicle.rattle_limit_m,
-                               road_label=args.road)
+                               road_label=args.road, config_file=args.config)
     _info(args, f"wrote {args.out.rstrip('/')}/{written[0]}, {', '.join(written[1:])}")
     width = max(len(n) for n in names)
     for row in cmp.table:
@@ -869,7 +872,8 @@ def cmd_assess(args: argparse.Namespace) -> int:
     car = f"config {args.config}" if args.config else "the default car (the paper's Table 2)"
     flown = "; ".join(f"{n}: design preset {r['preset']}, sha256 {str(r['sha256'])[:12]}" for n, r in designs.items())
     written = write_assessment(a, args.out, provenance=prov, heading=f"Vehicle: {car}." + (f" {flown}." if flown
-                                                                                             else ""))
+                                                                                             else ""),
+                               config_file=args.config)
     _info(args, f"wrote {args.out.rstrip('/')}/{written[0]}, {', '.join(written[1:])}")
     for v in a.verdicts:
         _info(args, f"{v.controller}: {v.summary}")
@@ -956,7 +960,7 @@ def _frequency_controllers(args: argparse.Namespace, cfg) -> dict:
 
 def cmd_frequency(args: argparse.Namespace) -> int:
     from suspension.analysis.frequency import OUTPUTS, UNITS, check_frequency_options, long_table
-    from suspension.analysis.plots import plot_frequency, system_label
+    from suspension.analysis.plots import config_note, plot_frequency, system_label
     from suspension.model.plant import modes
     from suspension.outputs import atomic_dir, check_out_dir, provenance, to_json, write_table
 
@@ -1013,7 +1017,8 @@ def cmd_frequency(args: argparse.Namespace) -> int:
         (tmp / "frequency.json").write_text(summary, encoding="utf-8")
         plot_frequency(responses, tmp / "frequency.png", reference=None if "passive" in responses else passive,
                        modes=mode_rows, output=args.output, labels=labels,
-                       title=f"{shown}: linear closed loop, ideal actuator (inner loop: none, no saturation)")
+                       title=f"{shown}: linear closed loop, ideal actuator (inner loop: none, no saturation)"
+                       f"{config_note(args.config)}")
     _info(args, f"wrote {args.out.rstrip('/')}/frequency.csv, frequency.json, frequency.png")
     key = f"body_accel_{args.input}"
     shown_peaks = {"passive": passive} if "passive" not in responses else {}

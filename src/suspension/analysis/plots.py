@@ -20,7 +20,8 @@ from suspension.model.params import CORNERS
 from suspension.simulation.results import Results
 
 __all__ = ["PANELS", "CONTROLLER_COLOURS", "USER_COLOURS", "LAW_COLOURS", "colour_of", "controller_colours",
-           "system_label", "road_title", "contact_times", "pyplot", "plot_panels", "plot_forces", "plot_lines",
+           "system_label", "road_title", "config_note", "contact_times", "pyplot", "plot_panels", "plot_forces",
+           "plot_lines",
            "plot_tracking", "plot_bode", "plot_psd", "plot_frequency"]
 
 # (title, signal, corner index or None, unit label)
@@ -199,10 +200,16 @@ def road_title(road: Any, label: str | None = None) -> str:
     'malevolent road at 10 m/s'
     >>> road_title(preset("mild"))
     'bump 0.03 m high at 10 m/s'
+
+    A random road says its seed (another seed is another road):
+
+    >>> from suspension.model.road import parse_road
+    >>> road_title(parse_road("iso8608:C", speed_mps=20.0, seed=3, duration_s=1.0), "iso8608:C")
+    'iso8608:C, seed 3 at 20 m/s'
     """
     speed = getattr(road, "speed_mps", None)
+    d = road.describe() if hasattr(road, "describe") else {}
     if label is None:
-        d = road.describe() if hasattr(road, "describe") else {}
         kind = str(d.get("kind") or type(road).__name__)
         kind = kind.removesuffix("Road").lower() or kind
         if "height_m" in d:
@@ -215,7 +222,32 @@ def road_title(road: Any, label: str | None = None) -> str:
             label = str(kind)
     elif ":" not in label and "," not in label and "/" not in label and not label.endswith("road"):
         label = f"{label} road"
+    if d.get("seed") is not None and "seed" not in label:
+        label += f", seed {d['seed']}"
     return label + (f" at {speed:g} m/s" if speed is not None else "")
+
+
+def config_note(config_file: str | None) -> str:
+    """What a figure title says of the configuration: ``"; config sedan.toml"``, or nothing for the
+    defaults (the paper's Table 2 car and actuator).
+
+    Parameters
+    ----------
+    config_file : str or None
+        The ``--config`` file.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> config_note("cars/sedan.toml"), config_note(None)
+    ('; config sedan.toml', '')
+    """
+    from pathlib import Path
+
+    return f"; config {Path(config_file).name}" if config_file else ""
 
 
 def contact_times(deflection: np.ndarray, rattle_limit_m: float) -> np.ndarray:

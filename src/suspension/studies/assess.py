@@ -833,7 +833,7 @@ def _short(g: Mapping[str, Any]) -> str:
         .replace("bump ", "")
 
 
-def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) -> Path:
+def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None, note: str = "") -> Path:
     """``scorecard.png``: per condition group, each controller's ratios to passive with every target drawn in.
 
     Six panels over the battery's condition groups (random roads, bumps, potholes, kerbs, shaded):
@@ -852,6 +852,8 @@ def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) ->
         The PNG to write.
     title : str, optional
         The figure's title.
+    note : str
+        Added to the default title after the inner loop (:func:`~suspension.analysis.plots.config_note`).
 
     Returns
     -------
@@ -874,7 +876,7 @@ def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None) ->
     check_type("a", a, Assessment, "an Assessment (what assess returns)")
     check_path("path", path)
     plt = pyplot()
-    fig = _scorecard_figure(plt, a, title)
+    fig = _scorecard_figure(plt, a, title, note)
     path = Path(path)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
@@ -888,7 +890,7 @@ SCORECARD_PANEL_TARGETS = {"wk_rms_body_accel_max": ("T1", "T4"), "body": ("T5",
 _TARGET_RED = "#c0392b"
 
 
-def _scorecard_figure(plt: Any, a: Assessment, title: str | None) -> Any:
+def _scorecard_figure(plt: Any, a: Assessment, title: str | None, note: str = "") -> Any:
     """The figure of :func:`plot_scorecard`, not yet saved (tests read its axes)."""
     from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
 
@@ -1033,7 +1035,7 @@ def _scorecard_figure(plt: Any, a: Assessment, title: str | None) -> Any:
     from suspension.analysis.plots import system_label
 
     head = title or (f"{', '.join(system_label(n, a.controller_objects.get(n)) for n in others) or 'passive'}"
-                     f" against passive, inner loop {a.inner}, every condition's road and speed below")
+                     f" against passive, inner loop {a.inner}{note}, every condition's road and speed below")
     fig.suptitle(head, fontsize=11, y=0.999)
     top = 0.962 - 0.012 * len(lines)
     for i, (n, text) in enumerate(lines):
@@ -1065,7 +1067,7 @@ def _definition() -> dict[str, Any]:
 
 
 def write_assessment(a: Assessment, out: str | Path, *, provenance: Mapping[str, Any] | None = None,
-                     heading: str | None = None) -> list[str]:
+                     heading: str | None = None, config_file: str | None = None) -> list[str]:
     """Write ``scorecard.csv``, ``scorecard.md``, ``scorecard.png`` and ``assess.json`` to ``out``: all or none.
 
     ``scorecard.csv``: one row per condition and controller (:attr:`Assessment.rows`: the condition
@@ -1081,6 +1083,8 @@ def write_assessment(a: Assessment, out: str | Path, *, provenance: Mapping[str,
         :func:`suspension.outputs.provenance`'s block.
     heading : str, optional
         A line under scorecard.md's title.
+    config_file : str, optional
+        The configuration file the car came from, named in scorecard.png's title.
 
     Returns
     -------
@@ -1099,10 +1103,14 @@ def write_assessment(a: Assessment, out: str | Path, *, provenance: Mapping[str,
     >>> write_assessment(a, pathlib.Path(tempfile.mkdtemp()) / "as")
     ['scorecard.csv', 'scorecard.md', 'scorecard.png', 'assess.json']
     """
+    from suspension.analysis.plots import config_note
+
     check_type("a", a, Assessment, "an Assessment (what assess returns)")
     check_path("out", out)
     if provenance is not None and not isinstance(provenance, Mapping):
         raise ParameterTypeError(f"provenance = {short_repr(provenance)}: must be a mapping (outputs.provenance)")
+    if config_file is not None:
+        check_type("config_file", config_file, str)
     data = {**(provenance or {}), "controllers": list(a.controllers), "inner": a.inner, "dt_s": a.dt_s,
             "battery": {"quick": a.quick, "definition": _definition(),
                         "conditions": [c.columns() for c in a.conditions]},
@@ -1125,6 +1133,6 @@ def write_assessment(a: Assessment, out: str | Path, *, provenance: Mapping[str,
     with atomic_dir(out) as tmp:
         write_table(tmp / "scorecard.csv", a.rows, columns=columns)
         (tmp / "scorecard.md").write_text(md, encoding="utf-8")
-        plot_scorecard(a, tmp / "scorecard.png")
+        plot_scorecard(a, tmp / "scorecard.png", note=config_note(config_file))
         (tmp / "assess.json").write_text(text, encoding="utf-8")
     return list(OUTPUTS)

@@ -495,7 +495,8 @@ def _road_text(road: Road) -> str:
 
 
 def write_comparison(comparison: Comparison, out: str | Path, *, provenance: Mapping[str, Any] | None = None,
-                     rattle_limit_m: float | None = None, road_label: str | None = None) -> list[str]:
+                     rattle_limit_m: float | None = None, road_label: str | None = None,
+                     config_file: str | None = None) -> list[str]:
     """Write a comparison to ``out`` atomically: all files (:data:`OUTPUTS`) or none.
 
     ``metrics.csv`` (``controller``, then every metric), ``metrics.md`` (:func:`metrics_markdown`),
@@ -517,6 +518,8 @@ def write_comparison(comparison: Comparison, out: str | Path, *, provenance: Map
         Drawn on the deflection panel.
     road_label : str, optional
         How titles and headings name the road (the CLI: its ``--road``; default: its kind and settings).
+    config_file : str, optional
+        The configuration file the car came from, named in the figures' titles (default: none, the defaults).
 
     Returns
     -------
@@ -537,7 +540,14 @@ def write_comparison(comparison: Comparison, out: str | Path, *, provenance: Map
     >>> write_comparison(c, pathlib.Path(tempfile.mkdtemp()) / "cmp")
     ['metrics.csv', 'metrics.md', 'panels.png', 'compare.json']
     """
-    from suspension.analysis.plots import controller_colours, plot_panels, plot_psd, road_title, system_label
+    from suspension.analysis.plots import (
+        config_note,
+        controller_colours,
+        plot_panels,
+        plot_psd,
+        road_title,
+        system_label,
+    )
 
     c = check_type("comparison", comparison, Comparison, "a Comparison (what compare returns)")
     check_path("out", out)
@@ -547,7 +557,10 @@ def write_comparison(comparison: Comparison, out: str | Path, *, provenance: Map
         check_number("rattle_limit_m", rattle_limit_m, lo=0.0, unit="m", whole=True)
     if road_label is not None:
         check_type("road_label", road_label, str)
+    if config_file is not None:
+        check_type("config_file", config_file, str)
     road_text = road_label or _road_text(c.road)
+    note = config_note(config_file)
     data = {**(provenance or {}), "controllers": list(c.controllers),
             "engines": {n: r.meta.get("engine") for n, r in c.runs.items()},
             "command_paths": {n: r.meta.get("command_path") for n, r in c.runs.items()},
@@ -565,7 +578,8 @@ def write_comparison(comparison: Comparison, out: str | Path, *, provenance: Map
         # each line named by the design it flies and the inner loop; the title says the road and speed
         legend = {n: system_label(n, c.controller_objects.get(n), c.inner) for n in c.controllers}
         plot_panels({legend[n]: c.runs[n] for n in c.controllers}, tmp / "panels.png",
-                    title=f"{len(c.controllers)} controllers on {road_title(c.road, road_text)}, inner loop {c.inner}",
+                    title=f"{len(c.controllers)} controllers on {road_title(c.road, road_text)}, inner loop {c.inner}"
+                    f"{note}",
                     rattle_limit_m=rattle_limit_m, colours={legend[n]: colour[n] for n in c.controllers})
         (tmp / "compare.json").write_text(text, encoding="utf-8")
         if c.psd is not None:
@@ -575,7 +589,7 @@ def write_comparison(comparison: Comparison, out: str | Path, *, provenance: Map
             plot_psd(f, {label[n]: c.psd["psd"][n] for n in c.controllers}, tmp / "psd.png",
                      weighting=wk_gain(f), colours={label[n]: colour[n] for n in c.controllers},
                      title=f"{PSD_CORNER} body acceleration PSD on {road_title(c.road, road_text)}, inner loop"
-                     f" {c.inner}")
+                     f" {c.inner}{note}")
             write_table(tmp / "psd.csv", {"frequency_hz": f, **{f"psd_body_accel_{PSD_CORNER}_{n}": c.psd["psd"][n]
                                                                 for n in c.controllers}})
             written += list(OUTPUTS["random road"])
