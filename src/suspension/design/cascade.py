@@ -200,10 +200,13 @@ def inner_bandwidth_radps(actuator: ActuatorParams, arc: ArcParams, lag_s: float
     g0 = abs(float(np.linalg.solve(-A, bd)[0]))
     level = g0 / np.sqrt(2.0)
     grid = np.logspace(-1, 6, 1401)
-    below = [w for w in grid if gain(w) < level]
-    if not below:
+    # the grid's gains in one batched solve (the same LAPACK solve per frequency as gain(w))
+    rhs = (bd[None, :] + 1j * grid[:, None] * br[None, :])[:, :, None]
+    on_grid = np.abs(np.linalg.solve(1j * grid[:, None, None] * eye - A, rhs)[:, 0, 0])
+    below = np.flatnonzero(on_grid < level)
+    if not len(below):
         return float("inf")
-    hi = below[0]
+    hi = grid[below[0]]
     lo = grid[max(0, int(np.searchsorted(grid, hi)) - 1)]
     for _ in range(60):  # bisection on the first crossing
         mid = 0.5 * (lo + hi)
