@@ -33,10 +33,11 @@ _DESCRIPTIVE = ("where", "message")
 # --------------------------------------------------------------------------------- certificate
 def hinf_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None,
               rtol: float = 1e-6) -> float:
-    """H-infinity norm of a stable system by Hamiltonian bisection (Boyd-Balakrishnan style).
+    """H-infinity norm of a stable system from its Hamiltonian (Bruinsma-Steinbuch, bisection as a fallback).
 
     Independent of any LMI: a level ``g`` is exceeded iff the Hamiltonian of ``g`` has an
-    imaginary-axis eigenvalue.
+    imaginary-axis eigenvalue. The value returned is a level that is not exceeded, within ``rtol``
+    of a gain ``|G(jw)|`` actually attained (so of the norm).
 
     Parameters
     ----------
@@ -70,21 +71,41 @@ def hinf_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None 
     rtol = check_number("rtol", rtol, lo=0.0, hi=1.0, whole=True)
     if np.max(np.linalg.eigvals(A).real) >= 0:
         return np.inf
-    w = np.r_[0.0, np.logspace(-2, 4, 400)]
-    # the lower bound from a frequency grid, all 401 solves in one batched call (a loop of small
-    # solves was most of the time of certify)
-    G = C @ np.linalg.solve(1j * w[:, None, None] * np.eye(A.shape[0]) - A, B) + D
-    lo = float(np.linalg.svd(G, compute_uv=False)[:, 0].max())
-    lo = max(lo, np.linalg.norm(D, 2))
-    hi = 2 * lo + 1e-12
-    def exceeds(g: float) -> bool:
+    eye = np.eye(n)
+
+    def sigma_max(w: np.ndarray) -> float:  # the largest singular value over frequencies, one batched solve
+        G = C @ np.linalg.solve(1j * np.asarray(w)[:, None, None] * eye - A, B) + D
+        return float(np.linalg.svd(G, compute_uv=False)[:, 0].max())
+
+    def crossings(g: float) -> np.ndarray:
+        """The frequencies where some singular value of G(jw) equals ``g``: the Hamiltonian's
+        imaginary-axis eigenvalues (none iff ``g`` exceeds the norm)."""
         R = g * g * np.eye(D.shape[1]) - D.T @ D
         Ri = np.linalg.inv(R)
         H = np.block([[A + B @ Ri @ D.T @ C, B @ Ri @ B.T],
                       [-C.T @ (np.eye(C.shape[0]) + D @ Ri @ D.T) @ C, -(A + B @ Ri @ D.T @ C).T]])
         ev = np.linalg.eigvals(H)
-        return bool(np.any(np.abs(ev.real) < 1e-7 * max(1.0, np.abs(ev).max())))
+        return np.sort(ev.imag[np.abs(ev.real) < 1e-7 * max(1.0, np.abs(ev).max())])
 
+    def exceeds(g: float) -> bool:
+        return bool(crossings(g).size)
+
+    # a lower bound from a coarse frequency grid, then the Bruinsma-Steinbuch iteration: at the level
+    # just above the bound, the Hamiltonian's imaginary eigenvalues bracket the frequencies where G
+    # exceeds it; the largest gain at their midpoints is the next (true) lower bound, converging
+    # quadratically. The returned level is one whose Hamiltonian has no imaginary eigenvalue.
+    lo = max(sigma_max(np.r_[0.0, np.logspace(-2, 4, 61)]), np.linalg.norm(D, 2))
+    if lo > 0:
+        for _ in range(30):
+            g = lo * (1 + rtol)
+            om = crossings(g)
+            if not om.size:
+                return g
+            new = sigma_max(np.r_[0.5 * (om[:-1] + om[1:]), om]) if om.size > 1 else sigma_max(om)
+            if not new > lo:  # no progress (a numerically doubtful crossing): bisect from here
+                break
+            lo = new
+    hi = 2 * lo + 1e-12
     while exceeds(hi):
         lo, hi = hi, 2 * hi
     while hi - lo > rtol * hi:
@@ -262,7 +283,11 @@ def certify(design: Design, n_blends: int = 200, seed: int = 0) -> dict[str, Any
     return out
 
 
-def iso_road_ratios(vehicle, gain: np.ndarray, speed_mps: float, points: int = 4000) -> dict[str, np.ndarray]:
+ISO_ROAD_POINTS = 4000
+
+
+def iso_road_ratios(vehicle, gain: np.ndarray, speed_mps: float,
+                    points: int = ISO_ROAD_POINTS) -> dict[str, np.ndarray]:
     """RMS dynamic tyre load and travel of ``u = K x`` relative to the passive car's, per corner, on an
     ISO 8608 road at ``speed_mps`` (both tracks independent, the rear wheels a wheelbase behind):
     the road's displacement PSD (n^-2 over 0.011-10 cycle/m) times each output's squared frequency
@@ -285,29 +310,34 @@ def iso_road_ratios(vehicle, gain: np.ndarray, speed_mps: float, points: int = 4
     from suspension.model.plant import FullCar
 
     car = FullCar(vehicle)
+    var = {label: _road_variances(car, K, speed_mps, points)
+           for label, K in (("passive", np.zeros((4, 14))), ("active", np.asarray(gain)[:, :14]))}
+    return {name: np.sqrt(var["active"][name] / var["passive"][name]) for name in ("tyre", "travel")}
+
+
+def _road_variances(car, K: np.ndarray, speed_mps: float, points: int) -> dict[str, np.ndarray]:
+    """The variances of :func:`iso_road_ratios` for one gain (``{"tyre", "travel"}``, each (4,))."""
     m = car.minimal
+    vehicle = car.params
     static = car.static_tyre_load_n
     f = np.linspace(0.011 * speed_mps, min(10.0 * speed_mps, 150.0), points)
     w = 2 * np.pi * f
     psd = (f / speed_mps / 0.1) ** -2 / speed_mps
     delay = np.exp(-1j * w * (vehicle.a_m + vehicle.b_m) / speed_mps)
-    var = {}
-    for label, K in (("passive", np.zeros((4, 14))), ("active", np.asarray(gain)[:, :14])):
-        lam, V = np.linalg.eig(m.A + m.B_u @ K)
-        VB = np.linalg.solve(V, m.B_w)  # modal input map
-        outs = {"tyre": (np.diag(car.k_t / static) @ m.C_tyre @ V, -np.diag(car.k_t / static)),
-                "travel": (m.C_deflection @ V, np.zeros((4, 4)))}
+    lam, V = np.linalg.eig(m.A + m.B_u @ K)
+    VB = np.linalg.solve(V, m.B_w)  # modal input map
+    outs = {"tyre": (np.diag(car.k_t / static) @ m.C_tyre @ V, -np.diag(car.k_t / static)),
+            "travel": (m.C_deflection @ V, np.zeros((4, 4)))}
+    total = {name: np.zeros(4) for name in outs}
+    for track in ((0, 2), (1, 3)):  # (front corner, rear corner) of the right, the left track
+        v = np.zeros((len(w), 4), dtype=complex)
+        v[:, track[0]] = 1.0
+        v[:, track[1]] = delay
+        modal = (VB @ v.T) / (1j * w[None, :] - lam[:, None])  # (n, F), shared by both outputs
         for name, (CV, Dy) in outs.items():
-            total = np.zeros(4)
-            for track in ((0, 2), (1, 3)):  # (front corner, rear corner) of the right, the left track
-                v = np.zeros((len(w), 4), dtype=complex)
-                v[:, track[0]] = 1.0
-                v[:, track[1]] = delay
-                modal = (VB @ v.T) / (1j * w[None, :] - lam[:, None])  # (n, F)
-                h = CV @ modal + Dy @ v.T  # (4, F)
-                total += np.trapezoid(np.abs(h) ** 2 * psd[None, :], f, axis=1)
-            var[(label, name)] = total
-    return {name: np.sqrt(var[("active", name)] / var[("passive", name)]) for name in ("tyre", "travel")}
+            h = CV @ modal + Dy @ v.T  # (4, F)
+            total[name] += np.trapezoid(np.abs(h) ** 2 * psd[None, :], f, axis=1)
+    return total
 
 
 #: The ISO-road integral's accuracy against the synthesis' own (tests/test_h2.py), to which the H2
@@ -334,6 +364,17 @@ def h2_checks(design: Design) -> dict[str, dict[str, Any]]:
     rules = np.array(spec.rules, dtype=float)
     worst, where = 0.0, ""
     seen: dict[bytes, list[dict[str, np.ndarray]]] = {}
+    from suspension.model.plant import FullCar
+
+    car = FullCar(design.vehicle)
+    passive: dict[float, dict[str, np.ndarray]] = {}  # the passive car's variances, once per speed
+
+    def ratios(gain: np.ndarray, speed: float) -> dict[str, np.ndarray]:  # iso_road_ratios, passive shared
+        if speed not in passive:
+            passive[speed] = _road_variances(car, np.zeros((4, 14)), speed, ISO_ROAD_POINTS)
+        active = _road_variances(car, np.asarray(gain)[:, :14], speed, ISO_ROAD_POINTS)
+        return {name: np.sqrt(active[name] / passive[speed][name]) for name in ("tyre", "travel")}
+
     for j, lam in enumerate(rules):
         comfortable = bool(np.all(lam == 1)) or len(rules) == 1
         if not comfortable and spec.clearance_synthesis != "h2":
@@ -344,7 +385,7 @@ def h2_checks(design: Design) -> dict[str, dict[str, Any]]:
         at = speeds if comfortable else (design.synthesis.get("clearance", {}).get("speeds_mps") or speeds)
         key = design.gains[j].tobytes() + repr(at).encode()
         if key not in seen:
-            seen[key] = [iso_road_ratios(design.vehicle, design.gains[j], v) for v in at]
+            seen[key] = [ratios(design.gains[j], v) for v in at]
         for v, got in zip(at, seen[key], strict=True):
             for name, b in bounds.items():
                 x = float(got[name].max() / b)
