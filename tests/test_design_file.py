@@ -147,6 +147,29 @@ def test_a_cached_design_is_recertified_and_a_bad_one_never_used(good_file, tmp_
         DesignCache.from_environment(shipped=False).get_or_solve(VehicleParams(), preset_spec("paper"))
 
 
+def test_the_certificate_is_recomputed_once_per_file_content_in_a_process(raw, tmp_path, monkeypatch):
+    from suspension.design import files
+
+    calls = []
+    real = files.certify
+
+    def counted(design, *args, **kwargs):
+        calls.append(design)
+        return real(design, *args, **kwargs)
+
+    monkeypatch.setattr(files, "certify", counted)
+    monkeypatch.setattr(files, "_CERTIFIED", files._CertificateMemo())  # nothing from other tests
+    first = load_design(_write(tmp_path, raw, "a.json"))
+    first.certificate["checks"].clear()  # the caller's copy: the memo keeps its own
+    again = load_design(_write(tmp_path, raw, "b.json"))  # the same bytes under another name
+    assert len(calls) == 1 and again.certified and "rules_stable" in again.certificate["checks"]
+    assert again.source_path.endswith("b.json")
+    raw["gains"] = (-50 * np.array(raw["gains"])).tolist()  # other bytes: certified again, and refused
+    with pytest.raises(NotCertifiedError, match="rules_stable"):
+        load_design(_write(tmp_path, raw, "a.json"))
+    assert len(calls) == 2
+
+
 def test_save_design_writes_strict_json(good_file, tmp_path):
     design = replace(load_design(good_file),
                      certificate={"certified": False, "failed": ["hinf_within_bound"],

@@ -3,9 +3,12 @@ re-certified by :func:`load_design`."""
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import re
+import threading
+from collections import OrderedDict
 from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
@@ -39,6 +42,33 @@ _DESIGN_KEYS = ("states", "disturbance", "corners", *_MATRICES, "rules", "gains"
                 "gamma_joint", "rule_gammas", "lyapunov", "common_lyapunov", "rho", "solver", "status",
                 "solve_time_s", "scaling", "certificate", "iterations", "preset", "vehicle", "format")
 _OPTIONAL_KEYS = ("synthesis",)  # files written before the structured H2 synthesis have none
+
+
+class _CertificateMemo:
+    """The certificates :func:`load_design` recomputed in this process, by the SHA-256 of the file's
+    bytes (the design is rebuilt from those bytes alone, so its certificate is a function of them): a
+    command that loads one file several times certifies it once. Nothing is kept across processes:
+    every command certifies every file it reads. Bounded, thread-safe; copies in and out."""
+
+    def __init__(self, size: int = 64) -> None:
+        self._size = size
+        self._certs: OrderedDict[str, dict[str, Any]] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def certificate(self, digest: str, design: Design) -> dict[str, Any]:
+        with self._lock:
+            if digest in self._certs:
+                self._certs.move_to_end(digest)
+                return copy.deepcopy(self._certs[digest])
+        cert = certify(design)
+        with self._lock:
+            self._certs[digest] = copy.deepcopy(cert)
+            while len(self._certs) > self._size:
+                self._certs.popitem(last=False)
+        return cert
+
+
+_CERTIFIED = _CertificateMemo()
 
 
 def _finite_or_none(obj: Any) -> Any:
@@ -407,8 +437,9 @@ def load_design(path: str | Path, vehicle: VehicleParams | None = None, *, uncer
     Every field's type and shape is checked; the :class:`Design` is rebuilt from the file (spec
     from ``preset`` through :meth:`HinfSpec.from_dict`, realization from the stored matrices);
     :func:`check_design_vehicle` compares it with ``vehicle`` (default: the paper's Table 2 car);
-    :func:`certify` is run on it again. The stored certificate is never trusted: the recomputed
-    one decides, and the stored one must equal it (numbers within
+    :func:`certify` is run on it again (once per file content in a process: loading the same
+    bytes again in one process reuses that recomputed certificate). The stored certificate is never
+    trusted: the recomputed one decides, and the stored one must equal it (numbers within
     :data:`~suspension.design.certificate.CERTIFICATE_RTOL`), its ``covers`` record included: every
     field the checks do not test (the spec with its membership, the bounds, the vehicle, the
     solver's record) must be the one the certificate was made for. ``scaling`` is re-derived from
@@ -483,7 +514,8 @@ def load_design(path: str | Path, vehicle: VehicleParams | None = None, *, uncer
     if bad.any():
         i = int(np.argmax(bad))
         raise f.bad(f"scaling[{i}]", float(design.scaling[i]), f"the realization's own scaling, {float(want[i])!r}")
-    cert = certify(design)
+    digest = hashlib.sha256(raw).hexdigest()
+    cert = _CERTIFIED.certificate(digest, design)  # recomputed once per file content and process
     if not cert["certified"] and not uncertified_ok:
         raise NotCertifiedError(f"design file {f.where!r}: the certificate re-run on load fails:"
                                 f" {failed_checks(cert)}; an uncertified design is never used")
@@ -492,4 +524,4 @@ def load_design(path: str | Path, vehicle: VehicleParams | None = None, *, uncer
                       f" load {'passes' if cert['certified'] else 'fails'}: the file"
                       " contradicts itself; write it again with 'suspension design'")
     _check_stored_certificate(f, data["certificate"], cert)
-    return replace(design, certificate=cert, source_sha256=hashlib.sha256(raw).hexdigest(), source_path=f.where)
+    return replace(design, certificate=cert, source_sha256=digest, source_path=f.where)
