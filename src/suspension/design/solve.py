@@ -961,6 +961,13 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
     if spec.comfort_synthesis == "h2":
         Ks_si, h2_info = h2_gains(vehicle, spec, rules)
         Ks = Ks_si @ sc.S / sc.su
+        # the comfort rule's own bound does not depend on the blend: solved on a second thread beside it
+        # (Clarabel releases the GIL), each its own cvxpy problem, so the numbers do not depend on timing
+        from concurrent.futures import ThreadPoolExecutor
+
+        beside = ThreadPoolExecutor(1)
+        comfort_first = (Ks[0].copy(), beside.submit(comfort_bound, sc, spec, Ks[0].copy()))
+        beside.shutdown(wait=False)
         got, status, wall = blend_lyapunov_polytopic(sc, spec, rules, Ks, rho)
         total += wall + h2_info["cpu_s"]
         if got is None and len(rules) > 1 and spec.clearance_synthesis == "h2":
@@ -989,7 +996,10 @@ def synthesize(vehicle: VehicleParams | None = None, spec: HinfSpec | None = Non
                               " tries another solver")
         Qc, ts = got
         rho = rho_max(sc, spec, Qc, Ks)
-        tcomf, status_c, wall = comfort_bound(sc, spec, Ks[0])
+        if np.array_equal(Ks[0], comfort_first[0]):
+            tcomf, status_c, wall = comfort_first[1].result()
+        else:  # the gains were made again (the quasi-Newton retry): their own bound
+            tcomf, status_c, wall = comfort_bound(sc, spec, Ks[0])
         total += wall
         if tcomf is None:
             raise DesignError(f"the comfort rule's H-inf bound: solver status {status_c!r}")
