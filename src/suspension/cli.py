@@ -443,10 +443,15 @@ def cmd_design(args: argparse.Namespace) -> int:
     else:
         _info(args, f"solving the {spec.name} LMIs ({len(spec.rules)} rules)...", err=True)
         design = synthesize(cfg.vehicle, spec)
+    text = design_text(design) if solved else _verified_bytes(design)
     if getattr(args, "claim", None) is not None:
-        args.claim.write_text(design_text(design))
-    else:
+        args.claim.write_text(text)
+    elif solved:
         save_design(design, args.out)
+    else:
+        from suspension.outputs import atomic_write_text
+
+        atomic_write_text(args.out, text)
     if solved and design.certified and not args.no_cache:
         cache.store(design)  # the next run of any command finds it
     cert = design.certificate
@@ -469,6 +474,22 @@ def cmd_design(args: argparse.Namespace) -> int:
     print(f"wrote {args.out} for inspection only: it is NOT certified, so simulate, reproduce and sweeps"
           " refuse it (exit 1)", file=sys.stderr if _quiet(args) else sys.stdout)
     return 1
+
+
+def _verified_bytes(design) -> str:
+    """The text of the file a cached or shipped ``design`` was loaded (and verified) from, as it is: the
+    written file is that file (same sha256); its text as :func:`design_text` makes it when the file has
+    changed since it was read."""
+    import hashlib
+    from pathlib import Path
+
+    from suspension.design.files import design_text
+
+    try:
+        raw = Path(design.source_path).read_bytes()
+    except (OSError, TypeError):
+        return design_text(design)
+    return raw.decode("utf-8") if hashlib.sha256(raw).hexdigest() == design.source_sha256 else design_text(design)
 
 
 def _add_design(sub) -> None:
