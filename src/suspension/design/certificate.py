@@ -333,9 +333,11 @@ def _road_variances(car, K: np.ndarray, speed_mps: float, points: int) -> dict[s
         v = np.zeros((len(w), 4), dtype=complex)
         v[:, track[0]] = 1.0
         v[:, track[1]] = delay
-        modal = (VB @ v.T) / (1j * w[None, :] - lam[:, None])  # (n, F), shared by both outputs
+        # products by einsum, not matmul: matrices this thin (4000 columns) make a threaded BLAS spin
+        # its threads, ten times the CPU on a shared machine
+        modal = np.einsum("ij,fj->if", VB, v) / (1j * w[None, :] - lam[:, None])  # (n, F), shared by both outputs
         for name, (CV, Dy) in outs.items():
-            h = CV @ modal + Dy @ v.T  # (4, F)
+            h = np.einsum("ij,jf->if", CV, modal) + np.einsum("ij,fj->if", Dy, v)  # (4, F)
             total[name] += np.trapezoid(np.abs(h) ** 2 * psd[None, :], f, axis=1)
     return total
 
