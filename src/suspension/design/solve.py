@@ -639,22 +639,6 @@ def level_lower_bound(sc: Scaled, spec: HinfSpec, rules: np.ndarray, *, force: b
     (float or None, str, float)
         gamma^2 (None when not solved), the status and the wall time (s). An inaccurate optimum is
         returned too: it only says where the levels tried start.
-
-    Examples
-    --------
-    One SDP of the size of stage 1 (seconds), so this one is not run with the tests:
-
-    >>> import numpy as np
-    >>> from suspension.design import preset_spec
-    >>> from suspension.design.lmis import scale
-    >>> from suspension.model.plant import FullCar
-    >>> spec = preset_spec("physical")
-    >>> sc = scale(FullCar().design(spec.road_filter_rad_s))
-    >>> g2, status, wall = level_lower_bound(sc, spec, np.ones((1, 4)))  # doctest: +SKIP
-    >>> sol, _, _ = stage1(sc, spec, np.ones((1, 4)), g2 * 1.01 / 4 * spec.road_energy,
-    ...                    fixed_t=g2 * 1.01 / (4 * sc.t0))  # doctest: +SKIP
-    >>> sol is not None  # doctest: +SKIP
-    True
     """
     import cvxpy as cp
 
