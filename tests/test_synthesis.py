@@ -85,29 +85,6 @@ def test_physical_rho_composes_the_guarantee(physical_design):
     assert np.all(bound <= spec.delta_m)
 
 
-def test_physical_level_search_starts_at_a_lower_bound(physical_design):
-    # one SDP in rho (level_lower_bound) bounds gamma^2 from below; stage 1 is then solved at a level or
-    # two above it (the bisection from stage 1 without bounds took ten), within rel_tol of the bound
-    first, *levels = physical_design.iterations
-    assert first["lower_bound"] and 1 <= len(levels) <= 3 and levels[-1]["feasible"]
-    assert first["gamma_squared"] <= levels[-1]["gamma_squared"] <= first["gamma_squared"] * 1.02
-    assert physical_design.rho == pytest.approx(levels[-1]["rho"])
-
-
-def test_level_lower_bound_is_below_every_feasible_level():
-    from suspension.design.lmis import scale
-    from suspension.design.solve import level_lower_bound, stage1
-
-    spec = replace(preset_spec("physical"), max_pole_radps=None)  # a smaller problem: no pole region
-    sc = scale(FullCar().design(spec.road_filter_rad_s))
-    one = np.ones((1, 4))
-    g2, status, _ = level_lower_bound(sc, spec, one)
-    assert g2 is not None, status
-    at = lambda level: stage1(sc, spec, one, level / 4 * spec.road_energy, fixed_t=level / (4 * sc.t0))[0]  # noqa: E731
-    assert at(g2 * 1.01) is not None  # feasible just above it
-    assert at(g2 * 0.9) is None  # and not below it
-
-
 def test_random_blends_stable_with_another_seed(paper_design):
     r = paper_design.realization
     rng = np.random.default_rng(99)

@@ -54,7 +54,7 @@ from suspension.model.plant import FullCar, Realization, pbh_uncontrollable_mode
 from suspension.validation import check_type
 
 __all__ = ["synthesize", "cvx_solve", "stage1", "stage2", "per_rule", "bisect_rho", "clearance_gain",
-           "two_gain_rules", "blend_lyapunov", "level_lower_bound", "SOLVED", "REGION_SLACK",
+           "two_gain_rules", "blend_lyapunov", "SOLVED", "REGION_SLACK",
            "BLEND_SCALE"]
 
 #: Stage 1 imposes the pole region on a disk this fraction smaller: with Q then fixed, stage 2's
@@ -614,78 +614,12 @@ def comfort_bound(sc: Scaled, spec: HinfSpec, gain: np.ndarray) -> tuple[float |
     return (float(t.value) if usable else None), status, wall
 
 
-def level_lower_bound(sc: Scaled, spec: HinfSpec, rules: np.ndarray, *, force: bool = True):
-    """The smallest gamma^2 of stage 1 with ``rho = gamma^2/4 * road energy``, in one SDP: a lower
-    bound from which :func:`bisect_rho` starts.
-
-    With ``rho`` a variable, ``Qh = rho Q`` and ``Yh = rho Y``, the congruence
-    ``diag(sqrt(rho) I, sqrt(rho) I, sqrt(rho), I / sqrt(rho))`` makes (26) at ``t = rho / (t0 E)``
-    affine in (``Qh``, ``Yh``, ``rho``); the rattle bound becomes ``phi Qh phi' <= delta^2``, the force
-    bound ``[[Z, Yh / sigma], [., Qh]] >= 0``, the pole region stays homogeneous. The margins are
-    imposed as stage 1's, but that of the disturbance block (``-2 margin / rho`` after the congruence:
-    not affine) is dropped, so the set is a relaxation of every fixed-level problem: its minimum is
-    not above the smallest feasible level. Every level is then decided by stage 1 itself.
-
-    Parameters
-    ----------
-    sc : Scaled
-    spec : HinfSpec
-    rules : ndarray (R, 4)
-    force : bool
-        Impose the force bound (28).
-
-    Returns
-    -------
-    (float or None, str, float)
-        gamma^2 (None when not solved), the status and the wall time (s). An inaccurate optimum is
-        returned too: it only says where the levels tried start.
-    """
-    import cvxpy as cp
-
-    n = sc.A.shape[0]
-    m2 = 2 * spec.margin
-    energy = spec.road_energy
-    Qh = cp.Variable((n, n), symmetric=True)
-    Yh = cp.Variable((4, n))
-    rho = cp.Variable(nonneg=True)
-    eps, kap = spec.epsilon, spec.kappa * sc.su ** 2  # as hinf_lmi
-    c = 0.5 * (1 + eps)
-    AQ, BY = sc.A @ Qh, sc.B @ Yh
-    top = AQ + AQ.T + c * (BY + BY.T) + rho * (sc.B @ sc.B.T / kap)
-    z = np.zeros
-    margin = cp.bmat([[m2 * rho * np.eye(n + 5), z((n + 5, 4))], [z((4, n + 5)), z((4, 4))]])
-    cons = [Qh >> m2 * rho * np.eye(n)]
-    for i in [i for i in range(4) if np.any(rules[:, i] == 1)] or [None]:
-        psi = (sc.C_acc[i:i + 1] @ Qh + sc.D_acc[i:i + 1] @ Yh) if i is not None else np.zeros((1, n))
-        L = cp.bmat([[top, Yh.T, psi.T, sc.E],
-                     [Yh, -rho * (2 / (1 - eps)) ** 2 / kap * np.eye(4), z((4, 1)), z((4, 4))],
-                     [psi, z((1, 4)), -rho * np.eye(1), z((1, 4))],
-                     [sc.E.T, z((4, 4)), z((4, 1)), -np.eye(4) / (sc.t0 * energy)]])
-        cons.append(L + margin << 0)
-    if spec.max_pole_radps is not None and spec.impose_pole_region:  # as stage 1
-        cons.append(region_lmi(cp, sc, AQ, Qh, Yh, spec.max_pole_radps * (1 - REGION_SLACK))
-                    << -m2 * rho * np.eye(2 * n))
-    for i in range(4):
-        cons.append(sc.C_defl[i:i + 1] @ Qh @ sc.C_defl[i:i + 1].T <= (1 - RATTLE_SLACK) * spec.delta_m ** 2)
-    if force:
-        Z = cp.Variable((4, 4), symmetric=True)
-        k = 1 / (spec.sigma_n / sc.su)
-        cons += [cp.bmat([[Z, k * Yh], [k * Yh.T, Qh]]) >> 0, cp.diag(Z) <= 1 - m2]
-    prob = cp.Problem(cp.Minimize(rho), cons)
-    status, wall = cvx_solve(prob, spec)
-    usable = (status in SOLVED or status.startswith("optimal_inaccurate")) and rho.value is not None
-    return (4 * float(rho.value) / energy if usable and rho.value > 0 else None), status, wall
-
-
 def bisect_rho(sc: Scaled, spec: HinfSpec, rules: np.ndarray, vehicle: VehicleParams,
                 r: Realization, iterations: list, rel_tol: float = 0.005, force: bool = True):
     """Smallest gamma^2 (to ``rel_tol``) whose LMIs are feasible with rho = gamma^2/4 * energy.
 
     Then V(x(t)) <= gamma^2/4 * integral |w|^2 <= rho on every road of that energy (eq. 38), so the
-    rattle and force bounds hold there. Each step is a feasibility problem at fixed gamma^2. The
-    search starts from :func:`level_lower_bound` (one SDP): the first level tried is ``1 + rel_tol``
-    times it, then 1.02 times, then growing by 1.5, and the bracket is bisected to ``rel_tol``
-    (without a lower bound, as when that SDP fails, from stage 1 with no rattle or force bound).
+    rattle and force bounds hold there. Each step is a feasibility problem at fixed gamma^2.
 
     Parameters
     ----------
@@ -695,8 +629,7 @@ def bisect_rho(sc: Scaled, spec: HinfSpec, rules: np.ndarray, vehicle: VehiclePa
     vehicle : VehicleParams
     r : Realization
     iterations : list
-        Each step's record is appended (it goes into the design file), the lower bound first
-        (``lower_bound``: true, no ``feasible``).
+        Each step's record is appended (it goes into the design file).
     rel_tol : float
     force : bool
         Impose the force bound (28).
@@ -741,28 +674,20 @@ def bisect_rho(sc: Scaled, spec: HinfSpec, rules: np.ndarray, vehicle: VehiclePa
         iterations.append({"gamma_squared": g2, "rho": rho, "feasible": sol is not None, "status": status})
         return sol, rho
 
-    lower, status, wall = level_lower_bound(sc, spec, rules, force=force)
+    base, status, wall = stage1(sc, spec, rules, 1e-12)  # no rattle/force: a lower bound
     total += wall
-    if lower is not None:  # the levels tried from just above it: most often the first is feasible
-        iterations.append({"gamma_squared": lower, "rho": lower / 4 * spec.road_energy, "lower_bound": True,
-                           "status": status})
-        lo = lower
-        steps = [lo * (1 + rel_tol), lo * 1.02] + [lo * 1.02 * 1.5 ** k for k in range(1, 7)]
-    else:  # not solved: stage 1 with no rattle/force (rho ~ 0) bounds gamma^2 from below instead
-        base, status, wall = stage1(sc, spec, rules, 1e-12)
-        total += wall
-        if base is None:
-            raise DesignError(f"LMIs infeasible even without the rattle and force bounds (solver status"
-                              f" {status!r}). " + diagnose(vehicle, spec, r, 1e-12)["summary"])
-        lo = 4 * base["t"] * sc.t0
-        steps = [lo * 1.02 * 1.5 ** k for k in range(8)]
+    if base is None:
+        raise DesignError(f"LMIs infeasible even without the rattle and force bounds (solver status"
+                          f" {status!r}). " + diagnose(vehicle, spec, r, 1e-12)["summary"])
+    lo = 4 * base["t"] * sc.t0
+    hi = lo * 1.02
     best = None
-    for hi in steps:
+    for _ in range(8):
         sol, rho = feasible(hi)
         if sol is not None:
             best = (hi, sol, rho)
             break
-        lo = hi
+        lo, hi = hi, hi * 1.5
     if best is None:
         msg = (f"no gamma^2 up to {hi:.4g} makes the LMIs feasible with rho = gamma^2/4 * road energy"
                f" ({spec.road_energy:.4g} m^2/s).")
