@@ -584,7 +584,8 @@ def cmd_inner_loop(args: argparse.Namespace) -> int:
                           f" {road_title(road, args.road)}; {cfg.actuator.command_path} command path"
                           f"{config_note(args.config)}")
         for law, e in out["errors"].items():
-            _info(args, f"{law:>12}: RMS error {e['rms_error_filtered_n']:.2f} N against the command the inner loop"
+            _info(args, f"{law:>12}: RMS error over the four corners {e['rms_error_filtered_n']:.2f} N (the"
+                  " figure: FR alone) against the command the inner loop"
                   f" tracks, {e['rms_error_n']:.2f} N against the desired force")
     else:
         if args.design is not None:

@@ -123,6 +123,7 @@ class SineForce:
 
 
 def _errors(res: Results, i: int = 0) -> dict[str, float]:
+    """Scenario ``i``'s tracking errors over all four corners' samples together (N)."""
     e = res["force"][:, i] - res["force_desired"][:, i]
     ef = res["force"][:, i] - res["force_filtered"][:, i]
     return {"rms_error_n": float(np.sqrt(np.mean(e ** 2))), "peak_error_n": float(np.abs(e).max()),

@@ -220,7 +220,8 @@ def _claims(table, tracking, frequency, design, ts: str = TS) -> list[dict[str, 
     cmd_text = ("the desired force itself on the continuous command path"
                 if frequency.get("command_path") == "continuous" else "the command filter's output")
     claim("C6", "With θ changed to 1.4θ, ARC tracks the desired force better than backstepping (Fig. 6)",
-          "RMS tracking error of ARC below backstepping's, against the command the inner loop tracks"
+          "RMS tracking error (over the four corners; Fig. 6 shows FR) of ARC below backstepping's, against"
+          " the command the inner loop tracks"
           " (one result with its detail C6b, counted once)",
           f"against the command the inner loop tracks ({cmd_text}): ARC {ea['rms_error_filtered_n']:.1f} N,"
           f" backstepping"
