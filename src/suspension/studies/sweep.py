@@ -719,7 +719,11 @@ def _dask_client(address: str, timeout_s: float) -> Iterator[Any]:
     with dask.config.set({"distributed.comm.timeouts.connect": f"{timeout_s}s"}):
         try:
             if address == "local":
-                cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+                # the workers' own logs off: a task's error reaches the client as its exception, and at
+                # shutdown a worker's heartbeat to the closed scheduler logged a CommClosedError traceback
+                # after a run that had succeeded
+                cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                       silence_logs=logging.CRITICAL)
                 client = Client(cluster)
             else:
                 client = Client(address, timeout=f"{timeout_s}s")
@@ -732,9 +736,15 @@ def _dask_client(address: str, timeout_s: float) -> Iterator[Any]:
     try:
         yield client
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        quiet = logging.getLogger("distributed")
+        level = quiet.level
+        quiet.setLevel(logging.CRITICAL)  # the same shutdown noise from this process's side
+        try:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        finally:
+            quiet.setLevel(level)
 
 
 def _designs(controllers: dict[str, Any]) -> dict[str, str | None]:
