@@ -111,3 +111,23 @@ def test_default_exaggeration_fits_the_ticks_and_is_shown(hit_run, tmp_path):
         first = np.asarray(im.convert("RGB"))
         im.seek(13)
         assert not np.array_equal(first, np.asarray(im.convert("RGB")))  # it moves
+
+
+def test_a_long_title_stays_inside_the_frame_and_clear_of_the_clock(hit_run):
+    """A long title (a road spec with many keys) is wrapped inside the frame, the clock sits clear of it,
+    and every view says its units."""
+    vehicle, road, res = hit_run
+    long = ("fuzzy-hinf (design balanced, inner arc) on step:height_m=-0.05,start_m=1,length_m=0.6,ramp_m=0.1,"
+            "side=right at 15 m/s; config my-light-truck.toml")
+    anim = CarAnimation(res, vehicle, road, exaggeration=2.0, title=long)
+    try:
+        anim.fig.canvas.draw()
+        r = anim.fig.canvas.get_renderer()
+        frame = anim.fig.bbox
+        title = anim.fig._suptitle.get_window_extent(r)
+        assert frame.x0 <= title.x0 and title.x1 <= frame.x1  # not cut off at either end
+        anim.time_text.set_text("t =  0.480 s  BUMP STOP FR FL")
+        assert not anim.time_text.get_window_extent(r).overlaps(title)
+        assert all(ax.get_ylabel().startswith("m") and ax.get_xlabel() == "m" for ax in anim.fig.axes)
+    finally:
+        anim.close()

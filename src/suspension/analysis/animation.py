@@ -46,6 +46,8 @@ BODY_HEIGHT_M = 0.45  # drawn height of the body box
 OVERHANG_M = 0.7  # drawn body beyond each axle
 _NICE = (1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 30.0, 50.0, 100.0)
 _ORDER = {c: j for j, c in enumerate(CORNERS)}
+#: The title's longest line (characters) in the 8 in wide frame at 9 pt.
+TITLE_CHARS = 95
 # (title, corners (first drawn left), their horizontal positions from the vehicle, kind)
 _VIEWS = (("left side (FL, RL), front to the right", ("RL", "FL"), "side"),
           ("rear axle from behind (RL, RR)", ("RL", "RR"), "axle"),
@@ -246,8 +248,13 @@ class CarAnimation:
         k = self.exaggeration
         plt = pyplot()
         self.fig, axes = plt.subplots(2, 2, figsize=(8.0, 4.6), dpi=80, gridspec_kw={"width_ratios": [2.2, 1]})
-        self.fig.suptitle(f"{title}  vertical motion x{k:g} (lengths to scale)".strip(), fontsize=9)
-        self.time_text = self.fig.text(0.01, 0.97, "", fontsize=9, va="top", family="monospace")
+        from suspension.analysis.plots import _wrap
+
+        # wrapped to the frame's width (a long road spec ran off both edges), the clock under the views
+        # (at the top it overlapped the title)
+        self.fig.suptitle(_wrap(f"{title}; vertical motion x{k:g} (lengths to scale)".strip("; "), TITLE_CHARS),
+                          fontsize=9)
+        self.time_text = self.fig.text(0.01, 0.01, "", fontsize=9, va="bottom", family="monospace")
         top = WHEEL_RADIUS_M + BODY_CLEARANCE_M + BODY_HEIGHT_M
         lo = min(-0.05, k * float(np.min(np.minimum(self.road_under, self.wheel - 0.0))) - 0.05)
         hi = top + k * max(float(np.max(self.body)), 0.0) + 0.08
@@ -261,6 +268,7 @@ class CarAnimation:
             ax.set_ylim(lo, hi)
             ax.tick_params(labelsize=6)
             ax.set_xlabel("m", fontsize=7, labelpad=1)
+            ax.set_ylabel(f"m (motion x{k:g})", fontsize=7, labelpad=1)
             view = {"kind": kind, "corners": corners, "pos": np.array(pos), "ax": ax}
             view["road"], = ax.plot([], [], color="0.35", lw=1.2)
             view["body"], = ax.fill([0, 0], [0, 0], color="tab:blue", alpha=0.35, lw=1.0)
