@@ -793,14 +793,27 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray,
     # a blend of two gains whose poles are in the disk may leave it: both gains are made again with a
     # smaller disk until every blend (a one-parameter family in the whole-car form) is inside
     disk = spec.max_pole_radps
+    child_cpu = 0.0
     for shrink in (1.0, 0.93, 0.86):
         kw = {**common, "max_pole_radps": None if disk is None else disk * shrink}
+        two = len(rules) > 1 and spec.clearance_synthesis == "h2"
+        clearance_kw = {"tyre_load_ratio": spec.clearance_tyre_load_ratio,
+                        "travel_ratio": spec.clearance_travel_ratio, "speeds_mps": h2.CLEARANCE_SPEEDS_MPS, **kw}
+        # the two descents are independent (both from the passive car): the clearance gain's runs in a
+        # forked process on the other core meanwhile, with the same numbers (the serial path where it cannot)
+        pending = _Concurrent(h2.comfort_gain, vehicle, **clearance_kw) if two else None
         try:
             comfort, ci = h2.comfort_gain(vehicle, tyre_load_ratio=spec.tyre_load_ratio,
                                           travel_ratio=spec.travel_ratio, **kw)
         except DesignError as exc:
+            if pending is not None:
+                pending.cancel()
             raise DesignError(f"comfort rule: {exc}; a larger design.tyre_load_ratio or design.travel_ratio, or a"
                               " smaller design.accel_weight, relaxes it") from None
+        except BaseException:
+            if pending is not None:
+                pending.cancel()
+            raise
         record = {"method": "structured H2 on ISO 8608 roads (design.h2.comfort_gain)",
                   "speeds_mps": ci["speeds_mps"], "actuator_bandwidth_radps": common["lag_radps"],
                   "min_decay_per_s": common["min_decay_per_s"], "disk_radps": kw["max_pole_radps"],
@@ -812,10 +825,9 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray,
             # at the open-road speeds: the clearance gain holds the travel where a stop is approached at
             # speed; a 5 m/s bump is the comfort gain's (its travel bound there is what keeps the body
             # from floating), and 0.85 x passive travel at 5 m/s is more than a symmetric car's gains reach
-            clearance, li = h2.comfort_gain(vehicle, tyre_load_ratio=spec.clearance_tyre_load_ratio,
-                                            travel_ratio=spec.clearance_travel_ratio,
-                                            speeds_mps=h2.CLEARANCE_SPEEDS_MPS,
-                                            **kw)
+            clearance, li = pending.result()
+            if pending.forked:
+                child_cpu += li["cpu_s"]
         except DesignError as exc:
             raise DesignError(f"clearance rule: {exc}; a larger design.clearance_travel_ratio or"
                               " design.clearance_tyre_load_ratio relaxes it") from None
@@ -849,7 +861,69 @@ def h2_gains(vehicle: VehicleParams, spec: HinfSpec, rules: np.ndarray,
     elif len(rules) == 1:
         clearance = comfort
     gains = rule_gains(comfort, clearance, rules, spec.rule_form if len(rules) > 1 else "whole-car")
-    return gains, {"cpu_s": time.process_time() - t, "record": record}
+    return gains, {"cpu_s": time.process_time() - t + child_cpu, "record": record}
+
+
+class _Concurrent:
+    """``fn(*args, **kwargs)`` in a forked child process while the caller goes on; :meth:`result` returns
+    its value or raises its :class:`DesignError`. Where no child can be forked (no ``fork`` start method,
+    one core, a daemonic process) or the child dies, :meth:`result` calls ``fn`` here instead: the
+    same numbers either way, the child being a copy of this process."""
+
+    def __init__(self, fn, *args, **kwargs) -> None:
+        import multiprocessing as mp
+        import os
+
+        self._call = (fn, args, kwargs)
+        self._proc = self._conn = None
+        self.forked = False
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        if cores < 2 or "fork" not in mp.get_all_start_methods() or mp.current_process().daemon:
+            return
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe(duplex=False)
+        try:
+            self._proc = ctx.Process(target=_run_in_child, args=(child, fn, args, kwargs), daemon=True)
+            self._proc.start()
+        except (OSError, AssertionError, ValueError):
+            self._proc = None
+        child.close()
+
+    def result(self):
+        if self._proc is not None:
+            try:
+                ok, value = self._conn.recv()
+            except (EOFError, OSError):  # the child died: do it here
+                ok, value = None, None
+            finally:
+                self._conn.close()
+                self._proc.join()
+                self._proc = None
+            if ok is True:
+                self.forked = True
+                return value
+            if ok is False:
+                raise DesignError(value)
+        fn, args, kwargs = self._call
+        return fn(*args, **kwargs)
+
+    def cancel(self) -> None:
+        if self._proc is not None:
+            self._proc.kill()
+            self._proc.join()
+            self._conn.close()
+            self._proc = None
+
+
+def _run_in_child(conn, fn, args, kwargs) -> None:
+    try:
+        out = (True, fn(*args, **kwargs))
+    except DesignError as exc:
+        out = (False, str(exc))
+    except BaseException:  # noqa: BLE001 - anything else: the parent does it itself and sees it there
+        out = (None, None)
+    conn.send(out)
+    conn.close()
 
 
 def _blend_poles(vehicle: VehicleParams, comfort: np.ndarray, clearance: np.ndarray) -> tuple[float, float]:
