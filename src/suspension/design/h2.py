@@ -60,6 +60,9 @@ CLEARANCE_SPEEDS_MPS = (10.0, 20.0, 30.0)
 #: descent goes on from there (benchmarks/design_family.py: the CPU against quasi-Newton alone).
 NEWTON_ITERATIONS = 200
 N_PLANT = 14
+#: The modal solves (:meth:`RoadSpectrumModel.cost_grad_variances`) are used while the loop's eigenvector
+#: matrix has ``|V| |V^-1|`` (Frobenius) below this, their error ~ this x eps (2e-10); else batched inverses.
+MODAL_MAX_CONDITION = 1e6
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,18 +112,56 @@ class RoadSpectrumModel:
         -------
         bool
         """
-        if self.lag_radps is None:
-            return _stable(self.A + self.B @ K)
-        a = self.lag_radps
-        Acl = np.block([[self.A, self.B], [a * K, -a * np.eye(4)]])  # F_a' = a (K x - F_a)
-        return _stable(Acl)
+        return _stable(self._loop(K))
 
-    def _solve(self, K: np.ndarray, s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``M^-1`` (F, 14, 14), the state response ``X`` (F, 14, 2) and the lag (F,) at speed ``s``."""
+    def _loop(self, K: np.ndarray) -> np.ndarray:
+        """The closed loop's state matrix: ``A + B K`` (ideal actuator), or with the lag's four states
+        ``[[A, B], [a K, -a I]]`` (``F_a' = a (K x - F_a)``)."""
+        if self.lag_radps is None:
+            return self.A + self.B @ K
+        a = self.lag_radps
+        return np.block([[self.A, self.B], [a * K, -a * np.eye(4)]])
+
+    def _modes(self, K: np.ndarray, modal: bool = True) -> tuple | None:
+        """The closed loop's modal form for every speed's solves, or None when it is not stable.
+
+        ``(jw I - Acl)^-1 = V diag(1 / (jw - lambda)) V^-1``: with the lag as states of the loop its
+        resolvent carries ``l(w)`` itself, so one eigendecomposition serves every frequency and speed
+        (``X`` and ``l M^-1 B`` are the car's rows of the loop's response to the road and to a force
+        command at the lag's input). ``(lam, Vc, Wy, Wu)``: the eigenvalues, the car's rows of ``V``,
+        the rows of ``V^-1`` the road enters by (n, 14) and ``V^-1`` times the command's input (n, 4);
+        ``Vc`` None where ``V`` is ill-conditioned (poles merging; ``modal`` False): the solves are then
+        batched inverses of ``M = jw I - A - l B K``."""
+        Acl = self._loop(K)
+        if not modal:
+            return (np.linalg.eigvals(Acl), None, None, None) if _stable(Acl) else None
+        lam, V = np.linalg.eig(Acl)
+        if not lam.real.max() < 0:
+            return None
+        try:
+            W = np.linalg.inv(V)
+        except np.linalg.LinAlgError:
+            return lam, None, None, None
+        # relative error of the modal sums ~ cond(V) eps: past 1e6 the inverse is the accurate way
+        if np.linalg.norm(V) * np.linalg.norm(W) > MODAL_MAX_CONDITION:
+            return lam, None, None, None
+        if self.lag_radps is None:
+            return lam, V, W, W @ self.B
+        return lam, V[:N_PLANT], W[:, :N_PLANT], self.lag_radps * W[:, N_PLANT:]
+
+    def _solve(self, K: np.ndarray, s: int, modes: tuple | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``Z = l M^-1 B`` (F, 14, 4), the state response ``X = M^-1 Y`` (F, 14, 2) and the lag ``l`` (F,)
+        at speed ``s``, ``M = jw I - A - l B K``: from the modal form ``modes`` (:meth:`_modes`), or by
+        batched inverses where it has none."""
         g = self.grid[s]
+        if modes is not None and modes[1] is not None:
+            lam, Vc, Wy, Wu = modes
+            T = Vc[None] / (1j * g["w"][:, None, None] - lam[None, None, :])  # V diag(1 / (jw - lambda)), (F, 14, n)
+            return T @ Wu, T @ (Wy @ g["Y"]), g["lag"]
         BK = g["lag"][:, None, None] * (self.B @ K)[None]
         Minv = np.linalg.inv(1j * g["w"][:, None, None] * np.eye(N_PLANT) - self.A[None] - BK)
-        return Minv, Minv @ g["Y"], g["lag"]
+        return g["lag"][:, None, None] * (Minv @ self.B), Minv @ g["Y"], g["lag"]
 
     def responses(self, K: np.ndarray, s: int) -> np.ndarray:
         """Each group's frequency response at speed ``s``: (F, groups x 4, 2 tracks).
@@ -136,7 +177,7 @@ class RoadSpectrumModel:
         ndarray
         """
         g = self.grid[s]
-        _, X, lag = self._solve(K, s)
+        _, X, lag = self._solve(K, s, self._modes(K))
         out = []
         for name in GROUPS:
             C, D, Dy = self.rows[name]
@@ -219,16 +260,17 @@ class RoadSpectrumModel:
         return C, D, Dy, np.repeat(np.array(GROUPS) == "wk", 4)
 
     def _response(self, K: np.ndarray, s: int, g: dict, C: np.ndarray, D: np.ndarray, Dy: np.ndarray,
-                  is_wk: np.ndarray) -> tuple[np.ndarray, ...]:
+                  is_wk: np.ndarray, modes: tuple | None) -> tuple[np.ndarray, ...]:
         """The closed loop's output response at speed ``s`` over its frequency grid ``g``: the solve
-        (M^-1, X, lag), the Wk weights fw (F, R), C_K (F, R, 14), h (F, R, 2) and |h|^2."""
-        Minv, X, lag = self._solve(K, s)
+        (Z = l M^-1 B, X, lag), the Wk weights fw (F, R), C_K (F, R, 14), h (F, R, 2) and |h|^2."""
+        Z, X, lag = self._solve(K, s, modes)
         fw = np.where(is_wk[None, :], g["wk"][:, None], 1.0)  # (F, R)
         Ck = C[None] + lag[:, None, None] * (D @ K)[None]  # (F, R, 14)
         h = fw[:, :, None] * (Ck @ X + Dy @ g["V"])  # (F, R, 2)
-        return Minv, X, lag, fw, Ck, h, h.real ** 2 + h.imag ** 2
+        return Z, X, lag, fw, Ck, h, h.real ** 2 + h.imag ** 2
 
-    def cost_grad_variances(self, K: np.ndarray, weights) -> tuple[float, np.ndarray, np.ndarray] | None:
+    def cost_grad_variances(self, K: np.ndarray, weights, modal: bool = True
+                            ) -> tuple[float, np.ndarray, np.ndarray] | None:
         """:meth:`cost_grad` and the variances (S, groups, 4) from one solve per frequency; None when
         the loop is not stable.
 
@@ -236,12 +278,16 @@ class RoadSpectrumModel:
         ----------
         K : ndarray (4, 14)
         weights : ndarray (S, groups, 4), or callable (see :meth:`cost_grad`)
+        modal : bool
+            Solve by the loop's eigendecomposition where it is well-conditioned (the default), else
+            (False, or where it is not) by batched inverses: the same numbers to rounding.
 
         Returns
         -------
         (float, ndarray, ndarray) or None
         """
-        if not self.stable(K):
+        modes = self._modes(K, modal)
+        if modes is None:
             return None
         J = 0.0
         G = np.zeros((4, N_PLANT), dtype=complex)
@@ -249,7 +295,7 @@ class RoadSpectrumModel:
         var = np.empty((S, len(GROUPS), 4))
         C, D, Dy, is_wk = self._outputs()
         for s, g in enumerate(self.grid):
-            Minv, X, lag, fw, Ck, h, p = self._response(K, s, g, C, D, Dy, is_wk)
+            Z, X, lag, fw, Ck, h, p = self._response(K, s, g, C, D, Dy, is_wk, modes)
             var[s] = np.sum(p * g["g"][:, None, None], axis=(0, 2)).reshape(len(GROUPS), 4)
             w_s = weights(s, var[s]) if callable(weights) else weights[s]
             w = (np.asarray(w_s) / self.passive[s]).reshape(-1)  # (R,)
@@ -258,13 +304,13 @@ class RoadSpectrumModel:
             keep = w != 0
             if not np.any(keep):
                 continue
-            row = lag[:, None, None] * (D[keep][None] + Ck[:, keep] @ (Minv @ self.B))  # (F, R', 4)
+            row = lag[:, None, None] * D[keep][None] + Ck[:, keep] @ Z  # l (D + C_K M^-1 B), (F, R', 4)
             coef = 2 * a2[:, keep] * np.conj(h[:, keep]) * fw[:, keep, None]  # (F, R', 2)
             G += np.einsum("fri,frj->ij", row, coef @ np.transpose(X, (0, 2, 1)))
         return J, G.real, var
 
 
-    def cost_grad_hess(self, K: np.ndarray, weights, derivatives: bool = True) -> tuple | None:
+    def cost_grad_hess(self, K: np.ndarray, weights, derivatives: bool = True, modal: bool = True) -> tuple | None:
         """:meth:`cost_grad_variances` with the exact Hessian of the weighted cost and each variance's gradient.
 
         With ``dh = R_i dK_ij X_j`` (``R = l (D + C_K M^-1 B)``, ``X = M^-1 Y``) the second derivative is
@@ -278,6 +324,8 @@ class RoadSpectrumModel:
             Nonnegative.
         derivatives : bool
             False: only ``J`` and the variances (a trial step's test), the rest None.
+        modal : bool
+            As :meth:`cost_grad_variances`.
 
         Returns
         -------
@@ -285,7 +333,8 @@ class RoadSpectrumModel:
             ``J``, ``dJ/dK`` (4, 14), the variances (S, groups, 4), ``d2J/dK2`` (56, 56, in ``K.ravel()``'s
             order) and each variance's gradient (S, groups, 4, 56); None when the loop is not stable.
         """
-        if not self.stable(K):
+        modes = self._modes(K, modal)
+        if modes is None:
             return None
         n_k = 4 * N_PLANT
         J = 0.0
@@ -296,7 +345,7 @@ class RoadSpectrumModel:
         dvar = np.empty((S, len(GROUPS), 4, n_k))
         C, D, Dy, is_wk = self._outputs()
         for s, g in enumerate(self.grid):
-            Minv, X, lag, fw, Ck, h, p = self._response(K, s, g, C, D, Dy, is_wk)
+            Z, X, lag, fw, Ck, h, p = self._response(K, s, g, C, D, Dy, is_wk, modes)
             q = g["g"][:, None, None]
             var[s] = np.sum(p * q, axis=(0, 2)).reshape(len(GROUPS), 4)
             w_s = weights(s, var[s]) if callable(weights) else weights[s]
@@ -304,8 +353,7 @@ class RoadSpectrumModel:
             J += float(np.sum(w[None, :, None] * q * p))
             if not derivatives:
                 continue
-            MB = Minv @ self.B  # (F, 14, 4)
-            Rw = fw[:, :, None] * lag[:, None, None] * (D[None] + Ck @ MB)  # dh_frt / dK_ij = Rw_fri X_fjt
+            Rw = fw[:, :, None] * (lag[:, None, None] * D[None] + Ck @ Z)  # dh_frt / dK_ij = Rw_fri X_fjt
             E = (q * np.conj(h)) @ np.transpose(X, (0, 2, 1))  # sum_t q conj(h_frt) X_fjt, (F, R, 14)
             dv = 2 * np.einsum("fri,frj->rij", Rw, E).real.reshape(len(w), n_k)  # (R, 56)
             dvar[s] = dv.reshape(len(GROUPS), 4, n_k)
@@ -321,7 +369,6 @@ class RoadSpectrumModel:
             H += 2 * np.einsum("fik,fjl->ijkl", Af, Bf).real.reshape(n_k, n_k)
             # the curvature of h itself: 2 Re sum conj(h) (R_i Z_jk X_l + R_k Z_li X_j), Z = l M^-1 B
             a = np.transpose(Rk, (0, 2, 1)) @ (w[None, keep, None] * E[:, keep])  # (F, 4, 14)
-            Z = lag[:, None, None] * MB  # (F, 14, 4)
             T = np.einsum("fil,fjk->ijkl", a, Z).reshape(n_k, n_k)
             H += 2 * (T + T.T).real
         if not derivatives:
@@ -646,9 +693,9 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
             LU = L @ U
             return J, LU.T @ G, LU.T @ H @ LU
 
-        k0, converged = (K / sc).ravel(), False
+        k0, converged, hz = (K / sc).ravel(), False, []
         if newton_iterations:
-            z, nit, converged = _trust_newton(f, U.T @ k0, newton_iterations)
+            z, nit, converged = _trust_newton(f, U.T @ k0, newton_iterations, hessian_out=hz)
             iterations += nit
             k0 = U @ z
         if not converged:  # quasi-Newton on the cost and gradient alone, from where Newton stopped
@@ -680,8 +727,10 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
                     G = G + rho * Gp
                 return J, (sym(G) * sc).ravel()
 
-            res = optimize.minimize(fg, k0, jac=True, method="BFGS",
-                                    options={"maxiter": max_iterations, "gtol": 1e-7})
+            options = {"maxiter": max_iterations, "gtol": 1e-7}
+            if hz:  # from Newton's curvature where it stopped, not the identity: far fewer steps
+                options["hess_inv0"] = _inverse_hessian_start(U, hz[0])
+            res = optimize.minimize(fg, k0, jac=True, method="BFGS", options=options)
             iterations += int(res.nit)
             k0 = res.x
         K = sym(k0.reshape(4, N_PLANT) * sc)
@@ -711,7 +760,8 @@ def comfort_gain(vehicle: VehicleParams, *, force_scale_n: float, tyre_load_rati
                       + f" in {descents} descents")
 
 
-def _trust_newton(f, z0: np.ndarray, max_iterations: int, gtol: float = 1e-7, stall: int = 15):
+def _trust_newton(f, z0: np.ndarray, max_iterations: int, gtol: float = 1e-7, stall: int = 15,
+                  hessian_out: list | None = None):
     """Minimize ``f`` from ``z0`` by Newton steps on its exact Hessian, damped (Levenberg-Marquardt:
     ``(H + (floor + mu) I) step = -grad``, ``floor`` lifting the Hessian's most negative eigenvalue to
     zero) with ``mu`` adapted by the ratio of the actual to the predicted decrease, until the
@@ -720,7 +770,17 @@ def _trust_newton(f, z0: np.ndarray, max_iterations: int, gtol: float = 1e-7, st
     ``(z, iterations, converged)``, converged when the gradient met ``gtol``.
 
     ``f(z, derivatives)`` returns ``(J, grad, Hessian)``, or ``(J,)`` without derivatives, or None
-    outside its domain (the step is then shortened)."""
+    outside its domain (the step is then shortened). ``hessian_out``, a list, gets the Hessian at the
+    returned ``z`` appended (a quasi-Newton tail's start)."""
+    z, nit, converged, H = _trust_newton_steps(f, z0, max_iterations, gtol, stall)
+    if hessian_out is not None:
+        hessian_out.append(H)
+    return z, nit, converged
+
+
+def _trust_newton_steps(f, z0: np.ndarray, max_iterations: int, gtol: float, stall: int):
+    from scipy.linalg import eigh
+
     z = np.asarray(z0, dtype=float)
     cur = f(z, True)
     if cur is None:
@@ -731,11 +791,11 @@ def _trust_newton(f, z0: np.ndarray, max_iterations: int, gtol: float = 1e-7, st
     for it in range(max_iterations):
         gmax = float(np.abs(g).max())
         if gmax < gtol:
-            return z, it, True
+            return z, it, True, H
         history.append(gmax)
         if len(history) > stall and min(history[-stall:]) > 0.1 * history[-stall - 1]:
-            return z, it, False  # no longer converging as Newton does (a hinge or a pole switching on and off)
-        ev, Vh = np.linalg.eigh(H)
+            return z, it, False, H  # no longer converging as Newton does (a hinge or a pole switching on and off)
+        ev, Vh = eigh(H)  # numpy's spent 40x the CPU in its BLAS threads on 2 busy cores
         floor = max(0.0, -float(ev.min()))
         gv = Vh.T @ g
         while True:
@@ -748,10 +808,24 @@ def _trust_newton(f, z0: np.ndarray, max_iterations: int, gtol: float = 1e-7, st
                 break
             mu *= 4.0
             if mu > 1e12 * max(float(np.abs(ev).max()), 1e-12):
-                return z, it, False  # no step decreases J here
+                return z, it, False, H  # no step decreases J here
         z = z + step
         J, g, H = f(z, True)
-    return z, max_iterations, bool(np.abs(g).max() < gtol)
+    return z, max_iterations, bool(np.abs(g).max() < gtol), H
+
+
+def _inverse_hessian_start(U: np.ndarray, Hz: np.ndarray, floor: float = 1e-6) -> np.ndarray:
+    """The quasi-Newton descent's first inverse Hessian in its coordinates ``k = U z`` from Newton's
+    Hessian ``Hz`` in ``z``: ``U Hz^-1 U'`` with ``Hz``'s eigenvalues lifted to ``floor`` x its largest
+    (positive definite where Newton stalled on a negative curvature), the identity across ``U``'s
+    complement (the gradient has no part there)."""
+    from scipy.linalg import eigh
+
+    ev, Q = eigh(0.5 * (Hz + Hz.T))
+    ev = np.maximum(ev, floor * max(float(ev.max()), 1e-300))
+    W = U @ Q
+    out = (W / ev[None, :]) @ W.T + (np.eye(len(U)) - U @ U.T)
+    return 0.5 * (out + out.T)
 
 
 def _mirror_projection(A: np.ndarray, B: np.ndarray):
