@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -289,26 +290,66 @@ class RoadSpectrumModel:
         modes = self._modes(K, modal)
         if modes is None:
             return None
-        J = 0.0
-        G = np.zeros((4, N_PLANT), dtype=complex)
-        S = len(self.speeds_mps)
-        var = np.empty((S, len(GROUPS), 4))
+        # every speed at once, the products batched per speed (small enough that BLAS runs them on one
+        # thread: the same numbers on any machine, and no threads spinning on a busy one)
+        st = self._stacked
+        S, F = st["w"].shape
         C, D, Dy, is_wk = self._outputs()
-        for s, g in enumerate(self.grid):
-            Z, X, lag, fw, Ck, h, p = self._response(K, s, g, C, D, Dy, is_wk, modes)
-            var[s] = np.sum(p * g["g"][:, None, None], axis=(0, 2)).reshape(len(GROUPS), 4)
+        R = len(C)
+        X2, Z3 = self._solve_stacked(K, modes)  # (S, 14, F x 2), (S, 14, F x 4)
+        lag = st["lag"][:, None, :, None]
+        DK = D @ K
+        CX = _real_times(np.vstack([C, DK]), X2).reshape(S, 2 * R, F, 2)  # C_K = C + l D K
+        h = st["fw"][..., None] * (CX[:, :R] + lag * CX[:, R:] + st["DyV"])  # (S, R, F, 2)
+        p = h.real ** 2 + h.imag ** 2
+        pg = np.sum(p, axis=3) * st["g"][:, None, :]  # (S, R, F)
+        var = np.sum(pg, axis=2).reshape(S, len(GROUPS), 4)
+        w = np.empty((S, R))
+        for s in range(S):
             w_s = weights(s, var[s]) if callable(weights) else weights[s]
-            w = (np.asarray(w_s) / self.passive[s]).reshape(-1)  # (R,)
-            a2 = w[None, :, None] * g["g"][:, None, None]
-            J += float(np.sum(a2 * p))
-            keep = w != 0
-            if not np.any(keep):
-                continue
-            row = lag[:, None, None] * D[keep][None] + Ck[:, keep] @ Z  # l (D + C_K M^-1 B), (F, R', 4)
-            coef = 2 * a2[:, keep] * np.conj(h[:, keep]) * fw[:, keep, None]  # (F, R', 2)
-            G += np.einsum("fri,frj->ij", row, coef @ np.transpose(X, (0, 2, 1)))
-        return J, G.real, var
+            w[s] = (np.asarray(w_s) / self.passive[s]).reshape(-1)
+        J = float(np.sum(w * var.reshape(S, R)))
+        keep = np.any(w != 0, axis=0)
+        nk = int(keep.sum())
+        if not nk:
+            return J, np.zeros((4, N_PLANT)), var
+        a2 = w[:, keep, None] * st["g"][:, None, :]  # (S, R', F)
+        CZ = _real_times(np.vstack([C[keep], DK[keep]]), Z3).reshape(S, 2 * nk, F, 4)
+        row = lag * (D[keep][None, :, None, :] + CZ[:, nk:]) + CZ[:, :nk]  # l (D + C_K M^-1 B), (S, R', F, 4)
+        coef = 2 * (a2 * st["fw"][:, keep])[..., None] * np.conj(h[:, keep])  # (S, R', F, 2)
+        P = np.einsum("srfi,srft->sift", row, coef).reshape(S, 4, F * 2)
+        return J, np.sum(P @ np.transpose(X2, (0, 2, 1)), axis=0).real, var
 
+    @cached_property
+    def _stacked(self) -> dict:
+        """Every speed's grid as one array each (S speeds x F frequencies): ``w``, ``g``, ``lag`` (S, F),
+        the Wk weights ``fw`` (S, R, F), the road's input ``Y`` (S, F, 14, 2) and state first ``Y2``
+        (S, 14, F x 2), and its direct part ``DyV`` (S, R, F, 2)."""
+        C, D, Dy, is_wk = self._outputs()
+        cat = {k: np.stack([g[k] for g in self.grid]) for k in ("w", "g", "lag", "wk", "Y", "V")}
+        S, F = cat["w"].shape
+        return {"w": cat["w"], "g": cat["g"], "lag": cat["lag"], "Y": cat["Y"],
+                "fw": np.where(is_wk[None, :, None], cat["wk"][:, None, :], 1.0),
+                "Y2": np.ascontiguousarray(np.transpose(cat["Y"], (0, 2, 1, 3))).reshape(S, N_PLANT, F * 2),
+                "DyV": np.einsum("rc,sfct->srft", Dy, cat["V"])}
+
+    def _solve_stacked(self, K: np.ndarray, modes: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_solve` at every speed at once, state first: ``X`` as (S, 14, F x 2), ``Z = l M^-1 B``
+        as (S, 14, F x 4)."""
+        st = self._stacked
+        S, F = st["w"].shape
+        if modes[1] is not None:
+            lam, Vc, Wy, Wu = modes
+            n = len(lam)
+            d = 1.0 / (1j * st["w"][:, None, :] - lam[None, :, None])  # (S, n, F)
+            X2 = Vc[None] @ (d[..., None] * (Wy[None] @ st["Y2"]).reshape(S, n, F, 2)).reshape(S, n, F * 2)
+            Z3 = Vc[None] @ (d[..., None] * Wu[None, :, None, :]).reshape(S, n, F * 4)
+            return X2, Z3
+        BK = st["lag"][..., None, None] * (self.B @ K)
+        Minv = np.linalg.inv(1j * st["w"][..., None, None] * np.eye(N_PLANT) - self.A - BK)  # (S, F, 14, 14)
+        X2 = np.transpose(Minv @ st["Y"], (0, 2, 1, 3)).reshape(S, N_PLANT, F * 2)
+        Z3 = np.transpose(st["lag"][..., None, None] * (Minv @ self.B), (0, 2, 1, 3)).reshape(S, N_PLANT, F * 4)
+        return X2, Z3
 
     def cost_grad_hess(self, K: np.ndarray, weights, derivatives: bool = True, modal: bool = True) -> tuple | None:
         """:meth:`cost_grad_variances` with the exact Hessian of the weighted cost and each variance's gradient.
@@ -374,6 +415,14 @@ class RoadSpectrumModel:
         if not derivatives:
             return J, None, var, None, None
         return J, G.reshape(4, N_PLANT), var, H, dvar
+
+
+def _real_times(M: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """``M @ X`` for a real ``M`` (r, n) and complex ``X`` (..., n, m) as one real product on ``X``'s real
+    and imaginary parts side by side: the same numbers, where a complex product would first make ``M``
+    complex (and OpenBLAS ran one of (40, 14) x (14, 120) on threads that spun for 50x the CPU)."""
+    X = np.ascontiguousarray(X)
+    return (M[None] @ X.view(np.float64)).view(np.complex128)
 
 
 def _stable(A: np.ndarray) -> bool:
