@@ -8,6 +8,7 @@ import pytest
 
 from suspension.design import h2
 from suspension.design.certificate import iso_road_ratios
+from suspension.exceptions import DesignError
 from suspension.model.comfort import wk_gain, wk_polynomials, wk_statespace
 from suspension.model.params import VehicleParams
 from suspension.model.plant import FullCar
@@ -104,6 +105,57 @@ def test_cost_hessian_and_variance_gradients_match_finite_differences():
         assert np.abs(fd - H[14 * i + j]).max() <= 1e-6 * np.abs(fd).max(), (i, j)
         fdv = (lagged.variances(Kp) - lagged.variances(Km)) / (2 * d)
         assert np.abs(fdv - dv[..., 14 * i + j]).max() <= 1e-6 * np.abs(fdv).max(), (i, j)
+
+
+@pytest.mark.parametrize("lag", [500.0, None])
+def test_the_modal_solves_equal_the_batched_inverses(lag):
+    """One eigendecomposition of the loop (the lag as its states) per evaluation gives the cost, its
+    gradient, the variances and the Hessian the batched inverses of ``jw I - A - l B K`` give."""
+    m = h2.road_spectrum_model(VehicleParams(), FMAX, speeds_mps=(5.0, 20.0), points=30, lag_radps=lag)
+    K = 0.03 * np.random.default_rng(7).standard_normal((4, 14)) * h2._spectrum_scale(m)[None]
+    assert m.stable(K) and m._modes(K)[1] is not None  # the modal path is the one taken
+    w = np.random.default_rng(8).uniform(0.1, 1.0, (2, len(h2.GROUPS), 4))
+    w[:, h2.GROUPS.index("travel")] = 0.0  # a group without weight: its gradient rows are skipped
+    for a, b in zip(m.cost_grad_variances(K, w), m.cost_grad_variances(K, w, modal=False), strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * np.abs(b).max())
+    for a, b in zip(m.cost_grad_hess(K, w), m.cost_grad_hess(K, w, modal=False), strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * np.abs(b).max())
+
+
+def test_a_nearly_defective_loop_is_solved_by_the_inverses():
+    """Where two poles merge (a Jordan block split by 1e-9) the eigenvector matrix is ill-conditioned:
+    the modal form is refused and the batched inverses give the numbers, which equal those of the
+    model asked for inverses outright."""
+    from dataclasses import replace
+
+    m = h2.road_spectrum_model(VehicleParams(), FMAX, speeds_mps=(10.0,), points=20)
+    rng = np.random.default_rng(1)
+    J = np.diag(-np.linspace(2.0, 60.0, 14))
+    J[0, 0], J[1, 1], J[0, 1] = -5.0, -5.0 + 1e-9, 3.0  # a pair of poles merging
+    T = np.eye(14) + 0.3 * rng.standard_normal((14, 14))
+    near = replace(m, A=T @ J @ np.linalg.inv(T))
+    K = np.zeros((4, 14))
+    assert near.stable(K) and near._modes(K)[1] is None
+    w = np.ones((1, len(h2.GROUPS), 4))
+    for a, b in zip(near.cost_grad_variances(K, w), near.cost_grad_variances(K, w, modal=False), strict=True):
+        np.testing.assert_array_equal(a, b)
+    fd = (near.cost_grad(K + 1e-3 * np.eye(4, 14), w)[0] - near.cost_grad(K - 1e-3 * np.eye(4, 14), w)[0]) / 2e-3
+    G = near.cost_grad(K, w)[1]
+    assert abs(fd - np.trace(G @ np.eye(4, 14).T)) <= 1e-5 * abs(fd)
+
+
+def test_the_quasi_newton_start_is_the_inverse_of_newtons_hessian():
+    """BFGS starts from Newton's curvature: on the coordinates ``k = U z`` the start inverts ``U H U'``,
+    it is positive definite, and a negative curvature is lifted rather than inverted."""
+    rng = np.random.default_rng(2)
+    U = np.linalg.qr(rng.standard_normal((10, 6)))[0]
+    A = rng.standard_normal((6, 6))
+    H = A @ A.T + 0.5 * np.eye(6)
+    Hinv = h2._inverse_hessian_start(U, H)
+    np.testing.assert_allclose(Hinv @ (U @ H @ U.T) @ U, U, atol=1e-10)
+    assert np.linalg.eigvalsh(Hinv).min() > 0
+    H[0, 0] = -50.0  # an indefinite Hessian where Newton stalled
+    assert np.linalg.eigvalsh(h2._inverse_hessian_start(U, H)).min() > 0
 
 
 def test_pole_penalty_hessian_matches_finite_differences():
@@ -217,3 +269,30 @@ def test_impossible_bounds_are_refused_naming_them():
     with pytest.raises(DesignError, match="tyre load <= 0.3"):
         h2.comfort_gain(VehicleParams(), force_scale_n=FMAX, tyre_load_ratio=0.3, travel_ratio=0.3,
                         speeds_mps=(20.0,), points=20, max_iterations=200)
+
+
+def _descent(n: int, fail: bool = False) -> np.ndarray:
+    if fail:
+        raise DesignError("no gain met the bounds")
+    return np.linalg.eigvals(np.random.default_rng(n).standard_normal((n, n)))
+
+
+def test_the_clearance_descent_in_a_forked_child_gives_the_serial_numbers(monkeypatch):
+    """h2_gains runs the clearance descent in a forked child meanwhile: its value is the serial call's
+    to the bit, its DesignError is raised here with its message, and where no child can be forked the
+    call is made here."""
+    import multiprocessing
+
+    from suspension.design.solve import _Concurrent
+
+    c = _Concurrent(_descent, 40)
+    np.testing.assert_array_equal(c.result(), _descent(40))
+    assert c.forked
+    with pytest.raises(DesignError, match="no gain met the bounds"):
+        _Concurrent(_descent, 5, fail=True).result()
+    c = _Concurrent(_descent, 40)
+    c.cancel()  # the comfort descent failed: the child is stopped, the call is not made
+    monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])
+    c = _Concurrent(_descent, 40)
+    np.testing.assert_array_equal(c.result(), _descent(40))
+    assert not c.forked
