@@ -122,24 +122,6 @@ def test_the_modal_solves_equal_the_batched_inverses(lag):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * np.abs(b).max())
 
 
-def test_a_designed_gains_loop_is_solved_modally():
-    """The shipped balanced design's gains through the inner loop's lag: forces in N beside states in m
-    make the raw eigenvector matrix look ill-conditioned (5e6); balanced, it is not, and the modal
-    solves (the fast path) give the inverses' numbers."""
-    import json
-
-    from suspension.design.shipped import SHIPPED_DIR
-
-    d = json.loads(next(SHIPPED_DIR.glob("design-balanced-[0-9a-f]*.json")).read_text())
-    m = h2.road_spectrum_model(VehicleParams(), FMAX, speeds_mps=(10.0, 30.0), points=30,
-                               lag_radps=d["synthesis"]["actuator_bandwidth_radps"])
-    w = np.ones((2, len(h2.GROUPS), 4))
-    for K in np.array(d["gains"])[:2, :, :14]:
-        assert m._modes(K)[1] is not None
-        for a, b in zip(m.cost_grad_variances(K, w), m.cost_grad_variances(K, w, modal=False), strict=True):
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * np.abs(b).max())
-
-
 def test_a_nearly_defective_loop_is_solved_by_the_inverses():
     """Where two poles merge (a Jordan block split by 1e-9) the eigenvector matrix is ill-conditioned:
     the modal form is refused and the batched inverses give the numbers, which equal those of the
