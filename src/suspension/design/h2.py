@@ -61,9 +61,8 @@ CLEARANCE_SPEEDS_MPS = (10.0, 20.0, 30.0)
 #: descent goes on from there (benchmarks/design_family.py: the CPU against quasi-Newton alone).
 NEWTON_ITERATIONS = 200
 N_PLANT = 14
-#: The modal solves (:meth:`RoadSpectrumModel.cost_grad_variances`) are used while the balanced loop's
-#: eigenvector matrix has ``|V| |V^-1|`` (Frobenius) below this, their error ~ this x eps (2e-10); else
-#: batched inverses.
+#: The modal solves (:meth:`RoadSpectrumModel.cost_grad_variances`) are used while the loop's eigenvector
+#: matrix has ``|V| |V^-1|`` (Frobenius) below this, their error ~ this x eps (2e-10); else batched inverses.
 MODAL_MAX_CONDITION = 1e6
 
 
@@ -134,25 +133,19 @@ class RoadSpectrumModel:
         the rows of ``V^-1`` the road enters by (n, 14) and ``V^-1`` times the command's input (n, 4);
         ``Vc`` None where ``V`` is ill-conditioned (poles merging; ``modal`` False): the solves are then
         batched inverses of ``M = jw I - A - l B K``."""
-        from scipy.linalg import matrix_balance
-
         Acl = self._loop(K)
         if not modal:
             return (np.linalg.eigvals(Acl), None, None, None) if _stable(Acl) else None
-        # balanced first (a diagonal similarity by powers of 2, exact): the forces' states in N and the
-        # car's in m make the raw eigenvector matrix look ill-conditioned (1e6) when the modes are not
-        Ab, (t, _) = matrix_balance(Acl, permute=False, separate=True)
-        lam, Vb = np.linalg.eig(Ab)
+        lam, V = np.linalg.eig(Acl)
         if not lam.real.max() < 0:
             return None
         try:
-            Wb = np.linalg.inv(Vb)
+            W = np.linalg.inv(V)
         except np.linalg.LinAlgError:
             return lam, None, None, None
         # relative error of the modal sums ~ cond(V) eps: past 1e6 the inverse is the accurate way
-        if np.linalg.norm(Vb) * np.linalg.norm(Wb) > MODAL_MAX_CONDITION:
+        if np.linalg.norm(V) * np.linalg.norm(W) > MODAL_MAX_CONDITION:
             return lam, None, None, None
-        V, W = t[:, None] * Vb, Wb / t[None, :]
         if self.lag_radps is None:
             return lam, V, W, W @ self.B
         return lam, V[:N_PLANT], W[:, :N_PLANT], self.lag_radps * W[:, N_PLANT:]
