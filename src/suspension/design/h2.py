@@ -18,8 +18,9 @@ every corner's RMS dynamic tyre load and RMS travel at every speed at most ``tyr
 ``travel_ratio`` times the passive car's; by Newton steps on the exact cost, gradient and Hessian
 (the gradient of ``|h|^2`` in ``K`` is ``2 Re(conj(h) (D + C_K M^-1 B)' (M^-1 B_w v)')``,
 ``M = jw I - A - B K``; the Hessian :meth:`RoadSpectrumModel.cost_grad_hess`), damped in a trust
-region, then quasi-Newton descent where they stall, the bounds by an exterior penalty, from the
-passive car (``K = 0``, always stable).
+region, then quasi-Newton descent where they stall (from Newton's last Hessian), the bounds by an
+exterior penalty, from the passive car (``K = 0``, always stable). The cost and gradient solve every
+speed at once by one eigendecomposition of the loop where it is well-conditioned.
 """
 
 from __future__ import annotations
