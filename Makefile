@@ -4,17 +4,20 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 # the tests on every core (pytest-xdist); a group (tests/test_readme.py's commands, one reproduction's
-# tests) stays on one worker, in order
-XDIST ?= -n auto --dist loadgroup
+# tests) stays on one worker, in order; tests/conftest.py hands out the longest first
+# (tests/cpu_seconds.json), which xdist's own reordering (by tests per group) would undo
+XDIST ?= -n auto --dist loadgroup --no-loadscope-reorder
 
 .PHONY: demo test test-slow lint bench clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
 
+# uv (from PyPI, into the venv) installs the same packages as pip in a fraction of the time (parallel
+# downloads, a shared cache: ~25 s instead of ~2.5 min on the 2-core machine); pip if uv cannot be had
 $(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	( $(BIN)/python -m pip install --quiet uv && $(BIN)/uv pip install --quiet --python $(BIN)/python -e '.[test]' ) \
+	  || $(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
 demo: $(STAMP)

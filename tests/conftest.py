@@ -1,5 +1,7 @@
+import json
 import os
 from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -77,3 +79,80 @@ def _shared_caches(tmp_path_factory):
         os.environ.pop("SUSPENSION_CACHE", None)
     else:
         os.environ["SUSPENSION_CACHE"] = old
+
+
+# ---------------------------------------------------------------- the longest work first (xdist)
+# tests/cpu_seconds.json: the CPU seconds (user+sys, the test's own subprocesses included) each long test
+# takes (`pytest --record-cpu-seconds` merges a run's figures into it). The tests are handed to the
+# workers longest first, so no worker starts a long test while the other is about to run out of work:
+# the modules by their tests' sum, and in a module its units (an xdist group, else one test) by theirs.
+# A module's tests stay together (its module fixtures are made once per worker) and a group's in its
+# order; a test not in the file counts as short and keeps its place. The figures only order the tests:
+# a stale or missing entry costs time, never a result.
+CPU_SECONDS = Path(__file__).with_name("cpu_seconds.json")
+
+
+def pytest_addoption(parser):
+    parser.addoption("--record-cpu-seconds", action="store_true",
+                     help="merge each test's CPU seconds (>= 2 s) into tests/cpu_seconds.json")
+
+
+def _group(item) -> str:
+    """The unit xdist's loadgroup hands to one worker: the test's xdist_group names (as xdist joins
+    them), else the test alone."""
+    names = sorted({str(m.args[0] if m.args else m.kwargs.get("name", "default"))
+                    for m in item.iter_markers("xdist_group")})
+    return "group:" + "_".join(names) if names else item.nodeid
+
+
+def pytest_collection_modifyitems(config, items):
+    try:
+        known = json.loads(CPU_SECONDS.read_text())
+    except (OSError, ValueError):
+        return
+    cost: dict[str, float] = {}
+    first: dict[str, int] = {}
+    for i, item in enumerate(items):
+        spent = known.get(item.nodeid, 0.0)
+        for key in (item.module.__name__, _group(item)):
+            cost[key] = cost.get(key, 0.0) + spent
+            first.setdefault(key, i)
+    items.sort(key=lambda it: (-cost[it.module.__name__], first[it.module.__name__],
+                               -cost[_group(it)], first[_group(it)]))
+
+
+def _cpu_s() -> float:
+    import resource
+
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    if not item.config.getoption("--record-cpu-seconds"):
+        yield
+        return
+    start = _cpu_s()
+    yield
+    spent = _cpu_s() - start
+    if spent >= 2.0:
+        where = run_dir(item.config._tmp_path_factory) / "cpu-seconds"
+        where.mkdir(exist_ok=True)
+        with open(where / f"{os.environ.get('PYTEST_XDIST_WORKER', 'main')}.tsv", "a") as fh:
+            fh.write(f"{item.nodeid}\t{spent:.1f}\n")
+
+
+def pytest_sessionfinish(session):
+    if os.environ.get("PYTEST_XDIST_WORKER") or not session.config.getoption("--record-cpu-seconds"):
+        return
+    where = run_dir(session.config._tmp_path_factory) / "cpu-seconds"
+    try:
+        known = json.loads(CPU_SECONDS.read_text())
+    except (OSError, ValueError):
+        known = {}
+    for tsv in sorted(where.glob("*.tsv")):
+        for line in tsv.read_text().splitlines():
+            nodeid, spent = line.rsplit("\t", 1)
+            known[nodeid] = float(spent)
+    CPU_SECONDS.write_text(json.dumps(dict(sorted(known.items())), indent=1) + "\n")

@@ -111,11 +111,13 @@ def _config_file(name, tmp_path) -> Path:
 @pytest.mark.parametrize("name", sorted(CARS))
 def test_design_certifies_the_default_preset_for_any_car(name, tmp_path):
     """`suspension design --config CAR` certifies the default preset for every car of the family,
-    a symmetric track among them; the comfort gain keeps the car's own road holding and travel."""
+    a symmetric track among them; the comfort gain keeps the car's own road holding and travel.
+    Solved in the run's design cache (no design ships for these cars), so a car another test designs
+    too (the README's compact car) is solved once in the run and re-certified when the other loads it."""
     cfg_path = _config_file(name, tmp_path)
     out = tmp_path / "design.json"
-    proc = subprocess.run([PY, "-m", "suspension.cli", "design", "--config", str(cfg_path), "--no-cache", "--out",
-                           str(out)], capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run([PY, "-m", "suspension.cli", "design", "--config", str(cfg_path), "--out", str(out)],
+                          capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     assert "certified: yes" in proc.stdout
     data = json.loads(out.read_text())

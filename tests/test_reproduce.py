@@ -265,6 +265,7 @@ def test_metrics_csv_is_the_one_table_writer(run):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("reproduce-rattle")  # its own reproduction (not the module's `run`): any worker
 def test_claims_follow_the_inputs(cache, tmp_path):
     # With 0.2 m of rattle space nobody touches the stops: C2's passive half must fail, computed.
     rep = reproduce(Config(vehicle=VehicleParams(rattle_limit_m=0.2)), tmp_path / "r", quick=True,
