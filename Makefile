@@ -16,7 +16,7 @@ $(BIN)/python:
 # uv (from PyPI, into the venv) installs the same packages as pip in a fraction of the time (parallel
 # downloads, a shared cache: ~25 s instead of ~2.5 min on the 2-core machine); pip if uv cannot be had
 $(STAMP): pyproject.toml | $(BIN)/python
-	( $(BIN)/python -m pip install --quiet uv && $(BIN)/uv pip install --quiet --python $(BIN)/python -e '.[test]' ) \
+	( $(BIN)/python -m pip install --quiet uv && $(BIN)/uv pip install --quiet --compile-bytecode --python $(BIN)/python -e '.[test]' ) \
 	  || $(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
