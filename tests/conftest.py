@@ -136,11 +136,10 @@ def pytest_runtest_protocol(item, nextitem):
     start = _cpu_s()
     yield
     spent = _cpu_s() - start
-    if spent >= 2.0:
-        where = run_dir(item.config._tmp_path_factory) / "cpu-seconds"
-        where.mkdir(exist_ok=True)
-        with open(where / f"{os.environ.get('PYTEST_XDIST_WORKER', 'main')}.tsv", "a") as fh:
-            fh.write(f"{item.nodeid}\t{spent:.1f}\n")
+    where = run_dir(item.config._tmp_path_factory) / "cpu-seconds"
+    where.mkdir(exist_ok=True)
+    with open(where / f"{os.environ.get('PYTEST_XDIST_WORKER', 'main')}.tsv", "a") as fh:
+        fh.write(f"{item.nodeid}\t{spent:.1f}\n")
 
 
 def pytest_sessionfinish(session):
@@ -155,4 +154,6 @@ def pytest_sessionfinish(session):
         for line in tsv.read_text().splitlines():
             nodeid, spent = line.rsplit("\t", 1)
             known[nodeid] = float(spent)
+            if known[nodeid] < 2.0:  # short: kept out of the file (it keeps its place)
+                del known[nodeid]
     CPU_SECONDS.write_text(json.dumps(dict(sorted(known.items())), indent=1) + "\n")
