@@ -422,3 +422,9 @@ def test_make_controller_refuses_an_uncertified_a_wrong_rule_count_or_another_ve
     with pytest.raises(ParameterError, match="controller 'lqr' takes no LMI design"):
         make_controller("lqr", Config(), design=d)
     assert make_controller("fuzzy-hinf", Config(), design=d).design_sha256 == d.source_sha256
+
+
+def test_an_unknown_key_is_refused_naming_every_key_a_file_may_have(raw, tmp_path, capsys):
+    raw["comment"] = "hello"
+    f = _write(tmp_path, raw)
+    _refused(_simulate(f, tmp_path / "o"), tmp_path / "o", capsys, "and may have synthesis")

@@ -239,7 +239,8 @@ def _read_design(data: dict[str, Any], where: str) -> tuple[Design, VehicleParam
         raise f.error(f"missing key {missing[0]!r}")
     unknown = sorted(set(data) - set(_DESIGN_KEYS) - set(_OPTIONAL_KEYS))
     if unknown:
-        raise f.error(f"{unknown[0]!r}: unknown key; a design file has the keys {', '.join(_DESIGN_KEYS)}")
+        raise f.error(f"{unknown[0]!r}: unknown key; a design file has the keys {', '.join(_DESIGN_KEYS)}"
+                      f" and may have {', '.join(_OPTIONAL_KEYS)}")
     if data["format"] != DESIGN_FORMAT:
         raise f.bad("format", data["format"], repr(DESIGN_FORMAT))
     states = f.strings(data["states"], "states", (14, 18))
