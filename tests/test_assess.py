@@ -341,3 +341,17 @@ def test_a_diverged_run_is_an_error_not_a_row(monkeypatch, tmp_path, capsys):
     out = tmp_path / "out"
     assert _code(["assess", "--quick", "--controllers", "lqr", "--inner", "ideal", "--out", str(out)]) == 1
     assert "diverged" in capsys.readouterr().err and not out.exists()
+
+
+def test_scorecard_ticks_name_each_condition_with_its_units():
+    """scorecard.png's condition labels say kind, size and speed with units (not 'ph 5cm 15')."""
+    from suspension.analysis.plots import pyplot
+    from suspension.studies.assess import _scorecard_figure
+
+    conds = [Condition("pothole", 15.0, 0.5, height_m=0.05), Condition("kerb", 5.0, 0.5, height_m=0.08),
+             Condition("iso8608", 20.0, 0.5, road_class="B", seed=0)]
+    plt = pyplot()
+    fig = _scorecard_figure(plt, assess(Config(), "lqr", "ideal", conditions=conds), None)
+    ticks = [t.get_text() for t in fig.axes[-1].get_xticklabels()]
+    plt.close(fig)
+    assert sorted(ticks) == ["ISO B, 20 m/s", "kerb 8 cm, 5 m/s", "pothole 5 cm, 15 m/s"]

@@ -827,10 +827,8 @@ def scorecard_markdown(a: Assessment, heading: str | None = None) -> str:
 
 
 def _short(g: Mapping[str, Any]) -> str:
-    if g["kind"] == "iso8608":
-        return g["group"].replace("ISO ", "").replace(" @ ", " ").replace(" m/s", "")
-    return g["group"].replace(" cm @ ", "cm ").replace(" m/s", "").replace("pothole ", "ph ").replace("kerb ", "k ") \
-        .replace("bump ", "")
+    """A condition group's tick label with its units: ``ISO B, 20 m/s``, ``pothole 5 cm, 15 m/s``."""
+    return g["group"].replace(" @ ", ", ")
 
 
 def plot_scorecard(a: Assessment, path: str | Path, title: str | None = None, note: str = "") -> Path:
