@@ -248,12 +248,12 @@ class CarAnimation:
         k = self.exaggeration
         plt = pyplot()
         self.fig, axes = plt.subplots(2, 2, figsize=(8.0, 4.6), dpi=80, gridspec_kw={"width_ratios": [2.2, 1]})
-        from suspension.analysis.plots import _wrap
+        import textwrap
 
         # wrapped to the frame's width (a long road spec ran off both edges), the clock under the views
         # (at the top it overlapped the title)
-        self.fig.suptitle(_wrap(f"{title}; vertical motion x{k:g} (lengths to scale)".strip("; "), TITLE_CHARS),
-                          fontsize=9)
+        head = f"{title}; vertical motion x{k:g} (lengths to scale)".strip("; ")
+        self.fig.suptitle("\n".join(textwrap.wrap(head, TITLE_CHARS)), fontsize=9)
         self.time_text = self.fig.text(0.01, 0.01, "", fontsize=9, va="bottom", family="monospace")
         top = WHEEL_RADIUS_M + BODY_CLEARANCE_M + BODY_HEIGHT_M
         lo = min(-0.05, k * float(np.min(np.minimum(self.road_under, self.wheel - 0.0))) - 0.05)
