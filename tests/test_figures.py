@@ -154,6 +154,26 @@ def test_titles_name_the_config_file_and_the_random_roads_seed(tmp_path, figures
     assert "config" not in figures["panels.png"]._suptitle.get_text()
 
 
+def test_compare_names_the_design_file_it_flew(tmp_path, figures):
+    """compare --design FILE: the legend says the file and compare.json records it, so the run is told
+    apart from one on the preset's design."""
+    import json
+    import shutil
+
+    from suspension.design.shipped import shipped_path, shipped_specs
+
+    spec = next(s for s in shipped_specs() if s.name == "balanced")
+    mine = tmp_path / "my-design.json"
+    shutil.copy(shipped_path(Config().vehicle, spec), mine)
+    out = tmp_path / "c"
+    assert main(["--quiet", "compare", "--controllers", "passive,fuzzy-hinf", "--design", str(mine), "--road", "mild",
+                 "--duration", "0.3", "--out", str(out)]) == 0
+    legend = [t.get_text() for t in figures["panels.png"].legends[0].get_texts()]
+    assert any("design file my-design.json" in t for t in legend), legend
+    choices = json.loads((out / "compare.json").read_text())["controller_choices"]
+    assert choices["fuzzy-hinf"]["design_file"] == str(mine) and choices["passive"]["design_file"] is None
+
+
 def test_simulate_panels_title_names_the_road_speed_design_and_inner(tmp_path, figures, cache):
     out = tmp_path / "sim"
     assert main(["simulate", "--controller", "fuzzy-hinf", "--preset", "paper", "--inner", "ideal", "--road",

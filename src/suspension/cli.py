@@ -826,7 +826,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
                       design_by_controller={n: r for n, c in cmp.controller_objects.items()
                                             if (r := design_record(c)) is not None},
                       controller_choices={c.label: {"controller": c.name, "preset": c.preset,
-                                                    "design_file": c.design_path} for c in choices})
+                                                    "design_file": getattr(cmp.controller_objects[c.label],
+                                                                           "design_file", None) or c.design_path}
+                                          for c in choices})
     written = write_comparison(cmp, args.out, provenance=prov, rattle_limit_m=cfg.vehicle.rattle_limit_m,
                                road_label=args.road, config_file=args.config)
     _info(args, f"wrote {args.out.rstrip('/')}/{written[0]}, {', '.join(written[1:])}")

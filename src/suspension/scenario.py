@@ -534,6 +534,8 @@ def build_controller(choice: ControllerChoice, cfg: Config, *, cache: DesignCach
     Returns
     -------
     OuterController
+        A design controller made from a file carries its path as ``design_file`` (what legends and
+        provenance name; None for a preset design).
 
     Raises
     ------
@@ -552,8 +554,10 @@ def build_controller(choice: ControllerChoice, cfg: Config, *, cache: DesignCach
     check_type("cfg", cfg, Config, "a suspension.model.params.Config")
     if not choice.takes_design:
         return make_controller(choice.name, cfg)
-    return make_controller(choice.name, cfg, design=design_of(choice, cfg, cache=cache, on_solve=on_solve,
-                                                             option_names=option_names))
+    ctrl = make_controller(choice.name, cfg, design=design_of(choice, cfg, cache=cache, on_solve=on_solve,
+                                                              option_names=option_names))
+    ctrl.design_file = None if choice.design_path is None else str(choice.design_path)
+    return ctrl
 
 
 def build_controllers(cfg: Config, choices: Sequence[ControllerChoice] | str, *,

@@ -170,6 +170,8 @@ def system_label(name: str, controller: Any = None, inner: str | None = None,
     """
     parts = []
     preset = getattr(controller, "design_preset", None)
+    if design_file is None:  # a controller made from a file says so (scenario.build_controller)
+        design_file = getattr(controller, "design_file", None)
     if design_file is not None and preset is not None:
         parts.append(f"design file {Path(design_file).name}")
     elif preset is not None:

@@ -57,6 +57,7 @@ class PDCController:
         self.gains = np.asarray(gains, dtype=float)  # (R,4,n)
         self.design_sha256 = design_sha256  # the design file these gains came from (provenance)
         self.design_preset = design_preset
+        self.design_file: str | None = None  # the file the design was read from (set by scenario.build_controller)
         self.rules = rules
         self.membership = membership
         self.force_limit_n = force_limit_n
