@@ -149,6 +149,13 @@ def test_titles_name_the_config_file_and_the_random_roads_seed(tmp_path, figures
         if png == "psd.png":
             panels = figures["panels.png"]._suptitle.get_text().replace("\n", " ")
             assert "config my-sedan.toml" in panels and "seed 3" in panels, panels
+    # a sweep's summary too
+    study = tmp_path / "s.toml"
+    study.write_text('[study]\nname = "heights"\nduration_s = 0.3\n[parameters]\ncontroller = "lqr"\n'
+                     '"road.kind" = "bump"\n"road.height_m" = [0.02, 0.04]\n')
+    assert main(["--quiet", "sweep", str(study), "--config", str(car), "--workers", "1", "--out",
+                 str(tmp_path / "sw")]) == 0
+    assert "config my-sedan.toml" in figures["summary.png"]._suptitle.get_text().replace("\n", " ")
     # and without --config no config is named
     assert main(["--quiet", "simulate", "--road", "mild", "--duration", "0.2", "--out", str(tmp_path / "d")]) == 0
     assert "config" not in figures["panels.png"]._suptitle.get_text()

@@ -1242,8 +1242,20 @@ def _assemble(study: Study, out: Path, rows: list[dict[str, Any]], prov: dict[st
         # a failed scenario's metric (None or NaN) is an empty cell, never 'nan'
         write_table(tmp / "results.csv", rows, columns=keys)
         _write_parquet(rows, keys, tmp / "results.parquet", prov)
-        _summary_plot(study, rows, tmp / "summary.png", prov.get("design_by_controller"))
+        _summary_plot(study, rows, tmp / "summary.png", prov.get("design_by_controller"),
+                      config_file=_config_file(prov.get("argv")))
     return out / "results.csv"
+
+
+def _config_file(argv: Sequence[str] | None) -> str | None:
+    """The ``--config`` file of a command line (what the summary's title names), or None."""
+    args = list(argv or ())
+    for i, a in enumerate(args):
+        if a == "--config" and i + 1 < len(args):
+            return args[i + 1]
+        if a.startswith("--config="):
+            return a.split("=", 1)[1]
+    return None
 
 
 @contextmanager
@@ -1339,7 +1351,8 @@ def _wrap_title(text: str, fig_width_in: float, fontsize: float) -> str:
     return "\n".join(textwrap.fill(line, width) for line in text.split("\n"))
 
 
-def _summary_plot(study: Study, rows, path: Path, designs: Mapping[str, Any] | None = None) -> None:
+def _summary_plot(study: Study, rows, path: Path, designs: Mapping[str, Any] | None = None,
+                  config_file: str | None = None) -> None:
     """``summary.png``: a grid study's metrics against each of its axes (a column of panels per axis;
     a zipped axis is one column), or a Monte Carlo study's histograms; the title names the road, the
     inner loop and the design.
@@ -1349,7 +1362,7 @@ def _summary_plot(study: Study, rows, path: Path, designs: Mapping[str, Any] | N
     its colour; each preset/design (of a controller that takes one) its marker and line style.
     ``designs``: controller -> its design record (``outputs.design_record``) or preset name.
     """
-    from suspension.analysis.plots import controller_colours, pyplot
+    from suspension.analysis.plots import config_note, controller_colours, pyplot
     from suspension.outputs import file_mode
     from suspension.registry import DESIGN_RULES
 
@@ -1427,7 +1440,7 @@ def _summary_plot(study: Study, rows, path: Path, designs: Mapping[str, Any] | N
                    title=_wrap_title(note, fig_w, 8) or None, title_fontsize=8)
     title = (f"{study.name}: {len(rows)} scenarios" + (f" ({n_failed} failed: marked x / left out)"
                                                        if n_failed else "")
-             + f"\n{_fixed_text(study, rows, designs)}")
+             + f"\n{_fixed_text(study, rows, designs)}{config_note(config_file)}")
     fig.suptitle(_wrap_title(title, fig_w, 10), fontsize=10)
     tmp = path.with_name(f".{path.name}.tmp.png")
     try:
