@@ -184,6 +184,9 @@ def test_sweep_config_sets_the_base(tmp_path, capsys):
     assert main(["sweep", str(study_path), "--workers", "1", "--out", str(out)]) == 0
     err = capsys.readouterr().err
     assert "redoing chunk 0" in err and "config" in err
+    # the one field that differs, not the whole configuration, per chunk
+    line = next(ln for ln in err.splitlines() if "redoing chunk 0" in ln)
+    assert "made with config = 'a base configuration (sweep --config)'; this study's is None" in line, line
     assert _csv(out / "results.csv")[0]["rms_body_accel_FR"] != rows[0]["rms_body_accel_FR"]
 
 

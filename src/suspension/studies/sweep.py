@@ -581,13 +581,33 @@ def chunk_text(study: Study, k: int, rows: list[dict[str, Any]], designs: dict[s
                    what=f"chunk {k}", indent=None)
 
 
+def _first_difference(a: Any, b: Any, path: str) -> tuple[str, Any, Any]:
+    """Where two nested records first differ: (dotted path, a's value, b's value); one field, not the whole
+    record (a base config differs in one value, and the message is printed per chunk).
+
+    Examples
+    --------
+    >>> _first_difference({"vehicle": {"m": 1300.0, "k": 1.0}}, {"vehicle": {"m": 1500.0, "k": 1.0}}, "config")
+    ('config.vehicle.m', 1300.0, 1500.0)
+    """
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b), key=str):
+            if a.get(k, "(none)") != b.get(k, "(none)"):
+                return _first_difference(a.get(k, "(none)"), b.get(k, "(none)"), f"{path}.{k}")
+    if isinstance(a, dict) or isinstance(b, dict):  # a base configuration on one side only
+        return (path, "a base configuration (sweep --config)" if isinstance(a, dict) else a,
+                "a base configuration (sweep --config)" if isinstance(b, dict) else b)
+    return path, a, b
+
+
 def _key_mismatch(have: Any, want: dict[str, Any]) -> str | None:
     """Why a chunk's key is not this chunk's (``None``: it is)."""
     if not isinstance(have, dict):
         return f"its key is a {type(have).__name__}, not an object"
     for name in ("study_hash", "chunk", "chunk_size", "duration_s", "dt_s", "config", "suspension_version"):
         if have.get(name) != want[name]:
-            return f"made with {name} = {have.get(name)!r}; this study's is {want[name]!r}"
+            where, got, own = _first_difference(have.get(name), want[name], name)
+            return f"made with {where} = {got!r}; this study's is {own!r}"
     scen = have.get("scenarios")
     if not isinstance(scen, list) or len(scen) != len(want["scenarios"]):
         return "made for other scenarios"
