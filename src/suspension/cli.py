@@ -739,7 +739,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     try:
         path = run_study(study, args.out, executor="serial" if args.workers == 1 else "process",
                          workers=args.workers, dask=args.dask, progress=not (args.no_progress or _quiet(args)),
-                         argv=args.argv, log=lambda m: _info(args, m, err=True))
+                         argv=args.argv, log=lambda m: _info(args, m, err=True), config_file=args.config)
     except ChunkFailed as exc:
         sys.stderr.write(f"suspension: error: {exc}\n")
         return 1

@@ -783,7 +783,7 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
               dask: str | None = None, progress: bool = True,
               log: Callable[[str], None] | None = None,
               argv: Sequence[str] | None = None, dask_timeout_s: float = DASK_TIMEOUT_S,
-              batched: bool = True) -> Path:
+              batched: bool = True, config_file: str | None = None) -> Path:
     """Run every chunk not yet done (or not valid), then write the table and plots.
 
     Parameters
@@ -797,6 +797,8 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
     argv : the command line, recorded in the provenance.
     dask_timeout_s : how long to try reaching the scheduler before refusing.
     batched : ``False`` runs each scenario alone (the reference path: the table must not change).
+    config_file : the file the study's base configuration came from (``sweep --config``): recorded in
+        the provenance and named in summary.png's title.
 
     Returns
     -------
@@ -855,7 +857,7 @@ def run_study(study: Study, out: str | Path, *, executor: str = "process", worke
         try:
             return _run_study(study, out, pool, executor=executor, workers=workers, dask=dask, progress=progress,
                               log=log, argv=argv, dask_timeout_s=dask_timeout_s, batched=batched, base=base, h=h,
-                              meta_path=meta_path, claim=claim)
+                              meta_path=meta_path, claim=claim, config_file=config_file)
         except SweepInterrupted:
             raise
         except KeyboardInterrupt:  # before the chunks were under way (designs, the scheduler) or after them
@@ -888,7 +890,8 @@ def _check_run_args(study: Any, out: Any, executor: Any, workers: Any, log: Any,
 
 def _run_study(study: Study, out: Path, pool: Any, *, executor: str, workers: int | None, dask: str | None,
                progress: bool, log: Callable[[str], None], argv: Sequence[str] | None, dask_timeout_s: float,
-               batched: bool, base: Config, h: str, meta_path: Path, claim: Any) -> Path:
+               batched: bool, base: Config, h: str, meta_path: Path, claim: Any,
+               config_file: str | None = None) -> Path:
     # each controller built once, here: a design that is missing or not certified is refused
     # before anything is written, and the workers get the built controllers with their chunks
     controllers = build_controllers(study, on_solve=lambda name, k, n, spec: log(
@@ -900,7 +903,7 @@ def _run_study(study: Study, out: Path, pool: Any, *, executor: str, workers: in
                       road="per row: the in.road.* columns", dt_s=study.dt_s, duration_s=study.duration_s,
                       engine="per row: the engine column (kernels-fused: PDC-form controllers in the compiled loop,"
                       " kernels-stepped: a Python outer controller on the compiled kernels)",
-                      study_hash=h, design_by_controller=_design_records(controllers))
+                      study_hash=h, design_by_controller=_design_records(controllers), config_file=config_file)
     # results.csv has no room for units: study.json carries them (the parquet table's fields too)
     units = table_units([*_metric_columns(s["inner"] for s in study.scenarios), "peak_deflection_ratio_max"])
     meta = to_json({"hash": h, "name": study.name, "scenarios": len(study.scenarios), "chunks": study.n_chunks,
@@ -1263,19 +1266,9 @@ def _assemble(study: Study, out: Path, rows: list[dict[str, Any]], prov: dict[st
         write_table(tmp / "results.csv", rows, columns=keys)
         _write_parquet(rows, keys, tmp / "results.parquet", prov)
         _summary_plot(study, rows, tmp / "summary.png", prov.get("design_by_controller"),
-                      config_file=_config_file(prov.get("argv")))
+                      config_file=prov.get("config_file"))
     return out / "results.csv"
 
-
-def _config_file(argv: Sequence[str] | None) -> str | None:
-    """The ``--config`` file of a command line (what the summary's title names), or None."""
-    args = list(argv or ())
-    for i, a in enumerate(args):
-        if a == "--config" and i + 1 < len(args):
-            return args[i + 1]
-        if a.startswith("--config="):
-            return a.split("=", 1)[1]
-    return None
 
 
 @contextmanager
